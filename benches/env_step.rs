@@ -1,0 +1,40 @@
+//! Criterion benchmarks of the environment's hot paths (no rendering).
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use vsn::agent::{Agent, RandomAgent};
+use vsn::env::{MazeConfig, MazeEnv};
+use vsn::seed::SeedTree;
+use vsn::world::{AGENT_RADIUS, GeodesicField, Scene, TestSet, TestSetName};
+
+fn env_steps(c: &mut Criterion) {
+    let testset = TestSetName::parse("paper-s3").unwrap();
+    let mut env = MazeEnv::new(MazeConfig::paper(3), testset.stream(0)).unwrap();
+    let mut agent = RandomAgent::new(&SeedTree::new(0).child("bench"));
+    let mut last = env.reset();
+    c.bench_function("env_step_random_paper_s3", |b| {
+        b.iter(|| {
+            if last.done {
+                last = env.reset();
+            }
+            if let Some(outcome) = env.step(agent.act(&last)) {
+                last = outcome;
+            }
+        })
+    });
+    c.bench_function("env_reset_paper_s3", |b| b.iter(|| env.reset()));
+}
+
+fn geodesic(c: &mut Criterion) {
+    let set = TestSet::generate(TestSetName::parse("paper-s5").unwrap());
+    let scene = Scene::new(&set.mazes[0].layout, set.mazes[0].box_yaw);
+    c.bench_function("geodesic_field_build_s5", |b| {
+        b.iter(|| GeodesicField::new(&scene, AGENT_RADIUS))
+    });
+    let field = GeodesicField::new(&scene, AGENT_RADIUS);
+    c.bench_function("geodesic_query_s5", |b| {
+        b.iter(|| field.distance(scene.start))
+    });
+}
+
+criterion_group!(benches, env_steps, geodesic);
+criterion_main!(benches);

@@ -1,0 +1,94 @@
+//! `vsn bench`: environment throughput (wall-clock timing; nothing timed here is hashed).
+
+use std::fmt::Write;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Context;
+use serde_json::json;
+use vsn::agent::{Agent, RandomAgent};
+use vsn::env::{Action, MazeConfig, MazeEnv, VecEnv};
+use vsn::seed::{Draws, SeedTree};
+use vsn::world::TestSetName;
+
+/// Arguments of `vsn bench`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Environment steps to time per measurement.
+    #[arg(long, default_value_t = 200_000)]
+    steps: usize,
+    /// Test set whose mazes the environments cycle through.
+    #[arg(long, default_value = "paper-s3")]
+    testset: String,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let testset = TestSetName::parse(&args.testset).context("--testset")?;
+    let config = MazeConfig::paper(testset.size);
+    let single = single_thread(&config, testset, args.steps)?;
+    let threads = rayon::current_num_threads();
+    let parallel = all_threads(&config, testset, args.steps)?;
+    if args.json {
+        let doc = json!({
+            "testset": testset.name(),
+            "steps": args.steps,
+            "env_steps_per_s": single,
+            "env_steps_per_s_all_threads": parallel,
+            "threads": threads,
+        });
+        super::emit(&format!("{doc}\n"))?;
+    } else {
+        let mut out = String::new();
+        writeln!(
+            out,
+            "environment steps per second ({}, random actions, resets included, no rendering)",
+            testset.name()
+        )?;
+        writeln!(out, "  1 thread        {single:>12.0}")?;
+        writeln!(out, "  {threads} threads{:>6}{parallel:>12.0}", "")?;
+        super::emit(&out)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// One env, one thread: episode metrics (SPL, DTG) and a new episode whenever one ends, as
+/// the vectorised runner does.
+fn single_thread(config: &MazeConfig, testset: TestSetName, steps: usize) -> anyhow::Result<f64> {
+    let seeds = SeedTree::new(0).child("bench");
+    let mut agent = RandomAgent::new(&seeds);
+    let mut env = MazeEnv::new(config.clone(), testset.stream(0))?;
+    let start = Instant::now();
+    let mut last = env.reset();
+    for _ in 0..steps {
+        if last.done {
+            env.episode_result();
+            last = env.reset();
+        }
+        if let Some(outcome) = env.step(agent.act(&last)) {
+            last = outcome;
+        }
+    }
+    Ok(steps as f64 / start.elapsed().as_secs_f64())
+}
+
+/// 64 envs per thread in a [`VecEnv`], stepped in lockstep.
+fn all_threads(config: &MazeConfig, testset: TestSetName, steps: usize) -> anyhow::Result<f64> {
+    let n = 64 * rayon::current_num_threads();
+    let envs = (0..n)
+        .map(|i| MazeEnv::new(config.clone(), testset.stream(i)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut rng = SeedTree::new(0).child("bench-vec").stream();
+    let start = Instant::now();
+    let (mut runner, _) = VecEnv::new(envs);
+    let rounds = steps.div_ceil(n);
+    for _ in 0..rounds {
+        let actions: Vec<Action> = (0..n)
+            .map(|_| Action::ALL[rng.randint(3) as usize])
+            .collect();
+        runner.step(&actions);
+    }
+    Ok((rounds * n) as f64 / start.elapsed().as_secs_f64())
+}

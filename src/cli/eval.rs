@@ -1,0 +1,100 @@
+//! `vsn eval`: an agent on every maze of a test set, the paper's table plus SPL and DTG.
+
+use std::fmt::Write;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use serde_json::json;
+use vsn::agent::AgentKind;
+use vsn::eval::{EvalSpec, evaluate};
+
+use super::progress;
+use super::task::TaskArgs;
+
+/// Arguments of `vsn eval`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    task: TaskArgs,
+    /// Agent: random.
+    #[arg(long, default_value = "random")]
+    agent: String,
+    /// Root seed of the run.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Worker threads (0: all cores); results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Print a JSON summary instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// With --json, also list every episode.
+    #[arg(long)]
+    per_episode: bool,
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let (testset, config) = args.task.resolve()?;
+    let spec = EvalSpec {
+        testset,
+        config,
+        agent: AgentKind::parse(&args.agent).context("--agent")?,
+        seed: args.seed,
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads)
+        .build()
+        .context("thread pool")?;
+    let bar = progress::bar(
+        vsn::world::TestSet::generate(testset).mazes.len() as u64,
+        "eval",
+        args.json,
+    );
+    let report = pool.install(|| evaluate(&spec, &|| bar.inc(1)))?;
+    bar.finish_and_clear();
+    let s = &report.summary;
+    if args.json {
+        let mut doc = json!({
+            "testset": report.testset,
+            "fingerprint": report.fingerprint,
+            "agent": report.agent,
+            "seed": report.seed,
+            "reward_kind": spec.config.reward.name(),
+            "forward_step": spec.config.forward_step,
+            "turn_step": spec.config.turn_step,
+            "max_steps": spec.config.max_steps,
+            "episodes": s.episodes,
+            "success": s.success,
+            "spe": s.spe,
+            "reward": s.reward,
+            "spl": s.spl,
+            "dtg": s.dtg,
+        });
+        if args.per_episode {
+            doc["per_episode"] = serde_json::to_value(&report.episodes)?;
+        }
+        super::emit(&format!("{doc}\n"))?;
+    } else {
+        let mut out = String::new();
+        writeln!(
+            out,
+            "{} · agent {} · seed {} · {} episodes · {} reward · {} m / {}° · max {} steps",
+            report.testset,
+            report.agent,
+            report.seed,
+            s.episodes,
+            spec.config.reward.name(),
+            spec.config.forward_step,
+            spec.config.turn_step,
+            spec.config.max_steps
+        )?;
+        writeln!(out, "  success rate        {}", s.success.display())?;
+        writeln!(out, "  steps per episode   {}", s.spe.display())?;
+        writeln!(out, "  episode reward      {}", s.reward.display())?;
+        writeln!(out, "  SPL                 {}", s.spl.display())?;
+        writeln!(out, "  DTG (m)             {}", s.dtg.display())?;
+        writeln!(out, "test set fingerprint {}", report.fingerprint)?;
+        super::emit(&out)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}

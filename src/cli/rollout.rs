@@ -1,0 +1,80 @@
+//! `vsn rollout`: one test maze played with given actions, one JSON line per step.
+
+use std::io::Read;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use serde_json::json;
+use vsn::env::{MazeEnv, StepOutcome, parse_actions};
+use vsn::world::TestSet;
+
+use super::task::TaskArgs;
+
+/// Arguments of `vsn rollout`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    task: TaskArgs,
+    /// Index of the test maze.
+    #[arg(long)]
+    maze: usize,
+    /// File of action ids (0 turn_left, 1 turn_right, 2 move_forward), separated by
+    /// whitespace or commas; `-` reads standard input.
+    #[arg(long)]
+    actions: String,
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let (testset, config) = args.task.resolve()?;
+    TestSet::generate(testset)
+        .maze(args.maze)
+        .context("--maze")?;
+    let text = if args.actions == "-" {
+        let mut s = String::new();
+        std::io::stdin()
+            .read_to_string(&mut s)
+            .context("reading actions from standard input")?;
+        s
+    } else {
+        std::fs::read_to_string(&args.actions)
+            .with_context(|| format!("reading actions file '{}'", args.actions))?
+    };
+    let actions =
+        parse_actions(&text).with_context(|| format!("actions file '{}'", args.actions))?;
+    let mut env = MazeEnv::new(config, testset.stream(args.maze))?;
+    let mut last = env.reset();
+    let mut out = String::new();
+    print_step(&mut out, &last);
+    for (i, &action) in actions.iter().enumerate() {
+        if last.done {
+            eprintln!(
+                "vsn: note: the episode ended at step {}; {} remaining actions ignored",
+                last.step,
+                actions.len() - i
+            );
+            break;
+        }
+        if let Some(outcome) = env.step(action) {
+            last = outcome;
+            print_step(&mut out, &last);
+        }
+    }
+    super::emit(&out)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_step(out: &mut String, s: &StepOutcome) {
+    let line = json!({
+        "step": s.step,
+        "action": s.action.map(|a| a.id()),
+        "x": s.pose.x,
+        "z": s.pose.z,
+        "dir": s.pose.dir,
+        "reward": s.action.map(|_| s.reward),
+        "done": s.done,
+        "success": s.success,
+        "reached": s.reached,
+    });
+    out.push_str(&line.to_string());
+    out.push('\n');
+}

@@ -1,0 +1,43 @@
+//! Task options shared by the subcommands that run episodes.
+
+use anyhow::Context;
+use vsn::env::{MazeConfig, RewardKind, default_max_steps};
+use vsn::world::TestSetName;
+
+/// How the maze task is set up; defaults are the paper's main setting.
+#[derive(Debug, clap::Args)]
+pub struct TaskArgs {
+    /// Test set: PROFILE-sSIZE (paper-s3, paper-s5, vsn-s3, ...).
+    #[arg(long, default_value = "paper-s3")]
+    pub testset: String,
+    /// Reward: distance (the reference code's), geodesic (the paper text's) or navigation (sparse).
+    #[arg(long, default_value = "distance")]
+    pub reward: String,
+    /// Forward step in metres (the paper's alternative: 0.4).
+    #[arg(long, default_value_t = 0.7)]
+    pub forward_step: f64,
+    /// Turn step in degrees (the paper's alternative: 22.5).
+    #[arg(long, default_value_t = 45.0)]
+    pub turn_step: f64,
+    /// Step limit [default: 300 for S3, 600 for S5, rows·cols·24 otherwise].
+    #[arg(long)]
+    pub max_steps: Option<usize>,
+}
+
+impl TaskArgs {
+    /// The parsed test-set name and the task configuration.
+    pub fn resolve(&self) -> anyhow::Result<(TestSetName, MazeConfig)> {
+        let testset = TestSetName::parse(&self.testset).context("--testset")?;
+        let config = MazeConfig {
+            size: testset.size,
+            forward_step: self.forward_step,
+            turn_step: self.turn_step,
+            max_steps: self
+                .max_steps
+                .unwrap_or_else(|| default_max_steps(testset.size)),
+            reward: RewardKind::parse(&self.reward).context("--reward")?,
+        };
+        config.validate().context("task configuration")?;
+        Ok((testset, config))
+    }
+}

@@ -1,0 +1,167 @@
+//! Evaluation: an agent on every maze of a test set, one episode each, in parallel, with
+//! results in maze order whatever the thread count.
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::agent::AgentKind;
+use crate::env::{EnvError, EpisodeResult, MazeConfig, MazeEnv, StepOutcome, Summary};
+use crate::hash::{CanonicalHasher, hex};
+use crate::seed::SeedTree;
+use crate::world::{TestSet, TestSetName};
+
+/// What to evaluate.
+#[derive(Clone, Debug)]
+pub struct EvalSpec {
+    /// The test set.
+    pub testset: TestSetName,
+    /// The task configuration (its size must match the test set's).
+    pub config: MazeConfig,
+    /// The agent.
+    pub agent: AgentKind,
+    /// The run's root seed (the agent's streams derive from it).
+    pub seed: u64,
+}
+
+/// One evaluated episode.
+#[derive(Clone, Debug, Serialize)]
+pub struct EpisodeRecord {
+    /// Index of the test maze.
+    pub maze: usize,
+    /// Steps taken.
+    pub steps: usize,
+    /// Episode reward.
+    pub reward: f64,
+    /// The reference's success flag (ended before the step limit): what tables count.
+    pub success: bool,
+    /// Geometric success (within the success distance at the end).
+    pub reached: bool,
+    /// Path length travelled, metres.
+    pub path_length: f64,
+    /// Shortest path from the start to the success region, metres.
+    pub shortest_path: f64,
+    /// SPL.
+    pub spl: f64,
+    /// Distance to the success region at the end, metres.
+    pub dtg: f64,
+    /// SHA-256 chained over every step's canonical encoding.
+    pub episode_hash: String,
+}
+
+/// The evaluation's results.
+#[derive(Clone, Debug, Serialize)]
+pub struct EvalReport {
+    /// Test-set name.
+    pub testset: String,
+    /// Test-set fingerprint.
+    pub fingerprint: String,
+    /// Agent name.
+    pub agent: String,
+    /// Root seed.
+    pub seed: u64,
+    /// Per-episode results, in maze order.
+    pub episodes: Vec<EpisodeRecord>,
+    /// Summary over the episodes.
+    pub summary: Summary,
+}
+
+/// Runs the evaluation; `on_episode` is called (from any thread) as each episode finishes.
+pub fn evaluate(spec: &EvalSpec, on_episode: &(dyn Fn() + Sync)) -> Result<EvalReport, EnvError> {
+    spec.config.validate()?;
+    let testset = TestSet::generate(spec.testset);
+    let seeds = SeedTree::new(spec.seed).child("agent");
+    let results: Vec<(EpisodeResult, String)> = (0..testset.mazes.len())
+        .into_par_iter()
+        .map(|i| {
+            let env = MazeEnv::new(spec.config.clone(), spec.testset.stream(i))?;
+            let out = run_episode(env, spec.agent, &seeds.index(i as u64));
+            on_episode();
+            Ok(out)
+        })
+        .collect::<Result<_, EnvError>>()?;
+    let summary = Summary::of(&results.iter().map(|(r, _)| r.clone()).collect::<Vec<_>>());
+    let episodes = results
+        .into_iter()
+        .enumerate()
+        .map(|(maze, (r, episode_hash))| EpisodeRecord {
+            maze,
+            steps: r.steps,
+            reward: r.reward,
+            success: r.success,
+            reached: r.reached,
+            path_length: r.path_length,
+            shortest_path: r.shortest_path,
+            spl: r.spl,
+            dtg: r.dtg,
+            episode_hash,
+        })
+        .collect();
+    Ok(EvalReport {
+        testset: spec.testset.name(),
+        fingerprint: testset.fingerprint(),
+        agent: spec.agent.name().to_string(),
+        seed: spec.seed,
+        episodes,
+        summary,
+    })
+}
+
+/// Plays one episode to its end; returns its results and chained hash.
+pub fn run_episode(
+    mut env: MazeEnv,
+    agent: AgentKind,
+    seeds: &SeedTree,
+) -> (EpisodeResult, String) {
+    let mut agent = agent.build(seeds);
+    let mut last = env.reset();
+    agent.reset(&last);
+    let mut chain = StepChain::default();
+    chain.push(&last);
+    while !last.done {
+        let action = agent.act(&last);
+        match env.step(action) {
+            Some(outcome) => last = outcome,
+            None => break,
+        }
+        chain.push(&last);
+    }
+    let result = env.episode_result().unwrap_or(EpisodeResult {
+        steps: 0,
+        reward: 0.0,
+        success: false,
+        reached: false,
+        path_length: 0.0,
+        shortest_path: 0.0,
+        spl: 0.0,
+        dtg: 0.0,
+    });
+    (result, chain.hex())
+}
+
+/// The chained state hash of an episode: each step hashes the previous digest with the step's
+/// index, action, pose bits, reward bits and flags.
+#[derive(Clone, Default)]
+pub struct StepChain([u8; 32]);
+
+impl StepChain {
+    /// Chains one step.
+    pub fn push(&mut self, s: &StepOutcome) {
+        let mut h = CanonicalHasher::new("vsn-step-v1");
+        h.bytes(&self.0)
+            .u64(s.step as u64)
+            .u64(s.action.map_or(u64::MAX, |a| u64::from(a.id())))
+            .f64(s.pose.x)
+            .f64(s.pose.z)
+            .f64(s.pose.dir)
+            .f64(s.reward)
+            .bool(s.done)
+            .bool(s.success)
+            .bool(s.reached);
+        self.0 = h.finish();
+    }
+
+    /// The current digest as hex.
+    pub fn hex(&self) -> String {
+        hex(&self.0)
+    }
+}

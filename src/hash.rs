@@ -1,0 +1,58 @@
+//! Small hashing helpers shared by every stage: hex encoding and a canonical byte writer.
+
+use sha2::{Digest, Sha256};
+
+/// Lowercase hex of a byte string.
+pub fn hex(bytes: &[u8]) -> String {
+    use std::fmt::Write;
+    bytes
+        .iter()
+        .fold(String::with_capacity(bytes.len() * 2), |mut s, b| {
+            let _ = write!(s, "{b:02x}");
+            s
+        })
+}
+
+/// A SHA-256 over a canonical little-endian encoding of values, as the determinism contract
+/// prescribes for state, episode and test-set hashes.
+#[derive(Clone, Default)]
+pub struct CanonicalHasher(Sha256);
+
+impl CanonicalHasher {
+    /// A hasher whose input starts with a domain tag, so hashes of different kinds never collide.
+    pub fn new(tag: &str) -> Self {
+        let mut h = CanonicalHasher(Sha256::new());
+        h.bytes(tag.as_bytes());
+        h
+    }
+
+    /// Adds a length-prefixed byte string.
+    pub fn bytes(&mut self, b: &[u8]) -> &mut Self {
+        self.0.update((b.len() as u64).to_le_bytes());
+        self.0.update(b);
+        self
+    }
+
+    /// Adds a `u64`.
+    pub fn u64(&mut self, v: u64) -> &mut Self {
+        self.0.update(v.to_le_bytes());
+        self
+    }
+
+    /// Adds an `f64` by its bit pattern, so `-0.0` and `0.0` differ and NaNs are exact.
+    pub fn f64(&mut self, v: f64) -> &mut Self {
+        self.0.update(v.to_bits().to_le_bytes());
+        self
+    }
+
+    /// Adds a boolean as one byte.
+    pub fn bool(&mut self, v: bool) -> &mut Self {
+        self.0.update([u8::from(v)]);
+        self
+    }
+
+    /// The digest.
+    pub fn finish(self) -> [u8; 32] {
+        self.0.finalize().into()
+    }
+}

@@ -1,0 +1,12 @@
+//! `vsn`: the maze benchmark of "Towards Clear Evaluation of Robotic Visual Semantic
+//! Navigation", made deterministic, replayable and fast.
+//!
+//! The flow runs one way: [`seed`] → [`world`] → [`sim`] → [`env`] → [`agent`] / [`eval`].
+
+pub mod agent;
+pub mod env;
+pub mod eval;
+pub mod hash;
+pub mod seed;
+pub mod sim;
+pub mod world;
