@@ -3,7 +3,9 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use vsn::agent::{Agent, RandomAgent};
 use vsn::env::{MazeConfig, MazeEnv};
+use vsn::render::{RenderSettings, Renderer, default_textures};
 use vsn::seed::SeedTree;
+use vsn::sim::AgentPose;
 use vsn::world::{AGENT_RADIUS, GeodesicField, Scene, TestSet, TestSetName};
 
 fn env_steps(c: &mut Criterion) {
@@ -36,5 +38,21 @@ fn geodesic(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, env_steps, geodesic);
+fn render(c: &mut Criterion) {
+    let set = TestSet::generate(TestSetName::parse("paper-s3").unwrap());
+    let scene = Scene::new(&set.mazes[0].layout, set.mazes[0].box_yaw);
+    let pose = AgentPose {
+        x: 1.5,
+        z: 1.5,
+        dir: -std::f64::consts::FRAC_PI_2,
+    };
+    for (w, h) in [(80, 60), (224, 224)] {
+        let renderer = Renderer::new(&scene, default_textures(), RenderSettings::sized(w, h));
+        c.bench_function(&format!("render_{w}x{h}"), |b| {
+            b.iter(|| renderer.render(&pose))
+        });
+    }
+}
+
+criterion_group!(benches, env_steps, geodesic, render);
 criterion_main!(benches);

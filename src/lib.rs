@@ -7,6 +7,7 @@ pub mod agent;
 pub mod env;
 pub mod eval;
 pub mod hash;
+pub mod render;
 pub mod seed;
 pub mod sim;
 pub mod world;

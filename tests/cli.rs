@@ -215,3 +215,67 @@ fn usage_errors_exit_2() {
     let o = vsn(&["rollout", "--maze", "x", "--actions", "-"], None);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn render_writes_png_and_rejects_bad_sizes() {
+    let dir = std::env::temp_dir().join(format!("vsn-render-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("x.png");
+    let o = vsn(
+        &[
+            "render",
+            "--maze",
+            "2",
+            "--size",
+            "64x48",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(&std::fs::read(&out).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
+    let steps = dir.join("steps");
+    let o = vsn(
+        &[
+            "render",
+            "--maze",
+            "2",
+            "--view",
+            "top",
+            "--actions",
+            "-",
+            "--every-step",
+            steps.to_str().unwrap(),
+        ],
+        Some("2 0 2"),
+    );
+    assert!(o.status.success());
+    assert_eq!(
+        std::fs::read_dir(&steps).unwrap().count(),
+        4,
+        "step 0 plus three steps"
+    );
+    assert_input_error(
+        &["render", "--size", "0x10", "--hash"],
+        None,
+        &["bad image size '0x10'", "WIDTHxHEIGHT"],
+    );
+    assert_input_error(&["render", "--size", "wide", "--hash"], None, &["'wide'"]);
+    assert_input_error(
+        &["render", "--supersample", "9", "--hash"],
+        None,
+        &["1 to 8"],
+    );
+    assert_input_error(
+        &["eval", "--observe", "80by60"],
+        None,
+        &["--observe", "80by60"],
+    );
+    let missing_dir = dir.join("no/such/dir/x.png");
+    assert_input_error(
+        &["render", "--out", missing_dir.to_str().unwrap()],
+        None,
+        &["cannot write", "x.png"],
+    );
+}

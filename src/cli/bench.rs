@@ -8,6 +8,7 @@ use anyhow::Context;
 use serde_json::json;
 use vsn::agent::{Agent, RandomAgent};
 use vsn::env::{Action, MazeConfig, MazeEnv, VecEnv};
+use vsn::render::RenderSettings;
 use vsn::seed::{Draws, SeedTree};
 use vsn::world::TestSetName;
 
@@ -17,6 +18,9 @@ pub struct Args {
     /// Environment steps to time per measurement.
     #[arg(long, default_value_t = 200_000)]
     steps: usize,
+    /// Environment steps with rendering to time per measurement.
+    #[arg(long, default_value_t = 3_000)]
+    render_steps: usize,
     /// Test set whose mazes the environments cycle through.
     #[arg(long, default_value = "paper-s3")]
     testset: String,
@@ -31,12 +35,26 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let single = single_thread(&config, testset, args.steps)?;
     let threads = rayon::current_num_threads();
     let parallel = all_threads(&config, testset, args.steps)?;
+    let observed = |w, h| MazeConfig {
+        observation: Some(RenderSettings::sized(w, h)),
+        ..config.clone()
+    };
+    let r80 = single_thread(&observed(80, 60), testset, args.render_steps)?;
+    let r224 = single_thread(&observed(224, 224), testset, args.render_steps)?;
+    let r80_all = all_threads(&observed(80, 60), testset, args.render_steps)?;
+    let r224_all = all_threads(&observed(224, 224), testset, args.render_steps)?;
     if args.json {
         let doc = json!({
             "testset": testset.name(),
             "steps": args.steps,
             "env_steps_per_s": single,
             "env_steps_per_s_all_threads": parallel,
+            "render_steps": args.render_steps,
+            "render_80x60_steps_per_s": r80,
+            "render_224x224_steps_per_s": r224,
+            "render_80x60_steps_per_s_all_threads": r80_all,
+            "render_224x224_steps_per_s_all_threads": r224_all,
+            "supersample": RenderSettings::default().supersample,
             "threads": threads,
         });
         super::emit(&format!("{doc}\n"))?;
@@ -44,11 +62,23 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let mut out = String::new();
         writeln!(
             out,
-            "environment steps per second ({}, random actions, resets included, no rendering)",
+            "environment steps per second ({}, random actions, resets and episode metrics included)",
             testset.name()
         )?;
-        writeln!(out, "  1 thread        {single:>12.0}")?;
-        writeln!(out, "  {threads} threads{:>6}{parallel:>12.0}", "")?;
+        writeln!(
+            out,
+            "{:<28}{:>14}{:>14}",
+            "",
+            "1 thread",
+            format!("{threads} threads")
+        )?;
+        for (label, one, all) in [
+            ("no rendering", single, parallel),
+            ("rendering 80x60", r80, r80_all),
+            ("rendering 224x224", r224, r224_all),
+        ] {
+            writeln!(out, "{label:<28}{one:>14.0}{all:>14.0}")?;
+        }
         super::emit(&out)?;
     }
     Ok(ExitCode::SUCCESS)

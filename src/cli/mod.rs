@@ -3,6 +3,7 @@
 mod bench;
 mod eval;
 mod progress;
+mod render;
 mod rollout;
 mod task;
 mod testset;
@@ -27,6 +28,8 @@ enum Command {
     Eval(eval::Args),
     /// Play one test maze with given actions; print one JSON line per step.
     Rollout(rollout::Args),
+    /// Write PNGs of the agent's view or the top-down map.
+    Render(render::Args),
     /// Measure environment throughput.
     Bench(bench::Args),
 }
@@ -47,12 +50,28 @@ pub fn is_broken_pipe(err: &anyhow::Error) -> bool {
         .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
 }
 
+/// The text of a file, or of standard input for `-`.
+pub fn read_input(source: &str) -> anyhow::Result<String> {
+    use anyhow::Context;
+    use std::io::Read;
+    if source == "-" {
+        let mut text = String::new();
+        std::io::stdin()
+            .read_to_string(&mut text)
+            .context("reading standard input")?;
+        Ok(text)
+    } else {
+        std::fs::read_to_string(source).with_context(|| format!("reading '{source}'"))
+    }
+}
+
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Testset(args) => testset::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Rollout(args) => rollout::run(args),
+        Command::Render(args) => render::run(args),
         Command::Bench(args) => bench::run(args),
     }
 }

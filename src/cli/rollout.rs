@@ -1,6 +1,5 @@
 //! `vsn rollout`: one test maze played with given actions, one JSON line per step.
 
-use std::io::Read;
 use std::process::ExitCode;
 
 use anyhow::Context;
@@ -29,16 +28,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     TestSet::generate(testset)
         .maze(args.maze)
         .context("--maze")?;
-    let text = if args.actions == "-" {
-        let mut s = String::new();
-        std::io::stdin()
-            .read_to_string(&mut s)
-            .context("reading actions from standard input")?;
-        s
-    } else {
-        std::fs::read_to_string(&args.actions)
-            .with_context(|| format!("reading actions file '{}'", args.actions))?
-    };
+    let text = super::read_input(&args.actions)?;
     let actions =
         parse_actions(&text).with_context(|| format!("actions file '{}'", args.actions))?;
     let mut env = MazeEnv::new(config, testset.stream(args.maze))?;

@@ -2,6 +2,7 @@
 
 use anyhow::Context;
 use vsn::env::{MazeConfig, RewardKind, default_max_steps};
+use vsn::render::{RenderSettings, parse_size};
 use vsn::world::TestSetName;
 
 /// How the maze task is set up; defaults are the paper's main setting.
@@ -22,6 +23,10 @@ pub struct TaskArgs {
     /// Step limit [default: 300 for S3, 600 for S5, rows·cols·24 otherwise].
     #[arg(long)]
     pub max_steps: Option<usize>,
+    /// Render egocentric observations of this size (WIDTHxHEIGHT, e.g. 80x60) at every step;
+    /// their hashes enter the step hashes.
+    #[arg(long)]
+    pub observe: Option<String>,
 }
 
 impl TaskArgs {
@@ -36,6 +41,13 @@ impl TaskArgs {
                 .max_steps
                 .unwrap_or_else(|| default_max_steps(testset.size)),
             reward: RewardKind::parse(&self.reward).context("--reward")?,
+            observation: match &self.observe {
+                Some(size) => {
+                    let (w, h) = parse_size(size).context("--observe")?;
+                    Some(RenderSettings::sized(w, h))
+                }
+                None => None,
+            },
         };
         config.validate().context("task configuration")?;
         Ok((testset, config))

@@ -1,6 +1,7 @@
 //! Configuration of a maze task.
 
 use super::{EnvError, RewardKind};
+use crate::render::RenderSettings;
 
 /// The maze task's parameters; [`MazeConfig::paper`] gives the paper's main setting.
 #[derive(Clone, Debug, PartialEq)]
@@ -15,6 +16,8 @@ pub struct MazeConfig {
     pub max_steps: usize,
     /// The reward function.
     pub reward: RewardKind,
+    /// Egocentric observations rendered at reset and after every step, if set.
+    pub observation: Option<RenderSettings>,
 }
 
 /// The step limit of the paper's configs: 300 for S3, 600 for S5, and the reference's
@@ -36,6 +39,7 @@ impl MazeConfig {
             turn_step: 45.0,
             max_steps: default_max_steps(size),
             reward: RewardKind::Distance,
+            observation: None,
         }
     }
 
@@ -48,6 +52,14 @@ impl MazeConfig {
             if !(value.is_finite() && value > 0.0) {
                 return Err(EnvError::BadParameter { name, value });
             }
+        }
+        if let Some(r) = &self.observation
+            && (r.width == 0 || r.height == 0 || r.supersample == 0)
+        {
+            return Err(EnvError::BadParameter {
+                name: "observation size",
+                value: 0.0,
+            });
         }
         if self.max_steps == 0 {
             return Err(EnvError::BadParameter {

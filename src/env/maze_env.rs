@@ -2,6 +2,7 @@
 //! with the reference's dynamics, termination and rewards.
 
 use super::{Action, EnvError, MazeConfig, RewardKind};
+use crate::render::{Image, Renderer, default_textures};
 use crate::sim::{AgentPose, CollisionWorld, reference_distance};
 use crate::world::{AGENT_RADIUS, GeodesicField, MazeSpec, MazeStream, Scene};
 
@@ -22,6 +23,8 @@ pub struct StepOutcome {
     pub success: bool,
     /// The geometric success: the agent is within the success distance of the box.
     pub reached: bool,
+    /// SHA-256 of the observation rendered after the step, when observations are on.
+    pub observation_hash: Option<[u8; 32]>,
 }
 
 /// Per-episode results and metrics.
@@ -58,6 +61,8 @@ struct Episode {
     scene: Scene,
     collision: CollisionWorld,
     geodesic: Option<GeodesicField>,
+    renderer: Option<Renderer>,
+    observation: Option<Image>,
     pose: AgentPose,
     step: usize,
     prev_measure: f64,
@@ -94,11 +99,17 @@ impl MazeEnv {
             z: scene.start[1],
             dir: 0.0,
         };
+        let renderer = self
+            .config
+            .observation
+            .map(|settings| Renderer::new(&scene, default_textures(), settings));
         let mut ep = Episode {
             spec,
             scene,
             collision,
             geodesic,
+            renderer,
+            observation: None,
             pose,
             step: 0,
             prev_measure: 0.0,
@@ -112,10 +123,12 @@ impl MazeEnv {
                 done: false,
                 success: false,
                 reached: false,
+                observation_hash: None,
             },
         };
         ep.prev_measure = ep.measure(self.config.reward);
         ep.last.reached = ep.near(&self.config);
+        ep.last.observation_hash = ep.observe();
         let first = ep.last;
         self.episode = Some(ep);
         first
@@ -160,6 +173,7 @@ impl MazeEnv {
             done,
             success: done && ep.step < config.max_steps,
             reached: near,
+            observation_hash: ep.observe(),
         };
         Some(ep.last)
     }
@@ -172,6 +186,11 @@ impl MazeEnv {
     /// The scene of the episode in progress.
     pub fn scene(&self) -> Option<&Scene> {
         self.episode.as_ref().map(|ep| &ep.scene)
+    }
+
+    /// The latest observation (rendered at reset and after every step when the config asks).
+    pub fn observation(&self) -> Option<&Image> {
+        self.episode.as_ref().and_then(|ep| ep.observation.as_ref())
     }
 
     /// The latest outcome of the episode in progress.
@@ -209,6 +228,14 @@ impl MazeEnv {
 }
 
 impl Episode {
+    /// Renders the current view, if observations are on; returns its hash.
+    fn observe(&mut self) -> Option<[u8; 32]> {
+        let image = self.renderer.as_ref()?.render(&self.pose);
+        let hash = image.sha256();
+        self.observation = Some(image);
+        Some(hash)
+    }
+
     /// The distance the reward's shaping term measures.
     fn measure(&self, kind: RewardKind) -> f64 {
         let goal = self.scene.goal;

@@ -139,7 +139,7 @@ pub fn run_episode(
 }
 
 /// The chained state hash of an episode: each step hashes the previous digest with the step's
-/// index, action, pose bits, reward bits and flags.
+/// index, action, pose bits, reward bits, flags and observation hash (empty when off).
 #[derive(Clone, Default)]
 pub struct StepChain([u8; 32]);
 
@@ -156,7 +156,8 @@ impl StepChain {
             .f64(s.reward)
             .bool(s.done)
             .bool(s.success)
-            .bool(s.reached);
+            .bool(s.reached)
+            .bytes(s.observation_hash.as_ref().map_or(&[][..], |h| &h[..]));
         self.0 = h.finish();
     }
 

@@ -1,0 +1,132 @@
+//! `vsn render`: PNGs of the agent's view or the top-down map, after optional actions.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use vsn::env::{MazeEnv, parse_actions};
+use vsn::render::{RenderSettings, Renderer, default_textures, parse_size, render_top_down};
+use vsn::sim::AgentPose;
+use vsn::world::TestSet;
+
+use super::task::TaskArgs;
+
+/// Which picture to draw.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum View {
+    /// The agent's egocentric RGB camera.
+    Ego,
+    /// The map from above, with the trajectory.
+    Top,
+}
+
+/// Arguments of `vsn render`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    task: TaskArgs,
+    /// Index of the test maze.
+    #[arg(long, default_value_t = 0)]
+    maze: usize,
+    /// Actions to play first (file of ids, `-` for stdin); the picture shows the final state.
+    #[arg(long)]
+    actions: Option<String>,
+    /// Put the agent at X,Z facing DIR radians instead (after any actions), e.g. for figures.
+    #[arg(long, value_name = "X,Z,DIR")]
+    pose: Option<String>,
+    /// ego: the agent's camera; top: the map.
+    #[arg(long, value_enum, default_value = "ego")]
+    view: View,
+    /// Image size WIDTHxHEIGHT for the ego view [default: 80x60, the reference's observation].
+    #[arg(long, default_value = "80x60")]
+    size: String,
+    /// Samples per pixel along each axis.
+    #[arg(long, default_value_t = RenderSettings::default().supersample)]
+    supersample: usize,
+    /// Pixels per metre of the top view.
+    #[arg(long, default_value_t = 40.0)]
+    scale: f64,
+    /// Output PNG.
+    #[arg(long, required_unless_present_any = ["every_step", "hash"])]
+    out: Option<PathBuf>,
+    /// Print the SHA-256 of the final picture's pixels (as step hashes use it).
+    #[arg(long)]
+    hash: bool,
+    /// Write one PNG per step (step_0000.png, ...) into this folder instead.
+    #[arg(long)]
+    every_step: Option<PathBuf>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let (testset, config) = args.task.resolve()?;
+    TestSet::generate(testset)
+        .maze(args.maze)
+        .context("--maze")?;
+    let (width, height) = parse_size(&args.size).context("--size")?;
+    if !(1..=8).contains(&args.supersample) {
+        anyhow::bail!(
+            "--supersample: {} is out of range (accepted: 1 to 8)",
+            args.supersample
+        );
+    }
+    if !(args.scale.is_finite() && args.scale > 0.0 && args.scale <= 400.0) {
+        anyhow::bail!(
+            "--scale: {} is out of range (accepted: more than 0, at most 400 pixels per metre)",
+            args.scale
+        );
+    }
+    let actions = match &args.actions {
+        Some(source) => parse_actions(&super::read_input(source)?)
+            .with_context(|| format!("actions file '{source}'"))?,
+        None => Vec::new(),
+    };
+    let mut env = MazeEnv::new(config, testset.stream(args.maze))?;
+    let mut poses: Vec<AgentPose> = vec![env.reset().pose];
+    for &action in &actions {
+        match env.step(action) {
+            Some(outcome) => poses.push(outcome.pose),
+            None => break,
+        }
+    }
+    if let Some(text) = &args.pose {
+        poses.push(parse_pose(text).with_context(|| format!("--pose '{text}'"))?);
+    }
+    let scene = env.scene().context("no episode")?.clone();
+    let settings = RenderSettings {
+        supersample: args.supersample,
+        ..RenderSettings::sized(width, height)
+    };
+    let renderer = Renderer::new(&scene, default_textures(), settings);
+    let draw = |upto: usize| match args.view {
+        View::Ego => renderer.render(&poses[upto]),
+        View::Top => render_top_down(&scene, &poses[..=upto], args.scale),
+    };
+    if let Some(dir) = &args.every_step {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating '{}'", dir.display()))?;
+        for i in 0..poses.len() {
+            draw(i).write_png(&dir.join(format!("step_{i:04}.png")))?;
+        }
+    }
+    if args.out.is_some() || args.hash {
+        let image = draw(poses.len() - 1);
+        if let Some(out) = &args.out {
+            image.write_png(out)?;
+        }
+        if args.hash {
+            super::emit(&format!("{}\n", vsn::hash::hex(&image.sha256())))?;
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn parse_pose(text: &str) -> anyhow::Result<AgentPose> {
+    let parts: Vec<f64> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f64>().ok().filter(|v| v.is_finite()))
+        .collect::<Option<_>>()
+        .context("expected three finite numbers X,Z,DIR (metres, metres, radians)")?;
+    match parts[..] {
+        [x, z, dir] => Ok(AgentPose { x, z, dir }),
+        _ => anyhow::bail!("expected three finite numbers X,Z,DIR (metres, metres, radians)"),
+    }
+}
