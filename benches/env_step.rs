@@ -29,28 +29,18 @@ fn env_steps(c: &mut Criterion) {
 fn geodesic(c: &mut Criterion) {
     let set = TestSet::generate(TestSetName::parse("paper-s5").unwrap());
     let scene = Scene::new(&set.mazes[0].layout, set.mazes[0].box_yaw);
-    c.bench_function("geodesic_field_build_s5", |b| {
-        b.iter(|| GeodesicField::new(&scene, AGENT_RADIUS))
-    });
+    c.bench_function("geodesic_field_build_s5", |b| b.iter(|| GeodesicField::new(&scene, AGENT_RADIUS)));
     let field = GeodesicField::new(&scene, AGENT_RADIUS);
-    c.bench_function("geodesic_query_s5", |b| {
-        b.iter(|| field.distance(scene.start))
-    });
+    c.bench_function("geodesic_query_s5", |b| b.iter(|| field.distance(scene.start)));
 }
 
 fn render(c: &mut Criterion) {
     let set = TestSet::generate(TestSetName::parse("paper-s3").unwrap());
     let scene = Scene::new(&set.mazes[0].layout, set.mazes[0].box_yaw);
-    let pose = AgentPose {
-        x: 1.5,
-        z: 1.5,
-        dir: -std::f64::consts::FRAC_PI_2,
-    };
+    let pose = AgentPose { x: 1.5, z: 1.5, dir: -std::f64::consts::FRAC_PI_2 };
     for (w, h) in [(80, 60), (224, 224)] {
         let renderer = Renderer::new(&scene, default_textures(), RenderSettings::sized(w, h));
-        c.bench_function(&format!("render_{w}x{h}"), |b| {
-            b.iter(|| renderer.render(&pose))
-        });
+        c.bench_function(&format!("render_{w}x{h}"), |b| b.iter(|| renderer.render(&pose)));
     }
 }
 

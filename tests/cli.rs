@@ -12,12 +12,7 @@ fn vsn(args: &[&str], stdin: Option<&str>) -> Output {
         .spawn()
         .expect("vsn runs");
     if let Some(text) = stdin {
-        child
-            .stdin
-            .take()
-            .unwrap()
-            .write_all(text.as_bytes())
-            .unwrap();
+        child.stdin.take().unwrap().write_all(text.as_bytes()).unwrap();
     }
     drop(child.stdin.take());
     child.wait_with_output().unwrap()
@@ -33,11 +28,7 @@ fn assert_input_error(args: &[&str], stdin: Option<&str>, needles: &[&str]) {
     let err = String::from_utf8(o.stderr.clone()).unwrap();
     assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
     assert!(!err.contains("panicked"), "{args:?}: {err}");
-    assert_eq!(
-        err.trim_end().lines().count(),
-        1,
-        "{args:?}: one line, got {err}"
-    );
+    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: one line, got {err}");
     for n in needles {
         assert!(err.contains(n), "{args:?}: '{n}' not in {err}");
     }
@@ -51,11 +42,7 @@ fn testset_json_lists_100_mazes_with_a_stable_fingerprint() {
     assert_eq!(doc["testset"], "paper-s3");
     let mazes = doc["mazes"].as_array().unwrap();
     assert_eq!(mazes.len(), 100);
-    assert_eq!(
-        mazes[0]["edges"].as_array().unwrap().len(),
-        8,
-        "a 3×3 spanning tree has 8 edges"
-    );
+    assert_eq!(mazes[0]["edges"].as_array().unwrap().len(), 8, "a 3×3 spanning tree has 8 edges");
     let b = vsn(&["testset", "paper-s3", "--json"], None);
     assert_eq!(stdout(&a), stdout(&b));
     let table = stdout(&vsn(&["testset", "paper-s3"], None));
@@ -64,70 +51,31 @@ fn testset_json_lists_100_mazes_with_a_stable_fingerprint() {
 
 #[test]
 fn eval_json_has_the_paper_metrics() {
-    let o = vsn(
-        &[
-            "eval",
-            "--testset",
-            "paper-s3",
-            "--agent",
-            "random",
-            "--json",
-        ],
-        None,
-    );
+    let o = vsn(&["eval", "--testset", "paper-s3", "--agent", "random", "--json"], None);
     assert!(o.status.success());
     let doc: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(doc["episodes"], 100);
     for key in ["success", "spe", "reward", "spl", "dtg"] {
-        assert!(
-            doc[key]["mean"].is_number() && doc[key]["std"].is_number(),
-            "{key}"
-        );
+        assert!(doc[key]["mean"].is_number() && doc[key]["std"].is_number(), "{key}");
     }
     let sr = doc["success"]["mean"].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&sr));
-    let threads1 = vsn(
-        &["eval", "--testset", "paper-s3", "--json", "--threads", "1"],
-        None,
-    );
-    assert_eq!(
-        stdout(&o),
-        stdout(&threads1),
-        "thread count changes nothing"
-    );
+    let threads1 = vsn(&["eval", "--testset", "paper-s3", "--json", "--threads", "1"], None);
+    assert_eq!(stdout(&o), stdout(&threads1), "thread count changes nothing");
 }
 
 #[test]
 fn rollout_prints_one_line_per_step_from_stdin() {
-    let o = vsn(
-        &[
-            "rollout",
-            "--testset",
-            "paper-s3",
-            "--maze",
-            "3",
-            "--actions",
-            "-",
-        ],
-        Some("2, 2 0\n2"),
-    );
+    let o = vsn(&["rollout", "--testset", "paper-s3", "--maze", "3", "--actions", "-"], Some("2, 2 0\n2"));
     assert!(o.status.success());
-    let lines: Vec<serde_json::Value> = stdout(&o)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let lines: Vec<serde_json::Value> = stdout(&o).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert_eq!(lines.len(), 5);
     assert_eq!(lines[0]["step"], 0);
     assert!(lines[0]["action"].is_null() && lines[0]["reward"].is_null());
-    assert_eq!(
-        (lines[0]["x"].as_f64(), lines[0]["z"].as_f64()),
-        (Some(1.5), Some(1.5))
-    );
+    assert_eq!((lines[0]["x"].as_f64(), lines[0]["z"].as_f64()), (Some(1.5), Some(1.5)));
     assert_eq!(lines[1]["x"].as_f64(), Some(2.2));
     assert_eq!(lines[3]["dir"].as_f64(), Some(std::f64::consts::FRAC_PI_4));
-    for key in [
-        "step", "action", "x", "z", "dir", "reward", "done", "success",
-    ] {
+    for key in ["step", "action", "x", "z", "dir", "reward", "done", "success"] {
         assert!(lines[4].get(key).is_some(), "{key}");
     }
 }
@@ -135,34 +83,14 @@ fn rollout_prints_one_line_per_step_from_stdin() {
 #[test]
 fn bad_names_and_values_are_one_line_errors() {
     assert_input_error(&["testset", "paper-s7x"], None, &["paper-s7x", "accepted"]);
-    assert_input_error(
-        &["testset", "habitat-s3"],
-        None,
-        &["habitat-s3", "paper or vsn"],
-    );
+    assert_input_error(&["testset", "habitat-s3"], None, &["habitat-s3", "paper or vsn"]);
     assert_input_error(&["testset", "paper-s1"], None, &["size 1", "2 to 16"]);
-    assert_input_error(
-        &["testset", "paper-s99999999999999999999999"],
-        None,
-        &["accepted"],
-    );
-    assert_input_error(
-        &["eval", "--agent", "ppo"],
-        None,
-        &["unknown agent 'ppo'", "random"],
-    );
-    assert_input_error(
-        &["eval", "--reward", "dense"],
-        None,
-        &["unknown reward 'dense'", "geodesic"],
-    );
+    assert_input_error(&["testset", "paper-s99999999999999999999999"], None, &["accepted"]);
+    assert_input_error(&["eval", "--agent", "ppo"], None, &["unknown agent 'ppo'", "random"]);
+    assert_input_error(&["eval", "--reward", "dense"], None, &["unknown reward 'dense'", "geodesic"]);
     assert_input_error(&["eval", "--forward-step=-1"], None, &["forward step"]);
     assert_input_error(&["eval", "--max-steps", "0"], None, &["max steps"]);
-    assert_input_error(
-        &["rollout", "--maze", "100", "--actions", "-"],
-        Some(""),
-        &["maze 100", "0 to 99"],
-    );
+    assert_input_error(&["rollout", "--maze", "100", "--actions", "-"], Some(""), &["maze 100", "0 to 99"]);
 }
 
 #[test]
@@ -177,32 +105,12 @@ fn malformed_action_files_are_one_line_errors() {
         None,
         &["bad.txt", "'3' at item 4", "move_forward"],
     );
-    assert_input_error(
-        &["rollout", "--maze", "0", "--actions", "-"],
-        Some("2 left"),
-        &["'left' at item 2"],
-    );
+    assert_input_error(&["rollout", "--maze", "0", "--actions", "-"], Some("2 left"), &["'left' at item 2"]);
     let missing = dir.join("missing.txt");
-    assert_input_error(
-        &[
-            "rollout",
-            "--maze",
-            "0",
-            "--actions",
-            missing.to_str().unwrap(),
-        ],
-        None,
-        &["missing.txt"],
-    );
+    assert_input_error(&["rollout", "--maze", "0", "--actions", missing.to_str().unwrap()], None, &["missing.txt"]);
     std::fs::write(dir.join("bin.txt"), [0xff, 0xfe, 0x00]).unwrap();
     assert_input_error(
-        &[
-            "rollout",
-            "--maze",
-            "0",
-            "--actions",
-            dir.join("bin.txt").to_str().unwrap(),
-        ],
+        &["rollout", "--maze", "0", "--actions", dir.join("bin.txt").to_str().unwrap()],
         None,
         &["bin.txt"],
     );
@@ -221,61 +129,20 @@ fn render_writes_png_and_rejects_bad_sizes() {
     let dir = std::env::temp_dir().join(format!("vsn-render-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let out = dir.join("x.png");
-    let o = vsn(
-        &[
-            "render",
-            "--maze",
-            "2",
-            "--size",
-            "64x48",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        None,
-    );
+    let o = vsn(&["render", "--maze", "2", "--size", "64x48", "--out", out.to_str().unwrap()], None);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(&std::fs::read(&out).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
     let steps = dir.join("steps");
     let o = vsn(
-        &[
-            "render",
-            "--maze",
-            "2",
-            "--view",
-            "top",
-            "--actions",
-            "-",
-            "--every-step",
-            steps.to_str().unwrap(),
-        ],
+        &["render", "--maze", "2", "--view", "top", "--actions", "-", "--every-step", steps.to_str().unwrap()],
         Some("2 0 2"),
     );
     assert!(o.status.success());
-    assert_eq!(
-        std::fs::read_dir(&steps).unwrap().count(),
-        4,
-        "step 0 plus three steps"
-    );
-    assert_input_error(
-        &["render", "--size", "0x10", "--hash"],
-        None,
-        &["bad image size '0x10'", "WIDTHxHEIGHT"],
-    );
+    assert_eq!(std::fs::read_dir(&steps).unwrap().count(), 4, "step 0 plus three steps");
+    assert_input_error(&["render", "--size", "0x10", "--hash"], None, &["bad image size '0x10'", "WIDTHxHEIGHT"]);
     assert_input_error(&["render", "--size", "wide", "--hash"], None, &["'wide'"]);
-    assert_input_error(
-        &["render", "--supersample", "9", "--hash"],
-        None,
-        &["1 to 8"],
-    );
-    assert_input_error(
-        &["eval", "--observe", "80by60"],
-        None,
-        &["--observe", "80by60"],
-    );
+    assert_input_error(&["render", "--supersample", "9", "--hash"], None, &["1 to 8"]);
+    assert_input_error(&["eval", "--observe", "80by60"], None, &["--observe", "80by60"]);
     let missing_dir = dir.join("no/such/dir/x.png");
-    assert_input_error(
-        &["render", "--out", missing_dir.to_str().unwrap()],
-        None,
-        &["cannot write", "x.png"],
-    );
+    assert_input_error(&["render", "--out", missing_dir.to_str().unwrap()], None, &["cannot write", "x.png"]);
 }

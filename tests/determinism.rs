@@ -10,17 +10,11 @@ fn eval_with_threads(testset: &str, seed: u64, threads: usize, reward: RewardKin
     let testset = TestSetName::parse(testset).unwrap();
     let spec = EvalSpec {
         testset,
-        config: MazeConfig {
-            reward,
-            ..MazeConfig::paper(testset.size)
-        },
+        config: MazeConfig { reward, ..MazeConfig::paper(testset.size) },
         agent: AgentKind::Random,
         seed,
     };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| evaluate(&spec, &|| {})).unwrap()
 }
 
@@ -35,19 +29,12 @@ fn same_seed_gives_identical_evaluations() {
     assert_eq!(hashes(&a), hashes(&b));
     assert_eq!(a.summary, b.summary);
     let c = eval_with_threads("paper-s3", 8, 2, RewardKind::Distance);
-    assert_ne!(
-        hashes(&a),
-        hashes(&c),
-        "another root seed gives other episodes"
-    );
+    assert_ne!(hashes(&a), hashes(&c), "another root seed gives other episodes");
 }
 
 #[test]
 fn thread_count_does_not_change_evaluations() {
-    for (testset, reward) in [
-        ("paper-s3", RewardKind::Distance),
-        ("vsn-s5", RewardKind::Geodesic),
-    ] {
+    for (testset, reward) in [("paper-s3", RewardKind::Distance), ("vsn-s5", RewardKind::Geodesic)] {
         let one = eval_with_threads(testset, 3, 1, reward);
         let four = eval_with_threads(testset, 3, 4, reward);
         assert_eq!(hashes(&one), hashes(&four), "{testset}");
@@ -57,27 +44,17 @@ fn thread_count_does_not_change_evaluations() {
 
 fn run_vec(threads: usize) -> Vec<String> {
     let testset = TestSetName::parse("paper-s3").unwrap();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
-        let envs = (0..6)
-            .map(|i| MazeEnv::new(MazeConfig::paper(3), testset.stream(i)).unwrap())
-            .collect();
+        let envs = (0..6).map(|i| MazeEnv::new(MazeConfig::paper(3), testset.stream(i)).unwrap()).collect();
         let (mut runner, first) = VecEnv::new(envs);
         let mut log: Vec<String> = first.iter().map(|s| format!("{s:?}")).collect();
         let mut rng = SeedTree::new(1).child("actions").stream();
         for _ in 0..700 {
-            let actions: Vec<Action> = (0..runner.len())
-                .map(|_| Action::ALL[rng.randint(3) as usize])
-                .collect();
+            let actions: Vec<Action> = (0..runner.len()).map(|_| Action::ALL[rng.randint(3) as usize]).collect();
             log.extend(runner.step(&actions).iter().map(|s| format!("{s:?}")));
         }
-        assert!(
-            log.iter().any(|l| l.contains("finished: Some")),
-            "episodes ended and were reset"
-        );
+        assert!(log.iter().any(|l| l.contains("finished: Some")), "episodes ended and were reset");
         log
     })
 }
@@ -97,29 +74,14 @@ fn seed_tree_paths_are_stable_and_distinct() {
         "825cd619f2b2fd7c7b7208b19e5798e2e2352d2fe489d0644a2ddb522cd52f67"
     );
     assert_eq!(t.child("agent").index(3).path(), "/agent/3");
-    assert_ne!(
-        t.child("agent").index(3).seed_bytes(),
-        t.child("agent").index(4).seed_bytes()
-    );
-    assert_ne!(
-        t.child("agent").seed_bytes(),
-        SeedTree::new(8).child("agent").seed_bytes()
-    );
-    assert_eq!(
-        SeedTree::new(0).seed_hex(),
-        "18d31002f95e098febc3c2034c0636de6bec4f1cce0894591736caf1f56d0112"
-    );
+    assert_ne!(t.child("agent").index(3).seed_bytes(), t.child("agent").index(4).seed_bytes());
+    assert_ne!(t.child("agent").seed_bytes(), SeedTree::new(8).child("agent").seed_bytes());
+    assert_eq!(SeedTree::new(0).seed_hex(), "18d31002f95e098febc3c2034c0636de6bec4f1cce0894591736caf1f56d0112");
 }
 
 #[test]
 fn vsn_test_sets_are_reproducible_and_differ_from_paper() {
     let vsn = TestSet::generate(TestSetName::parse("vsn-s3").unwrap());
-    assert_eq!(
-        vsn.fingerprint(),
-        TestSet::generate(TestSetName::parse("vsn-s3").unwrap()).fingerprint()
-    );
-    assert_ne!(
-        vsn.fingerprint(),
-        TestSet::generate(TestSetName::parse("paper-s3").unwrap()).fingerprint()
-    );
+    assert_eq!(vsn.fingerprint(), TestSet::generate(TestSetName::parse("vsn-s3").unwrap()).fingerprint());
+    assert_ne!(vsn.fingerprint(), TestSet::generate(TestSetName::parse("paper-s3").unwrap()).fingerprint());
 }

@@ -9,20 +9,13 @@ use vsn::sim::reference_distance;
 use vsn::world::{MazeStream, Profile, TestSet, TestSetName};
 
 fn fixture() -> Value {
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/fixtures/reference_vectors.json"
-    ))
-    .expect("fixtures/reference_vectors.json is committed");
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/reference_vectors.json"))
+        .expect("fixtures/reference_vectors.json is committed");
     serde_json::from_str(&text).expect("fixture parses")
 }
 
 fn u64s(v: &Value) -> Vec<u64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_u64().unwrap())
-        .collect()
+    v.as_array().unwrap().iter().map(|x| x.as_u64().unwrap()).collect()
 }
 
 #[test]
@@ -45,24 +38,13 @@ fn gym_seeding_and_numpy_draws_match_numpy() {
             assert_eq!(got, u64s(&pair[1]), "randint(0, {n}) of seed {seed_big}");
         }
         let got: Vec<u64> = (0..5).map(|_| r.random_sample().to_bits()).collect();
-        assert_eq!(
-            got,
-            u64s(&rec["random_sample_bits"]),
-            "random_sample of seed {seed_big}"
-        );
+        assert_eq!(got, u64s(&rec["random_sample_bits"]), "random_sample of seed {seed_big}");
         for triple in rec["uniform_bits"].as_array().unwrap() {
             let (lo, hi) = (triple[0].as_f64().unwrap(), triple[1].as_f64().unwrap());
             let got: Vec<u64> = (0..3).map(|_| r.uniform(lo, hi).to_bits()).collect();
-            assert_eq!(
-                got,
-                u64s(&triple[2]),
-                "uniform({lo}, {hi}) of seed {seed_big}"
-            );
+            assert_eq!(got, u64s(&triple[2]), "uniform({lo}, {hi}) of seed {seed_big}");
         }
-        let got: Vec<u64> = [4, 3, 2, 1, 9]
-            .iter()
-            .map(|&n| u64::from(r.randint(n)))
-            .collect();
+        let got: Vec<u64> = [4, 3, 2, 1, 9].iter().map(|&n| u64::from(r.randint(n))).collect();
         assert_eq!(got, u64s(&rec["choice"]), "choice of seed {seed_big}");
     }
 }
@@ -82,11 +64,7 @@ fn check_testset(name: &str, key: &str) {
             .map(|(a, b)| serde_json::json!([[a.row, a.col], [b.row, b.col]]))
             .collect();
         assert_eq!(Value::Array(edges), rec["edges"], "{name} maze {i} edges");
-        assert_eq!(
-            maze.box_yaw.to_bits(),
-            rec["box_yaw_bits"].as_u64().unwrap(),
-            "{name} maze {i} box yaw"
-        );
+        assert_eq!(maze.box_yaw.to_bits(), rec["box_yaw_bits"].as_u64().unwrap(), "{name} maze {i} box yaw");
     }
 }
 
@@ -109,12 +87,7 @@ fn paper_s3_has_the_reference_layout_statistics() {
     distinct.sort();
     distinct.dedup();
     assert_eq!(distinct.len(), 14);
-    let count = |k| {
-        set.mazes
-            .iter()
-            .filter(|m| m.layout.solution_rooms() == k)
-            .count()
-    };
+    let count = |k| set.mazes.iter().filter(|m| m.layout.solution_rooms() == k).count();
     assert_eq!((count(5), count(7), count(9)), (63, 30, 7));
 }
 
@@ -122,10 +95,7 @@ fn paper_s3_has_the_reference_layout_statistics() {
 fn rollouts_match_the_reference_poses_rewards_and_termination() {
     let fx = fixture();
     let rollouts = fx["rollouts"].as_array().unwrap();
-    assert!(
-        rollouts.iter().any(|r| r["near"].as_bool().unwrap()),
-        "fixture includes successful episodes"
-    );
+    assert!(rollouts.iter().any(|r| r["near"].as_bool().unwrap()), "fixture includes successful episodes");
     for (k, r) in rollouts.iter().enumerate() {
         let size = r["size"].as_u64().unwrap() as usize;
         let maze = r["maze"].as_u64().unwrap();
@@ -137,27 +107,13 @@ fn rollouts_match_the_reference_poses_rewards_and_termination() {
         let mut env = MazeEnv::new(config, MazeStream::paper(size, size, maze)).unwrap();
         env.reset();
         let steps = r["steps"].as_array().unwrap();
-        let actions = r["actions"]
-            .as_str()
-            .unwrap()
-            .bytes()
-            .map(|b| Action::from_id(b - b'0').unwrap());
+        let actions = r["actions"].as_str().unwrap().bytes().map(|b| Action::from_id(b - b'0').unwrap());
         let mut last = None;
         for (t, (action, expected)) in actions.zip(steps).enumerate() {
-            let got = env
-                .step(action)
-                .unwrap_or_else(|| panic!("rollout {k}: episode ended early at {t}"));
-            let want: Vec<f64> = expected
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|v| v.as_f64().unwrap())
-                .collect();
+            let got = env.step(action).unwrap_or_else(|| panic!("rollout {k}: episode ended early at {t}"));
+            let want: Vec<f64> = expected.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
             let have = [got.pose.x, got.pose.z, got.pose.dir, got.reward];
-            for (field, (h, w)) in ["x", "z", "dir", "reward"]
-                .iter()
-                .zip(have.iter().zip(&want))
-            {
+            for (field, (h, w)) in ["x", "z", "dir", "reward"].iter().zip(have.iter().zip(&want)) {
                 assert_eq!(
                     h.to_bits(),
                     w.to_bits(),
@@ -169,16 +125,8 @@ fn rollouts_match_the_reference_poses_rewards_and_termination() {
         }
         let last = last.unwrap();
         assert!(last.done, "rollout {k}: done at the reference's last step");
-        assert_eq!(
-            last.step as u64,
-            r["done_step"].as_u64().unwrap(),
-            "rollout {k}: termination step"
-        );
-        assert_eq!(
-            last.reached,
-            r["near"].as_bool().unwrap(),
-            "rollout {k}: reached"
-        );
+        assert_eq!(last.step as u64, r["done_step"].as_u64().unwrap(), "rollout {k}: termination step");
+        assert_eq!(last.reached, r["near"].as_bool().unwrap(), "rollout {k}: reached");
     }
 }
 
@@ -195,21 +143,12 @@ fn correctly_rounded_trigonometry_matches_glibc_on_reachable_headings() {
 fn reference_distance_matches_numpy_norm() {
     for row in fixture()["norm"].as_array().unwrap() {
         let [dx, dz, n] = [0, 1, 2].map(|i| row[i].as_f64().unwrap());
-        assert_eq!(
-            reference_distance(dx, dz).to_bits(),
-            n.to_bits(),
-            "norm({dx}, 0, {dz})"
-        );
+        assert_eq!(reference_distance(dx, dz).to_bits(), n.to_bits(), "norm({dx}, 0, {dz})");
     }
 }
 
 #[test]
 fn profiles_parse_by_name() {
     assert_eq!(Profile::parse("paper").unwrap(), Profile::Paper);
-    assert!(
-        Profile::parse("gym")
-            .unwrap_err()
-            .to_string()
-            .contains("accepted: paper, vsn")
-    );
+    assert!(Profile::parse("gym").unwrap_err().to_string().contains("accepted: paper, vsn"));
 }

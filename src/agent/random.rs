@@ -12,9 +12,7 @@ pub struct RandomAgent {
 impl RandomAgent {
     /// An agent drawing from the stream of `seeds`.
     pub fn new(seeds: &SeedTree) -> Self {
-        RandomAgent {
-            rng: seeds.stream(),
-        }
+        RandomAgent { rng: seeds.stream() }
     }
 }
 

@@ -8,6 +8,7 @@ use anyhow::Context;
 use serde_json::json;
 use vsn::agent::{Agent, RandomAgent};
 use vsn::env::{Action, MazeConfig, MazeEnv, VecEnv};
+use vsn::record::{RunConfig, episode_file, read_steps, record, simulate_episode};
 use vsn::render::RenderSettings;
 use vsn::seed::{Draws, SeedTree};
 use vsn::world::TestSetName;
@@ -21,6 +22,9 @@ pub struct Args {
     /// Environment steps with rendering to time per measurement.
     #[arg(long, default_value_t = 3_000)]
     render_steps: usize,
+    /// Episodes per recording-overhead measurement.
+    #[arg(long, default_value_t = 4)]
+    record_episodes: usize,
     /// Test set whose mazes the environments cycle through.
     #[arg(long, default_value = "paper-s3")]
     testset: String,
@@ -35,14 +39,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let single = single_thread(&config, testset, args.steps)?;
     let threads = rayon::current_num_threads();
     let parallel = all_threads(&config, testset, args.steps)?;
-    let observed = |w, h| MazeConfig {
-        observation: Some(RenderSettings::sized(w, h)),
-        ..config.clone()
-    };
+    let observed = |w, h| MazeConfig { observation: Some(RenderSettings::sized(w, h)), ..config.clone() };
     let r80 = single_thread(&observed(80, 60), testset, args.render_steps)?;
     let r224 = single_thread(&observed(224, 224), testset, args.render_steps)?;
     let r80_all = all_threads(&observed(80, 60), testset, args.render_steps)?;
     let r224_all = all_threads(&observed(224, 224), testset, args.render_steps)?;
+    let recording = recording_overhead(testset, args.record_episodes)?;
     if args.json {
         let doc = json!({
             "testset": testset.name(),
@@ -55,6 +57,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "render_80x60_steps_per_s_all_threads": r80_all,
             "render_224x224_steps_per_s_all_threads": r224_all,
             "supersample": RenderSettings::default().supersample,
+            "record_episodes": args.record_episodes,
+            "simulate_no_observe_steps_per_s": recording[0],
+            "record_no_observe_steps_per_s": recording[1],
+            "simulate_80x60_steps_per_s": recording[2],
+            "record_80x60_steps_per_s": recording[3],
+            "record_80x60_images_steps_per_s": recording[4],
             "threads": threads,
         });
         super::emit(&format!("{doc}\n"))?;
@@ -65,19 +73,23 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "environment steps per second ({}, random actions, resets and episode metrics included)",
             testset.name()
         )?;
-        writeln!(
-            out,
-            "{:<28}{:>14}{:>14}",
-            "",
-            "1 thread",
-            format!("{threads} threads")
-        )?;
+        writeln!(out, "{:<28}{:>14}{:>14}", "", "1 thread", format!("{threads} threads"))?;
         for (label, one, all) in [
             ("no rendering", single, parallel),
             ("rendering 80x60", r80, r80_all),
             ("rendering 224x224", r224, r224_all),
         ] {
             writeln!(out, "{label:<28}{one:>14.0}{all:>14.0}")?;
+        }
+        writeln!(out, "recording ({} episodes, all threads), steps per second", args.record_episodes)?;
+        for (label, v) in [
+            ("simulate, no observations", recording[0]),
+            ("record, no observations", recording[1]),
+            ("simulate, 80x60 observations", recording[2]),
+            ("record, 80x60 observations", recording[3]),
+            ("record, 80x60 with images", recording[4]),
+        ] {
+            writeln!(out, "{label:<32}{v:>14.0}")?;
         }
         super::emit(&out)?;
     }
@@ -107,18 +119,60 @@ fn single_thread(config: &MazeConfig, testset: TestSetName, steps: usize) -> any
 /// 64 envs per thread in a [`VecEnv`], stepped in lockstep.
 fn all_threads(config: &MazeConfig, testset: TestSetName, steps: usize) -> anyhow::Result<f64> {
     let n = 64 * rayon::current_num_threads();
-    let envs = (0..n)
-        .map(|i| MazeEnv::new(config.clone(), testset.stream(i)))
-        .collect::<Result<Vec<_>, _>>()?;
+    let envs = (0..n).map(|i| MazeEnv::new(config.clone(), testset.stream(i))).collect::<Result<Vec<_>, _>>()?;
     let mut rng = SeedTree::new(0).child("bench-vec").stream();
     let start = Instant::now();
     let (mut runner, _) = VecEnv::new(envs);
     let rounds = steps.div_ceil(n);
     for _ in 0..rounds {
-        let actions: Vec<Action> = (0..n)
-            .map(|_| Action::ALL[rng.randint(3) as usize])
-            .collect();
+        let actions: Vec<Action> = (0..n).map(|_| Action::ALL[rng.randint(3) as usize]).collect();
         runner.step(&actions);
     }
     Ok((rounds * n) as f64 / start.elapsed().as_secs_f64())
+}
+
+/// Steps per second of simulating episodes alone and of recording them (Parquet + MCAP), without
+/// and with observations and stored images.
+fn recording_overhead(testset: TestSetName, episodes: usize) -> anyhow::Result<[f64; 5]> {
+    let config = |observe: Option<[usize; 2]>, images| RunConfig {
+        testset: testset.name(),
+        agent: "random".to_string(),
+        seed: 0,
+        reward: "distance".to_string(),
+        forward_step: 0.7,
+        turn_step: 45.0,
+        max_steps: vsn::env::default_max_steps(testset.size),
+        observe,
+        images,
+        episodes,
+    };
+    let scratch = std::env::temp_dir().join(format!("vsn-bench-{}", std::process::id()));
+    let mut out = [0.0; 5];
+    let cases = [
+        (None, false, false),
+        (None, false, true),
+        (Some([80, 60]), false, false),
+        (Some([80, 60]), false, true),
+        (Some([80, 60]), true, true),
+    ];
+    for (slot, (observe, images, write)) in cases.into_iter().enumerate() {
+        let cfg = config(observe, images);
+        let start = Instant::now();
+        let steps: usize = if write {
+            let _ = std::fs::remove_dir_all(&scratch);
+            record(&scratch, cfg.clone(), false, &|| {})?;
+            (0..episodes)
+                .map(|k| read_steps(&episode_file(&scratch, "steps", k)).map(|s| s.len()))
+                .sum::<Result<_, _>>()?
+        } else {
+            use rayon::prelude::*;
+            (0..episodes)
+                .into_par_iter()
+                .map(|k| simulate_episode(&cfg, k).map(|e| e.steps.len()))
+                .sum::<Result<_, _>>()?
+        };
+        out[slot] = steps as f64 / start.elapsed().as_secs_f64();
+    }
+    let _ = std::fs::remove_dir_all(&scratch);
+    Ok(out)
 }

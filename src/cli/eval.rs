@@ -35,21 +35,9 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (testset, config) = args.task.resolve()?;
-    let spec = EvalSpec {
-        testset,
-        config,
-        agent: AgentKind::parse(&args.agent).context("--agent")?,
-        seed: args.seed,
-    };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads)
-        .build()
-        .context("thread pool")?;
-    let bar = progress::bar(
-        vsn::world::TestSet::generate(testset).mazes.len() as u64,
-        "eval",
-        args.json,
-    );
+    let spec = EvalSpec { testset, config, agent: AgentKind::parse(&args.agent).context("--agent")?, seed: args.seed };
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build().context("thread pool")?;
+    let bar = progress::bar(vsn::world::TestSet::generate(testset).mazes.len() as u64, "eval", args.json);
     let report = pool.install(|| evaluate(&spec, &|| bar.inc(1)))?;
     bar.finish_and_clear();
     let s = &report.summary;

@@ -2,8 +2,11 @@
 
 mod bench;
 mod eval;
+mod golden;
 mod progress;
+mod record;
 mod render;
+mod replay;
 mod rollout;
 mod task;
 mod testset;
@@ -28,6 +31,12 @@ enum Command {
     Eval(eval::Args),
     /// Play one test maze with given actions; print one JSON line per step.
     Rollout(rollout::Args),
+    /// Record a run: manifest, MCAP log and Parquet tables, replayable.
+    Record(record::Args),
+    /// Re-execute a recorded run and verify every step, or diff it against another.
+    Replay(replay::Args),
+    /// Write a run's golden summary (per-episode hashes and metrics).
+    Golden(golden::Args),
     /// Write PNGs of the agent's view or the top-down map.
     Render(render::Args),
     /// Measure environment throughput.
@@ -46,8 +55,7 @@ pub fn emit(text: &str) -> anyhow::Result<()> {
 /// Whether an error is a closed standard output (`vsn testset paper-s5 | head`), which ends
 /// the command normally.
 pub fn is_broken_pipe(err: &anyhow::Error) -> bool {
-    err.downcast_ref::<std::io::Error>()
-        .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+    err.downcast_ref::<std::io::Error>().is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
 }
 
 /// The text of a file, or of standard input for `-`.
@@ -56,9 +64,7 @@ pub fn read_input(source: &str) -> anyhow::Result<String> {
     use std::io::Read;
     if source == "-" {
         let mut text = String::new();
-        std::io::stdin()
-            .read_to_string(&mut text)
-            .context("reading standard input")?;
+        std::io::stdin().read_to_string(&mut text).context("reading standard input")?;
         Ok(text)
     } else {
         std::fs::read_to_string(source).with_context(|| format!("reading '{source}'"))
@@ -71,6 +77,9 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Testset(args) => testset::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Rollout(args) => rollout::run(args),
+        Command::Record(args) => record::run(args),
+        Command::Replay(args) => replay::run(args),
+        Command::Golden(args) => golden::run(args),
         Command::Render(args) => render::run(args),
         Command::Bench(args) => bench::run(args),
     }

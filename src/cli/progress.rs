@@ -9,11 +9,7 @@ pub fn bar(len: u64, label: &str, quiet: bool) -> ProgressBar {
     let visible = !quiet && std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
     let bar = ProgressBar::with_draw_target(
         Some(len),
-        if visible {
-            ProgressDrawTarget::stderr()
-        } else {
-            ProgressDrawTarget::hidden()
-        },
+        if visible { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() },
     );
     if let Ok(style) = ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {elapsed}") {
         bar.set_style(style.progress_chars("=> "));

@@ -59,25 +59,18 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (testset, config) = args.task.resolve()?;
-    TestSet::generate(testset)
-        .maze(args.maze)
-        .context("--maze")?;
+    TestSet::generate(testset).maze(args.maze).context("--maze")?;
     let (width, height) = parse_size(&args.size).context("--size")?;
     if !(1..=8).contains(&args.supersample) {
-        anyhow::bail!(
-            "--supersample: {} is out of range (accepted: 1 to 8)",
-            args.supersample
-        );
+        anyhow::bail!("--supersample: {} is out of range (accepted: 1 to 8)", args.supersample);
     }
     if !(args.scale.is_finite() && args.scale > 0.0 && args.scale <= 400.0) {
-        anyhow::bail!(
-            "--scale: {} is out of range (accepted: more than 0, at most 400 pixels per metre)",
-            args.scale
-        );
+        anyhow::bail!("--scale: {} is out of range (accepted: more than 0, at most 400 pixels per metre)", args.scale);
     }
     let actions = match &args.actions {
-        Some(source) => parse_actions(&super::read_input(source)?)
-            .with_context(|| format!("actions file '{source}'"))?,
+        Some(source) => {
+            parse_actions(&super::read_input(source)?).with_context(|| format!("actions file '{source}'"))?
+        }
         None => Vec::new(),
     };
     let mut env = MazeEnv::new(config, testset.stream(args.maze))?;
@@ -92,10 +85,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         poses.push(parse_pose(text).with_context(|| format!("--pose '{text}'"))?);
     }
     let scene = env.scene().context("no episode")?.clone();
-    let settings = RenderSettings {
-        supersample: args.supersample,
-        ..RenderSettings::sized(width, height)
-    };
+    let settings = RenderSettings { supersample: args.supersample, ..RenderSettings::sized(width, height) };
     let renderer = Renderer::new(&scene, default_textures(), settings);
     let draw = |upto: usize| match args.view {
         View::Ego => renderer.render(&poses[upto]),

@@ -25,12 +25,9 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (testset, config) = args.task.resolve()?;
-    TestSet::generate(testset)
-        .maze(args.maze)
-        .context("--maze")?;
+    TestSet::generate(testset).maze(args.maze).context("--maze")?;
     let text = super::read_input(&args.actions)?;
-    let actions =
-        parse_actions(&text).with_context(|| format!("actions file '{}'", args.actions))?;
+    let actions = parse_actions(&text).with_context(|| format!("actions file '{}'", args.actions))?;
     let mut env = MazeEnv::new(config, testset.stream(args.maze))?;
     let mut last = env.reset();
     let mut out = String::new();

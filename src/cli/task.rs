@@ -37,9 +37,7 @@ impl TaskArgs {
             size: testset.size,
             forward_step: self.forward_step,
             turn_step: self.turn_step,
-            max_steps: self
-                .max_steps
-                .unwrap_or_else(|| default_max_steps(testset.size)),
+            max_steps: self.max_steps.unwrap_or_else(|| default_max_steps(testset.size)),
             reward: RewardKind::parse(&self.reward).context("--reward")?,
             observation: match &self.observe {
                 Some(size) => {

@@ -26,12 +26,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             .iter()
             .enumerate()
             .map(|(index, m)| {
-                let edges: Vec<_> = m
-                    .layout
-                    .sorted_edges()
-                    .into_iter()
-                    .map(|(a, b)| [[a.row, a.col], [b.row, b.col]])
-                    .collect();
+                let edges: Vec<_> =
+                    m.layout.sorted_edges().into_iter().map(|(a, b)| [[a.row, a.col], [b.row, b.col]]).collect();
                 json!({"index": index, "edges": edges, "box_yaw": m.box_yaw})
             })
             .collect();
@@ -39,18 +35,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         super::emit(&format!("{doc}\n"))?;
     } else {
         let mut out = String::new();
-        writeln!(
-            out,
-            "test set {} · {} mazes · fingerprint {}",
-            name.name(),
-            set.mazes.len(),
-            set.fingerprint()
-        )?;
-        writeln!(
-            out,
-            "{:>5}  {:>5}  {:>9}  edges (row,col)-(row,col)",
-            "maze", "rooms", "box yaw"
-        )?;
+        writeln!(out, "test set {} · {} mazes · fingerprint {}", name.name(), set.mazes.len(), set.fingerprint())?;
+        writeln!(out, "{:>5}  {:>5}  {:>9}  edges (row,col)-(row,col)", "maze", "rooms", "box yaw")?;
         for (i, m) in set.mazes.iter().enumerate() {
             let edges: Vec<String> = m
                 .layout
@@ -58,13 +44,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 .iter()
                 .map(|(a, b)| format!("{},{}-{},{}", a.row, a.col, b.row, b.col))
                 .collect();
-            writeln!(
-                out,
-                "{i:>5}  {:>5}  {:>9.5}  {}",
-                m.layout.solution_rooms(),
-                m.box_yaw,
-                edges.join(" ")
-            )?;
+            writeln!(out, "{i:>5}  {:>5}  {:>9.5}  {}", m.layout.solution_rooms(), m.box_yaw, edges.join(" "))?;
         }
         super::emit(&out)?;
     }

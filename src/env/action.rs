@@ -38,10 +38,7 @@ pub fn parse_actions(text: &str) -> Result<Vec<Action>, EnvError> {
                 .parse::<u8>()
                 .ok()
                 .and_then(Action::from_id)
-                .ok_or_else(|| EnvError::BadAction {
-                    token: token.chars().take(40).collect(),
-                    position: i + 1,
-                })
+                .ok_or_else(|| EnvError::BadAction { token: token.chars().take(40).collect(), position: i + 1 })
         })
         .collect()
 }

@@ -45,10 +45,7 @@ impl MazeConfig {
 
     /// Checks that steps and limits are usable.
     pub fn validate(&self) -> Result<(), EnvError> {
-        for (name, value) in [
-            ("forward step", self.forward_step),
-            ("turn step", self.turn_step),
-        ] {
+        for (name, value) in [("forward step", self.forward_step), ("turn step", self.turn_step)] {
             if !(value.is_finite() && value > 0.0) {
                 return Err(EnvError::BadParameter { name, value });
             }
@@ -56,16 +53,10 @@ impl MazeConfig {
         if let Some(r) = &self.observation
             && (r.width == 0 || r.height == 0 || r.supersample == 0)
         {
-            return Err(EnvError::BadParameter {
-                name: "observation size",
-                value: 0.0,
-            });
+            return Err(EnvError::BadParameter { name: "observation size", value: 0.0 });
         }
         if self.max_steps == 0 {
-            return Err(EnvError::BadParameter {
-                name: "max steps",
-                value: 0.0,
-            });
+            return Err(EnvError::BadParameter { name: "max steps", value: 0.0 });
         }
         Ok(())
     }

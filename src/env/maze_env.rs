@@ -75,11 +75,7 @@ impl MazeEnv {
     /// An environment drawing its mazes from `stream`.
     pub fn new(config: MazeConfig, stream: MazeStream) -> Result<Self, EnvError> {
         config.validate()?;
-        Ok(MazeEnv {
-            config,
-            stream,
-            episode: None,
-        })
+        Ok(MazeEnv { config, stream, episode: None })
     }
 
     /// The configuration.
@@ -92,17 +88,9 @@ impl MazeEnv {
         let spec = self.stream.next_maze();
         let scene = Scene::new(&spec.layout, spec.box_yaw);
         let collision = CollisionWorld::new(&scene);
-        let geodesic = (self.config.reward == RewardKind::Geodesic)
-            .then(|| GeodesicField::new(&scene, AGENT_RADIUS));
-        let pose = AgentPose {
-            x: scene.start[0],
-            z: scene.start[1],
-            dir: 0.0,
-        };
-        let renderer = self
-            .config
-            .observation
-            .map(|settings| Renderer::new(&scene, default_textures(), settings));
+        let geodesic = (self.config.reward == RewardKind::Geodesic).then(|| GeodesicField::new(&scene, AGENT_RADIUS));
+        let pose = AgentPose { x: scene.start[0], z: scene.start[1], dir: 0.0 };
+        let renderer = self.config.observation.map(|settings| Renderer::new(&scene, default_textures(), settings));
         let mut ep = Episode {
             spec,
             scene,
@@ -143,10 +131,7 @@ impl MazeEnv {
         match action {
             Action::MoveForward => {
                 let (x, z) = (ep.pose.x, ep.pose.z);
-                if ep
-                    .pose
-                    .move_forward(config.forward_step, AGENT_RADIUS, &ep.collision)
-                {
+                if ep.pose.move_forward(config.forward_step, AGENT_RADIUS, &ep.collision) {
                     ep.path_length += ((ep.pose.x - x).powi(2) + (ep.pose.z - z).powi(2)).sqrt();
                 }
             }
@@ -158,10 +143,7 @@ impl MazeEnv {
             RewardKind::Navigation => ep.prev_measure,
             kind => ep.measure(kind),
         };
-        let reward =
-            config
-                .reward
-                .step_reward(ep.prev_measure, measure, near, ep.step, config.max_steps);
+        let reward = config.reward.step_reward(ep.prev_measure, measure, near, ep.step, config.max_steps);
         ep.prev_measure = measure;
         ep.return_ += reward;
         let done = near || ep.step >= config.max_steps;
@@ -204,16 +186,10 @@ impl MazeEnv {
         let config = &self.config;
         let ep = self.episode.as_mut()?;
         let threshold = config.success_distance(ep.scene.goal.radius, AGENT_RADIUS);
-        let field = ep
-            .geodesic
-            .get_or_insert_with(|| GeodesicField::new(&ep.scene, AGENT_RADIUS));
+        let field = ep.geodesic.get_or_insert_with(|| GeodesicField::new(&ep.scene, AGENT_RADIUS));
         let shortest_path = (field.distance(ep.scene.start) - threshold).max(0.0);
         let dtg = (field.distance([ep.pose.x, ep.pose.z]) - threshold).max(0.0);
-        let spl = if ep.last.reached {
-            shortest_path / shortest_path.max(ep.path_length)
-        } else {
-            0.0
-        };
+        let spl = if ep.last.reached { shortest_path / shortest_path.max(ep.path_length) } else { 0.0 };
         Some(EpisodeResult {
             steps: ep.step,
             reward: ep.return_,

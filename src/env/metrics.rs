@@ -19,9 +19,8 @@ impl Stat {
     pub fn of(values: &[f64]) -> Stat {
         let n = values.len() as f64;
         let mean = values.iter().sum::<f64>() / n;
-        let std = (values.len() > 1).then(|| {
-            (values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1.0)).sqrt()
-        });
+        let std = (values.len() > 1)
+            .then(|| (values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1.0)).sqrt());
         Stat { mean, std }
     }
 
@@ -54,8 +53,7 @@ pub struct Summary {
 impl Summary {
     /// Summarises episode results, in the given order.
     pub fn of(results: &[EpisodeResult]) -> Summary {
-        let stat =
-            |f: fn(&EpisodeResult) -> f64| Stat::of(&results.iter().map(f).collect::<Vec<_>>());
+        let stat = |f: fn(&EpisodeResult) -> f64| Stat::of(&results.iter().map(f).collect::<Vec<_>>());
         Summary {
             episodes: results.len(),
             success: stat(|r| f64::from(u8::from(r.success))),

@@ -16,11 +16,7 @@ pub enum RewardKind {
 
 impl RewardKind {
     /// Every reward, in listing order.
-    pub const ALL: [RewardKind; 3] = [
-        RewardKind::Distance,
-        RewardKind::Geodesic,
-        RewardKind::Navigation,
-    ];
+    pub const ALL: [RewardKind; 3] = [RewardKind::Distance, RewardKind::Geodesic, RewardKind::Navigation];
 
     /// The reward's name.
     pub fn name(self) -> &'static str {
@@ -33,22 +29,12 @@ impl RewardKind {
 
     /// Parses a reward name.
     pub fn parse(name: &str) -> Result<Self, EnvError> {
-        RewardKind::ALL
-            .into_iter()
-            .find(|r| r.name() == name)
-            .ok_or_else(|| EnvError::UnknownReward(name.to_string()))
+        RewardKind::ALL.into_iter().find(|r| r.name() == name).ok_or_else(|| EnvError::UnknownReward(name.to_string()))
     }
 
     /// One step's reward, in the reference's order of additions: `(0 + −0.01) + (d_prev −
     /// d_cur)`, then `+ (1 − 0.2·(t / T))` when the agent is near the box.
-    pub fn step_reward(
-        self,
-        prev_measure: f64,
-        measure: f64,
-        near: bool,
-        step: usize,
-        max_steps: usize,
-    ) -> f64 {
+    pub fn step_reward(self, prev_measure: f64, measure: f64, near: bool, step: usize, max_steps: usize) -> f64 {
         let terminal = 1.0 - 0.2 * (step as f64 / max_steps as f64);
         match self {
             RewardKind::Navigation => {

@@ -59,16 +59,9 @@ impl VecEnv {
             .with_min_len(ENVS_PER_TASK)
             .filter_map(|(env, &action)| {
                 let outcome = env.step(action)?;
-                let (finished, reset) = if outcome.done {
-                    (env.episode_result(), Some(env.reset()))
-                } else {
-                    (None, None)
-                };
-                Some(VecStep {
-                    outcome,
-                    finished,
-                    reset,
-                })
+                let (finished, reset) =
+                    if outcome.done { (env.episode_result(), Some(env.reset())) } else { (None, None) };
+                Some(VecStep { outcome, finished, reset })
             })
             .collect()
     }

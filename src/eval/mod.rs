@@ -107,16 +107,25 @@ pub fn evaluate(spec: &EvalSpec, on_episode: &(dyn Fn() + Sync)) -> Result<EvalR
 }
 
 /// Plays one episode to its end; returns its results and chained hash.
-pub fn run_episode(
+pub fn run_episode(env: MazeEnv, agent: AgentKind, seeds: &SeedTree) -> (EpisodeResult, String) {
+    let (result, chain) = play_episode(env, agent, seeds, &mut |_, _, _| {});
+    (result, chain.hex())
+}
+
+/// Plays one episode to its end, calling `on_step` with every step (step 0 first), the env (for
+/// its observation) and the chained hash up to that step. Recording and replay both use this.
+pub fn play_episode(
     mut env: MazeEnv,
     agent: AgentKind,
     seeds: &SeedTree,
-) -> (EpisodeResult, String) {
+    on_step: &mut dyn FnMut(&StepOutcome, &MazeEnv, &StepChain),
+) -> (EpisodeResult, StepChain) {
     let mut agent = agent.build(seeds);
     let mut last = env.reset();
     agent.reset(&last);
     let mut chain = StepChain::default();
     chain.push(&last);
+    on_step(&last, &env, &chain);
     while !last.done {
         let action = agent.act(&last);
         match env.step(action) {
@@ -124,6 +133,7 @@ pub fn run_episode(
             None => break,
         }
         chain.push(&last);
+        on_step(&last, &env, &chain);
     }
     let result = env.episode_result().unwrap_or(EpisodeResult {
         steps: 0,
@@ -135,7 +145,7 @@ pub fn run_episode(
         spl: 0.0,
         dtg: 0.0,
     });
-    (result, chain.hex())
+    (result, chain)
 }
 
 /// The chained state hash of an episode: each step hashes the previous digest with the step's
@@ -159,6 +169,11 @@ impl StepChain {
             .bool(s.reached)
             .bytes(s.observation_hash.as_ref().map_or(&[][..], |h| &h[..]));
         self.0 = h.finish();
+    }
+
+    /// The current digest.
+    pub fn digest(&self) -> [u8; 32] {
+        self.0
     }
 
     /// The current digest as hex.

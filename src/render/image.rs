@@ -1,6 +1,6 @@
 //! RGB8 images: what the renderer produces, hashes and writes as PNG.
 
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use sha2::{Digest, Sha256};
@@ -21,11 +21,7 @@ pub struct Image {
 impl Image {
     /// An image filled with one colour.
     pub fn filled(width: usize, height: usize, rgb: [u8; 3]) -> Self {
-        Image {
-            width,
-            height,
-            rgb: rgb.repeat(width * height),
-        }
+        Image { width, height, rgb: rgb.repeat(width * height) }
     }
 
     /// SHA-256 of the pixel bytes, prefixed with the dimensions (u32 little-endian each).
@@ -43,23 +39,25 @@ impl Image {
         [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]
     }
 
-    /// Writes the image as an 8-bit RGB PNG.
-    pub fn write_png(&self, path: &Path) -> Result<(), RenderError> {
-        let io = |e: std::io::Error| RenderError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        };
-        let file = std::fs::File::create(path).map_err(io)?;
-        let mut encoder =
-            png::Encoder::new(BufWriter::new(file), self.width as u32, self.height as u32);
+    /// Encodes the image as an 8-bit RGB PNG.
+    pub fn to_png(&self) -> Result<Vec<u8>, RenderError> {
+        let mut out = Vec::new();
+        let err = |e: png::EncodingError| RenderError::Io { path: "(memory)".to_string(), message: e.to_string() };
+        let mut encoder = png::Encoder::new(&mut out, self.width as u32, self.height as u32);
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);
-        let png_err = |e: png::EncodingError| RenderError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        };
-        let mut writer = encoder.write_header().map_err(png_err)?;
-        writer.write_image_data(&self.rgb).map_err(png_err)?;
-        writer.finish().map_err(png_err)
+        let mut writer = encoder.write_header().map_err(err)?;
+        writer.write_image_data(&self.rgb).map_err(err)?;
+        writer.finish().map_err(err)?;
+        Ok(out)
+    }
+
+    /// Writes the image as an 8-bit RGB PNG file.
+    pub fn write_png(&self, path: &Path) -> Result<(), RenderError> {
+        let bytes = self.to_png()?;
+        let io = |e: std::io::Error| RenderError::Io { path: path.display().to_string(), message: e.to_string() };
+        let mut file = BufWriter::new(std::fs::File::create(path).map_err(io)?);
+        file.write_all(&bytes).map_err(io)?;
+        file.flush().map_err(io)
     }
 }

@@ -55,12 +55,7 @@ pub struct Lighting {
 
 impl Default for Lighting {
     fn default() -> Self {
-        Lighting {
-            position: [0.0, 2.5, 0.0],
-            ambient: 0.45,
-            diffuse: 0.7,
-            global_ambient: 0.2,
-        }
+        Lighting { position: [0.0, 2.5, 0.0], ambient: 0.45, diffuse: 0.7, global_ambient: 0.2 }
     }
 }
 
@@ -68,11 +63,7 @@ impl Lighting {
     fn intensity(&self, p: [f64; 3], n: [f64; 3]) -> f64 {
         let l = sub(self.position, p);
         let len = dot(l, l).sqrt();
-        let ndotl = if len > 0.0 {
-            (dot(n, l) / len).max(0.0)
-        } else {
-            0.0
-        };
+        let ndotl = if len > 0.0 { (dot(n, l) / len).max(0.0) } else { 0.0 };
         (self.global_ambient + self.ambient + self.diffuse * ndotl).min(1.0)
     }
 }
@@ -83,44 +74,17 @@ pub const BOX_RED: [u8; 3] = [255, 0, 0];
 /// Builds the triangles of a maze scene.
 pub fn maze_triangles(scene: &Scene, lighting: &Lighting) -> Vec<Triangle> {
     let mut out = Vec::new();
-    let mut quad =
-        |corners: [[f64; 3]; 4], uvs: [[f64; 2]; 4], normal: [f64; 3], material: Material| {
-            let vs = [0, 1, 2, 3].map(|i| Vertex {
-                pos: corners[i],
-                uv: uvs[i],
-                light: lighting.intensity(corners[i], normal),
-            });
-            out.push(Triangle {
-                v: [vs[0], vs[1], vs[2]],
-                normal,
-                material,
-            });
-            out.push(Triangle {
-                v: [vs[0], vs[2], vs[3]],
-                normal,
-                material,
-            });
-        };
+    let mut quad = |corners: [[f64; 3]; 4], uvs: [[f64; 2]; 4], normal: [f64; 3], material: Material| {
+        let vs =
+            [0, 1, 2, 3].map(|i| Vertex { pos: corners[i], uv: uvs[i], light: lighting.intensity(corners[i], normal) });
+        out.push(Triangle { v: [vs[0], vs[1], vs[2]], normal, material });
+        out.push(Triangle { v: [vs[0], vs[2], vs[3]], normal, material });
+    };
     let h = WALL_HEIGHT;
     for r in &scene.floors {
-        let xz = [
-            [r.min_x, r.min_z],
-            [r.max_x, r.min_z],
-            [r.max_x, r.max_z],
-            [r.min_x, r.max_z],
-        ];
-        quad(
-            xz.map(|[x, z]| [x, 0.0, z]),
-            xz,
-            [0.0, 1.0, 0.0],
-            Material::Floor,
-        );
-        quad(
-            xz.map(|[x, z]| [x, h, z]),
-            xz,
-            [0.0, -1.0, 0.0],
-            Material::Ceiling,
-        );
+        let xz = [[r.min_x, r.min_z], [r.max_x, r.min_z], [r.max_x, r.max_z], [r.min_x, r.max_z]];
+        quad(xz.map(|[x, z]| [x, 0.0, z]), xz, [0.0, 1.0, 0.0], Material::Floor);
+        quad(xz.map(|[x, z]| [x, h, z]), xz, [0.0, -1.0, 0.0], Material::Ceiling);
     }
     for w in &scene.walls {
         // The segment is stored as [s_p1, s_p0]; the polygon runs from s_p0 along the edge.
@@ -130,12 +94,7 @@ pub fn maze_triangles(scene: &Scene, lighting: &Lighting) -> Vec<Triangle> {
         // miniworld: normal = −(s_p1 − s_p0) × Y, normalised: into the room.
         let normal = [dz / len, 0.0, -dx / len];
         quad(
-            [
-                [p0[0], 0.0, p0[1]],
-                [p0[0], h, p0[1]],
-                [p1[0], h, p1[1]],
-                [p1[0], 0.0, p1[1]],
-            ],
+            [[p0[0], 0.0, p0[1]], [p0[0], h, p0[1]], [p1[0], h, p1[1]], [p1[0], 0.0, p1[1]]],
             [[0.0, 0.0], [0.0, h], [len, h], [len, 0.0]],
             normal,
             Material::Wall,
@@ -148,63 +107,15 @@ pub fn maze_triangles(scene: &Scene, lighting: &Lighting) -> Vec<Triangle> {
     let turn = |[x, y, z]: [f64; 3]| [x * c + z * s, y, -x * s + z * c];
     let e = BOX_SIZE / 2.0;
     let faces: [([f64; 3], [[f64; 3]; 4]); 6] = [
-        (
-            [1.0, 0.0, 0.0],
-            [
-                [e, 0.0, e],
-                [e, 0.0, -e],
-                [e, BOX_SIZE, -e],
-                [e, BOX_SIZE, e],
-            ],
-        ),
-        (
-            [-1.0, 0.0, 0.0],
-            [
-                [-e, 0.0, -e],
-                [-e, 0.0, e],
-                [-e, BOX_SIZE, e],
-                [-e, BOX_SIZE, -e],
-            ],
-        ),
-        (
-            [0.0, 0.0, 1.0],
-            [
-                [-e, 0.0, e],
-                [e, 0.0, e],
-                [e, BOX_SIZE, e],
-                [-e, BOX_SIZE, e],
-            ],
-        ),
-        (
-            [0.0, 0.0, -1.0],
-            [
-                [e, 0.0, -e],
-                [-e, 0.0, -e],
-                [-e, BOX_SIZE, -e],
-                [e, BOX_SIZE, -e],
-            ],
-        ),
-        (
-            [0.0, 1.0, 0.0],
-            [
-                [-e, BOX_SIZE, e],
-                [e, BOX_SIZE, e],
-                [e, BOX_SIZE, -e],
-                [-e, BOX_SIZE, -e],
-            ],
-        ),
-        (
-            [0.0, -1.0, 0.0],
-            [[-e, 0.0, -e], [e, 0.0, -e], [e, 0.0, e], [-e, 0.0, e]],
-        ),
+        ([1.0, 0.0, 0.0], [[e, 0.0, e], [e, 0.0, -e], [e, BOX_SIZE, -e], [e, BOX_SIZE, e]]),
+        ([-1.0, 0.0, 0.0], [[-e, 0.0, -e], [-e, 0.0, e], [-e, BOX_SIZE, e], [-e, BOX_SIZE, -e]]),
+        ([0.0, 0.0, 1.0], [[-e, 0.0, e], [e, 0.0, e], [e, BOX_SIZE, e], [-e, BOX_SIZE, e]]),
+        ([0.0, 0.0, -1.0], [[e, 0.0, -e], [-e, 0.0, -e], [-e, BOX_SIZE, -e], [e, BOX_SIZE, -e]]),
+        ([0.0, 1.0, 0.0], [[-e, BOX_SIZE, e], [e, BOX_SIZE, e], [e, BOX_SIZE, -e], [-e, BOX_SIZE, -e]]),
+        ([0.0, -1.0, 0.0], [[-e, 0.0, -e], [e, 0.0, -e], [e, 0.0, e], [-e, 0.0, e]]),
     ];
     for (n, corners) in faces {
-        quad(
-            corners.map(world),
-            [[0.0; 2]; 4],
-            turn(n),
-            Material::Flat(BOX_RED),
-        );
+        quad(corners.map(world), [[0.0; 2]; 4], turn(n), Material::Flat(BOX_RED));
     }
     out
 }

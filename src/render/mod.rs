@@ -88,11 +88,7 @@ impl Default for RenderSettings {
 impl RenderSettings {
     /// The default settings at another image size.
     pub fn sized(width: usize, height: usize) -> Self {
-        RenderSettings {
-            width,
-            height,
-            ..RenderSettings::default()
-        }
+        RenderSettings { width, height, ..RenderSettings::default() }
     }
 
     /// The agent's camera at `pose`: eye at `eye_height`, looking along the heading, pitched.
@@ -118,9 +114,7 @@ pub const SKY: [u8; 3] = [64, 209, 255];
 /// The textures every maze uses: generated once per process from the fixed texture seed.
 pub fn default_textures() -> Arc<MazeTextures> {
     static TEXTURES: OnceLock<Arc<MazeTextures>> = OnceLock::new();
-    TEXTURES
-        .get_or_init(|| Arc::new(MazeTextures::generate(&SeedTree::new(0).child("textures"))))
-        .clone()
+    TEXTURES.get_or_init(|| Arc::new(MazeTextures::generate(&SeedTree::new(0).child("textures")))).clone()
 }
 
 /// Renders the egocentric views of one scene.
@@ -133,11 +127,7 @@ pub struct Renderer {
 impl Renderer {
     /// A renderer for `scene` with the reference's lighting.
     pub fn new(scene: &Scene, textures: Arc<MazeTextures>, settings: RenderSettings) -> Self {
-        Renderer {
-            triangles: maze_triangles(scene, &Lighting::default()),
-            textures,
-            settings,
-        }
+        Renderer { triangles: maze_triangles(scene, &Lighting::default()), textures, settings }
     }
 
     /// The settings.
@@ -148,12 +138,6 @@ impl Renderer {
     /// The view from the agent's camera at `pose`.
     pub fn render(&self, pose: &AgentPose) -> Image {
         let s = &self.settings;
-        raster::render(
-            &self.triangles,
-            &self.textures,
-            &s.camera(pose),
-            (s.width, s.height, s.supersample.max(1)),
-            SKY,
-        )
+        raster::render(&self.triangles, &self.textures, &s.camera(pose), (s.width, s.height, s.supersample.max(1)), SKY)
     }
 }

@@ -92,11 +92,7 @@ impl Plane {
         let (f1, f2) = (f(b) - f(a), f(c) - f(a));
         let dx = (f1 * y2 - f2 * y1) / det;
         let dy = (x1 * f2 - x2 * f1) / det;
-        Plane {
-            c: (f(a) - dx * a.sx - dy * a.sy) as f32,
-            dx: dx as f32,
-            dy: dy as f32,
-        }
+        Plane { c: (f(a) - dx * a.sx - dy * a.sy) as f32, dx: dx as f32, dy: dy as f32 }
     }
 
     fn at(&self, x: f32, y: f32) -> f32 {
@@ -132,12 +128,8 @@ pub fn render(
     clear: [u8; 3],
 ) -> Image {
     let (sw, sh) = (width * ss, height * ss);
-    let mut target = Target {
-        width: sw,
-        height: sh,
-        color: vec![clear.map(f32::from); sw * sh],
-        depth: vec![0.0; sw * sh],
-    };
+    let mut target =
+        Target { width: sw, height: sh, color: vec![clear.map(f32::from); sw * sh], depth: vec![0.0; sw * sh] };
     let fy = 1.0 / core_math::tan(camera.fov_y_deg.to_radians() / 2.0);
     let fx = fy * sh as f64 / sw as f64;
 
@@ -150,8 +142,7 @@ pub fn render(
         .filter_map(|t| {
             let cv = t.v.map(|v| {
                 let d = sub(v.pos, camera.eye);
-                let scale =
-                    texture_of(textures, t.material).map_or(1.0, |tex| 1.0 / f64::from(tex.metres));
+                let scale = texture_of(textures, t.material).map_or(1.0, |tex| 1.0 / f64::from(tex.metres));
                 CamVertex {
                     x: dot(d, camera.right),
                     y: dot(d, camera.up),
@@ -211,15 +202,8 @@ fn texture_of(textures: &MazeTextures, material: Material) -> Option<&Texture> {
     }
 }
 
-fn draw_triangle(
-    target: &mut Target,
-    p: [&ScreenVertex; 3],
-    material: Material,
-    textures: &MazeTextures,
-    min_iw: f64,
-) {
-    let area =
-        (p[1].sx - p[0].sx) * (p[2].sy - p[0].sy) - (p[2].sx - p[0].sx) * (p[1].sy - p[0].sy);
+fn draw_triangle(target: &mut Target, p: [&ScreenVertex; 3], material: Material, textures: &MazeTextures, min_iw: f64) {
+    let area = (p[1].sx - p[0].sx) * (p[2].sy - p[0].sy) - (p[2].sx - p[0].sx) * (p[1].sy - p[0].sy);
     if area == 0.0 || !area.is_finite() {
         return;
     }

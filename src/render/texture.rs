@@ -37,8 +37,7 @@ impl Texture {
             let mut texels = Vec::with_capacity(half * half);
             for y in 0..half {
                 for x in 0..half {
-                    let t =
-                        |dx: usize, dy: usize| prev.texels[(2 * y + dy) * prev.size + 2 * x + dx];
+                    let t = |dx: usize, dy: usize| prev.texels[(2 * y + dy) * prev.size + 2 * x + dx];
                     let (a, b, c, d) = (t(0, 0), t(1, 0), t(0, 1), t(1, 1));
                     texels.push([0, 1, 2].map(|k| ((a[k] + b[k]) + (c[k] + d[k])) * 0.25));
                 }
@@ -66,16 +65,8 @@ impl Texture {
         let (x0, y0) = (floor_i32(x), floor_i32(y));
         let (fx, fy) = (x - x0 as f32, y - y0 as f32);
         let (xa, xb) = ((x0 & mask) as usize, ((x0 + 1) & mask) as usize);
-        let (ya, yb) = (
-            (y0 & mask) as usize * l.size,
-            ((y0 + 1) & mask) as usize * l.size,
-        );
-        let (p, q, r, s) = (
-            l.texels[ya + xa],
-            l.texels[ya + xb],
-            l.texels[yb + xa],
-            l.texels[yb + xb],
-        );
+        let (ya, yb) = ((y0 & mask) as usize * l.size, ((y0 + 1) & mask) as usize * l.size);
+        let (p, q, r, s) = (l.texels[ya + xa], l.texels[ya + xb], l.texels[yb + xa], l.texels[yb + xb]);
         let mut out = [0.0; 3];
         for k in 0..3 {
             let top = p[k] + (q[k] - p[k]) * fx;
@@ -131,8 +122,7 @@ fn bricks(rng: &mut impl Draws) -> Texture {
         let shift = if course % 2 == 1 { brick_w / 2 } else { 0 };
         let xs = (x + shift) % size;
         let brick = xs * per_row / size;
-        let in_mortar =
-            y - course * size / courses < mortar || xs - brick * size / per_row < mortar;
+        let in_mortar = y - course * size / courses < mortar || xs - brick * size / per_row < mortar;
         let n = noise(rng, 0.05);
         if in_mortar {
             let g = 0.62 + n;

@@ -21,10 +21,7 @@ pub fn render_top_down(scene: &Scene, trajectory: &[AgentPose], pixels_per_metre
     let height = ((ext_z + 2.0 * margin) * pixels_per_metre).ceil().max(1.0) as usize;
     let mut img = Image::filled(width, height, BACKGROUND);
     let to_world = |px: usize, py: usize| {
-        (
-            (px as f64 + 0.5) / pixels_per_metre - margin,
-            (py as f64 + 0.5) / pixels_per_metre - margin,
-        )
+        ((px as f64 + 0.5) / pixels_per_metre - margin, (py as f64 + 0.5) / pixels_per_metre - margin)
     };
     let pixel = 1.0 / pixels_per_metre;
     let goal = scene.goal;
@@ -33,11 +30,7 @@ pub fn render_top_down(scene: &Scene, trajectory: &[AgentPose], pixels_per_metre
         for px in 0..width {
             let (x, z) = to_world(px, py);
             let mut color = None;
-            if scene
-                .floors
-                .iter()
-                .any(|r| x >= r.min_x && x <= r.max_x && z >= r.min_z && z <= r.max_z)
-            {
+            if scene.floors.iter().any(|r| x >= r.min_x && x <= r.max_x && z >= r.min_z && z <= r.max_z) {
                 color = Some(FLOOR);
             }
             // The box's square, in its own frame (the inverse of glRotatef about +y).
@@ -47,9 +40,7 @@ pub fn render_top_down(scene: &Scene, trajectory: &[AgentPose], pixels_per_metre
                 color = Some(BOX);
             }
             for pair in trajectory.windows(2) {
-                if segment_distance(x, z, [pair[0].x, pair[0].z], [pair[1].x, pair[1].z])
-                    <= 1.5 * pixel
-                {
+                if segment_distance(x, z, [pair[0].x, pair[0].z], [pair[1].x, pair[1].z]) <= 1.5 * pixel {
                     color = Some(TRAIL);
                 }
             }
@@ -57,17 +48,11 @@ pub fn render_top_down(scene: &Scene, trajectory: &[AgentPose], pixels_per_metre
                 let (c, s) = (core_math::cos(p.dir), core_math::sin(p.dir));
                 let tip = [p.x + c * AGENT_RADIUS * 1.6, p.z - s * AGENT_RADIUS * 1.6];
                 let r2 = (x - p.x) * (x - p.x) + (z - p.z) * (z - p.z);
-                if r2 <= AGENT_RADIUS * AGENT_RADIUS
-                    || segment_distance(x, z, [p.x, p.z], tip) <= 2.0 * pixel
-                {
+                if r2 <= AGENT_RADIUS * AGENT_RADIUS || segment_distance(x, z, [p.x, p.z], tip) <= 2.0 * pixel {
                     color = Some(AGENT);
                 }
             }
-            if scene
-                .walls
-                .iter()
-                .any(|w| segment_distance(x, z, w.a, w.b) <= 1.5 * pixel)
-            {
+            if scene.walls.iter().any(|w| segment_distance(x, z, w.a, w.b) <= 1.5 * pixel) {
                 color = Some(WALL);
             }
             if let Some(c) = color {
@@ -82,11 +67,7 @@ pub fn render_top_down(scene: &Scene, trajectory: &[AgentPose], pixels_per_metre
 fn segment_distance(x: f64, z: f64, a: [f64; 2], b: [f64; 2]) -> f64 {
     let (abx, abz) = (b[0] - a[0], b[1] - a[1]);
     let len2 = abx * abx + abz * abz;
-    let t = if len2 > 0.0 {
-        (((x - a[0]) * abx + (z - a[1]) * abz) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
+    let t = if len2 > 0.0 { (((x - a[0]) * abx + (z - a[1]) * abz) / len2).clamp(0.0, 1.0) } else { 0.0 };
     let (dx, dz) = (a[0] + t * abx - x, a[1] + t * abz - z);
     (dx * dx + dz * dz).sqrt()
 }

@@ -16,9 +16,7 @@ pub struct RandomState {
 
 impl std::fmt::Debug for RandomState {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RandomState")
-            .field("pos", &self.pos)
-            .finish_non_exhaustive()
+        f.debug_struct("RandomState").field("pos", &self.pos).finish_non_exhaustive()
     }
 }
 
@@ -29,9 +27,7 @@ impl RandomState {
         let mut s = seed;
         for (pos, slot) in key.iter_mut().enumerate() {
             *slot = s;
-            s = 1_812_433_253u32
-                .wrapping_mul(s ^ (s >> 30))
-                .wrapping_add(pos as u32 + 1);
+            s = 1_812_433_253u32.wrapping_mul(s ^ (s >> 30)).wrapping_add(pos as u32 + 1);
         }
         RandomState { key, pos: N }
     }
@@ -45,9 +41,7 @@ impl RandomState {
         let (mut i, mut j) = (1usize, 0usize);
         for _ in 0..N.max(init_key.len()) {
             let prev = mt[i - 1] ^ (mt[i - 1] >> 30);
-            mt[i] = (mt[i] ^ prev.wrapping_mul(1_664_525))
-                .wrapping_add(init_key[j])
-                .wrapping_add(j as u32);
+            mt[i] = (mt[i] ^ prev.wrapping_mul(1_664_525)).wrapping_add(init_key[j]).wrapping_add(j as u32);
             i += 1;
             j += 1;
             if i >= N {
@@ -103,10 +97,8 @@ impl Draws for RandomState {
 /// read as little-endian 32-bit words, with trailing zero words dropped (`[0]` if none remain).
 pub fn gym_seed_words(seed: u64) -> Vec<u32> {
     let digest = Sha512::digest(seed.to_string().as_bytes());
-    let mut words: Vec<u32> = digest[..8]
-        .chunks_exact(4)
-        .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect();
+    let mut words: Vec<u32> =
+        digest[..8].chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
     while words.last() == Some(&0) {
         words.pop();
     }

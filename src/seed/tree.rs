@@ -20,10 +20,7 @@ pub struct SeedTree {
 impl SeedTree {
     /// The tree of a run with this root seed.
     pub fn new(root: u64) -> Self {
-        SeedTree {
-            root,
-            path: String::new(),
-        }
+        SeedTree { root, path: String::new() }
     }
 
     /// The run's root seed.
@@ -33,10 +30,7 @@ impl SeedTree {
 
     /// The child node named `label`.
     pub fn child(&self, label: &str) -> Self {
-        SeedTree {
-            root: self.root,
-            path: format!("{}/{label}", self.path),
-        }
+        SeedTree { root: self.root, path: format!("{}/{label}", self.path) }
     }
 
     /// The child node with this index (an episode, an env, a maze).

@@ -1,9 +1,7 @@
 //! The static collision world of a scene.
 
 use rapier3d_f64::parry::shape::Ball;
-use rapier3d_f64::prelude::{
-    ColliderBuilder, PhysicsWorld, Pose, QueryFilter, RigidBodyBuilder, Vector,
-};
+use rapier3d_f64::prelude::{ColliderBuilder, PhysicsWorld, Pose, QueryFilter, RigidBodyBuilder, Vector};
 
 use super::motion::reference_distance;
 use crate::world::{Scene, WallSegment};
@@ -28,28 +26,18 @@ impl CollisionWorld {
         let mut world = PhysicsWorld::new();
         let ground = world.insert_body(RigidBodyBuilder::fixed());
         for (i, w) in scene.walls.iter().enumerate() {
-            let collider = ColliderBuilder::segment(
-                Vector::new(w.a[0], 0.0, w.a[1]),
-                Vector::new(w.b[0], 0.0, w.b[1]),
-            )
-            .user_data(i as u128);
+            let collider = ColliderBuilder::segment(Vector::new(w.a[0], 0.0, w.a[1]), Vector::new(w.b[0], 0.0, w.b[1]))
+                .user_data(i as u128);
             world.insert_collider(collider, Some(ground));
         }
         let goal = scene.goal;
         world.insert_collider(
-            ColliderBuilder::ball(goal.radius)
-                .translation(Vector::new(goal.x, 0.0, goal.z))
-                .user_data(BOX_USER_DATA),
+            ColliderBuilder::ball(goal.radius).translation(Vector::new(goal.x, 0.0, goal.z)).user_data(BOX_USER_DATA),
             Some(ground),
         );
         // One step with nothing dynamic in it builds the broad phase the queries use.
         world.step();
-        CollisionWorld {
-            world,
-            walls: scene.walls.clone(),
-            goal: [goal.x, goal.z],
-            goal_radius: goal.radius,
-        }
+        CollisionWorld { world, walls: scene.walls.clone(), goal: [goal.x, goal.z], goal_radius: goal.radius }
     }
 
     /// miniworld's `intersect(agent, pos, radius)`: whether a disc of `radius` at `(x, z)`
@@ -57,18 +45,12 @@ impl CollisionWorld {
     /// (centres strictly nearer than the two radii).
     pub fn blocked(&self, x: f64, z: f64, radius: f64) -> bool {
         let probe = Ball::new(radius + CANDIDATE_MARGIN);
-        self.world
-            .intersect_shape(Pose::translation(x, 0.0, z), &probe, QueryFilter::default())
-            .any(|(_, collider)| match collider.user_data {
-                BOX_USER_DATA => {
-                    reference_distance(self.goal[0] - x, self.goal[1] - z)
-                        < radius + self.goal_radius
-                }
-                i => self
-                    .walls
-                    .get(i as usize)
-                    .is_some_and(|w| circle_hits_segment(x, z, radius, w)),
-            })
+        self.world.intersect_shape(Pose::translation(x, 0.0, z), &probe, QueryFilter::default()).any(|(_, collider)| {
+            match collider.user_data {
+                BOX_USER_DATA => reference_distance(self.goal[0] - x, self.goal[1] - z) < radius + self.goal_radius,
+                i => self.walls.get(i as usize).is_some_and(|w| circle_hits_segment(x, z, radius, w)),
+            }
+        })
     }
 }
 

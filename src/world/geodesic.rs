@@ -36,22 +36,14 @@ impl GeodesicField {
         for corner in convex_corners(&walls) {
             for k in 0..CORNER_VERTICES {
                 let angle = (k as f64 + 0.5) * std::f64::consts::TAU / CORNER_VERTICES as f64;
-                let p = [
-                    corner[0] + ring * core_math::cos(angle),
-                    corner[1] + ring * core_math::sin(angle),
-                ];
+                let p = [corner[0] + ring * core_math::cos(angle), corner[1] + ring * core_math::sin(angle)];
                 let inside = p[0] > 0.0 && p[1] > 0.0 && p[0] < ext_x && p[1] < ext_z;
                 if inside && clearance(&walls, p) >= radius - CLEARANCE_EPS {
                     nodes.push(p);
                 }
             }
         }
-        let mut field = GeodesicField {
-            walls,
-            radius,
-            to_goal: vec![f64::INFINITY; nodes.len()],
-            nodes,
-        };
+        let mut field = GeodesicField { walls, radius, to_goal: vec![f64::INFINITY; nodes.len()], nodes };
         field.solve();
         field
     }
@@ -105,10 +97,7 @@ impl GeodesicField {
             .map(|i| (dist(p, self.nodes[i]) + self.to_goal[i], i))
             .collect();
         order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        order
-            .into_iter()
-            .find(|&(_, i)| self.visible(p, self.nodes[i]))
-            .map_or(f64::INFINITY, |(d, _)| d)
+        order.into_iter().find(|&(_, i)| self.visible(p, self.nodes[i])).map_or(f64::INFINITY, |(d, _)| d)
     }
 }
 
@@ -121,11 +110,7 @@ fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     let ab = [b[0] - a[0], b[1] - a[1]];
     let ap = [p[0] - a[0], p[1] - a[1]];
     let len2 = ab[0] * ab[0] + ab[1] * ab[1];
-    let t = if len2 > 0.0 {
-        ((ap[0] * ab[0] + ap[1] * ab[1]) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
+    let t = if len2 > 0.0 { ((ap[0] * ab[0] + ap[1] * ab[1]) / len2).clamp(0.0, 1.0) } else { 0.0 };
     dist(p, [a[0] + t * ab[0], a[1] + t * ab[1]])
 }
 
@@ -146,10 +131,7 @@ fn segment_distance(p: [f64; 2], q: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
 }
 
 fn clearance(walls: &[WallSegment], p: [f64; 2]) -> f64 {
-    walls
-        .iter()
-        .map(|w| point_segment_distance(p, w.a, w.b))
-        .fold(f64::INFINITY, f64::min)
+    walls.iter().map(|w| point_segment_distance(p, w.a, w.b)).fold(f64::INFINITY, f64::min)
 }
 
 /// Wall endpoints around which free space spans more than 180°, in a fixed order.
@@ -177,12 +159,7 @@ fn convex_corners(walls: &[WallSegment]) -> Vec<[f64; 2]> {
             let widest = angles
                 .windows(2)
                 .map(|w| w[1] - w[0])
-                .chain(
-                    angles
-                        .first()
-                        .zip(angles.last())
-                        .map(|(f, l)| f + std::f64::consts::TAU - l),
-                )
+                .chain(angles.first().zip(angles.last()).map(|(f, l)| f + std::f64::consts::TAU - l))
                 .fold(0.0, f64::max);
             widest > std::f64::consts::PI + 1e-9
         })
@@ -198,15 +175,9 @@ mod tests {
     type Link = ((usize, usize), (usize, usize));
 
     fn layout(rows: usize, cols: usize, links: &[Link]) -> MazeLayout {
-        let connections = links
-            .iter()
-            .map(|&((r0, c0), (r1, c1))| (Cell { row: r0, col: c0 }, Cell { row: r1, col: c1 }))
-            .collect();
-        MazeLayout {
-            rows,
-            cols,
-            connections,
-        }
+        let connections =
+            links.iter().map(|&((r0, c0), (r1, c1))| (Cell { row: r0, col: c0 }, Cell { row: r1, col: c1 })).collect();
+        MazeLayout { rows, cols, connections }
     }
 
     #[test]
@@ -224,21 +195,13 @@ mod tests {
         let (c, r) = ([3.25, 3.0], AGENT_RADIUS);
         let (p, g) = (scene.start, [scene.goal.x, scene.goal.z]);
         let (dp, dg) = (dist(p, c), dist(g, c));
-        let ap = (p[1] - c[1])
-            .atan2(p[0] - c[0])
-            .rem_euclid(std::f64::consts::TAU);
-        let ag = (g[1] - c[1])
-            .atan2(g[0] - c[0])
-            .rem_euclid(std::f64::consts::TAU)
-            + std::f64::consts::TAU;
+        let ap = (p[1] - c[1]).atan2(p[0] - c[0]).rem_euclid(std::f64::consts::TAU);
+        let ag = (g[1] - c[1]).atan2(g[0] - c[0]).rem_euclid(std::f64::consts::TAU) + std::f64::consts::TAU;
         let arc = (ag - ap) - (r / dp).acos() - (r / dg).acos();
         assert!(arc > 0.0);
         let exact = (dp * dp - r * r).sqrt() + (dg * dg - r * r).sqrt() + r * arc;
         let got = field.distance(p);
-        assert!(
-            got >= exact - 1e-9 && got - exact < 0.01,
-            "{got} vs exact {exact}"
-        );
+        assert!(got >= exact - 1e-9 && got - exact < 0.01, "{got} vs exact {exact}");
     }
 
     #[test]
@@ -250,10 +213,7 @@ mod tests {
                 let d = GeodesicField::new(&scene, AGENT_RADIUS).distance(scene.start);
                 let straight = dist(scene.start, [scene.goal.x, scene.goal.z]);
                 let centreline = 3.25 * (m.layout.solution_rooms() - 1) as f64;
-                assert!(
-                    d >= straight - 1e-9 && d <= centreline + 1e-9,
-                    "{name}: {straight} <= {d} <= {centreline}"
-                );
+                assert!(d >= straight - 1e-9 && d <= centreline + 1e-9, "{name}: {straight} <= {d} <= {centreline}");
             }
         }
     }

@@ -26,28 +26,19 @@ impl MazeLayout {
     /// The connections as `(lower, higher)` pairs, sorted: the canonical form used in listings
     /// and fingerprints.
     pub fn sorted_edges(&self) -> Vec<(Cell, Cell)> {
-        let mut edges: Vec<_> = self
-            .connections
-            .iter()
-            .map(|&(a, b)| if a <= b { (a, b) } else { (b, a) })
-            .collect();
+        let mut edges: Vec<_> = self.connections.iter().map(|&(a, b)| if a <= b { (a, b) } else { (b, a) }).collect();
         edges.sort();
         edges
     }
 
     /// Whether two adjacent rooms are connected.
     pub fn connected(&self, a: Cell, b: Cell) -> bool {
-        self.connections
-            .iter()
-            .any(|&(p, q)| (p == a && q == b) || (p == b && q == a))
+        self.connections.iter().any(|&(p, q)| (p == a && q == b) || (p == b && q == a))
     }
 
     /// The rooms on the path from room (0, 0) to the far corner, both included.
     pub fn solution_rooms(&self) -> usize {
-        let target = Cell {
-            row: self.rows - 1,
-            col: self.cols - 1,
-        };
+        let target = Cell { row: self.rows - 1, col: self.cols - 1 };
         let mut parent = vec![None; self.rows * self.cols];
         let idx = |c: Cell| c.row * self.cols + c.col;
         let mut queue = std::collections::VecDeque::from([Cell { row: 0, col: 0 }]);
@@ -101,11 +92,7 @@ pub fn generate_layout<R: Draws>(rng: &mut R, rows: usize, cols: usize) -> MazeL
         for slot in &mut order {
             *slot = remaining.remove(rng.randint(remaining.len() as u32) as usize);
         }
-        Frame {
-            cell,
-            order,
-            next: 0,
-        }
+        Frame { cell, order, next: 0 }
     };
     let mut stack = vec![enter(rng, &mut visited, Cell { row: 0, col: 0 })];
     while let Some(frame) = stack.last_mut() {
@@ -119,10 +106,7 @@ pub fn generate_layout<R: Draws>(rng: &mut R, rows: usize, cols: usize) -> MazeL
         if r < 0 || r >= rows as isize || c < 0 || c >= cols as isize {
             continue;
         }
-        let next = Cell {
-            row: r as usize,
-            col: c as usize,
-        };
+        let next = Cell { row: r as usize, col: c as usize };
         if visited[next.row * cols + next.col] {
             continue;
         }
@@ -130,9 +114,5 @@ pub fn generate_layout<R: Draws>(rng: &mut R, rows: usize, cols: usize) -> MazeL
         let child = enter(rng, &mut visited, next);
         stack.push(child);
     }
-    MazeLayout {
-        rows,
-        cols,
-        connections,
-    }
+    MazeLayout { rows, cols, connections }
 }

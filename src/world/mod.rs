@@ -9,11 +9,9 @@ mod testset;
 
 pub use geodesic::GeodesicField;
 pub use maze::{Cell, MazeLayout, generate_layout};
-pub use scene::{
-    AGENT_RADIUS, BOX_SIZE, GAP_SIZE, GoalBox, ROOM_SIZE, Rect, Scene, WALL_HEIGHT, WallSegment,
-};
+pub use scene::{AGENT_RADIUS, BOX_SIZE, GAP_SIZE, GoalBox, ROOM_SIZE, Rect, Scene, WALL_HEIGHT, WallSegment};
 pub use stream::{MazeSpec, MazeStream, Profile};
-pub use testset::{MAX_SIZE, MIN_SIZE, TestSet, TestSetName};
+pub use testset::{MAX_SIZE, MIN_SIZE, TESTSET_MAZES, TestSet, TestSetName};
 
 use thiserror::Error;
 

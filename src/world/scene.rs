@@ -33,12 +33,7 @@ impl Rect {
     pub fn room(cell: Cell) -> Self {
         let min_x = cell.col as f64 * (ROOM_SIZE + GAP_SIZE);
         let min_z = cell.row as f64 * (ROOM_SIZE + GAP_SIZE);
-        Rect {
-            min_x,
-            max_x: min_x + ROOM_SIZE,
-            min_z,
-            max_z: min_z + ROOM_SIZE,
-        }
+        Rect { min_x, max_x: min_x + ROOM_SIZE, min_z, max_z: min_z + ROOM_SIZE }
     }
 }
 
@@ -100,8 +95,7 @@ impl Scene {
                     ([r.min_x, r.max_z], [r.max_x, r.max_z], (1, 0)),
                 ];
                 for (p0, p1, (dr, dc)) in edges {
-                    let open =
-                        neighbour(layout, cell, dr, dc).is_some_and(|n| layout.connected(cell, n));
+                    let open = neighbour(layout, cell, dr, dc).is_some_and(|n| layout.connected(cell, n));
                     if !open {
                         walls.push(WallSegment { a: p1, b: p0 });
                     }
@@ -112,33 +106,13 @@ impl Scene {
             let (ra, rb) = (Rect::room(from), Rect::room(to));
             // a, b: the portal's start and end on room `from`; c, d: on room `to`.
             let (a, b, c, d) = if to.row > from.row {
-                (
-                    [ra.min_x, ra.max_z],
-                    [ra.max_x, ra.max_z],
-                    [rb.max_x, rb.min_z],
-                    [rb.min_x, rb.min_z],
-                )
+                ([ra.min_x, ra.max_z], [ra.max_x, ra.max_z], [rb.max_x, rb.min_z], [rb.min_x, rb.min_z])
             } else if to.col > from.col {
-                (
-                    [ra.max_x, ra.max_z],
-                    [ra.max_x, ra.min_z],
-                    [rb.min_x, rb.min_z],
-                    [rb.min_x, rb.max_z],
-                )
+                ([ra.max_x, ra.max_z], [ra.max_x, ra.min_z], [rb.min_x, rb.min_z], [rb.min_x, rb.max_z])
             } else if to.row < from.row {
-                (
-                    [ra.max_x, ra.min_z],
-                    [ra.min_x, ra.min_z],
-                    [rb.min_x, rb.max_z],
-                    [rb.max_x, rb.max_z],
-                )
+                ([ra.max_x, ra.min_z], [ra.min_x, ra.min_z], [rb.min_x, rb.max_z], [rb.max_x, rb.max_z])
             } else {
-                (
-                    [ra.min_x, ra.min_z],
-                    [ra.min_x, ra.max_z],
-                    [rb.max_x, rb.max_z],
-                    [rb.max_x, rb.min_z],
-                )
+                ([ra.min_x, ra.min_z], [ra.min_x, ra.max_z], [rb.max_x, rb.max_z], [rb.max_x, rb.min_z])
             };
             floors.push(Rect {
                 min_x: a[0].min(b[0]).min(c[0]).min(d[0]),
@@ -159,21 +133,12 @@ impl Scene {
             yaw: box_yaw,
             radius: (BOX_SIZE * BOX_SIZE + BOX_SIZE * BOX_SIZE).sqrt() / 2.0,
         };
-        Scene {
-            layout: layout.clone(),
-            floors,
-            walls,
-            goal,
-            start: [0.5 * ROOM_SIZE, 0.5 * ROOM_SIZE],
-        }
+        Scene { layout: layout.clone(), floors, walls, goal, start: [0.5 * ROOM_SIZE, 0.5 * ROOM_SIZE] }
     }
 
     /// The floor plan's extent: (max x, max z); the minimum is (0, 0).
     pub fn extent(&self) -> [f64; 2] {
-        let r = Rect::room(Cell {
-            row: self.layout.rows - 1,
-            col: self.layout.cols - 1,
-        });
+        let r = Rect::room(Cell { row: self.layout.rows - 1, col: self.layout.cols - 1 });
         [r.max_x, r.max_z]
     }
 }

@@ -29,10 +29,7 @@ impl Profile {
 
     /// Parses a profile name.
     pub fn parse(name: &str) -> Result<Self, WorldError> {
-        Profile::ALL
-            .into_iter()
-            .find(|p| p.name() == name)
-            .ok_or_else(|| WorldError::UnknownProfile(name.to_string()))
+        Profile::ALL.into_iter().find(|p| p.name() == name).ok_or_else(|| WorldError::UnknownProfile(name.to_string()))
     }
 }
 
@@ -69,11 +66,7 @@ impl MazeStream {
     /// already drawn (and discarded) the first maze, so the next [`MazeStream::next_maze`]
     /// is the one `problem.test()` evaluates.
     pub fn paper(rows: usize, cols: usize, seed: u64) -> Self {
-        let mut stream = MazeStream {
-            rows,
-            cols,
-            source: Source::Paper(gym_np_random(seed)),
-        };
+        let mut stream = MazeStream { rows, cols, source: Source::Paper(gym_np_random(seed)) };
         stream.next_maze();
         stream
     }
@@ -81,11 +74,7 @@ impl MazeStream {
     /// A `vsn` stream: maze k is the first maze drawn from `tree/k`, so it does not depend on
     /// how long earlier episodes were.
     pub fn vsn(rows: usize, cols: usize, tree: SeedTree) -> Self {
-        MazeStream {
-            rows,
-            cols,
-            source: Source::Vsn { tree, next: 0 },
-        }
+        MazeStream { rows, cols, source: Source::Vsn { tree, next: 0 } }
     }
 
     /// Draws the next maze, with every draw the reference's `reset()` makes.

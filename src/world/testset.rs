@@ -29,10 +29,7 @@ impl TestSetName {
         let unknown = || WorldError::UnknownTestSet(name.to_string());
         let (profile, size) = name.split_once('-').ok_or_else(unknown)?;
         let profile = Profile::parse(profile).map_err(|_| unknown())?;
-        let digits = size
-            .strip_prefix('s')
-            .or_else(|| size.strip_prefix('S'))
-            .ok_or_else(unknown)?;
+        let digits = size.strip_prefix('s').or_else(|| size.strip_prefix('S')).ok_or_else(unknown)?;
         if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
             return Err(unknown());
         }
@@ -58,10 +55,7 @@ impl TestSetName {
             Profile::Vsn => MazeStream::vsn(
                 self.size,
                 self.size,
-                SeedTree::new(VSN_TESTSET_ROOT)
-                    .child("testset")
-                    .child(&format!("s{}", self.size))
-                    .index(index as u64),
+                SeedTree::new(VSN_TESTSET_ROOT).child("testset").child(&format!("s{}", self.size)).index(index as u64),
             ),
         }
     }
@@ -79,21 +73,25 @@ pub struct TestSet {
 impl TestSet {
     /// Generates the named test set (100 mazes).
     pub fn generate(name: TestSetName) -> Self {
-        let mazes = (0..TESTSET_MAZES)
-            .map(|i| name.stream(i).next_maze())
-            .collect();
+        let mazes = (0..TESTSET_MAZES).map(|i| name.stream(i).next_maze()).collect();
         TestSet { name, mazes }
     }
 
     /// Maze `index`, or an error naming the valid range.
     pub fn maze(&self, index: usize) -> Result<&MazeSpec, WorldError> {
-        self.mazes
-            .get(index)
-            .ok_or_else(|| WorldError::MazeOutOfRange {
-                testset: self.name.name(),
-                index,
-                last: self.mazes.len() - 1,
-            })
+        self.mazes.get(index).ok_or_else(|| WorldError::MazeOutOfRange {
+            testset: self.name.name(),
+            index,
+            last: self.mazes.len() - 1,
+        })
+    }
+
+    /// SHA-256 of one maze's canonical encoding (tag `vsn-maze-v1`, then the maze as in
+    /// [`TestSet::fingerprint`]).
+    pub fn maze_hash(maze: &MazeSpec) -> String {
+        let mut h = CanonicalHasher::new("vsn-maze-v1");
+        encode_maze(&mut h, maze);
+        hex(&h.finish())
     }
 
     /// SHA-256 over the canonical encoding of every maze: tag `vsn-testset-v1`, the maze
@@ -103,18 +101,17 @@ impl TestSet {
         let mut h = CanonicalHasher::new("vsn-testset-v1");
         h.u64(self.mazes.len() as u64);
         for m in &self.mazes {
-            let edges = m.layout.sorted_edges();
-            h.u64(m.layout.rows as u64)
-                .u64(m.layout.cols as u64)
-                .u64(edges.len() as u64);
-            for (a, b) in edges {
-                h.u64(a.row as u64)
-                    .u64(a.col as u64)
-                    .u64(b.row as u64)
-                    .u64(b.col as u64);
-            }
-            h.f64(m.box_yaw);
+            encode_maze(&mut h, m);
         }
         hex(&h.finish())
     }
+}
+
+fn encode_maze(h: &mut CanonicalHasher, m: &MazeSpec) {
+    let edges = m.layout.sorted_edges();
+    h.u64(m.layout.rows as u64).u64(m.layout.cols as u64).u64(edges.len() as u64);
+    for (a, b) in edges {
+        h.u64(a.row as u64).u64(a.col as u64).u64(b.row as u64).u64(b.col as u64);
+    }
+    h.f64(m.box_yaw);
 }

@@ -1,0 +1,96 @@
+//! `vsn record`: run an agent on a test set and write a replayable run directory.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use serde_json::json;
+use vsn::agent::AgentKind;
+use vsn::record::{Manifest, RunConfig, record};
+use vsn::world::TESTSET_MAZES;
+
+use super::progress;
+use super::task::TaskArgs;
+
+/// Arguments of `vsn record`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    task: TaskArgs,
+    /// Agent: random.
+    #[arg(long, default_value = "random")]
+    agent: String,
+    /// Root seed of the run.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Episodes to record: test mazes 0..N.
+    #[arg(long, default_value_t = TESTSET_MAZES)]
+    episodes: usize,
+    /// Store the observation images (PNG) in the steps table and the MCAP file.
+    #[arg(long)]
+    images: bool,
+    /// Render no observations (faster; replay then checks states only).
+    #[arg(long, conflicts_with_all = ["images", "observe"])]
+    no_observe: bool,
+    /// Worker threads (0: all cores); the run's content does not depend on it.
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Run directory to write.
+    #[arg(long, required_unless_present = "resume")]
+    out: Option<PathBuf>,
+    /// Continue the interrupted run in this directory.
+    #[arg(long, value_name = "RUN", conflicts_with = "out")]
+    resume: Option<PathBuf>,
+    /// Print a JSON summary.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let (dir, config, resume) = match &args.resume {
+        Some(dir) => {
+            let manifest = Manifest::load(&dir.join("manifest.json"))?;
+            (dir.clone(), manifest.config, true)
+        }
+        None => {
+            let (testset, maze) = args.task.resolve()?;
+            AgentKind::parse(&args.agent).context("--agent")?;
+            if !(1..=TESTSET_MAZES).contains(&args.episodes) {
+                anyhow::bail!("--episodes: {} is out of range (accepted: 1 to {TESTSET_MAZES})", args.episodes);
+            }
+            let observe =
+                if args.no_observe { None } else { Some(maze.observation.map_or([80, 60], |r| [r.width, r.height])) };
+            let config = RunConfig {
+                testset: testset.name(),
+                agent: args.agent.clone(),
+                seed: args.seed,
+                reward: maze.reward.name().to_string(),
+                forward_step: maze.forward_step,
+                turn_step: maze.turn_step,
+                max_steps: maze.max_steps,
+                observe,
+                images: args.images,
+                episodes: args.episodes,
+            };
+            (args.out.clone().context("--out")?, config, false)
+        }
+    };
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build().context("thread pool")?;
+    let bar = progress::bar(config.episodes as u64, "record", args.json);
+    let manifest = pool.install(|| record(&dir, config, resume, &|| bar.inc(1)))?;
+    bar.finish_and_clear();
+    let hash = manifest.content_hash.clone().unwrap_or_default();
+    if args.json {
+        let doc =
+            json!({"run": dir.display().to_string(), "episodes": manifest.completed_episodes, "content_hash": hash});
+        super::emit(&format!("{doc}\n"))?;
+    } else {
+        super::emit(&format!(
+            "recorded {} episodes of {} to {}\ncontent hash {hash}\n",
+            manifest.completed_episodes,
+            manifest.config.testset,
+            dir.display()
+        ))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}

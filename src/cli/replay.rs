@@ -1,0 +1,87 @@
+//! `vsn replay RUN [--diff OTHER]`: re-execute and verify a run, or compare two runs.
+
+use std::fmt::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use vsn::record::Manifest;
+use vsn::replay::{diff, verify};
+
+use super::progress;
+
+/// Arguments of `vsn replay`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The run directory.
+    run: PathBuf,
+    /// Compare with another run directory or a golden file instead of re-executing.
+    #[arg(long, value_name = "OTHER")]
+    diff: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    match &args.diff {
+        Some(other) => run_diff(&args, other),
+        None => run_verify(&args),
+    }
+}
+
+fn run_verify(args: &Args) -> anyhow::Result<ExitCode> {
+    let manifest = Manifest::load(&args.run.join("manifest.json"))?;
+    let bar = progress::bar(manifest.completed_episodes as u64, "replay", args.json);
+    let report = verify(&args.run, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let hash_ok = report.recorded_content_hash.as_ref().is_none_or(|h| *h == report.replayed_content_hash);
+    let ok = report.divergence.is_none() && hash_ok;
+    if args.json {
+        super::emit(&format!("{}\n", serde_json::json!({"ok": ok, "report": report})))?;
+    } else {
+        let mut out = String::new();
+        match &report.divergence {
+            None => writeln!(out, "replayed {} episodes, {} steps: all match", report.episodes, report.steps)?,
+            Some(d) => writeln!(out, "DIVERGED at {d}")?,
+        }
+        if !hash_ok {
+            writeln!(
+                out,
+                "content hash differs: recorded {} replayed {}",
+                report.recorded_content_hash.as_deref().unwrap_or("-"),
+                report.replayed_content_hash
+            )?;
+        }
+        super::emit(&out)?;
+    }
+    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+fn run_diff(args: &Args, other: &std::path::Path) -> anyhow::Result<ExitCode> {
+    let report = diff(&args.run, other)?;
+    if args.json {
+        super::emit(&format!("{}\n", serde_json::to_string(&report)?))?;
+    } else {
+        let mut out = String::new();
+        for c in &report.config_differences {
+            writeln!(out, "config {c}")?;
+        }
+        let same = report.episodes.iter().filter(|e| e.verdict == "same").count();
+        writeln!(out, "{} episodes: {same} same, {} differ", report.episodes.len(), report.episodes.len() - same)?;
+        for e in report.episodes.iter().filter(|e| e.verdict != "same") {
+            write!(out, "  episode {}: {}", e.episode, e.verdict)?;
+            if let Some(d) = &e.divergence {
+                match d.step {
+                    Some(s) => write!(out, " at step {s}, {}: {} vs {}", d.field, d.expected, d.got)?,
+                    None => write!(out, ", {}: {} vs {}", d.field, d.expected, d.got)?,
+                }
+            }
+            if let Some([r, l, s, spl, dtg]) = e.deltas {
+                write!(out, " (Δreturn {r:+.4}, Δsteps {l:+}, Δsuccess {s:+}, ΔSPL {spl:+.4}, ΔDTG {dtg:+.4})")?;
+            }
+            writeln!(out)?;
+        }
+        super::emit(&out)?;
+    }
+    Ok(if report.identical { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}

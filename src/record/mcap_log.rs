@@ -1,0 +1,217 @@
+//! `run.mcap`: the run as typed MCAP channels (`/vsn/step`, `/vsn/pose`, `/vsn/camera`,
+//! `/vsn/episode`), JSON-encoded with JSON schemas from `schemas/`, zstd chunks closed at every
+//! episode end so a killed run's file holds every completed episode in whole chunks.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+
+use base64::Engine;
+use mcap::records::{MessageHeader, Metadata};
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+
+use super::RecordError;
+use super::tables::{EpisodeRow, StepRow};
+use crate::hash::hex;
+
+/// Simulation time between steps, nanoseconds (log_time = global index × tick).
+const TICK_NS: u64 = 100_000_000;
+
+/// A `/vsn/step` message.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct McapStep {
+    /// Episode index.
+    pub episode_index: i64,
+    /// Step within the episode.
+    pub frame_index: i64,
+    /// Global index.
+    pub index: i64,
+    /// Action id.
+    pub action: Option<i64>,
+    /// Reward.
+    pub reward: f64,
+    /// Episode ended.
+    pub done: bool,
+    /// Reference success flag.
+    pub success: bool,
+    /// Geometric success.
+    pub reached: bool,
+    /// Pose x.
+    pub x: f64,
+    /// Pose z.
+    pub z: f64,
+    /// Heading.
+    pub dir: f64,
+    /// Chained state hash, hex.
+    pub state_hash: String,
+    /// Observation hash, hex.
+    pub observation_hash: Option<String>,
+}
+
+/// The MCAP writer of a run.
+pub(crate) struct McapLog {
+    writer: mcap::Writer<BufWriter<File>>,
+    step: u16,
+    pose: u16,
+    camera: u16,
+    episode: u16,
+    sequence: u32,
+}
+
+impl McapLog {
+    /// Creates the file with its schemas and channels, and the run's manifest as metadata.
+    pub(crate) fn create(path: &Path, manifest_json: &str) -> Result<Self, RecordError> {
+        let io = |e: mcap::McapError| RecordError::io(path, e);
+        let file = File::create(path).map_err(|e| RecordError::io(path, e))?;
+        let mut writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_threads(0)
+            .profile("")
+            .library(format!("vsn {}", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(file))
+            .map_err(io)?;
+        let none = BTreeMap::new();
+        let channel = |w: &mut mcap::Writer<_>, name: &str, schema: &str, topic: &str| -> Result<u16, RecordError> {
+            let id = w.add_schema(name, "jsonschema", schema.as_bytes()).map_err(io)?;
+            w.add_channel(id, topic, "json", &none).map_err(io)
+        };
+        let step = channel(&mut writer, "vsn.Step", include_str!("../../schemas/vsn.Step.json"), "/vsn/step")?;
+        let pose = channel(
+            &mut writer,
+            "foxglove.PoseInFrame",
+            include_str!("../../schemas/foxglove.PoseInFrame.json"),
+            "/vsn/pose",
+        )?;
+        let camera = channel(
+            &mut writer,
+            "foxglove.CompressedImage",
+            include_str!("../../schemas/foxglove.CompressedImage.json"),
+            "/vsn/camera",
+        )?;
+        let episode = channel(
+            &mut writer,
+            "vsn.EpisodeEvent",
+            include_str!("../../schemas/vsn.EpisodeEvent.json"),
+            "/vsn/episode",
+        )?;
+        let metadata = Metadata {
+            name: "vsn.manifest".to_string(),
+            metadata: BTreeMap::from([("manifest".to_string(), manifest_json.to_string())]),
+        };
+        writer.write_metadata(&metadata).map_err(io)?;
+        Ok(McapLog { writer, step, pose, camera, episode, sequence: 0 })
+    }
+
+    fn put(&mut self, channel: u16, index: i64, data: &[u8], path: &Path) -> Result<(), RecordError> {
+        let t = index.max(0) as u64 * TICK_NS;
+        let header = MessageHeader { channel_id: channel, sequence: self.sequence, log_time: t, publish_time: t };
+        self.sequence = self.sequence.wrapping_add(1);
+        self.writer.write_to_known_channel(&header, data).map_err(|e| RecordError::io(path, e))
+    }
+
+    /// Writes one completed episode and closes its chunk.
+    pub(crate) fn write_episode(
+        &mut self,
+        steps: &[StepRow],
+        row: &EpisodeRow,
+        path: &Path,
+    ) -> Result<(), RecordError> {
+        let first = steps.first().map_or(0, |s| s.index);
+        let start = json!({"episode_index": row.episode_index, "event": "start", "maze_index": row.maze_index});
+        self.put(self.episode, first, start.to_string().as_bytes(), path)?;
+        for s in steps {
+            let t = s.index.max(0) as u64 * TICK_NS;
+            let stamp = json!({"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000});
+            let msg = McapStep {
+                episode_index: s.episode_index,
+                frame_index: s.frame_index,
+                index: s.index,
+                action: s.action,
+                reward: s.reward,
+                done: s.done,
+                success: s.success,
+                reached: s.reached,
+                x: s.pose[0],
+                z: s.pose[1],
+                dir: s.pose[2],
+                state_hash: hex(&s.state_hash),
+                observation_hash: s.observation_hash.map(|h| hex(&h)),
+            };
+            let data = serde_json::to_vec(&msg).map_err(|e| RecordError::io(path, e))?;
+            self.put(self.step, s.index, &data, path)?;
+            let half = s.pose[2] / 2.0;
+            let pose = json!({
+                "timestamp": stamp, "frame_id": "world",
+                "pose": {"position": {"x": s.pose[0], "y": 0.0, "z": s.pose[1]},
+                         "orientation": {"x": 0.0, "y": core_math::sin(half), "z": 0.0, "w": core_math::cos(half)}}
+            });
+            self.put(self.pose, s.index, pose.to_string().as_bytes(), path)?;
+            if let Some(png) = &s.image_png {
+                let image = json!({
+                    "timestamp": stamp, "frame_id": "camera", "format": "png",
+                    "data": base64::engine::general_purpose::STANDARD.encode(png),
+                });
+                self.put(self.camera, s.index, image.to_string().as_bytes(), path)?;
+            }
+        }
+        let last = steps.last().map_or(first, |s| s.index);
+        let end = json!({
+            "episode_index": row.episode_index, "event": "end", "maze_index": row.maze_index,
+            "length": row.length, "return": row.episode_return, "success": row.success,
+            "spl": row.spl, "dtg": row.dtg, "episode_hash": row.episode_hash,
+        });
+        self.put(self.episode, last, end.to_string().as_bytes(), path)?;
+        let metrics = Metadata {
+            name: format!("episode-{:06}", row.episode_index),
+            metadata: BTreeMap::from([
+                ("length".to_string(), row.length.to_string()),
+                ("return".to_string(), row.episode_return.to_string()),
+                ("success".to_string(), row.success.to_string()),
+                ("spl".to_string(), row.spl.to_string()),
+                ("dtg".to_string(), row.dtg.to_string()),
+                ("episode_hash".to_string(), row.episode_hash.clone()),
+            ]),
+        };
+        self.writer.write_metadata(&metrics).map_err(|e| RecordError::io(path, e))?;
+        self.writer.flush().map_err(|e| RecordError::io(path, e))
+    }
+
+    /// Writes the summary and closes the file.
+    pub(crate) fn finish(mut self, path: &Path) -> Result<(), RecordError> {
+        self.writer.finish().map_err(|e| RecordError::io(path, e))?;
+        Ok(())
+    }
+}
+
+/// Reads the `/vsn/step` messages of an MCAP file, in order, with the indices of episodes
+/// whose end marker was read. A file cut short (a killed run) yields what precedes the cut;
+/// a file with no readable MCAP data is an error.
+pub fn read_mcap_steps(path: &Path) -> Result<(Vec<McapStep>, Vec<i64>), RecordError> {
+    let bytes = std::fs::read(path).map_err(|e| RecordError::io(path, e))?;
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(RecordError::corrupt(path, "not an MCAP file (no MCAP magic at the start)"));
+    }
+    let stream = mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+        .map_err(|e| RecordError::corrupt(path, format!("not an MCAP file ({e})")))?;
+    let (mut steps, mut ended) = (Vec::new(), Vec::new());
+    for message in stream {
+        let Ok(message) = message else { break };
+        match message.channel.topic.as_str() {
+            "/vsn/step" => steps.push(
+                serde_json::from_slice(&message.data)
+                    .map_err(|e| RecordError::corrupt(path, format!("bad /vsn/step message ({e})")))?,
+            ),
+            "/vsn/episode" => {
+                let event: serde_json::Value = serde_json::from_slice(&message.data)
+                    .map_err(|e| RecordError::corrupt(path, format!("bad /vsn/episode message ({e})")))?;
+                if event["event"] == "end" {
+                    ended.push(event["episode_index"].as_i64().unwrap_or(-1));
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok((steps, ended))
+}

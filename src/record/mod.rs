@@ -1,0 +1,62 @@
+//! Recording runs: a manifest, an MCAP log and Parquet tables per run directory, written
+//! episode by episode so an interrupted run keeps every completed episode, and resumable.
+
+mod manifest;
+mod mcap_log;
+mod run;
+mod tables;
+
+pub use manifest::{DerivedSeed, MANIFEST_SCHEMA, Manifest, RunConfig};
+pub use mcap_log::{McapStep, read_mcap_steps};
+pub use run::{EpisodeData, StepData, content_hash, record, simulate_episode};
+pub use tables::{
+    EPISODES_SCHEMA, EpisodeRow, STEPS_SCHEMA, StepRow, episode_file, read_episodes, read_steps, write_episode,
+};
+
+use thiserror::Error;
+
+/// Errors of the record stage: files that are missing, truncated, corrupt or from another version.
+#[derive(Debug, Error)]
+pub enum RecordError {
+    /// A file could not be read or written.
+    #[error("{path}: {message}")]
+    Io {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// A file's content is not what `vsn` writes.
+    #[error("{path}: {message}")]
+    Corrupt {
+        /// The file.
+        path: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// A manifest written by an incompatible `vsn`.
+    #[error(
+        "{path}: manifest schema '{found}' is not supported (accepted: '{expected}'); record the run again with this vsn"
+    )]
+    Version {
+        /// The manifest file.
+        path: String,
+        /// Its schema.
+        found: String,
+        /// The schema this build reads.
+        expected: String,
+    },
+    /// A run configuration that cannot be executed.
+    #[error("run configuration: {0}")]
+    Config(String),
+}
+
+impl RecordError {
+    pub(crate) fn io(path: &std::path::Path, e: impl std::fmt::Display) -> Self {
+        RecordError::Io { path: path.display().to_string(), message: e.to_string() }
+    }
+
+    pub(crate) fn corrupt(path: &std::path::Path, e: impl std::fmt::Display) -> Self {
+        RecordError::Corrupt { path: path.display().to_string(), message: e.to_string() }
+    }
+}

@@ -1,0 +1,295 @@
+//! Recording a run: episodes simulated in parallel batches, written in episode order, each
+//! flushed to Parquet and MCAP as it completes; `resume` continues an interrupted run.
+
+use std::path::Path;
+
+use rayon::prelude::*;
+
+use super::RecordError;
+use super::manifest::{DerivedSeed, MANIFEST_SCHEMA, Manifest, RunConfig};
+use super::mcap_log::McapLog;
+use super::tables::{EpisodeRow, StepRow, episode_file, read_episodes, read_steps, write_episode};
+use crate::agent::AgentKind;
+use crate::env::{EpisodeResult, MazeConfig, MazeEnv, RewardKind, StepOutcome};
+use crate::eval::play_episode;
+use crate::hash::{CanonicalHasher, hex};
+use crate::render::RenderSettings;
+use crate::seed::SeedTree;
+use crate::sim::reference_distance;
+use crate::world::{TestSet, TestSetName};
+
+/// One simulated step, with what the tables store besides the outcome.
+#[derive(Clone, Debug)]
+pub struct StepData {
+    /// The step.
+    pub outcome: StepOutcome,
+    /// Chained state hash after it.
+    pub state_hash: [u8; 32],
+    /// Straight-line distance to the box.
+    pub distance: f64,
+    /// The observation as PNG, when images are stored.
+    pub image_png: Option<Vec<u8>>,
+}
+
+/// One simulated episode.
+#[derive(Clone, Debug)]
+pub struct EpisodeData {
+    /// Episode index (= test maze index).
+    pub index: usize,
+    /// Its steps, step 0 first.
+    pub steps: Vec<StepData>,
+    /// Results and metrics.
+    pub result: EpisodeResult,
+    /// Hash of the maze.
+    pub layout_hash: String,
+    /// The agent's derived seed.
+    pub agent_seed: DerivedSeed,
+}
+
+impl EpisodeData {
+    /// The episode hash (the last chained step hash).
+    pub fn hash(&self) -> [u8; 32] {
+        self.steps.last().map_or([0; 32], |s| s.state_hash)
+    }
+}
+
+/// The task and agent a run configuration describes.
+fn resolve(config: &RunConfig) -> Result<(TestSetName, MazeConfig, AgentKind), RecordError> {
+    let bad = |e: &dyn std::fmt::Display| RecordError::Config(e.to_string());
+    let testset = TestSetName::parse(&config.testset).map_err(|e| bad(&e))?;
+    let maze = MazeConfig {
+        size: testset.size,
+        forward_step: config.forward_step,
+        turn_step: config.turn_step,
+        max_steps: config.max_steps,
+        reward: RewardKind::parse(&config.reward).map_err(|e| bad(&e))?,
+        observation: config.observe.map(|[w, h]| RenderSettings::sized(w, h)),
+    };
+    maze.validate().map_err(|e| bad(&e))?;
+    if config.images && config.observe.is_none() {
+        return Err(RecordError::Config("storing images needs observations (--observe WxH)".to_string()));
+    }
+    Ok((testset, maze, AgentKind::parse(&config.agent).map_err(|e| bad(&e))?))
+}
+
+/// Simulates episode `index` of a run: the code path both recording and replay use.
+pub fn simulate_episode(config: &RunConfig, index: usize) -> Result<EpisodeData, RecordError> {
+    let (testset, maze, agent) = resolve(config)?;
+    let seeds = SeedTree::new(config.seed).child("agent").index(index as u64);
+    let env = MazeEnv::new(maze, testset.stream(index)).map_err(|e| RecordError::Config(e.to_string()))?;
+    let layout_hash = env_layout_hash(testset, index);
+    let mut steps = Vec::new();
+    let mut failure = None;
+    let (result, _) = play_episode(env, agent, &seeds, &mut |outcome, env, chain| {
+        let scene = env.scene();
+        let distance =
+            scene.map_or(f64::NAN, |s| reference_distance(s.goal.x - outcome.pose.x, s.goal.z - outcome.pose.z));
+        let image_png = if config.images {
+            env.observation().and_then(|img| match img.to_png() {
+                Ok(png) => Some(png),
+                Err(e) => {
+                    failure = Some(e.to_string());
+                    None
+                }
+            })
+        } else {
+            None
+        };
+        steps.push(StepData { outcome: *outcome, state_hash: chain.digest(), distance, image_png });
+    });
+    if let Some(message) = failure {
+        return Err(RecordError::Config(format!("encoding an observation: {message}")));
+    }
+    Ok(EpisodeData {
+        index,
+        steps,
+        result,
+        layout_hash,
+        agent_seed: DerivedSeed { path: seeds.path().to_string(), sha256: seeds.seed_hex() },
+    })
+}
+
+fn env_layout_hash(testset: TestSetName, index: usize) -> String {
+    TestSet::maze_hash(&testset.stream(index).next_maze())
+}
+
+/// The rows an episode is stored as; `first_index` is the global index of its step 0.
+fn rows(ep: &EpisodeData, testset: &str, first_index: i64) -> (Vec<StepRow>, EpisodeRow) {
+    let steps = ep
+        .steps
+        .iter()
+        .enumerate()
+        .map(|(k, s)| StepRow {
+            episode_index: ep.index as i64,
+            frame_index: s.outcome.step as i64,
+            index: first_index + k as i64,
+            timestamp: s.outcome.step as f64 * 0.1,
+            action: s.outcome.action.map(|a| i64::from(a.id())),
+            reward: s.outcome.reward,
+            done: s.outcome.done,
+            success: s.outcome.success,
+            reached: s.outcome.reached,
+            pose: [s.outcome.pose.x, s.outcome.pose.z, s.outcome.pose.dir],
+            distance: s.distance,
+            state_hash: s.state_hash,
+            observation_hash: s.outcome.observation_hash,
+            image_png: s.image_png.clone(),
+        })
+        .collect();
+    let r = &ep.result;
+    let row = EpisodeRow {
+        episode_index: ep.index as i64,
+        maze_index: ep.index as i64,
+        testset: testset.to_string(),
+        layout_hash: ep.layout_hash.clone(),
+        agent_seed: ep.agent_seed.sha256.clone(),
+        length: r.steps as i64,
+        episode_return: r.reward,
+        success: r.success,
+        reached: r.reached,
+        spl: r.spl,
+        dtg: r.dtg,
+        path_length: r.path_length,
+        shortest_path: r.shortest_path,
+        episode_hash: hex(&ep.hash()),
+    };
+    (steps, row)
+}
+
+/// The run's content hash: SHA-256 chained over its episodes' indices and hashes, in order.
+pub fn content_hash(episode_hashes: &[String]) -> String {
+    let mut h = CanonicalHasher::new("vsn-run-v1");
+    for (i, e) in episode_hashes.iter().enumerate() {
+        h.u64(i as u64).bytes(e.as_bytes());
+    }
+    hex(&h.finish())
+}
+
+/// The completed episodes of a run directory: those whose step and episode files both read.
+fn completed_rows(dir: &Path, total: usize) -> Vec<(Vec<StepRow>, EpisodeRow)> {
+    (0..total)
+        .map_while(|k| {
+            let steps = read_steps(&episode_file(dir, "steps", k)).ok()?;
+            let row = read_episodes(&episode_file(dir, "episodes", k)).ok()?.into_iter().next()?;
+            Some((steps, row))
+        })
+        .collect()
+}
+
+/// Records (or, with `resume`, continues) the run in `dir`. `on_episode` is called as each
+/// episode is written. Returns the final manifest.
+pub fn record(
+    dir: &Path,
+    config: RunConfig,
+    resume: bool,
+    on_episode: &(dyn Fn() + Sync),
+) -> Result<Manifest, RecordError> {
+    let manifest_path = dir.join("manifest.json");
+    let (mut manifest, done) = if resume {
+        let manifest = Manifest::load(&manifest_path)?;
+        let done = completed_rows(dir, manifest.config.episodes);
+        (manifest, done)
+    } else {
+        if manifest_path.exists() {
+            return Err(RecordError::Config(format!(
+                "{} already holds a run; continue it with --resume or choose another --out",
+                dir.display()
+            )));
+        }
+        let (testset, _, _) = resolve(&config)?;
+        for table in ["steps", "episodes"] {
+            std::fs::create_dir_all(dir.join(table)).map_err(|e| RecordError::io(&dir.join(table), e))?;
+        }
+        let derived_seeds = (0..config.episodes)
+            .map(|k| {
+                let s = SeedTree::new(config.seed).child("agent").index(k as u64);
+                DerivedSeed { path: s.path().to_string(), sha256: s.seed_hex() }
+            })
+            .collect();
+        let manifest = Manifest {
+            schema: MANIFEST_SCHEMA.to_string(),
+            table_schemas: vec![
+                super::tables::STEPS_SCHEMA.to_string(),
+                super::tables::EPISODES_SCHEMA.to_string(),
+                "vsn.Step/1".to_string(),
+                "vsn.EpisodeEvent/1".to_string(),
+            ],
+            vsn_version: env!("CARGO_PKG_VERSION").to_string(),
+            git_revision: env!("VSN_GIT_REV").to_string(),
+            testset_fingerprint: TestSet::generate(testset).fingerprint(),
+            config,
+            derived_seeds,
+            encoder_sha256: None,
+            completed_episodes: 0,
+            content_hash: None,
+            created_at: utc_now(),
+        };
+        manifest.save(&manifest_path)?;
+        (manifest, Vec::new())
+    };
+    let config = manifest.config.clone();
+    resolve(&config)?;
+    if config.episodes > crate::world::TESTSET_MAZES {
+        return Err(RecordError::Config(format!(
+            "{} episodes asked, a test set has {} mazes",
+            config.episodes,
+            crate::world::TESTSET_MAZES
+        )));
+    }
+    let manifest_text = serde_json::to_string(&manifest).map_err(|e| RecordError::io(&manifest_path, e))?;
+    // A resumed run rewrites its MCAP from the stored rows, then continues it.
+    let mcap_path = dir.join("run.mcap");
+    let writing = if resume { dir.join("run.mcap.resume") } else { mcap_path.clone() };
+    let mut log = McapLog::create(&writing, &manifest_text)?;
+    let mut hashes = Vec::with_capacity(config.episodes);
+    let mut next_index = 0i64;
+    for (steps, row) in &done {
+        log.write_episode(steps, row, &writing)?;
+        hashes.push(row.episode_hash.clone());
+        next_index += steps.len() as i64;
+        on_episode();
+    }
+    let batch = 2 * rayon::current_num_threads().max(1);
+    let mut k = done.len();
+    while k < config.episodes {
+        let upto = (k + batch).min(config.episodes);
+        let episodes =
+            (k..upto).into_par_iter().map(|i| simulate_episode(&config, i)).collect::<Result<Vec<_>, _>>()?;
+        for ep in &episodes {
+            let (steps, row) = rows(ep, &config.testset, next_index);
+            write_episode(dir, ep.index, &steps, &row)?;
+            log.write_episode(&steps, &row, &writing)?;
+            next_index += steps.len() as i64;
+            hashes.push(row.episode_hash.clone());
+            manifest.completed_episodes = ep.index + 1;
+            manifest.save(&manifest_path)?;
+            on_episode();
+        }
+        k = upto;
+    }
+    log.finish(&writing)?;
+    if resume {
+        std::fs::rename(&writing, &mcap_path).map_err(|e| RecordError::io(&mcap_path, e))?;
+    }
+    manifest.completed_episodes = config.episodes;
+    manifest.content_hash = Some(content_hash(&hashes));
+    manifest.save(&manifest_path)?;
+    Ok(manifest)
+}
+
+/// The current UTC time as `YYYY-MM-DDTHH:MM:SSZ` (only for the manifest's `created_at`).
+fn utc_now() -> String {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
+}

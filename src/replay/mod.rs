@@ -1,0 +1,338 @@
+//! Replay: re-execute a recorded run and verify every step; diff two runs (or a run and a
+//! golden file) record by record without re-executing.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::hash::hex;
+use crate::record::{
+    EpisodeRow, Manifest, RecordError, StepRow, content_hash, read_episodes, read_steps, simulate_episode,
+};
+
+/// Where a replay or diff first found a difference.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Divergence {
+    /// Episode index.
+    pub episode: i64,
+    /// Step within the episode (`None` for an episode-level field).
+    pub step: Option<i64>,
+    /// The field that differs.
+    pub field: String,
+    /// The recorded (or left-hand) value.
+    pub expected: String,
+    /// The re-executed (or right-hand) value.
+    pub got: String,
+}
+
+impl std::fmt::Display for Divergence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.step {
+            Some(s) => write!(
+                f,
+                "episode {} step {}: {} expected {} got {}",
+                self.episode, s, self.field, self.expected, self.got
+            ),
+            None => write!(f, "episode {}: {} expected {} got {}", self.episode, self.field, self.expected, self.got),
+        }
+    }
+}
+
+/// The result of verifying a run by re-execution.
+#[derive(Clone, Debug, Serialize)]
+pub struct VerifyReport {
+    /// Episodes checked.
+    pub episodes: usize,
+    /// Steps checked.
+    pub steps: usize,
+    /// The first difference, if any.
+    pub divergence: Option<Divergence>,
+    /// The run's content hash as recorded in the manifest.
+    pub recorded_content_hash: Option<String>,
+    /// The content hash of the re-executed episodes.
+    pub replayed_content_hash: String,
+}
+
+/// The steps and episode row of episode `k` of a run directory.
+fn load_episode(dir: &Path, k: usize) -> Result<(Vec<StepRow>, EpisodeRow), RecordError> {
+    let steps = read_steps(&dir.join("steps").join(format!("episode-{k:06}.parquet")))?;
+    let ep_path = dir.join("episodes").join(format!("episode-{k:06}.parquet"));
+    let row = read_episodes(&ep_path)?.into_iter().next().ok_or_else(|| RecordError::Corrupt {
+        path: ep_path.display().to_string(),
+        message: "no episode row".into(),
+    })?;
+    Ok((steps, row))
+}
+
+/// Compares two step rows field by field, in a fixed order; returns the first difference.
+fn compare_steps(a: &StepRow, b: &StepRow) -> Option<(String, String, String)> {
+    let f = |x: f64| format!("{x:?}");
+    let opt_hash = |h: &Option<[u8; 32]>| h.map_or("none".to_string(), |h| hex(&h));
+    let fields: [(&str, String, String); 12] = [
+        ("action", format!("{:?}", a.action), format!("{:?}", b.action)),
+        ("pose.x", f(a.pose[0]), f(b.pose[0])),
+        ("pose.z", f(a.pose[1]), f(b.pose[1])),
+        ("pose.dir", f(a.pose[2]), f(b.pose[2])),
+        ("next.reward", f(a.reward), f(b.reward)),
+        ("next.done", a.done.to_string(), b.done.to_string()),
+        ("next.success", a.success.to_string(), b.success.to_string()),
+        ("next.reached", a.reached.to_string(), b.reached.to_string()),
+        ("distance.euclidean", f(a.distance), f(b.distance)),
+        ("observation.hash", opt_hash(&a.observation_hash), opt_hash(&b.observation_hash)),
+        ("state_hash", hex(&a.state_hash), hex(&b.state_hash)),
+        ("frame_index", a.frame_index.to_string(), b.frame_index.to_string()),
+    ];
+    fields.into_iter().find(|(_, x, y)| x != y).map(|(n, x, y)| (n.to_string(), x, y))
+}
+
+fn first_step_divergence(episode: i64, a: &[StepRow], b: &[StepRow]) -> Option<Divergence> {
+    for (sa, sb) in a.iter().zip(b) {
+        if let Some((field, expected, got)) = compare_steps(sa, sb) {
+            return Some(Divergence { episode, step: Some(sa.frame_index), field, expected, got });
+        }
+    }
+    (a.len() != b.len()).then(|| Divergence {
+        episode,
+        step: Some(a.len().min(b.len()) as i64),
+        field: "length".to_string(),
+        expected: a.len().to_string(),
+        got: b.len().to_string(),
+    })
+}
+
+/// Re-executes every completed episode of the run in `dir` from its manifest, through the
+/// same code path that recorded it, and checks every step.
+pub fn verify(dir: &Path, on_episode: &(dyn Fn() + Sync)) -> Result<VerifyReport, RecordError> {
+    let manifest = Manifest::load(&dir.join("manifest.json"))?;
+    let mut steps_checked = 0;
+    let mut hashes = Vec::new();
+    let mut divergence = None;
+    for k in 0..manifest.completed_episodes {
+        let (recorded, _) = load_episode(dir, k)?;
+        let replayed = simulate_episode(&manifest.config, k)?;
+        let first = recorded.first().map_or(0, |s| s.index);
+        let replayed_rows: Vec<StepRow> = replayed
+            .steps
+            .iter()
+            .enumerate()
+            .map(|(i, s)| StepRow {
+                episode_index: k as i64,
+                frame_index: s.outcome.step as i64,
+                index: first + i as i64,
+                timestamp: s.outcome.step as f64 * 0.1,
+                action: s.outcome.action.map(|a| i64::from(a.id())),
+                reward: s.outcome.reward,
+                done: s.outcome.done,
+                success: s.outcome.success,
+                reached: s.outcome.reached,
+                pose: [s.outcome.pose.x, s.outcome.pose.z, s.outcome.pose.dir],
+                distance: s.distance,
+                state_hash: s.state_hash,
+                observation_hash: s.outcome.observation_hash,
+                image_png: None,
+            })
+            .collect();
+        steps_checked += recorded.len().min(replayed_rows.len());
+        hashes.push(hex(&replayed.hash()));
+        on_episode();
+        if divergence.is_none() {
+            divergence = first_step_divergence(k as i64, &recorded, &replayed_rows);
+        }
+    }
+    Ok(VerifyReport {
+        episodes: manifest.completed_episodes,
+        steps: steps_checked,
+        divergence,
+        recorded_content_hash: manifest.content_hash,
+        replayed_content_hash: content_hash(&hashes),
+    })
+}
+
+/// A golden file: a run's identity and per-episode hashes and metrics.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Golden {
+    /// Schema (`vsn.golden/1`).
+    pub schema: String,
+    /// The run's configuration, as in its manifest.
+    pub config: crate::record::RunConfig,
+    /// Test-set fingerprint.
+    pub testset_fingerprint: String,
+    /// Content hash.
+    pub content_hash: Option<String>,
+    /// Episodes.
+    pub episodes: Vec<GoldenEpisode>,
+}
+
+/// One golden episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GoldenEpisode {
+    /// Episode index.
+    pub episode_index: i64,
+    /// Steps.
+    pub length: i64,
+    /// Return.
+    #[serde(rename = "return")]
+    pub episode_return: f64,
+    /// Reference success flag.
+    pub success: bool,
+    /// SPL.
+    pub spl: f64,
+    /// DTG.
+    pub dtg: f64,
+    /// Episode hash.
+    pub episode_hash: String,
+}
+
+/// Schema of golden files.
+pub const GOLDEN_SCHEMA: &str = "vsn.golden/1";
+
+/// The golden summary of a run directory.
+pub fn golden_of(dir: &Path) -> Result<Golden, RecordError> {
+    let manifest = Manifest::load(&dir.join("manifest.json"))?;
+    let episodes = (0..manifest.completed_episodes)
+        .map(|k| {
+            load_episode(dir, k).map(|(_, r)| GoldenEpisode {
+                episode_index: r.episode_index,
+                length: r.length,
+                episode_return: r.episode_return,
+                success: r.success,
+                spl: r.spl,
+                dtg: r.dtg,
+                episode_hash: r.episode_hash,
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    Ok(Golden {
+        schema: GOLDEN_SCHEMA.to_string(),
+        config: manifest.config,
+        testset_fingerprint: manifest.testset_fingerprint,
+        content_hash: manifest.content_hash,
+        episodes,
+    })
+}
+
+/// Loads a golden file.
+pub fn load_golden(path: &Path) -> Result<Golden, RecordError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| RecordError::Io { path: path.display().to_string(), message: e.to_string() })?;
+    let golden: Golden = serde_json::from_str(&text).map_err(|e| RecordError::Corrupt {
+        path: path.display().to_string(),
+        message: format!("not a vsn golden file ({e})"),
+    })?;
+    if golden.schema != GOLDEN_SCHEMA {
+        return Err(RecordError::Version {
+            path: path.display().to_string(),
+            found: golden.schema,
+            expected: GOLDEN_SCHEMA.to_string(),
+        });
+    }
+    Ok(golden)
+}
+
+/// The verdict on one episode of a diff.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EpisodeVerdict {
+    /// Episode index.
+    pub episode: i64,
+    /// `same`, `different`, `only-left` or `only-right`.
+    pub verdict: String,
+    /// The first difference.
+    pub divergence: Option<Divergence>,
+    /// Right minus left: return, length, success, SPL, DTG.
+    pub deltas: Option<[f64; 5]>,
+}
+
+/// The result of a diff.
+#[derive(Clone, Debug, Serialize)]
+pub struct DiffReport {
+    /// Per-episode verdicts, in episode order.
+    pub episodes: Vec<EpisodeVerdict>,
+    /// Differences in the runs' configurations.
+    pub config_differences: Vec<String>,
+    /// Whether everything matched.
+    pub identical: bool,
+}
+
+/// A side of a diff: a run directory (with steps) or a golden file (episode level only).
+enum Side {
+    Run(std::path::PathBuf, Golden),
+    Golden(Golden),
+}
+
+impl Side {
+    fn open(path: &Path) -> Result<Side, RecordError> {
+        if path.is_dir() {
+            Ok(Side::Run(path.to_path_buf(), golden_of(path)?))
+        } else {
+            Ok(Side::Golden(load_golden(path)?))
+        }
+    }
+
+    fn golden(&self) -> &Golden {
+        match self {
+            Side::Run(_, g) | Side::Golden(g) => g,
+        }
+    }
+}
+
+/// Compares two runs, or a run and a golden file, record by record.
+pub fn diff(left: &Path, right: &Path) -> Result<DiffReport, RecordError> {
+    let (a, b) = (Side::open(left)?, Side::open(right)?);
+    let (ga, gb) = (a.golden(), b.golden());
+    let mut config_differences = Vec::new();
+    let (ca, cb) =
+        (serde_json::to_value(&ga.config).unwrap_or_default(), serde_json::to_value(&gb.config).unwrap_or_default());
+    if let (Some(ma), Some(mb)) = (ca.as_object(), cb.as_object()) {
+        for (key, va) in ma {
+            let vb = mb.get(key).cloned().unwrap_or_default();
+            if *va != vb {
+                config_differences.push(format!("{key}: {va} vs {vb}"));
+            }
+        }
+    }
+    let n = ga.episodes.len().max(gb.episodes.len());
+    let mut episodes = Vec::with_capacity(n);
+    for k in 0..n {
+        let steps_divergence = match (&a, &b) {
+            (Side::Run(da, _), Side::Run(db, _)) if k < ga.episodes.len() && k < gb.episodes.len() => {
+                let (sa, _) = load_episode(da, k)?;
+                let (sb, _) = load_episode(db, k)?;
+                first_step_divergence(k as i64, &sa, &sb)
+            }
+            _ => None,
+        };
+        let verdict = match (ga.episodes.get(k), gb.episodes.get(k)) {
+            (Some(ea), Some(eb)) if ea == eb && steps_divergence.is_none() => {
+                EpisodeVerdict { episode: k as i64, verdict: "same".into(), divergence: None, deltas: None }
+            }
+            (Some(ea), Some(eb)) => {
+                let deltas = [
+                    eb.episode_return - ea.episode_return,
+                    (eb.length - ea.length) as f64,
+                    f64::from(u8::from(eb.success)) - f64::from(u8::from(ea.success)),
+                    eb.spl - ea.spl,
+                    eb.dtg - ea.dtg,
+                ];
+                let divergence = steps_divergence.or_else(|| {
+                    Some(Divergence {
+                        episode: k as i64,
+                        step: None,
+                        field: "episode_hash".into(),
+                        expected: ea.episode_hash.clone(),
+                        got: eb.episode_hash.clone(),
+                    })
+                });
+                EpisodeVerdict { episode: k as i64, verdict: "different".into(), divergence, deltas: Some(deltas) }
+            }
+            (Some(_), None) => {
+                EpisodeVerdict { episode: k as i64, verdict: "only-left".into(), divergence: None, deltas: None }
+            }
+            (None, _) => {
+                EpisodeVerdict { episode: k as i64, verdict: "only-right".into(), divergence: None, deltas: None }
+            }
+        };
+        episodes.push(verdict);
+    }
+    let identical = config_differences.is_empty() && episodes.iter().all(|e| e.verdict == "same");
+    Ok(DiffReport { episodes, config_differences, identical })
+}

@@ -1,0 +1,200 @@
+//! Recording, replay, diff, goldens, interrupted runs and damaged files.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+use vsn::record::{Manifest, episode_file, read_episodes, read_mcap_steps, read_steps, write_episode};
+
+fn vsn(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_vsn")).args(args).output().expect("vsn runs")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("vsn-record-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn record(dir: &Path, extra: &[&str]) -> String {
+    let mut args = vec!["record", "--testset", "paper-s3", "--agent", "random", "--seed", "7", "--json", "--out"];
+    args.push(dir.to_str().unwrap());
+    args.extend_from_slice(extra);
+    let o = vsn(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    doc["content_hash"].as_str().unwrap().to_string()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+#[test]
+fn record_then_replay_verifies_and_threads_do_not_matter() {
+    let (a, b) = (tmp("a"), tmp("b"));
+    let ha = record(&a, &["--episodes", "3", "--observe", "32x24", "--images", "--threads", "1"]);
+    let hb = record(&b, &["--episodes", "3", "--observe", "32x24", "--images", "--threads", "4"]);
+    assert_eq!(ha, hb, "content hash with 1 and 4 threads");
+    let o = vsn(&["replay", a.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("all match"));
+    let o = vsn(&["replay", a.to_str().unwrap(), "--diff", b.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0));
+    // The tables and the log hold every step, with images.
+    let steps = read_steps(&episode_file(&a, "steps", 1)).unwrap();
+    assert!(steps.iter().all(|s| s.image_png.as_ref().is_some_and(|p| p.starts_with(b"\x89PNG"))));
+    let episodes = read_episodes(&episode_file(&a, "episodes", 1)).unwrap();
+    assert_eq!(episodes[0].length as usize + 1, steps.len());
+    let (mcap_steps, ended) = read_mcap_steps(&a.join("run.mcap")).unwrap();
+    assert_eq!(ended, vec![0, 1, 2]);
+    assert_eq!(mcap_steps.iter().filter(|s| s.episode_index == 1).count(), steps.len());
+    let manifest = Manifest::load(&a.join("manifest.json")).unwrap();
+    assert_eq!(manifest.derived_seeds.len(), 3);
+    assert_eq!(manifest.content_hash.as_deref(), Some(ha.as_str()));
+}
+
+#[test]
+fn a_flipped_action_is_named_by_diff_and_replay() {
+    let (orig, copy) = (tmp("orig"), tmp("copy"));
+    record(&orig, &["--episodes", "3", "--no-observe"]);
+    record(&copy, &["--episodes", "3", "--no-observe"]);
+    let (mut steps, row) = {
+        let s = read_steps(&episode_file(&copy, "steps", 1)).unwrap();
+        let r = read_episodes(&episode_file(&copy, "episodes", 1)).unwrap().remove(0);
+        (s, r)
+    };
+    steps[17].action = steps[17].action.map(|a| (a + 1) % 3);
+    write_episode(&copy, 1, &steps, &row).unwrap();
+    let o = vsn(&["replay", orig.to_str().unwrap(), "--diff", copy.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(1));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let ep1 = &doc["episodes"][1];
+    assert_eq!(ep1["episode"], 1);
+    assert_eq!(ep1["divergence"]["step"], 17);
+    assert_eq!(ep1["divergence"]["field"], "action");
+    assert_eq!(doc["episodes"][0]["verdict"], "same");
+    let o = vsn(&["replay", copy.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("episode 1 step 17: action"), "{text}");
+}
+
+#[test]
+fn fresh_recordings_match_the_goldens() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    for (name, extra) in [
+        ("random-paper-s3", vec!["--testset", "paper-s3", "--no-observe"]),
+        ("random-paper-s5", vec!["--testset", "paper-s5", "--no-observe"]),
+        ("random-paper-s3-images", vec!["--testset", "paper-s3", "--episodes", "3", "--observe", "80x60", "--images"]),
+    ] {
+        let dir = tmp(name);
+        let mut args = vec!["record", "--agent", "random", "--seed", "0", "--out", dir.to_str().unwrap()];
+        args.extend(extra);
+        assert!(vsn(&args).status.success());
+        let golden = format!("{root}/goldens/{name}.json");
+        let o = vsn(&["replay", dir.to_str().unwrap(), "--diff", &golden]);
+        assert_eq!(o.status.code(), Some(0), "{name}: {}", String::from_utf8_lossy(&o.stdout));
+    }
+}
+
+#[test]
+fn a_killed_recording_keeps_completed_episodes_and_resumes_to_the_same_hash() {
+    let (whole, cut) = (tmp("whole"), tmp("cut"));
+    let args = ["--episodes", "8", "--observe", "80x60", "--images"];
+    let expected = record(&whole, &args);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_vsn"))
+        .args(["record", "--testset", "paper-s3", "--seed", "7", "--threads", "1", "--out", cut.to_str().unwrap()])
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let done = |d: &Path| {
+        std::fs::read_dir(d.join("episodes")).map_or(0, |r| {
+            r.filter_map(Result::ok).filter(|e| e.path().extension().is_some_and(|x| x == "parquet")).count()
+        })
+    };
+    let start = std::time::Instant::now();
+    while done(&cut) < 2 && start.elapsed() < std::time::Duration::from_secs(120) {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let completed = done(&cut);
+    assert!((2..8).contains(&completed), "killed half-way ({completed} episodes written)");
+    // Every complete file reads; partial ones are only ever *.tmp.
+    for k in 0..completed {
+        assert!(!read_steps(&episode_file(&cut, "steps", k)).unwrap().is_empty());
+    }
+    let (_, ended) = read_mcap_steps(&cut.join("run.mcap")).unwrap();
+    assert!(ended.len() >= completed.min(ended.len()) && ended.iter().copied().eq(0..ended.len() as i64));
+    assert!(ended.len() + 1 >= completed, "the MCAP log holds the completed episodes ({ended:?} vs {completed})");
+    let o = vsn(&["record", "--resume", cut.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(doc["content_hash"].as_str().unwrap(), expected);
+    let (_, ended) = read_mcap_steps(&cut.join("run.mcap")).unwrap();
+    assert_eq!(ended, (0..8).collect::<Vec<i64>>());
+    assert_eq!(vsn(&["replay", cut.to_str().unwrap(), "--diff", whole.to_str().unwrap()]).status.code(), Some(0));
+}
+
+fn assert_input_error(args: &[&str], needles: &[&str]) {
+    let o = vsn(args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    for n in needles {
+        assert!(err.contains(n), "'{n}' not in {err}");
+    }
+}
+
+#[test]
+fn damaged_runs_are_one_line_errors() {
+    let dir = tmp("damaged");
+    record(&dir, &["--episodes", "2", "--no-observe"]);
+    let d = dir.to_str().unwrap();
+    // Truncated Parquet file.
+    let f = episode_file(&dir, "steps", 1);
+    let bytes = std::fs::read(&f).unwrap();
+    std::fs::write(&f, &bytes[..bytes.len() / 2]).unwrap();
+    assert_input_error(&["replay", d], &["episode-000001.parquet", "Parquet"]);
+    // Missing file.
+    std::fs::remove_file(&f).unwrap();
+    assert_input_error(&["replay", d], &["episode-000001.parquet"]);
+    // A manifest from another version, then a corrupt one.
+    let m = dir.join("manifest.json");
+    let text = std::fs::read_to_string(&m).unwrap();
+    std::fs::write(&m, text.replace("vsn.manifest/1", "vsn.manifest/0")).unwrap();
+    assert_input_error(&["replay", d], &["manifest.json", "vsn.manifest/0", "not supported"]);
+    std::fs::write(&m, "{ not json").unwrap();
+    assert_input_error(&["replay", d], &["manifest.json", "not valid JSON"]);
+    assert_input_error(&["replay", "/nonexistent/run"], &["manifest.json"]);
+    // Recording over an existing run, and a golden file that is not one.
+    let again = tmp("again");
+    record(&again, &["--episodes", "1", "--no-observe"]);
+    assert_input_error(
+        &["record", "--episodes", "1", "--no-observe", "--out", again.to_str().unwrap()],
+        &["already holds a run", "--resume"],
+    );
+    let bad = again.join("bad.json");
+    std::fs::write(&bad, "[1, 2]").unwrap();
+    assert_input_error(&["replay", again.to_str().unwrap(), "--diff", bad.to_str().unwrap()], &["bad.json", "golden"]);
+    assert_input_error(&["record", "--episodes", "0", "--out", "/tmp/x"], &["--episodes", "1 to 100"]);
+}
+
+#[test]
+fn a_truncated_or_garbage_mcap_file_is_handled() {
+    let dir = tmp("mcap");
+    record(&dir, &["--episodes", "3", "--no-observe"]);
+    let path = dir.join("run.mcap");
+    let bytes = std::fs::read(&path).unwrap();
+    let (all, ended) = read_mcap_steps(&path).unwrap();
+    assert_eq!(ended, vec![0, 1, 2]);
+    std::fs::write(&path, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let (partial, ended) = read_mcap_steps(&path).unwrap();
+    assert!(partial.len() < all.len() && !ended.is_empty(), "the chunks before the cut are read");
+    assert_eq!(partial[..], all[..partial.len()]);
+    std::fs::write(&path, b"definitely not mcap").unwrap();
+    assert!(read_mcap_steps(&path).unwrap_err().to_string().contains("run.mcap"));
+}

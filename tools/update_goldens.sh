@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Regenerates the run goldens in goldens/ from fresh recordings. Run only on purpose, when a
+# change is meant to alter behaviour, and say why in the commit message.
+#   Usage: tools/update_goldens.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release --quiet
+vsn=target/release/vsn
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+"$vsn" record --testset paper-s3 --agent random --seed 0 --no-observe --out "$tmp/s3" >/dev/null
+"$vsn" golden "$tmp/s3" --out goldens/random-paper-s3.json
+"$vsn" record --testset paper-s5 --agent random --seed 0 --no-observe --out "$tmp/s5" >/dev/null
+"$vsn" golden "$tmp/s5" --out goldens/random-paper-s5.json
+"$vsn" record --testset paper-s3 --agent random --seed 0 --episodes 3 --observe 80x60 --images --out "$tmp/img" >/dev/null
+"$vsn" golden "$tmp/img" --out goldens/random-paper-s3-images.json
+echo "wrote goldens/random-paper-s3.json, goldens/random-paper-s5.json, goldens/random-paper-s3-images.json"
