@@ -3,28 +3,19 @@
 use std::fmt::Write;
 use std::process::ExitCode;
 
-use anyhow::Context;
 use serde_json::json;
-use vsn::agent::AgentKind;
 use vsn::eval::{EvalSpec, evaluate};
 
 use super::progress;
-use super::task::TaskArgs;
+use super::task::{AgentArgs, TaskArgs};
 
 /// Arguments of `vsn eval`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     #[command(flatten)]
     task: TaskArgs,
-    /// Agent: random.
-    #[arg(long, default_value = "random")]
-    agent: String,
-    /// Root seed of the run.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Worker threads (0: all cores); results do not depend on it.
-    #[arg(long, default_value_t = 0)]
-    threads: usize,
+    #[command(flatten)]
+    who: AgentArgs,
     /// Print a JSON summary instead of the table.
     #[arg(long)]
     json: bool,
@@ -35,8 +26,8 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (testset, config) = args.task.resolve()?;
-    let spec = EvalSpec { testset, config, agent: AgentKind::parse(&args.agent).context("--agent")?, seed: args.seed };
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build().context("thread pool")?;
+    let spec = EvalSpec { testset, config, agent: args.who.kind()?, seed: args.who.seed };
+    let pool = args.who.pool()?;
     let bar = progress::bar(vsn::world::TestSet::generate(testset).mazes.len() as u64, "eval", args.json);
     let report = pool.install(|| evaluate(&spec, &|| bar.inc(1)))?;
     bar.finish_and_clear();

@@ -5,24 +5,19 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use serde_json::json;
-use vsn::agent::AgentKind;
 use vsn::record::{Manifest, RunConfig, record};
 use vsn::world::TESTSET_MAZES;
 
 use super::progress;
-use super::task::TaskArgs;
+use super::task::{AgentArgs, TaskArgs};
 
 /// Arguments of `vsn record`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     #[command(flatten)]
     task: TaskArgs,
-    /// Agent: random.
-    #[arg(long, default_value = "random")]
-    agent: String,
-    /// Root seed of the run.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    #[command(flatten)]
+    who: AgentArgs,
     /// Episodes to record: test mazes 0..N.
     #[arg(long, default_value_t = TESTSET_MAZES)]
     episodes: usize,
@@ -32,9 +27,6 @@ pub struct Args {
     /// Render no observations (faster; replay then checks states only).
     #[arg(long, conflicts_with_all = ["images", "observe"])]
     no_observe: bool,
-    /// Worker threads (0: all cores); the run's content does not depend on it.
-    #[arg(long, default_value_t = 0)]
-    threads: usize,
     /// Run directory to write.
     #[arg(long, required_unless_present = "resume")]
     out: Option<PathBuf>,
@@ -54,7 +46,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         None => {
             let (testset, maze) = args.task.resolve()?;
-            AgentKind::parse(&args.agent).context("--agent")?;
+            args.who.kind()?;
             if !(1..=TESTSET_MAZES).contains(&args.episodes) {
                 anyhow::bail!("--episodes: {} is out of range (accepted: 1 to {TESTSET_MAZES})", args.episodes);
             }
@@ -62,8 +54,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 if args.no_observe { None } else { Some(maze.observation.map_or([80, 60], |r| [r.width, r.height])) };
             let config = RunConfig {
                 testset: testset.name(),
-                agent: args.agent.clone(),
-                seed: args.seed,
+                agent: args.who.agent.clone(),
+                seed: args.who.seed,
                 reward: maze.reward.name().to_string(),
                 forward_step: maze.forward_step,
                 turn_step: maze.turn_step,
@@ -75,7 +67,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             (args.out.clone().context("--out")?, config, false)
         }
     };
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build().context("thread pool")?;
+    let pool = args.who.pool()?;
     let bar = progress::bar(config.episodes as u64, "record", args.json);
     let manifest = pool.install(|| record(&dir, config, resume, &|| bar.inc(1)))?;
     bar.finish_and_clear();

@@ -51,3 +51,29 @@ impl TaskArgs {
         Ok((testset, config))
     }
 }
+
+/// Who acts, from which seed, on how many threads.
+#[derive(Debug, clap::Args)]
+pub struct AgentArgs {
+    /// Agent: random.
+    #[arg(long, default_value = "random")]
+    pub agent: String,
+    /// Root seed of the run.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Worker threads (0: all cores); results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
+
+impl AgentArgs {
+    /// The parsed agent.
+    pub fn kind(&self) -> anyhow::Result<vsn::agent::AgentKind> {
+        vsn::agent::AgentKind::parse(&self.agent).context("--agent")
+    }
+
+    /// A thread pool of the requested size.
+    pub fn pool(&self) -> anyhow::Result<rayon::ThreadPool> {
+        rayon::ThreadPoolBuilder::new().num_threads(self.threads).build().context("thread pool")
+    }
+}

@@ -28,22 +28,9 @@ pub struct EvalSpec {
 pub struct EpisodeRecord {
     /// Index of the test maze.
     pub maze: usize,
-    /// Steps taken.
-    pub steps: usize,
-    /// Episode reward.
-    pub reward: f64,
-    /// The reference's success flag (ended before the step limit): what tables count.
-    pub success: bool,
-    /// Geometric success (within the success distance at the end).
-    pub reached: bool,
-    /// Path length travelled, metres.
-    pub path_length: f64,
-    /// Shortest path from the start to the success region, metres.
-    pub shortest_path: f64,
-    /// SPL.
-    pub spl: f64,
-    /// Distance to the success region at the end, metres.
-    pub dtg: f64,
+    /// Results and metrics.
+    #[serde(flatten)]
+    pub result: EpisodeResult,
     /// SHA-256 chained over every step's canonical encoding.
     pub episode_hash: String,
 }
@@ -83,18 +70,7 @@ pub fn evaluate(spec: &EvalSpec, on_episode: &(dyn Fn() + Sync)) -> Result<EvalR
     let episodes = results
         .into_iter()
         .enumerate()
-        .map(|(maze, (r, episode_hash))| EpisodeRecord {
-            maze,
-            steps: r.steps,
-            reward: r.reward,
-            success: r.success,
-            reached: r.reached,
-            path_length: r.path_length,
-            shortest_path: r.shortest_path,
-            spl: r.spl,
-            dtg: r.dtg,
-            episode_hash,
-        })
+        .map(|(maze, (result, episode_hash))| EpisodeRecord { maze, result, episode_hash })
         .collect();
     Ok(EvalReport {
         testset: spec.testset.name(),

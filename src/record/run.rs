@@ -113,10 +113,9 @@ fn env_layout_hash(testset: TestSetName, index: usize) -> String {
     TestSet::maze_hash(&testset.stream(index).next_maze())
 }
 
-/// The rows an episode is stored as; `first_index` is the global index of its step 0.
-fn rows(ep: &EpisodeData, testset: &str, first_index: i64) -> (Vec<StepRow>, EpisodeRow) {
-    let steps = ep
-        .steps
+/// The step rows of an episode; `first_index` is the global index of its step 0.
+pub fn step_rows(ep: &EpisodeData, first_index: i64) -> Vec<StepRow> {
+    ep.steps
         .iter()
         .enumerate()
         .map(|(k, s)| StepRow {
@@ -135,7 +134,12 @@ fn rows(ep: &EpisodeData, testset: &str, first_index: i64) -> (Vec<StepRow>, Epi
             observation_hash: s.outcome.observation_hash,
             image_png: s.image_png.clone(),
         })
-        .collect();
+        .collect()
+}
+
+/// The rows an episode is stored as; `first_index` is the global index of its step 0.
+fn rows(ep: &EpisodeData, testset: &str, first_index: i64) -> (Vec<StepRow>, EpisodeRow) {
+    let steps = step_rows(ep, first_index);
     let r = &ep.result;
     let row = EpisodeRow {
         episode_index: ep.index as i64,

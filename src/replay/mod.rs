@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::hash::hex;
 use crate::record::{
-    EpisodeRow, Manifest, RecordError, StepRow, content_hash, read_episodes, read_steps, simulate_episode,
+    EpisodeRow, Manifest, RecordError, StepRow, content_hash, read_episodes, read_steps, simulate_episode, step_rows,
 };
 
 /// Where a replay or diff first found a difference.
@@ -111,27 +111,7 @@ pub fn verify(dir: &Path, on_episode: &(dyn Fn() + Sync)) -> Result<VerifyReport
         let (recorded, _) = load_episode(dir, k)?;
         let replayed = simulate_episode(&manifest.config, k)?;
         let first = recorded.first().map_or(0, |s| s.index);
-        let replayed_rows: Vec<StepRow> = replayed
-            .steps
-            .iter()
-            .enumerate()
-            .map(|(i, s)| StepRow {
-                episode_index: k as i64,
-                frame_index: s.outcome.step as i64,
-                index: first + i as i64,
-                timestamp: s.outcome.step as f64 * 0.1,
-                action: s.outcome.action.map(|a| i64::from(a.id())),
-                reward: s.outcome.reward,
-                done: s.outcome.done,
-                success: s.outcome.success,
-                reached: s.outcome.reached,
-                pose: [s.outcome.pose.x, s.outcome.pose.z, s.outcome.pose.dir],
-                distance: s.distance,
-                state_hash: s.state_hash,
-                observation_hash: s.outcome.observation_hash,
-                image_png: None,
-            })
-            .collect();
+        let replayed_rows = step_rows(&replayed, first);
         steps_checked += recorded.len().min(replayed_rows.len());
         hashes.push(hex(&replayed.hash()));
         on_episode();
