@@ -1,8 +1,13 @@
 //! Agents: what chooses the actions. For now the seeded uniform-random baseline; the CLIP +
 //! LSTM actor-critic and its explorers will live here too.
 
+mod encoder;
+pub mod preprocess;
 mod random;
 
+pub use encoder::{
+    BUILTIN_NAME, EmbeddingCache, Encoder, EncoderError, EncoderOptions, ORT_VERSION, file_sha256, runtime_library,
+};
 pub use random::RandomAgent;
 
 use thiserror::Error;

@@ -7,6 +7,7 @@ use std::time::Instant;
 use anyhow::Context;
 use serde_json::json;
 use vsn::agent::{Agent, RandomAgent};
+use vsn::agent::{Encoder, EncoderOptions};
 use vsn::env::{Action, MazeConfig, MazeEnv, VecEnv};
 use vsn::record::{RunConfig, episode_file, read_steps, record, simulate_episode};
 use vsn::render::RenderSettings;
@@ -25,6 +26,13 @@ pub struct Args {
     /// Episodes per recording-overhead measurement.
     #[arg(long, default_value_t = 4)]
     record_episodes: usize,
+    /// Also benchmark this ONNX encoder (e.g. a CLIP RN50 export, or
+    /// tools/make_resnet50_encoder.py's random ResNet-50); the built-in one is always measured.
+    #[arg(long)]
+    encoder: Option<std::path::PathBuf>,
+    /// Skip the encoder measurements.
+    #[arg(long)]
+    no_encoder: bool,
     /// Test set whose mazes the environments cycle through.
     #[arg(long, default_value = "paper-s3")]
     testset: String,
@@ -45,6 +53,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let r80_all = all_threads(&observed(80, 60), testset, args.render_steps)?;
     let r224_all = all_threads(&observed(224, 224), testset, args.render_steps)?;
     let recording = recording_overhead(testset, args.record_episodes)?;
+    let mut encoders = Vec::new();
+    if !args.no_encoder {
+        encoders.push(("builtin", encoder_throughput(Encoder::builtin(EncoderOptions::default())?, 64)?));
+        if let Some(path) = &args.encoder {
+            encoders.push(("file", encoder_throughput(Encoder::load(path, EncoderOptions::default())?, 16)?));
+        }
+    }
     if args.json {
         let doc = json!({
             "testset": testset.name(),
@@ -64,6 +79,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "record_80x60_steps_per_s": recording[3],
             "record_80x60_images_steps_per_s": recording[4],
             "threads": threads,
+            "encoders": encoders.iter().map(|(name, e)| json!({
+                "encoder": name, "sha256": e.sha256, "dim": e.dim,
+                "images_per_s_batch1": e.batch1, "images_per_s_batch16": e.batch16,
+                "raw_ort_images_per_s_batch16": e.raw16, "pipeline_overhead": e.raw16 / e.batch16 - 1.0,
+            })).collect::<Vec<_>>(),
         });
         super::emit(&format!("{doc}\n"))?;
     } else {
@@ -90,6 +110,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             ("record, 80x60 with images", recording[4]),
         ] {
             writeln!(out, "{label:<32}{v:>14.0}")?;
+        }
+        for (name, e) in &encoders {
+            writeln!(
+                out,
+                "encoder {name} ({}-d, 1 thread): {:.0} images/s at batch 1, {:.0} at batch 16; raw ONNX Runtime {:.0} (pipeline overhead {:+.1}%)",
+                e.dim,
+                e.batch1,
+                e.batch16,
+                e.raw16,
+                100.0 * (e.raw16 / e.batch16 - 1.0)
+            )?;
         }
         super::emit(&out)?;
     }
@@ -175,4 +206,46 @@ fn recording_overhead(testset: TestSetName, episodes: usize) -> anyhow::Result<[
     }
     let _ = std::fs::remove_dir_all(&scratch);
     Ok(out)
+}
+
+/// Encoder throughput figures.
+struct EncoderFigures {
+    sha256: String,
+    dim: usize,
+    batch1: f64,
+    batch16: f64,
+    raw16: f64,
+}
+
+/// Images per second through the whole pipeline (preprocess + inference) at batch 1 and 16,
+/// and through ONNX Runtime alone on already preprocessed tensors at batch 16.
+fn encoder_throughput(mut encoder: Encoder, frames: usize) -> anyhow::Result<EncoderFigures> {
+    let set = vsn::world::TestSet::generate(testset_s3());
+    let scene = vsn::world::Scene::new(&set.mazes[0].layout, set.mazes[0].box_yaw);
+    let renderer = vsn::render::Renderer::new(&scene, vsn::render::default_textures(), RenderSettings::default());
+    let images: Vec<vsn::render::Image> =
+        (0..frames).map(|i| renderer.render(&vsn::sim::AgentPose { x: 1.5, z: 1.5, dir: 0.1 * i as f64 })).collect();
+    let refs: Vec<&vsn::render::Image> = images.iter().collect();
+    encoder.embed(&refs[..1])?; // warm-up
+    let start = Instant::now();
+    for img in &refs {
+        encoder.embed(&[img])?;
+    }
+    let batch1 = frames as f64 / start.elapsed().as_secs_f64();
+    let start = Instant::now();
+    for chunk in refs.chunks(16) {
+        encoder.embed(chunk)?;
+    }
+    let batch16 = frames as f64 / start.elapsed().as_secs_f64();
+    let tensors: Vec<Vec<f32>> = images.iter().map(vsn::agent::preprocess::clip_preprocess).collect();
+    let start = Instant::now();
+    for chunk in tensors.chunks(16) {
+        encoder.embed_tensors(chunk)?;
+    }
+    let raw16 = frames as f64 / start.elapsed().as_secs_f64();
+    Ok(EncoderFigures { sha256: encoder.sha256().to_string(), dim: encoder.dim(), batch1, batch16, raw16 })
+}
+
+fn testset_s3() -> TestSetName {
+    TestSetName { profile: vsn::world::Profile::Paper, size: 3 }
 }

@@ -1,6 +1,7 @@
 //! Subcommands, one file each; exit codes: 0 ok, 1 a difference or failed check, 2 bad input.
 
 mod bench;
+mod encode;
 mod eval;
 mod golden;
 mod progress;
@@ -37,6 +38,8 @@ enum Command {
     Replay(replay::Args),
     /// Write a run's golden summary (per-episode hashes and metrics).
     Golden(golden::Args),
+    /// Embed observations or images with an ONNX encoder, to Parquet.
+    Encode(encode::Args),
     /// Write PNGs of the agent's view or the top-down map.
     Render(render::Args),
     /// Measure environment throughput.
@@ -80,6 +83,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Record(args) => record::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Golden(args) => golden::run(args),
+        Command::Encode(args) => encode::run(args),
         Command::Render(args) => render::run(args),
         Command::Bench(args) => bench::run(args),
     }

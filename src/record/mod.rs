@@ -10,7 +10,8 @@ pub use manifest::{DerivedSeed, MANIFEST_SCHEMA, Manifest, RunConfig};
 pub use mcap_log::{McapStep, read_mcap_steps};
 pub use run::{EpisodeData, StepData, content_hash, record, simulate_episode, step_rows};
 pub use tables::{
-    EPISODES_SCHEMA, EpisodeRow, STEPS_SCHEMA, StepRow, episode_file, read_episodes, read_steps, write_episode,
+    EMBEDDINGS_SCHEMA, EPISODES_SCHEMA, EmbeddingRow, EpisodeRow, STEPS_SCHEMA, StepRow, episode_file, read_episodes,
+    read_steps, write_embeddings, write_episode,
 };
 
 use thiserror::Error;
