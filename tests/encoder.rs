@@ -138,3 +138,36 @@ fn vsn_encode_writes_embeddings_and_explains_failures() {
     one_line_error(&vsn_encode(&["/nonexistent/frame.png", "--out", out_s], None), &["frame.png"]);
     one_line_error(&vsn_encode(&[png_s, "--batch", "0", "--out", out_s], None), &["--batch", "1 to 1024"]);
 }
+
+#[test]
+fn runs_store_embeddings_and_refuse_another_encoder_at_replay() {
+    let dir = std::env::temp_dir().join(format!("vsn-encoded-run-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.to_str().unwrap();
+    let vsn = |args: &[&str]| std::process::Command::new(env!("CARGO_BIN_EXE_vsn")).args(args).output().unwrap();
+    let o = vsn(&[
+        "record",
+        "--episodes",
+        "2",
+        "--max-steps",
+        "60",
+        "--observe",
+        "32x24",
+        "--encoder",
+        "builtin:tiny",
+        "--out",
+        d,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let manifest = vsn::record::Manifest::load(&dir.join("manifest.json")).unwrap();
+    assert_eq!(manifest.encoder_sha256.as_deref(), Some(file_sha256(&fixture("encoder_tiny.onnx")).unwrap().as_str()));
+    let steps = vsn::record::read_steps(&vsn::record::episode_file(&dir, "steps", 1)).unwrap();
+    assert!(steps.iter().all(|s| s.embedding.as_ref().is_some_and(|e| e.len() == 64)));
+    let o = vsn(&["replay", d]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stdout));
+    let o = vsn(&["replay", d, "--encoder", fixture("encoder_bad_shape.onnx").to_str().unwrap()]);
+    one_line_error(&o, &["encoder_bad_shape.onnx", "recorded with", "--encoder"]);
+    // The embedded model file itself is accepted: same bytes, same hash.
+    let o = vsn(&["replay", d, "--encoder", fixture("encoder_tiny.onnx").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0));
+}

@@ -104,6 +104,11 @@ pub fn file_sha256(path: &Path) -> Result<String, EncoderError> {
     Ok(hex(&Sha256::digest(&bytes)))
 }
 
+/// SHA-256 of a model named as runs name them: a file, or [`BUILTIN_NAME`].
+pub fn model_sha256(name: &str) -> Result<String, EncoderError> {
+    if name == BUILTIN_NAME { Ok(hex(&Sha256::digest(BUILTIN_MODEL))) } else { file_sha256(Path::new(name)) }
+}
+
 /// How an encoder runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct EncoderOptions {

@@ -6,7 +6,8 @@ pub mod preprocess;
 mod random;
 
 pub use encoder::{
-    BUILTIN_NAME, EmbeddingCache, Encoder, EncoderError, EncoderOptions, ORT_VERSION, file_sha256, runtime_library,
+    BUILTIN_NAME, EmbeddingCache, Encoder, EncoderError, EncoderOptions, ORT_VERSION, file_sha256, model_sha256,
+    runtime_library,
 };
 pub use random::RandomAgent;
 

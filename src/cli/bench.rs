@@ -176,6 +176,7 @@ fn recording_overhead(testset: TestSetName, episodes: usize) -> anyhow::Result<[
         observe,
         images,
         episodes,
+        encoder: None,
     };
     let scratch = std::env::temp_dir().join(format!("vsn-bench-{}", std::process::id()));
     let mut out = [0.0; 5];

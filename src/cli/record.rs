@@ -24,8 +24,12 @@ pub struct Args {
     /// Store the observation images (PNG) in the steps table and the MCAP file.
     #[arg(long)]
     images: bool,
+    /// Store every observation's embedding by this ONNX encoder (a model file, or
+    /// `builtin:tiny`); its SHA-256 goes into the manifest.
+    #[arg(long, value_name = "MODEL")]
+    encoder: Option<String>,
     /// Render no observations (faster; replay then checks states only).
-    #[arg(long, conflicts_with_all = ["images", "observe"])]
+    #[arg(long, conflicts_with_all = ["images", "observe", "encoder"])]
     no_observe: bool,
     /// Run directory to write.
     #[arg(long, required_unless_present = "resume")]
@@ -63,6 +67,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 observe,
                 images: args.images,
                 episodes: args.episodes,
+                encoder: args.encoder.clone(),
             };
             (args.out.clone().context("--out")?, config, false)
         }

@@ -17,6 +17,12 @@ pub struct Args {
     /// Compare with another run directory or a golden file instead of re-executing.
     #[arg(long, value_name = "OTHER")]
     diff: Option<PathBuf>,
+    /// The encoder to re-encode with, for runs recorded with one (default: the manifest's).
+    #[arg(long, value_name = "MODEL")]
+    encoder: Option<String>,
+    /// Largest accepted difference in embedding values (0: bit for bit).
+    #[arg(long, default_value_t = 0.0)]
+    tolerance: f32,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -32,7 +38,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 fn run_verify(args: &Args) -> anyhow::Result<ExitCode> {
     let manifest = Manifest::load(&args.run.join("manifest.json"))?;
     let bar = progress::bar(manifest.completed_episodes as u64, "replay", args.json);
-    let report = verify(&args.run, &|| bar.inc(1))?;
+    if !(args.tolerance.is_finite() && args.tolerance >= 0.0) {
+        anyhow::bail!("--tolerance: {} is not a finite number of at least 0", args.tolerance);
+    }
+    let report = verify(&args.run, args.encoder.as_deref(), args.tolerance, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let hash_ok = report.recorded_content_hash.as_ref().is_none_or(|h| *h == report.replayed_content_hash);
     let ok = report.divergence.is_none() && hash_ok;

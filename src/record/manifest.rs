@@ -32,6 +32,9 @@ pub struct RunConfig {
     pub images: bool,
     /// Number of episodes (test mazes 0..episodes).
     pub episodes: usize,
+    /// Encoder whose embeddings are stored: a model file, or `builtin:tiny`.
+    #[serde(default)]
+    pub encoder: Option<String>,
 }
 
 /// A derived seed a run used: its `SeedTree` path and the SHA-256 it derives.

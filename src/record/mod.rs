@@ -8,7 +8,7 @@ mod tables;
 
 pub use manifest::{DerivedSeed, MANIFEST_SCHEMA, Manifest, RunConfig};
 pub use mcap_log::{McapStep, read_mcap_steps};
-pub use run::{EpisodeData, StepData, content_hash, record, simulate_episode, step_rows};
+pub use run::{EpisodeData, StepData, content_hash, encoder_sha256, record, simulate_episode, step_rows};
 pub use tables::{
     EMBEDDINGS_SCHEMA, EPISODES_SCHEMA, EmbeddingRow, EpisodeRow, STEPS_SCHEMA, StepRow, episode_file, read_episodes,
     read_steps, write_embeddings, write_episode,

@@ -9,7 +9,7 @@ use super::RecordError;
 use super::manifest::{DerivedSeed, MANIFEST_SCHEMA, Manifest, RunConfig};
 use super::mcap_log::McapLog;
 use super::tables::{EpisodeRow, StepRow, episode_file, read_episodes, read_steps, write_episode};
-use crate::agent::AgentKind;
+use crate::agent::{AgentKind, BUILTIN_NAME, EmbeddingCache, Encoder, EncoderOptions};
 use crate::env::{EpisodeResult, MazeConfig, MazeEnv, RewardKind, StepOutcome};
 use crate::eval::play_episode;
 use crate::hash::{CanonicalHasher, hex};
@@ -29,6 +29,8 @@ pub struct StepData {
     pub distance: f64,
     /// The observation as PNG, when images are stored.
     pub image_png: Option<Vec<u8>>,
+    /// The observation's embedding, when the run has an encoder.
+    pub embedding: Option<Vec<f32>>,
 }
 
 /// One simulated episode.
@@ -66,6 +68,9 @@ fn resolve(config: &RunConfig) -> Result<(TestSetName, MazeConfig, AgentKind), R
         observation: config.observe.map(|[w, h]| RenderSettings::sized(w, h)),
     };
     maze.validate().map_err(|e| bad(&e))?;
+    if config.encoder.is_some() && config.observe.is_none() {
+        return Err(RecordError::Config("storing embeddings needs observations (--observe WxH)".to_string()));
+    }
     if config.images && config.observe.is_none() {
         return Err(RecordError::Config("storing images needs observations (--observe WxH)".to_string()));
     }
@@ -78,6 +83,9 @@ pub fn simulate_episode(config: &RunConfig, index: usize) -> Result<EpisodeData,
     let seeds = SeedTree::new(config.seed).child("agent").index(index as u64);
     let env = MazeEnv::new(maze, testset.stream(index)).map_err(|e| RecordError::Config(e.to_string()))?;
     let layout_hash = env_layout_hash(testset, index);
+    let mut encoder = config.encoder.as_deref().map(open_encoder).transpose()?;
+    // The encoder is frozen: a view seen again in the episode is not encoded again.
+    let mut cache = EmbeddingCache::default();
     let mut steps = Vec::new();
     let mut failure = None;
     let (result, _) = play_episode(env, agent, &seeds, &mut |outcome, env, chain| {
@@ -95,7 +103,17 @@ pub fn simulate_episode(config: &RunConfig, index: usize) -> Result<EpisodeData,
         } else {
             None
         };
-        steps.push(StepData { outcome: *outcome, state_hash: chain.digest(), distance, image_png });
+        let embedding = match (&mut encoder, env.observation(), &outcome.observation_hash) {
+            (Some(enc), Some(img), Some(hash)) => match cache.embed(enc, &[(hash, img)]) {
+                Ok(mut e) => e.pop(),
+                Err(e) => {
+                    failure = Some(e.to_string());
+                    None
+                }
+            },
+            _ => None,
+        };
+        steps.push(StepData { outcome: *outcome, state_hash: chain.digest(), distance, image_png, embedding });
     });
     if let Some(message) = failure {
         return Err(RecordError::Config(format!("encoding an observation: {message}")));
@@ -107,6 +125,18 @@ pub fn simulate_episode(config: &RunConfig, index: usize) -> Result<EpisodeData,
         layout_hash,
         agent_seed: DerivedSeed { path: seeds.path().to_string(), sha256: seeds.seed_hex() },
     })
+}
+
+/// Opens a run's encoder: a model file, or the built-in one.
+fn open_encoder(name: &str) -> Result<Encoder, RecordError> {
+    let options = EncoderOptions::default();
+    let enc = if name == BUILTIN_NAME { Encoder::builtin(options) } else { Encoder::load(Path::new(name), options) };
+    enc.map_err(|e| RecordError::Config(e.to_string()))
+}
+
+/// The SHA-256 of a run's encoder model (hashed, not loaded).
+pub fn encoder_sha256(name: &str) -> Result<String, RecordError> {
+    crate::agent::model_sha256(name).map_err(|e| RecordError::Config(e.to_string()))
 }
 
 fn env_layout_hash(testset: TestSetName, index: usize) -> String {
@@ -133,6 +163,7 @@ pub fn step_rows(ep: &EpisodeData, first_index: i64) -> Vec<StepRow> {
             state_hash: s.state_hash,
             observation_hash: s.outcome.observation_hash,
             image_png: s.image_png.clone(),
+            embedding: s.embedding.clone(),
         })
         .collect()
 }
@@ -210,6 +241,7 @@ pub fn record(
                 DerivedSeed { path: s.path().to_string(), sha256: s.seed_hex() }
             })
             .collect();
+        let encoder_hash = config.encoder.as_deref().map(encoder_sha256).transpose()?;
         let manifest = Manifest {
             schema: MANIFEST_SCHEMA.to_string(),
             table_schemas: vec![
@@ -223,7 +255,7 @@ pub fn record(
             testset_fingerprint: TestSet::generate(testset).fingerprint(),
             config,
             derived_seeds,
-            encoder_sha256: None,
+            encoder_sha256: encoder_hash,
             completed_episodes: 0,
             content_hash: None,
             created_at: utc_now(),

@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use arrow_array::builder::{
-    BinaryBuilder, BooleanBuilder, FixedSizeBinaryBuilder, Float64Builder, Int64Builder, StringBuilder,
+    BinaryBuilder, BooleanBuilder, FixedSizeBinaryBuilder, Float32Builder, Float64Builder, Int64Builder, ListBuilder,
+    StringBuilder,
 };
 use arrow_array::{Array, ArrayRef, RecordBatch};
 use arrow_schema::{DataType, Field, Schema};
@@ -104,6 +105,8 @@ pub struct StepRow {
     pub observation_hash: Option<[u8; 32]>,
     /// Observation as PNG, when images are stored.
     pub image_png: Option<Vec<u8>>,
+    /// The observation's embedding, when a run stores embeddings.
+    pub embedding: Option<Vec<f32>>,
 }
 
 /// One episode as stored.
@@ -157,6 +160,11 @@ fn steps_schema() -> Schema {
         Field::new("state_hash", DataType::FixedSizeBinary(32), false),
         Field::new("observation.hash", DataType::FixedSizeBinary(32), true),
         Field::new("observation.image", DataType::Binary, true),
+        Field::new(
+            "observation.embedding",
+            DataType::List(Arc::new(Field::new("item", DataType::Float32, false))),
+            true,
+        ),
     ])
 }
 
@@ -199,7 +207,16 @@ fn steps_batch(rows: &[StepRow], path: &Path) -> Result<RecordBatch, RecordError
     let mut state = FixedSizeBinaryBuilder::with_capacity(rows.len(), 32);
     let mut obs = FixedSizeBinaryBuilder::with_capacity(rows.len(), 32);
     let mut image = BinaryBuilder::new();
+    let mut embedding =
+        ListBuilder::new(Float32Builder::new()).with_field(Arc::new(Field::new("item", DataType::Float32, false)));
     for r in rows {
+        match &r.embedding {
+            Some(e) => {
+                embedding.values().append_slice(e);
+                embedding.append(true);
+            }
+            None => embedding.append(false),
+        }
         action.append_option(r.action);
         state.append_value(r.state_hash).map_err(arrow_err(path))?;
         match &r.observation_hash {
@@ -225,6 +242,7 @@ fn steps_batch(rows: &[StepRow], path: &Path) -> Result<RecordBatch, RecordError
         Arc::new(state.finish()),
         Arc::new(obs.finish()),
         Arc::new(image.finish()),
+        Arc::new(embedding.finish()),
     ];
     RecordBatch::try_new(Arc::new(steps_schema()), columns).map_err(arrow_err(path))
 }
@@ -338,6 +356,7 @@ pub fn read_steps(path: &Path) -> Result<Vec<StepRow>, RecordError> {
         let sh = column::<FixedSizeBinaryArray>(&b, "state_hash", path)?;
         let oh = column::<FixedSizeBinaryArray>(&b, "observation.hash", path)?;
         let im = column::<BinaryArray>(&b, "observation.image", path)?;
+        let em = column::<arrow_array::ListArray>(&b, "observation.embedding", path)?;
         for k in 0..b.num_rows() {
             rows.push(StepRow {
                 episode_index: ep.value(k),
@@ -354,6 +373,16 @@ pub fn read_steps(path: &Path) -> Result<Vec<StepRow>, RecordError> {
                 state_hash: hash32(sh.value(k), path)?,
                 observation_hash: if oh.is_valid(k) { Some(hash32(oh.value(k), path)?) } else { None },
                 image_png: im.is_valid(k).then(|| im.value(k).to_vec()),
+                embedding: if em.is_valid(k) {
+                    let v = em.value(k);
+                    let f = v
+                        .as_any()
+                        .downcast_ref::<arrow_array::Float32Array>()
+                        .ok_or_else(|| RecordError::corrupt(path, "observation.embedding is not float32"))?;
+                    Some(f.values().to_vec())
+                } else {
+                    None
+                },
             });
         }
     }

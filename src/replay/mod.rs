@@ -7,7 +7,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::hash::hex;
 use crate::record::{
-    EpisodeRow, Manifest, RecordError, StepRow, content_hash, read_episodes, read_steps, simulate_episode, step_rows,
+    EpisodeRow, Manifest, RecordError, StepRow, content_hash, encoder_sha256, read_episodes, read_steps,
+    simulate_episode, step_rows,
 };
 
 /// Where a replay or diff first found a difference.
@@ -100,10 +101,48 @@ fn first_step_divergence(episode: i64, a: &[StepRow], b: &[StepRow]) -> Option<D
     })
 }
 
+/// The first step whose embedding differs by more than `tolerance` in some value.
+fn first_embedding_divergence(episode: i64, a: &[StepRow], b: &[StepRow], tolerance: f32) -> Option<Divergence> {
+    a.iter().zip(b).find_map(|(sa, sb)| {
+        let (ea, eb) = (sa.embedding.as_deref().unwrap_or(&[]), sb.embedding.as_deref().unwrap_or(&[]));
+        let worst = if ea.len() == eb.len() {
+            ea.iter().zip(eb).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max)
+        } else {
+            f32::INFINITY
+        };
+        (worst > tolerance || worst.is_nan()).then(|| Divergence {
+            episode,
+            step: Some(sa.frame_index),
+            field: "observation.embedding".to_string(),
+            expected: format!("{} values", ea.len()),
+            got: format!("{} values, largest difference {worst:e}", eb.len()),
+        })
+    })
+}
+
 /// Re-executes every completed episode of the run in `dir` from its manifest, through the
 /// same code path that recorded it, and checks every step.
-pub fn verify(dir: &Path, on_episode: &(dyn Fn() + Sync)) -> Result<VerifyReport, RecordError> {
-    let manifest = Manifest::load(&dir.join("manifest.json"))?;
+///
+/// A run recorded with an encoder re-encodes its observations with `encoder` (default: the
+/// one the manifest names), which must have the recorded SHA-256; embeddings then match when
+/// every value is within `tolerance` (0: bit for bit).
+pub fn verify(
+    dir: &Path,
+    encoder: Option<&str>,
+    tolerance: f32,
+    on_episode: &(dyn Fn() + Sync),
+) -> Result<VerifyReport, RecordError> {
+    let mut manifest = Manifest::load(&dir.join("manifest.json"))?;
+    if let Some(expected) = &manifest.encoder_sha256 {
+        let name = encoder.map(str::to_string).or_else(|| manifest.config.encoder.clone()).unwrap_or_default();
+        let found = encoder_sha256(&name)?;
+        if &found != expected {
+            return Err(RecordError::Config(format!(
+                "encoder '{name}' has SHA-256 {found}, but the run was recorded with {expected}; replay with the same encoder (--encoder FILE)"
+            )));
+        }
+        manifest.config.encoder = Some(name);
+    }
     let mut steps_checked = 0;
     let mut hashes = Vec::new();
     let mut divergence = None;
@@ -116,7 +155,8 @@ pub fn verify(dir: &Path, on_episode: &(dyn Fn() + Sync)) -> Result<VerifyReport
         hashes.push(hex(&replayed.hash()));
         on_episode();
         if divergence.is_none() {
-            divergence = first_step_divergence(k as i64, &recorded, &replayed_rows);
+            divergence = first_step_divergence(k as i64, &recorded, &replayed_rows)
+                .or_else(|| first_embedding_divergence(k as i64, &recorded, &replayed_rows, tolerance));
         }
     }
     Ok(VerifyReport {
