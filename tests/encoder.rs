@@ -171,3 +171,21 @@ fn runs_store_embeddings_and_refuse_another_encoder_at_replay() {
     let o = vsn(&["replay", d, "--encoder", fixture("encoder_tiny.onnx").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0));
 }
+
+#[test]
+fn observations_from_the_vectorised_runner_embed_in_one_batch() {
+    use vsn::env::{Action, MazeConfig, MazeEnv, VecEnv};
+    let testset = TestSetName::parse("paper-s3").unwrap();
+    let config = MazeConfig { observation: Some(RenderSettings::default()), ..MazeConfig::paper(3) };
+    let envs = (0..4).map(|i| MazeEnv::new(config.clone(), testset.stream(i)).unwrap()).collect();
+    let (mut runner, _) = VecEnv::new(envs);
+    let steps = runner.step(&[Action::TurnLeft, Action::TurnRight, Action::MoveForward, Action::TurnLeft]);
+    let images: Vec<&Image> = steps.iter().map(|s| s.observation.as_ref().expect("observations are on")).collect();
+    for (s, img) in steps.iter().zip(&images) {
+        assert_eq!(s.outcome.observation_hash, Some(img.sha256()));
+    }
+    let mut enc = tiny();
+    let batch = enc.embed(&images).unwrap();
+    assert_eq!(batch.len(), 4);
+    assert_eq!(batch[3], enc.embed(&[runner.observation(3).unwrap()]).unwrap()[0]);
+}

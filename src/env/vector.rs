@@ -5,6 +5,7 @@
 use rayon::prelude::*;
 
 use super::{Action, EpisodeResult, MazeEnv, StepOutcome};
+use crate::render::Image;
 
 /// Smallest run of envs a worker steps at once.
 const ENVS_PER_TASK: usize = 16;
@@ -23,6 +24,10 @@ pub struct VecStep {
     pub finished: Option<EpisodeResult>,
     /// Step 0 of the next episode, when the env was reset after finishing.
     pub reset: Option<StepOutcome>,
+    /// The observation after the step (when observations are on).
+    pub observation: Option<Image>,
+    /// The first observation of the next episode, when the env was reset.
+    pub reset_observation: Option<Image>,
 }
 
 impl VecEnv {
@@ -43,6 +48,11 @@ impl VecEnv {
         self.envs.is_empty()
     }
 
+    /// The current observation of env `i` (when observations are on).
+    pub fn observation(&self, i: usize) -> Option<&Image> {
+        self.envs.get(i).and_then(MazeEnv::observation)
+    }
+
     /// Resets every environment; returns their step 0, in env order.
     pub fn reset(&mut self) -> Vec<StepOutcome> {
         self.envs.par_iter_mut().map(MazeEnv::reset).collect()
@@ -59,9 +69,13 @@ impl VecEnv {
             .with_min_len(ENVS_PER_TASK)
             .filter_map(|(env, &action)| {
                 let outcome = env.step(action)?;
-                let (finished, reset) =
-                    if outcome.done { (env.episode_result(), Some(env.reset())) } else { (None, None) };
-                Some(VecStep { outcome, finished, reset })
+                let observation = env.observation().cloned();
+                let (finished, reset, reset_observation) = if outcome.done {
+                    (env.episode_result(), Some(env.reset()), env.observation().cloned())
+                } else {
+                    (None, None, None)
+                };
+                Some(VecStep { outcome, finished, reset, observation, reset_observation })
             })
             .collect()
     }
