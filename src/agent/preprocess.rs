@@ -83,16 +83,20 @@ pub fn resize_bicubic(img: &Image, width: usize, height: usize) -> Image {
     }
     if height != cur.height {
         let coeffs = coefficients(cur.height, height);
+        let row_len = cur.width * 3;
         let mut out = Image::filled(cur.width, height, [0, 0, 0]);
+        let mut acc = vec![0i64; row_len];
         for (y, (ymin, w)) in coeffs.iter().enumerate() {
-            for x in 0..cur.width {
-                for c in 0..3 {
-                    let mut ss: i64 = 1 << (PRECISION_BITS - 1);
-                    for (k, &wk) in w.iter().enumerate() {
-                        ss += i64::from(cur.rgb[((ymin + k) * cur.width + x) * 3 + c]) * i64::from(wk);
-                    }
-                    out.rgb[(y * cur.width + x) * 3 + c] = clip8(ss);
+            // Accumulate whole input rows, so the inner loop runs along contiguous memory.
+            acc.fill(1 << (PRECISION_BITS - 1));
+            for (k, &wk) in w.iter().enumerate() {
+                let row = &cur.rgb[(ymin + k) * row_len..(ymin + k + 1) * row_len];
+                for (a, &p) in acc.iter_mut().zip(row) {
+                    *a += i64::from(p) * i64::from(wk);
                 }
+            }
+            for (o, &a) in out.rgb[y * row_len..(y + 1) * row_len].iter_mut().zip(&acc) {
+                *o = clip8(a);
             }
         }
         cur = out;
