@@ -120,15 +120,20 @@ fn a_killed_recording_keeps_completed_episodes_and_resumes_to_the_same_hash() {
     }
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
+    // The manifest counts an episode once both its Parquet files and its MCAP chunk are written.
+    let committed = Manifest::load(&cut.join("manifest.json")).unwrap().completed_episodes;
     let completed = done(&cut);
-    assert!((2..8).contains(&completed), "killed half-way ({completed} episodes written)");
+    assert!(
+        (2..8).contains(&completed) && committed + 1 >= completed,
+        "killed half-way ({committed}/{completed} of 8)"
+    );
     // Every complete file reads; partial ones are only ever *.tmp.
     for k in 0..completed {
         assert!(!read_steps(&episode_file(&cut, "steps", k)).unwrap().is_empty());
     }
     let (_, ended) = read_mcap_steps(&cut.join("run.mcap")).unwrap();
-    assert!(ended.len() >= completed.min(ended.len()) && ended.iter().copied().eq(0..ended.len() as i64));
-    assert!(ended.len() + 1 >= completed, "the MCAP log holds the completed episodes ({ended:?} vs {completed})");
+    assert!(ended.iter().copied().eq(0..ended.len() as i64), "{ended:?}");
+    assert!(ended.len() >= committed, "the MCAP log holds every committed episode ({ended:?}, {committed})");
     let o = vsn(&["record", "--resume", cut.to_str().unwrap(), "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();

@@ -28,7 +28,7 @@ pub struct StepOutcome {
 }
 
 /// Per-episode results and metrics.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct EpisodeResult {
     /// Steps taken.
     pub steps: usize,

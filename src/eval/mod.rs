@@ -111,16 +111,7 @@ pub fn play_episode(
         chain.push(&last);
         on_step(&last, &env, &chain);
     }
-    let result = env.episode_result().unwrap_or(EpisodeResult {
-        steps: 0,
-        reward: 0.0,
-        success: false,
-        reached: false,
-        path_length: 0.0,
-        shortest_path: 0.0,
-        spl: 0.0,
-        dtg: 0.0,
-    });
+    let result = env.episode_result().unwrap_or_default();
     (result, chain)
 }
 

@@ -211,8 +211,8 @@ fn completed_rows(dir: &Path, total: usize) -> Vec<(Vec<StepRow>, EpisodeRow)> {
         .collect()
 }
 
-/// Records (or, with `resume`, continues) the run in `dir`. `on_episode` is called as each
-/// episode is written. Returns the final manifest.
+/// Records (or, with `resume`, continues) the run in `dir`; a resumed run's `config` must be
+/// its manifest's. `on_episode` is called as each episode is written. Returns the final manifest.
 pub fn record(
     dir: &Path,
     config: RunConfig,
@@ -222,6 +222,12 @@ pub fn record(
     let manifest_path = dir.join("manifest.json");
     let (mut manifest, done) = if resume {
         let manifest = Manifest::load(&manifest_path)?;
+        if manifest.config != config {
+            return Err(RecordError::Config(format!(
+                "{} was recorded with another configuration; resume it with its manifest's",
+                dir.display()
+            )));
+        }
         let done = completed_rows(dir, manifest.config.episodes);
         (manifest, done)
     } else {

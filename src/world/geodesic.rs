@@ -78,10 +78,10 @@ impl GeodesicField {
     /// Whether a disc of the radius can slide straight from `p` to `q`.
     fn visible(&self, p: [f64; 2], q: [f64; 2]) -> bool {
         let r = self.radius - CLEARANCE_EPS;
+        // Walls outside the segment's bounding box grown by the radius cannot touch it.
+        let (lo_x, hi_x) = (p[0].min(q[0]) - r, p[0].max(q[0]) + r);
+        let (lo_z, hi_z) = (p[1].min(q[1]) - r, p[1].max(q[1]) + r);
         self.walls.iter().all(|w| {
-            // Cheap rejection by bounding boxes grown by the radius.
-            let (lo_x, hi_x) = (p[0].min(q[0]) - r, p[0].max(q[0]) + r);
-            let (lo_z, hi_z) = (p[1].min(q[1]) - r, p[1].max(q[1]) + r);
             w.a[0].max(w.b[0]) < lo_x
                 || w.a[0].min(w.b[0]) > hi_x
                 || w.a[1].max(w.b[1]) < lo_z
