@@ -8,7 +8,7 @@ use vsn::agent::{Encoder, EncoderOptions};
 use vsn::env::{MazeConfig, MazeEnv, parse_actions};
 use vsn::record::{EmbeddingRow, write_embeddings};
 use vsn::render::{Image, RenderSettings};
-use vsn::world::{TestSet, TestSetName};
+use vsn::world::TestSetName;
 
 /// Arguments of `vsn encode`.
 #[derive(Debug, clap::Args)]
@@ -46,7 +46,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let frames: Vec<(String, Option<i64>, Image)> = match (&args.testset, args.maze) {
         (Some(name), Some(maze)) => {
             let testset = TestSetName::parse(name).context("--testset")?;
-            TestSet::generate(testset).maze(maze).context("--maze")?;
+            testset.check_index(maze).context("--maze")?;
             let actions = match &args.actions {
                 Some(src) => {
                     parse_actions(&super::read_input(src)?).with_context(|| format!("actions file '{src}'"))?

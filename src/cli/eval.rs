@@ -28,7 +28,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (testset, config) = args.task.resolve()?;
     let spec = EvalSpec { testset, config, agent: args.who.kind()?, seed: args.who.seed };
     let pool = args.who.pool()?;
-    let bar = progress::bar(vsn::world::TestSet::generate(testset).mazes.len() as u64, "eval", args.json);
+    let bar = progress::bar(vsn::world::TESTSET_MAZES as u64, "eval", args.json);
     let report = pool.install(|| evaluate(&spec, &|| bar.inc(1)))?;
     bar.finish_and_clear();
     let s = &report.summary;

@@ -7,7 +7,6 @@ use anyhow::Context;
 use vsn::env::{MazeEnv, parse_actions};
 use vsn::render::{RenderSettings, Renderer, default_textures, parse_size, render_top_down};
 use vsn::sim::AgentPose;
-use vsn::world::TestSet;
 
 use super::task::TaskArgs;
 
@@ -59,7 +58,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (testset, config) = args.task.resolve()?;
-    TestSet::generate(testset).maze(args.maze).context("--maze")?;
+    testset.check_index(args.maze).context("--maze")?;
     let (width, height) = parse_size(&args.size).context("--size")?;
     if !(1..=8).contains(&args.supersample) {
         anyhow::bail!("--supersample: {} is out of range (accepted: 1 to 8)", args.supersample);

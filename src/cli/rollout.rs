@@ -5,7 +5,6 @@ use std::process::ExitCode;
 use anyhow::Context;
 use serde_json::json;
 use vsn::env::{MazeEnv, StepOutcome, parse_actions};
-use vsn::world::TestSet;
 
 use super::task::TaskArgs;
 
@@ -25,7 +24,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (testset, config) = args.task.resolve()?;
-    TestSet::generate(testset).maze(args.maze).context("--maze")?;
+    testset.check_index(args.maze).context("--maze")?;
     let text = super::read_input(&args.actions)?;
     let actions = parse_actions(&text).with_context(|| format!("actions file '{}'", args.actions))?;
     let mut env = MazeEnv::new(config, testset.stream(args.maze))?;

@@ -40,6 +40,15 @@ impl TestSetName {
         Ok(TestSetName { profile, size })
     }
 
+    /// Checks that `index` names one of the test set's mazes.
+    pub fn check_index(&self, index: usize) -> Result<(), WorldError> {
+        if index < TESTSET_MAZES {
+            Ok(())
+        } else {
+            Err(WorldError::MazeOutOfRange { testset: self.name(), index, last: TESTSET_MAZES - 1 })
+        }
+    }
+
     /// The canonical name, e.g. `paper-s3`.
     pub fn name(&self) -> String {
         format!("{}-s{}", self.profile.name(), self.size)
