@@ -1,6 +1,8 @@
 //! One maze environment: `reset` draws the next maze of its stream, `step` applies an action
 //! with the reference's dynamics, termination and rewards.
 
+use std::sync::Arc;
+
 use super::{Action, EnvError, MazeConfig, RewardKind};
 use crate::render::{Image, Renderer, default_textures};
 use crate::sim::{AgentPose, CollisionWorld, reference_distance};
@@ -53,6 +55,31 @@ pub struct MazeEnv {
     config: MazeConfig,
     stream: MazeStream,
     episode: Option<Episode>,
+    fields: FieldCache,
+}
+
+/// Geodesic fields of recently seen mazes (a field depends only on the maze; S3 test sets
+/// repeat 14 layouts), so metrics and the geodesic reward do not rebuild them every episode.
+#[derive(Default)]
+struct FieldCache {
+    entries: Vec<(MazeSpec, Arc<GeodesicField>)>,
+}
+
+impl FieldCache {
+    /// Mazes kept; the oldest is dropped first.
+    const CAPACITY: usize = 16;
+
+    fn get(&mut self, spec: &MazeSpec, scene: &Scene) -> Arc<GeodesicField> {
+        if let Some((_, field)) = self.entries.iter().find(|(s, _)| s.layout == spec.layout) {
+            return field.clone();
+        }
+        let field = Arc::new(GeodesicField::new(scene, AGENT_RADIUS));
+        if self.entries.len() == Self::CAPACITY {
+            self.entries.remove(0);
+        }
+        self.entries.push((spec.clone(), field.clone()));
+        field
+    }
 }
 
 /// The state of the episode in progress.
@@ -60,7 +87,7 @@ struct Episode {
     spec: MazeSpec,
     scene: Scene,
     collision: CollisionWorld,
-    geodesic: Option<GeodesicField>,
+    geodesic: Option<Arc<GeodesicField>>,
     renderer: Option<Renderer>,
     observation: Option<Image>,
     pose: AgentPose,
@@ -75,7 +102,7 @@ impl MazeEnv {
     /// An environment drawing its mazes from `stream`.
     pub fn new(config: MazeConfig, stream: MazeStream) -> Result<Self, EnvError> {
         config.validate()?;
-        Ok(MazeEnv { config, stream, episode: None })
+        Ok(MazeEnv { config, stream, episode: None, fields: FieldCache::default() })
     }
 
     /// The configuration.
@@ -88,7 +115,7 @@ impl MazeEnv {
         let spec = self.stream.next_maze();
         let scene = Scene::new(&spec.layout, spec.box_yaw);
         let collision = CollisionWorld::new(&scene);
-        let geodesic = (self.config.reward == RewardKind::Geodesic).then(|| GeodesicField::new(&scene, AGENT_RADIUS));
+        let geodesic = (self.config.reward == RewardKind::Geodesic).then(|| self.fields.get(&spec, &scene));
         let pose = AgentPose { x: scene.start[0], z: scene.start[1], dir: 0.0 };
         let renderer = self.config.observation.map(|settings| Renderer::new(&scene, default_textures(), settings));
         let mut ep = Episode {
@@ -186,7 +213,8 @@ impl MazeEnv {
         let config = &self.config;
         let ep = self.episode.as_mut()?;
         let threshold = config.success_distance(ep.scene.goal.radius, AGENT_RADIUS);
-        let field = ep.geodesic.get_or_insert_with(|| GeodesicField::new(&ep.scene, AGENT_RADIUS));
+        let fields = &mut self.fields;
+        let field = ep.geodesic.get_or_insert_with(|| fields.get(&ep.spec, &ep.scene));
         let shortest_path = (field.distance(ep.scene.start) - threshold).max(0.0);
         let dtg = (field.distance([ep.pose.x, ep.pose.z]) - threshold).max(0.0);
         let spl = if ep.last.reached { shortest_path / shortest_path.max(ep.path_length) } else { 0.0 };
