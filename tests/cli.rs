@@ -1,5 +1,7 @@
 //! The `vsn` binary: outputs users and scripts read, and one-line errors with exit code 2.
 
+mod common;
+
 use std::io::Write;
 use std::process::{Command, Output, Stdio};
 
@@ -22,16 +24,9 @@ fn stdout(o: &Output) -> String {
     String::from_utf8(o.stdout.clone()).unwrap()
 }
 
-/// Asserts exit code 2, a single stderr line containing every `needle`, and no panic.
+/// Runs `vsn` and asserts a one-line input error containing every `needle`.
 fn assert_input_error(args: &[&str], stdin: Option<&str>, needles: &[&str]) {
-    let o = vsn(args, stdin);
-    let err = String::from_utf8(o.stderr.clone()).unwrap();
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert!(!err.contains("panicked"), "{args:?}: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: one line, got {err}");
-    for n in needles {
-        assert!(err.contains(n), "{args:?}: '{n}' not in {err}");
-    }
+    common::assert_one_line_error(&vsn(args, stdin), needles);
 }
 
 #[test]

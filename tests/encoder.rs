@@ -2,6 +2,8 @@
 //! evaluator, batching equal to one-by-one bit for bit, the embedding cache, and clear errors.
 //! Needs the ONNX Runtime library (`bash scripts/test.sh` installs it; see the README).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use vsn::agent::{EmbeddingCache, Encoder, EncoderError, EncoderOptions, file_sha256};
@@ -104,16 +106,6 @@ fn vsn_encode(args: &[&str], env: Option<(&str, &str)>) -> std::process::Output 
     cmd.output().unwrap()
 }
 
-fn one_line_error(o: &std::process::Output, needles: &[&str]) {
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
-    assert!(!err.contains("panicked"), "{err}");
-    for n in needles {
-        assert!(err.contains(n), "'{n}' not in {err}");
-    }
-}
-
 #[test]
 fn vsn_encode_writes_embeddings_and_explains_failures() {
     let dir = std::env::temp_dir().join(format!("vsn-encode-{}", std::process::id()));
@@ -127,16 +119,19 @@ fn vsn_encode_writes_embeddings_and_explains_failures() {
     assert_eq!(&std::fs::read(&out).unwrap()[..4], b"PAR1");
     let o = vsn_encode(&[png_s, "--model", fixture("encoder_tiny.onnx").to_str().unwrap(), "--out", out_s], None);
     assert!(o.status.success());
-    one_line_error(
+    common::assert_one_line_error(
         &vsn_encode(&[png_s, "--out", out_s], Some(("ORT_DYLIB_PATH", "/nonexistent/libonnxruntime.so"))),
         &["ONNX Runtime is not available", "/nonexistent/libonnxruntime.so", "scripts/install-ort.sh"],
     );
-    one_line_error(
+    common::assert_one_line_error(
         &vsn_encode(&[png_s, "--model", fixture("encoder_bad_shape.onnx").to_str().unwrap(), "--out", out_s], None),
         &["encoder_bad_shape.onnx", "[-1, 3, 64, 64]", "accepted"],
     );
-    one_line_error(&vsn_encode(&["/nonexistent/frame.png", "--out", out_s], None), &["frame.png"]);
-    one_line_error(&vsn_encode(&[png_s, "--batch", "0", "--out", out_s], None), &["--batch", "1 to 1024"]);
+    common::assert_one_line_error(&vsn_encode(&["/nonexistent/frame.png", "--out", out_s], None), &["frame.png"]);
+    common::assert_one_line_error(
+        &vsn_encode(&[png_s, "--batch", "0", "--out", out_s], None),
+        &["--batch", "1 to 1024"],
+    );
 }
 
 #[test]
@@ -166,7 +161,7 @@ fn runs_store_embeddings_and_refuse_another_encoder_at_replay() {
     let o = vsn(&["replay", d]);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stdout));
     let o = vsn(&["replay", d, "--encoder", fixture("encoder_bad_shape.onnx").to_str().unwrap()]);
-    one_line_error(&o, &["encoder_bad_shape.onnx", "recorded with", "--encoder"]);
+    common::assert_one_line_error(&o, &["encoder_bad_shape.onnx", "recorded with", "--encoder"]);
     // The embedded model file itself is accepted: same bytes, same hash.
     let o = vsn(&["replay", d, "--encoder", fixture("encoder_tiny.onnx").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0));

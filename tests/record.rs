@@ -1,5 +1,7 @@
 //! Recording, replay, diff, goldens, interrupted runs and damaged files.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
@@ -144,14 +146,7 @@ fn a_killed_recording_keeps_completed_episodes_and_resumes_to_the_same_hash() {
 }
 
 fn assert_input_error(args: &[&str], needles: &[&str]) {
-    let o = vsn(args);
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert!(!err.contains("panicked"), "{err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
-    for n in needles {
-        assert!(err.contains(n), "'{n}' not in {err}");
-    }
+    common::assert_one_line_error(&vsn(args), needles);
 }
 
 #[test]
