@@ -46,19 +46,20 @@ fn frames_look_like_the_maze() {
     let img = Renderer::new(env.scene().unwrap(), default_textures(), RenderSettings::sized(80, 60)).render(&poses[2]);
     let grey = |p: [u8; 3]| p[0].abs_diff(p[1]) < 20 && p[1].abs_diff(p[2]) < 20;
     assert!(grey(img.pixel(40, 2)), "ceiling is grey: {:?}", img.pixel(40, 2));
-    let bottom: Vec<[u8; 3]> = (30..50).map(|x| img.pixel(x, 58)).collect();
-    assert!(bottom.iter().any(|p| p[0] > 180) && bottom.iter().any(|p| p[0] < 70), "chequered floor");
+    let bottom: Vec<[u8; 3]> = (0..80).map(|x| img.pixel(x, 59)).collect();
+    assert!(bottom.iter().any(|p| p[0] > 150) && bottom.iter().any(|p| p[0] < 90), "chequered floor: {bottom:?}");
     let left = img.pixel(3, 30);
-    assert!(left[0] > left[2] + 40, "brick wall on the left: {left:?}");
-    // The red box seen from next to it, looking down 30° (the camera's pitch).
+    assert!(left[0] > left[1] + 10 && left[0] > left[2] + 15, "brick wall on the left: {left:?}");
+    // The red box seen from 1.2 m inside its room: its lit top fills the bottom rows.
     let mut env = MazeEnv::new(MazeConfig::paper(3), testset.stream(0)).unwrap();
     env.reset();
     let scene = env.scene().unwrap();
-    let near_box = AgentPose { x: scene.goal.x - 1.6, z: scene.goal.z, dir: 0.0 };
-    let settings = RenderSettings { pitch_deg: -30.0, ..RenderSettings::sized(80, 60) };
-    let img = Renderer::new(scene, default_textures(), settings).render(&near_box);
-    let p = img.pixel(40, 36);
-    assert!(p[0] > 150 && p[1] < 40 && p[2] < 40, "box is red: {p:?}");
+    let near_box = AgentPose { x: scene.goal.x - 1.2, z: scene.goal.z, dir: 0.0 };
+    let img = Renderer::new(scene, default_textures(), RenderSettings::sized(80, 60)).render(&near_box);
+    for y in [54, 56, 59] {
+        assert_eq!(img.pixel(40, y), [255, 0, 0], "the box's top, fully lit, at row {y}");
+    }
+    assert!(img.pixel(40, 40)[1] > 40, "the wall behind the box is not red: {:?}", img.pixel(40, 40));
 }
 
 #[test]
@@ -98,4 +99,70 @@ fn observations_are_part_of_steps_and_thread_independent() {
     assert_eq!(one, observed_run(3));
     let distinct: std::collections::BTreeSet<_> = one.iter().collect();
     assert!(distinct.len() > 10, "views change as the agents move");
+}
+
+/// `--textures DIR`: Miniworld-style PNGs (any square size, power of two or not) replace the
+/// procedural textures, the file's bottom row at the floor; a missing or non-square file is a
+/// one-line error naming it.
+#[test]
+fn texture_folders_load_and_bad_ones_are_named() {
+    use vsn::render::{Image, MINIWORLD_TEXTURES, MazeTextures};
+    let dir = std::env::temp_dir().join(format!("vsn-textures-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // Walls: green above half height, blue below (so the bottom row must map to the floor).
+    let mut wall = Image::filled(512, 512, [0, 200, 0]);
+    for y in 256..512 {
+        for x in 0..512 {
+            wall.rgb[(y * 512 + x) * 3..(y * 512 + x) * 3 + 3].copy_from_slice(&[0, 0, 200]);
+        }
+    }
+    wall.write_png(&dir.join(MINIWORLD_TEXTURES[0])).unwrap();
+    Image::filled(48, 48, [200, 200, 200]).write_png(&dir.join(MINIWORLD_TEXTURES[1])).unwrap();
+    Image::filled(24, 24, [90, 90, 90]).write_png(&dir.join(MINIWORLD_TEXTURES[2])).unwrap();
+    let textures = std::sync::Arc::new(MazeTextures::load_miniworld(&dir).unwrap());
+    assert_eq!((textures.wall.size(), textures.wall.metres), (512, 1.0));
+    let testset = TestSetName::parse("paper-s3").unwrap();
+    let (env, poses) = play(testset, 0, "");
+    let img = Renderer::new(env.scene().unwrap(), textures.clone(), RenderSettings::sized(80, 60)).render(&poses[0]);
+    // Facing the wall 1.5 m away, one repetition per metre: row 40 sees it at 1.2 m (0.2 into a
+    // repetition: the file's bottom half, blue), row 22 at 1.72 m (the top half, green).
+    let (low, high) = (img.pixel(40, 40), img.pixel(40, 22));
+    assert!(low[2] > 100 && low[1] < 30, "lower wall is the texture's bottom half: {low:?}");
+    assert!(high[1] > 100 && high[2] < 30, "upper wall is the texture's top half: {high:?}");
+    let (_, poses) = play(testset, 0, "1 1");
+    let img = Renderer::new(env.scene().unwrap(), textures, RenderSettings::sized(80, 60)).render(&poses[2]);
+    let floor = img.pixel(40, 59);
+    assert!(floor[0] > 150 && floor[0].abs_diff(floor[2]) < 3, "grey floor down the corridor: {floor:?}");
+
+    std::fs::remove_file(dir.join(MINIWORLD_TEXTURES[1])).unwrap();
+    let err = MazeTextures::load_miniworld(&dir).unwrap_err().to_string();
+    assert!(err.contains(MINIWORLD_TEXTURES[1]) && err.contains("no such texture"), "{err}");
+    Image::filled(48, 40, [1, 2, 3]).write_png(&dir.join(MINIWORLD_TEXTURES[1])).unwrap();
+    let err = MazeTextures::load_miniworld(&dir).unwrap_err().to_string();
+    assert!(err.contains("48x40") && err.contains("square"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Lighting as Miniworld renders it: a directional light, so every surface of one orientation
+/// is lit alike — the floor at full intensity, the ceiling and walls facing −x/−z at ambient.
+#[test]
+fn lighting_is_directional_as_the_reference_renders_it() {
+    use vsn::render::{Image, MINIWORLD_TEXTURES, MazeTextures};
+    let dir = std::env::temp_dir().join(format!("vsn-white-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for name in MINIWORLD_TEXTURES {
+        Image::filled(16, 16, [200, 200, 200]).write_png(&dir.join(name)).unwrap();
+    }
+    let textures = std::sync::Arc::new(MazeTextures::load_miniworld(&dir).unwrap());
+    std::fs::remove_dir_all(&dir).unwrap();
+    let testset = TestSetName::parse("paper-s3").unwrap();
+    let (env, poses) = play(testset, 0, "1 1");
+    let img = Renderer::new(env.scene().unwrap(), textures, RenderSettings::sized(80, 60)).render(&poses[2]);
+    // Down the corridor (+z): the floor faces up (n·l = 0.93, clamped to 1), the ceiling down
+    // (ambient only), the wall on the left faces −x (ambient only), the one on the right +x
+    // (n·l = 0.265).
+    assert_eq!(img.pixel(40, 59), [200, 200, 200], "floor: 200 × min(1, 0.65 + 0.7 · 0.927)");
+    assert_eq!(img.pixel(40, 0), [130, 130, 130], "ceiling: 200 × 0.65");
+    assert_eq!(img.pixel(2, 30), [130, 130, 130], "wall facing −x: 200 × 0.65");
+    assert_eq!(img.pixel(77, 30), [167, 167, 167], "wall facing +x: 200 × (0.65 + 0.7 · 0.265)");
 }

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use vsn::env::{MazeEnv, parse_actions};
-use vsn::render::{RenderSettings, Renderer, default_textures, parse_size, render_top_down};
+use vsn::render::{MazeTextures, RenderSettings, Renderer, default_textures, parse_size, render_top_down};
 use vsn::sim::AgentPose;
 
 use super::task::TaskArgs;
@@ -39,9 +39,13 @@ pub struct Args {
     /// Image size WIDTHxHEIGHT for the ego view [default: 80x60, the reference's observation].
     #[arg(long, default_value = "80x60")]
     size: String,
-    /// Samples per pixel along each axis.
+    /// Anti-aliasing rays per pixel across (coverage down each ray is exact).
     #[arg(long, default_value_t = RenderSettings::default().supersample)]
     supersample: usize,
+    /// Use Miniworld's own texture PNGs from this folder (an installed `miniworld` package's
+    /// `textures/`) instead of the built-in procedural ones.
+    #[arg(long, value_name = "DIR")]
+    textures: Option<PathBuf>,
     /// Pixels per metre of the top view.
     #[arg(long, default_value_t = 40.0)]
     scale: f64,
@@ -85,7 +89,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let scene = env.scene().context("no episode")?.clone();
     let settings = RenderSettings { supersample: args.supersample, ..RenderSettings::sized(width, height) };
-    let renderer = Renderer::new(&scene, default_textures(), settings);
+    let textures = match &args.textures {
+        Some(dir) => std::sync::Arc::new(MazeTextures::load_miniworld(dir).context("--textures")?),
+        None => default_textures(),
+    };
+    let renderer = Renderer::new(&scene, textures, settings);
     let draw = |upto: usize| match args.view {
         View::Ego => renderer.render(&poses[upto]),
         View::Top => render_top_down(&scene, &poses[..=upto], args.scale),

@@ -55,7 +55,7 @@ impl Image {
     /// Reads a PNG file as RGB8 (grey, palette, alpha and 16-bit images are converted; alpha
     /// is dropped).
     pub fn read_png(path: &Path) -> Result<Image, RenderError> {
-        let err = |m: String| RenderError::Io { path: path.display().to_string(), message: m };
+        let err = |m: String| RenderError::Read { path: path.display().to_string(), message: m };
         let file = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
         let mut decoder = png::Decoder::new(std::io::BufReader::new(file));
         decoder.set_transformations(png::Transformations::normalize_to_color8());

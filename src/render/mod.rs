@@ -1,19 +1,18 @@
-//! Deterministic CPU rendering: the agent's egocentric RGB view of a scene (textured
-//! triangles, per-vertex lighting, depth buffer, supersampling) and a top-down map.
+//! Deterministic CPU rendering: the agent's egocentric RGB view of a scene (textured walls,
+//! floors and ceilings, the lit box, per-vertex lighting, exact anti-aliasing) and a top-down map.
 
+mod columns;
 mod image;
-mod mesh;
-mod raster;
 mod texture;
 mod topdown;
+mod view;
 
 use std::sync::{Arc, OnceLock};
 
 pub use image::Image;
-pub use mesh::{Lighting, Material, Triangle, Vertex, maze_triangles};
-pub use raster::Camera;
-pub use texture::{MazeTextures, TEXELS_PER_METRE, Texture};
+pub use texture::{ColumnSampler, Layout, MINIWORLD_TEXTURES, MazeTextures, TEXELS_PER_METRE, Texture};
 pub use topdown::render_top_down;
+pub use view::{BOX_RED, Lighting};
 
 use thiserror::Error;
 
@@ -27,6 +26,14 @@ pub enum RenderError {
     /// An image size that does not parse or is out of range.
     #[error("bad image size '{0}' (accepted: WIDTHxHEIGHT, each 1 to 4096, e.g. 80x60 or 224x224)")]
     BadSize(String),
+    /// A file could not be read or is not what it should be.
+    #[error("cannot read '{path}': {message}")]
+    Read {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        message: String,
+    },
     /// A file could not be written.
     #[error("cannot write '{path}': {message}")]
     Io {
@@ -49,21 +56,21 @@ pub fn parse_size(text: &str) -> Result<(usize, usize), RenderError> {
 }
 
 /// Camera and image settings; the defaults are the reference's (`obs_width=80`,
-/// `obs_height=60`, `cam_fov_y=60`, `cam_height=1.5`, pitch 0, near 0.04, far 100).
+/// `obs_height=60`, `cam_fov_y=60`, `cam_height=1.5`, near 0.04, far 100). The camera is always
+/// level: the reference's pitch is 0 (its domain randomisation, which `vsn` only replays as
+/// draws, is the one thing that tilts it).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RenderSettings {
     /// Image width, pixels.
     pub width: usize,
     /// Image height, pixels.
     pub height: usize,
-    /// Samples per pixel along each axis (2 → 4 samples per pixel).
+    /// Anti-aliasing: rays per pixel across (each traced exactly; coverage down a column is exact).
     pub supersample: usize,
     /// Vertical field of view, degrees.
     pub fov_y_deg: f64,
     /// Eye height above the floor, metres.
     pub eye_height: f64,
-    /// Camera pitch, degrees (positive looks up).
-    pub pitch_deg: f64,
     /// Near clipping distance.
     pub near: f64,
     /// Far clipping distance.
@@ -75,10 +82,9 @@ impl Default for RenderSettings {
         RenderSettings {
             width: 80,
             height: 60,
-            supersample: 2,
+            supersample: 4,
             fov_y_deg: 60.0,
             eye_height: 1.5,
-            pitch_deg: 0.0,
             near: 0.04,
             far: 100.0,
         }
@@ -89,22 +95,6 @@ impl RenderSettings {
     /// The default settings at another image size.
     pub fn sized(width: usize, height: usize) -> Self {
         RenderSettings { width, height, ..RenderSettings::default() }
-    }
-
-    /// The agent's camera at `pose`: eye at `eye_height`, looking along the heading, pitched.
-    pub fn camera(&self, pose: &AgentPose) -> Camera {
-        let (c, s) = (core_math::cos(pose.dir), core_math::sin(pose.dir));
-        let pitch = self.pitch_deg.to_radians();
-        let (cp, sp) = (core_math::cos(pitch), core_math::sin(pitch));
-        Camera {
-            eye: [pose.x, self.eye_height, pose.z],
-            forward: [cp * c, sp, -cp * s],
-            right: [s, 0.0, c],
-            up: [-sp * c, cp, sp * s],
-            fov_y_deg: self.fov_y_deg,
-            near: self.near,
-            far: self.far,
-        }
     }
 }
 
@@ -119,7 +109,8 @@ pub fn default_textures() -> Arc<MazeTextures> {
 
 /// Renders the egocentric views of one scene.
 pub struct Renderer {
-    triangles: Vec<Triangle>,
+    view: view::SceneView,
+    tables: columns::Tables,
     textures: Arc<MazeTextures>,
     settings: RenderSettings,
 }
@@ -127,7 +118,12 @@ pub struct Renderer {
 impl Renderer {
     /// A renderer for `scene` with the reference's lighting.
     pub fn new(scene: &Scene, textures: Arc<MazeTextures>, settings: RenderSettings) -> Self {
-        Renderer { triangles: maze_triangles(scene, &Lighting::default()), textures, settings }
+        Renderer {
+            view: view::SceneView::new(scene, &Lighting::default()),
+            tables: columns::Tables::new(&settings),
+            textures,
+            settings,
+        }
     }
 
     /// The settings.
@@ -137,7 +133,6 @@ impl Renderer {
 
     /// The view from the agent's camera at `pose`.
     pub fn render(&self, pose: &AgentPose) -> Image {
-        let s = &self.settings;
-        raster::render(&self.triangles, &self.textures, &s.camera(pose), (s.width, s.height, s.supersample.max(1)), SKY)
+        columns::render(&self.view, &self.textures, &self.settings, &self.tables, pose)
     }
 }

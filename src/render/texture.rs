@@ -1,6 +1,12 @@
 //! Procedural textures made from a seed (the project ships no image assets), with box-filtered
 //! mipmaps and trilinear sampling in deterministic arithmetic.
 
+use std::path::Path;
+
+use wide::f32x4;
+
+use super::{Image, RenderError};
+
 use crate::seed::{Draws, SeedTree};
 
 /// Texels per metre of the wall and floor textures (the reference's files have 512); the
@@ -19,30 +25,62 @@ pub struct Texture {
 #[derive(Clone, Debug)]
 struct Level {
     size: usize,
-    texels: Vec<[f32; 3]>,
+    /// RGB8 values (as GL stores an `RGBA8` texture and its mipmaps) and an unused fourth lane,
+    /// held as floats so a texel is one aligned load.
+    texels: Vec<f32x4>,
+    /// Index steps of one texel along u and along v: `(1, size)` row-major, `(size, 1)`
+    /// column-major (for walls, which are sampled down columns).
+    step_u: usize,
+    step_v: usize,
+}
+
+/// How a texture's texels are laid out in memory, for the direction it is read in most.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Layout {
+    /// Rows contiguous: floors and ceilings.
+    RowMajor,
+    /// Columns contiguous: walls, sampled down screen columns.
+    ColumnMajor,
+}
+
+impl Level {
+    fn new(size: usize, layout: Layout, mut texel: impl FnMut(usize, usize) -> [u8; 4]) -> Level {
+        let (step_u, step_v) = match layout {
+            Layout::RowMajor => (1, size),
+            Layout::ColumnMajor => (size, 1),
+        };
+        let mut texels = vec![f32x4::ZERO; size * size];
+        for y in 0..size {
+            for x in 0..size {
+                texels[x * step_u + y * step_v] = wide4(texel(x, y));
+            }
+        }
+        Level { size, texels, step_u, step_v }
+    }
+
+    fn at(&self, x: usize, y: usize) -> [u8; 4] {
+        self.texels[x * self.step_u + y * self.step_v].to_array().map(|v| v as u8)
+    }
 }
 
 impl Texture {
-    fn from_fn(size: usize, metres: f32, mut f: impl FnMut(usize, usize) -> [f32; 3]) -> Self {
-        debug_assert!(size.is_power_of_two());
-        let mut texels = Vec::with_capacity(size * size);
-        for y in 0..size {
-            for x in 0..size {
-                texels.push(f(x, y));
-            }
-        }
-        let mut levels = vec![Level { size, texels }];
+    /// A texture of `size²` texels (a power of two) from `f(x, y)` in 0..=1, with its mip chain
+    /// (each level the mean of 2×2 texels of the one above, as `glGenerateMipmap` box-filters).
+    fn from_fn(size: usize, metres: f32, layout: Layout, mut f: impl FnMut(usize, usize) -> [f32; 3]) -> Self {
+        let byte = |v: f32| (v * 255.0 + 0.5).clamp(0.0, 255.0) as u8;
+        let mut levels = vec![Level::new(size, layout, |x, y| {
+            let [r, g, b] = f(x, y);
+            [byte(r), byte(g), byte(b), 0]
+        })];
         while let Some(prev) = levels.last().filter(|l| l.size > 1) {
-            let half = prev.size / 2;
-            let mut texels = Vec::with_capacity(half * half);
-            for y in 0..half {
-                for x in 0..half {
-                    let t = |dx: usize, dy: usize| prev.texels[(2 * y + dy) * prev.size + 2 * x + dx];
-                    let (a, b, c, d) = (t(0, 0), t(1, 0), t(0, 1), t(1, 1));
-                    texels.push([0, 1, 2].map(|k| ((a[k] + b[k]) + (c[k] + d[k])) * 0.25));
-                }
-            }
-            levels.push(Level { size: half, texels });
+            let next = Level::new((prev.size / 2).max(1), layout, |x, y| {
+                let t = |dx: usize, dy: usize| prev.at(2 * x + dx, 2 * y + dy);
+                let (a, b, c, d) = (t(0, 0), t(1, 0), t(0, 1), t(1, 1));
+                // The rounded mean of four bytes, in integers.
+                [0, 1, 2, 3]
+                    .map(|k| ((u16::from(a[k]) + u16::from(b[k]) + u16::from(c[k]) + u16::from(d[k]) + 2) / 4) as u8)
+            });
+            levels.push(next);
         }
         Texture { levels, metres }
     }
@@ -52,29 +90,101 @@ impl Texture {
         self.levels[0].size
     }
 
-    /// Bilinear sample, on the mip level nearest to `lod` (log2 of the footprint in level-0
-    /// texels), at texture coordinates in repetitions (`u`, `v` wrap); GL's
-    /// `LINEAR_MIPMAP_NEAREST`.
-    pub fn sample(&self, u: f32, v: f32, lod: f32) -> [f32; 3] {
-        let level = ((lod + 0.5).max(0.0) as usize).min(self.levels.len() - 1);
-        let l = &self.levels[level];
-        let n = l.size as f32;
-        let mask = l.size as i32 - 1;
-        let x = u * n - 0.5;
-        let y = v * n - 0.5;
-        let (x0, y0) = (floor_i32(x), floor_i32(y));
-        let (fx, fy) = (x - x0 as f32, y - y0 as f32);
-        let (xa, xb) = ((x0 & mask) as usize, ((x0 + 1) & mask) as usize);
-        let (ya, yb) = ((y0 & mask) as usize * l.size, ((y0 + 1) & mask) as usize * l.size);
-        let (p, q, r, s) = (l.texels[ya + xa], l.texels[ya + xb], l.texels[yb + xa], l.texels[yb + xb]);
-        let mut out = [0.0; 3];
-        for k in 0..3 {
-            let top = p[k] + (q[k] - p[k]) * fx;
-            let bottom = r[k] + (s[k] - r[k]) * fx;
-            out[k] = top + (bottom - top) * fy;
-        }
-        out
+    /// Level-0 texels per metre of surface.
+    pub fn texels_per_metre(&self) -> f32 {
+        self.size() as f32 / self.metres
     }
+
+    /// The mean colour of level 0 (the last mip level), in 0..=1.
+    pub fn mean(&self) -> [f32; 3] {
+        let t = self.levels[self.levels.len() - 1].texels[0].to_array();
+        [0, 1, 2].map(|k| t[k] / 255.0)
+    }
+
+    /// The mip level nearest to `lod` (log2 of the footprint in level-0 texels).
+    fn level(&self, lod: f32) -> &Level {
+        &self.levels[((lod + 0.5).max(0.0) as usize).min(self.levels.len() - 1)]
+    }
+
+    /// Bilinear sample on the mip level nearest to `lod`, at texture coordinates in repetitions
+    /// (`u` along texel columns, `v` along rows; both wrap): GL's `LINEAR_MIPMAP_NEAREST`.
+    /// Channels are in 0..=255 (the fourth is 0).
+    pub fn sample(&self, u: f32, v: f32, lod: f32) -> f32x4 {
+        self.column(u, lod).sample(v)
+    }
+
+    /// A sampler for many `v` at one `u` and footprint: the same texels and arithmetic as
+    /// [`Texture::sample`], with the column's work done once.
+    pub fn column(&self, u: f32, lod: f32) -> ColumnSampler<'_> {
+        let level = self.level(lod);
+        let n = level.size as f32;
+        let wrap = Wrap::new(level.size);
+        let x = u * n - 0.5;
+        let x0 = floor_i32(x);
+        ColumnSampler {
+            level,
+            n,
+            wrap,
+            xa: wrap.index(x0) * level.step_u,
+            xb: wrap.index(x0 + 1) * level.step_u,
+            fx: f32x4::splat(x - x0 as f32),
+        }
+    }
+}
+
+/// Bilinear samples down one texture column (see [`Texture::column`]).
+pub struct ColumnSampler<'a> {
+    level: &'a Level,
+    n: f32,
+    wrap: Wrap,
+    /// Index offsets of the two texel columns, and the weight of the second.
+    xa: usize,
+    xb: usize,
+    fx: f32x4,
+}
+
+impl ColumnSampler<'_> {
+    /// The bilinear sample at `v` (in repetitions; wraps).
+    #[inline]
+    pub fn sample(&self, v: f32) -> f32x4 {
+        let y = v * self.n - 0.5;
+        let y0 = floor_i32(y);
+        let fy = f32x4::splat(y - y0 as f32);
+        let step = self.level.step_v;
+        let (ya, yb) = (self.wrap.index(y0) * step, self.wrap.index(y0 + 1) * step);
+        let t = &self.level.texels;
+        let (p, q, r, s) = (t[ya + self.xa], t[ya + self.xb], t[yb + self.xa], t[yb + self.xb]);
+        let top = p + (q - p) * self.fx;
+        let bottom = r + (s - r) * self.fx;
+        top + (bottom - top) * fy
+    }
+}
+
+/// Texel index wrapping (GL's `REPEAT`): a mask for power-of-two sizes, a remainder otherwise.
+#[derive(Clone, Copy, Debug)]
+struct Wrap {
+    size: i32,
+    mask: Option<i32>,
+}
+
+impl Wrap {
+    fn new(size: usize) -> Wrap {
+        Wrap { size: size as i32, mask: size.is_power_of_two().then_some(size as i32 - 1) }
+    }
+
+    #[inline]
+    fn index(self, i: i32) -> usize {
+        match self.mask {
+            Some(m) => (i & m) as usize,
+            None => i.rem_euclid(self.size) as usize,
+        }
+    }
+}
+
+/// A texel's bytes as four floats.
+#[inline]
+fn wide4(t: [u8; 4]) -> f32x4 {
+    f32x4::new(t.map(f32::from))
 }
 
 /// `floor` as an integer without a libm call (exact for |x| < 2^31).
@@ -94,7 +204,56 @@ pub struct MazeTextures {
     pub ceiling: Texture,
 }
 
+/// Miniworld's texture files for the maze: walls, floor, ceiling (`Maze` uses `brick_wall`; the
+/// room defaults give `floor_tiles_bw` and `concrete_tiles`).
+pub const MINIWORLD_TEXTURES: [&str; 3] = ["brick_wall_1.png", "floor_tiles_bw_1.png", "concrete_tiles_1.png"];
+
+/// Miniworld's texel density (`TEX_DENSITY`): a texture of `n` texels spans `n / 512` metres.
+pub const MINIWORLD_TEXELS_PER_METRE: usize = 512;
+
+impl Texture {
+    /// A texture from an image file as GL uploads it through pyglet: the file's bottom row is
+    /// texture row 0; one repetition spans `width / 512` metres (Miniworld's `TEX_DENSITY`).
+    pub fn from_image(img: &Image, layout: Layout) -> Texture {
+        let size = img.width;
+        Texture::from_fn(size, (size as f64 / MINIWORLD_TEXELS_PER_METRE as f64) as f32, layout, |x, y| {
+            let p = img.pixel(x, size - 1 - y);
+            p.map(|c| f32::from(c) / 255.0)
+        })
+    }
+}
+
 impl MazeTextures {
+    /// Loads Miniworld's own textures ([`MINIWORLD_TEXTURES`]) from `dir`, for example an
+    /// installed `miniworld` package's `textures/` folder (they are not shipped with `vsn`).
+    pub fn load_miniworld(dir: &Path) -> Result<Self, RenderError> {
+        let load = |name: &str, layout| {
+            let path = dir.join(name);
+            if !path.is_file() {
+                return Err(RenderError::Read {
+                    path: path.display().to_string(),
+                    message: format!(
+                        "no such texture (a Miniworld textures folder holds {})",
+                        MINIWORLD_TEXTURES.join(", ")
+                    ),
+                });
+            }
+            let img = Image::read_png(&path)?;
+            if img.width != img.height || img.width == 0 {
+                return Err(RenderError::Read {
+                    path: path.display().to_string(),
+                    message: format!("texture is {}x{} (accepted: square)", img.width, img.height),
+                });
+            }
+            Ok(Texture::from_image(&img, layout))
+        };
+        Ok(MazeTextures {
+            wall: load(MINIWORLD_TEXTURES[0], Layout::ColumnMajor)?,
+            floor: load(MINIWORLD_TEXTURES[1], Layout::RowMajor)?,
+            ceiling: load(MINIWORLD_TEXTURES[2], Layout::RowMajor)?,
+        })
+    }
+
     /// Generates the textures from a seed tree node (the reference uses one fixed file each).
     pub fn generate(seeds: &SeedTree) -> Self {
         MazeTextures {
@@ -110,58 +269,62 @@ fn noise(rng: &mut impl Draws, amp: f32) -> f32 {
     (rng.random_sample() as f32 * 2.0 - 1.0) * amp
 }
 
+/// Miniworld's `brick_wall` in statistics: 24 courses and 8 bricks per course in 2 m, thin
+/// mortar, dark red-brown bricks with per-brick tints (measured means: brick (122, 89, 75),
+/// mortar (145, 136, 124)).
 fn bricks(rng: &mut impl Draws) -> Texture {
     let size = 2 * TEXELS_PER_METRE;
-    let courses = 12;
-    let per_row = 6;
+    let courses = 24;
+    let per_row = 8;
     let brick_w = size / per_row;
-    let mortar = (TEXELS_PER_METRE / 64).max(1);
-    let tints: Vec<f32> = (0..courses * per_row).map(|_| noise(rng, 0.12)).collect();
-    Texture::from_fn(size, 2.0, |x, y| {
+    let mortar = (size / 170).max(1);
+    let tints: Vec<f32> = (0..courses * per_row).map(|_| noise(rng, 0.06)).collect();
+    Texture::from_fn(size, 2.0, Layout::ColumnMajor, |x, y| {
         let course = y * courses / size;
         let shift = if course % 2 == 1 { brick_w / 2 } else { 0 };
         let xs = (x + shift) % size;
         let brick = xs * per_row / size;
-        let in_mortar = y - course * size / courses < mortar || xs - brick * size / per_row < mortar;
-        let n = noise(rng, 0.05);
+        let in_mortar = y * courses - course * size < mortar * courses || xs - brick * size / per_row < mortar;
+        let n = noise(rng, 0.04);
         if in_mortar {
-            let g = 0.62 + n;
-            [g, g, g * 0.97]
+            let g = n * 0.7;
+            [0.567 + g, 0.534 + g, 0.486 + g]
         } else {
             let t = tints[course * per_row + brick] + n;
-            [0.58 + t, 0.27 + t * 0.6, 0.20 + t * 0.5]
+            [0.478 + t, 0.349 + t * 0.8, 0.295 + t * 0.7]
         }
     })
 }
 
+/// Miniworld's `floor_tiles_bw`: a 4 × 4 black-and-white chequer per metre (white 220, black 51).
 fn floor_tiles(rng: &mut impl Draws) -> Texture {
     let size = TEXELS_PER_METRE;
-    let cell = size / 2;
+    let cell = size / 4;
     let grout = (TEXELS_PER_METRE / 128).max(1);
-    Texture::from_fn(size, 1.0, |x, y| {
+    Texture::from_fn(size, 1.0, Layout::RowMajor, |x, y| {
         let n = noise(rng, 0.03);
         if x % cell < grout || y % cell < grout {
-            let g = 0.45 + n;
+            let g = 0.55 + n;
             return [g, g, g];
         }
         let white = ((x / cell) + (y / cell)).is_multiple_of(2);
-        let g = if white { 0.88 } else { 0.10 } + n;
+        let g = if white { 0.86 } else { 0.20 } + n;
         [g, g, g]
     })
 }
 
+/// Miniworld's `concrete_tiles`: 3 × 3 grey tiles of 0.5 m with dark seams (mean 161).
 fn concrete(rng: &mut impl Draws) -> Texture {
     let size = 2 * TEXELS_PER_METRE;
-    let cell = size / 2;
-    let seam = (TEXELS_PER_METRE / 96).max(1);
-    let blotches: Vec<f32> = (0..64).map(|_| noise(rng, 0.04)).collect();
-    Texture::from_fn(size, 1.5, |x, y| {
-        let n = noise(rng, 0.05) + blotches[(y * 8 / size) * 8 + x * 8 / size];
-        if x % cell < seam || y % cell < seam {
-            let g = 0.42 + n;
+    let seam = (TEXELS_PER_METRE / 128).max(1);
+    let blotches: Vec<f32> = (0..64).map(|_| noise(rng, 0.03)).collect();
+    Texture::from_fn(size, 1.5, Layout::RowMajor, |x, y| {
+        let n = noise(rng, 0.03) + blotches[(y * 8 / size) * 8 + x * 8 / size];
+        if (x * 3) % size < seam * 3 || (y * 3) % size < seam * 3 {
+            let g = 0.45 + n;
             return [g, g, g];
         }
-        let g = 0.66 + n;
-        [g, g * 0.99, g * 0.96]
+        let g = 0.635 + n;
+        [g, g, g * 1.003]
     })
 }

@@ -69,6 +69,9 @@ pub struct Scene {
     pub layout: MazeLayout,
     /// Grid rooms in row-major order, then one corridor per connection in DFS order.
     pub floors: Vec<Rect>,
+    /// Each floor's outline (x, z) in the reference's vertex order (rooms: east, north, west,
+    /// south corners; corridors: `[c, b, a, d]`), which fixes how GL splits it into triangles.
+    pub floor_outlines: Vec<[[f64; 2]; 4]>,
     /// Collision walls, in the reference's order.
     pub walls: Vec<WallSegment>,
     /// The goal.
@@ -81,12 +84,14 @@ impl Scene {
     /// Builds the scene of a layout with the given box yaw.
     pub fn new(layout: &MazeLayout, box_yaw: f64) -> Self {
         let mut floors = Vec::new();
+        let mut floor_outlines = Vec::new();
         let mut walls = Vec::new();
         for row in 0..layout.rows {
             for col in 0..layout.cols {
                 let cell = Cell { row, col };
                 let r = Rect::room(cell);
                 floors.push(r);
+                floor_outlines.push([[r.max_x, r.max_z], [r.max_x, r.min_z], [r.min_x, r.min_z], [r.min_x, r.max_z]]);
                 // Outline edges p0 → p1 in the reference's order: east, north, west, south.
                 let edges = [
                     ([r.max_x, r.max_z], [r.max_x, r.min_z], (0, 1)),
@@ -120,6 +125,7 @@ impl Scene {
                 min_z: a[1].min(b[1]).min(c[1]).min(d[1]),
                 max_z: a[1].max(b[1]).max(c[1]).max(d[1]),
             });
+            floor_outlines.push([c, b, a, d]);
             // The corridor room's outline is [c, b, a, d]; its edges 0 (c→b) and 2 (a→d)
             // are the two 0.25 m side stubs.
             walls.push(WallSegment { a: b, b: c });
@@ -133,7 +139,7 @@ impl Scene {
             yaw: box_yaw,
             radius: (BOX_SIZE * BOX_SIZE + BOX_SIZE * BOX_SIZE).sqrt() / 2.0,
         };
-        Scene { layout: layout.clone(), floors, walls, goal, start: [0.5 * ROOM_SIZE, 0.5 * ROOM_SIZE] }
+        Scene { layout: layout.clone(), floors, floor_outlines, walls, goal, start: [0.5 * ROOM_SIZE, 0.5 * ROOM_SIZE] }
     }
 
     /// The floor plan's extent: (max x, max z); the minimum is (0, 0).

@@ -1,0 +1,304 @@
+//! What the renderer computes once per scene: every upright quad (walls, the box's sides) and
+//! every horizontal one (floors, ceilings, the box's top) with its per-vertex lighting as
+//! fixed-function GL computes it, split into GL's two triangles, and a grid that finds the floor
+//! under a point.
+
+use crate::world::{BOX_SIZE, GAP_SIZE, ROOM_SIZE, Scene, WALL_HEIGHT};
+
+/// Lighting of the reference (`miniworld.py`, `_render_static`): one light with ambient and
+/// diffuse terms, GL's default global ambient, no attenuation, lit per vertex.
+///
+/// The light is **directional**, from (1, 3.5, 1): the code means a positional light at
+/// (0, 2.5, 0), but `light_pos` is a numpy array, so `light_pos + [1]` adds 1 to every component
+/// and hands GL three numbers, `(1, 3.5, 1)`; the fourth, w, is left 0. Measured against
+/// Miniworld 2.1's frames, this is what the reference renders.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lighting {
+    /// The light's `GL_POSITION` (x, y, z, w): w = 0 is a direction towards the light.
+    pub position: [f64; 4],
+    /// The light's ambient intensity.
+    pub ambient: f64,
+    /// The light's diffuse intensity.
+    pub diffuse: f64,
+    /// `GL_LIGHT_MODEL_AMBIENT`, which the reference leaves at GL's default.
+    pub global_ambient: f64,
+}
+
+impl Default for Lighting {
+    fn default() -> Self {
+        Lighting { position: [1.0, 3.5, 1.0, 0.0], ambient: 0.45, diffuse: 0.7, global_ambient: 0.2 }
+    }
+}
+
+impl Lighting {
+    /// The lit intensity of a vertex at `p` with unit normal `n`, clamped to 1.
+    fn intensity(&self, p: [f64; 3], n: [f64; 3]) -> f64 {
+        let [x, y, z, w] = self.position;
+        let l = if w == 0.0 { [x, y, z] } else { [x / w - p[0], y / w - p[1], z / w - p[2]] };
+        let len = (l[0] * l[0] + l[1] * l[1] + l[2] * l[2]).sqrt();
+        let ndotl = if len > 0.0 { ((n[0] * l[0] + n[1] * l[1] + n[2] * l[2]) / len).max(0.0) } else { 0.0 };
+        (self.global_ambient + self.ambient + self.diffuse * ndotl).min(1.0)
+    }
+}
+
+/// The red of the goal box (`Box(color='red')`, no colour bias).
+pub const BOX_RED: [u8; 3] = [255, 0, 0];
+
+/// An affine function `c + gx·(x − x0) + gy·(y − y0)` over a triangle's plane.
+#[derive(Clone, Copy, Debug)]
+struct Affine {
+    c: f32,
+    gx: f32,
+    gy: f32,
+}
+
+impl Affine {
+    /// The affine function through three (point, value) pairs, relative to `origin`.
+    fn through(origin: [f64; 2], p: [[f64; 2]; 3], value: [f64; 3]) -> Affine {
+        let (x1, y1) = (p[1][0] - p[0][0], p[1][1] - p[0][1]);
+        let (x2, y2) = (p[2][0] - p[0][0], p[2][1] - p[0][1]);
+        let det = x1 * y2 - x2 * y1;
+        let (f1, f2) = (value[1] - value[0], value[2] - value[0]);
+        let gx = (f1 * y2 - f2 * y1) / det;
+        let gy = (x1 * f2 - x2 * f1) / det;
+        let c = value[0] - gx * (p[0][0] - origin[0]) - gy * (p[0][1] - origin[1]);
+        Affine { c: c as f32, gx: gx as f32, gy: gy as f32 }
+    }
+}
+
+/// Gouraud lighting over a quad drawn as GL draws a 4-vertex polygon: triangles (v0, v1, v2)
+/// and (v0, v2, v3), each interpolating its vertices' intensities (perspective-correct, so
+/// affine over the surface).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct QuadLight {
+    origin: [f32; 2],
+    diagonal: [f32; 2],
+    /// The sign of the diagonal's cross product on v1's side.
+    first_side: f32,
+    triangles: [Affine; 2],
+}
+
+impl QuadLight {
+    /// Lighting over `corners` (2-D surface coordinates) with their intensities.
+    fn new(corners: [[f64; 2]; 4], light: [f64; 4]) -> Self {
+        let o = corners[0];
+        let d = [corners[2][0] - o[0], corners[2][1] - o[1]];
+        let side = d[0] * (corners[1][1] - o[1]) - d[1] * (corners[1][0] - o[0]);
+        QuadLight {
+            origin: [o[0] as f32, o[1] as f32],
+            diagonal: [d[0] as f32, d[1] as f32],
+            first_side: side.signum() as f32,
+            triangles: [
+                Affine::through(o, [corners[0], corners[1], corners[2]], [light[0], light[1], light[2]]),
+                Affine::through(o, [corners[0], corners[2], corners[3]], [light[0], light[2], light[3]]),
+            ],
+        }
+    }
+
+    /// The intensity at surface point (x, y).
+    #[inline]
+    pub(super) fn at(&self, x: f32, y: f32) -> f32 {
+        let (dx, dy) = (x - self.origin[0], y - self.origin[1]);
+        let cross = self.diagonal[0] * dy - self.diagonal[1] * dx;
+        let t = &self.triangles[usize::from(cross * self.first_side < 0.0)];
+        t.c + t.gx * dx + t.gy * dy
+    }
+
+    /// The intensity along the line of surface points (x, ·): the same values as [`QuadLight::at`]
+    /// with the work that depends on `x` done once.
+    pub(super) fn line(&self, x: f32) -> LineLight {
+        let dx = x - self.origin[0];
+        let [a, b] = self.triangles;
+        LineLight {
+            origin: self.origin[1],
+            diagonal: self.diagonal[0],
+            offset: self.diagonal[1] * dx,
+            first_side: self.first_side,
+            base: [a.c + a.gx * dx, b.c + b.gx * dx],
+            slope: [a.gy, b.gy],
+        }
+    }
+}
+
+/// A [`QuadLight`] restricted to one line of constant x.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct LineLight {
+    origin: f32,
+    diagonal: f32,
+    offset: f32,
+    first_side: f32,
+    base: [f32; 2],
+    slope: [f32; 2],
+}
+
+impl LineLight {
+    /// The intensity at (x, y).
+    #[inline]
+    pub(super) fn at(&self, y: f32) -> f32 {
+        let dy = y - self.origin;
+        let i = usize::from((self.diagonal * dy - self.offset) * self.first_side < 0.0);
+        self.base[i] + self.slope[i] * dy
+    }
+}
+
+/// What colours a surface: one of the maze's textures or a flat colour.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Paint {
+    /// The brick texture.
+    Wall,
+    /// A flat colour, untextured.
+    Flat([u8; 3]),
+}
+
+/// A vertical quad standing on the floor, from `p0` to `p1` (x, z) and `height` tall: a wall
+/// piece or a side of the box. Its surface coordinates are (distance from `p0`, height).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Upright {
+    pub p0: [f64; 2],
+    pub p1: [f64; 2],
+    pub len: f64,
+    /// Unit normal of the front face (x, z).
+    pub normal: [f64; 2],
+    pub light: QuadLight,
+    pub paint: Paint,
+}
+
+impl Upright {
+    /// The quad with GL's vertex order `p0` bottom, `p0` top, `p1` top, `p1` bottom (walls) —
+    /// the box's faces list `p0` bottom, `p1` bottom, `p1` top, `p0` top, which splits along the
+    /// same diagonal and so lights the same.
+    fn new(p0: [f64; 2], p1: [f64; 2], height: f64, normal: [f64; 2], paint: Paint, lighting: &Lighting) -> Self {
+        let (dx, dz) = (p1[0] - p0[0], p1[1] - p0[1]);
+        let len = (dx * dx + dz * dz).sqrt();
+        let n3 = [normal[0], 0.0, normal[1]];
+        let light =
+            [(p0, 0.0), (p0, height), (p1, height), (p1, 0.0)].map(|(p, y)| lighting.intensity([p[0], y, p[1]], n3));
+        let corners = [[0.0, 0.0], [0.0, height], [len, height], [len, 0.0]];
+        Upright { p0, p1, len, normal, light: QuadLight::new(corners, light), paint }
+    }
+}
+
+/// The box's top face and footprint, and its four sides as uprights (side `i` runs from
+/// footprint corner `i` to corner `i + 1`).
+#[derive(Clone, Debug)]
+pub(super) struct BoxView {
+    pub sides: [Upright; 4],
+    pub top: QuadLight,
+    pub color: [u8; 3],
+}
+
+/// Finds the floor polygon under a point: rooms and the gaps between them form a grid of
+/// alternating 3 m and 0.25 m bands.
+#[derive(Clone, Debug)]
+struct FloorGrid {
+    cols: usize,
+    rows: usize,
+    /// `(2·cols) × (2·rows)` bands, row-major by z band; the floor index or `u32::MAX`.
+    cells: Vec<u32>,
+}
+
+impl FloorGrid {
+    fn band(v: f32, n: usize) -> Option<usize> {
+        const PITCH: f32 = (ROOM_SIZE + GAP_SIZE) as f32;
+        if v.is_nan() || v < 0.0 {
+            return None;
+        }
+        // The cell by multiplication (exact cell boundaries do not matter: both sides are floor).
+        let cell = (v * (1.0 / PITCH)) as usize;
+        let band = 2 * cell + usize::from(v - cell as f32 * PITCH > ROOM_SIZE as f32);
+        (band < 2 * n).then_some(band)
+    }
+
+    fn find(&self, x: f32, z: f32) -> Option<usize> {
+        let (bx, bz) = (Self::band(x, self.cols)?, Self::band(z, self.rows)?);
+        let i = self.cells[bz * 2 * self.cols + bx];
+        (i != u32::MAX).then_some(i as usize)
+    }
+}
+
+/// Everything static about a scene that the renderer needs, computed once.
+#[derive(Clone, Debug)]
+pub(super) struct SceneView {
+    pub walls: Vec<Upright>,
+    pub the_box: BoxView,
+    floor_light: Vec<QuadLight>,
+    ceiling_light: Vec<QuadLight>,
+    grid: FloorGrid,
+}
+
+impl SceneView {
+    /// Precomputes `scene` under `lighting`.
+    pub fn new(scene: &Scene, lighting: &Lighting) -> Self {
+        let walls = scene
+            .walls
+            .iter()
+            .map(|w| {
+                // The segment is stored as [s_p1, s_p0]; the polygon runs from s_p0 along the edge,
+                // and miniworld's normal −(s_p1 − s_p0) × Y points into the room.
+                let (p0, p1) = (w.b, w.a);
+                let (dx, dz) = (p1[0] - p0[0], p1[1] - p0[1]);
+                let len = (dx * dx + dz * dz).sqrt();
+                Upright::new(p0, p1, WALL_HEIGHT, [dz / len, -dx / len], Paint::Wall, lighting)
+            })
+            .collect();
+        let horizontal = |y: f64, up: bool| -> Vec<QuadLight> {
+            scene
+                .floor_outlines
+                .iter()
+                .map(|outline| {
+                    // The ceiling is the outline flipped (for back-face culling).
+                    let corners = if up { *outline } else { [outline[3], outline[2], outline[1], outline[0]] };
+                    let n = [0.0, if up { 1.0 } else { -1.0 }, 0.0];
+                    QuadLight::new(corners, corners.map(|[x, z]| lighting.intensity([x, y, z], n)))
+                })
+                .collect()
+        };
+        let (cols, rows) = (scene.layout.cols, scene.layout.rows);
+        let mut cells = vec![u32::MAX; 4 * cols * rows];
+        for (i, r) in scene.floors.iter().enumerate() {
+            let centre = [((r.min_x + r.max_x) / 2.0) as f32, ((r.min_z + r.max_z) / 2.0) as f32];
+            if let (Some(bx), Some(bz)) = (FloorGrid::band(centre[0], cols), FloorGrid::band(centre[1], rows)) {
+                cells[bz * 2 * cols + bx] = i as u32;
+            }
+        }
+        SceneView {
+            walls,
+            the_box: box_view(scene, lighting),
+            floor_light: horizontal(0.0, true),
+            ceiling_light: horizontal(WALL_HEIGHT, false),
+            grid: FloorGrid { cols, rows, cells },
+        }
+    }
+
+    /// The floor's lit intensity at (x, z), or `None` where there is no floor.
+    #[inline]
+    pub fn floor_light(&self, x: f32, z: f32) -> Option<f32> {
+        self.grid.find(x, z).map(|i| self.floor_light[i].at(x, z))
+    }
+
+    /// The ceiling's lit intensity at (x, z), or `None` where there is no ceiling.
+    #[inline]
+    pub fn ceiling_light(&self, x: f32, z: f32) -> Option<f32> {
+        self.grid.find(x, z).map(|i| self.ceiling_light[i].at(x, z))
+    }
+}
+
+/// The box as miniworld's `drawBox` draws it: a cube of `BOX_SIZE` on the floor, turned by its
+/// yaw about +y (`glRotatef`).
+fn box_view(scene: &Scene, lighting: &Lighting) -> BoxView {
+    let g = scene.goal;
+    let (c, s) = (core_math::cos(g.yaw), core_math::sin(g.yaw));
+    let world = |[x, z]: [f64; 2]| [g.x + (x * c + z * s), g.z + (-x * s + z * c)];
+    let turn = |[x, z]: [f64; 2]| [x * c + z * s, -x * s + z * c];
+    let e = BOX_SIZE / 2.0;
+    // Sides +x, −z, −x, +z: each runs from its first bottom corner to its second.
+    let corners = [[e, e], [e, -e], [-e, -e], [-e, e]];
+    let normals = [[1.0, 0.0], [0.0, -1.0], [-1.0, 0.0], [0.0, 1.0]];
+    let paint = Paint::Flat(BOX_RED);
+    let sides = std::array::from_fn(|i| {
+        Upright::new(world(corners[i]), world(corners[(i + 1) % 4]), BOX_SIZE, turn(normals[i]), paint, lighting)
+    });
+    let top = [[-e, e], [e, e], [e, -e], [-e, -e]].map(world);
+    let top_light = top.map(|[x, z]| lighting.intensity([x, BOX_SIZE, z], [0.0, 1.0, 0.0]));
+    BoxView { sides, top: QuadLight::new(top, top_light), color: BOX_RED }
+}
