@@ -32,3 +32,33 @@ fn preprocessing_matches_pillow_and_numpy() {
         }
     }
 }
+
+/// The planned preprocessing (crop-only passes, row kernels, lookup tables, vectorised where
+/// the CPU allows) equals the straightforward whole-image resize, crop and normalisation, on
+/// rendered frames of several shapes.
+#[test]
+fn planned_preprocessing_equals_the_straightforward_one() {
+    use vsn::agent::preprocess::{CLIP_MEAN, CLIP_STD, ClipPreprocessor, INPUT_SIDE};
+    use vsn::render::{RenderSettings, Renderer, default_textures};
+    use vsn::sim::AgentPose;
+    use vsn::world::{Scene, TestSet, TestSetName};
+    let set = TestSet::generate(TestSetName::parse("paper-s3").unwrap());
+    let scene = Scene::new(&set.mazes[0].layout, set.mazes[0].box_yaw);
+    for (w, h) in [(80, 60), (60, 80), (224, 224), (300, 224), (33, 17), (400, 300)] {
+        let renderer = Renderer::new(&scene, default_textures(), RenderSettings::sized(w, h));
+        let plan = ClipPreprocessor::new(w, h);
+        for i in 0..3 {
+            let img = renderer.render(&AgentPose { x: 1.5, z: 1.6, dir: 0.9 * i as f64 });
+            let crop = resize_and_crop(&img);
+            let plane = INPUT_SIDE * INPUT_SIDE;
+            let mut want = vec![0.0f32; 3 * plane];
+            for (p, px) in crop.rgb.chunks_exact(3).enumerate() {
+                for c in 0..3 {
+                    want[c * plane + p] = (f32::from(px[c]) / 255.0 - CLIP_MEAN[c]) / CLIP_STD[c];
+                }
+            }
+            let got = plan.run(&img);
+            assert!(got.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "{w}x{h} frame {i}");
+        }
+    }
+}

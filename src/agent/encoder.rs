@@ -16,7 +16,7 @@ use ort::value::{Tensor, TensorElementType, ValueType};
 use sha2::{Digest, Sha256};
 use thiserror::Error;
 
-use super::preprocess::{INPUT_SIDE, clip_preprocess};
+use super::preprocess::{ClipPreprocessor, INPUT_SIDE};
 use crate::hash::hex;
 use crate::render::Image;
 
@@ -132,6 +132,8 @@ pub struct Encoder {
     output: String,
     dim: usize,
     sha256: String,
+    /// The preprocessing plan of the last image size seen.
+    preprocessor: Option<ClipPreprocessor>,
 }
 
 impl std::fmt::Debug for Encoder {
@@ -201,6 +203,7 @@ impl Encoder {
             dim: oshape[1] as usize,
             sha256,
             session,
+            preprocessor: None,
         })
     }
 
@@ -237,8 +240,18 @@ impl Encoder {
 
     /// Preprocesses and embeds observations, in one batch.
     pub fn embed(&mut self, images: &[&Image]) -> Result<Vec<Vec<f32>>, EncoderError> {
-        let tensors: Vec<Vec<f32>> = images.iter().map(|img| clip_preprocess(img)).collect();
+        let tensors: Vec<Vec<f32>> = images.iter().map(|img| self.preprocess(img)).collect();
         self.embed_tensors(&tensors)
+    }
+
+    /// The CLIP preprocessing of `img`, reusing the plan for its size.
+    pub fn preprocess(&mut self, img: &Image) -> Vec<f32> {
+        let size = (img.width, img.height);
+        let plan = match &mut self.preprocessor {
+            Some(p) if p.size() == size => p,
+            slot => slot.insert(ClipPreprocessor::new(img.width, img.height)),
+        };
+        plan.run(img)
     }
 }
 
