@@ -184,3 +184,30 @@ fn observations_from_the_vectorised_runner_embed_in_one_batch() {
     assert_eq!(batch.len(), 4);
     assert_eq!(batch[3], enc.embed(&[runner.observation(3).unwrap()]).unwrap()[0]);
 }
+
+/// The batched pipeline (parallel preprocessing, chunks over several sessions) gives each
+/// frame the embedding one session gives it alone, whatever the thread and session counts.
+#[test]
+fn batched_pipeline_equals_one_by_one_for_any_thread_count() {
+    let images = frames(37);
+    let refs: Vec<&Image> = images.iter().collect();
+    let mut one = tiny();
+    let want: Vec<Vec<f32>> = refs.iter().map(|img| one.embed(&[img]).unwrap().remove(0)).collect();
+    for (threads, sessions) in [(1, 1), (3, 2), (2, 4)] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let got = pool.install(|| {
+            let batch = vsn::agent::BatchEncoder::new(
+                || Encoder::load(&fixture("encoder_tiny.onnx"), EncoderOptions::default()),
+                sessions,
+                (80, 60),
+            )
+            .unwrap();
+            assert_eq!(batch.dim(), 64);
+            batch.embed(&refs).unwrap()
+        });
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(&want) {
+            assert!(g.iter().zip(w).all(|(a, b)| a.to_bits() == b.to_bits()), "{threads} threads, {sessions} sessions");
+        }
+    }
+}

@@ -1,10 +1,12 @@
 //! Agents: what chooses the actions. For now the seeded uniform-random baseline; the CLIP +
 //! LSTM actor-critic and its explorers will live here too.
 
+mod batch;
 mod encoder;
 pub mod preprocess;
 mod random;
 
+pub use batch::{BatchEncoder, CHUNK};
 pub use encoder::{
     BUILTIN_NAME, EmbeddingCache, Encoder, EncoderError, EncoderOptions, ORT_VERSION, file_sha256, model_sha256,
     runtime_library,

@@ -53,6 +53,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let r80_all = all_threads(&observed(80, 60), testset, args.render_steps)?;
     let r224_all = all_threads(&observed(224, 224), testset, args.render_steps)?;
     let recording = recording_overhead(testset, args.record_episodes)?;
+    let preprocess = preprocess_throughput();
+    let pipeline = if args.no_encoder { None } else { Some(pipeline_throughput(testset, args.render_steps)?) };
     let mut encoders = Vec::new();
     if !args.no_encoder {
         encoders.push(("builtin", encoder_throughput(Encoder::builtin(EncoderOptions::default())?, 64)?));
@@ -78,6 +80,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "simulate_80x60_steps_per_s": recording[2],
             "record_80x60_steps_per_s": recording[3],
             "record_80x60_images_steps_per_s": recording[4],
+            "preprocess_frames_per_s": preprocess,
+            "pipeline_steps_per_s": pipeline.as_ref().map(|p| p.steps_per_s),
+            "pipeline_shares": pipeline.as_ref().map(|p| json!({
+                "sim_and_render": p.shares[0], "preprocess": p.shares[1], "encode": p.shares[2],
+            })),
             "threads": threads,
             "encoders": encoders.iter().map(|(name, e)| json!({
                 "encoder": name, "sha256": e.sha256, "dim": e.dim,
@@ -110,6 +117,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             ("record, 80x60 with images", recording[4]),
         ] {
             writeln!(out, "{label:<32}{v:>14.0}")?;
+        }
+        writeln!(out, "CLIP preprocessing 80x60 -> 224x224 (1 thread): {preprocess:.0} frames/s")?;
+        if let Some(p) = &pipeline {
+            writeln!(
+                out,
+                "pipeline (sim + 80x60 frame + preprocessing + builtin encoder, {threads} threads, batches of {}): {:.0} steps/s; time: sim+render {:.0}%, preprocess {:.0}%, encode {:.0}%",
+                vsn::agent::CHUNK,
+                p.steps_per_s,
+                100.0 * p.shares[0],
+                100.0 * p.shares[1],
+                100.0 * p.shares[2]
+            )?;
         }
         for (name, e) in &encoders {
             writeln!(
@@ -207,6 +226,62 @@ fn recording_overhead(testset: TestSetName, episodes: usize) -> anyhow::Result<[
     }
     let _ = std::fs::remove_dir_all(&scratch);
     Ok(out)
+}
+
+/// Frames per second of the planned CLIP preprocessing of 80x60 frames on one thread.
+fn preprocess_throughput() -> f64 {
+    let set = vsn::world::TestSet::generate(testset_s3());
+    let scene = vsn::world::Scene::new(&set.mazes[0].layout, set.mazes[0].box_yaw);
+    let renderer = vsn::render::Renderer::new(&scene, vsn::render::default_textures(), RenderSettings::default());
+    let images: Vec<vsn::render::Image> =
+        (0..64).map(|i| renderer.render(&vsn::sim::AgentPose { x: 1.5, z: 1.5, dir: 0.1 * i as f64 })).collect();
+    let plan = vsn::agent::preprocess::ClipPreprocessor::new(80, 60);
+    let start = Instant::now();
+    let rounds = 8;
+    for _ in 0..rounds {
+        for img in &images {
+            std::hint::black_box(plan.run(img));
+        }
+    }
+    (rounds * images.len()) as f64 / start.elapsed().as_secs_f64()
+}
+
+/// The training-shaped observation path: 64 envs per thread stepped in lockstep with 80x60
+/// observations, every new frame preprocessed and encoded by the built-in encoder in batches
+/// over all threads.
+struct PipelineFigures {
+    steps_per_s: f64,
+    /// Shares of the time: sim + render, preprocessing, encoding.
+    shares: [f64; 3],
+}
+
+fn pipeline_throughput(testset: TestSetName, steps: usize) -> anyhow::Result<PipelineFigures> {
+    let threads = rayon::current_num_threads();
+    let config = MazeConfig { observation: Some(RenderSettings::default()), ..MazeConfig::paper(testset.size) };
+    let n = 64 * threads;
+    let envs = (0..n).map(|i| MazeEnv::new(config.clone(), testset.stream(i))).collect::<Result<Vec<_>, _>>()?;
+    let encoder = vsn::agent::BatchEncoder::new(|| Encoder::builtin(EncoderOptions::default()), threads, (80, 60))?;
+    let mut rng = SeedTree::new(0).child("bench-pipeline").stream();
+    let (mut runner, _) = VecEnv::new(envs);
+    let mut spent = [0.0f64; 3];
+    let rounds = steps.div_ceil(n).max(2);
+    for _ in 0..rounds {
+        let actions: Vec<Action> = (0..n).map(|_| Action::ALL[rng.randint(3) as usize]).collect();
+        let t0 = Instant::now();
+        let stepped = runner.step(&actions);
+        let t1 = Instant::now();
+        let frames: Vec<&vsn::render::Image> =
+            stepped.iter().filter_map(|s| s.reset_observation.as_ref().or(s.observation.as_ref())).collect();
+        let tensors = encoder.preprocess(&frames);
+        let t2 = Instant::now();
+        std::hint::black_box(encoder.encode(&tensors)?);
+        let t3 = Instant::now();
+        spent[0] += (t1 - t0).as_secs_f64();
+        spent[1] += (t2 - t1).as_secs_f64();
+        spent[2] += (t3 - t2).as_secs_f64();
+    }
+    let total: f64 = spent.iter().sum();
+    Ok(PipelineFigures { steps_per_s: (rounds * n) as f64 / total, shares: spent.map(|s| s / total) })
 }
 
 /// Encoder throughput figures.
