@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Side by side with Miniworld 2.1 (the simulator a user would otherwise pick), on this machine,
+# in one invocation: installs Mesa's EGL/llvmpipe (Debian packages) and Miniworld 2.1 (PyPI)
+# into a virtual environment under target/, builds vsn in release, then
+#   1. steps MiniWorld-MazeS3Fast-v0 with random actions at 80x60 and 224x224 and runs
+#      `vsn bench`, printing steps per CPU-second and the ratios;
+#   2. renders the same poses of paper-s3 mazes in Miniworld (a scene built from the maze's
+#      layout) and in vsn, with vsn's procedural textures and with Miniworld's own, and prints
+#      the mean absolute pixel difference, writing a side-by-side picture.
+# Usage: benches/miniworld/run.sh [--json OUT.json] [--picture OUT.png]
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+venv=${VSN_MINIWORLD_VENV:-target/miniworld-venv}
+need=()
+for pkg in libegl1 libegl-mesa0 libgl1-mesa-dri libglu1-mesa; do
+  dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
+done
+if [ ${#need[@]} -gt 0 ]; then
+  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}" >/dev/null
+fi
+if [ ! -x "$venv/bin/python" ]; then
+  python3 -m venv "$venv"
+  "$venv/bin/pip" install -q "miniworld==2.1.0" "pillow>=10"
+fi
+cargo build --release --quiet
+exec "$venv/bin/python" benches/miniworld/side_by_side.py --vsn target/release/vsn "$@"

@@ -1,0 +1,161 @@
+"""vsn beside Miniworld 2.1, in one process run: speed per CPU-second and pixel difference.
+
+Run through benches/miniworld/run.sh, which installs what this needs. Speed: Miniworld's
+MiniWorld-MazeS3Fast-v0 with random actions (rendering on Mesa's llvmpipe through EGL, which may
+use several threads: hence per CPU-second) against `vsn bench` on one thread. Pixels: the same
+paper-s3 mazes built in Miniworld from vsn's layouts (rooms, portals, the box and its yaw), the
+same poses rendered by both, mean absolute difference over all pixels and channels.
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+import pyglet
+
+pyglet.options["headless"] = True
+
+import gymnasium as gym  # noqa: E402
+import miniworld  # noqa: E402,F401
+from miniworld.entity import Box  # noqa: E402
+from miniworld.miniworld import MiniWorldEnv  # noqa: E402
+from miniworld.params import DEFAULT_PARAMS  # noqa: E402
+from PIL import Image  # noqa: E402
+
+TEXTURES = os.path.join(os.path.dirname(miniworld.__file__), "textures")
+PITCH = 3.25  # room size 3 + gap 0.25
+
+
+def miniworld_speed(width, height, steps, seed=0):
+    env = gym.make("MiniWorld-MazeS3Fast-v0", obs_width=width, obs_height=height)
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    cpu, wall = time.process_time(), time.perf_counter()
+    for _ in range(steps):
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        if term or trunc:
+            env.reset()
+    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+    env.close()
+    return {"steps_per_cpu_s": steps / cpu, "steps_per_wall_s": steps / wall}
+
+
+def vsn_speed(vsn, render_steps):
+    out = subprocess.run(
+        [vsn, "bench", "--json", "--no-encoder", "--steps", "20000", "--render-steps", str(render_steps),
+         "--record-episodes", "1"],
+        check=True, capture_output=True, text=True,
+    ).stdout
+    return json.loads(out)
+
+
+class LayoutMaze(MiniWorldEnv):
+    """A Miniworld maze with a given layout and box, built the way `Maze._gen_world` builds one."""
+
+    def __init__(self, rows, cols, edges, box, **kwargs):
+        self.rows, self.cols, self.edges, self.box_pose = rows, cols, edges, box
+        super().__init__(max_episode_steps=10_000, params=DEFAULT_PARAMS.no_random(), domain_rand=False, **kwargs)
+
+    def _gen_world(self):
+        rooms = [[self.add_rect_room(min_x=c * PITCH, max_x=c * PITCH + 3, min_z=r * PITCH, max_z=r * PITCH + 3,
+                                     wall_tex="brick_wall") for c in range(self.cols)] for r in range(self.rows)]
+        for (r0, c0), (r1, c1) in self.edges:
+            a, b = rooms[r0][c0], rooms[r1][c1]
+            if c0 == c1:
+                self.connect_rooms(a, b, min_x=a.min_x, max_x=a.max_x)
+            else:
+                self.connect_rooms(a, b, min_z=a.min_z, max_z=a.max_z)
+        x, z, yaw = self.box_pose
+        self.box = self.place_entity(Box(color="red"), pos=np.array([x, 0.0, z]), dir=yaw)
+        self.place_agent(pos=np.array([1.5, 0.0, 1.5]), dir=0.0)
+
+
+def poses_of(vsn, maze, actions):
+    out = subprocess.run([vsn, "rollout", "--testset", "paper-s3", "--maze", str(maze), "--actions", "-"],
+                         input=" ".join(map(str, actions)), check=True, capture_output=True, text=True).stdout
+    return [(s["x"], s["z"], s["dir"]) for s in map(json.loads, out.splitlines())]
+
+
+def vsn_frame(vsn, maze, pose, size, textures, path):
+    cmd = [vsn, "render", "--testset", "paper-s3", "--maze", str(maze), "--size", size,
+           "--pose", "{!r},{!r},{!r}".format(*pose), "--out", path]
+    if textures:
+        cmd += ["--textures", TEXTURES]
+    subprocess.run(cmd, check=True)
+    return np.asarray(Image.open(path).convert("RGB"), dtype=np.int16)
+
+
+def pixel_difference(vsn, mazes, poses_per_maze, width, height, picture):
+    testset = json.loads(subprocess.run([vsn, "testset", "paper-s3", "--json"], check=True, capture_output=True,
+                                        text=True).stdout)
+    rng = np.random.default_rng(0)
+    diffs = {"procedural": [], "miniworld": []}
+    shown = None
+    with tempfile.TemporaryDirectory() as tmp:
+        for maze in range(mazes):
+            m = testset["mazes"][maze]
+            box = ((3 - 0.5) * 3 + 2 * 0.25, (3 - 0.5) * 3 + 2 * 0.25, m["box_yaw"])
+            env = LayoutMaze(3, 3, m["edges"], box, obs_width=width, obs_height=height)
+            env.reset(seed=0)
+            actions = rng.integers(0, 3, size=poses_per_maze * 4)
+            poses = poses_of(vsn, maze, actions)[:: 4][:poses_per_maze]
+            for k, (x, z, d) in enumerate(poses):
+                env.unwrapped.agent.pos = np.array([x, 0.0, z])
+                env.unwrapped.agent.dir = d
+                ref = env.unwrapped.render_obs().astype(np.int16)
+                frames = {}
+                for name, textures in (("procedural", False), ("miniworld", True)):
+                    frames[name] = vsn_frame(vsn, maze, (x, z, d), f"{width}x{height}", textures,
+                                             os.path.join(tmp, "f.png"))
+                    diffs[name].append(float(np.abs(frames[name] - ref).mean()))
+                if shown is None and maze == 0 and k == 2:
+                    shown = [ref] + [frames["procedural"], frames["miniworld"]]
+            env.close()
+    if picture and shown is not None:
+        strip = np.concatenate([np.pad(f, ((0, 0), (0, 4), (0, 0)), constant_values=255) for f in shown], axis=1)
+        Image.fromarray(strip.astype(np.uint8)).resize((strip.shape[1] * 4, strip.shape[0] * 4),
+                                                       Image.NEAREST).save(picture)
+    return {name: {"mean_abs_diff": float(np.mean(v)), "median": float(np.median(v)), "frames": len(v)}
+            for name, v in diffs.items()}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--vsn", required=True)
+    ap.add_argument("--steps", type=int, default=2000, help="Miniworld steps per size")
+    ap.add_argument("--mazes", type=int, default=5)
+    ap.add_argument("--poses", type=int, default=6, help="poses per maze for the pixel comparison")
+    ap.add_argument("--json", help="also write the figures here")
+    ap.add_argument("--picture", help="side-by-side PNG: Miniworld | vsn procedural | vsn Miniworld textures")
+    args = ap.parse_args()
+
+    print(f"machine: {os.cpu_count()} CPUs; Miniworld {miniworld.__version__}, Mesa llvmpipe via EGL", flush=True)
+    mw = {size: miniworld_speed(*size, args.steps) for size in [(80, 60), (224, 224)]}
+    bench = vsn_speed(args.vsn, 20_000)
+    vs = {(80, 60): bench["render_80x60_steps_per_s"], (224, 224): bench["render_224x224_steps_per_s"]}
+    print("\nenv step + frame, per CPU-second (vsn: `vsn bench`, 1 thread; Miniworld: MazeS3Fast-v0, random actions)")
+    print(f"{'size':<10}{'vsn':>12}{'Miniworld':>12}{'ratio':>9}")
+    rows = {}
+    for size in mw:
+        ratio = vs[size] / mw[size]["steps_per_cpu_s"]
+        label = f"{size[0]}x{size[1]}"
+        rows[label] = {"vsn": vs[size], "miniworld": mw[size]["steps_per_cpu_s"],
+                       "miniworld_wall": mw[size]["steps_per_wall_s"], "ratio": ratio}
+        print(f"{label:<10}{vs[size]:>12.0f}{mw[size]['steps_per_cpu_s']:>12.0f}{ratio:>8.1f}x")
+    px = pixel_difference(args.vsn, args.mazes, args.poses, 80, 60, args.picture)
+    print(f"\nmean absolute pixel difference to Miniworld at the same poses ({px['procedural']['frames']} frames, 80x60, 0-255)")
+    for name, v in px.items():
+        print(f"  vsn with {name} textures: {v['mean_abs_diff']:.1f} (median {v['median']:.1f})")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"speed": rows, "pixels": px, "cpus": os.cpu_count()}, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
