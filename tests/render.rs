@@ -166,3 +166,24 @@ fn lighting_is_directional_as_the_reference_renders_it() {
     assert_eq!(img.pixel(2, 30), [130, 130, 130], "wall facing −x: 200 × 0.65");
     assert_eq!(img.pixel(77, 30), [167, 167, 167], "wall facing +x: 200 × (0.65 + 0.7 · 0.265)");
 }
+
+/// The env's recent-frame cache is exact: every observation equals a fresh render of its pose,
+/// and revisited poses (blocked moves, turns undone) are taken from the cache.
+#[test]
+fn reused_frames_equal_fresh_renders() {
+    let testset = TestSetName::parse("paper-s3").unwrap();
+    let settings = RenderSettings::sized(40, 30);
+    let config = MazeConfig { observation: Some(settings), ..MazeConfig::paper(3) };
+    let mut env = MazeEnv::new(config, testset.stream(2)).unwrap();
+    let first = env.reset();
+    let renderer = Renderer::new(env.scene().unwrap(), default_textures(), settings);
+    assert_eq!(env.observation().unwrap(), &renderer.render(&first.pose));
+    for a in parse_actions("2 2 2 2 0 1 0 1 1 0 2 2 2 0 0 2 2 1 2 2").unwrap() {
+        let Some(step) = env.step(a) else { break };
+        let fresh = renderer.render(&step.pose);
+        assert_eq!(env.observation().unwrap(), &fresh, "step {}", step.step);
+        assert_eq!(step.observation_hash, Some(fresh.sha256()));
+    }
+    let (hits, misses) = env.frame_counts();
+    assert!(hits >= 4 && misses >= 4, "turns undone and blocked moves reuse frames: {hits} hits, {misses} misses");
+}

@@ -95,7 +95,6 @@ def pixel_difference(vsn, mazes, poses_per_maze, width, height, picture):
                                         text=True).stdout)
     rng = np.random.default_rng(0)
     diffs = {"procedural": [], "miniworld": []}
-    shown = None
     with tempfile.TemporaryDirectory() as tmp:
         for maze in range(mazes):
             m = testset["mazes"][maze]
@@ -104,7 +103,7 @@ def pixel_difference(vsn, mazes, poses_per_maze, width, height, picture):
             env.reset(seed=0)
             actions = rng.integers(0, 3, size=poses_per_maze * 4)
             poses = poses_of(vsn, maze, actions)[:: 4][:poses_per_maze]
-            for k, (x, z, d) in enumerate(poses):
+            for x, z, d in poses:
                 env.unwrapped.agent.pos = np.array([x, 0.0, z])
                 env.unwrapped.agent.dir = d
                 ref = env.unwrapped.render_obs().astype(np.int16)
@@ -113,15 +112,29 @@ def pixel_difference(vsn, mazes, poses_per_maze, width, height, picture):
                     frames[name] = vsn_frame(vsn, maze, (x, z, d), f"{width}x{height}", textures,
                                              os.path.join(tmp, "f.png"))
                     diffs[name].append(float(np.abs(frames[name] - ref).mean()))
-                if shown is None and maze == 0 and k == 2:
-                    shown = [ref] + [frames["procedural"], frames["miniworld"]]
             env.close()
-    if picture and shown is not None:
-        strip = np.concatenate([np.pad(f, ((0, 0), (0, 4), (0, 0)), constant_values=255) for f in shown], axis=1)
-        Image.fromarray(strip.astype(np.uint8)).resize((strip.shape[1] * 4, strip.shape[0] * 4),
-                                                       Image.NEAREST).save(picture)
+        if picture:
+            side_by_side_picture(vsn, testset, picture, tmp)
     return {name: {"mean_abs_diff": float(np.mean(v)), "median": float(np.median(v)), "frames": len(v)}
             for name, v in diffs.items()}
+
+
+def side_by_side_picture(vsn, testset, path, tmp):
+    """Rows: down the first corridor of maze 0, and the box; columns: Miniworld, vsn, vsn with
+    Miniworld's textures; 160x120 each, enlarged 2x."""
+    m = testset["mazes"][0]
+    env = LayoutMaze(3, 3, m["edges"], (8.0, 8.0, m["box_yaw"]), obs_width=160, obs_height=120)
+    env.reset(seed=0)
+    rows = []
+    for pose in [(1.5, 1.5, -1.5707963267948966), (6.8, 6.9, -0.6)]:
+        env.unwrapped.agent.pos = np.array([pose[0], 0.0, pose[1]])
+        env.unwrapped.agent.dir = pose[2]
+        frames = [env.unwrapped.render_obs().astype(np.int16)]
+        frames += [vsn_frame(vsn, 0, pose, "160x120", t, os.path.join(tmp, "p.png")) for t in (False, True)]
+        rows.append(np.concatenate([np.pad(f, ((0, 4), (0, 4), (0, 0)), constant_values=255) for f in frames], axis=1))
+    env.close()
+    grid = np.concatenate(rows, axis=0).astype(np.uint8)
+    Image.fromarray(grid).resize((grid.shape[1] * 2, grid.shape[0] * 2), Image.NEAREST).save(path)
 
 
 def main():
@@ -131,22 +144,26 @@ def main():
     ap.add_argument("--mazes", type=int, default=5)
     ap.add_argument("--poses", type=int, default=6, help="poses per maze for the pixel comparison")
     ap.add_argument("--json", help="also write the figures here")
-    ap.add_argument("--picture", help="side-by-side PNG: Miniworld | vsn procedural | vsn Miniworld textures")
+    ap.add_argument("--picture", help="side-by-side PNG: Miniworld | vsn | vsn with Miniworld's textures")
     args = ap.parse_args()
 
     print(f"machine: {os.cpu_count()} CPUs; Miniworld {miniworld.__version__}, Mesa llvmpipe via EGL", flush=True)
     mw = {size: miniworld_speed(*size, args.steps) for size in [(80, 60), (224, 224)]}
     bench = vsn_speed(args.vsn, 20_000)
-    vs = {(80, 60): bench["render_80x60_steps_per_s"], (224, 224): bench["render_224x224_steps_per_s"]}
-    print("\nenv step + frame, per CPU-second (vsn: `vsn bench`, 1 thread; Miniworld: MazeS3Fast-v0, random actions)")
-    print(f"{'size':<10}{'vsn':>12}{'Miniworld':>12}{'ratio':>9}")
+    env = {(80, 60): bench["render_80x60_steps_per_s"], (224, 224): bench["render_224x224_steps_per_s"]}
+    alone = {(80, 60): bench["render_80x60_frames_per_s"], (224, 224): bench["render_224x224_frames_per_s"]}
+    print("\nper CPU-second, 1 thread for vsn (Miniworld: MazeS3Fast-v0, random actions, every frame drawn)")
+    print("  vsn env: env step + frame, reusing the frame of a pose seen in the last 8 steps (`vsn bench`)")
+    print("  vsn renderer: every frame drawn, over the poses of a random walk")
+    print(f"{'size':<10}{'vsn env':>10}{'vsn renderer':>14}{'Miniworld':>11}{'env ratio':>11}{'renderer ratio':>16}")
     rows = {}
     for size in mw:
-        ratio = vs[size] / mw[size]["steps_per_cpu_s"]
+        m = mw[size]["steps_per_cpu_s"]
         label = f"{size[0]}x{size[1]}"
-        rows[label] = {"vsn": vs[size], "miniworld": mw[size]["steps_per_cpu_s"],
-                       "miniworld_wall": mw[size]["steps_per_wall_s"], "ratio": ratio}
-        print(f"{label:<10}{vs[size]:>12.0f}{mw[size]['steps_per_cpu_s']:>12.0f}{ratio:>8.1f}x")
+        rows[label] = {"vsn_env": env[size], "vsn_renderer": alone[size], "miniworld": m,
+                       "miniworld_wall": mw[size]["steps_per_wall_s"], "env_ratio": env[size] / m,
+                       "renderer_ratio": alone[size] / m}
+        print(f"{label:<10}{env[size]:>10.0f}{alone[size]:>14.0f}{m:>11.0f}{env[size] / m:>10.1f}x{alone[size] / m:>15.1f}x")
     px = pixel_difference(args.vsn, args.mazes, args.poses, 80, 60, args.picture)
     print(f"\nmean absolute pixel difference to Miniworld at the same poses ({px['procedural']['frames']} frames, 80x60, 0-255)")
     for name, v in px.items():

@@ -273,6 +273,16 @@ impl EmbeddingCache {
         encoder: &mut Encoder,
         images: &[(&[u8; 32], &Image)],
     ) -> Result<Vec<Vec<f32>>, EncoderError> {
+        self.embed_with(images, |todo| encoder.embed(todo))
+    }
+
+    /// [`EmbeddingCache::embed`] with any way of encoding the frames not cached yet (for
+    /// example a [`super::BatchEncoder`] over all threads).
+    pub fn embed_with(
+        &mut self,
+        images: &[(&[u8; 32], &Image)],
+        encode: impl FnOnce(&[&Image]) -> Result<Vec<Vec<f32>>, EncoderError>,
+    ) -> Result<Vec<Vec<f32>>, EncoderError> {
         let mut todo: Vec<(&[u8; 32], &Image)> = Vec::new();
         for &(hash, img) in images {
             if self.entries.contains_key(hash) || todo.iter().any(|(h, _)| *h == hash) {
@@ -282,7 +292,7 @@ impl EmbeddingCache {
                 todo.push((hash, img));
             }
         }
-        let fresh = encoder.embed(&todo.iter().map(|(_, img)| *img).collect::<Vec<_>>())?;
+        let fresh = encode(&todo.iter().map(|(_, img)| *img).collect::<Vec<_>>())?;
         for ((hash, _), emb) in todo.into_iter().zip(fresh) {
             self.entries.insert(*hash, emb);
         }

@@ -52,6 +52,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let r224 = single_thread(&observed(224, 224), testset, args.render_steps)?;
     let r80_all = all_threads(&observed(80, 60), testset, args.render_steps)?;
     let r224_all = all_threads(&observed(224, 224), testset, args.render_steps)?;
+    let frames80 = renderer_throughput(&config, testset, (80, 60), args.render_steps)?;
+    let frames224 = renderer_throughput(&config, testset, (224, 224), args.render_steps)?;
     let recording = recording_overhead(testset, args.record_episodes)?;
     let preprocess = preprocess_throughput();
     let pipeline = if args.no_encoder { None } else { Some(pipeline_throughput(testset, args.render_steps)?) };
@@ -73,6 +75,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "render_224x224_steps_per_s": r224,
             "render_80x60_steps_per_s_all_threads": r80_all,
             "render_224x224_steps_per_s_all_threads": r224_all,
+            "render_80x60_frames_per_s": frames80,
+            "render_224x224_frames_per_s": frames224,
             "supersample": RenderSettings::default().supersample,
             "record_episodes": args.record_episodes,
             "simulate_no_observe_steps_per_s": recording[0],
@@ -85,6 +89,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "pipeline_shares": pipeline.as_ref().map(|p| json!({
                 "sim_and_render": p.shares[0], "preprocess": p.shares[1], "encode": p.shares[2],
             })),
+            "pipeline_frame_cache_hits": pipeline.as_ref().map(|p| p.frame_hits),
+            "pipeline_embedding_cache_hits": pipeline.as_ref().map(|p| p.embedding_hits),
             "threads": threads,
             "encoders": encoders.iter().map(|(name, e)| json!({
                 "encoder": name, "sha256": e.sha256, "dim": e.dim,
@@ -108,6 +114,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         ] {
             writeln!(out, "{label:<28}{one:>14.0}{all:>14.0}")?;
         }
+        writeln!(
+            out,
+            "(env steps reuse the frame of a pose seen in the last {} steps; the renderer alone, every frame drawn: {frames80:.0} frames/s at 80x60, {frames224:.0} at 224x224, 1 thread)",
+            vsn::env::RECENT_FRAMES
+        )?;
         writeln!(out, "recording ({} episodes, all threads), steps per second", args.record_episodes)?;
         for (label, v) in [
             ("simulate, no observations", recording[0]),
@@ -122,12 +133,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         if let Some(p) = &pipeline {
             writeln!(
                 out,
-                "pipeline (sim + 80x60 frame + preprocessing + builtin encoder, {threads} threads, batches of {}): {:.0} steps/s; time: sim+render {:.0}%, preprocess {:.0}%, encode {:.0}%",
+                "pipeline (sim + 80x60 frame + preprocessing + builtin encoder, {threads} threads, batches of {}): {:.0} steps/s; time: sim+render {:.0}%, preprocess {:.0}%, encode {:.0}%; frames reused {:.0}%, embeddings reused {:.0}%",
                 vsn::agent::CHUNK,
                 p.steps_per_s,
                 100.0 * p.shares[0],
                 100.0 * p.shares[1],
-                100.0 * p.shares[2]
+                100.0 * p.shares[2],
+                100.0 * p.frame_hits,
+                100.0 * p.embedding_hits
             )?;
         }
         for (name, e) in &encoders {
@@ -164,6 +177,45 @@ fn single_thread(config: &MazeConfig, testset: TestSetName, steps: usize) -> any
         }
     }
     Ok(steps as f64 / start.elapsed().as_secs_f64())
+}
+
+/// Frames per second of the renderer alone (no frame reuse) on one thread, over the poses of
+/// a random walk through the test set's mazes.
+fn renderer_throughput(
+    config: &MazeConfig,
+    testset: TestSetName,
+    (w, h): (usize, usize),
+    steps: usize,
+) -> anyhow::Result<f64> {
+    let seeds = SeedTree::new(0).child("bench");
+    let mut agent = RandomAgent::new(&seeds);
+    let mut env = MazeEnv::new(config.clone(), testset.stream(0))?;
+    let mut episodes: Vec<(vsn::world::Scene, Vec<vsn::sim::AgentPose>)> = Vec::new();
+    let mut last = env.reset();
+    for _ in 0..steps {
+        if last.done || episodes.is_empty() {
+            if last.done {
+                last = env.reset();
+            }
+            episodes.push((env.scene().context("no episode")?.clone(), vec![last.pose]));
+        }
+        if let Some(outcome) = env.step(agent.act(&last)) {
+            last = outcome;
+            if let Some((_, poses)) = episodes.last_mut() {
+                poses.push(last.pose);
+            }
+        }
+    }
+    let start = Instant::now();
+    let mut frames = 0;
+    for (scene, poses) in &episodes {
+        let renderer = vsn::render::Renderer::new(scene, vsn::render::default_textures(), RenderSettings::sized(w, h));
+        for pose in poses {
+            std::hint::black_box(renderer.render(pose));
+            frames += 1;
+        }
+    }
+    Ok(frames as f64 / start.elapsed().as_secs_f64())
 }
 
 /// 64 envs per thread in a [`VecEnv`], stepped in lockstep.
@@ -247,12 +299,16 @@ fn preprocess_throughput() -> f64 {
 }
 
 /// The training-shaped observation path: 64 envs per thread stepped in lockstep with 80x60
-/// observations, every new frame preprocessed and encoded by the built-in encoder in batches
-/// over all threads.
+/// observations (each env reusing its recent frames), every frame embedded by the built-in
+/// encoder through an exact embedding cache (by observation hash), the frames not cached yet
+/// preprocessed and encoded in batches over all threads.
 struct PipelineFigures {
     steps_per_s: f64,
     /// Shares of the time: sim + render, preprocessing, encoding.
     shares: [f64; 3],
+    /// Fractions of frames taken from the env's frame cache and from the embedding cache.
+    frame_hits: f64,
+    embedding_hits: f64,
 }
 
 fn pipeline_throughput(testset: TestSetName, steps: usize) -> anyhow::Result<PipelineFigures> {
@@ -261,27 +317,51 @@ fn pipeline_throughput(testset: TestSetName, steps: usize) -> anyhow::Result<Pip
     let n = 64 * threads;
     let envs = (0..n).map(|i| MazeEnv::new(config.clone(), testset.stream(i))).collect::<Result<Vec<_>, _>>()?;
     let encoder = vsn::agent::BatchEncoder::new(|| Encoder::builtin(EncoderOptions::default()), threads, (80, 60))?;
+    let mut cache = vsn::agent::EmbeddingCache::default();
     let mut rng = SeedTree::new(0).child("bench-pipeline").stream();
     let (mut runner, _) = VecEnv::new(envs);
-    let mut spent = [0.0f64; 3];
+    let spent = std::cell::Cell::new([0.0f64; 3]);
+    let add = |k: usize, t: Instant| {
+        let mut s = spent.get();
+        s[k] += t.elapsed().as_secs_f64();
+        spent.set(s);
+    };
     let rounds = steps.div_ceil(n).max(2);
     for _ in 0..rounds {
         let actions: Vec<Action> = (0..n).map(|_| Action::ALL[rng.randint(3) as usize]).collect();
         let t0 = Instant::now();
         let stepped = runner.step(&actions);
-        let t1 = Instant::now();
-        let frames: Vec<&vsn::render::Image> =
-            stepped.iter().filter_map(|s| s.reset_observation.as_ref().or(s.observation.as_ref())).collect();
-        let tensors = encoder.preprocess(&frames);
-        let t2 = Instant::now();
-        std::hint::black_box(encoder.encode(&tensors)?);
-        let t3 = Instant::now();
-        spent[0] += (t1 - t0).as_secs_f64();
-        spent[1] += (t2 - t1).as_secs_f64();
-        spent[2] += (t3 - t2).as_secs_f64();
+        add(0, t0);
+        let frames: Vec<([u8; 32], &vsn::render::Image)> = stepped
+            .iter()
+            .filter_map(|s| {
+                let (outcome, image) = match (&s.reset, &s.reset_observation) {
+                    (Some(first), Some(image)) => (first, image),
+                    _ => (&s.outcome, s.observation.as_ref()?),
+                };
+                Some((outcome.observation_hash?, image))
+            })
+            .collect();
+        let keyed: Vec<(&[u8; 32], &vsn::render::Image)> = frames.iter().map(|(h, img)| (h, *img)).collect();
+        std::hint::black_box(cache.embed_with(&keyed, |todo| {
+            let t1 = Instant::now();
+            let tensors = encoder.preprocess(todo);
+            add(1, t1);
+            let t2 = Instant::now();
+            let out = encoder.encode(&tensors);
+            add(2, t2);
+            out
+        })?);
     }
+    let spent = spent.get();
     let total: f64 = spent.iter().sum();
-    Ok(PipelineFigures { steps_per_s: (rounds * n) as f64 / total, shares: spent.map(|s| s / total) })
+    let (hits, misses) = (0..runner.len()).map(|i| runner.frame_counts(i)).fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+    Ok(PipelineFigures {
+        steps_per_s: (rounds * n) as f64 / total,
+        shares: spent.map(|s| s / total),
+        frame_hits: hits as f64 / (hits + misses).max(1) as f64,
+        embedding_hits: cache.hit_rate(),
+    })
 }
 
 /// Encoder throughput figures.

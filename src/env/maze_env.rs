@@ -3,6 +3,7 @@
 
 use std::sync::Arc;
 
+use super::frames::FrameCache;
 use super::{Action, EnvError, MazeConfig, RewardKind};
 use crate::render::{Image, Renderer, default_textures};
 use crate::sim::{AgentPose, CollisionWorld, reference_distance};
@@ -56,6 +57,7 @@ pub struct MazeEnv {
     stream: MazeStream,
     episode: Option<Episode>,
     fields: FieldCache,
+    frames: FrameCache,
 }
 
 /// Geodesic fields of recently seen mazes (a field depends only on the maze; S3 test sets
@@ -102,12 +104,17 @@ impl MazeEnv {
     /// An environment drawing its mazes from `stream`.
     pub fn new(config: MazeConfig, stream: MazeStream) -> Result<Self, EnvError> {
         config.validate()?;
-        Ok(MazeEnv { config, stream, episode: None, fields: FieldCache::default() })
+        Ok(MazeEnv { config, stream, episode: None, fields: FieldCache::default(), frames: FrameCache::default() })
     }
 
     /// The configuration.
     pub fn config(&self) -> &MazeConfig {
         &self.config
+    }
+
+    /// Frames taken from the recent-frame cache and frames rendered, over this env's life.
+    pub fn frame_counts(&self) -> (u64, u64) {
+        (self.frames.hits, self.frames.misses)
     }
 
     /// Starts an episode on the next maze of the stream; returns step 0.
@@ -143,7 +150,8 @@ impl MazeEnv {
         };
         ep.prev_measure = ep.measure(self.config.reward);
         ep.last.reached = ep.near(&self.config);
-        ep.last.observation_hash = ep.observe();
+        self.frames.clear();
+        ep.last.observation_hash = ep.observe(&mut self.frames);
         let first = ep.last;
         self.episode = Some(ep);
         first
@@ -182,7 +190,7 @@ impl MazeEnv {
             done,
             success: done && ep.step < config.max_steps,
             reached: near,
-            observation_hash: ep.observe(),
+            observation_hash: ep.observe(&mut self.frames),
         };
         Some(ep.last)
     }
@@ -232,10 +240,10 @@ impl MazeEnv {
 }
 
 impl Episode {
-    /// Renders the current view, if observations are on; returns its hash.
-    fn observe(&mut self) -> Option<[u8; 32]> {
-        let image = self.renderer.as_ref()?.render(&self.pose);
-        let hash = image.sha256();
+    /// Renders the current view (or takes it from `frames`), if observations are on; returns
+    /// its hash.
+    fn observe(&mut self, frames: &mut FrameCache) -> Option<[u8; 32]> {
+        let (image, hash) = frames.frame(self.renderer.as_ref()?, &self.pose);
         self.observation = Some(image);
         Some(hash)
     }

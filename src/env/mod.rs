@@ -3,6 +3,7 @@
 
 mod action;
 mod config;
+mod frames;
 mod maze_env;
 mod metrics;
 mod reward;
@@ -10,6 +11,7 @@ mod vector;
 
 pub use action::{Action, parse_actions};
 pub use config::{MazeConfig, default_max_steps};
+pub use frames::RECENT_FRAMES;
 pub use maze_env::{EpisodeResult, MazeEnv, StepOutcome};
 pub use metrics::{Stat, Summary};
 pub use reward::RewardKind;

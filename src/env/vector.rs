@@ -48,6 +48,12 @@ impl VecEnv {
         self.envs.is_empty()
     }
 
+    /// Env `i`'s frames taken from its recent-frame cache and frames rendered (see
+    /// [`MazeEnv::frame_counts`]); (0, 0) past the last env.
+    pub fn frame_counts(&self, i: usize) -> (u64, u64) {
+        self.envs.get(i).map_or((0, 0), MazeEnv::frame_counts)
+    }
+
     /// The current observation of env `i` (when observations are on).
     pub fn observation(&self, i: usize) -> Option<&Image> {
         self.envs.get(i).and_then(MazeEnv::observation)
