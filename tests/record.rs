@@ -67,7 +67,18 @@ fn a_flipped_action_is_named_by_diff_and_replay() {
     };
     steps[17].action = steps[17].action.map(|a| (a + 1) % 3);
     write_episode(&copy, 1, &steps, &row).unwrap();
-    let o = vsn(&["replay", orig.to_str().unwrap(), "--diff", copy.to_str().unwrap(), "--json"]);
+    // The rewritten file no longer has its recorded checksum: verification stops both commands.
+    for args in [
+        vec!["replay", copy.to_str().unwrap()],
+        vec!["replay", orig.to_str().unwrap(), "--diff", copy.to_str().unwrap()],
+    ] {
+        let o = vsn(&args);
+        assert_eq!(o.status.code(), Some(1));
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(text.contains("DAMAGED") && text.contains("steps/episode-000001.parquet"), "{text}");
+    }
+    // Past the integrity check, the difference itself is found and named.
+    let o = vsn(&["replay", orig.to_str().unwrap(), "--diff", copy.to_str().unwrap(), "--json", "--no-verify"]);
     assert_eq!(o.status.code(), Some(1));
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let ep1 = &doc["episodes"][1];
@@ -75,10 +86,14 @@ fn a_flipped_action_is_named_by_diff_and_replay() {
     assert_eq!(ep1["divergence"]["step"], 17);
     assert_eq!(ep1["divergence"]["field"], "action");
     assert_eq!(doc["episodes"][0]["verdict"], "same");
-    let o = vsn(&["replay", copy.to_str().unwrap()]);
+    let o = vsn(&["replay", copy.to_str().unwrap(), "--no-verify"]);
     assert_eq!(o.status.code(), Some(1));
     let text = String::from_utf8_lossy(&o.stdout);
-    assert!(text.contains("episode 1 step 17: action"), "{text}");
+    assert!(
+        text.contains("episode 1 step 17: action expected 1 got") || text.contains("episode 1 step 17: action"),
+        "{text}"
+    );
+    assert!(!text.contains("Some("), "values are printed plainly: {text}");
 }
 
 #[test]
@@ -136,6 +151,13 @@ fn a_killed_recording_keeps_completed_episodes_and_resumes_to_the_same_hash() {
     let (_, ended) = read_mcap_steps(&cut.join("run.mcap")).unwrap();
     assert!(ended.iter().copied().eq(0..ended.len() as i64), "{ended:?}");
     assert!(ended.len() >= committed, "the MCAP log holds every committed episode ({ended:?}, {committed})");
+    // Intact so far, but incomplete: its own exit status, from verify and from replay.
+    for cmd in ["verify", "replay"] {
+        let o = vsn(&[cmd, cut.to_str().unwrap()]);
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(o.status.code(), Some(3), "{cmd}: {text}{}", stderr(&o));
+        assert!(text.contains(&format!("incomplete: {committed} of 8")), "{cmd}: {text}");
+    }
     let o = vsn(&["record", "--resume", cut.to_str().unwrap(), "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -158,14 +180,18 @@ fn damaged_runs_are_one_line_errors() {
     let f = episode_file(&dir, "steps", 1);
     let bytes = std::fs::read(&f).unwrap();
     std::fs::write(&f, &bytes[..bytes.len() / 2]).unwrap();
-    assert_input_error(&["replay", d], &["episode-000001.parquet", "Parquet"]);
+    let o = vsn(&["replay", d]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("steps/episode-000001.parquet: truncated"));
+    assert_input_error(&["replay", d, "--no-verify"], &["episode-000001.parquet", "Parquet"]);
     // Missing file.
     std::fs::remove_file(&f).unwrap();
-    assert_input_error(&["replay", d], &["episode-000001.parquet"]);
+    assert!(String::from_utf8_lossy(&vsn(&["verify", d]).stdout).contains("steps/episode-000001.parquet: missing"));
+    assert_input_error(&["replay", d, "--no-verify"], &["episode-000001.parquet"]);
     // A manifest from another version, then a corrupt one.
     let m = dir.join("manifest.json");
     let text = std::fs::read_to_string(&m).unwrap();
-    std::fs::write(&m, text.replace("vsn.manifest/1", "vsn.manifest/0")).unwrap();
+    std::fs::write(&m, text.replace("vsn.manifest/2", "vsn.manifest/0")).unwrap();
     assert_input_error(&["replay", d], &["manifest.json", "vsn.manifest/0", "not supported"]);
     std::fs::write(&m, "{ not json").unwrap();
     assert_input_error(&["replay", d], &["manifest.json", "not valid JSON"]);

@@ -9,9 +9,9 @@ vsn=target/release/vsn
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 "$vsn" record --testset paper-s3 --agent random --seed 0 --no-observe --out "$tmp/s3" >/dev/null
-"$vsn" golden "$tmp/s3" --out goldens/random-paper-s3.json
+"$vsn" golden "$tmp/s3" --force --out goldens/random-paper-s3.json
 "$vsn" record --testset paper-s5 --agent random --seed 0 --no-observe --out "$tmp/s5" >/dev/null
-"$vsn" golden "$tmp/s5" --out goldens/random-paper-s5.json
+"$vsn" golden "$tmp/s5" --force --out goldens/random-paper-s5.json
 "$vsn" record --testset paper-s3 --agent random --seed 0 --episodes 3 --observe 80x60 --images --out "$tmp/img" >/dev/null
-"$vsn" golden "$tmp/img" --out goldens/random-paper-s3-images.json
+"$vsn" golden "$tmp/img" --force --out goldens/random-paper-s3-images.json
 echo "wrote goldens/random-paper-s3.json, goldens/random-paper-s5.json, goldens/random-paper-s3-images.json"

@@ -1,4 +1,5 @@
-//! Subcommands, one file each; exit codes: 0 ok, 1 a difference or failed check, 2 bad input.
+//! Subcommands, one file each; exit codes: 0 ok, 1 a difference or failed check, 2 bad input,
+//! 3 an intact but incomplete run (`verify`, `replay`).
 
 mod bench;
 mod encode;
@@ -11,6 +12,7 @@ mod replay;
 mod rollout;
 mod task;
 mod testset;
+mod verify;
 
 use std::process::ExitCode;
 
@@ -34,6 +36,8 @@ enum Command {
     Rollout(rollout::Args),
     /// Record a run: manifest, MCAP log and Parquet tables, replayable.
     Record(record::Args),
+    /// Check a recorded run's files without re-executing it.
+    Verify(verify::Args),
     /// Re-execute a recorded run and verify every step, or diff it against another.
     Replay(replay::Args),
     /// Write a run's golden summary (per-episode hashes and metrics).
@@ -81,6 +85,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Eval(args) => eval::run(args),
         Command::Rollout(args) => rollout::run(args),
         Command::Record(args) => record::run(args),
+        Command::Verify(args) => verify::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Golden(args) => golden::run(args),
         Command::Encode(args) => encode::run(args),

@@ -23,12 +23,37 @@ pub struct Args {
     /// Largest accepted difference in embedding values (0: bit for bit).
     #[arg(long, default_value_t = 0.0)]
     tolerance: f32,
+    /// Skip the integrity check (`vsn verify`) that runs first.
+    #[arg(long)]
+    no_verify: bool,
     /// Print JSON.
     #[arg(long)]
     json: bool,
 }
 
+/// Runs `vsn verify`'s checks on a run directory; `Some(exit)` when replay must stop there.
+fn integrity_first(args: &Args, run: &std::path::Path) -> anyhow::Result<Option<ExitCode>> {
+    if args.no_verify || !run.is_dir() {
+        return Ok(None);
+    }
+    let report = vsn::record::verify_run(run)?;
+    if report.ok() {
+        return Ok(None);
+    }
+    if args.json {
+        super::emit(&format!("{}\n", serde_json::json!({"ok": false, "integrity": report})))?;
+    } else {
+        super::emit(&super::verify::summary(run, &report))?;
+    }
+    Ok(Some(ExitCode::from(1)))
+}
+
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    for side in std::iter::once(&args.run).chain(&args.diff) {
+        if let Some(code) = integrity_first(&args, side)? {
+            return Ok(code);
+        }
+    }
     match &args.diff {
         Some(other) => run_diff(&args, other),
         None => run_verify(&args),
@@ -45,8 +70,9 @@ fn run_verify(args: &Args) -> anyhow::Result<ExitCode> {
     bar.finish_and_clear();
     let hash_ok = report.recorded_content_hash.as_ref().is_none_or(|h| *h == report.replayed_content_hash);
     let ok = report.divergence.is_none() && hash_ok;
+    let incomplete = manifest.completed_episodes < manifest.config.episodes;
     if args.json {
-        super::emit(&format!("{}\n", serde_json::json!({"ok": ok, "report": report})))?;
+        super::emit(&format!("{}\n", serde_json::json!({"ok": ok, "complete": !incomplete, "report": report})))?;
     } else {
         let mut out = String::new();
         match &report.divergence {
@@ -61,9 +87,24 @@ fn run_verify(args: &Args) -> anyhow::Result<ExitCode> {
                 report.replayed_content_hash
             )?;
         }
+        if incomplete {
+            writeln!(
+                out,
+                "incomplete: {} of {} episodes (finish it with vsn record --resume {})",
+                manifest.completed_episodes,
+                manifest.config.episodes,
+                args.run.display()
+            )?;
+        }
         super::emit(&out)?;
     }
-    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if !ok {
+        ExitCode::from(1)
+    } else if incomplete {
+        ExitCode::from(super::verify::INCOMPLETE)
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 fn run_diff(args: &Args, other: &std::path::Path) -> anyhow::Result<ExitCode> {

@@ -1,13 +1,50 @@
 //! `manifest.json`: everything needed to re-execute a run, and its identity.
 
+use std::collections::BTreeMap;
+use std::io::Read;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
 
 use super::RecordError;
+use crate::hash::hex;
 
-/// Schema of the manifest this build writes and reads.
-pub const MANIFEST_SCHEMA: &str = "vsn.manifest/1";
+/// Schema of the manifest this build writes and reads (2: with file checksums).
+pub const MANIFEST_SCHEMA: &str = "vsn.manifest/2";
+
+/// The size and SHA-256 of a committed file of a run.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FileSum {
+    /// Bytes.
+    pub size: u64,
+    /// SHA-256 of those bytes, hex.
+    pub sha256: String,
+}
+
+impl FileSum {
+    /// The size and SHA-256 of the first `limit` bytes of `path` (all of it when `None`), or
+    /// `None` when the file is shorter than `limit`.
+    pub fn of(path: &Path, limit: Option<u64>) -> Result<Option<FileSum>, RecordError> {
+        let file = std::fs::File::open(path).map_err(|e| RecordError::io(path, e))?;
+        let mut reader = std::io::BufReader::new(file).take(limit.unwrap_or(u64::MAX));
+        let mut h = Sha256::new();
+        let mut buf = vec![0u8; 1 << 16];
+        let mut size = 0u64;
+        loop {
+            let n = reader.read(&mut buf).map_err(|e| RecordError::io(path, e))?;
+            if n == 0 {
+                break;
+            }
+            h.update(&buf[..n]);
+            size += n as u64;
+        }
+        if limit.is_some_and(|l| size < l) {
+            return Ok(None);
+        }
+        Ok(Some(FileSum { size, sha256: hex(&h.finalize()) }))
+    }
+}
 
 /// The resolved configuration of a run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -71,6 +108,13 @@ pub struct Manifest {
     pub content_hash: Option<String>,
     /// When the run was created (the only wall-clock field; never hashed or compared).
     pub created_at: String,
+    /// Every committed file of the run but the manifest (path relative to the run directory,
+    /// `/`-separated), with its size and SHA-256 as of the last committed episode. The MCAP
+    /// log grows: its entry covers its first `size` bytes.
+    pub files: BTreeMap<String, FileSum>,
+    /// SHA-256 of this manifest as saved with this field `null`: damage to the manifest itself
+    /// is detected too.
+    pub manifest_sha256: Option<String>,
 }
 
 impl Manifest {
@@ -90,10 +134,19 @@ impl Manifest {
         serde_json::from_value(value).map_err(|e| RecordError::corrupt(path, format!("not a vsn manifest ({e})")))
     }
 
-    /// Writes the manifest atomically (temporary file, then rename).
+    /// Writes the manifest atomically (temporary file, then rename), with its own SHA-256.
     pub fn save(&self, path: &Path) -> Result<(), RecordError> {
-        let text = serde_json::to_string_pretty(self).map_err(|e| RecordError::io(path, e))?;
+        let mut sealed = self.clone();
+        sealed.manifest_sha256 = Some(self.own_sha256().map_err(|e| RecordError::io(path, e))?);
+        let text = serde_json::to_string_pretty(&sealed).map_err(|e| RecordError::io(path, e))?;
         write_atomically(path, text.as_bytes())
+    }
+
+    /// The SHA-256 this manifest's `manifest_sha256` must hold.
+    pub fn own_sha256(&self) -> Result<String, serde_json::Error> {
+        let mut bare = self.clone();
+        bare.manifest_sha256 = None;
+        Ok(hex(&Sha256::digest(serde_json::to_string_pretty(&bare)?.as_bytes())))
     }
 }
 

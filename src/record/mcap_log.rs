@@ -215,3 +215,66 @@ pub fn read_mcap_steps(path: &Path) -> Result<(Vec<McapStep>, Vec<i64>), RecordE
     }
     Ok((steps, ended))
 }
+
+/// Everything `vsn verify` compares in an MCAP log.
+#[derive(Clone, Debug, Default)]
+pub struct McapContents {
+    /// `/vsn/step` messages, in order.
+    pub steps: Vec<McapStep>,
+    /// Episodes whose end marker was read.
+    pub ended: Vec<i64>,
+    /// `/vsn/camera` images: (log time in ticks, PNG bytes).
+    pub images: Vec<(u64, Vec<u8>)>,
+}
+
+/// Reads an MCAP log (its first `limit` bytes: what was committed), failing on the first record
+/// that does not decode; `complete` also requires its summary and closing magic (a finished
+/// run's log).
+pub fn read_mcap(path: &Path, limit: Option<u64>, complete: bool) -> Result<McapContents, RecordError> {
+    let mut bytes = std::fs::read(path).map_err(|e| RecordError::io(path, e))?;
+    if let Some(limit) = limit {
+        bytes.truncate(limit.min(bytes.len() as u64) as usize);
+    }
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(RecordError::corrupt(path, "not an MCAP file (no MCAP magic at the start)"));
+    }
+    if complete && !bytes.ends_with(mcap::MAGIC) {
+        return Err(RecordError::corrupt(path, "the log of a finished run has no closing MCAP magic (cut short?)"));
+    }
+    use mcap::read::Options;
+    let options =
+        if complete { Options::ValidateChunkCrcs.into() } else { Options::IgnoreEndMagic | Options::ValidateChunkCrcs };
+    let stream = mcap::MessageStream::new_with_options(&bytes, options)
+        .map_err(|e| RecordError::corrupt(path, format!("not an MCAP file ({e})")))?;
+    let mut out = McapContents::default();
+    for (n, message) in stream.enumerate() {
+        let message =
+            message.map_err(|e| RecordError::corrupt(path, format!("record after message {n} is damaged ({e})")))?;
+        let bad = |what: &str, e: &dyn std::fmt::Display| {
+            RecordError::corrupt(path, format!("message {n} on {what} does not decode ({e})"))
+        };
+        match message.channel.topic.as_str() {
+            "/vsn/step" => out.steps.push(serde_json::from_slice(&message.data).map_err(|e| bad("/vsn/step", &e))?),
+            "/vsn/episode" => {
+                let event: serde_json::Value =
+                    serde_json::from_slice(&message.data).map_err(|e| bad("/vsn/episode", &e))?;
+                if event["event"] == "end" {
+                    out.ended.push(event["episode_index"].as_i64().unwrap_or(-1));
+                }
+            }
+            "/vsn/camera" => {
+                let image: serde_json::Value =
+                    serde_json::from_slice(&message.data).map_err(|e| bad("/vsn/camera", &e))?;
+                let data = base64::engine::general_purpose::STANDARD
+                    .decode(image["data"].as_str().unwrap_or_default())
+                    .map_err(|e| bad("/vsn/camera", &e))?;
+                out.images.push((message.log_time / TICK_NS, data));
+            }
+            "/vsn/pose" => {
+                serde_json::from_slice::<serde_json::Value>(&message.data).map_err(|e| bad("/vsn/pose", &e))?;
+            }
+            other => return Err(RecordError::corrupt(path, format!("message {n} is on an unknown channel '{other}'"))),
+        }
+    }
+    Ok(out)
+}

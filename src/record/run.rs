@@ -1,12 +1,13 @@
 //! Recording a run: episodes simulated in parallel batches, written in episode order, each
 //! flushed to Parquet and MCAP as it completes; `resume` continues an interrupted run.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use rayon::prelude::*;
 
 use super::RecordError;
-use super::manifest::{DerivedSeed, MANIFEST_SCHEMA, Manifest, RunConfig};
+use super::manifest::{DerivedSeed, FileSum, MANIFEST_SCHEMA, Manifest, RunConfig};
 use super::mcap_log::McapLog;
 use super::tables::{EpisodeRow, StepRow, episode_file, read_episodes, read_steps, write_episode};
 use crate::agent::{AgentKind, BUILTIN_NAME, EmbeddingCache, Encoder, EncoderOptions};
@@ -56,7 +57,7 @@ impl EpisodeData {
 }
 
 /// The task and agent a run configuration describes.
-fn resolve(config: &RunConfig) -> Result<(TestSetName, MazeConfig, AgentKind), RecordError> {
+pub(crate) fn resolve(config: &RunConfig) -> Result<(TestSetName, MazeConfig, AgentKind), RecordError> {
     let bad = |e: &dyn std::fmt::Display| RecordError::Config(e.to_string());
     let testset = TestSetName::parse(&config.testset).map_err(|e| bad(&e))?;
     let maze = MazeConfig {
@@ -212,7 +213,10 @@ fn completed_rows(dir: &Path, total: usize) -> Vec<(Vec<StepRow>, EpisodeRow)> {
 }
 
 /// Records (or, with `resume`, continues) the run in `dir`; a resumed run's `config` must be
-/// its manifest's. `on_episode` is called as each episode is written. Returns the final manifest.
+/// its manifest's, and its committed files must pass their checksums. Everything a fresh run
+/// needs is checked before anything is created, and a fresh run that fails before its first
+/// episode is committed leaves nothing behind. `on_episode` is called as each episode is
+/// written. Returns the final manifest.
 pub fn record(
     dir: &Path,
     config: RunConfig,
@@ -220,7 +224,7 @@ pub fn record(
     on_episode: &(dyn Fn() + Sync),
 ) -> Result<Manifest, RecordError> {
     let manifest_path = dir.join("manifest.json");
-    let (mut manifest, done) = if resume {
+    if resume {
         let manifest = Manifest::load(&manifest_path)?;
         if manifest.config != config {
             return Err(RecordError::Config(format!(
@@ -228,49 +232,23 @@ pub fn record(
                 dir.display()
             )));
         }
-        let done = completed_rows(dir, manifest.config.episodes);
-        (manifest, done)
-    } else {
-        if manifest_path.exists() {
+        if let Some(problem) = super::integrity::check_committed(dir, &manifest, false).into_iter().next() {
             return Err(RecordError::Config(format!(
-                "{} already holds a run; continue it with --resume or choose another --out",
+                "{} is damaged, so it is not resumed: {problem} (run `vsn verify {}`)",
+                dir.display(),
                 dir.display()
             )));
         }
-        let (testset, _, _) = resolve(&config)?;
-        for table in ["steps", "episodes"] {
-            std::fs::create_dir_all(dir.join(table)).map_err(|e| RecordError::io(&dir.join(table), e))?;
-        }
-        let derived_seeds = (0..config.episodes)
-            .map(|k| {
-                let s = SeedTree::new(config.seed).child("agent").index(k as u64);
-                DerivedSeed { path: s.path().to_string(), sha256: s.seed_hex() }
-            })
-            .collect();
-        let encoder_hash = config.encoder.as_deref().map(encoder_sha256).transpose()?;
-        let manifest = Manifest {
-            schema: MANIFEST_SCHEMA.to_string(),
-            table_schemas: vec![
-                super::tables::STEPS_SCHEMA.to_string(),
-                super::tables::EPISODES_SCHEMA.to_string(),
-                "vsn.Step/1".to_string(),
-                "vsn.EpisodeEvent/1".to_string(),
-            ],
-            vsn_version: env!("CARGO_PKG_VERSION").to_string(),
-            git_revision: env!("VSN_GIT_REV").to_string(),
-            testset_fingerprint: TestSet::generate(testset).fingerprint(),
-            config,
-            derived_seeds,
-            encoder_sha256: encoder_hash,
-            completed_episodes: 0,
-            content_hash: None,
-            created_at: utc_now(),
-        };
-        manifest.save(&manifest_path)?;
-        (manifest, Vec::new())
-    };
-    let config = manifest.config.clone();
-    resolve(&config)?;
+        let done = completed_rows(dir, manifest.completed_episodes);
+        return write_run(dir, manifest, done, true, on_episode);
+    }
+    if manifest_path.exists() {
+        return Err(RecordError::Config(format!(
+            "{} already holds a run; continue it with --resume or choose another --out",
+            dir.display()
+        )));
+    }
+    let (testset, _, _) = resolve(&config)?;
     if config.episodes > crate::world::TESTSET_MAZES {
         return Err(RecordError::Config(format!(
             "{} episodes asked, a test set has {} mazes",
@@ -278,8 +256,79 @@ pub fn record(
             crate::world::TESTSET_MAZES
         )));
     }
+    let encoder_hash = config.encoder.as_deref().map(encoder_sha256).transpose()?;
+    if let Some(name) = config.encoder.as_deref() {
+        open_encoder(name)?; // checks the model against the encoder contract
+    }
+    let existed: Vec<bool> =
+        [dir.to_path_buf(), dir.join("steps"), dir.join("episodes")].iter().map(|p| p.exists()).collect();
+    for table in ["steps", "episodes"] {
+        std::fs::create_dir_all(dir.join(table)).map_err(|e| RecordError::io(&dir.join(table), e))?;
+    }
+    let derived_seeds = (0..config.episodes)
+        .map(|k| {
+            let s = SeedTree::new(config.seed).child("agent").index(k as u64);
+            DerivedSeed { path: s.path().to_string(), sha256: s.seed_hex() }
+        })
+        .collect();
+    let manifest = Manifest {
+        schema: MANIFEST_SCHEMA.to_string(),
+        table_schemas: vec![
+            super::tables::STEPS_SCHEMA.to_string(),
+            super::tables::EPISODES_SCHEMA.to_string(),
+            "vsn.Step/1".to_string(),
+            "vsn.EpisodeEvent/1".to_string(),
+        ],
+        vsn_version: env!("CARGO_PKG_VERSION").to_string(),
+        git_revision: env!("VSN_GIT_REV").to_string(),
+        testset_fingerprint: TestSet::generate(testset).fingerprint(),
+        config,
+        derived_seeds,
+        encoder_sha256: encoder_hash,
+        completed_episodes: 0,
+        content_hash: None,
+        created_at: utc_now(),
+        files: BTreeMap::new(),
+        manifest_sha256: None,
+    };
+    let result = manifest.save(&manifest_path).and_then(|()| write_run(dir, manifest, Vec::new(), false, on_episode));
+    if result.is_err() && Manifest::load(&manifest_path).is_ok_and(|m| m.completed_episodes == 0) {
+        // Nothing was committed: take back what this call created.
+        if !existed[0] {
+            let _ = std::fs::remove_dir_all(dir);
+        } else {
+            for (name, existed) in [("steps", existed[1]), ("episodes", existed[2])] {
+                if !existed {
+                    let _ = std::fs::remove_dir_all(dir.join(name));
+                }
+            }
+            let _ = std::fs::remove_file(dir.join("run.mcap"));
+            let _ = std::fs::remove_file(&manifest_path);
+        }
+    }
+    result
+}
+
+/// The run-relative name of episode `k`'s file in `table`.
+pub(crate) fn episode_name(table: &str, k: usize) -> String {
+    format!("{table}/episode-{k:06}.parquet")
+}
+
+/// Writes the MCAP log (from the stored rows of `done`, then new episodes) and the episodes
+/// not yet recorded, committing each: its files' sums go into the manifest, which is saved.
+fn write_run(
+    dir: &Path,
+    mut manifest: Manifest,
+    done: Vec<(Vec<StepRow>, EpisodeRow)>,
+    resume: bool,
+    on_episode: &(dyn Fn() + Sync),
+) -> Result<Manifest, RecordError> {
+    let manifest_path = dir.join("manifest.json");
+    let config = manifest.config.clone();
+    resolve(&config)?;
     let manifest_text = serde_json::to_string(&manifest).map_err(|e| RecordError::io(&manifest_path, e))?;
-    // A resumed run rewrites its MCAP from the stored rows, then continues it.
+    // A resumed run rewrites its MCAP from the stored rows, then continues it; until the new
+    // log replaces the old, the manifest keeps the old log's sum.
     let mcap_path = dir.join("run.mcap");
     let writing = if resume { dir.join("run.mcap.resume") } else { mcap_path.clone() };
     let mut log = McapLog::create(&writing, &manifest_text)?;
@@ -303,6 +352,12 @@ pub fn record(
             log.write_episode(&steps, &row, &writing)?;
             next_index += steps.len() as i64;
             hashes.push(row.episode_hash.clone());
+            for table in ["steps", "episodes"] {
+                manifest.files.insert(episode_name(table, ep.index), sum(&episode_file(dir, table, ep.index))?);
+            }
+            if !resume {
+                manifest.files.insert("run.mcap".to_string(), sum(&writing)?);
+            }
             manifest.completed_episodes = ep.index + 1;
             manifest.save(&manifest_path)?;
             on_episode();
@@ -313,10 +368,16 @@ pub fn record(
     if resume {
         std::fs::rename(&writing, &mcap_path).map_err(|e| RecordError::io(&mcap_path, e))?;
     }
+    manifest.files.insert("run.mcap".to_string(), sum(&mcap_path)?);
     manifest.completed_episodes = config.episodes;
     manifest.content_hash = Some(content_hash(&hashes));
     manifest.save(&manifest_path)?;
     Ok(manifest)
+}
+
+/// The size and SHA-256 of a whole file just written.
+fn sum(path: &Path) -> Result<FileSum, RecordError> {
+    FileSum::of(path, None)?.ok_or_else(|| RecordError::io(path, "the file shrank while being read"))
 }
 
 /// The current UTC time as `YYYY-MM-DDTHH:MM:SSZ` (only for the manifest's `created_at`).

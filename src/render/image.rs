@@ -56,13 +56,18 @@ impl Image {
     /// is dropped).
     pub fn read_png(path: &Path) -> Result<Image, RenderError> {
         let err = |m: String| RenderError::Read { path: path.display().to_string(), message: m };
-        let file = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
-        let mut decoder = png::Decoder::new(std::io::BufReader::new(file));
+        let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
+        Image::from_png(&bytes).map_err(err)
+    }
+
+    /// Decodes PNG bytes as RGB8 (as [`Image::read_png`] does); the error says what is wrong.
+    pub fn from_png(bytes: &[u8]) -> Result<Image, String> {
+        let mut decoder = png::Decoder::new(std::io::Cursor::new(bytes));
         decoder.set_transformations(png::Transformations::normalize_to_color8());
-        let mut reader = decoder.read_info().map_err(|e| err(format!("not a readable PNG ({e})")))?;
-        let size = reader.output_buffer_size().ok_or_else(|| err("PNG too large".to_string()))?;
+        let mut reader = decoder.read_info().map_err(|e| format!("not a readable PNG ({e})"))?;
+        let size = reader.output_buffer_size().ok_or_else(|| "PNG too large".to_string())?;
         let mut buf = vec![0; size];
-        let info = reader.next_frame(&mut buf).map_err(|e| err(format!("not a readable PNG ({e})")))?;
+        let info = reader.next_frame(&mut buf).map_err(|e| format!("not a readable PNG ({e})"))?;
         let (w, h) = (info.width as usize, info.height as usize);
         let px = &buf[..info.buffer_size()];
         let rgb: Vec<u8> = match info.color_type {
@@ -70,10 +75,10 @@ impl Image {
             png::ColorType::Rgba => px.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect(),
             png::ColorType::Grayscale => px.iter().flat_map(|&g| [g, g, g]).collect(),
             png::ColorType::GrayscaleAlpha => px.chunks_exact(2).flat_map(|p| [p[0], p[0], p[0]]).collect(),
-            png::ColorType::Indexed => return Err(err("indexed PNG was not expanded".to_string())),
+            png::ColorType::Indexed => return Err("indexed PNG was not expanded".to_string()),
         };
         if rgb.len() != w * h * 3 {
-            return Err(err("PNG pixel data does not match its size".to_string()));
+            return Err("PNG pixel data does not match its size".to_string());
         }
         Ok(Image { width: w, height: h, rgb })
     }

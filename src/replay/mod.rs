@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
+use sha2::Digest;
 
 use crate::hash::hex;
 use crate::record::{
@@ -66,11 +67,23 @@ fn load_episode(dir: &Path, k: usize) -> Result<(Vec<StepRow>, EpisodeRow), Reco
 }
 
 /// Compares two step rows field by field, in a fixed order; returns the first difference.
-fn compare_steps(a: &StepRow, b: &StepRow) -> Option<(String, String, String)> {
+/// Embeddings are compared bit for bit only when `embeddings` (a replay compares them within
+/// its tolerance instead).
+fn compare_steps(a: &StepRow, b: &StepRow, embeddings: bool) -> Option<(String, String, String)> {
     let f = |x: f64| format!("{x:?}");
     let opt_hash = |h: &Option<[u8; 32]>| h.map_or("none".to_string(), |h| hex(&h));
-    let fields: [(&str, String, String); 12] = [
-        ("action", format!("{:?}", a.action), format!("{:?}", b.action)),
+    let action = |a: Option<i64>| a.map_or("none".to_string(), |a| a.to_string());
+    let image = |p: &Option<Vec<u8>>| {
+        p.as_ref().map_or("none".to_string(), |p| format!("PNG with SHA-256 {}", hex(&sha2::Sha256::digest(p))))
+    };
+    let embedding = |e: &Option<Vec<f32>>| {
+        e.as_ref().map_or("none".to_string(), |e| {
+            let bytes: Vec<u8> = e.iter().flat_map(|v| v.to_le_bytes()).collect();
+            format!("{} values with SHA-256 {}", e.len(), hex(&sha2::Sha256::digest(&bytes)))
+        })
+    };
+    let fields: [(&str, String, String); 14] = [
+        ("action", action(a.action), action(b.action)),
         ("pose.x", f(a.pose[0]), f(b.pose[0])),
         ("pose.z", f(a.pose[1]), f(b.pose[1])),
         ("pose.dir", f(a.pose[2]), f(b.pose[2])),
@@ -82,13 +95,19 @@ fn compare_steps(a: &StepRow, b: &StepRow) -> Option<(String, String, String)> {
         ("observation.hash", opt_hash(&a.observation_hash), opt_hash(&b.observation_hash)),
         ("state_hash", hex(&a.state_hash), hex(&b.state_hash)),
         ("frame_index", a.frame_index.to_string(), b.frame_index.to_string()),
+        ("observation.image", image(&a.image_png), image(&b.image_png)),
+        ("observation.embedding", embedding(&a.embedding), embedding(&b.embedding)),
     ];
-    fields.into_iter().find(|(_, x, y)| x != y).map(|(n, x, y)| (n.to_string(), x, y))
+    fields
+        .into_iter()
+        .filter(|(n, _, _)| embeddings || *n != "observation.embedding")
+        .find(|(_, x, y)| x != y)
+        .map(|(n, x, y)| (n.to_string(), x, y))
 }
 
-fn first_step_divergence(episode: i64, a: &[StepRow], b: &[StepRow]) -> Option<Divergence> {
+fn first_step_divergence(episode: i64, a: &[StepRow], b: &[StepRow], embeddings: bool) -> Option<Divergence> {
     for (sa, sb) in a.iter().zip(b) {
-        if let Some((field, expected, got)) = compare_steps(sa, sb) {
+        if let Some((field, expected, got)) = compare_steps(sa, sb, embeddings) {
             return Some(Divergence { episode, step: Some(sa.frame_index), field, expected, got });
         }
     }
@@ -155,7 +174,7 @@ pub fn verify(
         hashes.push(hex(&replayed.hash()));
         on_episode();
         if divergence.is_none() {
-            divergence = first_step_divergence(k as i64, &recorded, &replayed_rows)
+            divergence = first_step_divergence(k as i64, &recorded, &replayed_rows, false)
                 .or_else(|| first_embedding_divergence(k as i64, &recorded, &replayed_rows, tolerance));
         }
     }
@@ -317,7 +336,7 @@ pub fn diff(left: &Path, right: &Path) -> Result<DiffReport, RecordError> {
             (Side::Run(da, _), Side::Run(db, _)) if k < ga.episodes.len() && k < gb.episodes.len() => {
                 let (sa, _) = load_episode(da, k)?;
                 let (sb, _) = load_episode(db, k)?;
-                first_step_divergence(k as i64, &sa, &sb)
+                first_step_divergence(k as i64, &sa, &sb, true)
             }
             _ => None,
         };

@@ -1,0 +1,414 @@
+//! A recorded run's integrity, checked without re-executing it: the manifest's own SHA-256 and
+//! its consistency (seeds, test-set fingerprint, content hash), the size and SHA-256 of every
+//! committed file, every Parquet file and the MCAP log decoded completely, the two compared
+//! step by step, every stored image decoded to the pixels its row's observation hash names, and
+//! every stored embedding of one dimension.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::manifest::{DerivedSeed, FileSum, Manifest};
+use super::mcap_log::read_mcap;
+use super::run::{content_hash, episode_name, resolve};
+use super::tables::{episode_file, read_episodes, read_steps};
+use super::{RecordError, StepRow};
+use crate::hash::hex;
+use crate::render::Image;
+use crate::seed::SeedTree;
+use crate::world::TestSet;
+
+/// One thing wrong with a run: the file, and where in it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Problem {
+    /// The file, relative to the run directory.
+    pub file: String,
+    /// Episode, when the problem is in one.
+    pub episode: Option<i64>,
+    /// Step within the episode, when the problem is in one.
+    pub step: Option<i64>,
+    /// The field, when one is named.
+    pub field: Option<String>,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl Problem {
+    fn file(file: &str, message: impl Into<String>) -> Problem {
+        Problem { file: file.to_string(), episode: None, step: None, field: None, message: message.into() }
+    }
+
+    fn at(file: &str, episode: i64, step: Option<i64>, field: &str, message: impl Into<String>) -> Problem {
+        Problem {
+            file: file.to_string(),
+            episode: Some(episode),
+            step,
+            field: Some(field.to_string()),
+            message: message.into(),
+        }
+    }
+}
+
+impl std::fmt::Display for Problem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.file)?;
+        if let Some(e) = self.episode {
+            write!(f, ", episode {e}")?;
+        }
+        if let Some(s) = self.step {
+            write!(f, ", step {s}")?;
+        }
+        if let Some(field) = &self.field {
+            write!(f, ", {field}")?;
+        }
+        write!(f, ": {}", self.message)
+    }
+}
+
+/// What `vsn verify` found.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct IntegrityReport {
+    /// Episodes the run is configured for.
+    pub episodes: usize,
+    /// Episodes committed.
+    pub completed: usize,
+    /// Files checked, and their bytes.
+    pub files: usize,
+    /// Bytes checked.
+    pub bytes: u64,
+    /// Steps checked in both the tables and the log.
+    pub steps: usize,
+    /// Stored images decoded and matched to their hashes.
+    pub images: usize,
+    /// Stored embeddings checked.
+    pub embeddings: usize,
+    /// Files in the run directory that the manifest does not list.
+    pub extra: Vec<String>,
+    /// Everything wrong, the first first.
+    pub problems: Vec<Problem>,
+}
+
+impl IntegrityReport {
+    /// Whether nothing is wrong (an incomplete run can be fine so far).
+    pub fn ok(&self) -> bool {
+        self.problems.is_empty()
+    }
+
+    /// Whether every configured episode is committed.
+    pub fn complete(&self) -> bool {
+        self.completed == self.episodes
+    }
+}
+
+/// The files a run with `completed` committed episodes must list.
+fn expected_files(completed: usize) -> BTreeSet<String> {
+    let mut names: BTreeSet<String> =
+        (0..completed).flat_map(|k| ["steps", "episodes"].map(|t| episode_name(t, k))).collect();
+    if completed > 0 {
+        names.insert("run.mcap".to_string());
+    }
+    names
+}
+
+/// Checks that the manifest lists exactly the files its committed episodes need, and that each
+/// is present with its recorded size and SHA-256 (the MCAP log: its first `size` bytes;
+/// skipped unless `with_log`, as a resumed run rebuilds it).
+pub fn check_committed(dir: &Path, manifest: &Manifest, with_log: bool) -> Vec<Problem> {
+    let mut problems = Vec::new();
+    match manifest.own_sha256() {
+        Ok(h) if manifest.manifest_sha256.as_deref() == Some(h.as_str()) => {}
+        _ => problems.push(Problem::file(
+            "manifest.json",
+            "changed after vsn wrote it (its manifest_sha256 does not match its content)",
+        )),
+    }
+    let expected = expected_files(manifest.completed_episodes);
+    for name in &expected {
+        if !manifest.files.contains_key(name) {
+            problems.push(Problem::file(name, "committed but not listed in the manifest's files"));
+        }
+    }
+    for (name, recorded) in &manifest.files {
+        if !expected.contains(name) {
+            problems.push(Problem::file(name, "listed in the manifest but not part of a committed episode"));
+            continue;
+        }
+        if name == "run.mcap" && !with_log {
+            continue;
+        }
+        let path = dir.join(name);
+        if !path.is_file() {
+            problems.push(Problem::file(name, "missing"));
+            continue;
+        }
+        let limit = (name == "run.mcap").then_some(recorded.size);
+        let actual = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+        match FileSum::of(&path, limit) {
+            Err(e) => problems.push(Problem::file(name, format!("unreadable ({e})"))),
+            Ok(None) => {
+                problems.push(Problem::file(name, format!("truncated: {actual} bytes, {} recorded", recorded.size)))
+            }
+            Ok(Some(found)) if found.size < recorded.size => problems
+                .push(Problem::file(name, format!("truncated: {} bytes, {} recorded", found.size, recorded.size))),
+            Ok(Some(found)) if found.size > recorded.size => problems.push(Problem::file(
+                name,
+                format!("{} bytes, {} recorded (written to after it was committed)", found.size, recorded.size),
+            )),
+            Ok(Some(found)) if found.sha256 != recorded.sha256 => problems.push(Problem::file(
+                name,
+                format!("content changed: SHA-256 {}, {} recorded", found.sha256, recorded.sha256),
+            )),
+            Ok(Some(_)) => {}
+        }
+    }
+    problems
+}
+
+/// Verifies the run in `dir` without re-executing it (see the module documentation). An
+/// unreadable manifest is an error; everything else wrong is a [`Problem`] in the report.
+pub fn verify_run(dir: &Path) -> Result<IntegrityReport, RecordError> {
+    let manifest = Manifest::load(&dir.join("manifest.json"))?;
+    let config = &manifest.config;
+    let mut report =
+        IntegrityReport { episodes: config.episodes, completed: manifest.completed_episodes, ..Default::default() };
+    report.extra = extra_files(dir, &manifest);
+    report.problems = check_committed(dir, &manifest, true);
+    report.files = manifest.files.len();
+    report.bytes = manifest.files.values().map(|f| f.size).sum();
+    if !report.problems.is_empty() {
+        return Ok(report);
+    }
+    let m = "manifest.json";
+    let testset = match resolve(config) {
+        Ok((testset, _, _)) => testset,
+        Err(e) => {
+            report.problems.push(Problem::file(m, format!("its configuration does not run ({e})")));
+            return Ok(report);
+        }
+    };
+    let seeds: Vec<DerivedSeed> = (0..config.episodes)
+        .map(|k| {
+            let s = SeedTree::new(config.seed).child("agent").index(k as u64);
+            DerivedSeed { path: s.path().to_string(), sha256: s.seed_hex() }
+        })
+        .collect();
+    if manifest.derived_seeds != seeds {
+        report.problems.push(Problem::file(m, "derived_seeds are not the seeds its root seed derives"));
+    }
+    if manifest.testset_fingerprint != TestSet::generate(testset).fingerprint() {
+        report.problems.push(Problem::file(m, format!("testset_fingerprint is not {}'s", config.testset)));
+    }
+    if manifest.completed_episodes > config.episodes {
+        report.problems.push(Problem::file(m, "more episodes completed than configured"));
+    }
+    if config.encoder.is_some() != manifest.encoder_sha256.is_some() {
+        report.problems.push(Problem::file(m, "encoder and encoder_sha256 disagree"));
+    }
+    let (hashes, steps) = check_tables(dir, &manifest, &mut report);
+    check_log(dir, &manifest, &steps, &mut report);
+    let complete = manifest.completed_episodes == config.episodes;
+    match (&manifest.content_hash, complete) {
+        (Some(h), true) if *h != content_hash(&hashes) => report.problems.push(Problem::file(
+            m,
+            format!("content_hash {h} is not the hash of its episodes ({})", content_hash(&hashes)),
+        )),
+        (None, true) => report.problems.push(Problem::file(m, "a complete run without a content_hash")),
+        (Some(_), false) => report.problems.push(Problem::file(m, "an incomplete run with a content_hash")),
+        _ => {}
+    }
+    Ok(report)
+}
+
+/// Files under the run directory (two levels) that the manifest does not list.
+fn extra_files(dir: &Path, manifest: &Manifest) -> Vec<String> {
+    let mut extra = Vec::new();
+    let mut visit = |rel: String, path: &Path| {
+        if rel != "manifest.json" && !manifest.files.contains_key(&rel) {
+            extra.push(if path.is_dir() { format!("{rel}/") } else { rel });
+        }
+    };
+    let Ok(top) = std::fs::read_dir(dir) else { return extra };
+    let mut entries: Vec<_> = top.flatten().map(|e| e.path()).collect();
+    entries.sort();
+    for path in entries {
+        let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+        if path.is_dir() && (name == "steps" || name == "episodes") {
+            let mut inner: Vec<_> =
+                std::fs::read_dir(&path).into_iter().flatten().flatten().map(|e| e.path()).collect();
+            inner.sort();
+            for p in inner {
+                let file = p.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+                visit(format!("{name}/{file}"), &p);
+            }
+        } else {
+            visit(name, &path);
+        }
+    }
+    extra
+}
+
+/// Decodes every committed table and checks its rows; returns the episode hashes and all step
+/// rows, in order.
+fn check_tables(dir: &Path, manifest: &Manifest, report: &mut IntegrityReport) -> (Vec<String>, Vec<StepRow>) {
+    let config = &manifest.config;
+    let (mut hashes, mut all) = (Vec::new(), Vec::new());
+    let mut dim: Option<usize> = None;
+    let mut next_index = 0i64;
+    for k in 0..manifest.completed_episodes {
+        let (sname, ename) = (episode_name("steps", k), episode_name("episodes", k));
+        let steps = match read_steps(&episode_file(dir, "steps", k)) {
+            Ok(s) => s,
+            Err(e) => {
+                report.problems.push(Problem::file(&sname, format!("does not decode ({e})")));
+                continue;
+            }
+        };
+        let row = match read_episodes(&episode_file(dir, "episodes", k)) {
+            Ok(rows) if rows.len() == 1 => rows.into_iter().next(),
+            Ok(rows) => {
+                report.problems.push(Problem::file(&ename, format!("{} rows, 1 expected", rows.len())));
+                None
+            }
+            Err(e) => {
+                report.problems.push(Problem::file(&ename, format!("does not decode ({e})")));
+                None
+            }
+        };
+        let ki = k as i64;
+        for (n, s) in steps.iter().enumerate() {
+            let at = |field: &str, message: String| Problem::at(&sname, ki, Some(n as i64), field, message);
+            if s.episode_index != ki || s.frame_index != n as i64 || s.index != next_index + n as i64 {
+                report.problems.push(at(
+                    "index",
+                    format!("episode {} frame {} index {} out of order", s.episode_index, s.frame_index, s.index),
+                ));
+            }
+            if config.observe.is_some() != s.observation_hash.is_some() {
+                report.problems.push(at("observation.hash", "present exactly when observations are on".into()));
+            }
+            match (&s.image_png, config.images) {
+                (Some(png), true) => match Image::from_png(png) {
+                    Ok(img) if Some(img.sha256()) == s.observation_hash => report.images += 1,
+                    Ok(_) => report.problems.push(at(
+                        "observation.image",
+                        "decodes to pixels whose SHA-256 is not the row's observation.hash".into(),
+                    )),
+                    Err(e) => report.problems.push(at("observation.image", e)),
+                },
+                (None, false) => {}
+                (Some(_), false) => {
+                    report.problems.push(at("observation.image", "stored, but the run stores none".into()))
+                }
+                (None, true) => report.problems.push(at("observation.image", "missing".into())),
+            }
+            match (&s.embedding, config.encoder.is_some()) {
+                (Some(e), true) => {
+                    let d = *dim.get_or_insert(e.len());
+                    if e.len() != d || d == 0 || e.iter().any(|v| !v.is_finite()) {
+                        report
+                            .problems
+                            .push(at("observation.embedding", format!("{} values, not {d} finite ones", e.len())));
+                    } else {
+                        report.embeddings += 1;
+                    }
+                }
+                (None, false) => {}
+                (Some(_), false) => {
+                    report.problems.push(at("observation.embedding", "stored, but the run has no encoder".into()))
+                }
+                (None, true) => report.problems.push(at("observation.embedding", "missing".into())),
+            }
+        }
+        next_index += steps.len() as i64;
+        let last_hash = steps.last().map(|s| hex(&s.state_hash)).unwrap_or_default();
+        if let Some(r) = row {
+            let at = |field: &str, message: String| Problem::at(&ename, ki, None, field, message);
+            if r.episode_index != ki || r.maze_index != ki {
+                report.problems.push(at("episode_index", format!("{} (maze {})", r.episode_index, r.maze_index)));
+            }
+            if r.length + 1 != steps.len() as i64 {
+                report.problems.push(at("length", format!("{}, but {} steps are stored", r.length, steps.len())));
+            }
+            if r.episode_hash != last_hash {
+                report.problems.push(at("episode_hash", "is not the last step's state_hash".into()));
+            }
+            if manifest.derived_seeds.get(k).is_none_or(|s| s.sha256 != r.agent_seed) {
+                report.problems.push(at("agent_seed", "is not the manifest's derived seed".into()));
+            }
+            if r.testset != config.testset {
+                report.problems.push(at("testset", format!("'{}', not '{}'", r.testset, config.testset)));
+            }
+            hashes.push(r.episode_hash);
+        }
+        report.steps += steps.len();
+        all.extend(steps);
+    }
+    (hashes, all)
+}
+
+/// Decodes the whole MCAP log and compares it with the tables' rows.
+fn check_log(dir: &Path, manifest: &Manifest, rows: &[StepRow], report: &mut IntegrityReport) {
+    if manifest.completed_episodes == 0 {
+        return;
+    }
+    let name = "run.mcap";
+    let complete = manifest.completed_episodes == manifest.config.episodes;
+    let limit = manifest.files.get(name).map(|f| f.size);
+    let log = match read_mcap(&dir.join(name), limit, complete) {
+        Ok(log) => log,
+        Err(e) => {
+            report.problems.push(Problem::file(name, format!("does not decode ({e})")));
+            return;
+        }
+    };
+    let committed = manifest.completed_episodes as i64;
+    let logged: Vec<_> = log.steps.iter().filter(|s| s.episode_index < committed).collect();
+    if logged.len() != rows.len() {
+        report.problems.push(Problem::file(
+            name,
+            format!("{} steps of committed episodes, the tables hold {}", logged.len(), rows.len()),
+        ));
+        return;
+    }
+    for (l, r) in logged.iter().zip(rows) {
+        let fields: [(&str, bool); 7] = [
+            ("index", l.episode_index == r.episode_index && l.frame_index == r.frame_index && l.index == r.index),
+            ("action", l.action == r.action),
+            (
+                "pose",
+                l.x.to_bits() == r.pose[0].to_bits()
+                    && l.z.to_bits() == r.pose[1].to_bits()
+                    && l.dir.to_bits() == r.pose[2].to_bits(),
+            ),
+            ("next.reward", l.reward.to_bits() == r.reward.to_bits()),
+            ("next.done", l.done == r.done && l.success == r.success && l.reached == r.reached),
+            ("state_hash", l.state_hash == hex(&r.state_hash)),
+            ("observation.hash", l.observation_hash == r.observation_hash.map(|h| hex(&h))),
+        ];
+        if let Some((field, _)) = fields.iter().find(|(_, same)| !same) {
+            report.problems.push(Problem::at(
+                name,
+                r.episode_index,
+                Some(r.frame_index),
+                field,
+                "the log and the steps table disagree".to_string(),
+            ));
+            return;
+        }
+    }
+    let ended: Vec<i64> = log.ended.iter().copied().filter(|&e| e < committed).collect();
+    if ended != (0..committed).collect::<Vec<_>>() {
+        report
+            .problems
+            .push(Problem::file(name, format!("end markers for episodes {ended:?}, 0..{committed} expected")));
+    }
+    let stored: Vec<(u64, &Vec<u8>)> =
+        rows.iter().filter_map(|r| r.image_png.as_ref().map(|p| (r.index.max(0) as u64, p))).collect();
+    // Committed steps have global indices 0..rows.len(); images past them are uncommitted.
+    let logged_images: Vec<(u64, &Vec<u8>)> =
+        log.images.iter().filter(|(t, _)| *t < rows.len() as u64).map(|(t, p)| (*t, p)).collect();
+    if stored != logged_images {
+        report.problems.push(Problem::file(name, "its camera images are not the steps table's"));
+    }
+}
