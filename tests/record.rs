@@ -224,3 +224,68 @@ fn a_truncated_or_garbage_mcap_file_is_handled() {
     std::fs::write(&path, b"definitely not mcap").unwrap();
     assert!(read_mcap_steps(&path).unwrap_err().to_string().contains("run.mcap"));
 }
+
+/// What a new user hit first: overwriting a run's files, stub runs left by a failed start,
+/// flags silently ignored by --resume, relative model paths, unbounded threads, flags that do
+/// nothing.
+#[test]
+fn new_user_pitfalls_are_refused_with_one_line_errors() {
+    let run = tmp("pitfalls");
+    record(&run, &["--episodes", "1", "--no-observe"]);
+    let r = run.to_str().unwrap();
+    let manifest = format!("{r}/manifest.json");
+    assert_input_error(&["golden", r, "--out", &manifest], &["inside the run directory"]);
+    assert!(Manifest::load(&run.join("manifest.json")).is_ok(), "the run's manifest is untouched");
+    let golden = tmp("pitfalls.json");
+    let g = golden.to_str().unwrap();
+    assert!(vsn(&["golden", r, "--out", g]).status.success());
+    assert_input_error(&["golden", r, "--out", g], &["already exists", "--force"]);
+    assert!(vsn(&["golden", r, "--out", g, "--force"]).status.success());
+    // A failed start leaves nothing behind, so a retry is not blocked.
+    let stub = tmp("stub");
+    let bad_model = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/encoder_bad_shape.onnx");
+    assert_input_error(
+        &["record", "--episodes", "1", "--encoder", bad_model, "--out", stub.to_str().unwrap()],
+        &["encoder_bad_shape.onnx", "accepted"],
+    );
+    assert!(!stub.exists(), "no stub run is left");
+    assert_input_error(
+        &["record", "--episodes", "1", "--encoder", "missing.onnx", "--out", stub.to_str().unwrap()],
+        &["missing.onnx"],
+    );
+    assert!(!stub.exists());
+    // --resume keeps the manifest's configuration: conflicting flags are refused.
+    assert_input_error(&["record", "--resume", r, "--seed", "3"], &["--resume", "seed", "recorded with 7"]);
+    assert_input_error(&["record", "--resume", r, "--episodes", "50"], &["--resume", "episodes"]);
+    // Bounds and flags that would do nothing.
+    assert_input_error(&["eval", "--testset", "paper-s3", "--threads", "100000"], &["--threads", "1 to 512"]);
+    assert_input_error(&["bench", "--steps", "0"], &["--steps", "at least 1"]);
+    assert_input_error(&["render", "--maze", "0", "--pose", "40,1,0", "--hash"], &["outside the maze"]);
+    let o = vsn(&["eval", "--testset", "paper-s3", "--per-episode"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--json"));
+    let _ = std::fs::remove_file(&golden);
+}
+
+/// A model given by a relative path is stored by its absolute path, so the run replays from
+/// any directory.
+#[test]
+fn relative_model_paths_replay_from_anywhere() {
+    let run = tmp("relative");
+    let o = Command::new(env!("CARGO_BIN_EXE_vsn"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["record", "--episodes", "1", "--max-steps", "10", "--observe", "24x18", "--encoder"])
+        .args(["fixtures/encoder_tiny.onnx", "--out", run.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let manifest = Manifest::load(&run.join("manifest.json")).unwrap();
+    let stored = manifest.config.encoder.unwrap();
+    assert!(Path::new(&stored).is_absolute() && stored.ends_with("fixtures/encoder_tiny.onnx"), "{stored}");
+    let o = Command::new(env!("CARGO_BIN_EXE_vsn"))
+        .current_dir(std::env::temp_dir())
+        .args(["replay", run.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
+}

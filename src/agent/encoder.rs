@@ -75,8 +75,12 @@ pub fn runtime_library() -> PathBuf {
     if let Some(p) = std::env::var_os("ORT_DYLIB_PATH") {
         return PathBuf::from(p);
     }
-    let home = std::env::var_os("HOME").map_or_else(|| PathBuf::from("."), PathBuf::from);
-    home.join(format!(".cache/vsn/onnxruntime-{ORT_VERSION}/onnxruntime/capi/libonnxruntime.so.{ORT_VERSION}"))
+    // The install script's folder: $VSN_ORT_DIR, else ~/.cache/vsn/onnxruntime-VERSION.
+    let dir = std::env::var_os("VSN_ORT_DIR").map(PathBuf::from).unwrap_or_else(|| {
+        let home = std::env::var_os("HOME").map_or_else(|| PathBuf::from("."), PathBuf::from);
+        home.join(format!(".cache/vsn/onnxruntime-{ORT_VERSION}"))
+    });
+    dir.join(format!("onnxruntime/capi/libonnxruntime.so.{ORT_VERSION}"))
 }
 
 /// The process's ONNX Runtime environment, loaded once.

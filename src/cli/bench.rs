@@ -43,6 +43,18 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let testset = TestSetName::parse(&args.testset).context("--testset")?;
+    for (flag, value) in [("--steps", args.steps), ("--render-steps", args.render_steps)] {
+        if value == 0 {
+            anyhow::bail!("{flag}: 0 measures nothing (accepted: at least 1)");
+        }
+    }
+    if !(1..=vsn::world::TESTSET_MAZES).contains(&args.record_episodes) {
+        anyhow::bail!(
+            "--record-episodes: {} is out of range (accepted: 1 to {})",
+            args.record_episodes,
+            vsn::world::TESTSET_MAZES
+        );
+    }
     let config = MazeConfig::paper(testset.size);
     let single = single_thread(&config, testset, args.steps)?;
     let threads = rayon::current_num_threads();
@@ -84,6 +96,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "simulate_80x60_steps_per_s": recording[2],
             "record_80x60_steps_per_s": recording[3],
             "record_80x60_images_steps_per_s": recording[4],
+            "verify_80x60_images_steps_per_s": recording[5],
+            "verify_mb_per_s": recording[6],
             "preprocess_frames_per_s": preprocess,
             "pipeline_steps_per_s": pipeline.as_ref().map(|p| p.steps_per_s),
             "pipeline_shares": pipeline.as_ref().map(|p| json!({
@@ -126,9 +140,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             ("simulate, 80x60 observations", recording[2]),
             ("record, 80x60 observations", recording[3]),
             ("record, 80x60 with images", recording[4]),
+            ("verify, 80x60 with images", recording[5]),
         ] {
             writeln!(out, "{label:<32}{v:>14.0}")?;
         }
+        writeln!(out, "verify reads {:.0} MB/s (every file hashed, every table, log and image decoded)", recording[6])?;
         writeln!(out, "CLIP preprocessing 80x60 -> 224x224 (1 thread): {preprocess:.0} frames/s")?;
         if let Some(p) = &pipeline {
             writeln!(
@@ -234,8 +250,9 @@ fn all_threads(config: &MazeConfig, testset: TestSetName, steps: usize) -> anyho
 }
 
 /// Steps per second of simulating episodes alone and of recording them (Parquet + MCAP), without
-/// and with observations and stored images.
-fn recording_overhead(testset: TestSetName, episodes: usize) -> anyhow::Result<[f64; 5]> {
+/// and with observations and stored images; then `vsn verify`'s speed on the last recording
+/// (steps per second, MB per second).
+fn recording_overhead(testset: TestSetName, episodes: usize) -> anyhow::Result<[f64; 7]> {
     let config = |observe: Option<[usize; 2]>, images| RunConfig {
         testset: testset.name(),
         agent: "random".to_string(),
@@ -250,7 +267,7 @@ fn recording_overhead(testset: TestSetName, episodes: usize) -> anyhow::Result<[
         encoder: None,
     };
     let scratch = std::env::temp_dir().join(format!("vsn-bench-{}", std::process::id()));
-    let mut out = [0.0; 5];
+    let mut out = [0.0; 7];
     let cases = [
         (None, false, false),
         (None, false, true),
@@ -276,6 +293,13 @@ fn recording_overhead(testset: TestSetName, episodes: usize) -> anyhow::Result<[
         };
         out[slot] = steps as f64 / start.elapsed().as_secs_f64();
     }
+    // `vsn verify` on the last recording (80x60 with images): every byte hashed and decoded.
+    let start = Instant::now();
+    let report = vsn::record::verify_run(&scratch)?;
+    let seconds = start.elapsed().as_secs_f64();
+    anyhow::ensure!(report.ok(), "the benchmark's own recording does not verify: {:?}", report.problems.first());
+    out[5] = report.steps as f64 / seconds;
+    out[6] = report.bytes as f64 / 1e6 / seconds;
     let _ = std::fs::remove_dir_all(&scratch);
     Ok(out)
 }

@@ -20,7 +20,7 @@ pub struct Args {
     #[arg(long)]
     json: bool,
     /// With --json, also list every episode.
-    #[arg(long)]
+    #[arg(long, requires = "json")]
     per_episode: bool,
 }
 

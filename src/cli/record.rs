@@ -11,6 +11,66 @@ use vsn::world::TESTSET_MAZES;
 use super::progress;
 use super::task::{AgentArgs, TaskArgs};
 
+/// The run configuration the flags describe. An encoder file is stored by its absolute path,
+/// so the run replays from any directory (its SHA-256 goes into the manifest too).
+fn config_from(args: &Args) -> anyhow::Result<RunConfig> {
+    let (testset, maze) = args.task.resolve()?;
+    args.who.kind()?;
+    if !(1..=TESTSET_MAZES).contains(&args.episodes) {
+        anyhow::bail!("--episodes: {} is out of range (accepted: 1 to {TESTSET_MAZES})", args.episodes);
+    }
+    let observe = if args.no_observe { None } else { Some(maze.observation.map_or([80, 60], |r| [r.width, r.height])) };
+    let encoder = match args.encoder.as_deref() {
+        Some(name) if name != vsn::agent::BUILTIN_NAME => Some(
+            std::path::Path::new(name)
+                .canonicalize()
+                .with_context(|| format!("--encoder '{name}': no such model file"))?
+                .display()
+                .to_string(),
+        ),
+        other => other.map(str::to_string),
+    };
+    Ok(RunConfig {
+        testset: testset.name(),
+        agent: args.who.agent.clone(),
+        seed: args.who.seed,
+        reward: maze.reward.name().to_string(),
+        forward_step: maze.forward_step,
+        turn_step: maze.turn_step,
+        max_steps: maze.max_steps,
+        observe,
+        images: args.images,
+        episodes: args.episodes,
+        encoder,
+    })
+}
+
+/// With `--resume`, flags that change the configuration must agree with the run's manifest
+/// (a resumed run keeps its configuration); a flag left at its default is no conflict.
+fn refuse_conflicting_flags(args: &Args, recorded: &RunConfig) -> anyhow::Result<()> {
+    #[derive(clap::Parser)]
+    struct Defaults {
+        #[command(flatten)]
+        args: Args,
+    }
+    let defaults = <Defaults as clap::Parser>::try_parse_from(["record", "--resume", "x"])?.args;
+    let mut defaults_config = config_from(&defaults)?;
+    let given = config_from(args)?;
+    // The episode count's default is the whole test set; the run's own count stands unless given.
+    defaults_config.episodes = TESTSET_MAZES;
+    let (given, defaults_config, recorded) =
+        (serde_json::to_value(&given)?, serde_json::to_value(&defaults_config)?, serde_json::to_value(recorded)?);
+    for (key, value) in given.as_object().into_iter().flatten() {
+        if Some(value) != defaults_config.get(key) && Some(value) != recorded.get(key) {
+            anyhow::bail!(
+                "--resume: the flags set {key} to {value}, but the run was recorded with {} (drop the flag: a resumed run keeps its manifest's configuration)",
+                recorded.get(key).cloned().unwrap_or_default()
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Arguments of `vsn record`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -46,31 +106,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (dir, config, resume) = match &args.resume {
         Some(dir) => {
             let manifest = Manifest::load(&dir.join("manifest.json"))?;
+            refuse_conflicting_flags(&args, &manifest.config)?;
             (dir.clone(), manifest.config, true)
         }
-        None => {
-            let (testset, maze) = args.task.resolve()?;
-            args.who.kind()?;
-            if !(1..=TESTSET_MAZES).contains(&args.episodes) {
-                anyhow::bail!("--episodes: {} is out of range (accepted: 1 to {TESTSET_MAZES})", args.episodes);
-            }
-            let observe =
-                if args.no_observe { None } else { Some(maze.observation.map_or([80, 60], |r| [r.width, r.height])) };
-            let config = RunConfig {
-                testset: testset.name(),
-                agent: args.who.agent.clone(),
-                seed: args.who.seed,
-                reward: maze.reward.name().to_string(),
-                forward_step: maze.forward_step,
-                turn_step: maze.turn_step,
-                max_steps: maze.max_steps,
-                observe,
-                images: args.images,
-                episodes: args.episodes,
-                encoder: args.encoder.clone(),
-            };
-            (args.out.clone().context("--out")?, config, false)
-        }
+        None => (args.out.clone().context("--out")?, config_from(&args)?, false),
     };
     let pool = args.who.pool()?;
     let bar = progress::bar(config.episodes as u64, "record", args.json);

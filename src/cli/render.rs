@@ -84,10 +84,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             None => break,
         }
     }
-    if let Some(text) = &args.pose {
-        poses.push(parse_pose(text).with_context(|| format!("--pose '{text}'"))?);
-    }
     let scene = env.scene().context("no episode")?.clone();
+    if let Some(text) = &args.pose {
+        let pose = parse_pose(text).with_context(|| format!("--pose '{text}'"))?;
+        let [ex, ez] = scene.extent();
+        if !((0.0..=ex).contains(&pose.x) && (0.0..=ez).contains(&pose.z)) {
+            anyhow::bail!(
+                "--pose '{text}': ({}, {}) is outside the maze (accepted: x in 0 to {ex}, z in 0 to {ez})",
+                pose.x,
+                pose.z
+            );
+        }
+        poses.push(pose);
+    }
     let settings = RenderSettings { supersample: args.supersample, ..RenderSettings::sized(width, height) };
     let textures = match &args.textures {
         Some(dir) => std::sync::Arc::new(MazeTextures::load_miniworld(dir).context("--textures")?),

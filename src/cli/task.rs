@@ -52,6 +52,9 @@ impl TaskArgs {
     }
 }
 
+/// The most worker threads a command accepts.
+pub const MAX_THREADS: usize = 512;
+
 /// Who acts, from which seed, on how many threads.
 #[derive(Debug, clap::Args)]
 pub struct AgentArgs {
@@ -74,6 +77,12 @@ impl AgentArgs {
 
     /// A thread pool of the requested size.
     pub fn pool(&self) -> anyhow::Result<rayon::ThreadPool> {
+        if self.threads > MAX_THREADS {
+            anyhow::bail!(
+                "--threads: {} is out of range (accepted: 0 for all cores, or 1 to {MAX_THREADS})",
+                self.threads
+            );
+        }
         rayon::ThreadPoolBuilder::new().num_threads(self.threads).build().context("thread pool")
     }
 }
