@@ -12,6 +12,7 @@ use vsn::sim::AgentPose;
 use vsn::world::{Scene, TestSet, TestSetName};
 
 fn fixture(name: &str) -> PathBuf {
+    common::onnx_runtime();
     Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(name)
 }
 

@@ -4,6 +4,8 @@
 //! `vsn replay` exit 1 or 2 without panicking, naming the damaged file. Needs the ONNX Runtime
 //! library for the built-in encoder (`bash scripts/test.sh` installs it).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -146,6 +148,7 @@ fn mutate(dir: &Path, n: usize, rng: &mut impl Draws) -> (String, Vec<String>) {
 
 #[test]
 fn no_corruption_passes_verify_or_replay() {
+    common::onnx_runtime();
     let base = tmp("base");
     let o = vsn(&[
         "record",

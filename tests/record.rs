@@ -230,6 +230,7 @@ fn a_truncated_or_garbage_mcap_file_is_handled() {
 /// nothing.
 #[test]
 fn new_user_pitfalls_are_refused_with_one_line_errors() {
+    common::onnx_runtime();
     let run = tmp("pitfalls");
     record(&run, &["--episodes", "1", "--no-observe"]);
     let r = run.to_str().unwrap();
@@ -271,6 +272,7 @@ fn new_user_pitfalls_are_refused_with_one_line_errors() {
 /// any directory.
 #[test]
 fn relative_model_paths_replay_from_anywhere() {
+    common::onnx_runtime();
     let run = tmp("relative");
     let o = Command::new(env!("CARGO_BIN_EXE_vsn"))
         .current_dir(env!("CARGO_MANIFEST_DIR"))

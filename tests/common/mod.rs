@@ -4,6 +4,7 @@ use std::process::Output;
 
 /// Asserts that a `vsn` run failed as bad input should: exit code 2, one stderr line that
 /// contains every `needle`, and no panic.
+#[allow(dead_code)] // not every test binary checks errors
 pub fn assert_one_line_error(o: &Output, needles: &[&str]) {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
@@ -12,4 +13,25 @@ pub fn assert_one_line_error(o: &Output, needles: &[&str]) {
     for n in needles {
         assert!(err.contains(n), "'{n}' not in {err}");
     }
+}
+
+/// Makes sure ONNX Runtime's library is where `vsn` looks for it, installing it with
+/// `scripts/install-ort.sh` (PyPI's `onnxruntime` wheel) when it is not, so plain `cargo test`
+/// works; a failed install says how to do it by hand.
+#[allow(dead_code)] // not every test binary needs the runtime
+pub fn onnx_runtime() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        if std::env::var_os("ORT_DYLIB_PATH").is_some() || vsn::agent::runtime_library().is_file() {
+            return;
+        }
+        let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/install-ort.sh");
+        let o = std::process::Command::new("bash").arg(script).output();
+        let ok = o.as_ref().is_ok_and(|o| o.status.success()) && vsn::agent::runtime_library().is_file();
+        assert!(
+            ok,
+            "these tests need ONNX Runtime's library and installing it failed: run `bash scripts/install-ort.sh` (or set ORT_DYLIB_PATH to a libonnxruntime 1.31+), then test again ({:?})",
+            o.map(|o| String::from_utf8_lossy(&o.stderr).to_string())
+        );
+    });
 }
