@@ -13,6 +13,7 @@ fn eval_with_threads(testset: &str, seed: u64, threads: usize, reward: RewardKin
         config: MazeConfig { reward, ..MazeConfig::paper(testset.size) },
         agent: AgentKind::Random,
         seed,
+        shard: None,
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| evaluate(&spec, &|| {})).unwrap()
@@ -84,4 +85,24 @@ fn vsn_test_sets_are_reproducible_and_differ_from_paper() {
     let vsn = TestSet::generate(TestSetName::parse("vsn-s3").unwrap());
     assert_eq!(vsn.fingerprint(), TestSet::generate(TestSetName::parse("vsn-s3").unwrap()).fingerprint());
     assert_ne!(vsn.fingerprint(), TestSet::generate(TestSetName::parse("paper-s3").unwrap()).fingerprint());
+}
+
+/// Four shards of an evaluation (`--shard K/N`) hold exactly the whole evaluation's episodes.
+#[test]
+fn evaluation_shards_concatenate_to_the_whole() {
+    let testset = TestSetName::parse("paper-s3").unwrap();
+    let spec = |shard| EvalSpec { testset, config: MazeConfig::paper(3), agent: AgentKind::Random, seed: 9, shard };
+    let whole = evaluate(&spec(None), &|| {}).unwrap();
+    let parts: Vec<String> = (0..4)
+        .flat_map(|index| {
+            let shard = vsn::record::Shard { index, count: 4 };
+            evaluate(&spec(Some(shard)), &|| {})
+                .unwrap()
+                .episodes
+                .into_iter()
+                .map(|e| format!("{} {}", e.maze, e.episode_hash))
+        })
+        .collect();
+    let all: Vec<String> = whole.episodes.iter().map(|e| format!("{} {}", e.maze, e.episode_hash)).collect();
+    assert_eq!(parts, all);
 }

@@ -265,6 +265,7 @@ fn recording_overhead(testset: TestSetName, episodes: usize) -> anyhow::Result<[
         images,
         episodes,
         encoder: None,
+        shard: None,
     };
     let scratch = std::env::temp_dir().join(format!("vsn-bench-{}", std::process::id()));
     let mut out = [0.0; 7];

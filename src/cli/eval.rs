@@ -3,6 +3,7 @@
 use std::fmt::Write;
 use std::process::ExitCode;
 
+use anyhow::Context;
 use serde_json::json;
 use vsn::eval::{EvalSpec, evaluate};
 
@@ -22,13 +23,19 @@ pub struct Args {
     /// With --json, also list every episode.
     #[arg(long, requires = "json")]
     per_episode: bool,
+    /// Evaluate only shard K of N of the test mazes (a contiguous block), e.g. `0/4`; the
+    /// metrics are then the shard's (for the whole table, record shards and `vsn merge` them).
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (testset, config) = args.task.resolve()?;
-    let spec = EvalSpec { testset, config, agent: args.who.kind()?, seed: args.who.seed };
+    let shard = args.shard.as_deref().map(vsn::record::Shard::parse).transpose().context("--shard")?;
+    let spec = EvalSpec { testset, config, agent: args.who.kind()?, seed: args.who.seed, shard };
     let pool = args.who.pool()?;
-    let bar = progress::bar(vsn::world::TESTSET_MAZES as u64, "eval", args.json);
+    let mazes = shard.map_or(vsn::world::TESTSET_MAZES, |s| s.range(vsn::world::TESTSET_MAZES).len());
+    let bar = progress::bar(mazes as u64, "eval", args.json);
     let report = pool.install(|| evaluate(&spec, &|| bar.inc(1)))?;
     bar.finish_and_clear();
     let s = &report.summary;

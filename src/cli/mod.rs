@@ -5,6 +5,7 @@ mod bench;
 mod encode;
 mod eval;
 mod golden;
+mod merge;
 mod progress;
 mod record;
 mod render;
@@ -36,6 +37,8 @@ enum Command {
     Rollout(rollout::Args),
     /// Record a run: manifest, MCAP log and Parquet tables, replayable.
     Record(record::Args),
+    /// Combine shard runs into the run one machine would have recorded.
+    Merge(merge::Args),
     /// Check a recorded run's files without re-executing it.
     Verify(verify::Args),
     /// Re-execute a recorded run and verify every step, or diff it against another.
@@ -85,6 +88,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Eval(args) => eval::run(args),
         Command::Rollout(args) => rollout::run(args),
         Command::Record(args) => record::run(args),
+        Command::Merge(args) => merge::run(args),
         Command::Verify(args) => verify::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Golden(args) => golden::run(args),

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use serde_json::json;
-use vsn::record::{Manifest, RunConfig, record};
+use vsn::record::{Manifest, RunConfig, Shard, record};
 use vsn::world::TESTSET_MAZES;
 
 use super::progress;
@@ -42,6 +42,7 @@ fn config_from(args: &Args) -> anyhow::Result<RunConfig> {
         images: args.images,
         episodes: args.episodes,
         encoder,
+        shard: args.shard.as_deref().map(Shard::parse).transpose().context("--shard")?,
     })
 }
 
@@ -91,6 +92,10 @@ pub struct Args {
     /// Render no observations (faster; replay then checks states only).
     #[arg(long, conflicts_with_all = ["images", "observe", "encoder"])]
     no_observe: bool,
+    /// Record only shard K of N (a contiguous block of the episodes), e.g. `0/4`, to merge
+    /// with the others by `vsn merge`.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
     /// Run directory to write.
     #[arg(long, required_unless_present = "resume")]
     out: Option<PathBuf>,

@@ -70,7 +70,7 @@ fn run_verify(args: &Args) -> anyhow::Result<ExitCode> {
     bar.finish_and_clear();
     let hash_ok = report.recorded_content_hash.as_ref().is_none_or(|h| *h == report.replayed_content_hash);
     let ok = report.divergence.is_none() && hash_ok;
-    let incomplete = manifest.completed_episodes < manifest.config.episodes;
+    let incomplete = manifest.completed_episodes < manifest.config.episode_range().len();
     if args.json {
         super::emit(&format!("{}\n", serde_json::json!({"ok": ok, "complete": !incomplete, "report": report})))?;
     } else {
@@ -92,7 +92,7 @@ fn run_verify(args: &Args) -> anyhow::Result<ExitCode> {
                 out,
                 "incomplete: {} of {} episodes (finish it with vsn record --resume {})",
                 manifest.completed_episodes,
-                manifest.config.episodes,
+                manifest.config.episode_range().len(),
                 args.run.display()
             )?;
         }

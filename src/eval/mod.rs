@@ -21,6 +21,9 @@ pub struct EvalSpec {
     pub agent: AgentKind,
     /// The run's root seed (the agent's streams derive from it).
     pub seed: u64,
+    /// The part of the test set to evaluate, when this is one shard of an evaluation
+    /// (`None`: every maze). Per-episode results equal the whole evaluation's.
+    pub shard: Option<crate::record::Shard>,
 }
 
 /// One evaluated episode.
@@ -57,7 +60,9 @@ pub fn evaluate(spec: &EvalSpec, on_episode: &(dyn Fn() + Sync)) -> Result<EvalR
     spec.config.validate()?;
     let testset = TestSet::generate(spec.testset);
     let seeds = SeedTree::new(spec.seed).child("agent");
-    let results: Vec<(EpisodeResult, String)> = (0..testset.mazes.len())
+    let mazes = spec.shard.map_or(0..testset.mazes.len(), |s| s.range(testset.mazes.len()));
+    let first = mazes.start;
+    let results: Vec<(EpisodeResult, String)> = mazes
         .into_par_iter()
         .map(|i| {
             let env = MazeEnv::new(spec.config.clone(), spec.testset.stream(i))?;
@@ -70,7 +75,7 @@ pub fn evaluate(spec: &EvalSpec, on_episode: &(dyn Fn() + Sync)) -> Result<EvalR
     let episodes = results
         .into_iter()
         .enumerate()
-        .map(|(maze, (result, episode_hash))| EpisodeRecord { maze, result, episode_hash })
+        .map(|(k, (result, episode_hash))| EpisodeRecord { maze: first + k, result, episode_hash })
         .collect();
     Ok(EvalReport {
         testset: spec.testset.name(),

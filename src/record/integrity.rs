@@ -101,14 +101,21 @@ impl IntegrityReport {
     }
 }
 
-/// The files a run with `completed` committed episodes must list.
-fn expected_files(completed: usize) -> BTreeSet<String> {
+/// The files a run must list whose committed episodes are `committed`.
+fn expected_files(committed: std::ops::Range<usize>) -> BTreeSet<String> {
+    let any = !committed.is_empty();
     let mut names: BTreeSet<String> =
-        (0..completed).flat_map(|k| ["steps", "episodes"].map(|t| episode_name(t, k))).collect();
-    if completed > 0 {
+        committed.flat_map(|k| ["steps", "episodes"].map(|t| episode_name(t, k))).collect();
+    if any {
         names.insert("run.mcap".to_string());
     }
     names
+}
+
+/// The episodes a manifest has committed.
+fn committed(manifest: &Manifest) -> std::ops::Range<usize> {
+    let start = manifest.config.episode_range().start;
+    start..start + manifest.completed_episodes
 }
 
 /// Checks that the manifest lists exactly the files its committed episodes need, and that each
@@ -123,7 +130,7 @@ pub fn check_committed(dir: &Path, manifest: &Manifest, with_log: bool) -> Vec<P
             "changed after vsn wrote it (its manifest_sha256 does not match its content)",
         )),
     }
-    let expected = expected_files(manifest.completed_episodes);
+    let expected = expected_files(committed(manifest));
     for name in &expected {
         if !manifest.files.contains_key(name) {
             problems.push(Problem::file(name, "committed but not listed in the manifest's files"));
@@ -170,8 +177,11 @@ pub fn check_committed(dir: &Path, manifest: &Manifest, with_log: bool) -> Vec<P
 pub fn verify_run(dir: &Path) -> Result<IntegrityReport, RecordError> {
     let manifest = Manifest::load(&dir.join("manifest.json"))?;
     let config = &manifest.config;
-    let mut report =
-        IntegrityReport { episodes: config.episodes, completed: manifest.completed_episodes, ..Default::default() };
+    let mut report = IntegrityReport {
+        episodes: config.episode_range().len(),
+        completed: manifest.completed_episodes,
+        ..Default::default()
+    };
     report.extra = extra_files(dir, &manifest);
     report.problems = check_committed(dir, &manifest, true);
     report.files = manifest.files.len();
@@ -199,7 +209,7 @@ pub fn verify_run(dir: &Path) -> Result<IntegrityReport, RecordError> {
     if manifest.testset_fingerprint != TestSet::generate(testset).fingerprint() {
         report.problems.push(Problem::file(m, format!("testset_fingerprint is not {}'s", config.testset)));
     }
-    if manifest.completed_episodes > config.episodes {
+    if manifest.completed_episodes > config.episode_range().len() {
         report.problems.push(Problem::file(m, "more episodes completed than configured"));
     }
     if config.encoder.is_some() != manifest.encoder_sha256.is_some() {
@@ -207,7 +217,7 @@ pub fn verify_run(dir: &Path) -> Result<IntegrityReport, RecordError> {
     }
     let (hashes, steps) = check_tables(dir, &manifest, &mut report);
     check_log(dir, &manifest, &steps, &mut report);
-    let complete = manifest.completed_episodes == config.episodes;
+    let complete = manifest.completed_episodes == config.episode_range().len();
     match (&manifest.content_hash, complete) {
         (Some(h), true) if *h != content_hash(&hashes) => report.problems.push(Problem::file(
             m,
@@ -255,7 +265,7 @@ fn check_tables(dir: &Path, manifest: &Manifest, report: &mut IntegrityReport) -
     let (mut hashes, mut all) = (Vec::new(), Vec::new());
     let mut dim: Option<usize> = None;
     let mut next_index = 0i64;
-    for k in 0..manifest.completed_episodes {
+    for k in committed(manifest) {
         let (sname, ename) = (episode_name("steps", k), episode_name("episodes", k));
         let steps = match read_steps(&episode_file(dir, "steps", k)) {
             Ok(s) => s,
@@ -349,11 +359,12 @@ fn check_tables(dir: &Path, manifest: &Manifest, report: &mut IntegrityReport) -
 
 /// Decodes the whole MCAP log and compares it with the tables' rows.
 fn check_log(dir: &Path, manifest: &Manifest, rows: &[StepRow], report: &mut IntegrityReport) {
-    if manifest.completed_episodes == 0 {
+    let committed = committed(manifest);
+    if committed.is_empty() {
         return;
     }
     let name = "run.mcap";
-    let complete = manifest.completed_episodes == manifest.config.episodes;
+    let complete = manifest.completed_episodes == manifest.config.episode_range().len();
     let limit = manifest.files.get(name).map(|f| f.size);
     let log = match read_mcap(&dir.join(name), limit, complete) {
         Ok(log) => log,
@@ -362,8 +373,8 @@ fn check_log(dir: &Path, manifest: &Manifest, rows: &[StepRow], report: &mut Int
             return;
         }
     };
-    let committed = manifest.completed_episodes as i64;
-    let logged: Vec<_> = log.steps.iter().filter(|s| s.episode_index < committed).collect();
+    let (first, end) = (committed.start as i64, committed.end as i64);
+    let logged: Vec<_> = log.steps.iter().filter(|s| (first..end).contains(&s.episode_index)).collect();
     if logged.len() != rows.len() {
         report.problems.push(Problem::file(
             name,
@@ -397,11 +408,11 @@ fn check_log(dir: &Path, manifest: &Manifest, rows: &[StepRow], report: &mut Int
             return;
         }
     }
-    let ended: Vec<i64> = log.ended.iter().copied().filter(|&e| e < committed).collect();
-    if ended != (0..committed).collect::<Vec<_>>() {
+    let ended: Vec<i64> = log.ended.iter().copied().filter(|e| (first..end).contains(e)).collect();
+    if ended != (first..end).collect::<Vec<_>>() {
         report
             .problems
-            .push(Problem::file(name, format!("end markers for episodes {ended:?}, 0..{committed} expected")));
+            .push(Problem::file(name, format!("end markers for episodes {ended:?}, {first}..{end} expected")));
     }
     let stored: Vec<(u64, &Vec<u8>)> =
         rows.iter().filter_map(|r| r.image_png.as_ref().map(|p| (r.index.max(0) as u64, p))).collect();

@@ -72,6 +72,45 @@ pub struct RunConfig {
     /// Encoder whose embeddings are stored: a model file, or `builtin:tiny`.
     #[serde(default)]
     pub encoder: Option<String>,
+    /// The part of the episodes this run records, when it is one shard of a larger run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<Shard>,
+}
+
+/// Shard `index` of `count`: a contiguous block of a run's episodes, so that shard runs made on
+/// several machines merge (`vsn merge`) into the run one machine makes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// Which shard, from 0.
+    pub index: usize,
+    /// How many shards.
+    pub count: usize,
+}
+
+impl Shard {
+    /// Parses `K/N` (0 ≤ K < N).
+    pub fn parse(text: &str) -> Result<Shard, RecordError> {
+        let bad = || RecordError::Config(format!("bad shard '{text}' (accepted: K/N with 0 <= K < N, e.g. 0/4)"));
+        let (k, n) = text.split_once('/').ok_or_else(bad)?;
+        let (index, count): (usize, usize) =
+            (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// This shard's episodes out of `episodes`: `index·E/N .. (index+1)·E/N`.
+    pub fn range(self, episodes: usize) -> std::ops::Range<usize> {
+        self.index * episodes / self.count..(self.index + 1) * episodes / self.count
+    }
+}
+
+impl RunConfig {
+    /// The episodes this run records: all of them, or its shard's.
+    pub fn episode_range(&self) -> std::ops::Range<usize> {
+        self.shard.map_or(0..self.episodes, |s| s.range(self.episodes))
+    }
 }
 
 /// A derived seed a run used: its `SeedTree` path and the SHA-256 it derives.
@@ -102,7 +141,7 @@ pub struct Manifest {
     pub derived_seeds: Vec<DerivedSeed>,
     /// SHA-256 of the encoder file, when an encoder is used.
     pub encoder_sha256: Option<String>,
-    /// Episodes completed so far.
+    /// Episodes completed so far (the first of [`RunConfig::episode_range`]).
     pub completed_episodes: usize,
     /// The run's content hash (chained episode hashes), once complete.
     pub content_hash: Option<String>,

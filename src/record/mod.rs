@@ -1,15 +1,18 @@
 //! Recording runs: a manifest, an MCAP log and Parquet tables per run directory, written
-//! episode by episode so an interrupted run keeps every completed episode, and resumable.
+//! episode by episode so an interrupted run keeps every completed episode, resumable, checked
+//! byte for byte (`verify_run`), and mergeable from shards (`merge`).
 
 mod integrity;
 mod manifest;
 mod mcap_log;
+mod merge;
 mod run;
 mod tables;
 
 pub use integrity::{IntegrityReport, Problem, check_committed, verify_run};
-pub use manifest::{DerivedSeed, FileSum, MANIFEST_SCHEMA, Manifest, RunConfig};
+pub use manifest::{DerivedSeed, FileSum, MANIFEST_SCHEMA, Manifest, RunConfig, Shard};
 pub use mcap_log::{McapContents, McapStep, read_mcap, read_mcap_steps};
+pub use merge::merge;
 pub use run::{EpisodeData, StepData, content_hash, encoder_sha256, record, simulate_episode, step_rows};
 pub use tables::{
     EMBEDDINGS_SCHEMA, EPISODES_SCHEMA, EmbeddingRow, EpisodeRow, STEPS_SCHEMA, StepRow, episode_file, read_episodes,

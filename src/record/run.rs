@@ -201,9 +201,9 @@ pub fn content_hash(episode_hashes: &[String]) -> String {
     hex(&h.finish())
 }
 
-/// The completed episodes of a run directory: those whose step and episode files both read.
-fn completed_rows(dir: &Path, total: usize) -> Vec<(Vec<StepRow>, EpisodeRow)> {
-    (0..total)
+/// The committed episodes `episodes` of a run directory whose step and episode files both read.
+fn completed_rows(dir: &Path, episodes: std::ops::Range<usize>) -> Vec<(Vec<StepRow>, EpisodeRow)> {
+    episodes
         .map_while(|k| {
             let steps = read_steps(&episode_file(dir, "steps", k)).ok()?;
             let row = read_episodes(&episode_file(dir, "episodes", k)).ok()?.into_iter().next()?;
@@ -239,7 +239,8 @@ pub fn record(
                 dir.display()
             )));
         }
-        let done = completed_rows(dir, manifest.completed_episodes);
+        let start = manifest.config.episode_range().start;
+        let done = completed_rows(dir, start..start + manifest.completed_episodes);
         return write_run(dir, manifest, done, true, on_episode);
     }
     if manifest_path.exists() {
@@ -316,7 +317,7 @@ pub(crate) fn episode_name(table: &str, k: usize) -> String {
 
 /// Writes the MCAP log (from the stored rows of `done`, then new episodes) and the episodes
 /// not yet recorded, committing each: its files' sums go into the manifest, which is saved.
-fn write_run(
+pub(crate) fn write_run(
     dir: &Path,
     mut manifest: Manifest,
     done: Vec<(Vec<StepRow>, EpisodeRow)>,
@@ -340,10 +341,11 @@ fn write_run(
         next_index += steps.len() as i64;
         on_episode();
     }
+    let range = config.episode_range();
     let batch = 2 * rayon::current_num_threads().max(1);
-    let mut k = done.len();
-    while k < config.episodes {
-        let upto = (k + batch).min(config.episodes);
+    let mut k = range.start + done.len();
+    while k < range.end {
+        let upto = (k + batch).min(range.end);
         let episodes =
             (k..upto).into_par_iter().map(|i| simulate_episode(&config, i)).collect::<Result<Vec<_>, _>>()?;
         for ep in &episodes {
@@ -358,7 +360,7 @@ fn write_run(
             if !resume {
                 manifest.files.insert("run.mcap".to_string(), sum(&writing)?);
             }
-            manifest.completed_episodes = ep.index + 1;
+            manifest.completed_episodes = ep.index + 1 - range.start;
             manifest.save(&manifest_path)?;
             on_episode();
         }
@@ -369,19 +371,19 @@ fn write_run(
         std::fs::rename(&writing, &mcap_path).map_err(|e| RecordError::io(&mcap_path, e))?;
     }
     manifest.files.insert("run.mcap".to_string(), sum(&mcap_path)?);
-    manifest.completed_episodes = config.episodes;
+    manifest.completed_episodes = range.len();
     manifest.content_hash = Some(content_hash(&hashes));
     manifest.save(&manifest_path)?;
     Ok(manifest)
 }
 
 /// The size and SHA-256 of a whole file just written.
-fn sum(path: &Path) -> Result<FileSum, RecordError> {
+pub(crate) fn sum(path: &Path) -> Result<FileSum, RecordError> {
     FileSum::of(path, None)?.ok_or_else(|| RecordError::io(path, "the file shrank while being read"))
 }
 
 /// The current UTC time as `YYYY-MM-DDTHH:MM:SSZ` (only for the manifest's `created_at`).
-fn utc_now() -> String {
+pub(crate) fn utc_now() -> String {
     let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
     let (days, rem) = (secs / 86_400, secs % 86_400);
     // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).

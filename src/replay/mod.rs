@@ -165,7 +165,8 @@ pub fn verify(
     let mut steps_checked = 0;
     let mut hashes = Vec::new();
     let mut divergence = None;
-    for k in 0..manifest.completed_episodes {
+    let start = manifest.config.episode_range().start;
+    for k in start..start + manifest.completed_episodes {
         let (recorded, _) = load_episode(dir, k)?;
         let replayed = simulate_episode(&manifest.config, k)?;
         let first = recorded.first().map_or(0, |s| s.index);
@@ -228,7 +229,8 @@ pub const GOLDEN_SCHEMA: &str = "vsn.golden/1";
 /// The golden summary of a run directory.
 pub fn golden_of(dir: &Path) -> Result<Golden, RecordError> {
     let manifest = Manifest::load(&dir.join("manifest.json"))?;
-    let episodes = (0..manifest.completed_episodes)
+    let start = manifest.config.episode_range().start;
+    let episodes = (start..start + manifest.completed_episodes)
         .map(|k| {
             load_episode(dir, k).map(|(_, r)| GoldenEpisode {
                 episode_index: r.episode_index,

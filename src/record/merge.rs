@@ -1,0 +1,128 @@
+//! Merging shard runs (`vsn record --shard K/N`) into the run one machine would have recorded:
+//! the same tables (global step indices renumbered), the same content hash and goldens, an
+//! MCAP log rebuilt from the rows, and a manifest with every file's checksum.
+
+use std::path::Path;
+
+use super::RecordError;
+use super::integrity::verify_run;
+use super::manifest::{Manifest, RunConfig};
+use super::run::{episode_name, sum, utc_now, write_run};
+use super::tables::{episode_file, read_episodes, read_steps, write_episode};
+
+/// Merges complete, intact shard runs covering shards 0..N exactly once into a new run in
+/// `out`; refuses shards of different configurations, duplicates and gaps. `on_episode` is
+/// called as each episode is written. Returns the merged manifest.
+pub fn merge(shards: &[&Path], out: &Path, on_episode: &(dyn Fn() + Sync)) -> Result<Manifest, RecordError> {
+    let refuse = |m: String| Err(RecordError::Config(m));
+    if shards.is_empty() {
+        return refuse("no shard runs to merge".to_string());
+    }
+    if out.join("manifest.json").exists() {
+        return refuse(format!("{} already holds a run; choose another --out", out.display()));
+    }
+    let mut parts: Vec<(usize, &Path, Manifest)> = Vec::new();
+    for &dir in shards {
+        let report = verify_run(dir)?;
+        if let Some(problem) = report.problems.first() {
+            return refuse(format!("{} is damaged: {problem}", dir.display()));
+        }
+        let manifest = Manifest::load(&dir.join("manifest.json"))?;
+        let Some(shard) = manifest.config.shard else {
+            return refuse(format!("{} is not a shard run (record shards with --shard K/N)", dir.display()));
+        };
+        if !report.complete() {
+            return refuse(format!(
+                "{} is incomplete ({} of {} episodes); finish it with vsn record --resume",
+                dir.display(),
+                report.completed,
+                report.episodes
+            ));
+        }
+        parts.push((shard.index, dir, manifest));
+    }
+    parts.sort_by_key(|(i, _, _)| *i);
+    let first = &parts[0].2;
+    let base = unsharded(&first.config);
+    let count = first.config.shard.map_or(0, |s| s.count);
+    for (_, dir, m) in &parts {
+        if unsharded(&m.config) != base || m.config.shard.map(|s| s.count) != Some(count) {
+            return refuse(format!(
+                "{} was recorded with another configuration than {} (shards of one run differ only in --shard)",
+                dir.display(),
+                parts[0].1.display()
+            ));
+        }
+        if m.derived_seeds != first.derived_seeds
+            || m.testset_fingerprint != first.testset_fingerprint
+            || m.encoder_sha256 != first.encoder_sha256
+        {
+            return refuse(format!(
+                "{} disagrees with {} on seeds, test set or encoder",
+                dir.display(),
+                parts[0].1.display()
+            ));
+        }
+    }
+    let indices: Vec<usize> = parts.iter().map(|(i, _, _)| *i).collect();
+    if let Some(w) = indices.windows(2).find(|w| w[0] == w[1]) {
+        return refuse(format!("shard {}/{count} is given twice", w[0]));
+    }
+    if let Some(missing) = (0..count).find(|i| !indices.contains(i)) {
+        return refuse(format!("shard {missing}/{count} is missing (accepted: every shard 0..{count} once)"));
+    }
+    let existed = out.exists();
+    let result = write_merged(&parts, base, first, out, on_episode);
+    if result.is_err() && !existed {
+        let _ = std::fs::remove_dir_all(out);
+    }
+    result
+}
+
+fn unsharded(config: &RunConfig) -> RunConfig {
+    RunConfig { shard: None, ..config.clone() }
+}
+
+fn write_merged(
+    parts: &[(usize, &Path, Manifest)],
+    config: RunConfig,
+    first: &Manifest,
+    out: &Path,
+    on_episode: &(dyn Fn() + Sync),
+) -> Result<Manifest, RecordError> {
+    for table in ["steps", "episodes"] {
+        std::fs::create_dir_all(out.join(table)).map_err(|e| RecordError::io(&out.join(table), e))?;
+    }
+    let mut manifest = Manifest {
+        config,
+        completed_episodes: 0,
+        content_hash: None,
+        created_at: utc_now(),
+        files: Default::default(),
+        manifest_sha256: None,
+        vsn_version: env!("CARGO_PKG_VERSION").to_string(),
+        git_revision: env!("VSN_GIT_REV").to_string(),
+        ..first.clone()
+    };
+    let mut done = Vec::new();
+    let mut next_index = 0i64;
+    for (_, dir, m) in parts {
+        for k in m.config.episode_range() {
+            let mut steps = read_steps(&episode_file(dir, "steps", k))?;
+            let row = read_episodes(&episode_file(dir, "episodes", k))?
+                .into_iter()
+                .next()
+                .ok_or_else(|| RecordError::corrupt(&episode_file(dir, "episodes", k), "no episode row"))?;
+            for (n, s) in steps.iter_mut().enumerate() {
+                s.index = next_index + n as i64;
+            }
+            next_index += steps.len() as i64;
+            write_episode(out, k, &steps, &row)?;
+            for table in ["steps", "episodes"] {
+                manifest.files.insert(episode_name(table, k), sum(&episode_file(out, table, k))?);
+            }
+            done.push((steps, row));
+        }
+    }
+    write_run(out, manifest, done, false, on_episode)
+}
