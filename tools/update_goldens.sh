@@ -14,4 +14,7 @@ trap 'rm -rf "$tmp"' EXIT
 "$vsn" golden "$tmp/s5" --force --out goldens/random-paper-s5.json
 "$vsn" record --testset paper-s3 --agent random --seed 0 --episodes 3 --observe 80x60 --images --out "$tmp/img" >/dev/null
 "$vsn" golden "$tmp/img" --force --out goldens/random-paper-s3-images.json
+rm -rf fixtures/runs/random-s3-seed2
+"$vsn" record --testset paper-s3 --agent random --seed 2 --episodes 6 --no-observe --out fixtures/runs/random-s3-seed2 >/dev/null
+echo "wrote fixtures/runs/random-s3-seed2 (docs/analysis.md's run)"
 echo "wrote goldens/random-paper-s3.json, goldens/random-paper-s5.json, goldens/random-paper-s3-images.json"
