@@ -1,6 +1,8 @@
 //! `run.mcap`: the run as typed MCAP channels (`/vsn/step`, `/vsn/pose`, `/vsn/camera`,
-//! `/vsn/episode`), JSON-encoded with JSON schemas from `schemas/`, zstd chunks closed at every
-//! episode end so a killed run's file holds every completed episode in whole chunks.
+//! `/vsn/episode`, and for Foxglove's 3D panel `/tf`, the z-up world to the maze's y-up frame,
+//! and `/vsn/scene`, the maze and the trajectory), JSON-encoded with JSON schemas from
+//! `schemas/`, zstd chunks closed at every episode end so a killed run's file holds every
+//! completed episode in whole chunks.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -15,6 +17,7 @@ use serde_json::json;
 use super::RecordError;
 use super::tables::{EpisodeRow, StepRow};
 use crate::hash::hex;
+use crate::world::{BOX_SIZE, Scene, TestSetName, WALL_HEIGHT};
 
 /// Simulation time between steps, nanoseconds (log_time = global index × tick).
 const TICK_NS: u64 = 100_000_000;
@@ -57,6 +60,8 @@ pub(crate) struct McapLog {
     pose: u16,
     camera: u16,
     episode: u16,
+    transform: u16,
+    scene: u16,
     sequence: u32,
 }
 
@@ -96,12 +101,24 @@ impl McapLog {
             include_str!("../../schemas/vsn.EpisodeEvent.json"),
             "/vsn/episode",
         )?;
+        let transform = channel(
+            &mut writer,
+            "foxglove.FrameTransform",
+            include_str!("../../schemas/foxglove.FrameTransform.json"),
+            "/tf",
+        )?;
+        let scene = channel(
+            &mut writer,
+            "foxglove.SceneUpdate",
+            include_str!("../../schemas/foxglove.SceneUpdate.json"),
+            "/vsn/scene",
+        )?;
         let metadata = Metadata {
             name: "vsn.manifest".to_string(),
             metadata: BTreeMap::from([("manifest".to_string(), manifest_json.to_string())]),
         };
         writer.write_metadata(&metadata).map_err(io)?;
-        Ok(McapLog { writer, step, pose, camera, episode, sequence: 0 })
+        Ok(McapLog { writer, step, pose, camera, episode, transform, scene, sequence: 0 })
     }
 
     fn put(&mut self, channel: u16, index: i64, data: &[u8], path: &Path) -> Result<(), RecordError> {
@@ -121,6 +138,20 @@ impl McapLog {
         let first = steps.first().map_or(0, |s| s.index);
         let start = json!({"episode_index": row.episode_index, "event": "start", "maze_index": row.maze_index});
         self.put(self.episode, first, start.to_string().as_bytes(), path)?;
+        // The z-up world Foxglove's 3D panel expects, and the maze in it (repeated per episode,
+        // so a seek anywhere finds them).
+        let t0 = time(first);
+        let half = std::f64::consts::FRAC_PI_4;
+        let tf = json!({
+            "timestamp": t0, "parent_frame_id": "world", "child_frame_id": "maze",
+            "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
+            "rotation": {"x": core_math::sin(half), "y": 0.0, "z": 0.0, "w": core_math::cos(half)},
+        });
+        self.put(self.transform, first, tf.to_string().as_bytes(), path)?;
+        if let Some(scene) = scene_of(row) {
+            let update = scene_update(t0, "maze", row, maze_cubes(&scene), Vec::new());
+            self.put(self.scene, first, update.to_string().as_bytes(), path)?;
+        }
         for s in steps {
             let t = s.index.max(0) as u64 * TICK_NS;
             let stamp = json!({"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000});
@@ -143,7 +174,7 @@ impl McapLog {
             self.put(self.step, s.index, &data, path)?;
             let half = s.pose[2] / 2.0;
             let pose = json!({
-                "timestamp": stamp, "frame_id": "world",
+                "timestamp": stamp, "frame_id": "maze",
                 "pose": {"position": {"x": s.pose[0], "y": 0.0, "z": s.pose[1]},
                          "orientation": {"x": 0.0, "y": core_math::sin(half), "z": 0.0, "w": core_math::cos(half)}}
             });
@@ -157,6 +188,13 @@ impl McapLog {
             }
         }
         let last = steps.last().map_or(first, |s| s.index);
+        let path_points: Vec<_> = steps.iter().map(|s| json!({"x": s.pose[0], "y": 0.05, "z": s.pose[1]})).collect();
+        let line = json!({
+            "type": 0, "pose": IDENTITY_POSE.clone(), "thickness": 0.05, "scale_invariant": false,
+            "points": path_points, "color": {"r": 0.1, "g": 0.4, "b": 1.0, "a": 1.0}, "colors": [], "indices": [],
+        });
+        let update = scene_update(time(last), "trajectory", row, Vec::new(), vec![line]);
+        self.put(self.scene, last, update.to_string().as_bytes(), path)?;
         let end = json!({
             "episode_index": row.episode_index, "event": "end", "maze_index": row.maze_index,
             "length": row.length, "return": row.episode_return, "success": row.success,
@@ -183,6 +221,73 @@ impl McapLog {
         self.writer.finish().map_err(|e| RecordError::io(path, e))?;
         Ok(())
     }
+}
+
+/// A Foxglove time at global step `index`.
+fn time(index: i64) -> serde_json::Value {
+    let t = index.max(0) as u64 * TICK_NS;
+    json!({"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000})
+}
+
+static IDENTITY_POSE: std::sync::LazyLock<serde_json::Value> = std::sync::LazyLock::new(
+    || json!({"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}),
+);
+
+/// The scene of an episode's maze, from its test set and maze index.
+fn scene_of(row: &EpisodeRow) -> Option<Scene> {
+    let testset = TestSetName::parse(&row.testset).ok()?;
+    let spec = testset.stream(usize::try_from(row.maze_index).ok()?).next_maze();
+    Some(Scene::new(&spec.layout, spec.box_yaw))
+}
+
+/// The maze as Foxglove cubes in its own (y-up) frame: floors, walls, the box.
+fn maze_cubes(scene: &Scene) -> Vec<serde_json::Value> {
+    let cube = |centre: [f64; 3], size: [f64; 3], yaw: f64, rgb: [f64; 3]| {
+        let (s, c) = (core_math::sin(yaw / 2.0), core_math::cos(yaw / 2.0));
+        json!({
+            "pose": {"position": {"x": centre[0], "y": centre[1], "z": centre[2]},
+                     "orientation": {"x": 0.0, "y": s, "z": 0.0, "w": c}},
+            "size": {"x": size[0], "y": size[1], "z": size[2]},
+            "color": {"r": rgb[0], "g": rgb[1], "b": rgb[2], "a": 1.0},
+        })
+    };
+    let mut cubes: Vec<_> = scene
+        .floors
+        .iter()
+        .map(|r| {
+            let centre = [(r.min_x + r.max_x) / 2.0, -0.005, (r.min_z + r.max_z) / 2.0];
+            cube(centre, [r.max_x - r.min_x, 0.01, r.max_z - r.min_z], 0.0, [0.55, 0.55, 0.55])
+        })
+        .collect();
+    for w in &scene.walls {
+        let centre = [(w.a[0] + w.b[0]) / 2.0, WALL_HEIGHT / 2.0, (w.a[1] + w.b[1]) / 2.0];
+        let (dx, dz) = ((w.b[0] - w.a[0]).abs(), (w.b[1] - w.a[1]).abs());
+        cubes.push(cube(centre, [dx.max(0.02), WALL_HEIGHT, dz.max(0.02)], 0.0, [0.55, 0.3, 0.25]));
+    }
+    let g = scene.goal;
+    cubes.push(cube([g.x, BOX_SIZE / 2.0, g.z], [BOX_SIZE; 3], g.yaw, [1.0, 0.0, 0.0]));
+    cubes
+}
+
+/// A `foxglove.SceneUpdate` with one entity in the maze frame.
+fn scene_update(
+    timestamp: serde_json::Value,
+    id: &str,
+    row: &EpisodeRow,
+    cubes: Vec<serde_json::Value>,
+    lines: Vec<serde_json::Value>,
+) -> serde_json::Value {
+    json!({
+        "deletions": [],
+        "entities": [{
+            "timestamp": timestamp, "frame_id": "maze", "id": id,
+            "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true,
+            "metadata": [{"key": "episode_index", "value": row.episode_index.to_string()},
+                         {"key": "maze_index", "value": row.maze_index.to_string()}],
+            "arrows": [], "cubes": cubes, "spheres": [], "cylinders": [], "lines": lines,
+            "triangles": [], "texts": [], "models": [],
+        }],
+    })
 }
 
 /// Reads the `/vsn/step` messages of an MCAP file, in order, with the indices of episodes
@@ -270,8 +375,8 @@ pub fn read_mcap(path: &Path, limit: Option<u64>, complete: bool) -> Result<Mcap
                     .map_err(|e| bad("/vsn/camera", &e))?;
                 out.images.push((message.log_time / TICK_NS, data));
             }
-            "/vsn/pose" => {
-                serde_json::from_slice::<serde_json::Value>(&message.data).map_err(|e| bad("/vsn/pose", &e))?;
+            topic @ ("/vsn/pose" | "/tf" | "/vsn/scene") => {
+                serde_json::from_slice::<serde_json::Value>(&message.data).map_err(|e| bad(topic, &e))?;
             }
             other => return Err(RecordError::corrupt(path, format!("message {n} is on an unknown channel '{other}'"))),
         }

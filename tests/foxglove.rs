@@ -1,0 +1,91 @@
+//! Foxglove, properly: every `foxglove.*` channel of a recorded MCAP log declares a well-known
+//! schema, and a sample of its messages validates against Foxglove's official JSON schemas
+//! (npm `@foxglove/schemas`, checked with `ajv`; both installed into target/foxglove-check);
+//! the maze lies in a z-up world (`/tf`), with the scene and the trajectory on `/vsn/scene`.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+fn node_modules() -> std::path::PathBuf {
+    let dir = Path::new(ROOT).join("target/foxglove-check");
+    let modules = dir.join("node_modules");
+    if !modules.join("@foxglove/schemas").is_dir() || !modules.join("ajv").is_dir() {
+        std::fs::create_dir_all(&dir).unwrap();
+        let ok = Command::new("npm")
+            .args(["install", "--silent", "--no-audit", "--no-fund", "--no-save", "--prefix"])
+            .arg(&dir)
+            .args(["@foxglove/schemas@1.13.0", "ajv@8.20.0"])
+            .status()
+            .is_ok_and(|s| s.success());
+        assert!(ok, "npm install of @foxglove/schemas and ajv into {} failed", dir.display());
+    }
+    modules
+}
+
+#[test]
+fn foxglove_channels_validate_against_the_official_schemas() {
+    let run = std::env::temp_dir().join(format!("vsn-foxglove-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&run);
+    let o = Command::new(env!("CARGO_BIN_EXE_vsn"))
+        .args(["record", "--episodes", "2", "--max-steps", "20", "--observe", "24x18", "--images", "--out"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = std::fs::read(run.join("run.mcap")).unwrap();
+    let mut per_topic: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
+    let mut sample = Vec::new();
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        let schema = message.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+        assert_eq!(message.channel.message_encoding, "json");
+        let data: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
+        let seen = per_topic.entry(message.channel.topic.clone()).or_default();
+        if schema.starts_with("foxglove.") && seen.len() < 5 {
+            sample.push(serde_json::json!({"schema": schema, "topic": message.channel.topic, "data": data.clone()}));
+        }
+        seen.push(data);
+    }
+    for topic in ["/vsn/pose", "/vsn/camera", "/tf", "/vsn/scene"] {
+        assert!(per_topic.contains_key(topic), "{topic} is published");
+    }
+    // Every pose is in the maze frame, which /tf places in the z-up world: +90° about x.
+    assert!(per_topic["/vsn/pose"].iter().all(|p| p["frame_id"] == "maze"));
+    let tf = &per_topic["/tf"][0];
+    assert_eq!((tf["parent_frame_id"].as_str(), tf["child_frame_id"].as_str()), (Some("world"), Some("maze")));
+    assert!((tf["rotation"]["x"].as_f64().unwrap() - std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-12);
+    // Per episode: the maze (floors, walls, the red box) at its start, the trajectory at its end.
+    let scenes = &per_topic["/vsn/scene"];
+    assert_eq!(scenes.len(), 4);
+    let maze = &scenes[0]["entities"][0];
+    assert_eq!(maze["id"], "maze");
+    let cubes = maze["cubes"].as_array().unwrap();
+    assert!(cubes.len() > 20 && cubes.iter().any(|c| c["color"]["r"] == 1.0 && c["color"]["g"] == 0.0));
+    let path = &scenes[1]["entities"][0];
+    assert_eq!(path["id"], "trajectory");
+    assert_eq!(path["lines"][0]["points"].as_array().unwrap().len(), per_topic["/vsn/step"].len() / 2);
+
+    let file = run.join("foxglove-sample.json");
+    std::fs::write(&file, serde_json::to_vec(&sample).unwrap()).unwrap();
+    let o = Command::new("node")
+        .arg(Path::new(ROOT).join("tools/check_foxglove.cjs"))
+        .arg(&file)
+        .env("NODE_PATH", node_modules())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "messages that break Foxglove's schemas:\n{text}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for schema in
+        ["foxglove.PoseInFrame", "foxglove.CompressedImage", "foxglove.FrameTransform", "foxglove.SceneUpdate"]
+    {
+        assert!(text.contains(schema), "{schema} was checked: {text}");
+    }
+    let _ = std::fs::remove_dir_all(&run);
+}
