@@ -1,7 +1,9 @@
 //! The analysis recipes of docs/analysis.md, run through DuckDB (the `duckdb` package from
-//! PyPI, installed into target/analysis-venv when python3 lacks it) on the committed run
+//! PyPI, installed into target/python-venv when python3 lacks it) on the committed run
 //! fixtures/runs/random-s3-seed2, checked against the same quantities computed from the tables
 //! in Rust. The fixture itself must verify and replay, so it cannot go stale unnoticed.
+
+mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -13,26 +15,6 @@ const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 fn run_dir() -> PathBuf {
     Path::new(ROOT).join("fixtures/runs/random-s3-seed2")
-}
-
-/// A Python with `duckdb`: the system one if it has it, else a virtual environment under target/.
-fn python_with_duckdb() -> PathBuf {
-    let has = |py: &Path| Command::new(py).args(["-c", "import duckdb"]).output().is_ok_and(|o| o.status.success());
-    let system = PathBuf::from("python3");
-    if has(&system) {
-        return system;
-    }
-    let venv = Path::new(ROOT).join("target/analysis-venv");
-    let py = venv.join("bin/python");
-    if !has(&py) {
-        let ok = Command::new("python3").args(["-m", "venv"]).arg(&venv).status().is_ok_and(|s| s.success())
-            && Command::new(&py)
-                .args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check", "duckdb==2.0.1"])
-                .status()
-                .is_ok_and(|s| s.success());
-        assert!(ok && has(&py), "installing the duckdb package into {} failed", venv.display());
-    }
-    py
 }
 
 fn close(a: f64, b: f64) -> bool {
@@ -53,7 +35,7 @@ fn analysis_recipes_give_what_the_tables_hold() {
         let o = Command::new(env!("CARGO_BIN_EXE_vsn")).arg(cmd).arg(&run).output().unwrap();
         assert_eq!(o.status.code(), Some(0), "the fixture run passes {cmd}: {}", String::from_utf8_lossy(&o.stdout));
     }
-    let o = Command::new(python_with_duckdb())
+    let o = Command::new(common::python_with(&["duckdb"], &["duckdb==2.0.1"]))
         .arg(Path::new(ROOT).join("tools/run_recipes.py"))
         .arg(&run)
         .arg(Path::new(ROOT).join("docs/analysis.md"))

@@ -148,27 +148,8 @@ fn mutate(dir: &Path, n: usize, rng: &mut impl Draws) -> (String, Vec<String>) {
 
 #[test]
 fn no_corruption_passes_verify_or_replay() {
-    common::onnx_runtime();
     let base = tmp("base");
-    let o = vsn(&[
-        "record",
-        "--testset",
-        "paper-s3",
-        "--seed",
-        "5",
-        "--episodes",
-        "3",
-        "--max-steps",
-        "30",
-        "--observe",
-        "24x18",
-        "--images",
-        "--encoder",
-        "builtin:tiny",
-        "--out",
-        base.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    common::record_small_run(&base, "5", "30");
     for cmd in ["verify", "replay"] {
         let o = vsn(&[cmd, base.to_str().unwrap()]);
         assert_eq!(o.status.code(), Some(0), "the undamaged run passes {cmd}: {}", String::from_utf8_lossy(&o.stdout));

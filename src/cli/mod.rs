@@ -4,6 +4,7 @@
 mod bench;
 mod encode;
 mod eval;
+mod export;
 mod golden;
 mod merge;
 mod progress;
@@ -47,6 +48,8 @@ enum Command {
     Golden(golden::Args),
     /// Embed observations or images with an ONNX encoder, to Parquet.
     Encode(encode::Args),
+    /// Export a run in another tool's format (LeRobot v3.0).
+    Export(export::Args),
     /// Write PNGs of the agent's view or the top-down map.
     Render(render::Args),
     /// Measure environment throughput.
@@ -93,6 +96,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Replay(args) => replay::run(args),
         Command::Golden(args) => golden::run(args),
         Command::Encode(args) => encode::run(args),
+        Command::Export(args) => export::run(args),
         Command::Render(args) => render::run(args),
         Command::Bench(args) => bench::run(args),
     }

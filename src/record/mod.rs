@@ -3,6 +3,7 @@
 //! byte for byte (`verify_run`), and mergeable from shards (`merge`).
 
 mod integrity;
+mod lerobot;
 mod manifest;
 mod mcap_log;
 mod merge;
@@ -10,6 +11,7 @@ mod run;
 mod tables;
 
 pub use integrity::{IntegrityReport, Problem, check_committed, verify_run};
+pub use lerobot::{LEROBOT_VERSION, export_lerobot};
 pub use manifest::{DerivedSeed, FileSum, MANIFEST_SCHEMA, Manifest, RunConfig, Shard};
 pub use mcap_log::{McapContents, McapStep, read_mcap, read_mcap_steps};
 pub use merge::merge;

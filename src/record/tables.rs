@@ -280,7 +280,7 @@ fn episodes_batch(rows: &[EpisodeRow], path: &Path) -> Result<RecordBatch, Recor
 }
 
 /// Writes one batch to `path` (zstd, schema name in the metadata) through a temporary file.
-fn write_batch(path: &Path, batch: &RecordBatch, schema_name: &str) -> Result<(), RecordError> {
+pub(crate) fn write_batch(path: &Path, batch: &RecordBatch, schema_name: &str) -> Result<(), RecordError> {
     let tmp = path.with_extension("parquet.tmp");
     let file = File::create(&tmp).map_err(|e| RecordError::io(&tmp, e))?;
     let props = WriterProperties::builder()

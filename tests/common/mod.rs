@@ -35,3 +35,44 @@ pub fn onnx_runtime() {
         );
     });
 }
+
+/// A Python that imports `modules`: python3 itself if it can, else a virtual environment under
+/// target/python-venv with the pinned `packages` installed from PyPI.
+#[allow(dead_code)] // not every test binary needs Python
+pub fn python_with(modules: &[&str], packages: &[&str]) -> std::path::PathBuf {
+    use std::path::{Path, PathBuf};
+    use std::process::Command;
+    let imports = format!("import {}", modules.join(", "));
+    let has = |py: &Path| Command::new(py).args(["-c", &imports]).output().is_ok_and(|o| o.status.success());
+    let system = PathBuf::from("python3");
+    if has(&system) {
+        return system;
+    }
+    let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/python-venv");
+    let py = venv.join("bin/python");
+    if !has(&py) {
+        let ok = (py.is_file()
+            || Command::new("python3").args(["-m", "venv"]).arg(&venv).status().is_ok_and(|s| s.success()))
+            && Command::new(&py)
+                .args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check"])
+                .args(packages)
+                .status()
+                .is_ok_and(|s| s.success());
+        assert!(ok && has(&py), "installing {packages:?} into {} failed", venv.display());
+    }
+    py
+}
+
+/// Records a small `paper-s3` run with 24x18 images and built-in-encoder embeddings into `out`
+/// (3 episodes of at most `max_steps` steps, seed `seed`); panics if `vsn record` fails.
+#[allow(dead_code)] // not every test binary records one
+pub fn record_small_run(out: &std::path::Path, seed: &str, max_steps: &str) {
+    onnx_runtime();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_vsn"))
+        .args(["record", "--testset", "paper-s3", "--seed", seed, "--episodes", "3", "--max-steps", max_steps])
+        .args(["--observe", "24x18", "--images", "--encoder", "builtin:tiny", "--out"])
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

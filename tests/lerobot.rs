@@ -1,0 +1,57 @@
+//! `vsn export lerobot`: a run with images and embeddings as a LeRobot v3.0 dataset, checked
+//! with pyarrow (`tools/check_lerobot.py`; pyarrow from PyPI into target/python-venv when
+//! python3 lacks it) and against the run's own tables: one frame per step taken, the action
+//! taken there, what it led to.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+use vsn::record::{episode_file, read_steps};
+
+#[test]
+fn lerobot_export_has_the_v3_layout_and_the_run_s_steps() {
+    let tmp = std::env::temp_dir().join(format!("vsn-lerobot-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let (run, out) = (tmp.join("run"), tmp.join("dataset"));
+    let vsn = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_vsn")).args(args).output().unwrap();
+    common::record_small_run(&run, "0", "25");
+    let o = vsn(&["export", "lerobot", run.to_str().unwrap(), out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "meta/info.json",
+        "meta/stats.json",
+        "meta/tasks.parquet",
+        "meta/episodes/chunk-000/file-000.parquet",
+        "data/chunk-000/file-000.parquet",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let py = common::python_with(&["pyarrow"], &["duckdb==2.0.1", "pyarrow==26.0.1"]);
+    let o = Command::new(py)
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/check_lerobot.py"))
+        .arg(&out)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{text}{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    let steps: Vec<_> = (0..3).map(|k| read_steps(&episode_file(&run, "steps", k)).unwrap()).collect();
+    let frames: usize = steps.iter().map(|s| s.len() - 1).sum();
+    assert_eq!(summary["frames"], frames);
+    assert_eq!(summary["episodes"], 3);
+    let actions: Vec<i64> = steps[0][1..6].iter().map(|s| s.action.unwrap()).collect();
+    assert_eq!(summary["actions"], serde_json::json!(actions), "frame t holds the action taken at step t");
+    for feature in ["observation.images.ego", "observation.state", "observation.embedding", "action", "next.reward"] {
+        assert!(summary["features"].as_array().unwrap().iter().any(|f| f == feature), "{feature}");
+    }
+    // A second export into the same folder is refused, and so is a damaged run.
+    let o = vsn(&["export", "lerobot", run.to_str().unwrap(), out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    std::fs::remove_file(episode_file(&run, "steps", 1)).unwrap();
+    let o = vsn(&["export", "lerobot", run.to_str().unwrap(), tmp.join("again").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("steps/episode-000001.parquet"));
+    let _ = std::fs::remove_dir_all(&tmp);
+}
