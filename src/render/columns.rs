@@ -10,7 +10,7 @@
 //! f32/f64 in a fixed order, so pixels are identical on every machine, thread count and build.
 
 use super::image::Image;
-use super::texture::{ColumnSampler, MazeTextures};
+use super::texture::{ColumnSampler, MazeTextures, RowPair};
 use super::view::{LineLight, Paint, SceneView, Upright};
 use super::{RenderSettings, SKY};
 use crate::sim::AgentPose;
@@ -529,9 +529,10 @@ impl Strip<'_> {
                 }
             }
             StripPaint::Texture(column, inv) => {
+                let mut pair = RowPair::default();
                 for (y, px) in rows.zip(out) {
                     let h = height(y);
-                    *px = textured(column.sample(h * inv), self.light.at(h));
+                    *px = textured(column.sample_along(h * inv, &mut pair), self.light.at(h));
                 }
             }
         }

@@ -147,17 +147,43 @@ impl ColumnSampler<'_> {
     /// The bilinear sample at `v` (in repetitions; wraps).
     #[inline]
     pub fn sample(&self, v: f32) -> f32x4 {
+        self.sample_along(v, &mut RowPair::default())
+    }
+
+    /// [`ColumnSampler::sample`] for `v` that move steadily down or up the column: the two
+    /// texel rows a sample blends are kept in `rows` and reused by the next sample that needs
+    /// them (the same values, so the same result).
+    #[inline]
+    pub fn sample_along(&self, v: f32, rows: &mut RowPair) -> f32x4 {
         let y = v * self.n - 0.5;
         let y0 = floor_i32(y);
         let fy = f32x4::splat(y - y0 as f32);
-        let step = self.level.step_v;
-        let (ya, yb) = (self.wrap.index(y0) * step, self.wrap.index(y0 + 1) * step);
-        let t = &self.level.texels;
-        let (p, q, r, s) = (t[ya + self.xa], t[ya + self.xb], t[yb + self.xa], t[yb + self.xb]);
-        let top = p + (q - p) * self.fx;
-        let bottom = r + (s - r) * self.fx;
+        let (top, bottom) = match rows.first {
+            Some(r) if r == y0 => (rows.top, rows.bottom),
+            Some(r) if r == y0 + 1 => (self.row(y0), rows.top),
+            Some(r) if r + 1 == y0 => (rows.bottom, self.row(y0 + 1)),
+            _ => (self.row(y0), self.row(y0 + 1)),
+        };
+        *rows = RowPair { first: Some(y0), top, bottom };
         top + (bottom - top) * fy
     }
+
+    /// Texel row `r` (wrapped) blended across the column's two texel columns.
+    #[inline]
+    fn row(&self, r: i32) -> f32x4 {
+        let at = self.wrap.index(r) * self.level.step_v;
+        let t = &self.level.texels;
+        let (p, q) = (t[at + self.xa], t[at + self.xb]);
+        p + (q - p) * self.fx
+    }
+}
+
+/// The two blended texel rows of the last [`ColumnSampler::sample_along`] call.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RowPair {
+    first: Option<i32>,
+    top: f32x4,
+    bottom: f32x4,
 }
 
 /// Texel index wrapping (GL's `REPEAT`): a mask for power-of-two sizes, a remainder otherwise.
