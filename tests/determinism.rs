@@ -13,7 +13,7 @@ fn eval_with_threads(testset: &str, seed: u64, threads: usize, reward: RewardKin
         config: MazeConfig { reward, ..MazeConfig::paper(testset.size) },
         agent: AgentKind::Random,
         seed,
-        shard: None,
+        mazes: None,
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| evaluate(&spec, &|| {})).unwrap()
@@ -91,12 +91,12 @@ fn vsn_test_sets_are_reproducible_and_differ_from_paper() {
 #[test]
 fn evaluation_shards_concatenate_to_the_whole() {
     let testset = TestSetName::parse("paper-s3").unwrap();
-    let spec = |shard| EvalSpec { testset, config: MazeConfig::paper(3), agent: AgentKind::Random, seed: 9, shard };
+    let spec = |mazes| EvalSpec { testset, config: MazeConfig::paper(3), agent: AgentKind::Random, seed: 9, mazes };
     let whole = evaluate(&spec(None), &|| {}).unwrap();
     let parts: Vec<String> = (0..4)
         .flat_map(|index| {
             let shard = vsn::record::Shard { index, count: 4 };
-            evaluate(&spec(Some(shard)), &|| {})
+            evaluate(&spec(Some(shard.range(100))), &|| {})
                 .unwrap()
                 .episodes
                 .into_iter()

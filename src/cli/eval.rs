@@ -32,10 +32,10 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (testset, config) = args.task.resolve()?;
     let shard = args.shard.as_deref().map(vsn::record::Shard::parse).transpose().context("--shard")?;
-    let spec = EvalSpec { testset, config, agent: args.who.kind()?, seed: args.who.seed, shard };
+    let mazes = shard.map(|s| s.range(vsn::world::TESTSET_MAZES));
+    let spec = EvalSpec { testset, config, agent: args.who.kind()?, seed: args.who.seed, mazes: mazes.clone() };
     let pool = args.who.pool()?;
-    let mazes = shard.map_or(vsn::world::TESTSET_MAZES, |s| s.range(vsn::world::TESTSET_MAZES).len());
-    let bar = progress::bar(mazes as u64, "eval", args.json);
+    let bar = progress::bar(mazes.map_or(vsn::world::TESTSET_MAZES, |m| m.len()) as u64, "eval", args.json);
     let report = pool.install(|| evaluate(&spec, &|| bar.inc(1)))?;
     bar.finish_and_clear();
     let s = &report.summary;

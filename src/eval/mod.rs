@@ -21,9 +21,9 @@ pub struct EvalSpec {
     pub agent: AgentKind,
     /// The run's root seed (the agent's streams derive from it).
     pub seed: u64,
-    /// The part of the test set to evaluate, when this is one shard of an evaluation
-    /// (`None`: every maze). Per-episode results equal the whole evaluation's.
-    pub shard: Option<crate::record::Shard>,
+    /// The test mazes to evaluate, when this is one shard of an evaluation (`None`: every
+    /// maze). Per-episode results equal the whole evaluation's.
+    pub mazes: Option<std::ops::Range<usize>>,
 }
 
 /// One evaluated episode.
@@ -60,7 +60,7 @@ pub fn evaluate(spec: &EvalSpec, on_episode: &(dyn Fn() + Sync)) -> Result<EvalR
     spec.config.validate()?;
     let testset = TestSet::generate(spec.testset);
     let seeds = SeedTree::new(spec.seed).child("agent");
-    let mazes = spec.shard.map_or(0..testset.mazes.len(), |s| s.range(testset.mazes.len()));
+    let mazes = spec.mazes.clone().unwrap_or(0..testset.mazes.len());
     let first = mazes.start;
     let results: Vec<(EpisodeResult, String)> = mazes
         .into_par_iter()

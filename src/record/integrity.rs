@@ -9,14 +9,13 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::manifest::{DerivedSeed, FileSum, Manifest};
+use super::manifest::{FileSum, Manifest};
 use super::mcap_log::read_mcap;
 use super::run::{content_hash, episode_name, resolve};
 use super::tables::{episode_file, read_episodes, read_steps};
 use super::{RecordError, StepRow};
 use crate::hash::hex;
 use crate::render::Image;
-use crate::seed::SeedTree;
 use crate::world::TestSet;
 
 /// One thing wrong with a run: the file, and where in it.
@@ -73,7 +72,7 @@ pub struct IntegrityReport {
     pub episodes: usize,
     /// Episodes committed.
     pub completed: usize,
-    /// Files checked, and their bytes.
+    /// Files checked.
     pub files: usize,
     /// Bytes checked.
     pub bytes: u64,
@@ -197,13 +196,8 @@ pub fn verify_run(dir: &Path) -> Result<IntegrityReport, RecordError> {
             return Ok(report);
         }
     };
-    let seeds: Vec<DerivedSeed> = (0..config.episodes)
-        .map(|k| {
-            let s = SeedTree::new(config.seed).child("agent").index(k as u64);
-            DerivedSeed { path: s.path().to_string(), sha256: s.seed_hex() }
-        })
-        .collect();
-    if manifest.derived_seeds != seeds {
+
+    if manifest.derived_seeds != config.derived_seeds() {
         report.problems.push(Problem::file(m, "derived_seeds are not the seeds its root seed derives"));
     }
     if manifest.testset_fingerprint != TestSet::generate(testset).fingerprint() {

@@ -9,9 +9,38 @@ use sha2::{Digest, Sha256};
 
 use super::RecordError;
 use crate::hash::hex;
+use crate::seed::SeedTree;
 
 /// Schema of the manifest this build writes and reads (2: with file checksums).
 pub const MANIFEST_SCHEMA: &str = "vsn.manifest/2";
+
+/// The running size and SHA-256 of a file that only grows (the MCAP log while it is written):
+/// each [`GrowingSum::update`] reads just the bytes appended since the last, so committing
+/// every episode does not hash the whole log again.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct GrowingSum {
+    hasher: Sha256,
+    size: u64,
+}
+
+impl GrowingSum {
+    /// Takes in what was appended to `path` and returns the whole file's sum so far.
+    pub(crate) fn update(&mut self, path: &Path) -> Result<FileSum, RecordError> {
+        use std::io::{Seek, SeekFrom};
+        let mut file = std::fs::File::open(path).map_err(|e| RecordError::io(path, e))?;
+        file.seek(SeekFrom::Start(self.size)).map_err(|e| RecordError::io(path, e))?;
+        let mut buf = vec![0u8; 1 << 16];
+        loop {
+            let n = file.read(&mut buf).map_err(|e| RecordError::io(path, e))?;
+            if n == 0 {
+                break;
+            }
+            self.hasher.update(&buf[..n]);
+            self.size += n as u64;
+        }
+        Ok(FileSum { size: self.size, sha256: hex(&self.hasher.clone().finalize()) })
+    }
+}
 
 /// The size and SHA-256 of a committed file of a run.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -107,6 +136,12 @@ impl Shard {
 }
 
 impl RunConfig {
+    /// The agent seed of every episode of the run (all of them, shard or not).
+    pub fn derived_seeds(&self) -> Vec<DerivedSeed> {
+        let agent = SeedTree::new(self.seed).child("agent");
+        (0..self.episodes).map(|k| DerivedSeed::of(&agent.index(k as u64))).collect()
+    }
+
     /// The episodes this run records: all of them, or its shard's.
     pub fn episode_range(&self) -> std::ops::Range<usize> {
         self.shard.map_or(0..self.episodes, |s| s.range(self.episodes))
@@ -120,6 +155,13 @@ pub struct DerivedSeed {
     pub path: String,
     /// The derived seed, hex.
     pub sha256: String,
+}
+
+impl DerivedSeed {
+    /// The record of a seed-tree node: its path and the seed it derives.
+    pub fn of(node: &SeedTree) -> DerivedSeed {
+        DerivedSeed { path: node.path().to_string(), sha256: node.seed_hex() }
+    }
 }
 
 /// The run manifest.

@@ -7,7 +7,7 @@ use std::path::Path;
 use rayon::prelude::*;
 
 use super::RecordError;
-use super::manifest::{DerivedSeed, FileSum, MANIFEST_SCHEMA, Manifest, RunConfig};
+use super::manifest::{DerivedSeed, FileSum, GrowingSum, MANIFEST_SCHEMA, Manifest, RunConfig};
 use super::mcap_log::McapLog;
 use super::tables::{EpisodeRow, StepRow, episode_file, read_episodes, read_steps, write_episode};
 use crate::agent::{AgentKind, BUILTIN_NAME, EmbeddingCache, Encoder, EncoderOptions};
@@ -119,13 +119,7 @@ pub fn simulate_episode(config: &RunConfig, index: usize) -> Result<EpisodeData,
     if let Some(message) = failure {
         return Err(RecordError::Config(format!("encoding an observation: {message}")));
     }
-    Ok(EpisodeData {
-        index,
-        steps,
-        result,
-        layout_hash,
-        agent_seed: DerivedSeed { path: seeds.path().to_string(), sha256: seeds.seed_hex() },
-    })
+    Ok(EpisodeData { index, steps, result, layout_hash, agent_seed: DerivedSeed::of(&seeds) })
 }
 
 /// Opens a run's encoder: a model file, or the built-in one.
@@ -266,12 +260,7 @@ pub fn record(
     for table in ["steps", "episodes"] {
         std::fs::create_dir_all(dir.join(table)).map_err(|e| RecordError::io(&dir.join(table), e))?;
     }
-    let derived_seeds = (0..config.episodes)
-        .map(|k| {
-            let s = SeedTree::new(config.seed).child("agent").index(k as u64);
-            DerivedSeed { path: s.path().to_string(), sha256: s.seed_hex() }
-        })
-        .collect();
+    let derived_seeds = config.derived_seeds();
     let manifest = Manifest {
         schema: MANIFEST_SCHEMA.to_string(),
         table_schemas: vec![
@@ -333,6 +322,7 @@ pub(crate) fn write_run(
     let mcap_path = dir.join("run.mcap");
     let writing = if resume { dir.join("run.mcap.resume") } else { mcap_path.clone() };
     let mut log = McapLog::create(&writing, &manifest_text)?;
+    let mut log_sum = GrowingSum::default();
     let mut hashes = Vec::with_capacity(config.episodes);
     let mut next_index = 0i64;
     for (steps, row) in &done {
@@ -358,7 +348,7 @@ pub(crate) fn write_run(
                 manifest.files.insert(episode_name(table, ep.index), sum(&episode_file(dir, table, ep.index))?);
             }
             if !resume {
-                manifest.files.insert("run.mcap".to_string(), sum(&writing)?);
+                manifest.files.insert("run.mcap".to_string(), log_sum.update(&writing)?);
             }
             manifest.completed_episodes = ep.index + 1 - range.start;
             manifest.save(&manifest_path)?;
@@ -367,10 +357,11 @@ pub(crate) fn write_run(
         k = upto;
     }
     log.finish(&writing)?;
+    let log_final = log_sum.update(&writing)?;
     if resume {
         std::fs::rename(&writing, &mcap_path).map_err(|e| RecordError::io(&mcap_path, e))?;
     }
-    manifest.files.insert("run.mcap".to_string(), sum(&mcap_path)?);
+    manifest.files.insert("run.mcap".to_string(), log_final);
     manifest.completed_episodes = range.len();
     manifest.content_hash = Some(content_hash(&hashes));
     manifest.save(&manifest_path)?;

@@ -118,6 +118,11 @@ pub(super) struct Tables {
 }
 
 impl Tables {
+    /// Where a camera-space point (x, depth) projects, in sub-columns of `n_sub`.
+    fn sub_column(&self, p: (f64, f64), n_sub: usize) -> f64 {
+        (p.0 / p.1 * self.fx + 1.0) * 0.5 * n_sub as f64
+    }
+
     pub fn new(s: &RenderSettings) -> Self {
         let (w, h, ss) = (s.width, s.height, s.supersample.clamp(1, MAX_SUPERSAMPLE));
         let fy = 1.0 / core_math::tan(s.fov_y_deg.to_radians() / 2.0);
@@ -276,9 +281,8 @@ fn box_span(sides: &[Seen; 4], tables: &Tables, n_sub: usize, near: f64) -> (usi
     if behind > 0 {
         return (0, n_sub);
     }
-    let to_sub = |p: (f64, f64)| (p.0 / p.1 * tables.fx + 1.0) * 0.5 * n_sub as f64;
-    let lo = sides.iter().map(|s| to_sub(s.a)).fold(f64::INFINITY, f64::min);
-    let hi = sides.iter().map(|s| to_sub(s.a)).fold(f64::NEG_INFINITY, f64::max);
+    let lo = sides.iter().map(|s| tables.sub_column(s.a, n_sub)).fold(f64::INFINITY, f64::min);
+    let hi = sides.iter().map(|s| tables.sub_column(s.a, n_sub)).fold(f64::NEG_INFINITY, f64::max);
     (ceil_index(lo - 0.5, n_sub), ceil_index(hi - 0.5, n_sub))
 }
 
@@ -304,8 +308,7 @@ fn project(wall: &Upright, view: &View, tables: &Tables, n_sub: usize, near: f64
     } else if b.1 < near {
         b = cut(b, a);
     }
-    let to_sub = |p: (f64, f64)| (p.0 / p.1 * tables.fx + 1.0) * 0.5 * n_sub as f64;
-    let (sa, sb) = (to_sub(a), to_sub(b));
+    let (sa, sb) = (tables.sub_column(a, n_sub), tables.sub_column(b, n_sub));
     let (s0, s1) = (sa.min(sb), sa.max(sb));
     let (lo, hi) = (ceil_index(s0 - 0.5, n_sub), ceil_index(s1 - 0.5, n_sub));
     (lo < hi).then_some((seen, lo, hi))
