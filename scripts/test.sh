@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The test suite: installs ONNX Runtime's library (scripts/install-ort.sh) unless ORT_DYLIB_PATH
-# already names one, and Node.js/npm from Debian's packages if missing, then runs `cargo test --release` (reusing the README's first command's
-# release build) with any extra arguments. .ci/run also runs the pixel goldens in the debug
+# already names one, and Node.js/npm from Debian's packages if missing, then runs `cargo test --release --features rerun` (reusing the README's first
+# command's release build of the dependencies) with any extra arguments. .ci/run also runs the pixel goldens in the debug
 # profile, so results are checked across build profiles.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -17,4 +17,4 @@ if ! command -v npm >/dev/null 2>&1; then
     echo "test.sh: tests/foxglove.rs needs Node.js and npm (install them, e.g. apt-get install nodejs npm)" >&2
   fi
 fi
-exec cargo test --release "$@"
+exec cargo test --release --features rerun "$@"

@@ -10,6 +10,7 @@ pub mod hash;
 pub mod record;
 pub mod render;
 pub mod replay;
+pub mod report;
 pub mod seed;
 pub mod sim;
 pub mod world;

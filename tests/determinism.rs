@@ -96,7 +96,7 @@ fn evaluation_shards_concatenate_to_the_whole() {
     let parts: Vec<String> = (0..4)
         .flat_map(|index| {
             let shard = vsn::record::Shard { index, count: 4 };
-            evaluate(&spec(Some(shard.range(100))), &|| {})
+            evaluate(&spec(Some(shard.range(100, 1))), &|| {})
                 .unwrap()
                 .episodes
                 .into_iter()

@@ -26,6 +26,10 @@ pub struct Args {
     /// Episodes per recording-overhead measurement.
     #[arg(long, default_value_t = 4)]
     record_episodes: usize,
+    /// Episodes of the dataset measurement: a random agent on a vsn-s5 maze stream, 100
+    /// episodes to a file, no observations (what a 10,000-episode dataset run records).
+    #[arg(long, default_value_t = 200)]
+    dataset_episodes: usize,
     /// Also benchmark this ONNX encoder (e.g. a CLIP RN50 export, or
     /// tools/make_resnet50_encoder.py's random ResNet-50); the built-in one is always measured.
     #[arg(long)]
@@ -48,6 +52,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             anyhow::bail!("{flag}: 0 measures nothing (accepted: at least 1)");
         }
     }
+    if !(1..=100_000).contains(&args.dataset_episodes) {
+        anyhow::bail!("--dataset-episodes: {} is out of range (accepted: 1 to 100000)", args.dataset_episodes);
+    }
     if !(1..=vsn::world::TESTSET_MAZES).contains(&args.record_episodes) {
         anyhow::bail!(
             "--record-episodes: {} is out of range (accepted: 1 to {})",
@@ -67,6 +74,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let frames80 = renderer_throughput(&config, testset, (80, 60), args.render_steps)?;
     let frames224 = renderer_throughput(&config, testset, (224, 224), args.render_steps)?;
     let recording = recording_overhead(testset, args.record_episodes)?;
+    let dataset = dataset_recording(args.dataset_episodes)?;
     let preprocess = preprocess_throughput();
     let pipeline = if args.no_encoder { None } else { Some(pipeline_throughput(testset, args.render_steps)?) };
     let mut encoders = Vec::new();
@@ -98,6 +106,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "record_80x60_images_steps_per_s": recording[4],
             "verify_80x60_images_steps_per_s": recording[5],
             "verify_mb_per_s": recording[6],
+            "dataset_episodes": args.dataset_episodes,
+            "dataset_record_episodes_per_s": dataset[0],
+            "dataset_record_steps_per_s": dataset[1],
+            "dataset_bytes_per_episode": dataset[2],
+            "dataset_verify_episodes_per_s": dataset[3],
             "preprocess_frames_per_s": preprocess,
             "pipeline_steps_per_s": pipeline.as_ref().map(|p| p.steps_per_s),
             "pipeline_shares": pipeline.as_ref().map(|p| json!({
@@ -145,6 +158,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             writeln!(out, "{label:<32}{v:>14.0}")?;
         }
         writeln!(out, "verify reads {:.0} MB/s (every file hashed, every table, log and image decoded)", recording[6])?;
+        writeln!(
+            out,
+            "dataset (vsn-s5 maze stream, {} episodes, 100 to a file, no observations, all threads): records {:.0} episodes/s ({:.0} steps/s), {:.0} kB per episode on disk, verifies {:.0} episodes/s",
+            args.dataset_episodes,
+            dataset[0],
+            dataset[1],
+            dataset[2] / 1e3,
+            dataset[3]
+        )?;
         writeln!(out, "CLIP preprocessing 80x60 -> 224x224 (1 thread): {preprocess:.0} frames/s")?;
         if let Some(p) = &pipeline {
             writeln!(
@@ -266,6 +288,8 @@ fn recording_overhead(testset: TestSetName, episodes: usize) -> anyhow::Result<[
         episodes,
         encoder: None,
         shard: None,
+        maze_stream: false,
+        episodes_per_file: 1,
     };
     let scratch = std::env::temp_dir().join(format!("vsn-bench-{}", std::process::id()));
     let mut out = [0.0; 7];
@@ -303,6 +327,41 @@ fn recording_overhead(testset: TestSetName, episodes: usize) -> anyhow::Result<[
     out[6] = report.bytes as f64 / 1e6 / seconds;
     let _ = std::fs::remove_dir_all(&scratch);
     Ok(out)
+}
+
+/// A dataset recording as `vsn record --mazes vsn-s5 --no-observe` makes it: episodes and
+/// steps per second, bytes on disk per episode, and `vsn verify`'s episodes per second.
+fn dataset_recording(episodes: usize) -> anyhow::Result<[f64; 4]> {
+    let config = RunConfig {
+        testset: "vsn-s5".to_string(),
+        agent: "random".to_string(),
+        seed: 0,
+        reward: "distance".to_string(),
+        forward_step: 0.7,
+        turn_step: 45.0,
+        max_steps: vsn::env::default_max_steps(5),
+        observe: None,
+        images: false,
+        episodes,
+        encoder: None,
+        shard: None,
+        maze_stream: true,
+        episodes_per_file: 100,
+    };
+    let scratch = std::env::temp_dir().join(format!("vsn-bench-dataset-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&scratch);
+    let start = Instant::now();
+    let manifest = record(&scratch, config, false, &|| {})?;
+    let recording = start.elapsed().as_secs_f64();
+    let start = Instant::now();
+    let report = vsn::record::verify_run(&scratch)?;
+    let verifying = start.elapsed().as_secs_f64();
+    anyhow::ensure!(report.ok(), "the benchmark's own dataset does not verify: {:?}", report.problems.first());
+    let bytes: u64 = manifest.files.values().map(|f| f.size).sum::<u64>()
+        + std::fs::metadata(scratch.join("manifest.json")).map_or(0, |m| m.len());
+    let _ = std::fs::remove_dir_all(&scratch);
+    let n = episodes as f64;
+    Ok([n / recording, report.steps as f64 / recording, bytes as f64 / n, n / verifying])
 }
 
 /// Frames per second of the planned CLIP preprocessing of 80x60 frames on one thread.

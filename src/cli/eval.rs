@@ -32,7 +32,7 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (testset, config) = args.task.resolve()?;
     let shard = args.shard.as_deref().map(vsn::record::Shard::parse).transpose().context("--shard")?;
-    let mazes = shard.map(|s| s.range(vsn::world::TESTSET_MAZES));
+    let mazes = shard.map(|s| s.range(vsn::world::TESTSET_MAZES, 1));
     let spec = EvalSpec { testset, config, agent: args.who.kind()?, seed: args.who.seed, mazes: mazes.clone() };
     let pool = args.who.pool()?;
     let bar = progress::bar(mazes.map_or(vsn::world::TESTSET_MAZES, |m| m.len()) as u64, "eval", args.json);

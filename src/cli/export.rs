@@ -1,4 +1,4 @@
-//! `vsn export lerobot RUN OUT`: a run in another tool's format.
+//! `vsn export lerobot RUN OUT`, `vsn export rerun RUN --out FILE`: a run in another tool's format.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -19,6 +19,18 @@ enum Format {
         /// The dataset folder to write (must not exist).
         out: PathBuf,
     },
+    /// A Rerun recording (.rrd): 3-D maze, agent and path, egocentric and top-down images,
+    /// reward/return/distance/action series, on `step`, `frame` and `episode` timelines.
+    Rerun {
+        /// The run directory (complete and intact).
+        run: PathBuf,
+        /// The episodes to export (all when none is given).
+        #[arg(long = "episode", value_name = "K")]
+        episodes: Vec<usize>,
+        /// The .rrd file to write (must not exist).
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -31,6 +43,26 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 out.display()
             ))?;
         }
+        Format::Rerun { run, episodes, out } => return rerun(&run, &episodes, &out),
     }
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(feature = "rerun")]
+fn rerun(run: &std::path::Path, episodes: &[usize], out: &std::path::Path) -> anyhow::Result<ExitCode> {
+    let done = vsn::record::export_rerun(run, episodes, out)?;
+    super::emit(&format!(
+        "wrote Rerun {} recording {}: {} episodes, {} steps, recording id {}\n",
+        vsn::record::RERUN_VERSION,
+        out.display(),
+        done.episodes,
+        done.steps,
+        done.recording_id
+    ))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(not(feature = "rerun"))]
+fn rerun(_: &std::path::Path, _: &[usize], _: &std::path::Path) -> anyhow::Result<ExitCode> {
+    anyhow::bail!("this vsn was built without Rerun export; rebuild it with `cargo build --release --features rerun`")
 }

@@ -11,6 +11,7 @@ mod progress;
 mod record;
 mod render;
 mod replay;
+mod report;
 mod rollout;
 mod task;
 mod testset;
@@ -48,7 +49,9 @@ enum Command {
     Golden(golden::Args),
     /// Embed observations or images with an ONNX encoder, to Parquet.
     Encode(encode::Args),
-    /// Export a run in another tool's format (LeRobot v3.0).
+    /// An HTML report over runs: the paper's table, per-maze charts, trajectories, manifests.
+    Report(report::Args),
+    /// Export a run in another tool's format (LeRobot v3.0, Rerun).
     Export(export::Args),
     /// Write PNGs of the agent's view or the top-down map.
     Render(render::Args),
@@ -96,6 +99,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Replay(args) => replay::run(args),
         Command::Golden(args) => golden::run(args),
         Command::Encode(args) => encode::run(args),
+        Command::Report(args) => report::run(args),
         Command::Export(args) => export::run(args),
         Command::Render(args) => render::run(args),
         Command::Bench(args) => bench::run(args),

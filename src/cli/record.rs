@@ -1,12 +1,13 @@
-//! `vsn record`: run an agent on a test set and write a replayable run directory.
+//! `vsn record`: run an agent on a test set (or its own seeded maze stream) and write a
+//! replayable run directory.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
 use serde_json::json;
-use vsn::record::{Manifest, RunConfig, Shard, record};
-use vsn::world::TESTSET_MAZES;
+use vsn::record::{MAX_EPISODES_PER_FILE, Manifest, RunConfig, Shard, record};
+use vsn::world::{MAX_STREAM_MAZES, TESTSET_MAZES};
 
 use super::progress;
 use super::task::{AgentArgs, TaskArgs};
@@ -14,10 +15,20 @@ use super::task::{AgentArgs, TaskArgs};
 /// The run configuration the flags describe. An encoder file is stored by its absolute path,
 /// so the run replays from any directory (its SHA-256 goes into the manifest too).
 fn config_from(args: &Args) -> anyhow::Result<RunConfig> {
-    let (testset, maze) = args.task.resolve()?;
+    let (testset, maze) = match &args.mazes {
+        Some(name) => args.task.resolve_named(name, "--mazes")?,
+        None => args.task.resolve()?,
+    };
     args.who.kind()?;
-    if !(1..=TESTSET_MAZES).contains(&args.episodes) {
-        anyhow::bail!("--episodes: {} is out of range (accepted: 1 to {TESTSET_MAZES})", args.episodes);
+    let stream = args.mazes.is_some();
+    let most = if stream { MAX_STREAM_MAZES } else { TESTSET_MAZES };
+    if !(1..=most).contains(&args.episodes) {
+        let what = if stream { "a maze stream" } else { "a test set (for more, record a maze stream: --mazes vsn-sN)" };
+        anyhow::bail!("--episodes: {} is out of range (accepted: 1 to {most} for {what})", args.episodes);
+    }
+    let per_file = args.episodes_per_file.unwrap_or(if stream { 100 } else { 1 });
+    if !(1..=MAX_EPISODES_PER_FILE).contains(&per_file) {
+        anyhow::bail!("--episodes-per-file: {per_file} is out of range (accepted: 1 to {MAX_EPISODES_PER_FILE})");
     }
     let observe = if args.no_observe { None } else { Some(maze.observation.map_or([80, 60], |r| [r.width, r.height])) };
     let encoder = match args.encoder.as_deref() {
@@ -43,6 +54,8 @@ fn config_from(args: &Args) -> anyhow::Result<RunConfig> {
         episodes: args.episodes,
         encoder,
         shard: args.shard.as_deref().map(Shard::parse).transpose().context("--shard")?,
+        maze_stream: stream,
+        episodes_per_file: per_file,
     })
 }
 
@@ -79,9 +92,17 @@ pub struct Args {
     task: TaskArgs,
     #[command(flatten)]
     who: AgentArgs,
-    /// Episodes to record: test mazes 0..N.
+    /// Episodes to record: test mazes 0..N, or with --mazes the first N mazes of the stream.
     #[arg(long, default_value_t = TESTSET_MAZES)]
     episodes: usize,
+    /// Record a dataset on the run's own seeded maze stream of this size instead of a test set
+    /// (vsn-sSIZE, e.g. vsn-s5): maze k comes from SeedTree(seed)/mazes/sSIZE/k, any number of them.
+    #[arg(long, value_name = "NAME", conflicts_with = "testset")]
+    mazes: Option<String>,
+    /// Episodes per Parquet and MCAP file [default: 1 for a test set, 100 for a maze stream];
+    /// above 1, the run is stored in parts (steps/part-N.parquet, episodes/part-N.parquet, log/part-N.mcap).
+    #[arg(long, value_name = "N")]
+    episodes_per_file: Option<usize>,
     /// Store the observation images (PNG) in the steps table and the MCAP file.
     #[arg(long)]
     images: bool,

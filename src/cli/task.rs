@@ -32,7 +32,13 @@ pub struct TaskArgs {
 impl TaskArgs {
     /// The parsed test-set name and the task configuration.
     pub fn resolve(&self) -> anyhow::Result<(TestSetName, MazeConfig)> {
-        let testset = TestSetName::parse(&self.testset).context("--testset")?;
+        self.resolve_named(&self.testset, "--testset")
+    }
+
+    /// The name `name` given by `flag` (a test set, or a maze stream's), parsed, and the task
+    /// configuration.
+    pub fn resolve_named(&self, name: &str, flag: &str) -> anyhow::Result<(TestSetName, MazeConfig)> {
+        let testset = TestSetName::parse(name).with_context(|| flag.to_string())?;
         let config = MazeConfig {
             size: testset.size,
             forward_step: self.forward_step,

@@ -9,14 +9,14 @@ use std::path::Path;
 
 use serde::Serialize;
 
+use super::layout::{FileLayout, committed, read_committed};
 use super::manifest::{FileSum, Manifest};
 use super::mcap_log::read_mcap;
-use super::run::{content_hash, episode_name, resolve};
-use super::tables::{episode_file, read_episodes, read_steps};
-use super::{RecordError, StepRow};
+use super::run::{content_hash, resolve};
+use super::tables::{read_episodes, read_steps};
+use super::{EpisodeRow, RecordError, StepRow};
 use crate::hash::hex;
 use crate::render::Image;
-use crate::world::TestSet;
 
 /// One thing wrong with a run: the file, and where in it.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -100,21 +100,16 @@ impl IntegrityReport {
     }
 }
 
-/// The files a run must list whose committed episodes are `committed`.
-fn expected_files(committed: std::ops::Range<usize>) -> BTreeSet<String> {
-    let any = !committed.is_empty();
-    let mut names: BTreeSet<String> =
-        committed.flat_map(|k| ["steps", "episodes"].map(|t| episode_name(t, k))).collect();
-    if any {
-        names.insert("run.mcap".to_string());
+/// The files a run must list: its committed parts' tables and MCAP files (or `run.mcap`).
+fn expected_files(manifest: &Manifest) -> BTreeSet<String> {
+    let layout = FileLayout::of(&manifest.config);
+    let mut names = BTreeSet::new();
+    for p in layout.parts(committed(manifest)) {
+        names.insert(layout.table_name("steps", p));
+        names.insert(layout.table_name("episodes", p));
+        names.insert(layout.log_name(p));
     }
     names
-}
-
-/// The episodes a manifest has committed.
-fn committed(manifest: &Manifest) -> std::ops::Range<usize> {
-    let start = manifest.config.episode_range().start;
-    start..start + manifest.completed_episodes
 }
 
 /// Checks that the manifest lists exactly the files its committed episodes need, and that each
@@ -129,7 +124,7 @@ pub fn check_committed(dir: &Path, manifest: &Manifest, with_log: bool) -> Vec<P
             "changed after vsn wrote it (its manifest_sha256 does not match its content)",
         )),
     }
-    let expected = expected_files(committed(manifest));
+    let expected = expected_files(manifest);
     for name in &expected {
         if !manifest.files.contains_key(name) {
             problems.push(Problem::file(name, "committed but not listed in the manifest's files"));
@@ -171,6 +166,30 @@ pub fn check_committed(dir: &Path, manifest: &Manifest, with_log: bool) -> Vec<P
     problems
 }
 
+/// A complete run that verified intact, read into memory.
+#[derive(Clone, Debug)]
+pub struct IntactRun {
+    /// Its manifest.
+    pub manifest: Manifest,
+    /// Its episodes in order: the step rows and the episode row.
+    pub episodes: Vec<(Vec<StepRow>, EpisodeRow)>,
+}
+
+/// Reads the run in `dir` for export after [`verify_run`] finds it complete and undamaged;
+/// otherwise an error that says what is wrong.
+pub fn read_intact_run(dir: &Path) -> Result<IntactRun, RecordError> {
+    let report = verify_run(dir)?;
+    if let Some(p) = report.problems.first() {
+        return Err(RecordError::Config(format!("{} is damaged: {p}", dir.display())));
+    }
+    if !report.complete() {
+        return Err(RecordError::Config(format!("{} is incomplete; finish it first", dir.display())));
+    }
+    let manifest = Manifest::load(&dir.join("manifest.json"))?;
+    let episodes = read_committed(dir, &manifest).collect::<Result<_, _>>()?;
+    Ok(IntactRun { manifest, episodes })
+}
+
 /// Verifies the run in `dir` without re-executing it (see the module documentation). An
 /// unreadable manifest is an error; everything else wrong is a [`Problem`] in the report.
 pub fn verify_run(dir: &Path) -> Result<IntegrityReport, RecordError> {
@@ -189,8 +208,8 @@ pub fn verify_run(dir: &Path) -> Result<IntegrityReport, RecordError> {
         return Ok(report);
     }
     let m = "manifest.json";
-    let testset = match resolve(config) {
-        Ok((testset, _, _)) => testset,
+    let source = match resolve(config) {
+        Ok((source, _, _)) => source,
         Err(e) => {
             report.problems.push(Problem::file(m, format!("its configuration does not run ({e})")));
             return Ok(report);
@@ -200,7 +219,7 @@ pub fn verify_run(dir: &Path) -> Result<IntegrityReport, RecordError> {
     if manifest.derived_seeds != config.derived_seeds() {
         report.problems.push(Problem::file(m, "derived_seeds are not the seeds its root seed derives"));
     }
-    if manifest.testset_fingerprint != TestSet::generate(testset).fingerprint() {
+    if manifest.testset_fingerprint != source.fingerprint(config.episodes) {
         report.problems.push(Problem::file(m, format!("testset_fingerprint is not {}'s", config.testset)));
     }
     if manifest.completed_episodes > config.episode_range().len() {
@@ -237,7 +256,7 @@ fn extra_files(dir: &Path, manifest: &Manifest) -> Vec<String> {
     entries.sort();
     for path in entries {
         let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-        if path.is_dir() && (name == "steps" || name == "episodes") {
+        if path.is_dir() && matches!(name.as_str(), "steps" | "episodes" | "log") {
             let mut inner: Vec<_> =
                 std::fs::read_dir(&path).into_iter().flatten().flatten().map(|e| e.path()).collect();
             inner.sort();
@@ -255,100 +274,133 @@ fn extra_files(dir: &Path, manifest: &Manifest) -> Vec<String> {
 /// Decodes every committed table and checks its rows; returns the episode hashes and all step
 /// rows, in order.
 fn check_tables(dir: &Path, manifest: &Manifest, report: &mut IntegrityReport) -> (Vec<String>, Vec<StepRow>) {
-    let config = &manifest.config;
-    let (mut hashes, mut all) = (Vec::new(), Vec::new());
-    let mut dim: Option<usize> = None;
-    let mut next_index = 0i64;
-    for k in committed(manifest) {
-        let (sname, ename) = (episode_name("steps", k), episode_name("episodes", k));
-        let steps = match read_steps(&episode_file(dir, "steps", k)) {
+    let layout = FileLayout::of(&manifest.config);
+    let committed = committed(manifest);
+    let mut state = TableState::default();
+    for p in layout.parts(committed.clone()) {
+        let (sname, ename) = (layout.table_name("steps", p), layout.table_name("episodes", p));
+        let episodes: Vec<usize> = layout.part_episodes(p).filter(|k| committed.contains(k)).collect();
+        let steps = match read_steps(&dir.join(&sname)) {
             Ok(s) => s,
             Err(e) => {
                 report.problems.push(Problem::file(&sname, format!("does not decode ({e})")));
                 continue;
             }
         };
-        let row = match read_episodes(&episode_file(dir, "episodes", k)) {
-            Ok(rows) if rows.len() == 1 => rows.into_iter().next(),
+        let rows: Vec<Option<EpisodeRow>> = match read_episodes(&dir.join(&ename)) {
+            Ok(rows) if rows.len() == episodes.len() => rows.into_iter().map(Some).collect(),
             Ok(rows) => {
-                report.problems.push(Problem::file(&ename, format!("{} rows, 1 expected", rows.len())));
-                None
+                report
+                    .problems
+                    .push(Problem::file(&ename, format!("{} rows, {} expected", rows.len(), episodes.len())));
+                vec![None; episodes.len()]
             }
             Err(e) => {
                 report.problems.push(Problem::file(&ename, format!("does not decode ({e})")));
-                None
+                vec![None; episodes.len()]
             }
         };
-        let ki = k as i64;
-        for (n, s) in steps.iter().enumerate() {
-            let at = |field: &str, message: String| Problem::at(&sname, ki, Some(n as i64), field, message);
-            if s.episode_index != ki || s.frame_index != n as i64 || s.index != next_index + n as i64 {
-                report.problems.push(at(
-                    "index",
-                    format!("episode {} frame {} index {} out of order", s.episode_index, s.frame_index, s.index),
-                ));
-            }
-            if config.observe.is_some() != s.observation_hash.is_some() {
-                report.problems.push(at("observation.hash", "present exactly when observations are on".into()));
-            }
-            match (&s.image_png, config.images) {
-                (Some(png), true) => match Image::from_png(png) {
-                    Ok(img) if Some(img.sha256()) == s.observation_hash => report.images += 1,
-                    Ok(_) => report.problems.push(at(
-                        "observation.image",
-                        "decodes to pixels whose SHA-256 is not the row's observation.hash".into(),
-                    )),
-                    Err(e) => report.problems.push(at("observation.image", e)),
-                },
-                (None, false) => {}
-                (Some(_), false) => {
-                    report.problems.push(at("observation.image", "stored, but the run stores none".into()))
-                }
-                (None, true) => report.problems.push(at("observation.image", "missing".into())),
-            }
-            match (&s.embedding, config.encoder.is_some()) {
-                (Some(e), true) => {
-                    let d = *dim.get_or_insert(e.len());
-                    if e.len() != d || d == 0 || e.iter().any(|v| !v.is_finite()) {
-                        report
-                            .problems
-                            .push(at("observation.embedding", format!("{} values, not {d} finite ones", e.len())));
-                    } else {
-                        report.embeddings += 1;
-                    }
-                }
-                (None, false) => {}
-                (Some(_), false) => {
-                    report.problems.push(at("observation.embedding", "stored, but the run has no encoder".into()))
-                }
-                (None, true) => report.problems.push(at("observation.embedding", "missing".into())),
-            }
+        // Each episode's rows are the next run of its index; the part's last takes the rest.
+        let mut steps = steps.into_iter().peekable();
+        for (i, (&k, row)) in episodes.iter().zip(rows).enumerate() {
+            let mine: Vec<StepRow> = if i + 1 == episodes.len() {
+                steps.by_ref().collect()
+            } else {
+                std::iter::from_fn(|| steps.next_if(|s| s.episode_index == k as i64)).collect()
+            };
+            check_episode(manifest, k, (&sname, &ename), mine, row, &mut state, report);
         }
-        next_index += steps.len() as i64;
-        let last_hash = steps.last().map(|s| hex(&s.state_hash)).unwrap_or_default();
-        if let Some(r) = row {
-            let at = |field: &str, message: String| Problem::at(&ename, ki, None, field, message);
-            if r.episode_index != ki || r.maze_index != ki {
-                report.problems.push(at("episode_index", format!("{} (maze {})", r.episode_index, r.maze_index)));
-            }
-            if r.length + 1 != steps.len() as i64 {
-                report.problems.push(at("length", format!("{}, but {} steps are stored", r.length, steps.len())));
-            }
-            if r.episode_hash != last_hash {
-                report.problems.push(at("episode_hash", "is not the last step's state_hash".into()));
-            }
-            if manifest.derived_seeds.get(k).is_none_or(|s| s.sha256 != r.agent_seed) {
-                report.problems.push(at("agent_seed", "is not the manifest's derived seed".into()));
-            }
-            if r.testset != config.testset {
-                report.problems.push(at("testset", format!("'{}', not '{}'", r.testset, config.testset)));
-            }
-            hashes.push(r.episode_hash);
-        }
-        report.steps += steps.len();
-        all.extend(steps);
     }
-    (hashes, all)
+    (state.hashes, state.all)
+}
+
+/// What checking the tables carries from episode to episode.
+#[derive(Default)]
+struct TableState {
+    hashes: Vec<String>,
+    all: Vec<StepRow>,
+    dim: Option<usize>,
+    next_index: i64,
+}
+
+/// Checks episode `k`'s step rows and episode row (from the files `names`).
+fn check_episode(
+    manifest: &Manifest,
+    k: usize,
+    (sname, ename): (&str, &str),
+    steps: Vec<StepRow>,
+    row: Option<EpisodeRow>,
+    state: &mut TableState,
+    report: &mut IntegrityReport,
+) {
+    let config = &manifest.config;
+    let (dim, next_index) = (&mut state.dim, state.next_index);
+    let ki = k as i64;
+    for (n, s) in steps.iter().enumerate() {
+        let at = |field: &str, message: String| Problem::at(sname, ki, Some(n as i64), field, message);
+        if s.episode_index != ki || s.frame_index != n as i64 || s.index != next_index + n as i64 {
+            report.problems.push(at(
+                "index",
+                format!("episode {} frame {} index {} out of order", s.episode_index, s.frame_index, s.index),
+            ));
+        }
+        if config.observe.is_some() != s.observation_hash.is_some() {
+            report.problems.push(at("observation.hash", "present exactly when observations are on".into()));
+        }
+        match (&s.image_png, config.images) {
+            (Some(png), true) => match Image::from_png(png) {
+                Ok(img) if Some(img.sha256()) == s.observation_hash => report.images += 1,
+                Ok(_) => report.problems.push(at(
+                    "observation.image",
+                    "decodes to pixels whose SHA-256 is not the row's observation.hash".into(),
+                )),
+                Err(e) => report.problems.push(at("observation.image", e)),
+            },
+            (None, false) => {}
+            (Some(_), false) => report.problems.push(at("observation.image", "stored, but the run stores none".into())),
+            (None, true) => report.problems.push(at("observation.image", "missing".into())),
+        }
+        match (&s.embedding, config.encoder.is_some()) {
+            (Some(e), true) => {
+                let d = *dim.get_or_insert(e.len());
+                if e.len() != d || d == 0 || e.iter().any(|v| !v.is_finite()) {
+                    report
+                        .problems
+                        .push(at("observation.embedding", format!("{} values, not {d} finite ones", e.len())));
+                } else {
+                    report.embeddings += 1;
+                }
+            }
+            (None, false) => {}
+            (Some(_), false) => {
+                report.problems.push(at("observation.embedding", "stored, but the run has no encoder".into()))
+            }
+            (None, true) => report.problems.push(at("observation.embedding", "missing".into())),
+        }
+    }
+    let last_hash = steps.last().map(|s| hex(&s.state_hash)).unwrap_or_default();
+    if let Some(r) = row {
+        let at = |field: &str, message: String| Problem::at(ename, ki, None, field, message);
+        if r.episode_index != ki || r.maze_index != ki {
+            report.problems.push(at("episode_index", format!("{} (maze {})", r.episode_index, r.maze_index)));
+        }
+        if r.length + 1 != steps.len() as i64 {
+            report.problems.push(at("length", format!("{}, but {} steps are stored", r.length, steps.len())));
+        }
+        if r.episode_hash != last_hash {
+            report.problems.push(at("episode_hash", "is not the last step's state_hash".into()));
+        }
+        if manifest.derived_seeds.get(k).is_none_or(|s| s.sha256 != r.agent_seed) {
+            report.problems.push(at("agent_seed", "is not the manifest's derived seed".into()));
+        }
+        if r.testset != config.testset {
+            report.problems.push(at("testset", format!("'{}', not '{}'", r.testset, config.testset)));
+        }
+        state.hashes.push(r.episode_hash);
+    }
+    report.steps += steps.len();
+    state.next_index += steps.len() as i64;
+    state.all.extend(steps);
 }
 
 /// Decodes the whole MCAP log and compares it with the tables' rows.
@@ -357,9 +409,31 @@ fn check_log(dir: &Path, manifest: &Manifest, rows: &[StepRow], report: &mut Int
     if committed.is_empty() {
         return;
     }
-    let name = "run.mcap";
-    let complete = manifest.completed_episodes == manifest.config.episode_range().len();
-    let limit = manifest.files.get(name).map(|f| f.size);
+    let layout = FileLayout::of(&manifest.config);
+    if !layout.rolling() {
+        let complete = manifest.completed_episodes == manifest.config.episode_range().len();
+        let limit = manifest.files.get("run.mcap").map(|f| f.size);
+        check_log_file(dir, "run.mcap", (limit, complete), committed, rows, report);
+        return;
+    }
+    for p in layout.parts(committed) {
+        let episodes = layout.part_episodes(p);
+        let from = rows.partition_point(|r| r.episode_index < episodes.start as i64);
+        let to = rows.partition_point(|r| r.episode_index < episodes.end as i64);
+        check_log_file(dir, &layout.log_name(p), (None, true), episodes, &rows[from..to.max(from)], report);
+    }
+}
+
+/// Decodes one MCAP file (its first `limit` bytes; with its summary when `complete`) and
+/// compares its messages of `committed` episodes with their step rows `rows`.
+fn check_log_file(
+    dir: &Path,
+    name: &str,
+    (limit, complete): (Option<u64>, bool),
+    committed: std::ops::Range<usize>,
+    rows: &[StepRow],
+    report: &mut IntegrityReport,
+) {
     let log = match read_mcap(&dir.join(name), limit, complete) {
         Ok(log) => log,
         Err(e) => {
@@ -410,9 +484,10 @@ fn check_log(dir: &Path, manifest: &Manifest, rows: &[StepRow], report: &mut Int
     }
     let stored: Vec<(u64, &Vec<u8>)> =
         rows.iter().filter_map(|r| r.image_png.as_ref().map(|p| (r.index.max(0) as u64, p))).collect();
-    // Committed steps have global indices 0..rows.len(); images past them are uncommitted.
+    // Images past the committed steps' global indices are uncommitted.
+    let last = rows.last().map_or(0, |r| r.index.max(0) as u64);
     let logged_images: Vec<(u64, &Vec<u8>)> =
-        log.images.iter().filter(|(t, _)| *t < rows.len() as u64).map(|(t, p)| (*t, p)).collect();
+        log.images.iter().filter(|(t, _)| *t <= last && !rows.is_empty()).map(|(t, p)| (*t, p)).collect();
     if stored != logged_images {
         report.problems.push(Problem::file(name, "its camera images are not the steps table's"));
     }

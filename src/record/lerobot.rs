@@ -20,9 +20,9 @@ use arrow_schema::{DataType, Field, Fields, Schema};
 use serde_json::{Value, json};
 
 use super::RecordError;
-use super::integrity::verify_run;
+use super::integrity::read_intact_run;
 use super::manifest::Manifest;
-use super::tables::{EpisodeRow, StepRow, episode_file, read_episodes, read_steps, write_batch};
+use super::tables::{EpisodeRow, StepRow, write_batch};
 use crate::render::Image;
 
 /// The LeRobot format version written.
@@ -52,25 +52,11 @@ struct Frame<'a> {
 /// Writes the LeRobot v3.0 dataset of the complete, intact run in `dir` into `out` (which must
 /// not exist yet). Returns the number of episodes and frames.
 pub fn export_lerobot(dir: &Path, out: &Path) -> Result<(usize, usize), RecordError> {
-    let report = verify_run(dir)?;
-    if let Some(p) = report.problems.first() {
-        return Err(RecordError::Config(format!("{} is damaged: {p}", dir.display())));
-    }
-    if !report.complete() {
-        return Err(RecordError::Config(format!("{} is incomplete; finish it first", dir.display())));
-    }
+    let run = read_intact_run(dir)?;
     if out.exists() {
         return Err(RecordError::Config(format!("{} already exists; choose a new folder", out.display())));
     }
-    let manifest = Manifest::load(&dir.join("manifest.json"))?;
-    let mut episodes: Vec<(Vec<StepRow>, EpisodeRow)> = Vec::new();
-    for k in manifest.config.episode_range() {
-        let steps = read_steps(&episode_file(dir, "steps", k))?;
-        let row = read_episodes(&episode_file(dir, "episodes", k))?.into_iter().next();
-        let row = row.ok_or_else(|| RecordError::corrupt(&episode_file(dir, "episodes", k), "no episode row"))?;
-        episodes.push((steps, row));
-    }
-    let result = write_dataset(&manifest, &episodes, out);
+    let result = write_dataset(&run.manifest, &run.episodes, out);
     if result.is_err() {
         let _ = std::fs::remove_dir_all(out);
     }

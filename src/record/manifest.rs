@@ -10,6 +10,7 @@ use sha2::{Digest, Sha256};
 use super::RecordError;
 use crate::hash::hex;
 use crate::seed::SeedTree;
+use crate::world::MazeSource;
 
 /// Schema of the manifest this build writes and reads (2: with file checksums).
 pub const MANIFEST_SCHEMA: &str = "vsn.manifest/2";
@@ -104,6 +105,21 @@ pub struct RunConfig {
     /// The part of the episodes this run records, when it is one shard of a larger run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shard: Option<Shard>,
+    /// The mazes are the run's own seeded stream of `testset`'s size (`vsn record --mazes`),
+    /// not the test set's.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub maze_stream: bool,
+    /// Episodes per Parquet and MCAP file (1: a file per episode and one growing `run.mcap`).
+    #[serde(default = "one_per_file", skip_serializing_if = "is_one_per_file")]
+    pub episodes_per_file: usize,
+}
+
+fn one_per_file() -> usize {
+    1
+}
+
+fn is_one_per_file(n: &usize) -> bool {
+    *n == 1
 }
 
 /// Shard `index` of `count`: a contiguous block of a run's episodes, so that shard runs made on
@@ -129,22 +145,37 @@ impl Shard {
         Ok(Shard { index, count })
     }
 
-    /// This shard's episodes out of `episodes`: `index·E/N .. (index+1)·E/N`.
-    pub fn range(self, episodes: usize) -> std::ops::Range<usize> {
-        self.index * episodes / self.count..(self.index + 1) * episodes / self.count
+    /// This shard's episodes out of `episodes` stored `per_file` to a file: the files (parts)
+    /// `index·P/N .. (index+1)·P/N` of the `P` parts, so each part is written by one shard
+    /// (with one episode per file: episodes `index·E/N .. (index+1)·E/N`).
+    pub fn range(self, episodes: usize, per_file: usize) -> std::ops::Range<usize> {
+        let per_file = per_file.max(1);
+        let parts = episodes.div_ceil(per_file);
+        let edge = |i: usize| (i * parts / self.count * per_file).min(episodes);
+        edge(self.index)..edge(self.index + 1)
     }
 }
 
 impl RunConfig {
-    /// The agent seed of every episode of the run (all of them, shard or not).
+    /// The agent seed of every episode of the run (all of them, shard or not), then, for a run
+    /// on its own maze stream, every episode's maze seed.
     pub fn derived_seeds(&self) -> Vec<DerivedSeed> {
         let agent = SeedTree::new(self.seed).child("agent");
-        (0..self.episodes).map(|k| DerivedSeed::of(&agent.index(k as u64))).collect()
+        let mut seeds: Vec<_> = (0..self.episodes).map(|k| DerivedSeed::of(&agent.index(k as u64))).collect();
+        if let Ok(source) = MazeSource::new(&self.testset, self.maze_stream, self.seed) {
+            seeds.extend((0..self.episodes).filter_map(|k| source.maze_seed(k)).map(|node| DerivedSeed::of(&node)));
+        }
+        seeds
+    }
+
+    /// Where the run's mazes come from.
+    pub fn maze_source(&self) -> Result<MazeSource, RecordError> {
+        MazeSource::new(&self.testset, self.maze_stream, self.seed).map_err(|e| RecordError::Config(e.to_string()))
     }
 
     /// The episodes this run records: all of them, or its shard's.
     pub fn episode_range(&self) -> std::ops::Range<usize> {
-        self.shard.map_or(0..self.episodes, |s| s.range(self.episodes))
+        self.shard.map_or(0..self.episodes, |s| s.range(self.episodes, self.episodes_per_file))
     }
 }
 

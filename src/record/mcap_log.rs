@@ -17,7 +17,7 @@ use serde_json::json;
 use super::RecordError;
 use super::tables::{EpisodeRow, StepRow};
 use crate::hash::hex;
-use crate::world::{BOX_SIZE, Scene, TestSetName, WALL_HEIGHT};
+use crate::world::{MazeSource, Scene, Solid};
 
 /// Simulation time between steps, nanoseconds (log_time = global index × tick).
 const TICK_NS: u64 = 100_000_000;
@@ -63,11 +63,12 @@ pub(crate) struct McapLog {
     transform: u16,
     scene: u16,
     sequence: u32,
+    source: MazeSource,
 }
 
 impl McapLog {
     /// Creates the file with its schemas and channels, and the run's manifest as metadata.
-    pub(crate) fn create(path: &Path, manifest_json: &str) -> Result<Self, RecordError> {
+    pub(crate) fn create(path: &Path, manifest_json: &str, source: MazeSource) -> Result<Self, RecordError> {
         let io = |e: mcap::McapError| RecordError::io(path, e);
         let file = File::create(path).map_err(|e| RecordError::io(path, e))?;
         let mut writer = mcap::WriteOptions::new()
@@ -118,7 +119,7 @@ impl McapLog {
             metadata: BTreeMap::from([("manifest".to_string(), manifest_json.to_string())]),
         };
         writer.write_metadata(&metadata).map_err(io)?;
-        Ok(McapLog { writer, step, pose, camera, episode, transform, scene, sequence: 0 })
+        Ok(McapLog { writer, step, pose, camera, episode, transform, scene, sequence: 0, source })
     }
 
     fn put(&mut self, channel: u16, index: i64, data: &[u8], path: &Path) -> Result<(), RecordError> {
@@ -148,7 +149,7 @@ impl McapLog {
             "rotation": {"x": core_math::sin(half), "y": 0.0, "z": 0.0, "w": core_math::cos(half)},
         });
         self.put(self.transform, first, tf.to_string().as_bytes(), path)?;
-        if let Some(scene) = scene_of(row) {
+        if let Some(scene) = scene_of(&self.source, row) {
             let update = scene_update(t0, "maze", row, maze_cubes(&scene), Vec::new());
             self.put(self.scene, first, update.to_string().as_bytes(), path)?;
         }
@@ -233,40 +234,24 @@ static IDENTITY_POSE: std::sync::LazyLock<serde_json::Value> = std::sync::LazyLo
     || json!({"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}),
 );
 
-/// The scene of an episode's maze, from its test set and maze index.
-fn scene_of(row: &EpisodeRow) -> Option<Scene> {
-    let testset = TestSetName::parse(&row.testset).ok()?;
-    let spec = testset.stream(usize::try_from(row.maze_index).ok()?).next_maze();
+/// The scene of an episode's maze, from the run's maze source and the maze index.
+pub(crate) fn scene_of(source: &MazeSource, row: &EpisodeRow) -> Option<Scene> {
+    let spec = source.stream(usize::try_from(row.maze_index).ok()?).next_maze();
     Some(Scene::new(&spec.layout, spec.box_yaw))
 }
 
 /// The maze as Foxglove cubes in its own (y-up) frame: floors, walls, the box.
 fn maze_cubes(scene: &Scene) -> Vec<serde_json::Value> {
-    let cube = |centre: [f64; 3], size: [f64; 3], yaw: f64, rgb: [f64; 3]| {
-        let (s, c) = (core_math::sin(yaw / 2.0), core_math::cos(yaw / 2.0));
+    let cube = |solid: &Solid| {
+        let (s, c) = (core_math::sin(solid.yaw / 2.0), core_math::cos(solid.yaw / 2.0));
+        let ([x, y, z], [sx, sy, sz], [r, g, b]) = (solid.centre, solid.size, solid.kind.display_rgb());
         json!({
-            "pose": {"position": {"x": centre[0], "y": centre[1], "z": centre[2]},
-                     "orientation": {"x": 0.0, "y": s, "z": 0.0, "w": c}},
-            "size": {"x": size[0], "y": size[1], "z": size[2]},
-            "color": {"r": rgb[0], "g": rgb[1], "b": rgb[2], "a": 1.0},
+            "pose": {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": 0.0, "y": s, "z": 0.0, "w": c}},
+            "size": {"x": sx, "y": sy, "z": sz},
+            "color": {"r": r, "g": g, "b": b, "a": 1.0},
         })
     };
-    let mut cubes: Vec<_> = scene
-        .floors
-        .iter()
-        .map(|r| {
-            let centre = [(r.min_x + r.max_x) / 2.0, -0.005, (r.min_z + r.max_z) / 2.0];
-            cube(centre, [r.max_x - r.min_x, 0.01, r.max_z - r.min_z], 0.0, [0.55, 0.55, 0.55])
-        })
-        .collect();
-    for w in &scene.walls {
-        let centre = [(w.a[0] + w.b[0]) / 2.0, WALL_HEIGHT / 2.0, (w.a[1] + w.b[1]) / 2.0];
-        let (dx, dz) = ((w.b[0] - w.a[0]).abs(), (w.b[1] - w.a[1]).abs());
-        cubes.push(cube(centre, [dx.max(0.02), WALL_HEIGHT, dz.max(0.02)], 0.0, [0.55, 0.3, 0.25]));
-    }
-    let g = scene.goal;
-    cubes.push(cube([g.x, BOX_SIZE / 2.0, g.z], [BOX_SIZE; 3], g.yaw, [1.0, 0.0, 0.0]));
-    cubes
+    scene.solids().iter().map(cube).collect()
 }
 
 /// A `foxglove.SceneUpdate` with one entity in the maze frame.

@@ -1,14 +1,15 @@
 //! Merging shard runs (`vsn record --shard K/N`) into the run one machine would have recorded:
-//! the same tables (global step indices renumbered), the same content hash and goldens, an
-//! MCAP log rebuilt from the rows, and a manifest with every file's checksum.
+//! the same tables (global step indices renumbered), the same content hash and goldens, MCAP
+//! files rebuilt from the rows, and a manifest with every file's checksum; read and written
+//! one part at a time, so a large dataset merges in bounded memory.
 
 use std::path::Path;
 
 use super::RecordError;
 use super::integrity::verify_run;
+use super::layout::{FileLayout, read_committed};
 use super::manifest::{Manifest, RunConfig};
-use super::run::{episode_name, sum, utc_now, write_run};
-use super::tables::{episode_file, read_episodes, read_steps, write_episode};
+use super::run::{RunWriter, utc_now};
 
 /// Merges complete, intact shard runs covering shards 0..N exactly once into a new run in
 /// `out`; refuses shards of different configurations, duplicates and gaps. `on_episode` is
@@ -90,10 +91,10 @@ fn write_merged(
     out: &Path,
     on_episode: &(dyn Fn() + Sync),
 ) -> Result<Manifest, RecordError> {
-    for table in ["steps", "episodes"] {
-        std::fs::create_dir_all(out.join(table)).map_err(|e| RecordError::io(&out.join(table), e))?;
+    for folder in FileLayout::of(&config).folders() {
+        std::fs::create_dir_all(out.join(folder)).map_err(|e| RecordError::io(&out.join(folder), e))?;
     }
-    let mut manifest = Manifest {
+    let manifest = Manifest {
         config,
         completed_episodes: 0,
         content_hash: None,
@@ -104,25 +105,13 @@ fn write_merged(
         git_revision: env!("VSN_GIT_REV").to_string(),
         ..first.clone()
     };
-    let mut done = Vec::new();
-    let mut next_index = 0i64;
+    // The writer renumbers the global step index and commits part by part, as a recording does.
+    let mut writer = RunWriter::open(out, manifest, false, on_episode)?;
     for (_, dir, m) in parts {
-        for k in m.config.episode_range() {
-            let mut steps = read_steps(&episode_file(dir, "steps", k))?;
-            let row = read_episodes(&episode_file(dir, "episodes", k))?
-                .into_iter()
-                .next()
-                .ok_or_else(|| RecordError::corrupt(&episode_file(dir, "episodes", k), "no episode row"))?;
-            for (n, s) in steps.iter_mut().enumerate() {
-                s.index = next_index + n as i64;
-            }
-            next_index += steps.len() as i64;
-            write_episode(out, k, &steps, &row)?;
-            for table in ["steps", "episodes"] {
-                manifest.files.insert(episode_name(table, k), sum(&episode_file(out, table, k))?);
-            }
-            done.push((steps, row));
+        for episode in read_committed(dir, m) {
+            let (steps, row) = episode?;
+            writer.push(steps, row)?;
         }
     }
-    write_run(out, manifest, done, false, on_episode)
+    writer.finish()
 }

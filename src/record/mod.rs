@@ -3,19 +3,27 @@
 //! byte for byte (`verify_run`), and mergeable from shards (`merge`).
 
 mod integrity;
+mod layout;
 mod lerobot;
 mod manifest;
 mod mcap_log;
 mod merge;
+#[cfg(feature = "rerun")]
+mod rerun_export;
 mod run;
 mod tables;
 
-pub use integrity::{IntegrityReport, Problem, check_committed, verify_run};
+pub use integrity::{IntactRun, IntegrityReport, Problem, check_committed, read_intact_run, verify_run};
+pub use layout::{FileLayout, read_committed, read_committed_rows};
 pub use lerobot::{LEROBOT_VERSION, export_lerobot};
 pub use manifest::{DerivedSeed, FileSum, MANIFEST_SCHEMA, Manifest, RunConfig, Shard};
 pub use mcap_log::{McapContents, McapStep, read_mcap, read_mcap_steps};
 pub use merge::merge;
-pub use run::{EpisodeData, StepData, content_hash, encoder_sha256, record, simulate_episode, step_rows};
+#[cfg(feature = "rerun")]
+pub use rerun_export::{RERUN_VERSION, RerunExport, RrdSummary, export_rerun, read_rrd};
+pub use run::{
+    EpisodeData, MAX_EPISODES_PER_FILE, StepData, content_hash, encoder_sha256, record, simulate_episode, step_rows,
+};
 pub use tables::{
     EMBEDDINGS_SCHEMA, EPISODES_SCHEMA, EmbeddingRow, EpisodeRow, STEPS_SCHEMA, StepRow, episode_file, read_episodes,
     read_steps, write_embeddings, write_episode,

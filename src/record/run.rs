@@ -2,14 +2,15 @@
 //! flushed to Parquet and MCAP as it completes; `resume` continues an interrupted run.
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
 use super::RecordError;
+use super::layout::{FileLayout, read_committed};
 use super::manifest::{DerivedSeed, FileSum, GrowingSum, MANIFEST_SCHEMA, Manifest, RunConfig};
 use super::mcap_log::McapLog;
-use super::tables::{EpisodeRow, StepRow, episode_file, read_episodes, read_steps, write_episode};
+use super::tables::{EpisodeRow, StepRow, write_tables};
 use crate::agent::{AgentKind, BUILTIN_NAME, EmbeddingCache, Encoder, EncoderOptions};
 use crate::env::{EpisodeResult, MazeConfig, MazeEnv, RewardKind, StepOutcome};
 use crate::eval::play_episode;
@@ -17,7 +18,7 @@ use crate::hash::{CanonicalHasher, hex};
 use crate::render::RenderSettings;
 use crate::seed::SeedTree;
 use crate::sim::reference_distance;
-use crate::world::{TestSet, TestSetName};
+use crate::world::{MazeSource, TestSet};
 
 /// One simulated step, with what the tables store besides the outcome.
 #[derive(Clone, Debug)]
@@ -57,11 +58,25 @@ impl EpisodeData {
 }
 
 /// The task and agent a run configuration describes.
-pub(crate) fn resolve(config: &RunConfig) -> Result<(TestSetName, MazeConfig, AgentKind), RecordError> {
+pub(crate) fn resolve(config: &RunConfig) -> Result<(MazeSource, MazeConfig, AgentKind), RecordError> {
     let bad = |e: &dyn std::fmt::Display| RecordError::Config(e.to_string());
-    let testset = TestSetName::parse(&config.testset).map_err(|e| bad(&e))?;
+    let source = config.maze_source()?;
+    if config.episodes == 0 || config.episodes > source.capacity() {
+        return Err(RecordError::Config(format!(
+            "{} episodes asked (accepted: 1 to {}{})",
+            config.episodes,
+            source.capacity(),
+            if config.maze_stream { ", the most a maze stream hands out" } else { ", the test set's mazes" }
+        )));
+    }
+    if !(1..=MAX_EPISODES_PER_FILE).contains(&config.episodes_per_file) {
+        return Err(RecordError::Config(format!(
+            "{} episodes per file (accepted: 1 to {MAX_EPISODES_PER_FILE})",
+            config.episodes_per_file
+        )));
+    }
     let maze = MazeConfig {
-        size: testset.size,
+        size: source.size(),
         forward_step: config.forward_step,
         turn_step: config.turn_step,
         max_steps: config.max_steps,
@@ -75,15 +90,18 @@ pub(crate) fn resolve(config: &RunConfig) -> Result<(TestSetName, MazeConfig, Ag
     if config.images && config.observe.is_none() {
         return Err(RecordError::Config("storing images needs observations (--observe WxH)".to_string()));
     }
-    Ok((testset, maze, AgentKind::parse(&config.agent).map_err(|e| bad(&e))?))
+    Ok((source, maze, AgentKind::parse(&config.agent).map_err(|e| bad(&e))?))
 }
+
+/// The most episodes one part file may hold.
+pub const MAX_EPISODES_PER_FILE: usize = 10_000;
 
 /// Simulates episode `index` of a run: the code path both recording and replay use.
 pub fn simulate_episode(config: &RunConfig, index: usize) -> Result<EpisodeData, RecordError> {
-    let (testset, maze, agent) = resolve(config)?;
+    let (source, maze, agent) = resolve(config)?;
     let seeds = SeedTree::new(config.seed).child("agent").index(index as u64);
-    let env = MazeEnv::new(maze, testset.stream(index)).map_err(|e| RecordError::Config(e.to_string()))?;
-    let layout_hash = env_layout_hash(testset, index);
+    let env = MazeEnv::new(maze, source.stream(index)).map_err(|e| RecordError::Config(e.to_string()))?;
+    let layout_hash = TestSet::maze_hash(&source.stream(index).next_maze());
     let mut encoder = config.encoder.as_deref().map(open_encoder).transpose()?;
     // The encoder is frozen: a view seen again in the episode is not encoded again.
     let mut cache = EmbeddingCache::default();
@@ -132,10 +150,6 @@ fn open_encoder(name: &str) -> Result<Encoder, RecordError> {
 /// The SHA-256 of a run's encoder model (hashed, not loaded).
 pub fn encoder_sha256(name: &str) -> Result<String, RecordError> {
     crate::agent::model_sha256(name).map_err(|e| RecordError::Config(e.to_string()))
-}
-
-fn env_layout_hash(testset: TestSetName, index: usize) -> String {
-    TestSet::maze_hash(&testset.stream(index).next_maze())
 }
 
 /// The step rows of an episode; `first_index` is the global index of its step 0.
@@ -195,17 +209,6 @@ pub fn content_hash(episode_hashes: &[String]) -> String {
     hex(&h.finish())
 }
 
-/// The committed episodes `episodes` of a run directory whose step and episode files both read.
-fn completed_rows(dir: &Path, episodes: std::ops::Range<usize>) -> Vec<(Vec<StepRow>, EpisodeRow)> {
-    episodes
-        .map_while(|k| {
-            let steps = read_steps(&episode_file(dir, "steps", k)).ok()?;
-            let row = read_episodes(&episode_file(dir, "episodes", k)).ok()?.into_iter().next()?;
-            Some((steps, row))
-        })
-        .collect()
-}
-
 /// Records (or, with `resume`, continues) the run in `dir`; a resumed run's `config` must be
 /// its manifest's, and its committed files must pass their checksums. Everything a fresh run
 /// needs is checked before anything is created, and a fresh run that fails before its first
@@ -233,9 +236,12 @@ pub fn record(
                 dir.display()
             )));
         }
-        let start = manifest.config.episode_range().start;
-        let done = completed_rows(dir, start..start + manifest.completed_episodes);
-        return write_run(dir, manifest, done, true, on_episode);
+        let mut writer = RunWriter::open(dir, manifest.clone(), true, on_episode)?;
+        for episode in read_committed(dir, &manifest) {
+            let (steps, row) = episode?;
+            writer.committed(&steps, &row)?;
+        }
+        return simulate_rest(writer);
     }
     if manifest_path.exists() {
         return Err(RecordError::Config(format!(
@@ -243,24 +249,18 @@ pub fn record(
             dir.display()
         )));
     }
-    let (testset, _, _) = resolve(&config)?;
-    if config.episodes > crate::world::TESTSET_MAZES {
-        return Err(RecordError::Config(format!(
-            "{} episodes asked, a test set has {} mazes",
-            config.episodes,
-            crate::world::TESTSET_MAZES
-        )));
-    }
+    let (source, _, _) = resolve(&config)?;
     let encoder_hash = config.encoder.as_deref().map(encoder_sha256).transpose()?;
     if let Some(name) = config.encoder.as_deref() {
         open_encoder(name)?; // checks the model against the encoder contract
     }
-    let existed: Vec<bool> =
-        [dir.to_path_buf(), dir.join("steps"), dir.join("episodes")].iter().map(|p| p.exists()).collect();
-    for table in ["steps", "episodes"] {
-        std::fs::create_dir_all(dir.join(table)).map_err(|e| RecordError::io(&dir.join(table), e))?;
+    let layout = FileLayout::of(&config);
+    let made: Vec<PathBuf> =
+        std::iter::once(dir.to_path_buf()).chain(layout.folders().iter().map(|f| dir.join(f))).collect();
+    let existed: Vec<bool> = made.iter().map(|p| p.exists()).collect();
+    for folder in &made[1..] {
+        std::fs::create_dir_all(folder).map_err(|e| RecordError::io(folder, e))?;
     }
-    let derived_seeds = config.derived_seeds();
     let manifest = Manifest {
         schema: MANIFEST_SCHEMA.to_string(),
         table_schemas: vec![
@@ -271,9 +271,9 @@ pub fn record(
         ],
         vsn_version: env!("CARGO_PKG_VERSION").to_string(),
         git_revision: env!("VSN_GIT_REV").to_string(),
-        testset_fingerprint: TestSet::generate(testset).fingerprint(),
+        testset_fingerprint: source.fingerprint(config.episodes),
+        derived_seeds: config.derived_seeds(),
         config,
-        derived_seeds,
         encoder_sha256: encoder_hash,
         completed_episodes: 0,
         content_hash: None,
@@ -281,15 +281,18 @@ pub fn record(
         files: BTreeMap::new(),
         manifest_sha256: None,
     };
-    let result = manifest.save(&manifest_path).and_then(|()| write_run(dir, manifest, Vec::new(), false, on_episode));
+    let result = manifest
+        .save(&manifest_path)
+        .and_then(|()| RunWriter::open(dir, manifest, false, on_episode))
+        .and_then(simulate_rest);
     if result.is_err() && Manifest::load(&manifest_path).is_ok_and(|m| m.completed_episodes == 0) {
         // Nothing was committed: take back what this call created.
         if !existed[0] {
             let _ = std::fs::remove_dir_all(dir);
         } else {
-            for (name, existed) in [("steps", existed[1]), ("episodes", existed[2])] {
+            for (folder, existed) in made.iter().zip(&existed).skip(1) {
                 if !existed {
-                    let _ = std::fs::remove_dir_all(dir.join(name));
+                    let _ = std::fs::remove_dir_all(folder);
                 }
             }
             let _ = std::fs::remove_file(dir.join("run.mcap"));
@@ -299,73 +302,187 @@ pub fn record(
     result
 }
 
-/// The run-relative name of episode `k`'s file in `table`.
-pub(crate) fn episode_name(table: &str, k: usize) -> String {
-    format!("{table}/episode-{k:06}.parquet")
-}
-
-/// Writes the MCAP log (from the stored rows of `done`, then new episodes) and the episodes
-/// not yet recorded, committing each: its files' sums go into the manifest, which is saved.
-pub(crate) fn write_run(
-    dir: &Path,
-    mut manifest: Manifest,
-    done: Vec<(Vec<StepRow>, EpisodeRow)>,
-    resume: bool,
-    on_episode: &(dyn Fn() + Sync),
-) -> Result<Manifest, RecordError> {
-    let manifest_path = dir.join("manifest.json");
-    let config = manifest.config.clone();
-    resolve(&config)?;
-    let manifest_text = serde_json::to_string(&manifest).map_err(|e| RecordError::io(&manifest_path, e))?;
-    // A resumed run rewrites its MCAP from the stored rows, then continues it; until the new
-    // log replaces the old, the manifest keeps the old log's sum.
-    let mcap_path = dir.join("run.mcap");
-    let writing = if resume { dir.join("run.mcap.resume") } else { mcap_path.clone() };
-    let mut log = McapLog::create(&writing, &manifest_text)?;
-    let mut log_sum = GrowingSum::default();
-    let mut hashes = Vec::with_capacity(config.episodes);
-    let mut next_index = 0i64;
-    for (steps, row) in &done {
-        log.write_episode(steps, row, &writing)?;
-        hashes.push(row.episode_hash.clone());
-        next_index += steps.len() as i64;
-        on_episode();
-    }
+/// Simulates the episodes a writer still lacks, in parallel batches, and commits them in order.
+fn simulate_rest(mut writer: RunWriter) -> Result<Manifest, RecordError> {
+    let config = writer.manifest.config.clone();
     let range = config.episode_range();
     let batch = 2 * rayon::current_num_threads().max(1);
-    let mut k = range.start + done.len();
+    let mut k = writer.next_episode();
     while k < range.end {
         let upto = (k + batch).min(range.end);
         let episodes =
             (k..upto).into_par_iter().map(|i| simulate_episode(&config, i)).collect::<Result<Vec<_>, _>>()?;
         for ep in &episodes {
-            let (steps, row) = rows(ep, &config.testset, next_index);
-            write_episode(dir, ep.index, &steps, &row)?;
-            log.write_episode(&steps, &row, &writing)?;
-            next_index += steps.len() as i64;
-            hashes.push(row.episode_hash.clone());
-            for table in ["steps", "episodes"] {
-                manifest.files.insert(episode_name(table, ep.index), sum(&episode_file(dir, table, ep.index))?);
-            }
-            if !resume {
-                manifest.files.insert("run.mcap".to_string(), log_sum.update(&writing)?);
-            }
-            manifest.completed_episodes = ep.index + 1 - range.start;
-            manifest.save(&manifest_path)?;
-            on_episode();
+            let (steps, row) = rows(ep, &config.testset, 0);
+            writer.push(steps, row)?;
         }
         k = upto;
     }
-    log.finish(&writing)?;
-    let log_final = log_sum.update(&writing)?;
-    if resume {
-        std::fs::rename(&writing, &mcap_path).map_err(|e| RecordError::io(&mcap_path, e))?;
+    writer.finish()
+}
+
+/// Writes a run's episodes in order, committing part by part: a part's tables, its MCAP (its
+/// own file, or its episodes appended to the growing `run.mcap`), then the manifest with every
+/// file's sum. Recording, resuming and merging all write through it.
+pub(crate) struct RunWriter<'a> {
+    dir: PathBuf,
+    manifest: Manifest,
+    layout: FileLayout,
+    source: MazeSource,
+    /// The manifest as created, embedded in every MCAP file.
+    manifest_text: String,
+    /// The growing `run.mcap` of the one-file-per-episode layout: its writer, running sum and
+    /// the path written (`run.mcap.resume` while a resumed run rebuilds it).
+    growing: Option<(McapLog, GrowingSum, PathBuf)>,
+    resume: bool,
+    pending: Vec<(Vec<StepRow>, EpisodeRow)>,
+    next_index: i64,
+    hashes: Vec<String>,
+    on_episode: &'a (dyn Fn() + Sync),
+}
+
+impl<'a> RunWriter<'a> {
+    /// Starts writing the run in `dir` (whose folders exist) described by `manifest`; with
+    /// `resume`, the committed episodes are then handed in by [`RunWriter::committed`].
+    pub(crate) fn open(
+        dir: &Path,
+        manifest: Manifest,
+        resume: bool,
+        on_episode: &'a (dyn Fn() + Sync),
+    ) -> Result<Self, RecordError> {
+        let (source, _, _) = resolve(&manifest.config)?;
+        let layout = FileLayout::of(&manifest.config);
+        let manifest_path = dir.join("manifest.json");
+        let manifest_text = serde_json::to_string(&manifest).map_err(|e| RecordError::io(&manifest_path, e))?;
+        let growing = if layout.rolling() {
+            None
+        } else {
+            // A resumed run rewrites its MCAP from the stored rows, then continues it; until the
+            // new log replaces the old, the manifest keeps the old log's sum.
+            let writing = dir.join(if resume { "run.mcap.resume" } else { "run.mcap" });
+            Some((McapLog::create(&writing, &manifest_text, source)?, GrowingSum::default(), writing))
+        };
+        let hashes = Vec::with_capacity(manifest.config.episode_range().len());
+        Ok(RunWriter {
+            dir: dir.to_path_buf(),
+            manifest,
+            layout,
+            source,
+            manifest_text,
+            growing,
+            resume,
+            pending: Vec::new(),
+            next_index: 0,
+            hashes,
+            on_episode,
+        })
     }
-    manifest.files.insert("run.mcap".to_string(), log_final);
-    manifest.completed_episodes = range.len();
-    manifest.content_hash = Some(content_hash(&hashes));
-    manifest.save(&manifest_path)?;
-    Ok(manifest)
+
+    /// The next episode the run needs.
+    pub(crate) fn next_episode(&self) -> usize {
+        self.manifest.config.episode_range().start + self.hashes.len() + self.pending.len()
+    }
+
+    /// Takes in an episode a resumed run has committed: its hash and length, and in the
+    /// one-file-per-episode layout its part of the rebuilt `run.mcap`.
+    pub(crate) fn committed(&mut self, steps: &[StepRow], row: &EpisodeRow) -> Result<(), RecordError> {
+        if let Some((log, _, writing)) = &mut self.growing {
+            log.write_episode(steps, row, writing)?;
+        }
+        self.hashes.push(row.episode_hash.clone());
+        self.next_index += steps.len() as i64;
+        (self.on_episode)();
+        Ok(())
+    }
+
+    /// Adds the next episode (its steps get the run's next global indices); commits its part
+    /// once the part is whole.
+    pub(crate) fn push(&mut self, mut steps: Vec<StepRow>, row: EpisodeRow) -> Result<(), RecordError> {
+        let k = self.next_episode();
+        if row.episode_index != k as i64 {
+            return Err(RecordError::Config(format!(
+                "episode {} written where episode {k} belongs",
+                row.episode_index
+            )));
+        }
+        for (n, s) in steps.iter_mut().enumerate() {
+            s.index = self.next_index + n as i64;
+        }
+        self.next_index += steps.len() as i64;
+        self.pending.push((steps, row));
+        let part = self.layout.part_of(k);
+        if k + 1 == self.layout.part_episodes(part).end {
+            self.commit_part(part)?;
+        }
+        Ok(())
+    }
+
+    /// Writes the pending episodes (part `part`, whole) and commits them in the manifest.
+    fn commit_part(&mut self, part: usize) -> Result<(), RecordError> {
+        let pending = std::mem::take(&mut self.pending);
+        let dir = &self.dir;
+        let names = [self.layout.table_name("steps", part), self.layout.table_name("episodes", part)];
+        let steps: Vec<StepRow> = pending.iter().flat_map(|(s, _)| s.iter().cloned()).collect();
+        let rows: Vec<EpisodeRow> = pending.iter().map(|(_, r)| r.clone()).collect();
+        write_tables(&dir.join(&names[0]), &dir.join(&names[1]), &steps, &rows)?;
+        for name in names {
+            self.manifest.files.insert(name.clone(), sum(&dir.join(&name))?);
+        }
+        match &mut self.growing {
+            Some((log, log_sum, writing)) => {
+                for (steps, row) in &pending {
+                    log.write_episode(steps, row, writing)?;
+                }
+                if !self.resume {
+                    self.manifest.files.insert("run.mcap".to_string(), log_sum.update(writing)?);
+                }
+            }
+            None => {
+                let name = self.layout.log_name(part);
+                let path = dir.join(&name);
+                let tmp = path.with_extension("mcap.tmp");
+                let mut log = McapLog::create(&tmp, &self.manifest_text, self.source)?;
+                for (steps, row) in &pending {
+                    log.write_episode(steps, row, &tmp)?;
+                }
+                log.finish(&tmp)?;
+                std::fs::rename(&tmp, &path).map_err(|e| RecordError::io(&path, e))?;
+                self.manifest.files.insert(name, sum(&path)?);
+            }
+        }
+        self.hashes.extend(rows.iter().map(|r| r.episode_hash.clone()));
+        self.manifest.completed_episodes = self.hashes.len();
+        self.manifest.save(&self.dir.join("manifest.json"))?;
+        for _ in &rows {
+            (self.on_episode)();
+        }
+        Ok(())
+    }
+
+    /// Closes the run once every episode is in: the MCAP summary, the content hash.
+    pub(crate) fn finish(mut self) -> Result<Manifest, RecordError> {
+        let range = self.manifest.config.episode_range();
+        if self.hashes.len() != range.len() || !self.pending.is_empty() {
+            return Err(RecordError::Config(format!(
+                "the run ends after {} of its {} episodes",
+                self.hashes.len() + self.pending.len(),
+                range.len()
+            )));
+        }
+        if let Some((log, mut log_sum, writing)) = self.growing.take() {
+            log.finish(&writing)?;
+            let log_final = log_sum.update(&writing)?;
+            let mcap_path = self.dir.join("run.mcap");
+            if self.resume {
+                std::fs::rename(&writing, &mcap_path).map_err(|e| RecordError::io(&mcap_path, e))?;
+            }
+            self.manifest.files.insert("run.mcap".to_string(), log_final);
+        }
+        self.manifest.completed_episodes = range.len();
+        self.manifest.content_hash = Some(content_hash(&self.hashes));
+        self.manifest.save(&self.dir.join("manifest.json"))?;
+        Ok(self.manifest)
+    }
 }
 
 /// The size and SHA-256 of a whole file just written.

@@ -301,12 +301,21 @@ pub fn episode_file(dir: &Path, table: &str, episode: usize) -> PathBuf {
     dir.join(table).join(format!("episode-{episode:06}.parquet"))
 }
 
-/// Writes one episode's steps and its episodes row.
+/// Writes one episode's steps and its episodes row (the one-file-per-episode layout).
 pub fn write_episode(dir: &Path, episode: usize, steps: &[StepRow], row: &EpisodeRow) -> Result<(), RecordError> {
-    let sp = episode_file(dir, "steps", episode);
-    write_batch(&sp, &steps_batch(steps, &sp)?, STEPS_SCHEMA)?;
-    let ep = episode_file(dir, "episodes", episode);
-    write_batch(&ep, &episodes_batch(std::slice::from_ref(row), &ep)?, EPISODES_SCHEMA)
+    let paths = (episode_file(dir, "steps", episode), episode_file(dir, "episodes", episode));
+    write_tables(&paths.0, &paths.1, steps, std::slice::from_ref(row))
+}
+
+/// Writes a steps file and an episodes file.
+pub(crate) fn write_tables(
+    steps_path: &Path,
+    rows_path: &Path,
+    steps: &[StepRow],
+    rows: &[EpisodeRow],
+) -> Result<(), RecordError> {
+    write_batch(steps_path, &steps_batch(steps, steps_path)?, STEPS_SCHEMA)?;
+    write_batch(rows_path, &episodes_batch(rows, rows_path)?, EPISODES_SCHEMA)
 }
 
 /// Reads all record batches of a file, checking its schema tag.

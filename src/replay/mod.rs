@@ -8,7 +8,7 @@ use sha2::Digest;
 
 use crate::hash::hex;
 use crate::record::{
-    EpisodeRow, Manifest, RecordError, StepRow, content_hash, encoder_sha256, read_episodes, read_steps,
+    Manifest, RecordError, StepRow, content_hash, encoder_sha256, read_committed, read_committed_rows,
     simulate_episode, step_rows,
 };
 
@@ -53,17 +53,6 @@ pub struct VerifyReport {
     pub recorded_content_hash: Option<String>,
     /// The content hash of the re-executed episodes.
     pub replayed_content_hash: String,
-}
-
-/// The steps and episode row of episode `k` of a run directory.
-fn load_episode(dir: &Path, k: usize) -> Result<(Vec<StepRow>, EpisodeRow), RecordError> {
-    let steps = read_steps(&dir.join("steps").join(format!("episode-{k:06}.parquet")))?;
-    let ep_path = dir.join("episodes").join(format!("episode-{k:06}.parquet"));
-    let row = read_episodes(&ep_path)?.into_iter().next().ok_or_else(|| RecordError::Corrupt {
-        path: ep_path.display().to_string(),
-        message: "no episode row".into(),
-    })?;
-    Ok((steps, row))
 }
 
 /// Compares two step rows field by field, in a fixed order; returns the first difference.
@@ -165,9 +154,9 @@ pub fn verify(
     let mut steps_checked = 0;
     let mut hashes = Vec::new();
     let mut divergence = None;
-    let start = manifest.config.episode_range().start;
-    for k in start..start + manifest.completed_episodes {
-        let (recorded, _) = load_episode(dir, k)?;
+    for episode in read_committed(dir, &manifest) {
+        let (recorded, row) = episode?;
+        let k = row.episode_index as usize;
         let replayed = simulate_episode(&manifest.config, k)?;
         let first = recorded.first().map_or(0, |s| s.index);
         let replayed_rows = step_rows(&replayed, first);
@@ -229,20 +218,18 @@ pub const GOLDEN_SCHEMA: &str = "vsn.golden/1";
 /// The golden summary of a run directory.
 pub fn golden_of(dir: &Path) -> Result<Golden, RecordError> {
     let manifest = Manifest::load(&dir.join("manifest.json"))?;
-    let start = manifest.config.episode_range().start;
-    let episodes = (start..start + manifest.completed_episodes)
-        .map(|k| {
-            load_episode(dir, k).map(|(_, r)| GoldenEpisode {
-                episode_index: r.episode_index,
-                length: r.length,
-                episode_return: r.episode_return,
-                success: r.success,
-                spl: r.spl,
-                dtg: r.dtg,
-                episode_hash: r.episode_hash,
-            })
+    let episodes = read_committed_rows(dir, &manifest)?
+        .into_iter()
+        .map(|r| GoldenEpisode {
+            episode_index: r.episode_index,
+            length: r.length,
+            episode_return: r.episode_return,
+            success: r.success,
+            spl: r.spl,
+            dtg: r.dtg,
+            episode_hash: r.episode_hash,
         })
-        .collect::<Result<_, _>>()?;
+        .collect();
     Ok(Golden {
         schema: GOLDEN_SCHEMA.to_string(),
         config: manifest.config,
@@ -333,14 +320,18 @@ pub fn diff(left: &Path, right: &Path) -> Result<DiffReport, RecordError> {
     }
     let n = ga.episodes.len().max(gb.episodes.len());
     let mut episodes = Vec::with_capacity(n);
+    // Two runs are compared step by step too, reading both part by part in lockstep.
+    let mut both = match (&a, &b) {
+        (Side::Run(da, _), Side::Run(db, _)) => {
+            let (ma, mb) = (Manifest::load(&da.join("manifest.json"))?, Manifest::load(&db.join("manifest.json"))?);
+            Some(read_committed(da, &ma).zip(read_committed(db, &mb)))
+        }
+        _ => None,
+    };
     for k in 0..n {
-        let steps_divergence = match (&a, &b) {
-            (Side::Run(da, _), Side::Run(db, _)) if k < ga.episodes.len() && k < gb.episodes.len() => {
-                let (sa, _) = load_episode(da, k)?;
-                let (sb, _) = load_episode(db, k)?;
-                first_step_divergence(k as i64, &sa, &sb, true)
-            }
-            _ => None,
+        let steps_divergence = match both.as_mut().and_then(Iterator::next) {
+            Some((sa, sb)) => first_step_divergence(k as i64, &sa?.0, &sb?.0, true),
+            None => None,
         };
         let verdict = match (ga.episodes.get(k), gb.episodes.get(k)) {
             (Some(ea), Some(eb)) if ea == eb && steps_divergence.is_none() => {

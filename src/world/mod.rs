@@ -9,9 +9,11 @@ mod testset;
 
 pub use geodesic::GeodesicField;
 pub use maze::{Cell, MazeLayout, generate_layout};
-pub use scene::{AGENT_RADIUS, BOX_SIZE, GAP_SIZE, GoalBox, ROOM_SIZE, Rect, Scene, WALL_HEIGHT, WallSegment};
+pub use scene::{
+    AGENT_RADIUS, BOX_SIZE, GAP_SIZE, GoalBox, ROOM_SIZE, Rect, Scene, Solid, SolidKind, WALL_HEIGHT, WallSegment,
+};
 pub use stream::{MazeSpec, MazeStream, Profile};
-pub use testset::{MAX_SIZE, MIN_SIZE, TESTSET_MAZES, TestSet, TestSetName};
+pub use testset::{MAX_SIZE, MAX_STREAM_MAZES, MIN_SIZE, MazeSource, TESTSET_MAZES, TestSet, TestSetName};
 
 use thiserror::Error;
 
@@ -39,4 +41,9 @@ pub enum WorldError {
         /// The last valid index.
         last: usize,
     },
+    /// A maze stream asked of a test set whose mazes are not a seeded stream.
+    #[error(
+        "'{0}' cannot be a maze stream (accepted: vsn-sSIZE, e.g. vsn-s5; paper-sN names the paper's 100 test mazes, use it as a test set)"
+    )]
+    NotAStream(String),
 }

@@ -15,6 +15,41 @@ pub const BOX_SIZE: f64 = 0.8;
 /// The agent's collision radius, in metres.
 pub const AGENT_RADIUS: f64 = 0.4;
 
+/// What a [`Solid`] is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SolidKind {
+    /// A floor slab.
+    Floor,
+    /// A wall.
+    Wall,
+    /// The red box.
+    Goal,
+}
+
+impl SolidKind {
+    /// The colour viewers draw it in, linear RGB in 0..1.
+    pub fn display_rgb(self) -> [f64; 3] {
+        match self {
+            SolidKind::Floor => [0.55, 0.55, 0.55],
+            SolidKind::Wall => [0.55, 0.3, 0.25],
+            SolidKind::Goal => [1.0, 0.0, 0.0],
+        }
+    }
+}
+
+/// A box of the maze for display: centre and size in metres, turned by `yaw` about +y.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Solid {
+    /// What it is.
+    pub kind: SolidKind,
+    /// Centre, maze frame.
+    pub centre: [f64; 3],
+    /// Edge lengths along x, y, z.
+    pub size: [f64; 3],
+    /// Rotation about +y, radians.
+    pub yaw: f64,
+}
+
 /// An axis-aligned rectangle of floor (a room or a corridor), in the x-z plane.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Rect {
@@ -140,6 +175,38 @@ impl Scene {
             radius: (BOX_SIZE * BOX_SIZE + BOX_SIZE * BOX_SIZE).sqrt() / 2.0,
         };
         Scene { layout: layout.clone(), floors, floor_outlines, walls, goal, start: [0.5 * ROOM_SIZE, 0.5 * ROOM_SIZE] }
+    }
+
+    /// The maze as boxes for 3-D viewers (Foxglove, Rerun): floor slabs, walls (2 cm thick, for
+    /// visibility; collision walls have none) and the goal cube, in the maze's y-up frame.
+    pub fn solids(&self) -> Vec<Solid> {
+        let mut solids: Vec<Solid> = self
+            .floors
+            .iter()
+            .map(|r| Solid {
+                kind: SolidKind::Floor,
+                centre: [(r.min_x + r.max_x) / 2.0, -0.005, (r.min_z + r.max_z) / 2.0],
+                size: [r.max_x - r.min_x, 0.01, r.max_z - r.min_z],
+                yaw: 0.0,
+            })
+            .collect();
+        for w in &self.walls {
+            let (dx, dz) = ((w.b[0] - w.a[0]).abs(), (w.b[1] - w.a[1]).abs());
+            solids.push(Solid {
+                kind: SolidKind::Wall,
+                centre: [(w.a[0] + w.b[0]) / 2.0, WALL_HEIGHT / 2.0, (w.a[1] + w.b[1]) / 2.0],
+                size: [dx.max(0.02), WALL_HEIGHT, dz.max(0.02)],
+                yaw: 0.0,
+            });
+        }
+        let g = self.goal;
+        solids.push(Solid {
+            kind: SolidKind::Goal,
+            centre: [g.x, BOX_SIZE / 2.0, g.z],
+            size: [BOX_SIZE; 3],
+            yaw: g.yaw,
+        });
+        solids
     }
 
     /// The floor plan's extent: (max x, max z); the minimum is (0, 0).

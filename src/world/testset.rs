@@ -70,6 +70,90 @@ impl TestSetName {
     }
 }
 
+/// Most mazes a run's own maze stream hands out.
+pub const MAX_STREAM_MAZES: usize = 10_000_000;
+
+/// Where a run's mazes come from: a test set's 100, or the run's own seeded stream of any
+/// length (datasets for imitation learning and offline RL).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MazeSource {
+    /// Test maze `k` of a named test set.
+    TestSet(TestSetName),
+    /// Maze `k` is the first maze of stream `SeedTree(seed)/mazes/sSIZE/k` (the `vsn` profile),
+    /// so any episode regenerates alone; the paths differ from the test sets' (`testset/...`,
+    /// root 0), so the stream's mazes are drawn independently of them.
+    Stream {
+        /// Rooms per side.
+        size: usize,
+        /// The run's root seed.
+        seed: u64,
+    },
+}
+
+impl MazeSource {
+    /// A run's source: the test set `name`, or with `stream` the seeded stream of its size
+    /// (only `vsn-sN` names: the `paper` profile's mazes are PyMaze seeds, whose first 100 are
+    /// the paper's test set).
+    pub fn new(name: &str, stream: bool, seed: u64) -> Result<Self, WorldError> {
+        let parsed = TestSetName::parse(name)?;
+        match (stream, parsed.profile) {
+            (false, _) => Ok(MazeSource::TestSet(parsed)),
+            (true, Profile::Vsn) => Ok(MazeSource::Stream { size: parsed.size, seed }),
+            (true, Profile::Paper) => Err(WorldError::NotAStream(name.to_string())),
+        }
+    }
+
+    /// Rooms per side.
+    pub fn size(&self) -> usize {
+        match self {
+            MazeSource::TestSet(t) => t.size,
+            MazeSource::Stream { size, .. } => *size,
+        }
+    }
+
+    /// How many mazes it holds.
+    pub fn capacity(&self) -> usize {
+        match self {
+            MazeSource::TestSet(_) => TESTSET_MAZES,
+            MazeSource::Stream { .. } => MAX_STREAM_MAZES,
+        }
+    }
+
+    /// The seed-tree node maze `index` of a stream is drawn from (none for a test set's).
+    pub fn maze_seed(&self, index: usize) -> Option<SeedTree> {
+        match *self {
+            MazeSource::TestSet(_) => None,
+            MazeSource::Stream { size, seed } => Some(stream_node(seed, size, index)),
+        }
+    }
+
+    /// The maze stream whose next maze is maze `index`.
+    pub fn stream(&self, index: usize) -> MazeStream {
+        match *self {
+            MazeSource::TestSet(t) => t.stream(index),
+            MazeSource::Stream { size, seed } => MazeStream::vsn(size, size, stream_node(seed, size, index)),
+        }
+    }
+
+    /// The fingerprint a manifest records: a test set's ([`TestSet::fingerprint`]), or that
+    /// of a stream's first `count` mazes (the same encoding).
+    pub fn fingerprint(&self, count: usize) -> String {
+        match self {
+            MazeSource::TestSet(t) => TestSet::generate(*t).fingerprint(),
+            MazeSource::Stream { size, .. } => {
+                let name = TestSetName { profile: Profile::Vsn, size: *size };
+                TestSet { name, mazes: (0..count).map(|k| self.stream(k).next_maze()).collect() }.fingerprint()
+            }
+        }
+    }
+}
+
+/// Node `mazes/sSIZE/index` below a run's root seed: maze `index` of its stream is the first
+/// maze drawn there (as test maze `index` of `vsn-sSIZE` is below `testset/sSIZE/index`).
+fn stream_node(seed: u64, size: usize, index: usize) -> SeedTree {
+    SeedTree::new(seed).child("mazes").child(&format!("s{size}")).index(index as u64)
+}
+
 /// A generated test set.
 #[derive(Clone, Debug)]
 pub struct TestSet {

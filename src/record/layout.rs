@@ -1,0 +1,129 @@
+//! Where a run's episodes are stored: one Parquet file per episode per table and one growing
+//! `run.mcap` (`episodes_per_file` 1, the default for test sets), or parts of several episodes:
+//! `steps/part-NNNNNN.parquet`, `episodes/part-NNNNNN.parquet` and a complete MCAP file
+//! `log/part-NNNNNN.mcap` per part, so a large dataset stays a bounded number of bounded files.
+//! Part `p` holds episodes `p·E .. (p+1)·E`; a part is the unit a run commits.
+
+use std::ops::Range;
+use std::path::Path;
+
+use super::RecordError;
+use super::manifest::{Manifest, RunConfig};
+use super::tables::{EpisodeRow, StepRow, read_episodes, read_steps};
+
+/// How a run groups its episodes into files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FileLayout {
+    per_file: usize,
+    episodes: usize,
+}
+
+impl FileLayout {
+    /// The layout of a run configuration.
+    pub fn of(config: &RunConfig) -> Self {
+        FileLayout { per_file: config.episodes_per_file.max(1), episodes: config.episodes }
+    }
+
+    /// Whether every part has its own MCAP file (else one `run.mcap` grows episode by episode).
+    pub fn rolling(&self) -> bool {
+        self.per_file > 1
+    }
+
+    /// The part holding episode `k`.
+    pub fn part_of(&self, k: usize) -> usize {
+        k / self.per_file
+    }
+
+    /// Number of parts of the whole run.
+    pub fn part_count(&self) -> usize {
+        self.episodes.div_ceil(self.per_file)
+    }
+
+    /// The episodes of part `p`.
+    pub fn part_episodes(&self, p: usize) -> Range<usize> {
+        p * self.per_file..((p + 1) * self.per_file).min(self.episodes)
+    }
+
+    /// The parts covering `episodes` (which start at a part boundary).
+    pub fn parts(&self, episodes: Range<usize>) -> Range<usize> {
+        self.part_of(episodes.start)..episodes.end.div_ceil(self.per_file)
+    }
+
+    /// The run-relative name of part `p`'s file in `table` (`steps` or `episodes`).
+    pub fn table_name(&self, table: &str, p: usize) -> String {
+        if self.rolling() { format!("{table}/part-{p:06}.parquet") } else { format!("{table}/episode-{p:06}.parquet") }
+    }
+
+    /// The run-relative name of the MCAP file holding part `p`.
+    pub fn log_name(&self, p: usize) -> String {
+        if self.rolling() { format!("log/part-{p:06}.mcap") } else { "run.mcap".to_string() }
+    }
+
+    /// The folders a run of this layout writes into.
+    pub fn folders(&self) -> &'static [&'static str] {
+        if self.rolling() { &["steps", "episodes", "log"] } else { &["steps", "episodes"] }
+    }
+
+    /// Reads part `p` of the run in `dir`: each of its episodes' step rows and episode row, in
+    /// order, checked to be exactly the part's episodes.
+    pub fn read_part(&self, dir: &Path, p: usize) -> Result<Vec<(Vec<StepRow>, EpisodeRow)>, RecordError> {
+        let (steps_path, rows_path) = (dir.join(self.table_name("steps", p)), dir.join(self.table_name("episodes", p)));
+        let rows = read_episodes(&rows_path)?;
+        let expected: Vec<i64> = self.part_episodes(p).map(|k| k as i64).collect();
+        if rows.iter().map(|r| r.episode_index).collect::<Vec<_>>() != expected {
+            return Err(RecordError::corrupt(
+                &rows_path,
+                format!("holds episodes other than {}..{}", self.part_episodes(p).start, self.part_episodes(p).end),
+            ));
+        }
+        let mut steps = read_steps(&steps_path)?.into_iter().peekable();
+        let mut out = Vec::with_capacity(rows.len());
+        for row in rows {
+            let mut mine = Vec::new();
+            while let Some(s) = steps.next_if(|s| s.episode_index == row.episode_index) {
+                mine.push(s);
+            }
+            out.push((mine, row));
+        }
+        if let Some(s) = steps.next() {
+            return Err(RecordError::corrupt(
+                &steps_path,
+                format!(
+                    "step rows of episode {} out of place (episodes {expected:?} in order expected)",
+                    s.episode_index
+                ),
+            ));
+        }
+        Ok(out)
+    }
+}
+
+/// The episodes a manifest has committed.
+pub(crate) fn committed(manifest: &Manifest) -> Range<usize> {
+    let start = manifest.config.episode_range().start;
+    start..start + manifest.completed_episodes
+}
+
+/// A run's committed episodes in order, read one part at a time: each episode's step rows and
+/// its episode row.
+pub fn read_committed(
+    dir: &Path,
+    manifest: &Manifest,
+) -> impl Iterator<Item = Result<(Vec<StepRow>, EpisodeRow), RecordError>> + use<> {
+    let layout = FileLayout::of(&manifest.config);
+    let dir = dir.to_path_buf();
+    layout.parts(committed(manifest)).flat_map(move |p| match layout.read_part(&dir, p) {
+        Ok(episodes) => episodes.into_iter().map(Ok).collect::<Vec<_>>(),
+        Err(e) => vec![Err(e)],
+    })
+}
+
+/// The episode rows of a run's committed episodes, in order (the steps are not read).
+pub fn read_committed_rows(dir: &Path, manifest: &Manifest) -> Result<Vec<EpisodeRow>, RecordError> {
+    let layout = FileLayout::of(&manifest.config);
+    let mut rows = Vec::with_capacity(manifest.completed_episodes);
+    for p in layout.parts(committed(manifest)) {
+        rows.extend(read_episodes(&dir.join(layout.table_name("episodes", p)))?);
+    }
+    Ok(rows)
+}

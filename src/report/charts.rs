@@ -1,0 +1,121 @@
+//! The report's charts, drawn with `plotters` into SVG (text stays text: no font files, and
+//! the same bytes on every machine).
+
+use plotters::prelude::*;
+
+use super::ReportError;
+use crate::record::EpisodeRow;
+
+/// Chart size, pixels.
+const SIZE: (u32, u32) = (1000, 300);
+/// One colour per run, in order (Tableau 10).
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+fn chart_error(e: impl std::fmt::Display) -> ReportError {
+    ReportError::Options(format!("drawing a chart: {e}"))
+}
+
+/// The largest maze index among the runs, plus one.
+fn maze_count(series: &[(String, Vec<&EpisodeRow>)]) -> u32 {
+    series.iter().flat_map(|(_, rows)| rows.iter().map(|r| r.maze_index as u32 + 1)).max().unwrap_or(1)
+}
+
+/// Success rate per maze over the runs of one test set (bars; a single run shows 0 or 1).
+pub(super) fn success_per_maze(testset: &str, series: &[(String, Vec<&EpisodeRow>)]) -> Result<String, ReportError> {
+    let n = maze_count(series);
+    let mut hits = vec![(0u32, 0u32); n as usize];
+    for (_, rows) in series {
+        for r in rows {
+            let slot = &mut hits[r.maze_index as usize];
+            slot.0 += u32::from(r.success);
+            slot.1 += 1;
+        }
+    }
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(chart_error)?;
+        let caption = format!("{testset}: success rate per maze ({} run(s))", series.len());
+        let mut chart = ChartBuilder::on(&root)
+            .caption(caption, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(45)
+            .build_cartesian_2d(-0.5f64..f64::from(n) - 0.5, 0f64..1.05f64)
+            .map_err(chart_error)?;
+        chart
+            .configure_mesh()
+            .x_desc("maze")
+            .y_desc("success rate")
+            .disable_x_mesh()
+            .x_labels(11)
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .draw()
+            .map_err(chart_error)?;
+        // Bars drawn in maze order (plotters' Histogram groups through a hash map, whose order
+        // would change the SVG's bytes from run to run).
+        let bars = hits.iter().enumerate().filter(|(_, h)| h.1 > 0).map(|(k, h)| {
+            let (x, rate) = (k as f64, f64::from(h.0) / f64::from(h.1));
+            Rectangle::new([(x - 0.4, 0.0), (x + 0.4, rate)], PALETTE[2].filled())
+        });
+        chart.draw_series(bars).map_err(chart_error)?;
+        root.present().map_err(chart_error)?;
+    }
+    Ok(svg)
+}
+
+/// Steps per episode per maze, one colour per run; successes filled, failures hollow.
+pub(super) fn spe_per_maze(testset: &str, series: &[(String, Vec<&EpisodeRow>)]) -> Result<String, ReportError> {
+    let n = maze_count(series);
+    let top = series.iter().flat_map(|(_, rows)| rows.iter().map(|r| r.length)).max().unwrap_or(1).max(1) as f64;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(chart_error)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(format!("{testset}: steps per episode per maze (filled: success)"), ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(45)
+            .build_cartesian_2d(-0.5f64..f64::from(n) - 0.5, 0f64..top * 1.05)
+            .map_err(chart_error)?;
+        chart
+            .configure_mesh()
+            .x_desc("maze")
+            .y_desc("steps")
+            .disable_x_mesh()
+            .x_labels(11)
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .draw()
+            .map_err(chart_error)?;
+        for (i, (name, rows)) in series.iter().enumerate() {
+            let color = PALETTE[i % PALETTE.len()];
+            let points = rows.iter().map(|r| {
+                let style = if r.success { color.filled() } else { color.stroke_width(1) };
+                Circle::new((r.maze_index as f64, r.length as f64), 3, style)
+            });
+            chart
+                .draw_series(points)
+                .map_err(chart_error)?
+                .label(name.clone())
+                .legend(move |(x, y)| Circle::new((x, y), 4, color.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(chart_error)?;
+        root.present().map_err(chart_error)?;
+    }
+    Ok(svg)
+}
