@@ -13,4 +13,6 @@ pub mod replay;
 pub mod report;
 pub mod seed;
 pub mod sim;
+#[cfg(feature = "train")]
+pub mod train;
 pub mod world;

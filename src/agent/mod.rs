@@ -1,8 +1,12 @@
-//! Agents: what chooses the actions. For now the seeded uniform-random baseline; the CLIP +
-//! LSTM actor-critic and its explorers will live here too.
+//! Agents: what chooses the actions. The seeded uniform-random baseline, frozen visual
+//! encoders (ONNX) and cheap exact features, and the paper's recurrent actor-critic network
+//! (trained by `crate::train`).
 
 mod batch;
 mod encoder;
+mod features;
+#[cfg(feature = "train")]
+mod policy;
 pub mod preprocess;
 mod random;
 
@@ -11,6 +15,9 @@ pub use encoder::{
     BUILTIN_NAME, EmbeddingCache, Encoder, EncoderError, EncoderOptions, ORT_VERSION, file_sha256, model_sha256,
     runtime_library,
 };
+pub use features::PooledPixels;
+#[cfg(feature = "train")]
+pub use policy::{ActorCritic, PolicyError, PolicyOutput, PolicyShape};
 pub use random::RandomAgent;
 
 use thiserror::Error;

@@ -15,6 +15,8 @@ mod report;
 mod rollout;
 mod task;
 mod testset;
+#[cfg(feature = "train")]
+mod train;
 mod verify;
 
 use std::process::ExitCode;
@@ -49,6 +51,9 @@ enum Command {
     Golden(golden::Args),
     /// Embed observations or images with an ONNX encoder, to Parquet.
     Encode(encode::Args),
+    /// Train the paper's actor-critic with PPO (a TOML config; see configs/).
+    #[cfg(feature = "train")]
+    Train(train::Args),
     /// An HTML report over runs: the paper's table, per-maze charts, trajectories, manifests.
     Report(report::Args),
     /// Export a run in another tool's format (LeRobot v3.0, Rerun).
@@ -99,6 +104,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Replay(args) => replay::run(args),
         Command::Golden(args) => golden::run(args),
         Command::Encode(args) => encode::run(args),
+        #[cfg(feature = "train")]
+        Command::Train(args) => train::run(args),
         Command::Report(args) => report::run(args),
         Command::Export(args) => export::run(args),
         Command::Render(args) => render::run(args),

@@ -28,6 +28,8 @@ pub use tables::{
     EMBEDDINGS_SCHEMA, EPISODES_SCHEMA, EmbeddingRow, EpisodeRow, STEPS_SCHEMA, StepRow, episode_file, read_episodes,
     read_steps, write_embeddings, write_episode,
 };
+#[cfg(feature = "train")]
+pub(crate) use tables::{read_batches, write_batch};
 
 use thiserror::Error;
 

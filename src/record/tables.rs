@@ -319,7 +319,7 @@ pub(crate) fn write_tables(
 }
 
 /// Reads all record batches of a file, checking its schema tag.
-fn read_file(path: &Path, schema_name: &str) -> Result<Vec<RecordBatch>, RecordError> {
+pub(crate) fn read_batches(path: &Path, schema_name: &str) -> Result<Vec<RecordBatch>, RecordError> {
     let file = File::open(path).map_err(|e| RecordError::io(path, e))?;
     let corrupt =
         |e: parquet::errors::ParquetError| RecordError::corrupt(path, format!("not a readable Parquet file ({e})"));
@@ -354,7 +354,7 @@ fn hash32(bytes: &[u8], path: &Path) -> Result<[u8; 32], RecordError> {
 pub fn read_steps(path: &Path) -> Result<Vec<StepRow>, RecordError> {
     use arrow_array::{BinaryArray, BooleanArray, FixedSizeBinaryArray, Float64Array, Int64Array};
     let mut rows = Vec::new();
-    for b in read_file(path, STEPS_SCHEMA)? {
+    for b in read_batches(path, STEPS_SCHEMA)? {
         let i = |n| column::<Int64Array>(&b, n, path);
         let f = |n| column::<Float64Array>(&b, n, path);
         let t = |n| column::<BooleanArray>(&b, n, path);
@@ -402,7 +402,7 @@ pub fn read_steps(path: &Path) -> Result<Vec<StepRow>, RecordError> {
 pub fn read_episodes(path: &Path) -> Result<Vec<EpisodeRow>, RecordError> {
     use arrow_array::{BooleanArray, Float64Array, Int64Array, StringArray};
     let mut rows = Vec::new();
-    for b in read_file(path, EPISODES_SCHEMA)? {
+    for b in read_batches(path, EPISODES_SCHEMA)? {
         let i = |n| column::<Int64Array>(&b, n, path);
         let f = |n| column::<Float64Array>(&b, n, path);
         let t = |n| column::<BooleanArray>(&b, n, path);

@@ -1,0 +1,79 @@
+//! `vsn train --config FILE --out RUN` / `vsn train --resume RUN`: PPO training of the
+//! paper's actor-critic, update by update, with a progress line per update.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use vsn::train::{TrainConfig, Trainer};
+
+use super::progress;
+
+/// Arguments of `vsn train`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Training configuration (TOML; see configs/).
+    #[arg(long, required_unless_present = "resume", conflicts_with = "resume")]
+    config: Option<PathBuf>,
+    /// Run directory to write.
+    #[arg(long, required_unless_present = "resume")]
+    out: Option<PathBuf>,
+    /// Continue the run in this directory from its latest checkpoint.
+    #[arg(long, value_name = "RUN", conflicts_with = "out")]
+    resume: Option<PathBuf>,
+    /// Stop after this many updates in this call (the run continues with --resume).
+    #[arg(long)]
+    stop_after: Option<usize>,
+    /// Worker threads (0: all cores); results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Print one JSON line per update.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    if args.threads > super::task::MAX_THREADS {
+        anyhow::bail!("--threads: {} is out of range (accepted: 0 to {})", args.threads, super::task::MAX_THREADS);
+    }
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build()?;
+    pool.install(|| {
+        let mut trainer = match (&args.resume, &args.config, &args.out) {
+            (Some(dir), _, _) => Trainer::resume(dir)?,
+            (None, Some(config), Some(out)) => {
+                let text =
+                    std::fs::read_to_string(config).with_context(|| format!("reading '{}'", config.display()))?;
+                Trainer::create(out, TrainConfig::from_toml(&text, &config.display().to_string())?)?
+            }
+            _ => anyhow::bail!("give --config FILE and --out RUN, or --resume RUN"),
+        };
+        let total = trainer.config().updates;
+        let end = args.stop_after.map_or(total, |n| (trainer.updates_done() + n).min(total));
+        let bar = progress::bar(total as u64, "train", args.json);
+        bar.set_position(trainer.updates_done() as u64);
+        let started = std::time::Instant::now();
+        while trainer.updates_done() < end {
+            let row = trainer.step()?.clone();
+            let rate = row.env_steps as f64 / started.elapsed().as_secs_f64().max(1e-9);
+            if args.json {
+                super::emit(&format!("{}\n", serde_json::to_string(&row)?))?;
+            } else {
+                bar.set_message(format!(
+                    "success {:.2} · SPE {:.0} · return {:.2} · ε {:.2} · {:.0} steps/s",
+                    row.success, row.steps_per_episode, row.episode_return, row.epsilon, rate
+                ));
+            }
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        if !args.json {
+            super::emit(&format!(
+                "trained {} of {} updates; parameters {}\n",
+                trainer.updates_done(),
+                total,
+                trainer.net().params_sha256()?
+            ))?;
+        }
+        Ok(ExitCode::SUCCESS)
+    })
+}

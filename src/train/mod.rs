@@ -1,0 +1,557 @@
+//! Training the paper's agent: rollouts from several envs (`rollout`), PPO (`ppo`), action
+//! selection and the ε schedule (`select`), driven update by update into a training run
+//! directory:
+//!
+//! ```text
+//! train.json                        the resolved configuration and the run's identity
+//! checkpoints/update-NNNNNN.safetensors   parameters + Adam moments (every `checkpoint_every`)
+//! checkpoints/update-NNNNNN.json    the state to resume from (env positions, Adam steps, hashes)
+//! updates.parquet                   one row per update (losses, KL, clip fraction, ε, success, ...)
+//! ```
+//!
+//! Everything random comes from the run's `SeedTree`: initial weights (`init/NAME`), each env's
+//! mazes (`train/mazes/E`), exploration (`train/update/U/explore/E/episode/J`) and minibatch
+//! order (`train/update/U/shuffle/EPOCH`); so the same configuration gives the same
+//! checkpoints on 1 or 2 threads, and a resumed run continues exactly.
+
+mod ppo;
+mod rollout;
+mod select;
+
+pub use ppo::{Adam, EpisodeSamples, PpoConfig, Sample, UpdateStats, gae};
+pub use rollout::{Rollout, TrainEnv, collect};
+pub use select::{EpsilonSchedule, Selection, argmax};
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use arrow_array::{ArrayRef, Float64Array, Int64Array, RecordBatch};
+use candle_core::{Device, Tensor};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::agent::{ActorCritic, PolicyError, PolicyShape, PooledPixels};
+use crate::env::{EnvError, MazeConfig, RewardKind, default_max_steps};
+use crate::record::{FileSum, RecordError};
+use crate::render::RenderSettings;
+use crate::seed::SeedTree;
+
+/// Schema of `train.json`.
+pub const TRAIN_SCHEMA: &str = "vsn.train/1";
+/// Schema of the updates table.
+pub const UPDATES_SCHEMA: &str = "vsn.updates/1";
+
+/// Errors of the training stage.
+#[derive(Debug, Error)]
+pub enum TrainError {
+    /// A configuration that cannot run, or a run directory that does not fit it.
+    #[error("training: {0}")]
+    Config(String),
+    /// The environment refused its configuration.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// The network failed.
+    #[error(transparent)]
+    Policy(#[from] PolicyError),
+    /// A file of the run.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+}
+
+impl From<candle_core::Error> for TrainError {
+    fn from(e: candle_core::Error) -> Self {
+        TrainError::Policy(PolicyError::Tensor(e))
+    }
+}
+
+/// The maze task trained on (a `vsn`-profile maze stream per env).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskConfig {
+    /// Rooms per side.
+    pub size: usize,
+    /// Reward name: distance, geodesic or navigation.
+    #[serde(default = "default_reward")]
+    pub reward: String,
+    /// Forward step, metres.
+    #[serde(default = "default_forward")]
+    pub forward_step: f64,
+    /// Turn step, degrees.
+    #[serde(default = "default_turn")]
+    pub turn_step: f64,
+    /// Step limit [default: the paper's for the size].
+    #[serde(default)]
+    pub max_steps: Option<usize>,
+    /// Observation size `[width, height]`.
+    #[serde(default = "default_observe")]
+    pub observe: [usize; 2],
+}
+
+fn default_reward() -> String {
+    "distance".to_string()
+}
+fn default_forward() -> f64 {
+    0.7
+}
+fn default_turn() -> f64 {
+    45.0
+}
+fn default_observe() -> [usize; 2] {
+    [80, 60]
+}
+
+/// A training run's configuration (a TOML file; see `configs/`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Root seed.
+    pub seed: u64,
+    /// The task.
+    pub task: TaskConfig,
+    /// Observation features: `pool:COLSxROWS`.
+    #[serde(default = "default_features")]
+    pub features: String,
+    /// Observations per input sequence (the paper: 10).
+    #[serde(default = "default_n_stack")]
+    pub n_stack: usize,
+    /// LSTM and dense width (the paper: 128).
+    #[serde(default = "default_hidden")]
+    pub hidden: usize,
+    /// Action selection while training: egreedy, egreedy-sample, sample, argmax or random
+    /// (ε from `epsilon`).
+    #[serde(default = "default_selection")]
+    pub selection: String,
+    /// The ε schedule.
+    #[serde(default = "default_epsilon")]
+    pub epsilon: EpsilonSchedule,
+    /// PPO's settings.
+    #[serde(default)]
+    pub ppo: PpoConfig,
+    /// Environments stepping together.
+    #[serde(default = "default_envs")]
+    pub envs: usize,
+    /// Steps collected per update, at least, in whole episodes (the paper: 5000).
+    #[serde(default = "default_steps_per_update")]
+    pub steps_per_update: usize,
+    /// Updates to run.
+    pub updates: usize,
+    /// A checkpoint every this many updates (and after the last).
+    #[serde(default = "default_checkpoint_every")]
+    pub checkpoint_every: usize,
+}
+
+fn default_features() -> String {
+    "pool:8x6".to_string()
+}
+fn default_n_stack() -> usize {
+    10
+}
+fn default_hidden() -> usize {
+    128
+}
+fn default_selection() -> String {
+    "egreedy".to_string()
+}
+fn default_epsilon() -> EpsilonSchedule {
+    EpsilonSchedule { start: 1.0, decay: 0.97, floor: 0.2 }
+}
+fn default_envs() -> usize {
+    8
+}
+fn default_steps_per_update() -> usize {
+    5000
+}
+fn default_checkpoint_every() -> usize {
+    10
+}
+
+impl TrainConfig {
+    /// Parses a TOML configuration.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, TrainError> {
+        let config: TrainConfig =
+            toml::from_str(text).map_err(|e| TrainError::Config(format!("{origin}: {}", e.message())))?;
+        config.check()?;
+        Ok(config)
+    }
+
+    /// Checks every value, naming the first that cannot run.
+    pub fn check(&self) -> Result<(), TrainError> {
+        self.maze()?.validate()?;
+        self.features()?;
+        self.selection(1.0)?;
+        let bad = |m: String| Err(TrainError::Config(m));
+        let p = &self.ppo;
+        if !(1..=2048).contains(&self.envs) {
+            return bad(format!("envs = {} (accepted: 1 to 2048)", self.envs));
+        }
+        if !(1..=64).contains(&self.n_stack) || !(1..=1024).contains(&self.hidden) {
+            return bad(format!("n_stack = {}, hidden = {} (accepted: 1 to 64, 1 to 1024)", self.n_stack, self.hidden));
+        }
+        if self.updates == 0 || self.steps_per_update == 0 || self.checkpoint_every == 0 {
+            return bad("updates, steps_per_update and checkpoint_every must be at least 1".to_string());
+        }
+        if p.epochs == 0 || p.minibatch == 0 || !(p.clip > 0.0 && p.gamma > 0.0 && p.gamma <= 1.0 && p.lambda >= 0.0) {
+            return bad("ppo: epochs, minibatch and clip must be positive, gamma in (0, 1], lambda >= 0".to_string());
+        }
+        let e = &self.epsilon;
+        if !([e.start, e.decay, e.floor].iter().all(|v| (0.0..=1.0).contains(v))) {
+            return bad("epsilon: start, decay and floor must be in 0..1".to_string());
+        }
+        Ok(())
+    }
+
+    /// The maze task.
+    pub fn maze(&self) -> Result<MazeConfig, TrainError> {
+        let t = &self.task;
+        if !(crate::world::MIN_SIZE..=crate::world::MAX_SIZE).contains(&t.size) {
+            return Err(TrainError::Config(format!(
+                "task.size = {} (accepted: {} to {})",
+                t.size,
+                crate::world::MIN_SIZE,
+                crate::world::MAX_SIZE
+            )));
+        }
+        Ok(MazeConfig {
+            size: t.size,
+            forward_step: t.forward_step,
+            turn_step: t.turn_step,
+            max_steps: t.max_steps.unwrap_or_else(|| default_max_steps(t.size)),
+            reward: RewardKind::parse(&t.reward).map_err(|e| TrainError::Config(format!("task.reward: {e}")))?,
+            observation: Some(RenderSettings::sized(t.observe[0], t.observe[1])),
+        })
+    }
+
+    /// The observation features.
+    pub fn features(&self) -> Result<PooledPixels, TrainError> {
+        PooledPixels::parse(&self.features).ok_or_else(|| {
+            TrainError::Config(format!("features = '{}' (accepted: pool:COLSxROWS, 1 to 64 each)", self.features))
+        })
+    }
+
+    /// The action selection with ε = `eps`.
+    pub fn selection(&self, eps: f64) -> Result<Selection, TrainError> {
+        let name = match self.selection.as_str() {
+            s @ ("egreedy" | "egreedy-sample") => format!("{s}:{eps}"),
+            s => s.to_string(),
+        };
+        Selection::parse(&name)
+    }
+
+    /// The network's shape.
+    pub fn shape(&self) -> Result<PolicyShape, TrainError> {
+        Ok(PolicyShape { input: self.features()?.dim(), n_stack: self.n_stack, hidden: self.hidden, actions: 3 })
+    }
+}
+
+/// One row of the updates table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct UpdateRow {
+    /// Update index, from 0.
+    pub update: i64,
+    /// Env steps so far, this update's included.
+    pub env_steps: i64,
+    /// Episodes in this update.
+    pub episodes: i64,
+    /// Their success rate (the reference's flag).
+    pub success: f64,
+    /// Their mean return.
+    pub episode_return: f64,
+    /// Their mean steps per episode.
+    pub steps_per_episode: f64,
+    /// ε during the update.
+    pub epsilon: f64,
+    /// Share of exploratory actions.
+    pub exploratory: f64,
+    /// What PPO measured.
+    #[serde(flatten)]
+    pub stats: UpdateStats,
+}
+
+/// The state a checkpoint resumes from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointState {
+    /// Updates done.
+    pub updates_done: usize,
+    /// Episodes each env has started.
+    pub env_episodes: Vec<u64>,
+    /// Adam steps of the actor and the critic.
+    pub adam_steps: [u64; 2],
+    /// SHA-256 of the parameters ([`ActorCritic::params_sha256`]).
+    pub params_sha256: String,
+    /// The weights file and its size and SHA-256.
+    pub weights: FileSum,
+}
+
+/// `train.json`: a training run's configuration and identity.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainManifest {
+    /// [`TRAIN_SCHEMA`].
+    pub schema: String,
+    /// `vsn` version.
+    pub vsn_version: String,
+    /// The configuration.
+    pub config: TrainConfig,
+    /// SHA-256 of the initial parameters.
+    pub initial_params_sha256: String,
+}
+
+/// The live state of a training run.
+pub struct Trainer {
+    dir: PathBuf,
+    config: TrainConfig,
+    net: ActorCritic,
+    actor_opt: Adam,
+    critic_opt: Adam,
+    envs: Vec<TrainEnv>,
+    rows: Vec<UpdateRow>,
+    env_steps: i64,
+}
+
+impl Trainer {
+    /// Starts a new run in `dir` (which must not hold one).
+    pub fn create(dir: &Path, config: TrainConfig) -> Result<Self, TrainError> {
+        config.check()?;
+        if dir.join("train.json").exists() {
+            return Err(TrainError::Config(format!("{} already holds a training run; use --resume", dir.display())));
+        }
+        let net = ActorCritic::new(config.shape()?, &SeedTree::new(config.seed).child("init"))?;
+        std::fs::create_dir_all(dir.join("checkpoints")).map_err(|e| RecordError::io(dir, e))?;
+        let manifest = TrainManifest {
+            schema: TRAIN_SCHEMA.to_string(),
+            vsn_version: env!("CARGO_PKG_VERSION").to_string(),
+            config: config.clone(),
+            initial_params_sha256: net.params_sha256()?,
+        };
+        write_json(&dir.join("train.json"), &manifest)?;
+        let maze = config.maze()?;
+        let envs = (0..config.envs).map(|e| TrainEnv::new(&maze, config.seed, e, 0)).collect::<Result<Vec<_>, _>>()?;
+        let (actor_opt, critic_opt) =
+            (Adam::new(net.vars_of(true), config.ppo.actor_lr)?, Adam::new(net.vars_of(false), config.ppo.critic_lr)?);
+        Ok(Trainer { dir: dir.to_path_buf(), config, net, actor_opt, critic_opt, envs, rows: Vec::new(), env_steps: 0 })
+    }
+
+    /// Reopens the run in `dir` at its latest checkpoint.
+    pub fn resume(dir: &Path) -> Result<Self, TrainError> {
+        let text =
+            std::fs::read_to_string(dir.join("train.json")).map_err(|e| RecordError::io(&dir.join("train.json"), e))?;
+        let manifest: TrainManifest =
+            serde_json::from_str(&text).map_err(|e| RecordError::corrupt(&dir.join("train.json"), e))?;
+        let config = manifest.config;
+        config.check()?;
+        let net = ActorCritic::new(config.shape()?, &SeedTree::new(config.seed).child("init"))?;
+        let (mut actor_opt, mut critic_opt) =
+            (Adam::new(net.vars_of(true), config.ppo.actor_lr)?, Adam::new(net.vars_of(false), config.ppo.critic_lr)?);
+        let rows = read_updates(&dir.join("updates.parquet"))?;
+        let latest = latest_checkpoint(dir)?;
+        let (state, rows) = match latest {
+            None => (None, Vec::new()),
+            Some(state) => {
+                let keep = rows.into_iter().take(state.updates_done).collect::<Vec<_>>();
+                (Some(state), keep)
+            }
+        };
+        let maze = config.maze()?;
+        let env_episodes = state.as_ref().map_or_else(|| vec![0; config.envs], |s| s.env_episodes.clone());
+        let envs = env_episodes
+            .iter()
+            .enumerate()
+            .map(|(e, &n)| TrainEnv::new(&maze, config.seed, e, n))
+            .collect::<Result<Vec<_>, _>>()?;
+        if let Some(state) = &state {
+            let path = dir.join(format!("checkpoints/update-{:06}.safetensors", state.updates_done));
+            let found = FileSum::of(&path, None)?;
+            if found.as_ref() != Some(&state.weights) {
+                return Err(TrainError::Config(format!(
+                    "{} does not match its checkpoint record (damaged)",
+                    path.display()
+                )));
+            }
+            let tensors: BTreeMap<String, Tensor> =
+                candle_core::safetensors::load(&path, &Device::Cpu)?.into_iter().collect();
+            net.load_tensors(&tensors, &path)?;
+            actor_opt.restore("adam.actor", &tensors, state.adam_steps[0])?;
+            critic_opt.restore("adam.critic", &tensors, state.adam_steps[1])?;
+            if net.params_sha256()? != state.params_sha256 {
+                return Err(TrainError::Config(format!("{}: parameters do not hash as recorded", path.display())));
+            }
+        }
+        let env_steps = rows.last().map_or(0, |r| r.env_steps);
+        Ok(Trainer { dir: dir.to_path_buf(), config, net, actor_opt, critic_opt, envs, rows, env_steps })
+    }
+
+    /// Updates done so far.
+    pub fn updates_done(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TrainConfig {
+        &self.config
+    }
+
+    /// The network.
+    pub fn net(&self) -> &ActorCritic {
+        &self.net
+    }
+
+    /// Runs the next update: a rollout, PPO, the updates table, a checkpoint when due.
+    pub fn step(&mut self) -> Result<&UpdateRow, TrainError> {
+        let u = self.rows.len();
+        let seeds = SeedTree::new(self.config.seed).child("train").child("update").index(u as u64);
+        let eps = self.config.epsilon.at(u);
+        let selection = self.config.selection(eps)?;
+        let features = self.config.features()?;
+        let rollout = collect(&self.net, &mut self.envs, &features, selection, self.config.steps_per_update, &seeds)?;
+        let stats = ppo::update(
+            &self.net,
+            (&mut self.actor_opt, &mut self.critic_opt),
+            &rollout.episodes,
+            &self.config.ppo,
+            &seeds,
+        )?;
+        self.env_steps += rollout.steps as i64;
+        let n = rollout.results.len().max(1) as f64;
+        self.rows.push(UpdateRow {
+            update: u as i64,
+            env_steps: self.env_steps,
+            episodes: rollout.results.len() as i64,
+            success: rollout.results.iter().filter(|r| r.success).count() as f64 / n,
+            episode_return: rollout.results.iter().map(|r| r.reward).sum::<f64>() / n,
+            steps_per_episode: rollout.results.iter().map(|r| r.steps as f64).sum::<f64>() / n,
+            epsilon: selection.epsilon().unwrap_or(f64::NAN),
+            exploratory: rollout.exploratory as f64 / rollout.steps.max(1) as f64,
+            stats,
+        });
+        write_updates(&self.dir.join("updates.parquet"), &self.rows)?;
+        let done = self.rows.len();
+        if done.is_multiple_of(self.config.checkpoint_every) || done == self.config.updates {
+            self.checkpoint()?;
+        }
+        Ok(self.rows.last().expect("a row was just pushed"))
+    }
+
+    /// Saves the parameters and optimiser state after the updates done so far.
+    pub fn checkpoint(&self) -> Result<CheckpointState, TrainError> {
+        let u = self.rows.len();
+        let path = self.dir.join(format!("checkpoints/update-{u:06}.safetensors"));
+        let mut tensors: BTreeMap<String, Tensor> = self.net.tensors();
+        tensors.extend(self.actor_opt.state("adam.actor"));
+        tensors.extend(self.critic_opt.state("adam.critic"));
+        let tmp = path.with_extension("safetensors.tmp");
+        candle_core::safetensors::save(&tensors.into_iter().collect(), &tmp)?;
+        std::fs::rename(&tmp, &path).map_err(|e| RecordError::io(&path, e))?;
+        let state = CheckpointState {
+            updates_done: u,
+            env_episodes: self.envs.iter().map(|e| e.episodes).collect(),
+            adam_steps: [self.actor_opt.t, self.critic_opt.t],
+            params_sha256: self.net.params_sha256()?,
+            weights: FileSum::of(&path, None)?.ok_or_else(|| RecordError::io(&path, "vanished after writing"))?,
+        };
+        write_json(&path.with_extension("json"), &state)?;
+        Ok(state)
+    }
+}
+
+/// The checkpoint with the most updates in `dir`, if any.
+pub fn latest_checkpoint(dir: &Path) -> Result<Option<CheckpointState>, TrainError> {
+    let folder = dir.join("checkpoints");
+    let mut names: Vec<String> = std::fs::read_dir(&folder)
+        .map_err(|e| RecordError::io(&folder, e))?
+        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().to_string()))
+        .filter(|n| n.starts_with("update-") && n.ends_with(".json"))
+        .collect();
+    names.sort();
+    let Some(last) = names.last() else { return Ok(None) };
+    let path = folder.join(last);
+    let text = std::fs::read_to_string(&path).map_err(|e| RecordError::io(&path, e))?;
+    Ok(Some(serde_json::from_str(&text).map_err(|e| RecordError::corrupt(&path, e))?))
+}
+
+fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| RecordError::io(path, e))?;
+    std::fs::write(path, text + "\n").map_err(|e| RecordError::io(path, e).into())
+}
+
+/// Writes the updates table.
+fn write_updates(path: &Path, rows: &[UpdateRow]) -> Result<(), TrainError> {
+    let int = |f: fn(&UpdateRow) -> i64| Arc::new(Int64Array::from(rows.iter().map(f).collect::<Vec<_>>())) as ArrayRef;
+    let float =
+        |f: fn(&UpdateRow) -> f64| Arc::new(Float64Array::from(rows.iter().map(f).collect::<Vec<_>>())) as ArrayRef;
+    let batch = RecordBatch::try_from_iter([
+        ("update", int(|r| r.update)),
+        ("env_steps", int(|r| r.env_steps)),
+        ("episodes", int(|r| r.episodes)),
+        ("success", float(|r| r.success)),
+        ("episode_return", float(|r| r.episode_return)),
+        ("steps_per_episode", float(|r| r.steps_per_episode)),
+        ("epsilon", float(|r| r.epsilon)),
+        ("exploratory", float(|r| r.exploratory)),
+        ("actor_loss", float(|r| r.stats.actor_loss)),
+        ("critic_loss", float(|r| r.stats.critic_loss)),
+        ("entropy", float(|r| r.stats.entropy)),
+        ("approx_kl", float(|r| r.stats.approx_kl)),
+        ("clip_fraction", float(|r| r.stats.clip_fraction)),
+        ("explained_variance", float(|r| r.stats.explained_variance)),
+    ])
+    .map_err(|e| RecordError::io(path, e))?;
+    crate::record::write_batch(path, &batch, UPDATES_SCHEMA)?;
+    Ok(())
+}
+
+/// Reads the updates table (empty when there is none yet).
+pub fn read_updates(path: &Path) -> Result<Vec<UpdateRow>, TrainError> {
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let batches = crate::record::read_batches(path, UPDATES_SCHEMA)?;
+    let mut rows = Vec::new();
+    for b in &batches {
+        let int = |name: &str| -> Result<Vec<i64>, TrainError> {
+            let col = b.column_by_name(name).and_then(|c| c.as_any().downcast_ref::<Int64Array>());
+            Ok(col.ok_or_else(|| RecordError::corrupt(path, format!("column '{name}' missing")))?.values().to_vec())
+        };
+        let float = |name: &str| -> Result<Vec<f64>, TrainError> {
+            let col = b.column_by_name(name).and_then(|c| c.as_any().downcast_ref::<Float64Array>());
+            Ok(col.ok_or_else(|| RecordError::corrupt(path, format!("column '{name}' missing")))?.values().to_vec())
+        };
+        let (update, env_steps, episodes) = (int("update")?, int("env_steps")?, int("episodes")?);
+        let f: Vec<Vec<f64>> = [
+            "success",
+            "episode_return",
+            "steps_per_episode",
+            "epsilon",
+            "exploratory",
+            "actor_loss",
+            "critic_loss",
+            "entropy",
+            "approx_kl",
+            "clip_fraction",
+            "explained_variance",
+        ]
+        .iter()
+        .map(|n| float(n))
+        .collect::<Result<_, _>>()?;
+        for i in 0..update.len() {
+            rows.push(UpdateRow {
+                update: update[i],
+                env_steps: env_steps[i],
+                episodes: episodes[i],
+                success: f[0][i],
+                episode_return: f[1][i],
+                steps_per_episode: f[2][i],
+                epsilon: f[3][i],
+                exploratory: f[4][i],
+                stats: UpdateStats {
+                    actor_loss: f[5][i],
+                    critic_loss: f[6][i],
+                    entropy: f[7][i],
+                    approx_kl: f[8][i],
+                    clip_fraction: f[9][i],
+                    explained_variance: f[10][i],
+                },
+            });
+        }
+    }
+    Ok(rows)
+}

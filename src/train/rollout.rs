@@ -1,0 +1,160 @@
+//! Rollouts: several environments step in lockstep, one batched policy pass per step over the
+//! envs still running, until at least the update's step target is collected in whole episodes
+//! (an env starts another episode only while the target is not reached). Each env has its own
+//! maze stream and, per update, its own exploration stream; envs are visited in index order, so
+//! the batch does not depend on the thread count.
+
+use std::collections::VecDeque;
+
+use rayon::prelude::*;
+
+use super::TrainError;
+use super::ppo::{EpisodeSamples, Sample};
+use super::select::Selection;
+use crate::agent::{ActorCritic, PooledPixels};
+use crate::env::{Action, EpisodeResult, MazeConfig, MazeEnv};
+use crate::seed::{ChaChaStream, SeedTree};
+use crate::world::MazeStream;
+
+/// One training environment and how many episodes it has started.
+pub struct TrainEnv {
+    env: MazeEnv,
+    /// Episodes started so far (its maze stream's position).
+    pub episodes: u64,
+}
+
+impl TrainEnv {
+    /// Env `index` of a run: maze stream `SeedTree(root)/train/mazes/index`, advanced past
+    /// `episodes` mazes already used.
+    pub fn new(config: &MazeConfig, root: u64, index: usize, episodes: u64) -> Result<Self, TrainError> {
+        let tree = SeedTree::new(root).child("train").child("mazes").index(index as u64);
+        let mut stream = MazeStream::vsn(config.size, config.size, tree);
+        for _ in 0..episodes {
+            stream.next_maze();
+        }
+        Ok(TrainEnv { env: MazeEnv::new(config.clone(), stream)?, episodes })
+    }
+}
+
+/// What one rollout collected.
+pub struct Rollout {
+    /// Whole episodes, in the order they finished (env order within a step).
+    pub episodes: Vec<EpisodeSamples>,
+    /// Their results.
+    pub results: Vec<EpisodeResult>,
+    /// Steps taken.
+    pub steps: usize,
+    /// Steps whose action was exploratory (uniform).
+    pub exploratory: usize,
+}
+
+/// An env's episode in progress.
+struct Running {
+    stack: VecDeque<Vec<f32>>,
+    samples: Vec<Sample>,
+    rng: ChaChaStream,
+}
+
+/// Flattens a frame stack, oldest first.
+fn flat(stack: &VecDeque<Vec<f32>>) -> Vec<f32> {
+    stack.iter().flatten().copied().collect()
+}
+
+/// Collects at least `target` steps in whole episodes from `envs`.
+pub fn collect(
+    net: &ActorCritic,
+    envs: &mut [TrainEnv],
+    features: &PooledPixels,
+    selection: Selection,
+    target: usize,
+    seeds: &SeedTree,
+) -> Result<Rollout, TrainError> {
+    let n_stack = net.shape().n_stack;
+    let observe = |env: &MazeEnv| -> Result<Vec<f32>, TrainError> {
+        let frame = env.observation().ok_or_else(|| TrainError::Config("training needs observations".into()))?;
+        Ok(features.encode(frame))
+    };
+    let start = |te: &mut TrainEnv, e: usize| -> Result<Running, TrainError> {
+        te.env.reset();
+        te.episodes += 1;
+        let first = observe(&te.env)?;
+        let rng = seeds.child("explore").index(e as u64).child("episode").index(te.episodes).stream();
+        Ok(Running { stack: std::iter::repeat_n(first, n_stack).collect(), samples: Vec::new(), rng })
+    };
+    let mut running: Vec<Option<Running>> = Vec::with_capacity(envs.len());
+    for (e, te) in envs.iter_mut().enumerate() {
+        running.push(Some(start(te, e)?));
+    }
+    let mut out = Rollout { episodes: Vec::new(), results: Vec::new(), steps: 0, exploratory: 0 };
+    // Time-outs whose bootstrap value is computed at the end: (episode slot, final stack).
+    let mut pending_bootstrap: Vec<(usize, Vec<f32>)> = Vec::new();
+    while running.iter().any(Option::is_some) {
+        let active: Vec<usize> = (0..envs.len()).filter(|&e| running[e].is_some()).collect();
+        let input: Vec<f32> = active.iter().flat_map(|&e| flat(&running[e].as_ref().unwrap().stack)).collect();
+        let (probs, values) = net.act(&input, active.len())?;
+        // Each active env picks and takes its action, in parallel; results in env order.
+        let mut work: Vec<(usize, &mut TrainEnv, Running)> = Vec::with_capacity(active.len());
+        let mut rest = &mut envs[..];
+        let mut offset = 0;
+        for &e in &active {
+            let (_, tail) = rest.split_at_mut(e - offset);
+            let (te, tail) = tail.split_first_mut().expect("active env index in range");
+            work.push((e, te, running[e].take().expect("active env is running")));
+            rest = tail;
+            offset = e + 1;
+        }
+        let stepped: Vec<Result<(usize, Running, bool, bool), TrainError>> = work
+            .into_par_iter()
+            .enumerate()
+            .map(|(slot, (e, te, mut run))| {
+                let (action, explored) = selection.pick(&probs[slot], &mut run.rng);
+                let outcome = te
+                    .env
+                    .step(Action::ALL[action])
+                    .ok_or_else(|| TrainError::Config("a finished env stepped".into()))?;
+                let stack = flat(&run.stack);
+                run.samples.push(Sample {
+                    stack,
+                    action,
+                    log_prob: probs[slot][action].max(1e-30).ln(),
+                    value: values[slot],
+                    reward: outcome.reward as f32,
+                });
+                run.stack.pop_front();
+                run.stack.push_back(observe(&te.env)?);
+                Ok((e, run, outcome.done, explored))
+            })
+            .collect();
+        for result in stepped {
+            let (e, run, done, explored) = result?;
+            out.steps += 1;
+            out.exploratory += usize::from(explored);
+            if !done {
+                running[e] = Some(run);
+                continue;
+            }
+            let te = &mut envs[e];
+            let result = te.env.episode_result().ok_or_else(|| TrainError::Config("no episode result".into()))?;
+            // Cut by the step limit away from the goal: bootstrapped, not terminal.
+            let timed_out = !result.reached;
+            if timed_out {
+                pending_bootstrap.push((out.episodes.len(), flat(&run.stack)));
+            }
+            out.episodes.push(EpisodeSamples { samples: run.samples, bootstrap: None });
+            out.results.push(result);
+            // Whole episodes: start another only while the target is not reached (the steps
+            // counted include those of episodes still running).
+            if out.steps < target {
+                running[e] = Some(start(te, e)?);
+            }
+        }
+    }
+    if !pending_bootstrap.is_empty() {
+        let input: Vec<f32> = pending_bootstrap.iter().flat_map(|(_, s)| s.iter().copied()).collect();
+        let (_, values) = net.act(&input, pending_bootstrap.len())?;
+        for ((slot, _), v) in pending_bootstrap.iter().zip(values) {
+            out.episodes[*slot].bootstrap = Some(v);
+        }
+    }
+    Ok(out)
+}
