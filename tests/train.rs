@@ -79,6 +79,23 @@ fn a_short_run_learns_the_2x2_task() {
     for u in [2, 4, 6, 8] {
         assert!(dir.join(format!("run/checkpoints/update-{u:06}.safetensors")).is_file());
     }
+    // On the vsn-s2 test mazes the trained policy beats the random agent, and its evaluation
+    // is the same on 1 and 2 threads.
+    let eval = |args: &[&str]| -> serde_json::Value {
+        let o = vsn(&[&["eval", "--testset", "vsn-s2", "--max-steps", "96", "--json", "--per-episode"], args].concat());
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let run = dir.join("run");
+    let trained = eval(&["--checkpoint", run.to_str().unwrap(), "--mode", "egreedy:0.2", "--threads", "2"]);
+    let random = eval(&["--agent", "random"]);
+    let success = |v: &serde_json::Value| v["success"]["mean"].as_f64().unwrap();
+    assert!(success(&trained) >= success(&random) + 0.2, "{} vs random {}", success(&trained), success(&random));
+    let again = eval(&["--checkpoint", run.to_str().unwrap(), "--mode", "egreedy:0.2", "--threads", "1"]);
+    assert_eq!(trained, again);
+    let ckpt = run.join("checkpoints/update-000004.safetensors");
+    let earlier = eval(&["--checkpoint", ckpt.to_str().unwrap(), "--mode", "argmax"]);
+    assert!(earlier["agent"].as_str().unwrap().contains("update-000004"));
 }
 
 #[test]

@@ -27,6 +27,15 @@ pub struct Args {
     /// metrics are then the shard's (for the whole table, record shards and `vsn merge` them).
     #[arg(long, value_name = "K/N")]
     shard: Option<String>,
+    /// Evaluate a trained policy: a training run (its latest checkpoint) or one of its
+    /// checkpoints/update-NNNNNN.safetensors, instead of --agent.
+    #[cfg(feature = "train")]
+    #[arg(long, value_name = "CKPT", conflicts_with_all = ["shard", "agent"])]
+    checkpoint: Option<std::path::PathBuf>,
+    /// How the policy picks actions: egreedy:EPS, egreedy-sample:EPS, sample, argmax or random.
+    #[cfg(feature = "train")]
+    #[arg(long, default_value = "egreedy:0.2", requires = "checkpoint")]
+    mode: String,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -36,6 +45,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let spec = EvalSpec { testset, config, agent: args.who.kind()?, seed: args.who.seed, mazes: mazes.clone() };
     let pool = args.who.pool()?;
     let bar = progress::bar(mazes.map_or(vsn::world::TESTSET_MAZES, |m| m.len()) as u64, "eval", args.json);
+    #[cfg(feature = "train")]
+    let report = match &args.checkpoint {
+        Some(path) => {
+            let policy = vsn::train::TrainedPolicy::load(path)?;
+            let mode = vsn::train::Selection::parse(&args.mode).context("--mode")?;
+            pool.install(|| {
+                vsn::train::evaluate_policy(&policy, testset, &spec.config, mode, spec.seed, &|| bar.inc(1))
+            })?
+        }
+        None => pool.install(|| evaluate(&spec, &|| bar.inc(1)))?,
+    };
+    #[cfg(not(feature = "train"))]
     let report = pool.install(|| evaluate(&spec, &|| bar.inc(1)))?;
     bar.finish_and_clear();
     let s = &report.summary;

@@ -14,10 +14,12 @@
 //! order (`train/update/U/shuffle/EPOCH`); so the same configuration gives the same
 //! checkpoints on 1 or 2 threads, and a resumed run continues exactly.
 
+mod policy_eval;
 mod ppo;
 mod rollout;
 mod select;
 
+pub use policy_eval::{TrainedPolicy, evaluate_policy};
 pub use ppo::{Adam, EpisodeSamples, PpoConfig, Sample, UpdateStats, gae};
 pub use rollout::{Rollout, TrainEnv, collect};
 pub use select::{EpsilonSchedule, Selection, argmax};

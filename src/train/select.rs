@@ -42,6 +42,17 @@ impl Selection {
         }
     }
 
+    /// Its name, as [`Selection::parse`] reads it.
+    pub fn name(self) -> String {
+        match self {
+            Selection::EGreedy(e) => format!("egreedy:{e}"),
+            Selection::EGreedySample(e) => format!("egreedy-sample:{e}"),
+            Selection::Sample => "sample".to_string(),
+            Selection::Argmax => "argmax".to_string(),
+            Selection::Random => "random".to_string(),
+        }
+    }
+
     /// The same selection with ε set to `eps` (a selection without ε is unchanged).
     pub fn with_epsilon(self, eps: f64) -> Self {
         match self {
