@@ -75,6 +75,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let frames224 = renderer_throughput(&config, testset, (224, 224), args.render_steps)?;
     let recording = recording_overhead(testset, args.record_episodes)?;
     let dataset = dataset_recording(args.dataset_episodes)?;
+    #[cfg(feature = "train")]
+    let training = Some(training_throughput()?);
+    #[cfg(not(feature = "train"))]
+    let training: Option<[f64; 3]> = None;
     let preprocess = preprocess_throughput();
     let pipeline = if args.no_encoder { None } else { Some(pipeline_throughput(testset, args.render_steps)?) };
     let mut encoders = Vec::new();
@@ -85,7 +89,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
     }
     if args.json {
-        let doc = json!({
+        let mut doc = json!({
             "testset": testset.name(),
             "steps": args.steps,
             "env_steps_per_s": single,
@@ -125,6 +129,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 "raw_ort_images_per_s_batch16": e.raw16, "pipeline_overhead": e.raw16 / e.batch16 - 1.0,
             })).collect::<Vec<_>>(),
         });
+        doc["train_env_steps_per_s"] = json!(training.map(|t| t[0]));
+        doc["train_shares"] = json!(training.map(|t| json!({"rollout": t[1], "ppo": t[2]})));
         super::emit(&format!("{doc}\n"))?;
     } else {
         let mut out = String::new();
@@ -167,6 +173,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             dataset[2] / 1e3,
             dataset[3]
         )?;
+        if let Some([rate, rollout, ppo]) = training {
+            writeln!(
+                out,
+                "training (configs/tiny-s2.toml's settings, 3 updates, all threads): {rate:.0} env steps/s including PPO; time: rollout {:.0}%, PPO {:.0}%",
+                100.0 * rollout,
+                100.0 * ppo
+            )?;
+        }
         writeln!(out, "CLIP preprocessing 80x60 -> 224x224 (1 thread): {preprocess:.0} frames/s")?;
         if let Some(p) = &pipeline {
             writeln!(
@@ -362,6 +376,27 @@ fn dataset_recording(episodes: usize) -> anyhow::Result<[f64; 4]> {
     let _ = std::fs::remove_dir_all(&scratch);
     let n = episodes as f64;
     Ok([n / recording, report.steps as f64 / recording, bytes as f64 / n, n / verifying])
+}
+
+/// Training throughput with `configs/tiny-s2.toml`'s settings over 3 updates: env steps per
+/// second including the updates, and the shares of the rollouts and of PPO.
+#[cfg(feature = "train")]
+fn training_throughput() -> anyhow::Result<[f64; 3]> {
+    let text = include_str!("../../configs/tiny-s2.toml");
+    let mut config = vsn::train::TrainConfig::from_toml(text, "configs/tiny-s2.toml")?;
+    config.updates = 3;
+    let scratch = std::env::temp_dir().join(format!("vsn-bench-train-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&scratch);
+    let mut trainer = vsn::train::Trainer::create(&scratch, config)?;
+    let (mut times, mut steps) = ([0.0; 2], 0);
+    for _ in 0..3 {
+        steps = trainer.step()?.env_steps;
+        let [r, p] = trainer.last_seconds();
+        times = [times[0] + r, times[1] + p];
+    }
+    let _ = std::fs::remove_dir_all(&scratch);
+    let total = times[0] + times[1];
+    Ok([steps as f64 / total, times[0] / total, times[1] / total])
 }
 
 /// Frames per second of the planned CLIP preprocessing of 80x60 frames on one thread.

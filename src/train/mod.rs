@@ -308,6 +308,7 @@ pub struct Trainer {
     envs: Vec<TrainEnv>,
     rows: Vec<UpdateRow>,
     env_steps: i64,
+    seconds: [f64; 2],
 }
 
 impl Trainer {
@@ -330,7 +331,17 @@ impl Trainer {
         let envs = (0..config.envs).map(|e| TrainEnv::new(&maze, config.seed, e, 0)).collect::<Result<Vec<_>, _>>()?;
         let (actor_opt, critic_opt) =
             (Adam::new(net.vars_of(true), config.ppo.actor_lr)?, Adam::new(net.vars_of(false), config.ppo.critic_lr)?);
-        Ok(Trainer { dir: dir.to_path_buf(), config, net, actor_opt, critic_opt, envs, rows: Vec::new(), env_steps: 0 })
+        Ok(Trainer {
+            dir: dir.to_path_buf(),
+            config,
+            net,
+            actor_opt,
+            critic_opt,
+            envs,
+            rows: Vec::new(),
+            env_steps: 0,
+            seconds: [0.0; 2],
+        })
     }
 
     /// Reopens the run in `dir` at its latest checkpoint.
@@ -379,7 +390,17 @@ impl Trainer {
             }
         }
         let env_steps = rows.last().map_or(0, |r| r.env_steps);
-        Ok(Trainer { dir: dir.to_path_buf(), config, net, actor_opt, critic_opt, envs, rows, env_steps })
+        Ok(Trainer {
+            dir: dir.to_path_buf(),
+            config,
+            net,
+            actor_opt,
+            critic_opt,
+            envs,
+            rows,
+            env_steps,
+            seconds: [0.0; 2],
+        })
     }
 
     /// Updates done so far.
@@ -390,6 +411,12 @@ impl Trainer {
     /// The configuration.
     pub fn config(&self) -> &TrainConfig {
         &self.config
+    }
+
+    /// Wall-clock seconds of the last update's rollout and of its PPO optimisation (for
+    /// progress and benchmarks only).
+    pub fn last_seconds(&self) -> [f64; 2] {
+        self.seconds
     }
 
     /// The network.
@@ -404,7 +431,10 @@ impl Trainer {
         let eps = self.config.epsilon.at(u);
         let selection = self.config.selection(eps)?;
         let features = self.config.features()?;
+        // Wall-clock time is only reported (`seconds`), never written into the run.
+        let clock = std::time::Instant::now();
         let rollout = collect(&self.net, &mut self.envs, &features, selection, self.config.steps_per_update, &seeds)?;
+        let collected = clock.elapsed().as_secs_f64();
         let stats = ppo::update(
             &self.net,
             (&mut self.actor_opt, &mut self.critic_opt),
@@ -412,6 +442,7 @@ impl Trainer {
             &self.config.ppo,
             &seeds,
         )?;
+        self.seconds = [collected, clock.elapsed().as_secs_f64() - collected];
         self.env_steps += rollout.steps as i64;
         let n = rollout.results.len().max(1) as f64;
         self.rows.push(UpdateRow {
