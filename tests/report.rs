@@ -110,3 +110,28 @@ fn the_report_shows_every_run_and_every_image_it_names() {
     assert!(!fresh.exists(), "a refused report writes nothing");
     assert_eq!(vsn(&["report", "--out", fr]).status.code(), Some(2));
 }
+
+#[cfg(feature = "train")]
+#[test]
+fn a_training_run_gets_learning_curves() {
+    let dir = tmp("training");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("config.toml");
+    let text = "seed = 1\nupdates = 2\nsteps_per_update = 300\nenvs = 4\nn_stack = 2\nhidden = 16\n[task]\nsize = 2\nmax_steps = 50\n[ppo]\nepochs = 1\n";
+    std::fs::write(&cfg, text).unwrap();
+    let run = dir.join("tiny");
+    let o = vsn(&["train", "--config", cfg.to_str().unwrap(), "--out", run.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = dir.join("report");
+    let o = vsn(&["report", run.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("Learning curves"));
+    let sources = image_sources(&html);
+    assert_eq!(sources, ["learning-success.svg", "learning-return.svg", "learning-spe.svg"]);
+    for src in sources {
+        let svg = std::fs::read_to_string(out.join(&src)).unwrap();
+        assert!(svg.contains("<polyline") || svg.contains("<path"), "{src} draws a line");
+        assert!(svg.contains("tiny"), "{src} names the run");
+    }
+}

@@ -1,5 +1,6 @@
 //! `vsn report RUN... --out DIR`: a self-contained HTML page over verified runs, with the
-//! files it shows beside it: the paper-style table per run (success, steps per episode and
+//! files it shows beside it: learning curves of training runs (success, return and steps per
+//! episode against env steps), the paper-style table per run (success, steps per episode and
 //! reward as mean ± std, SPL, DTG), success and steps per test maze (SVG charts drawn with
 //! `plotters`), top-down trajectory figures of chosen successes and failures (PNG, the
 //! renderer's top-down map), and each run's manifest summary with its hashes.
@@ -78,11 +79,16 @@ struct RunView {
 /// Writes the report of `runs` (complete, intact run directories) into the new folder `out`.
 pub fn write_report(runs: &[&Path], out: &Path, options: &ReportOptions) -> Result<ReportSummary, ReportError> {
     if runs.is_empty() {
-        return Err(ReportError::Options("no runs to report (accepted: one or more run directories)".to_string()));
+        return Err(ReportError::Options(
+            "no runs to report (accepted: one or more run directories, recorded or training)".to_string(),
+        ));
     }
     if out.exists() {
         return Err(ReportError::Options(format!("{} already exists; choose a new folder", out.display())));
     }
+    // Training runs (a train.json, no manifest.json) get learning curves; the rest are runs.
+    let (training, runs): (Vec<&Path>, Vec<&Path>) = runs.iter().partition(|d| is_training_run(d));
+    let runs = &runs[..];
     let mut views = Vec::new();
     for (i, dir) in runs.iter().enumerate() {
         let report = verify_run(dir)?;
@@ -97,8 +103,9 @@ pub fn write_report(runs: &[&Path], out: &Path, options: &ReportOptions) -> Resu
         let base = dir.file_name().map_or_else(|| format!("run {i}"), |n| n.to_string_lossy().to_string());
         views.push(RunView { name: format!("{}. {base}", i + 1), manifest, rows, bytes: report.bytes });
     }
+    let curves = training.iter().map(|d| learning_rows(d)).collect::<Result<Vec<_>, _>>()?;
     std::fs::create_dir_all(out).map_err(|e| ReportError::write(out, e))?;
-    let result = write_files(runs, &views, out, options);
+    let result = write_files(runs, &views, &curves, out, options);
     if result.is_err() {
         let _ = std::fs::remove_dir_all(out);
     }
@@ -108,6 +115,7 @@ pub fn write_report(runs: &[&Path], out: &Path, options: &ReportOptions) -> Resu
 fn write_files(
     runs: &[&Path],
     views: &[RunView],
+    curves: &[(String, Vec<CurvePoint>)],
     out: &Path,
     options: &ReportOptions,
 ) -> Result<ReportSummary, ReportError> {
@@ -115,10 +123,36 @@ fn write_files(
     let mut html = String::new();
     let _ = write!(
         html,
-        "{HEAD}<h1>vsn report</h1>\n<p>{} run(s), written by vsn {}.</p>\n",
+        "{HEAD}<h1>vsn report</h1>\n<p>{} run(s) and {} training run(s), written by vsn {}.</p>\n",
         views.len(),
+        curves.len(),
         env!("CARGO_PKG_VERSION")
     );
+    if !curves.is_empty() {
+        html.push_str(
+            "<h2>Learning curves</h2>\n<p>Per update, over the episodes it collected (exploration included).</p>\n",
+        );
+        let metrics: [Metric; 3] = [
+            ("success", "success rate", |p| p.success),
+            ("return", "episode return", |p| p.episode_return),
+            ("spe", "steps per episode", |p| p.steps_per_episode),
+        ];
+        for (kind, label, value) in metrics {
+            let series: Vec<(String, Vec<(f64, f64)>)> = curves
+                .iter()
+                .map(|(name, points)| (name.clone(), points.iter().map(|p| (p.env_steps, value(p))).collect()))
+                .collect();
+            let file = format!("learning-{kind}.svg");
+            write_file(&out.join(&file), charts::learning_curve(label, label, &series)?.as_bytes())?;
+            let _ = writeln!(html, "<figure><img src=\"{file}\" alt=\"{label} against env steps\"></figure>");
+            files.push(file);
+        }
+    }
+    if views.is_empty() {
+        html.push_str(TAIL);
+        write_file(&out.join("index.html"), html.as_bytes())?;
+        return Ok(ReportSummary { runs: curves.len(), files });
+    }
     html.push_str(&results_table(views));
 
     // Per test maze, over the runs of each test set.
@@ -181,7 +215,48 @@ fn write_files(
     }
     html.push_str(TAIL);
     write_file(&out.join("index.html"), html.as_bytes())?;
-    Ok(ReportSummary { runs: views.len(), files })
+    Ok(ReportSummary { runs: views.len() + curves.len(), files })
+}
+
+/// A learning curve's file name, axis label and value.
+type Metric = (&'static str, &'static str, fn(&CurvePoint) -> f64);
+
+/// One update of a training run, as the learning curves plot it.
+struct CurvePoint {
+    env_steps: f64,
+    success: f64,
+    episode_return: f64,
+    steps_per_episode: f64,
+}
+
+/// Whether `dir` holds a training run (`vsn train`) rather than a recorded run.
+fn is_training_run(dir: &Path) -> bool {
+    dir.join("train.json").is_file() && !dir.join("manifest.json").exists()
+}
+
+/// A training run's name and its updates.
+fn learning_rows(dir: &Path) -> Result<(String, Vec<CurvePoint>), ReportError> {
+    let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().to_string());
+    #[cfg(feature = "train")]
+    {
+        let rows = crate::train::read_updates(&dir.join("updates.parquet"))
+            .map_err(|e| ReportError::Options(e.to_string()))?;
+        if rows.is_empty() {
+            return Err(ReportError::Options(format!("{} has no updates yet", dir.display())));
+        }
+        let points = rows
+            .iter()
+            .map(|r| CurvePoint {
+                env_steps: r.env_steps as f64,
+                success: r.success,
+                episode_return: r.episode_return,
+                steps_per_episode: r.steps_per_episode,
+            })
+            .collect();
+        Ok((name, points))
+    }
+    #[cfg(not(feature = "train"))]
+    Err(ReportError::Options(format!("{name}: a training run, and this vsn was built without training")))
 }
 
 /// The first `n` successes and the first `n` failures, in episode order.
