@@ -155,3 +155,31 @@ fn every_shipped_config_parses() {
         assert!(config.updates > 0);
     }
 }
+
+#[test]
+fn the_golden_s3_policy_reproduces_its_table_rows() {
+    // goldens/s3-cpu: configs/s3-cpu.toml after 40 updates (tools/update_training_golden.sh).
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let golden: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("goldens/s3-cpu-paper-s3.json")).unwrap()).unwrap();
+    let run = root.join("goldens/s3-cpu");
+    for mode in ["egreedy:0.2", "argmax", "sample"] {
+        let o = vsn(&[
+            "eval",
+            "--checkpoint",
+            run.to_str().unwrap(),
+            "--testset",
+            "paper-s3",
+            "--mode",
+            mode,
+            "--json",
+            "--per-episode",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let got: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        for key in ["success", "spe", "reward", "spl", "dtg", "per_episode", "fingerprint"] {
+            assert_eq!(got[key], golden[mode][key], "{mode}: {key}");
+        }
+    }
+    assert!(golden["egreedy:0.2"]["success"]["mean"].as_f64().unwrap() >= 0.75, "the paper's 0.75 on paper-s3");
+}
