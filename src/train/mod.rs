@@ -329,8 +329,20 @@ impl Trainer {
         write_json(&dir.join("train.json"), &manifest)?;
         let maze = config.maze()?;
         let envs = (0..config.envs).map(|e| TrainEnv::new(&maze, config.seed, e, 0)).collect::<Result<Vec<_>, _>>()?;
+        Trainer::assemble(dir, config, net, envs, Vec::new())
+    }
+
+    /// A trainer over `net` and `envs` after the updates `rows`, with fresh optimisers.
+    fn assemble(
+        dir: &Path,
+        config: TrainConfig,
+        net: ActorCritic,
+        envs: Vec<TrainEnv>,
+        rows: Vec<UpdateRow>,
+    ) -> Result<Self, TrainError> {
         let (actor_opt, critic_opt) =
             (Adam::new(net.vars_of(true), config.ppo.actor_lr)?, Adam::new(net.vars_of(false), config.ppo.critic_lr)?);
+        let env_steps = rows.last().map_or(0, |r| r.env_steps);
         Ok(Trainer {
             dir: dir.to_path_buf(),
             config,
@@ -338,8 +350,8 @@ impl Trainer {
             actor_opt,
             critic_opt,
             envs,
-            rows: Vec::new(),
-            env_steps: 0,
+            rows,
+            env_steps,
             seconds: [0.0; 2],
         })
     }
@@ -353,8 +365,6 @@ impl Trainer {
         let config = manifest.config;
         config.check()?;
         let net = ActorCritic::new(config.shape()?, &SeedTree::new(config.seed).child("init"))?;
-        let (mut actor_opt, mut critic_opt) =
-            (Adam::new(net.vars_of(true), config.ppo.actor_lr)?, Adam::new(net.vars_of(false), config.ppo.critic_lr)?);
         let rows = read_updates(&dir.join("updates.parquet"))?;
         let latest = latest_checkpoint(dir)?;
         let (state, rows) = match latest {
@@ -371,6 +381,7 @@ impl Trainer {
             .enumerate()
             .map(|(e, &n)| TrainEnv::new(&maze, config.seed, e, n))
             .collect::<Result<Vec<_>, _>>()?;
+        let mut trainer = Trainer::assemble(dir, config, net, envs, rows)?;
         if let Some(state) = &state {
             let path = dir.join(format!("checkpoints/update-{:06}.safetensors", state.updates_done));
             let found = FileSum::of(&path, None)?;
@@ -382,25 +393,14 @@ impl Trainer {
             }
             let tensors: BTreeMap<String, Tensor> =
                 candle_core::safetensors::load(&path, &Device::Cpu)?.into_iter().collect();
-            net.load_tensors(&tensors, &path)?;
-            actor_opt.restore("adam.actor", &tensors, state.adam_steps[0])?;
-            critic_opt.restore("adam.critic", &tensors, state.adam_steps[1])?;
-            if net.params_sha256()? != state.params_sha256 {
+            trainer.net.load_tensors(&tensors, &path)?;
+            trainer.actor_opt.restore("adam.actor", &tensors, state.adam_steps[0])?;
+            trainer.critic_opt.restore("adam.critic", &tensors, state.adam_steps[1])?;
+            if trainer.net.params_sha256()? != state.params_sha256 {
                 return Err(TrainError::Config(format!("{}: parameters do not hash as recorded", path.display())));
             }
         }
-        let env_steps = rows.last().map_or(0, |r| r.env_steps);
-        Ok(Trainer {
-            dir: dir.to_path_buf(),
-            config,
-            net,
-            actor_opt,
-            critic_opt,
-            envs,
-            rows,
-            env_steps,
-            seconds: [0.0; 2],
-        })
+        Ok(trainer)
     }
 
     /// Updates done so far.
@@ -461,7 +461,7 @@ impl Trainer {
         if done.is_multiple_of(self.config.checkpoint_every) || done == self.config.updates {
             self.checkpoint()?;
         }
-        Ok(self.rows.last().expect("a row was just pushed"))
+        Ok(&self.rows[done - 1])
     }
 
     /// Saves the parameters and optimiser state after the updates done so far.

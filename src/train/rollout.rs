@@ -89,20 +89,16 @@ pub fn collect(
     // Time-outs whose bootstrap value is computed at the end: (episode slot, final stack).
     let mut pending_bootstrap: Vec<(usize, Vec<f32>)> = Vec::new();
     while running.iter().any(Option::is_some) {
-        let active: Vec<usize> = (0..envs.len()).filter(|&e| running[e].is_some()).collect();
-        let input: Vec<f32> = active.iter().flat_map(|&e| flat(&running[e].as_ref().unwrap().stack)).collect();
-        let (probs, values) = net.act(&input, active.len())?;
-        // Each active env picks and takes its action, in parallel; results in env order.
-        let mut work: Vec<(usize, &mut TrainEnv, Running)> = Vec::with_capacity(active.len());
-        let mut rest = &mut envs[..];
-        let mut offset = 0;
-        for &e in &active {
-            let (_, tail) = rest.split_at_mut(e - offset);
-            let (te, tail) = tail.split_first_mut().expect("active env index in range");
-            work.push((e, te, running[e].take().expect("active env is running")));
-            rest = tail;
-            offset = e + 1;
-        }
+        // The running envs, in index order, each with its episode taken out for this step.
+        let work: Vec<(usize, &mut TrainEnv, Running)> = envs
+            .iter_mut()
+            .zip(running.iter_mut())
+            .enumerate()
+            .filter_map(|(e, (te, slot))| slot.take().map(|run| (e, te, run)))
+            .collect();
+        let input: Vec<f32> = work.iter().flat_map(|(_, _, run)| flat(&run.stack)).collect();
+        let (probs, values) = net.act(&input, work.len())?;
+        // Each running env picks and takes its action, in parallel; results in env order.
         let stepped: Vec<Result<(usize, Running, bool, bool), TrainError>> = work
             .into_par_iter()
             .enumerate()
