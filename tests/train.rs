@@ -1,7 +1,9 @@
 //! `vsn train`: a short PPO run on 2x2 mazes learns (success rises from near the random
-//! policy's to most episodes); the same config and seed give byte-identical checkpoints and
-//! updates tables on 1 and 2 threads; a run stopped and resumed equals one that ran through;
-//! bad configurations are one-line errors.
+//! policy's to most episodes) and `vsn replay` re-executes it exactly; the same config and seed
+//! give byte-identical checkpoints, updates tables and step records on 1 and 2 threads; a run
+//! stopped and resumed equals one that ran through; every step is recorded with the policy's
+//! probabilities, value, ε and exploration; damaged and diverging records are named; bad
+//! configurations are one-line errors.
 #![cfg(feature = "train")]
 
 mod common;
@@ -9,7 +11,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use vsn::train::read_updates;
+use vsn::train::{read_steps, read_updates};
 
 fn vsn(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_vsn")).args(args).output().unwrap()
@@ -50,9 +52,14 @@ entropy = 0.01
 "#;
 
 fn config(dir: &Path, updates: usize) -> PathBuf {
+    config_with_seed(dir, updates, 3)
+}
+
+fn config_with_seed(dir: &Path, updates: usize, seed: u64) -> PathBuf {
     std::fs::create_dir_all(dir).unwrap();
-    let path = dir.join("config.toml");
-    std::fs::write(&path, CONFIG.replace("UPDATES", &updates.to_string())).unwrap();
+    let path = dir.join(format!("config-{seed}.toml"));
+    let text = CONFIG.replace("UPDATES", &updates.to_string()).replace("seed = 3", &format!("seed = {seed}"));
+    std::fs::write(&path, text).unwrap();
     path
 }
 
@@ -96,6 +103,108 @@ fn a_short_run_learns_the_2x2_task() {
     let ckpt = run.join("checkpoints/update-000004.safetensors");
     let earlier = eval(&["--checkpoint", ckpt.to_str().unwrap(), "--mode", "argmax"]);
     assert!(earlier["agent"].as_str().unwrap().contains("update-000004"));
+    // The whole training re-executes to the same rows, steps and checkpoints.
+    let o = vsn(&["replay", run.to_str().unwrap()]);
+    assert!(o.status.success(), "{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("updates 0..8") && text.contains("every step of 8 updates"), "{text}");
+    assert!(text.contains("checkpoints [2, 4, 6, 8]"), "{text}");
+}
+
+#[test]
+fn every_training_step_is_recorded_checked_and_replayed_from_a_checkpoint() {
+    let dir = tmp("record");
+    let cfg = config(&dir, 4);
+    let run = dir.join("run");
+    train(&cfg, &run, &[]);
+    let rows = read_updates(&run.join("updates.parquet")).unwrap();
+    let mut before = 0;
+    for (u, row) in rows.iter().enumerate() {
+        let steps = read_steps(&run.join(format!("steps/update-{u:06}.parquet"))).unwrap();
+        let acted: Vec<_> = steps.iter().filter(|s| s.action.is_some()).collect();
+        // One row per env step plus each episode's step 0.
+        assert_eq!(acted.len() as i64, row.env_steps - before, "update {u}");
+        assert_eq!((steps.len() - acted.len()) as i64, row.episodes, "update {u}");
+        before = row.env_steps;
+        assert!(steps.iter().all(|s| s.update == u as i64));
+        for s in &acted {
+            let p = s.probs.unwrap();
+            assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-5 && p.iter().all(|&x| x > 0.0), "{p:?}");
+            assert!(s.value.unwrap().is_finite());
+            assert_eq!(s.epsilon, Some(row.epsilon));
+        }
+        let explored = acted.iter().filter(|s| s.exploratory == Some(true)).count();
+        assert_eq!(explored as f64 / acted.len() as f64, row.exploratory, "update {u}");
+        assert!(steps.iter().filter(|s| s.done).count() as i64 == row.episodes);
+        // The MCAP log holds the same steps and the update's row.
+        let bytes = std::fs::read(run.join(format!("log/update-{u:06}.mcap"))).unwrap();
+        let mut topics = std::collections::BTreeMap::<String, usize>::new();
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            *topics.entry(m.unwrap().channel.topic.clone()).or_default() += 1;
+        }
+        assert_eq!(topics.get("/train/step"), Some(&steps.len()));
+        assert_eq!(topics.get("/train/update"), Some(&1));
+    }
+    let ok = vsn(&["verify", run.to_str().unwrap()]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stdout));
+    // Replayed from the checkpoint after 2 updates; a start without a checkpoint is refused.
+    let o = vsn(&["replay", run.to_str().unwrap(), "--from-update", "2", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!((report["report"]["from"].as_u64(), report["report"]["to"].as_u64()), (Some(2), Some(4)));
+    assert_eq!(report["report"]["updates_with_steps"], 2);
+    common::assert_one_line_error(
+        &vsn(&["replay", run.to_str().unwrap(), "--from-update", "1"]),
+        &["no checkpoint after 1 updates", "accepted: 0, 2, 4"],
+    );
+    // Damage is named by verify and stops replay.
+    let damaged = dir.join("damaged");
+    copy_dir(&run, &damaged);
+    let target = damaged.join("log/update-000003.mcap");
+    let len = std::fs::metadata(&target).unwrap().len();
+    std::fs::OpenOptions::new().write(true).open(&target).unwrap().set_len(len / 2).unwrap();
+    for args in [&["verify"][..], &["replay"][..]] {
+        let o = vsn(&[args, &[damaged.to_str().unwrap()]].concat());
+        assert_eq!(o.status.code(), Some(1));
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            text.contains("DAMAGED") && text.contains("log/update-000003.mcap") && text.contains("truncated"),
+            "{text}"
+        );
+    }
+    // Another seed's records in place of this run's: verify names the sums, and replay without
+    // the integrity check names the first step that differs.
+    let other = dir.join("other");
+    train(&config_with_seed(&dir, 4, 4), &other, &[]);
+    let swapped = dir.join("swapped");
+    copy_dir(&run, &swapped);
+    std::fs::copy(other.join("steps/update-000001.parquet"), swapped.join("steps/update-000001.parquet")).unwrap();
+    let o = vsn(&["verify", swapped.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let o = vsn(&["replay", swapped.to_str().unwrap(), "--no-verify"]);
+    assert_eq!(o.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.starts_with("DIVERGED at update 1, row "), "{text}");
+    // An updates table that is not the one the checkpoints hashed.
+    let rewritten = dir.join("rewritten");
+    copy_dir(&run, &rewritten);
+    std::fs::copy(other.join("updates.parquet"), rewritten.join("updates.parquet")).unwrap();
+    let o = vsn(&["verify", rewritten.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("rows before update 2 differ"));
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), target).unwrap();
+        }
+    }
 }
 
 #[test]
@@ -114,6 +223,10 @@ fn training_is_the_same_on_one_and_two_threads_and_when_resumed() {
         "checkpoints/update-000002.safetensors",
         "checkpoints/update-000004.safetensors",
         "checkpoints/update-000004.json",
+        "steps/update-000000.parquet",
+        "steps/update-000003.parquet",
+        "log/update-000001.mcap",
+        "log/update-000003.mcap",
     ] {
         let bytes = std::fs::read(one.join(name)).unwrap();
         assert_eq!(bytes, std::fs::read(two.join(name)).unwrap(), "{name}: 1 vs 2 threads");

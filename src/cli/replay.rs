@@ -26,6 +26,13 @@ pub struct Args {
     /// Skip the integrity check (`vsn verify`) that runs first.
     #[arg(long)]
     no_verify: bool,
+    /// For a training run: re-execute from this update (0, or one with a checkpoint).
+    #[arg(long, value_name = "K", default_value_t = 0)]
+    from_update: usize,
+    /// For a training run: re-execute this many updates [default: every recorded one after
+    /// --from-update].
+    #[arg(long, value_name = "N")]
+    updates: Option<usize>,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -49,6 +56,16 @@ fn integrity_first(args: &Args, run: &std::path::Path) -> anyhow::Result<Option<
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let training = args.run.join("train.json").exists();
+    if !training && (args.from_update != 0 || args.updates.is_some()) {
+        anyhow::bail!(
+            "--from-update and --updates replay part of a training run; {} is not one (no train.json)",
+            args.run.display()
+        );
+    }
+    if training {
+        return run_training(&args);
+    }
     for side in std::iter::once(&args.run).chain(&args.diff) {
         if let Some(code) = integrity_first(&args, side)? {
             return Ok(code);
@@ -134,4 +151,62 @@ fn run_diff(args: &Args, other: &std::path::Path) -> anyhow::Result<ExitCode> {
         super::emit(&out)?;
     }
     Ok(if report.identical { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// Replays a training run: its integrity first, then updates re-executed from a checkpoint.
+#[cfg(feature = "train")]
+fn run_training(args: &Args) -> anyhow::Result<ExitCode> {
+    if args.diff.is_some() || args.encoder.is_some() {
+        anyhow::bail!("--diff and --encoder apply to recorded runs; {} is a training run", args.run.display());
+    }
+    if !args.no_verify {
+        let integrity = vsn::train::verify_training(&args.run)?;
+        if !integrity.ok() {
+            if args.json {
+                super::emit(&format!("{}\n", serde_json::json!({"ok": false, "integrity": integrity})))?;
+            } else {
+                super::emit(&super::verify::training_summary(&args.run, &integrity))?;
+            }
+            return Ok(ExitCode::from(1));
+        }
+    }
+    let recorded = vsn::train::read_updates(&args.run.join("updates.parquet"))?.len();
+    let total = args.updates.unwrap_or(recorded.saturating_sub(args.from_update));
+    let bar = progress::bar(total as u64, "replay", args.json);
+    let report = vsn::train::replay_training(&args.run, args.from_update, args.updates, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let ok = report.divergence.is_none();
+    if args.json {
+        super::emit(&format!("{}\n", serde_json::json!({"ok": ok, "report": report})))?;
+    } else {
+        let mut out = String::new();
+        match &report.divergence {
+            None => writeln!(
+                out,
+                "replayed updates {}..{} ({} env steps): every update row{}{} matches",
+                report.from,
+                report.to,
+                report.steps,
+                if report.updates_with_steps > 0 {
+                    format!(", every step of {} updates", report.updates_with_steps)
+                } else {
+                    String::new()
+                },
+                if report.checkpoints.is_empty() {
+                    String::new()
+                } else {
+                    format!(" and checkpoints {:?}", report.checkpoints)
+                }
+            )?,
+            Some(d) => writeln!(out, "DIVERGED at {d}")?,
+        }
+        super::emit(&out)?;
+    }
+    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// Replaying a training run needs the training feature.
+#[cfg(not(feature = "train"))]
+fn run_training(args: &Args) -> anyhow::Result<ExitCode> {
+    anyhow::bail!("{} is a training run; this vsn was built without the 'train' feature", args.run.display())
 }

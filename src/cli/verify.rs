@@ -22,6 +22,9 @@ pub struct Args {
 pub const INCOMPLETE: u8 = 3;
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    if args.run.join("train.json").exists() {
+        return verify_training_run(&args.run, args.json);
+    }
     let report = verify_run(&args.run)?;
     if args.json {
         let doc = serde_json::json!({"ok": report.ok(), "complete": report.complete(), "report": report});
@@ -74,6 +77,75 @@ pub fn summary(run: &Path, report: &IntegrityReport) -> String {
             "incomplete: {} of {} episodes (finish it with vsn record --resume {})",
             report.completed,
             report.episodes,
+            run.display()
+        );
+    }
+    out
+}
+
+/// `vsn verify` of a training run (a directory with `train.json`).
+#[cfg(feature = "train")]
+pub fn verify_training_run(run: &Path, json: bool) -> anyhow::Result<ExitCode> {
+    let report = vsn::train::verify_training(run)?;
+    if json {
+        let doc = serde_json::json!({"ok": report.ok(), "complete": report.complete(), "report": report});
+        super::emit(&format!("{doc}\n"))?;
+    } else {
+        super::emit(&training_summary(run, &report))?;
+    }
+    Ok(if !report.ok() {
+        ExitCode::from(1)
+    } else if !report.complete() {
+        ExitCode::from(INCOMPLETE)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// `vsn verify` of a training run in a build without training.
+#[cfg(not(feature = "train"))]
+pub fn verify_training_run(run: &Path, _json: bool) -> anyhow::Result<ExitCode> {
+    anyhow::bail!("{} is a training run; this vsn was built without the 'train' feature", run.display())
+}
+
+/// The human-readable verdict on a training run.
+#[cfg(feature = "train")]
+pub fn training_summary(run: &Path, report: &vsn::train::TrainIntegrity) -> String {
+    let mut out = String::new();
+    let _ = match report.problems.first() {
+        Some(p) => {
+            let more = report.problems.len() - 1;
+            let tail = if more > 0 { format!(" (and {more} more problems)") } else { String::new() };
+            writeln!(out, "DAMAGED {}: {p}{tail}", run.display())
+        }
+        None => writeln!(
+            out,
+            "verified training run {}: {} updates recorded, {} checkpointed ({} checkpoints), {} update files ({} bytes){}",
+            run.display(),
+            report.updates_recorded,
+            report.updates_committed,
+            report.checkpoints.len(),
+            report.files,
+            report.bytes,
+            if report.steps_recorded { "" } else { "; no step records (checkpoints and updates only)" }
+        ),
+    };
+    if !report.provisional.is_empty() {
+        let _ = writeln!(
+            out,
+            "{} update files after the last checkpoint are provisional (a resume redoes them)",
+            report.provisional.len()
+        );
+    }
+    for extra in &report.extra {
+        let _ = writeln!(out, "extra file not part of the run: {extra}");
+    }
+    if report.ok() && !report.complete() {
+        let _ = writeln!(
+            out,
+            "incomplete: {} of {} updates (continue it with vsn train --resume {})",
+            report.updates_committed,
+            report.updates_planned,
             run.display()
         );
     }

@@ -7,20 +7,30 @@
 //! checkpoints/update-NNNNNN.safetensors   parameters + Adam moments (every `checkpoint_every`)
 //! checkpoints/update-NNNNNN.json    the state to resume from (env positions, Adam steps, hashes)
 //! updates.parquet                   one row per update (losses, KL, clip fraction, ε, success, ...)
+//! steps/update-NNNNNN.parquet       every env step of the update's rollout (`journal`)
+//! log/update-NNNNNN.mcap            the same steps and the update's row as MCAP
 //! ```
+//!
+//! A checkpoint lists the size and SHA-256 of every update file before it and a hash of the
+//! updates table's rows, so `verify` finds damage without re-executing, and `replay`
+//! re-executes a range of updates from a checkpoint and compares every step with the record.
 //!
 //! Everything random comes from the run's `SeedTree`: initial weights (`init/NAME`), each env's
 //! mazes (`train/mazes/E`), exploration (`train/update/U/explore/E/episode/J`) and minibatch
 //! order (`train/update/U/shuffle/EPOCH`); so the same configuration gives the same
 //! checkpoints on 1 or 2 threads, and a resumed run continues exactly.
 
+mod journal;
 mod policy_eval;
 mod ppo;
+mod replay;
 mod rollout;
 mod select;
 
+pub use journal::{TRAIN_STEPS_SCHEMA, TrainStep, read_steps};
 pub use policy_eval::{TrainedPolicy, evaluate_policy};
 pub use ppo::{Adam, EpisodeSamples, PpoConfig, Sample, UpdateStats, gae};
+pub use replay::{TrainIntegrity, TrainReplay, replay_training, verify_training};
 pub use rollout::{Rollout, TrainEnv, collect};
 pub use select::{EpsilonSchedule, Selection, argmax};
 
@@ -141,6 +151,13 @@ pub struct TrainConfig {
     /// A checkpoint every this many updates (and after the last).
     #[serde(default = "default_checkpoint_every")]
     pub checkpoint_every: usize,
+    /// Record every env step (`steps/`, `log/`); off only to save disk.
+    #[serde(default = "default_record_steps")]
+    pub record_steps: bool,
+}
+
+fn default_record_steps() -> bool {
+    true
 }
 
 fn default_features() -> String {
@@ -283,6 +300,13 @@ pub struct CheckpointState {
     pub params_sha256: String,
     /// The weights file and its size and SHA-256.
     pub weights: FileSum,
+    /// SHA-256 over the updates table's rows up to this checkpoint (none in runs made before
+    /// vsn recorded it).
+    #[serde(default)]
+    pub updates_sha256: Option<String>,
+    /// Every update file before this checkpoint (`steps/…`, `log/…`), by name.
+    #[serde(default)]
+    pub files: BTreeMap<String, FileSum>,
 }
 
 /// `train.json`: a training run's configuration and identity.
@@ -307,6 +331,10 @@ pub struct Trainer {
     critic_opt: Adam,
     envs: Vec<TrainEnv>,
     rows: Vec<UpdateRow>,
+    /// The update files written so far, by name.
+    files: BTreeMap<String, FileSum>,
+    /// `train.json` as written (the MCAP logs carry it).
+    train_json: String,
     env_steps: i64,
     seconds: [f64; 2],
 }
@@ -319,71 +347,84 @@ impl Trainer {
             return Err(TrainError::Config(format!("{} already holds a training run; use --resume", dir.display())));
         }
         let net = ActorCritic::new(config.shape()?, &SeedTree::new(config.seed).child("init"))?;
-        std::fs::create_dir_all(dir.join("checkpoints")).map_err(|e| RecordError::io(dir, e))?;
         let manifest = TrainManifest {
             schema: TRAIN_SCHEMA.to_string(),
             vsn_version: env!("CARGO_PKG_VERSION").to_string(),
             config: config.clone(),
             initial_params_sha256: net.params_sha256()?,
         };
+        prepare_folders(dir, &config)?;
         write_json(&dir.join("train.json"), &manifest)?;
-        let maze = config.maze()?;
-        let envs = (0..config.envs).map(|e| TrainEnv::new(&maze, config.seed, e, 0)).collect::<Result<Vec<_>, _>>()?;
-        Trainer::assemble(dir, config, net, envs, Vec::new())
+        Trainer::open_at(dir, 0, dir)
     }
 
-    /// A trainer over `net` and `envs` after the updates `rows`, with fresh optimisers.
-    fn assemble(
-        dir: &Path,
-        config: TrainConfig,
-        net: ActorCritic,
-        envs: Vec<TrainEnv>,
-        rows: Vec<UpdateRow>,
-    ) -> Result<Self, TrainError> {
+    /// Reopens the run in `dir` at its latest checkpoint.
+    pub fn resume(dir: &Path) -> Result<Self, TrainError> {
+        read_manifest(dir)?;
+        let at = latest_checkpoint(dir)?.map_or(0, |s| s.updates_done);
+        Trainer::open_at(dir, at, dir)
+    }
+
+    /// The run in `run` as it was after `at` updates (0, or a checkpoint's), writing what it
+    /// does next into `out` (the run itself to resume it; another folder to replay it).
+    pub fn open_at(run: &Path, at: usize, out: &Path) -> Result<Self, TrainError> {
+        let manifest = read_manifest(run)?;
+        let config = manifest.config;
+        config.check()?;
+        let net = ActorCritic::new(config.shape()?, &SeedTree::new(config.seed).child("init"))?;
+        if net.params_sha256()? != manifest.initial_params_sha256 {
+            return Err(TrainError::Config(format!(
+                "{}: the initial parameters do not hash as recorded (another vsn or CPU?)",
+                run.join("train.json").display()
+            )));
+        }
+        let rows = read_updates(&run.join("updates.parquet"))?;
+        if rows.len() < at {
+            return Err(TrainError::Config(format!(
+                "{} records {} updates, fewer than the {at} to start from",
+                run.display(),
+                rows.len()
+            )));
+        }
+        let state = if at == 0 { None } else { Some(checkpoint_state(run, at)?) };
+        let maze = config.maze()?;
+        let env_episodes = state.as_ref().map_or_else(|| vec![0; config.envs], |s| s.env_episodes.clone());
+        if env_episodes.len() != config.envs {
+            return Err(TrainError::Config(format!(
+                "checkpoint {at} has {} envs, the run {}",
+                env_episodes.len(),
+                config.envs
+            )));
+        }
+        let envs = env_episodes
+            .iter()
+            .enumerate()
+            .map(|(e, &n)| TrainEnv::new(&maze, config.seed, e, n))
+            .collect::<Result<Vec<_>, _>>()?;
         let (actor_opt, critic_opt) =
             (Adam::new(net.vars_of(true), config.ppo.actor_lr)?, Adam::new(net.vars_of(false), config.ppo.critic_lr)?);
+        let rows: Vec<UpdateRow> = rows.into_iter().take(at).collect();
         let env_steps = rows.last().map_or(0, |r| r.env_steps);
-        Ok(Trainer {
-            dir: dir.to_path_buf(),
+        if out != run {
+            prepare_folders(out, &config)?;
+        }
+        let train_json =
+            std::fs::read_to_string(run.join("train.json")).map_err(|e| RecordError::io(&run.join("train.json"), e))?;
+        let mut trainer = Trainer {
+            dir: out.to_path_buf(),
             config,
             net,
             actor_opt,
             critic_opt,
             envs,
             rows,
+            files: BTreeMap::new(),
+            train_json,
             env_steps,
             seconds: [0.0; 2],
-        })
-    }
-
-    /// Reopens the run in `dir` at its latest checkpoint.
-    pub fn resume(dir: &Path) -> Result<Self, TrainError> {
-        let text =
-            std::fs::read_to_string(dir.join("train.json")).map_err(|e| RecordError::io(&dir.join("train.json"), e))?;
-        let manifest: TrainManifest =
-            serde_json::from_str(&text).map_err(|e| RecordError::corrupt(&dir.join("train.json"), e))?;
-        let config = manifest.config;
-        config.check()?;
-        let net = ActorCritic::new(config.shape()?, &SeedTree::new(config.seed).child("init"))?;
-        let rows = read_updates(&dir.join("updates.parquet"))?;
-        let latest = latest_checkpoint(dir)?;
-        let (state, rows) = match latest {
-            None => (None, Vec::new()),
-            Some(state) => {
-                let keep = rows.into_iter().take(state.updates_done).collect::<Vec<_>>();
-                (Some(state), keep)
-            }
         };
-        let maze = config.maze()?;
-        let env_episodes = state.as_ref().map_or_else(|| vec![0; config.envs], |s| s.env_episodes.clone());
-        let envs = env_episodes
-            .iter()
-            .enumerate()
-            .map(|(e, &n)| TrainEnv::new(&maze, config.seed, e, n))
-            .collect::<Result<Vec<_>, _>>()?;
-        let mut trainer = Trainer::assemble(dir, config, net, envs, rows)?;
         if let Some(state) = &state {
-            let path = dir.join(format!("checkpoints/update-{:06}.safetensors", state.updates_done));
+            let path = run.join(checkpoint_name(at, "safetensors"));
             let found = FileSum::of(&path, None)?;
             if found.as_ref() != Some(&state.weights) {
                 return Err(TrainError::Config(format!(
@@ -399,6 +440,7 @@ impl Trainer {
             if trainer.net.params_sha256()? != state.params_sha256 {
                 return Err(TrainError::Config(format!("{}: parameters do not hash as recorded", path.display())));
             }
+            trainer.files = state.files.clone();
         }
         Ok(trainer)
     }
@@ -433,7 +475,8 @@ impl Trainer {
         let features = self.config.features()?;
         // Wall-clock time is only reported (`seconds`), never written into the run.
         let clock = std::time::Instant::now();
-        let rollout = collect(&self.net, &mut self.envs, &features, selection, self.config.steps_per_update, &seeds)?;
+        let mut rollout =
+            collect(&self.net, &mut self.envs, &features, selection, self.config.steps_per_update, &seeds)?;
         let collected = clock.elapsed().as_secs_f64();
         let stats = ppo::update(
             &self.net,
@@ -456,6 +499,21 @@ impl Trainer {
             exploratory: rollout.exploratory as f64 / rollout.steps.max(1) as f64,
             stats,
         });
+        if self.config.record_steps {
+            let steps: Vec<TrainStep> = std::mem::take(&mut rollout.records)
+                .into_iter()
+                .flatten()
+                .map(|s| TrainStep { update: u as i64, ..s })
+                .collect();
+            let [steps_name, log_name] = update_files(u);
+            journal::write_steps(&self.dir.join(&steps_name), &steps)?;
+            journal::write_log(&self.dir.join(&log_name), &self.train_json, &steps, &self.rows[u])?;
+            for name in [steps_name, log_name] {
+                let sum = FileSum::of(&self.dir.join(&name), None)?
+                    .ok_or_else(|| RecordError::io(&self.dir.join(&name), "vanished after writing"))?;
+                self.files.insert(name, sum);
+            }
+        }
         write_updates(&self.dir.join("updates.parquet"), &self.rows)?;
         let done = self.rows.len();
         if done.is_multiple_of(self.config.checkpoint_every) || done == self.config.updates {
@@ -467,7 +525,7 @@ impl Trainer {
     /// Saves the parameters and optimiser state after the updates done so far.
     pub fn checkpoint(&self) -> Result<CheckpointState, TrainError> {
         let u = self.rows.len();
-        let path = self.dir.join(format!("checkpoints/update-{u:06}.safetensors"));
+        let path = self.dir.join(checkpoint_name(u, "safetensors"));
         let mut tensors: BTreeMap<String, Tensor> = self.net.tensors();
         tensors.extend(self.actor_opt.state("adam.actor"));
         tensors.extend(self.critic_opt.state("adam.critic"));
@@ -480,25 +538,88 @@ impl Trainer {
             adam_steps: [self.actor_opt.t, self.critic_opt.t],
             params_sha256: self.net.params_sha256()?,
             weights: FileSum::of(&path, None)?.ok_or_else(|| RecordError::io(&path, "vanished after writing"))?,
+            updates_sha256: Some(updates_sha256(&self.rows)),
+            files: self.files.clone(),
         };
         write_json(&path.with_extension("json"), &state)?;
         Ok(state)
     }
 }
 
-/// The checkpoint with the most updates in `dir`, if any.
-pub fn latest_checkpoint(dir: &Path) -> Result<Option<CheckpointState>, TrainError> {
+/// The files of update `u`: its steps table and its MCAP log.
+pub fn update_files(u: usize) -> [String; 2] {
+    [format!("steps/update-{u:06}.parquet"), format!("log/update-{u:06}.mcap")]
+}
+
+/// The checkpoint file after `u` updates, with extension `ext` (`safetensors` or `json`).
+fn checkpoint_name(u: usize, ext: &str) -> String {
+    format!("checkpoints/update-{u:06}.{ext}")
+}
+
+/// SHA-256 over the canonical JSON of `rows`, in order.
+pub fn updates_sha256(rows: &[UpdateRow]) -> String {
+    let mut h = crate::hash::CanonicalHasher::new("vsn-updates-v1");
+    for row in rows {
+        h.bytes(serde_json::to_string(row).unwrap_or_default().as_bytes());
+    }
+    crate::hash::hex(&h.finish())
+}
+
+/// Creates a run's folders.
+fn prepare_folders(dir: &Path, config: &TrainConfig) -> Result<(), TrainError> {
+    let folders: &[&str] = if config.record_steps { &["checkpoints", "steps", "log"] } else { &["checkpoints"] };
+    for f in folders {
+        std::fs::create_dir_all(dir.join(f)).map_err(|e| RecordError::io(&dir.join(f), e))?;
+    }
+    Ok(())
+}
+
+/// Reads `train.json`.
+pub fn read_manifest(dir: &Path) -> Result<TrainManifest, TrainError> {
+    let path = dir.join("train.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| RecordError::io(&path, e))?;
+    let manifest: TrainManifest = serde_json::from_str(&text).map_err(|e| RecordError::corrupt(&path, e))?;
+    if manifest.schema != TRAIN_SCHEMA {
+        return Err(RecordError::Version {
+            path: path.display().to_string(),
+            found: manifest.schema,
+            expected: TRAIN_SCHEMA.to_string(),
+        }
+        .into());
+    }
+    Ok(manifest)
+}
+
+/// The checkpoint after `u` updates in `dir`.
+pub fn checkpoint_state(dir: &Path, u: usize) -> Result<CheckpointState, TrainError> {
+    let path = dir.join(checkpoint_name(u, "json"));
+    if !path.exists() {
+        let have = checkpoints(dir)?;
+        return Err(TrainError::Config(format!(
+            "{} has no checkpoint after {u} updates (accepted: 0{})",
+            dir.display(),
+            have.iter().map(|n| format!(", {n}")).collect::<String>()
+        )));
+    }
+    let text = std::fs::read_to_string(&path).map_err(|e| RecordError::io(&path, e))?;
+    Ok(serde_json::from_str(&text).map_err(|e| RecordError::corrupt(&path, e))?)
+}
+
+/// The update counts of the checkpoints in `dir`, ascending.
+pub fn checkpoints(dir: &Path) -> Result<Vec<usize>, TrainError> {
     let folder = dir.join("checkpoints");
-    let mut names: Vec<String> = std::fs::read_dir(&folder)
+    let mut found: Vec<usize> = std::fs::read_dir(&folder)
         .map_err(|e| RecordError::io(&folder, e))?
         .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().to_string()))
-        .filter(|n| n.starts_with("update-") && n.ends_with(".json"))
+        .filter_map(|n| n.strip_prefix("update-")?.strip_suffix(".json")?.parse().ok())
         .collect();
-    names.sort();
-    let Some(last) = names.last() else { return Ok(None) };
-    let path = folder.join(last);
-    let text = std::fs::read_to_string(&path).map_err(|e| RecordError::io(&path, e))?;
-    Ok(Some(serde_json::from_str(&text).map_err(|e| RecordError::corrupt(&path, e))?))
+    found.sort_unstable();
+    Ok(found)
+}
+
+/// The checkpoint with the most updates in `dir`, if any.
+pub fn latest_checkpoint(dir: &Path) -> Result<Option<CheckpointState>, TrainError> {
+    checkpoints(dir)?.last().map(|&u| checkpoint_state(dir, u)).transpose()
 }
 
 fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError> {

@@ -9,10 +9,12 @@ use std::collections::VecDeque;
 use rayon::prelude::*;
 
 use super::TrainError;
+use super::journal::TrainStep;
 use super::ppo::{EpisodeSamples, Sample};
 use super::select::Selection;
 use crate::agent::{ActorCritic, PooledPixels};
-use crate::env::{Action, EpisodeResult, MazeConfig, MazeEnv};
+use crate::env::{Action, EpisodeResult, MazeConfig, MazeEnv, StepOutcome};
+use crate::eval::StepChain;
 use crate::seed::{ChaChaStream, SeedTree};
 use crate::world::MazeStream;
 
@@ -42,6 +44,8 @@ pub struct Rollout {
     pub episodes: Vec<EpisodeSamples>,
     /// Their results.
     pub results: Vec<EpisodeResult>,
+    /// Their steps as the run records them (`update` left 0 for the trainer to set).
+    pub records: Vec<Vec<TrainStep>>,
     /// Steps taken.
     pub steps: usize,
     /// Steps whose action was exploratory (uniform).
@@ -53,6 +57,37 @@ struct Running {
     stack: VecDeque<Vec<f32>>,
     samples: Vec<Sample>,
     rng: ChaChaStream,
+    chain: StepChain,
+    records: Vec<TrainStep>,
+}
+
+/// What the policy did at a step: probabilities, value, ε, whether it explored.
+type Decision<'a> = (&'a [f32], f32, Option<f64>, bool);
+
+impl Running {
+    /// Chains `outcome` and records it as the env's next step.
+    fn record(&mut self, env: usize, episode: u64, outcome: &StepOutcome, decision: Option<Decision>) {
+        self.chain.push(outcome);
+        let probs = decision.map(|(p, ..)| [p[0], p[1], p[2]]);
+        self.records.push(TrainStep {
+            update: 0,
+            env: env as i64,
+            episode: episode as i64,
+            frame_index: outcome.step as i64,
+            action: outcome.action.map(|a| i64::from(a.id())),
+            probs,
+            value: decision.map(|(_, v, ..)| v),
+            epsilon: decision.and_then(|(_, _, e, _)| e),
+            exploratory: decision.map(|(.., x)| x),
+            reward: outcome.reward,
+            done: outcome.done,
+            success: outcome.success,
+            reached: outcome.reached,
+            pose: [outcome.pose.x, outcome.pose.z, outcome.pose.dir],
+            state_hash: self.chain.digest(),
+            observation_hash: outcome.observation_hash,
+        });
+    }
 }
 
 /// Flattens a frame stack, oldest first.
@@ -75,17 +110,21 @@ pub fn collect(
         Ok(features.encode(frame))
     };
     let start = |te: &mut TrainEnv, e: usize| -> Result<Running, TrainError> {
-        te.env.reset();
+        let reset = te.env.reset();
         te.episodes += 1;
         let first = observe(&te.env)?;
         let rng = seeds.child("explore").index(e as u64).child("episode").index(te.episodes).stream();
-        Ok(Running { stack: std::iter::repeat_n(first, n_stack).collect(), samples: Vec::new(), rng })
+        let stack = std::iter::repeat_n(first, n_stack).collect();
+        let mut run = Running { stack, samples: Vec::new(), rng, chain: StepChain::default(), records: Vec::new() };
+        run.record(e, te.episodes - 1, &reset, None);
+        Ok(run)
     };
     let mut running: Vec<Option<Running>> = Vec::with_capacity(envs.len());
     for (e, te) in envs.iter_mut().enumerate() {
         running.push(Some(start(te, e)?));
     }
-    let mut out = Rollout { episodes: Vec::new(), results: Vec::new(), steps: 0, exploratory: 0 };
+    let mut out = Rollout { episodes: Vec::new(), results: Vec::new(), records: Vec::new(), steps: 0, exploratory: 0 };
+    let epsilon = selection.epsilon();
     // Time-outs whose bootstrap value is computed at the end: (episode slot, final stack).
     let mut pending_bootstrap: Vec<(usize, Vec<f32>)> = Vec::new();
     while running.iter().any(Option::is_some) {
@@ -116,6 +155,7 @@ pub fn collect(
                     value: values[slot],
                     reward: outcome.reward as f32,
                 });
+                run.record(e, te.episodes - 1, &outcome, Some((&probs[slot], values[slot], epsilon, explored)));
                 run.stack.pop_front();
                 run.stack.push_back(observe(&te.env)?);
                 Ok((e, run, outcome.done, explored))
@@ -137,6 +177,7 @@ pub fn collect(
                 pending_bootstrap.push((out.episodes.len(), flat(&run.stack)));
             }
             out.episodes.push(EpisodeSamples { samples: run.samples, bootstrap: None });
+            out.records.push(run.records);
             out.results.push(result);
             // Whole episodes: start another only while the target is not reached (the steps
             // counted include those of episodes still running).

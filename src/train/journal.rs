@@ -1,0 +1,296 @@
+//! What a training run records of every update: each env step of its rollout, with the
+//! policy's probabilities, the critic's value, ε and whether the action was exploratory, as a
+//! Parquet table (`steps/update-NNNNNN.parquet`) and an MCAP log (`log/update-NNNNNN.mcap`,
+//! JSON channels `/train/step` and `/train/update`). Rows are in the order the rollout finished
+//! its episodes; an episode's rows start with its step 0 (the state after reset, no action).
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow_array::builder::{
+    BooleanBuilder, FixedSizeBinaryBuilder, FixedSizeListBuilder, Float32Builder, Float64Builder, Int64Builder,
+};
+use arrow_array::{
+    Array, ArrayRef, BooleanArray, FixedSizeBinaryArray, FixedSizeListArray, Float32Array, Float64Array, Int64Array,
+    RecordBatch,
+};
+use arrow_schema::{DataType, Field, Schema};
+use mcap::records::{MessageHeader, Metadata};
+use serde_json::json;
+
+use super::{TrainError, UpdateRow};
+use crate::hash::hex;
+use crate::record::RecordError;
+
+/// Schema name and version of a training steps table (`vsn.schema` in its metadata).
+pub const TRAIN_STEPS_SCHEMA: &str = "vsn.train-steps/1";
+
+/// One env step of a training rollout.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainStep {
+    /// The update whose rollout took it.
+    pub update: i64,
+    /// The env that took it.
+    pub env: i64,
+    /// The env's episode, from 0 (maze `episode` of the env's maze stream).
+    pub episode: i64,
+    /// Step within the episode (0: after reset).
+    pub frame_index: i64,
+    /// Action id (none at step 0).
+    pub action: Option<i64>,
+    /// The policy's probabilities of the three actions when it chose (none at step 0).
+    pub probs: Option<[f32; 3]>,
+    /// The critic's value of the state the action was chosen in.
+    pub value: Option<f32>,
+    /// ε of the selection, when it has one.
+    pub epsilon: Option<f64>,
+    /// Whether the action was uniform exploration rather than the policy's.
+    pub exploratory: Option<bool>,
+    /// Reward of the step.
+    pub reward: f64,
+    /// Episode ended.
+    pub done: bool,
+    /// The reference's success flag.
+    pub success: bool,
+    /// Geometric success.
+    pub reached: bool,
+    /// Pose x, z, heading.
+    pub pose: [f64; 3],
+    /// Chained state hash of the episode after this step (as `vsn record`'s).
+    pub state_hash: [u8; 32],
+    /// SHA-256 of the observation's pixels.
+    pub observation_hash: Option<[u8; 32]>,
+}
+
+fn schema() -> Schema {
+    let prob = Arc::new(Field::new("item", DataType::Float32, false));
+    Schema::new(vec![
+        Field::new("update", DataType::Int64, false),
+        Field::new("env", DataType::Int64, false),
+        Field::new("episode", DataType::Int64, false),
+        Field::new("frame_index", DataType::Int64, false),
+        Field::new("action", DataType::Int64, true),
+        Field::new("policy.probs", DataType::FixedSizeList(prob, 3), true),
+        Field::new("policy.value", DataType::Float32, true),
+        Field::new("policy.epsilon", DataType::Float64, true),
+        Field::new("policy.exploratory", DataType::Boolean, true),
+        Field::new("next.reward", DataType::Float64, false),
+        Field::new("next.done", DataType::Boolean, false),
+        Field::new("next.success", DataType::Boolean, false),
+        Field::new("next.reached", DataType::Boolean, false),
+        Field::new("pose.x", DataType::Float64, false),
+        Field::new("pose.z", DataType::Float64, false),
+        Field::new("pose.dir", DataType::Float64, false),
+        Field::new("state_hash", DataType::FixedSizeBinary(32), false),
+        Field::new("observation.hash", DataType::FixedSizeBinary(32), true),
+    ])
+}
+
+/// Writes a training steps table.
+pub fn write_steps(path: &Path, rows: &[TrainStep]) -> Result<(), TrainError> {
+    let err = |e: arrow_schema::ArrowError| RecordError::io(path, e);
+    let i64s = |f: fn(&TrainStep) -> i64| Arc::new(rows.iter().map(f).collect::<Int64Array>()) as ArrayRef;
+    let f64s = |f: fn(&TrainStep) -> f64| Arc::new(rows.iter().map(f).collect::<Float64Array>()) as ArrayRef;
+    let bools = |f: fn(&TrainStep) -> bool| Arc::new(rows.iter().map(|r| Some(f(r))).collect::<BooleanArray>()) as _;
+    let item = Arc::new(Field::new("item", DataType::Float32, false));
+    let mut probs = FixedSizeListBuilder::new(Float32Builder::new(), 3).with_field(item);
+    let (mut action, mut value) = (Int64Builder::new(), Float32Builder::new());
+    let (mut epsilon, mut explored) = (Float64Builder::new(), BooleanBuilder::new());
+    let mut state = FixedSizeBinaryBuilder::with_capacity(rows.len(), 32);
+    let mut obs = FixedSizeBinaryBuilder::with_capacity(rows.len(), 32);
+    for r in rows {
+        action.append_option(r.action);
+        match r.probs {
+            Some(p) => {
+                probs.values().append_slice(&p);
+                probs.append(true);
+            }
+            None => {
+                probs.values().append_slice(&[0.0; 3]);
+                probs.append(false);
+            }
+        }
+        value.append_option(r.value);
+        epsilon.append_option(r.epsilon);
+        explored.append_option(r.exploratory);
+        state.append_value(r.state_hash).map_err(err)?;
+        match &r.observation_hash {
+            Some(h) => obs.append_value(h).map_err(err)?,
+            None => obs.append_null(),
+        }
+    }
+    let columns: Vec<ArrayRef> = vec![
+        i64s(|r| r.update),
+        i64s(|r| r.env),
+        i64s(|r| r.episode),
+        i64s(|r| r.frame_index),
+        Arc::new(action.finish()),
+        Arc::new(probs.finish()),
+        Arc::new(value.finish()),
+        Arc::new(epsilon.finish()),
+        Arc::new(explored.finish()),
+        f64s(|r| r.reward),
+        bools(|r| r.done),
+        bools(|r| r.success),
+        bools(|r| r.reached),
+        f64s(|r| r.pose[0]),
+        f64s(|r| r.pose[1]),
+        f64s(|r| r.pose[2]),
+        Arc::new(state.finish()),
+        Arc::new(obs.finish()),
+    ];
+    let batch = RecordBatch::try_new(Arc::new(schema()), columns).map_err(err)?;
+    crate::record::write_batch(path, &batch, TRAIN_STEPS_SCHEMA)?;
+    Ok(())
+}
+
+/// Reads a training steps table.
+pub fn read_steps(path: &Path) -> Result<Vec<TrainStep>, TrainError> {
+    let mut rows = Vec::new();
+    for b in crate::record::read_batches(path, TRAIN_STEPS_SCHEMA)? {
+        let col = |name: &str| {
+            b.column_by_name(name)
+                .ok_or_else(|| RecordError::corrupt(path, format!("column '{name}' is missing or has the wrong type")))
+        };
+        fn typed<'a, T: 'static>(c: &'a ArrayRef, path: &Path, name: &str) -> Result<&'a T, RecordError> {
+            c.as_any()
+                .downcast_ref::<T>()
+                .ok_or_else(|| RecordError::corrupt(path, format!("column '{name}' is missing or has the wrong type")))
+        }
+        macro_rules! get {
+            ($name:literal, $t:ty) => {
+                typed::<$t>(col($name)?, path, $name)?
+            };
+        }
+        let (update, env, episode, frame) = (
+            get!("update", Int64Array),
+            get!("env", Int64Array),
+            get!("episode", Int64Array),
+            get!("frame_index", Int64Array),
+        );
+        let (action, probs, value) =
+            (get!("action", Int64Array), get!("policy.probs", FixedSizeListArray), get!("policy.value", Float32Array));
+        let (epsilon, explored) = (get!("policy.epsilon", Float64Array), get!("policy.exploratory", BooleanArray));
+        let (reward, done, success, reached) = (
+            get!("next.reward", Float64Array),
+            get!("next.done", BooleanArray),
+            get!("next.success", BooleanArray),
+            get!("next.reached", BooleanArray),
+        );
+        let (x, z, dir) = (get!("pose.x", Float64Array), get!("pose.z", Float64Array), get!("pose.dir", Float64Array));
+        let (state, obs) = (get!("state_hash", FixedSizeBinaryArray), get!("observation.hash", FixedSizeBinaryArray));
+        let prob_values = probs
+            .values()
+            .as_any()
+            .downcast_ref::<Float32Array>()
+            .ok_or_else(|| RecordError::corrupt(path, "column 'policy.probs' does not hold float32 values"))?;
+        let hash = |a: &FixedSizeBinaryArray, i: usize| -> Result<[u8; 32], RecordError> {
+            a.value(i).try_into().map_err(|_| RecordError::corrupt(path, "a hash is not 32 bytes"))
+        };
+        let opt = |a: &dyn Array, i: usize| a.is_valid(i);
+        for i in 0..b.num_rows() {
+            rows.push(TrainStep {
+                update: update.value(i),
+                env: env.value(i),
+                episode: episode.value(i),
+                frame_index: frame.value(i),
+                action: opt(action, i).then(|| action.value(i)),
+                probs: opt(probs, i).then(|| {
+                    let v = &prob_values.values()[3 * i..3 * i + 3];
+                    [v[0], v[1], v[2]]
+                }),
+                value: opt(value, i).then(|| value.value(i)),
+                epsilon: opt(epsilon, i).then(|| epsilon.value(i)),
+                exploratory: opt(explored, i).then(|| explored.value(i)),
+                reward: reward.value(i),
+                done: done.value(i),
+                success: success.value(i),
+                reached: reached.value(i),
+                pose: [x.value(i), z.value(i), dir.value(i)],
+                state_hash: hash(state, i)?,
+                observation_hash: if obs.is_valid(i) { Some(hash(obs, i)?) } else { None },
+            });
+        }
+    }
+    Ok(rows)
+}
+
+/// The first field in which two steps differ, as `(name, recorded, replayed)`.
+pub fn first_difference(recorded: &TrainStep, replayed: &TrainStep) -> Option<(&'static str, String, String)> {
+    let fields: [(&'static str, String, String); 12] = [
+        ("env", recorded.env.to_string(), replayed.env.to_string()),
+        ("episode", recorded.episode.to_string(), replayed.episode.to_string()),
+        ("frame_index", recorded.frame_index.to_string(), replayed.frame_index.to_string()),
+        ("observation.hash", recorded.observation_hash.map(|h| hex(&h)).unwrap_or_default(), {
+            replayed.observation_hash.map(|h| hex(&h)).unwrap_or_default()
+        }),
+        ("policy.probs", format!("{:?}", recorded.probs.map(|p| p.map(f32::to_bits))), {
+            format!("{:?}", replayed.probs.map(|p| p.map(f32::to_bits)))
+        }),
+        ("policy.value", format!("{:?}", recorded.value.map(f32::to_bits)), {
+            format!("{:?}", replayed.value.map(f32::to_bits))
+        }),
+        ("policy.exploratory", format!("{:?}", recorded.exploratory), format!("{:?}", replayed.exploratory)),
+        ("action", format!("{:?}", recorded.action), format!("{:?}", replayed.action)),
+        ("pose", format!("{:?}", recorded.pose.map(f64::to_bits)), format!("{:?}", replayed.pose.map(f64::to_bits))),
+        ("next.reward", recorded.reward.to_bits().to_string(), replayed.reward.to_bits().to_string()),
+        ("next.done", recorded.done.to_string(), replayed.done.to_string()),
+        ("state_hash", hex(&recorded.state_hash), hex(&replayed.state_hash)),
+    ];
+    fields.into_iter().find(|(_, a, b)| a != b)
+}
+
+/// Writes an update's MCAP log: the run's `train.json` as metadata, every step on
+/// `/train/step`, the update's row on `/train/update`. Log time is the step's index in the
+/// update × 0.1 s (simulation time, no wall clock).
+pub fn write_log(path: &Path, train_json: &str, steps: &[TrainStep], row: &UpdateRow) -> Result<(), TrainError> {
+    let io = |e: mcap::McapError| TrainError::from(RecordError::io(path, e));
+    let tmp = path.with_extension("mcap.tmp");
+    let file = File::create(&tmp).map_err(|e| RecordError::io(&tmp, e))?;
+    let mut writer = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .compression_threads(0)
+        .profile("")
+        .library(format!("vsn {}", env!("CARGO_PKG_VERSION")))
+        .create(BufWriter::new(file))
+        .map_err(io)?;
+    let none = BTreeMap::new();
+    let step_schema = writer
+        .add_schema("vsn.TrainStep", "jsonschema", include_str!("../../schemas/vsn.TrainStep.json").as_bytes())
+        .map_err(io)?;
+    let update_schema = writer
+        .add_schema("vsn.Update", "jsonschema", include_str!("../../schemas/vsn.Update.json").as_bytes())
+        .map_err(io)?;
+    let step_channel = writer.add_channel(step_schema, "/train/step", "json", &none).map_err(io)?;
+    let update_channel = writer.add_channel(update_schema, "/train/update", "json", &none).map_err(io)?;
+    let metadata = Metadata {
+        name: "vsn.train".to_string(),
+        metadata: BTreeMap::from([("train".to_string(), train_json.to_string())]),
+    };
+    writer.write_metadata(&metadata).map_err(io)?;
+    const TICK_NS: u64 = 100_000_000;
+    for (i, s) in steps.iter().enumerate() {
+        let msg = json!({
+            "update": s.update, "env": s.env, "episode": s.episode, "frame_index": s.frame_index,
+            "action": s.action, "probs": s.probs, "value": s.value, "epsilon": s.epsilon,
+            "exploratory": s.exploratory, "reward": s.reward, "done": s.done, "success": s.success,
+            "reached": s.reached, "x": s.pose[0], "z": s.pose[1], "dir": s.pose[2],
+            "state_hash": hex(&s.state_hash), "observation_hash": s.observation_hash.map(|h| hex(&h)),
+        });
+        let t = i as u64 * TICK_NS;
+        let header = MessageHeader { channel_id: step_channel, sequence: i as u32, log_time: t, publish_time: t };
+        writer.write_to_known_channel(&header, msg.to_string().as_bytes()).map_err(io)?;
+    }
+    let t = steps.len() as u64 * TICK_NS;
+    let header =
+        MessageHeader { channel_id: update_channel, sequence: steps.len() as u32, log_time: t, publish_time: t };
+    let data = serde_json::to_vec(row).map_err(|e| RecordError::io(path, e))?;
+    writer.write_to_known_channel(&header, &data).map_err(io)?;
+    writer.finish().map_err(io)?;
+    drop(writer);
+    std::fs::rename(&tmp, path).map_err(|e| RecordError::io(path, e))?;
+    Ok(())
+}
