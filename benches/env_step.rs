@@ -18,7 +18,7 @@ fn env_steps(c: &mut Criterion) {
             if last.done {
                 last = env.reset();
             }
-            if let Some(outcome) = env.step(agent.act(&last)) {
+            if let Some(outcome) = env.step(agent.act(&last, None).expect("the random agent always acts").action) {
                 last = outcome;
             }
         })

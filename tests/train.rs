@@ -103,6 +103,51 @@ fn a_short_run_learns_the_2x2_task() {
     let ckpt = run.join("checkpoints/update-000004.safetensors");
     let earlier = eval(&["--checkpoint", ckpt.to_str().unwrap(), "--mode", "argmax"]);
     assert!(earlier["agent"].as_str().unwrap().contains("update-000004"));
+    // Recorded as a run (`--out`), the evaluation gives the same table, replays exactly, and
+    // stores the policy's view of every step.
+    let rec = dir.join("eval-run");
+    let recorded =
+        eval(&["--checkpoint", run.to_str().unwrap(), "--mode", "egreedy:0.2", "--out", rec.to_str().unwrap()]);
+    assert_eq!(recorded, trained);
+    let o = vsn(&["replay", rec.to_str().unwrap()]);
+    assert!(o.status.success(), "{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    let steps = vsn::record::read_steps(&rec.join("steps/episode-000000.parquet")).unwrap();
+    assert!(steps[0].policy.is_none() && steps[1..].iter().all(|s| s.policy.is_some()));
+    for p in steps.iter().filter_map(|s| s.policy) {
+        assert!((p.probs.iter().sum::<f32>() - 1.0).abs() < 1e-5 && p.epsilon == Some(0.2));
+    }
+    let mcap = std::fs::read(rec.join("run.mcap")).unwrap();
+    let policy_messages =
+        mcap::MessageStream::new(&mcap).unwrap().filter(|m| m.as_ref().unwrap().channel.topic == "/vsn/policy").count();
+    assert_eq!(policy_messages, recorded_steps(&rec));
+    // `vsn record` takes a policy too, here on a maze stream.
+    let stream = dir.join("stream-run");
+    let o = vsn(&[
+        "record",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--mode",
+        "argmax",
+        "--mazes",
+        "vsn-s2",
+        "--episodes",
+        "6",
+        "--max-steps",
+        "96",
+        "--out",
+        stream.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(vsn(&["replay", stream.to_str().unwrap()]).status.success());
+    // A checkpoint replaced after recording is named, not replayed.
+    let latest = run.join("checkpoints/update-000008.safetensors");
+    let saved = std::fs::read(&latest).unwrap();
+    std::fs::copy(run.join("checkpoints/update-000004.safetensors"), &latest).unwrap();
+    common::assert_one_line_error(
+        &vsn(&["replay", rec.to_str().unwrap()]),
+        &["update-000008.safetensors", "parameters hash"],
+    );
+    std::fs::write(&latest, saved).unwrap();
     // The whole training re-executes to the same rows, steps and checkpoints.
     let o = vsn(&["replay", run.to_str().unwrap()]);
     assert!(o.status.success(), "{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
@@ -192,6 +237,12 @@ fn every_training_step_is_recorded_checked_and_replayed_from_a_checkpoint() {
     let o = vsn(&["verify", rewritten.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stdout).contains("rows before update 2 differ"));
+}
+
+/// Steps with an action in a recorded run (all its episodes).
+fn recorded_steps(run: &Path) -> usize {
+    let manifest = vsn::record::Manifest::load(&run.join("manifest.json")).unwrap();
+    vsn::record::read_committed_rows(run, &manifest).unwrap().iter().map(|r| r.length as usize).sum()
 }
 
 fn copy_dir(from: &Path, to: &Path) {

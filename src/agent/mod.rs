@@ -9,6 +9,9 @@ mod features;
 mod policy;
 pub mod preprocess;
 mod random;
+mod select;
+#[cfg(feature = "train")]
+mod trained;
 
 pub use batch::{BatchEncoder, CHUNK};
 pub use encoder::{
@@ -19,25 +22,64 @@ pub use features::PooledPixels;
 #[cfg(feature = "train")]
 pub use policy::{ActorCritic, PolicyError, PolicyOutput, PolicyShape};
 pub use random::RandomAgent;
+pub use select::{Selection, argmax};
+#[cfg(feature = "train")]
+pub use trained::{PolicyAgent, TrainedPolicy};
+
+#[cfg(feature = "train")]
+use std::sync::Arc;
 
 use thiserror::Error;
 
 use crate::env::{Action, StepOutcome};
+use crate::render::Image;
 use crate::seed::SeedTree;
 
-/// Something that picks an action from what the last step produced.
+/// Something that picks an action from what the last step produced and, for agents that see,
+/// the observation after it.
 pub trait Agent: Send {
     /// Called at the start of every episode with its step 0.
-    fn reset(&mut self, first: &StepOutcome);
-    /// The next action.
-    fn act(&mut self, last: &StepOutcome) -> Action;
+    fn reset(&mut self, first: &StepOutcome, observation: Option<&Image>) -> Result<(), AgentError>;
+    /// The next action, and what a policy made of the step.
+    fn act(&mut self, last: &StepOutcome, observation: Option<&Image>) -> Result<Choice, AgentError>;
 }
 
-/// Agent names a user can pick.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// An agent's action and, for a policy, what it was chosen from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Choice {
+    /// The action.
+    pub action: Action,
+    /// The policy's probabilities of the three actions.
+    pub probs: Option<[f32; 3]>,
+    /// The critic's value of the state.
+    pub value: Option<f32>,
+    /// ε of the selection, when it has one.
+    pub epsilon: Option<f64>,
+    /// Whether the action was uniform exploration.
+    pub exploratory: Option<bool>,
+}
+
+impl Choice {
+    /// An action with nothing behind it (the random agent's).
+    pub fn plain(action: Action) -> Self {
+        Choice { action, probs: None, value: None, epsilon: None, exploratory: None }
+    }
+}
+
+/// The agents a run can use.
+#[derive(Clone)]
 pub enum AgentKind {
     /// Uniformly random actions.
     Random,
+    /// A trained policy acting by a selection.
+    #[cfg(feature = "train")]
+    Policy(Arc<TrainedPolicy>, Selection),
+}
+
+impl std::fmt::Debug for AgentKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.name())
+    }
 }
 
 /// Errors of the agent stage.
@@ -46,10 +88,21 @@ pub enum AgentError {
     /// An agent name that is not known.
     #[error("unknown agent '{0}' (accepted: random)")]
     UnknownAgent(String),
+    /// An action selection name that is not known.
+    #[error(
+        "unknown action selection '{0}' (accepted: egreedy:EPS, egreedy-sample:EPS, sample, argmax, random; EPS in 0..1)"
+    )]
+    UnknownSelection(String),
+    /// An agent that needs observations got none.
+    #[error("this agent needs observations (render them: --observe WxH)")]
+    NoObservation,
+    /// A policy that could not act.
+    #[error("policy: {0}")]
+    Policy(String),
 }
 
 impl AgentKind {
-    /// Parses an agent name.
+    /// Parses an agent name (trained policies are made by [`AgentKind::Policy`]).
     pub fn parse(name: &str) -> Result<Self, AgentError> {
         match name {
             "random" => Ok(AgentKind::Random),
@@ -57,17 +110,21 @@ impl AgentKind {
         }
     }
 
-    /// The agent's name.
-    pub fn name(self) -> &'static str {
+    /// The agent's name: `random`, or `policy CHECKPOINT (SELECTION)`.
+    pub fn name(&self) -> String {
         match self {
-            AgentKind::Random => "random",
+            AgentKind::Random => "random".to_string(),
+            #[cfg(feature = "train")]
+            AgentKind::Policy(p, s) => format!("policy {} ({})", p.checkpoint.display(), s.name()),
         }
     }
 
     /// A fresh agent whose randomness comes from `seeds`.
-    pub fn build(self, seeds: &SeedTree) -> Box<dyn Agent> {
+    pub fn build(&self, seeds: &SeedTree) -> Box<dyn Agent> {
         match self {
             AgentKind::Random => Box::new(RandomAgent::new(seeds)),
+            #[cfg(feature = "train")]
+            AgentKind::Policy(p, s) => Box::new(PolicyAgent::new(p.clone(), *s, seeds)),
         }
     }
 }

@@ -1,7 +1,8 @@
 //! The uniform-random baseline (the released config's behaviour: ε-greedy with ε = 1).
 
-use super::Agent;
+use super::{Agent, AgentError, Choice};
 use crate::env::{Action, StepOutcome};
+use crate::render::Image;
 use crate::seed::{ChaChaStream, Draws, SeedTree};
 
 /// Picks each of the three actions with probability 1/3 from its own ChaCha stream.
@@ -17,9 +18,11 @@ impl RandomAgent {
 }
 
 impl Agent for RandomAgent {
-    fn reset(&mut self, _first: &StepOutcome) {}
+    fn reset(&mut self, _first: &StepOutcome, _observation: Option<&Image>) -> Result<(), AgentError> {
+        Ok(())
+    }
 
-    fn act(&mut self, _last: &StepOutcome) -> Action {
-        Action::ALL[self.rng.randint(3) as usize]
+    fn act(&mut self, _last: &StepOutcome, _observation: Option<&Image>) -> Result<Choice, AgentError> {
+        Ok(Choice::plain(Action::ALL[self.rng.randint(3) as usize]))
     }
 }

@@ -9,7 +9,7 @@ use serde_json::json;
 use vsn::agent::{Agent, RandomAgent};
 use vsn::agent::{Encoder, EncoderOptions};
 use vsn::env::{Action, MazeConfig, MazeEnv, VecEnv};
-use vsn::record::{RunConfig, episode_file, read_steps, record, simulate_episode};
+use vsn::record::{RunConfig, Simulation, episode_file, read_steps, record};
 use vsn::render::RenderSettings;
 use vsn::seed::{Draws, SeedTree};
 use vsn::world::TestSetName;
@@ -224,7 +224,7 @@ fn single_thread(config: &MazeConfig, testset: TestSetName, steps: usize) -> any
             env.episode_result();
             last = env.reset();
         }
-        if let Some(outcome) = env.step(agent.act(&last)) {
+        if let Some(outcome) = env.step(agent.act(&last, None)?.action) {
             last = outcome;
         }
     }
@@ -251,7 +251,7 @@ fn renderer_throughput(
             }
             episodes.push((env.scene().context("no episode")?.clone(), vec![last.pose]));
         }
-        if let Some(outcome) = env.step(agent.act(&last)) {
+        if let Some(outcome) = env.step(agent.act(&last, None)?.action) {
             last = outcome;
             if let Some((_, poses)) = episodes.last_mut() {
                 poses.push(last.pose);
@@ -304,6 +304,7 @@ fn recording_overhead(testset: TestSetName, episodes: usize) -> anyhow::Result<[
         shard: None,
         maze_stream: false,
         episodes_per_file: 1,
+        policy: None,
     };
     let scratch = std::env::temp_dir().join(format!("vsn-bench-{}", std::process::id()));
     let mut out = [0.0; 7];
@@ -325,10 +326,8 @@ fn recording_overhead(testset: TestSetName, episodes: usize) -> anyhow::Result<[
                 .sum::<Result<_, _>>()?
         } else {
             use rayon::prelude::*;
-            (0..episodes)
-                .into_par_iter()
-                .map(|k| simulate_episode(&cfg, k).map(|e| e.steps.len()))
-                .sum::<Result<_, _>>()?
+            let simulation = Simulation::new(&cfg)?;
+            (0..episodes).into_par_iter().map(|k| simulation.episode(k).map(|e| e.steps.len())).sum::<Result<_, _>>()?
         };
         out[slot] = steps as f64 / start.elapsed().as_secs_f64();
     }
@@ -361,6 +360,7 @@ fn dataset_recording(episodes: usize) -> anyhow::Result<[f64; 4]> {
         shard: None,
         maze_stream: true,
         episodes_per_file: 100,
+        policy: None,
     };
     let scratch = std::env::temp_dir().join(format!("vsn-bench-dataset-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&scratch);

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use serde_json::json;
-use vsn::eval::{EvalSpec, evaluate};
+use vsn::eval::{EpisodeRecord, EvalReport, EvalSpec, evaluate};
 
 use super::progress;
 use super::task::{AgentArgs, TaskArgs};
@@ -27,37 +27,29 @@ pub struct Args {
     /// metrics are then the shard's (for the whole table, record shards and `vsn merge` them).
     #[arg(long, value_name = "K/N")]
     shard: Option<String>,
-    /// Evaluate a trained policy: a training run (its latest checkpoint) or one of its
-    /// checkpoints/update-NNNNNN.safetensors, instead of --agent.
-    #[cfg(feature = "train")]
-    #[arg(long, value_name = "CKPT", conflicts_with_all = ["shard", "agent"])]
-    checkpoint: Option<std::path::PathBuf>,
-    /// How the policy picks actions: egreedy:EPS, egreedy-sample:EPS, sample, argmax or random.
-    #[cfg(feature = "train")]
-    #[arg(long, default_value = "egreedy:0.2", requires = "checkpoint")]
-    mode: String,
+    /// Also record the evaluation as a run directory (as `vsn record` writes it: replayable,
+    /// verifiable, reportable).
+    #[arg(long, value_name = "RUN", conflicts_with = "shard")]
+    out: Option<std::path::PathBuf>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (testset, config) = args.task.resolve()?;
     let shard = args.shard.as_deref().map(vsn::record::Shard::parse).transpose().context("--shard")?;
     let mazes = shard.map(|s| s.range(vsn::world::TESTSET_MAZES, 1));
-    let spec = EvalSpec { testset, config, agent: args.who.kind()?, seed: args.who.seed, mazes: mazes.clone() };
+    let agent = args.who.kind()?;
+    let config = args.who.observing(&agent, config)?;
+    let spec = EvalSpec { testset, config, agent, seed: args.who.seed, mazes: mazes.clone() };
     let pool = args.who.pool()?;
     let bar = progress::bar(mazes.map_or(vsn::world::TESTSET_MAZES, |m| m.len()) as u64, "eval", args.json);
-    #[cfg(feature = "train")]
-    let report = match &args.checkpoint {
-        Some(path) => {
-            let policy = vsn::train::TrainedPolicy::load(path)?;
-            let mode = vsn::train::Selection::parse(&args.mode).context("--mode")?;
-            pool.install(|| {
-                vsn::train::evaluate_policy(&policy, testset, &spec.config, mode, spec.seed, &|| bar.inc(1))
-            })?
+    let report = match &args.out {
+        Some(dir) => {
+            let run = args.who.run_config(&spec.agent, testset, &spec.config)?;
+            pool.install(|| vsn::record::record(dir, run, false, &|| bar.inc(1)))?;
+            recorded_report(dir, &spec)?
         }
         None => pool.install(|| evaluate(&spec, &|| bar.inc(1)))?,
     };
-    #[cfg(not(feature = "train"))]
-    let report = pool.install(|| evaluate(&spec, &|| bar.inc(1)))?;
     bar.finish_and_clear();
     let s = &report.summary;
     if args.json {
@@ -104,4 +96,36 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         super::emit(&out)?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The evaluation report of the run just recorded in `dir` (the same numbers `evaluate` gives).
+fn recorded_report(dir: &std::path::Path, spec: &EvalSpec) -> anyhow::Result<EvalReport> {
+    let manifest = vsn::record::Manifest::load(&dir.join("manifest.json"))?;
+    let rows = vsn::record::read_committed_rows(dir, &manifest)?;
+    let episodes: Vec<EpisodeRecord> = rows
+        .iter()
+        .map(|r| EpisodeRecord {
+            maze: r.maze_index as usize,
+            result: vsn::env::EpisodeResult {
+                steps: r.length as usize,
+                reward: r.episode_return,
+                success: r.success,
+                reached: r.reached,
+                path_length: r.path_length,
+                shortest_path: r.shortest_path,
+                spl: r.spl,
+                dtg: r.dtg,
+            },
+            episode_hash: r.episode_hash.clone(),
+        })
+        .collect();
+    let results: Vec<_> = episodes.iter().map(|e| e.result.clone()).collect();
+    Ok(EvalReport {
+        testset: spec.testset.name(),
+        fingerprint: manifest.testset_fingerprint,
+        agent: spec.agent.name(),
+        seed: spec.seed,
+        summary: vsn::env::Summary::of(&results),
+        episodes,
+    })
 }

@@ -19,7 +19,8 @@ fn config_from(args: &Args) -> anyhow::Result<RunConfig> {
         Some(name) => args.task.resolve_named(name, "--mazes")?,
         None => args.task.resolve()?,
     };
-    args.who.kind()?;
+    let agent = args.who.kind()?;
+    let maze = args.who.observing(&agent, maze)?;
     let stream = args.mazes.is_some();
     let most = if stream { MAX_STREAM_MAZES } else { TESTSET_MAZES };
     if !(1..=most).contains(&args.episodes) {
@@ -42,13 +43,6 @@ fn config_from(args: &Args) -> anyhow::Result<RunConfig> {
         other => other.map(str::to_string),
     };
     Ok(RunConfig {
-        testset: testset.name(),
-        agent: args.who.agent.clone(),
-        seed: args.who.seed,
-        reward: maze.reward.name().to_string(),
-        forward_step: maze.forward_step,
-        turn_step: maze.turn_step,
-        max_steps: maze.max_steps,
         observe,
         images: args.images,
         episodes: args.episodes,
@@ -56,6 +50,7 @@ fn config_from(args: &Args) -> anyhow::Result<RunConfig> {
         shard: args.shard.as_deref().map(Shard::parse).transpose().context("--shard")?,
         maze_stream: stream,
         episodes_per_file: per_file,
+        ..args.who.run_config(&agent, testset, &maze)?
     })
 }
 

@@ -64,9 +64,19 @@ pub const MAX_THREADS: usize = 512;
 /// Who acts, from which seed, on how many threads.
 #[derive(Debug, clap::Args)]
 pub struct AgentArgs {
-    /// Agent: random.
+    /// Agent: random (or a trained policy: --checkpoint).
     #[arg(long, default_value = "random")]
     pub agent: String,
+    /// Act with a trained policy: a training run (its latest checkpoint) or one of its
+    /// checkpoints/update-NNNNNN.safetensors, instead of --agent.
+    #[cfg(feature = "train")]
+    #[arg(long, value_name = "CKPT", conflicts_with = "agent")]
+    pub checkpoint: Option<std::path::PathBuf>,
+    /// How the policy picks actions: egreedy:EPS (the paper's evaluator: egreedy:0.2),
+    /// egreedy-sample:EPS, sample, argmax or random.
+    #[cfg(feature = "train")]
+    #[arg(long, default_value = "egreedy:0.2", requires = "checkpoint")]
+    pub mode: String,
     /// Root seed of the run.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -76,9 +86,73 @@ pub struct AgentArgs {
 }
 
 impl AgentArgs {
-    /// The parsed agent.
+    /// The agent: the named one, or the trained policy of `--checkpoint`.
     pub fn kind(&self) -> anyhow::Result<vsn::agent::AgentKind> {
+        #[cfg(feature = "train")]
+        if let Some(path) = &self.checkpoint {
+            let policy = vsn::agent::TrainedPolicy::load(path).context("--checkpoint")?;
+            let mode = vsn::agent::Selection::parse(&self.mode).context("--mode")?;
+            return Ok(vsn::agent::AgentKind::Policy(std::sync::Arc::new(policy), mode));
+        }
         vsn::agent::AgentKind::parse(&self.agent).context("--agent")
+    }
+
+    /// `config` with the observations the agent needs: a trained policy sees what it was
+    /// trained on (an --observe that differs is refused).
+    #[cfg_attr(not(feature = "train"), allow(unused_mut))]
+    pub fn observing(&self, agent: &vsn::agent::AgentKind, mut config: MazeConfig) -> anyhow::Result<MazeConfig> {
+        #[cfg(feature = "train")]
+        if let vsn::agent::AgentKind::Policy(policy, _) = agent {
+            let [w, h] = policy.observe();
+            match config.observation {
+                Some(r) if (r.width, r.height) != (w, h) => anyhow::bail!(
+                    "--observe: {}x{} differs from the {w}x{h} observations the policy was trained on",
+                    r.width,
+                    r.height
+                ),
+                _ => config.observation = Some(RenderSettings::sized(w, h)),
+            }
+        }
+        let _ = agent; // (only a policy needs anything)
+        Ok(config)
+    }
+
+    /// The run configuration of `agent` on `testset`'s mazes under `maze`: every test maze, no
+    /// images or embeddings, one file per episode.
+    #[cfg_attr(not(feature = "train"), allow(unused_mut, unused_variables))]
+    pub fn run_config(
+        &self,
+        agent: &vsn::agent::AgentKind,
+        testset: TestSetName,
+        maze: &MazeConfig,
+    ) -> anyhow::Result<vsn::record::RunConfig> {
+        let mut policy = None;
+        #[cfg(feature = "train")]
+        if let vsn::agent::AgentKind::Policy(p, mode) = agent {
+            let checkpoint = p.checkpoint.canonicalize().context("--checkpoint")?.display().to_string();
+            policy = Some(vsn::record::PolicyRef {
+                checkpoint,
+                params_sha256: p.params_sha256.clone(),
+                selection: mode.name(),
+            });
+        }
+        Ok(vsn::record::RunConfig {
+            testset: testset.name(),
+            agent: if policy.is_some() { "policy".to_string() } else { self.agent.clone() },
+            seed: self.seed,
+            reward: maze.reward.name().to_string(),
+            forward_step: maze.forward_step,
+            turn_step: maze.turn_step,
+            max_steps: maze.max_steps,
+            observe: maze.observation.map(|r| [r.width, r.height]),
+            images: false,
+            episodes: vsn::world::TESTSET_MAZES,
+            encoder: None,
+            shard: None,
+            maze_stream: false,
+            episodes_per_file: 1,
+            policy,
+        })
     }
 
     /// A thread pool of the requested size.

@@ -3,12 +3,24 @@
 
 use rayon::prelude::*;
 use serde::Serialize;
+use thiserror::Error;
 
-use crate::agent::AgentKind;
+use crate::agent::{AgentError, AgentKind, Choice};
 use crate::env::{EnvError, EpisodeResult, MazeConfig, MazeEnv, StepOutcome, Summary};
 use crate::hash::{CanonicalHasher, hex};
 use crate::seed::SeedTree;
 use crate::world::{TestSet, TestSetName};
+
+/// Errors of an evaluation.
+#[derive(Debug, Error)]
+pub enum EvalError {
+    /// The environment refused its configuration.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// The agent could not act.
+    #[error(transparent)]
+    Agent(#[from] AgentError),
+}
 
 /// What to evaluate.
 #[derive(Clone, Debug)]
@@ -56,7 +68,7 @@ pub struct EvalReport {
 }
 
 /// Runs the evaluation; `on_episode` is called (from any thread) as each episode finishes.
-pub fn evaluate(spec: &EvalSpec, on_episode: &(dyn Fn() + Sync)) -> Result<EvalReport, EnvError> {
+pub fn evaluate(spec: &EvalSpec, on_episode: &(dyn Fn() + Sync)) -> Result<EvalReport, EvalError> {
     spec.config.validate()?;
     let testset = TestSet::generate(spec.testset);
     let seeds = SeedTree::new(spec.seed).child("agent");
@@ -66,11 +78,11 @@ pub fn evaluate(spec: &EvalSpec, on_episode: &(dyn Fn() + Sync)) -> Result<EvalR
         .into_par_iter()
         .map(|i| {
             let env = MazeEnv::new(spec.config.clone(), spec.testset.stream(i))?;
-            let out = run_episode(env, spec.agent, &seeds.index(i as u64));
+            let out = run_episode(env, &spec.agent, &seeds.index(i as u64))?;
             on_episode();
             Ok(out)
         })
-        .collect::<Result<_, EnvError>>()?;
+        .collect::<Result<_, EvalError>>()?;
     let summary = Summary::of(&results.iter().map(|(r, _)| r.clone()).collect::<Vec<_>>());
     let episodes = results
         .into_iter()
@@ -80,7 +92,7 @@ pub fn evaluate(spec: &EvalSpec, on_episode: &(dyn Fn() + Sync)) -> Result<EvalR
     Ok(EvalReport {
         testset: spec.testset.name(),
         fingerprint: testset.fingerprint(),
-        agent: spec.agent.name().to_string(),
+        agent: spec.agent.name(),
         seed: spec.seed,
         episodes,
         summary,
@@ -88,36 +100,41 @@ pub fn evaluate(spec: &EvalSpec, on_episode: &(dyn Fn() + Sync)) -> Result<EvalR
 }
 
 /// Plays one episode to its end; returns its results and chained hash.
-pub fn run_episode(env: MazeEnv, agent: AgentKind, seeds: &SeedTree) -> (EpisodeResult, String) {
-    let (result, chain) = play_episode(env, agent, seeds, &mut |_, _, _| {});
-    (result, chain.hex())
+pub fn run_episode(env: MazeEnv, agent: &AgentKind, seeds: &SeedTree) -> Result<(EpisodeResult, String), AgentError> {
+    let (result, chain) = play_episode(env, agent, seeds, &mut |_, _, _, _| {})?;
+    Ok((result, chain.hex()))
 }
 
-/// Plays one episode to its end, calling `on_step` with every step (step 0 first), the env (for
-/// its observation) and the chained hash up to that step. Recording and replay both use this.
+/// What [`play_episode`] calls with every step: the step, the agent's choice that led to it,
+/// the env and the chained hash.
+pub type OnStep<'a> = dyn FnMut(&StepOutcome, Option<&Choice>, &MazeEnv, &StepChain) + 'a;
+
+/// Plays one episode to its end, calling `on_step` with every step (step 0 first), the agent's
+/// choice that led to it (none at step 0), the env (for its observation) and the chained hash
+/// up to that step. Recording and replay both use this.
 pub fn play_episode(
     mut env: MazeEnv,
-    agent: AgentKind,
+    agent: &AgentKind,
     seeds: &SeedTree,
-    on_step: &mut dyn FnMut(&StepOutcome, &MazeEnv, &StepChain),
-) -> (EpisodeResult, StepChain) {
+    on_step: &mut OnStep,
+) -> Result<(EpisodeResult, StepChain), AgentError> {
     let mut agent = agent.build(seeds);
     let mut last = env.reset();
-    agent.reset(&last);
+    agent.reset(&last, env.observation())?;
     let mut chain = StepChain::default();
     chain.push(&last);
-    on_step(&last, &env, &chain);
+    on_step(&last, None, &env, &chain);
     while !last.done {
-        let action = agent.act(&last);
-        match env.step(action) {
+        let choice = agent.act(&last, env.observation())?;
+        match env.step(choice.action) {
             Some(outcome) => last = outcome,
             None => break,
         }
         chain.push(&last);
-        on_step(&last, &env, &chain);
+        on_step(&last, Some(&choice), &env, &chain);
     }
     let result = env.episode_result().unwrap_or_default();
-    (result, chain)
+    Ok((result, chain))
 }
 
 /// The chained state hash of an episode: each step hashes the previous digest with the step's

@@ -12,7 +12,7 @@ use serde::Serialize;
 use super::layout::{FileLayout, committed, read_committed};
 use super::manifest::{FileSum, Manifest};
 use super::mcap_log::read_mcap;
-use super::run::{content_hash, resolve};
+use super::run::{content_hash, resolve_task};
 use super::tables::{read_episodes, read_steps};
 use super::{EpisodeRow, RecordError, StepRow};
 use crate::hash::hex;
@@ -208,8 +208,8 @@ pub fn verify_run(dir: &Path) -> Result<IntegrityReport, RecordError> {
         return Ok(report);
     }
     let m = "manifest.json";
-    let source = match resolve(config) {
-        Ok((source, _, _)) => source,
+    let source = match resolve_task(config) {
+        Ok((source, _)) => source,
         Err(e) => {
             report.problems.push(Problem::file(m, format!("its configuration does not run ({e})")));
             return Ok(report);

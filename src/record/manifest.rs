@@ -112,6 +112,21 @@ pub struct RunConfig {
     /// Episodes per Parquet and MCAP file (1: a file per episode and one growing `run.mcap`).
     #[serde(default = "one_per_file", skip_serializing_if = "is_one_per_file")]
     pub episodes_per_file: usize,
+    /// The trained policy the agent acts with, when `agent` is `policy`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy: Option<PolicyRef>,
+}
+
+/// A trained policy a run's agent acts with: which checkpoint, checked by its parameters' hash,
+/// and how it picks actions.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PolicyRef {
+    /// The checkpoint file (absolute, so the run replays from any directory).
+    pub checkpoint: String,
+    /// SHA-256 of its parameters.
+    pub params_sha256: String,
+    /// The action selection, by name (`egreedy:0.2`, `argmax`, ...).
+    pub selection: String,
 }
 
 fn one_per_file() -> usize {

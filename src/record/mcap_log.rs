@@ -62,6 +62,9 @@ pub(crate) struct McapLog {
     episode: u16,
     transform: u16,
     scene: u16,
+    /// `/vsn/policy`, registered at the first step a policy chose (runs of other agents keep
+    /// the channels they always had).
+    policy: Option<u16>,
     sequence: u32,
     source: MazeSource,
 }
@@ -119,7 +122,7 @@ impl McapLog {
             metadata: BTreeMap::from([("manifest".to_string(), manifest_json.to_string())]),
         };
         writer.write_metadata(&metadata).map_err(io)?;
-        Ok(McapLog { writer, step, pose, camera, episode, transform, scene, sequence: 0, source })
+        Ok(McapLog { writer, step, pose, camera, episode, transform, scene, policy: None, sequence: 0, source })
     }
 
     fn put(&mut self, channel: u16, index: i64, data: &[u8], path: &Path) -> Result<(), RecordError> {
@@ -173,6 +176,14 @@ impl McapLog {
             };
             let data = serde_json::to_vec(&msg).map_err(|e| RecordError::io(path, e))?;
             self.put(self.step, s.index, &data, path)?;
+            if let Some(p) = &s.policy {
+                let channel = self.policy_channel(path)?;
+                let msg = json!({
+                    "episode_index": s.episode_index, "frame_index": s.frame_index, "index": s.index,
+                    "probs": p.probs, "value": p.value, "epsilon": p.epsilon, "exploratory": p.exploratory,
+                });
+                self.put(channel, s.index, msg.to_string().as_bytes(), path)?;
+            }
             let half = s.pose[2] / 2.0;
             let pose = json!({
                 "timestamp": stamp, "frame_id": "maze",
@@ -215,6 +226,19 @@ impl McapLog {
         };
         self.writer.write_metadata(&metrics).map_err(|e| RecordError::io(path, e))?;
         self.writer.flush().map_err(|e| RecordError::io(path, e))
+    }
+
+    /// The `/vsn/policy` channel, registered on first use.
+    fn policy_channel(&mut self, path: &Path) -> Result<u16, RecordError> {
+        if let Some(id) = self.policy {
+            return Ok(id);
+        }
+        let io = |e: mcap::McapError| RecordError::io(path, e);
+        let schema = include_str!("../../schemas/vsn.PolicyStep.json");
+        let id = self.writer.add_schema("vsn.PolicyStep", "jsonschema", schema.as_bytes()).map_err(io)?;
+        let channel = self.writer.add_channel(id, "/vsn/policy", "json", &BTreeMap::new()).map_err(io)?;
+        self.policy = Some(channel);
+        Ok(channel)
     }
 
     /// Writes the summary and closes the file.
@@ -360,7 +384,7 @@ pub fn read_mcap(path: &Path, limit: Option<u64>, complete: bool) -> Result<Mcap
                     .map_err(|e| bad("/vsn/camera", &e))?;
                 out.images.push((message.log_time / TICK_NS, data));
             }
-            topic @ ("/vsn/pose" | "/tf" | "/vsn/scene") => {
+            topic @ ("/vsn/pose" | "/tf" | "/vsn/scene" | "/vsn/policy") => {
                 serde_json::from_slice::<serde_json::Value>(&message.data).map_err(|e| bad(topic, &e))?;
             }
             other => return Err(RecordError::corrupt(path, format!("message {n} is on an unknown channel '{other}'"))),

@@ -16,17 +16,17 @@ mod tables;
 pub use integrity::{IntactRun, IntegrityReport, Problem, check_committed, read_intact_run, verify_run};
 pub use layout::{FileLayout, read_committed, read_committed_rows};
 pub use lerobot::{LEROBOT_VERSION, export_lerobot};
-pub use manifest::{DerivedSeed, FileSum, MANIFEST_SCHEMA, Manifest, RunConfig, Shard};
+pub use manifest::{DerivedSeed, FileSum, MANIFEST_SCHEMA, Manifest, PolicyRef, RunConfig, Shard};
 pub use mcap_log::{McapContents, McapStep, read_mcap, read_mcap_steps};
 pub use merge::merge;
 #[cfg(feature = "rerun")]
 pub use rerun_export::{RERUN_VERSION, RerunExport, RrdSummary, export_rerun, read_rrd};
 pub use run::{
-    EpisodeData, MAX_EPISODES_PER_FILE, StepData, content_hash, encoder_sha256, record, simulate_episode, step_rows,
+    EpisodeData, MAX_EPISODES_PER_FILE, Simulation, StepData, content_hash, encoder_sha256, record, step_rows,
 };
 pub use tables::{
-    EMBEDDINGS_SCHEMA, EPISODES_SCHEMA, EmbeddingRow, EpisodeRow, STEPS_SCHEMA, StepRow, episode_file, read_episodes,
-    read_steps, write_embeddings, write_episode,
+    EMBEDDINGS_SCHEMA, EPISODES_SCHEMA, EmbeddingRow, EpisodeRow, PolicyStep, STEPS_SCHEMA, StepRow, episode_file,
+    read_episodes, read_steps, write_embeddings, write_episode,
 };
 #[cfg(feature = "train")]
 pub(crate) use tables::{read_batches, write_batch};

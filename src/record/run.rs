@@ -10,7 +10,7 @@ use super::RecordError;
 use super::layout::{FileLayout, read_committed};
 use super::manifest::{DerivedSeed, FileSum, GrowingSum, MANIFEST_SCHEMA, Manifest, RunConfig};
 use super::mcap_log::McapLog;
-use super::tables::{EpisodeRow, StepRow, write_tables};
+use super::tables::{EpisodeRow, PolicyStep, StepRow, write_tables};
 use crate::agent::{AgentKind, BUILTIN_NAME, EmbeddingCache, Encoder, EncoderOptions};
 use crate::env::{EpisodeResult, MazeConfig, MazeEnv, RewardKind, StepOutcome};
 use crate::eval::play_episode;
@@ -33,6 +33,8 @@ pub struct StepData {
     pub image_png: Option<Vec<u8>>,
     /// The observation's embedding, when the run has an encoder.
     pub embedding: Option<Vec<f32>>,
+    /// What a trained policy chose the step's action from.
+    pub policy: Option<PolicyStep>,
 }
 
 /// One simulated episode.
@@ -57,8 +59,9 @@ impl EpisodeData {
     }
 }
 
-/// The task and agent a run configuration describes.
-pub(crate) fn resolve(config: &RunConfig) -> Result<(MazeSource, MazeConfig, AgentKind), RecordError> {
+/// The task a run configuration describes, every value checked (a named agent too; a trained
+/// policy is only loaded by [`resolve_agent`]).
+pub(crate) fn resolve_task(config: &RunConfig) -> Result<(MazeSource, MazeConfig), RecordError> {
     let bad = |e: &dyn std::fmt::Display| RecordError::Config(e.to_string());
     let source = config.maze_source()?;
     if config.episodes == 0 || config.episodes > source.capacity() {
@@ -90,54 +93,134 @@ pub(crate) fn resolve(config: &RunConfig) -> Result<(MazeSource, MazeConfig, Age
     if config.images && config.observe.is_none() {
         return Err(RecordError::Config("storing images needs observations (--observe WxH)".to_string()));
     }
-    Ok((source, maze, AgentKind::parse(&config.agent).map_err(|e| bad(&e))?))
+    match &config.policy {
+        None => drop(AgentKind::parse(&config.agent).map_err(|e| bad(&e))?),
+        Some(_) if config.agent != "policy" => {
+            return Err(bad(&format!("agent '{}' with a policy (accepted: agent 'policy')", config.agent)));
+        }
+        Some(_) => {}
+    }
+    Ok((source, maze))
+}
+
+/// The agent a run configuration names: a named one, or its trained policy loaded and checked.
+pub(crate) fn resolve_agent(config: &RunConfig) -> Result<AgentKind, RecordError> {
+    match &config.policy {
+        None => AgentKind::parse(&config.agent).map_err(|e| RecordError::Config(e.to_string())),
+        Some(policy) => load_policy(policy, config.observe),
+    }
+}
+
+/// The trained policy a run names, checked against its recorded parameters' hash.
+#[cfg(feature = "train")]
+fn load_policy(policy: &super::PolicyRef, observe: Option<[usize; 2]>) -> Result<AgentKind, RecordError> {
+    use crate::agent::{Selection, TrainedPolicy};
+    let path = Path::new(&policy.checkpoint);
+    let loaded = TrainedPolicy::load(path).map_err(|e| RecordError::Config(e.to_string()))?;
+    if loaded.params_sha256 != policy.params_sha256 {
+        return Err(RecordError::Config(format!(
+            "{}: parameters hash {}, the run recorded {} (another checkpoint?)",
+            path.display(),
+            loaded.params_sha256,
+            policy.params_sha256
+        )));
+    }
+    if observe != Some(loaded.observe()) {
+        let [w, h] = loaded.observe();
+        return Err(RecordError::Config(format!("the policy sees {w}x{h} observations (accepted: --observe {w}x{h})")));
+    }
+    let selection = Selection::parse(&policy.selection).map_err(|e| RecordError::Config(e.to_string()))?;
+    Ok(AgentKind::Policy(std::sync::Arc::new(loaded), selection))
+}
+
+/// Without the training feature a run of a trained policy cannot be executed.
+#[cfg(not(feature = "train"))]
+fn load_policy(policy: &super::PolicyRef, _observe: Option<[usize; 2]>) -> Result<AgentKind, RecordError> {
+    Err(RecordError::Config(format!(
+        "the run's agent is the trained policy {}; this vsn was built without the 'train' feature",
+        policy.checkpoint
+    )))
 }
 
 /// The most episodes one part file may hold.
 pub const MAX_EPISODES_PER_FILE: usize = 10_000;
 
-/// Simulates episode `index` of a run: the code path both recording and replay use.
-pub fn simulate_episode(config: &RunConfig, index: usize) -> Result<EpisodeData, RecordError> {
-    let (source, maze, agent) = resolve(config)?;
-    let seeds = SeedTree::new(config.seed).child("agent").index(index as u64);
-    let env = MazeEnv::new(maze, source.stream(index)).map_err(|e| RecordError::Config(e.to_string()))?;
-    let layout_hash = TestSet::maze_hash(&source.stream(index).next_maze());
-    let mut encoder = config.encoder.as_deref().map(open_encoder).transpose()?;
-    // The encoder is frozen: a view seen again in the episode is not encoded again.
-    let mut cache = EmbeddingCache::default();
-    let mut steps = Vec::new();
-    let mut failure = None;
-    let (result, _) = play_episode(env, agent, &seeds, &mut |outcome, env, chain| {
-        let scene = env.scene();
-        let distance =
-            scene.map_or(f64::NAN, |s| reference_distance(s.goal.x - outcome.pose.x, s.goal.z - outcome.pose.z));
-        let image_png = if config.images {
-            env.observation().and_then(|img| match img.to_png() {
-                Ok(png) => Some(png),
-                Err(e) => {
-                    failure = Some(e.to_string());
-                    None
-                }
-            })
-        } else {
-            None
-        };
-        let embedding = match (&mut encoder, env.observation(), &outcome.observation_hash) {
-            (Some(enc), Some(img), Some(hash)) => match cache.embed(enc, &[(hash, img)]) {
-                Ok(mut e) => e.pop(),
-                Err(e) => {
-                    failure = Some(e.to_string());
-                    None
-                }
-            },
-            _ => None,
-        };
-        steps.push(StepData { outcome: *outcome, state_hash: chain.digest(), distance, image_png, embedding });
-    });
-    if let Some(message) = failure {
-        return Err(RecordError::Config(format!("encoding an observation: {message}")));
+/// A run configuration resolved once (its maze source, task and agent, a policy loaded and
+/// checked), to simulate its episodes: the code path both recording and replay use.
+pub struct Simulation {
+    config: RunConfig,
+    source: MazeSource,
+    maze: MazeConfig,
+    agent: AgentKind,
+}
+
+impl Simulation {
+    /// Resolves `config`.
+    pub fn new(config: &RunConfig) -> Result<Self, RecordError> {
+        let (source, maze) = resolve_task(config)?;
+        Ok(Simulation { config: config.clone(), source, maze, agent: resolve_agent(config)? })
     }
-    Ok(EpisodeData { index, steps, result, layout_hash, agent_seed: DerivedSeed::of(&seeds) })
+
+    /// Simulates episode `index`.
+    pub fn episode(&self, index: usize) -> Result<EpisodeData, RecordError> {
+        let config = &self.config;
+        let seeds = SeedTree::new(config.seed).child("agent").index(index as u64);
+        let env = MazeEnv::new(self.maze.clone(), self.source.stream(index))
+            .map_err(|e| RecordError::Config(e.to_string()))?;
+        let layout_hash = TestSet::maze_hash(&self.source.stream(index).next_maze());
+        let mut encoder = config.encoder.as_deref().map(open_encoder).transpose()?;
+        // The encoder is frozen: a view seen again in the episode is not encoded again.
+        let mut cache = EmbeddingCache::default();
+        let mut steps = Vec::new();
+        let mut failure = None;
+        let played = play_episode(env, &self.agent, &seeds, &mut |outcome, choice, env, chain| {
+            let scene = env.scene();
+            let distance =
+                scene.map_or(f64::NAN, |s| reference_distance(s.goal.x - outcome.pose.x, s.goal.z - outcome.pose.z));
+            let image_png = if config.images {
+                env.observation().and_then(|img| match img.to_png() {
+                    Ok(png) => Some(png),
+                    Err(e) => {
+                        failure = Some(e.to_string());
+                        None
+                    }
+                })
+            } else {
+                None
+            };
+            let embedding = match (&mut encoder, env.observation(), &outcome.observation_hash) {
+                (Some(enc), Some(img), Some(hash)) => match cache.embed(enc, &[(hash, img)]) {
+                    Ok(mut e) => e.pop(),
+                    Err(e) => {
+                        failure = Some(e.to_string());
+                        None
+                    }
+                },
+                _ => None,
+            };
+            let policy = choice.and_then(|c| {
+                Some(PolicyStep {
+                    probs: c.probs?,
+                    value: c.value?,
+                    epsilon: c.epsilon,
+                    exploratory: c.exploratory.unwrap_or(false),
+                })
+            });
+            steps.push(StepData {
+                outcome: *outcome,
+                state_hash: chain.digest(),
+                distance,
+                image_png,
+                embedding,
+                policy,
+            });
+        });
+        let (result, _) = played.map_err(|e| RecordError::Config(format!("episode {index}: {e}")))?;
+        if let Some(message) = failure {
+            return Err(RecordError::Config(format!("encoding an observation: {message}")));
+        }
+        Ok(EpisodeData { index, steps, result, layout_hash, agent_seed: DerivedSeed::of(&seeds) })
+    }
 }
 
 /// Opens a run's encoder: a model file, or the built-in one.
@@ -173,6 +256,7 @@ pub fn step_rows(ep: &EpisodeData, first_index: i64) -> Vec<StepRow> {
             observation_hash: s.outcome.observation_hash,
             image_png: s.image_png.clone(),
             embedding: s.embedding.clone(),
+            policy: s.policy,
         })
         .collect()
 }
@@ -249,7 +333,8 @@ pub fn record(
             dir.display()
         )));
     }
-    let (source, _, _) = resolve(&config)?;
+    let (source, _) = resolve_task(&config)?;
+    resolve_agent(&config)?;
     let encoder_hash = config.encoder.as_deref().map(encoder_sha256).transpose()?;
     if let Some(name) = config.encoder.as_deref() {
         open_encoder(name)?; // checks the model against the encoder contract
@@ -305,13 +390,13 @@ pub fn record(
 /// Simulates the episodes a writer still lacks, in parallel batches, and commits them in order.
 fn simulate_rest(mut writer: RunWriter) -> Result<Manifest, RecordError> {
     let config = writer.manifest.config.clone();
+    let simulation = Simulation::new(&config)?;
     let range = config.episode_range();
     let batch = 2 * rayon::current_num_threads().max(1);
     let mut k = writer.next_episode();
     while k < range.end {
         let upto = (k + batch).min(range.end);
-        let episodes =
-            (k..upto).into_par_iter().map(|i| simulate_episode(&config, i)).collect::<Result<Vec<_>, _>>()?;
+        let episodes = (k..upto).into_par_iter().map(|i| simulation.episode(i)).collect::<Result<Vec<_>, _>>()?;
         for ep in &episodes {
             let (steps, row) = rows(ep, &config.testset, 0);
             writer.push(steps, row)?;
@@ -350,7 +435,7 @@ impl<'a> RunWriter<'a> {
         resume: bool,
         on_episode: &'a (dyn Fn() + Sync),
     ) -> Result<Self, RecordError> {
-        let (source, _, _) = resolve(&manifest.config)?;
+        let (source, _) = resolve_task(&manifest.config)?;
         let layout = FileLayout::of(&manifest.config);
         let manifest_path = dir.join("manifest.json");
         let manifest_text = serde_json::to_string(&manifest).map_err(|e| RecordError::io(&manifest_path, e))?;

@@ -107,6 +107,22 @@ pub struct StepRow {
     pub image_png: Option<Vec<u8>>,
     /// The observation's embedding, when a run stores embeddings.
     pub embedding: Option<Vec<f32>>,
+    /// What a trained policy chose the step's action from (policy runs only).
+    pub policy: Option<PolicyStep>,
+}
+
+/// A policy's view of a step: the columns `policy.probs`, `policy.value`, `policy.epsilon` and
+/// `policy.exploratory`, present in the steps tables of runs whose agent is a trained policy.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PolicyStep {
+    /// Probabilities of the three actions.
+    pub probs: [f32; 3],
+    /// The critic's value of the state.
+    pub value: f32,
+    /// ε of the selection, when it has one.
+    pub epsilon: Option<f64>,
+    /// The action was uniform exploration.
+    pub exploratory: bool,
 }
 
 /// One episode as stored.
@@ -142,8 +158,8 @@ pub struct EpisodeRow {
     pub episode_hash: String,
 }
 
-fn steps_schema() -> Schema {
-    Schema::new(vec![
+fn steps_schema(with_policy: bool) -> Schema {
+    let mut fields = vec![
         Field::new("episode_index", DataType::Int64, false),
         Field::new("frame_index", DataType::Int64, false),
         Field::new("index", DataType::Int64, false),
@@ -165,7 +181,37 @@ fn steps_schema() -> Schema {
             DataType::List(Arc::new(Field::new("item", DataType::Float32, false))),
             true,
         ),
-    ])
+    ];
+    if with_policy {
+        fields.extend(policy_fields());
+    }
+    Schema::new(fields)
+}
+
+fn policy_fields() -> [Field; 4] {
+    let prob = Arc::new(Field::new("item", DataType::Float32, false));
+    [
+        Field::new("policy.probs", DataType::FixedSizeList(prob, 3), true),
+        Field::new("policy.value", DataType::Float32, true),
+        Field::new("policy.epsilon", DataType::Float64, true),
+        Field::new("policy.exploratory", DataType::Boolean, true),
+    ]
+}
+
+/// The policy columns of `rows`.
+fn policy_columns(rows: &[StepRow]) -> Vec<ArrayRef> {
+    use arrow_array::builder::FixedSizeListBuilder;
+    let item = Arc::new(Field::new("item", DataType::Float32, false));
+    let mut probs = FixedSizeListBuilder::new(Float32Builder::new(), 3).with_field(item);
+    let (mut value, mut epsilon, mut explored) = (Float32Builder::new(), Float64Builder::new(), BooleanBuilder::new());
+    for r in rows {
+        probs.values().append_slice(&r.policy.map_or([0.0; 3], |p| p.probs));
+        probs.append(r.policy.is_some());
+        value.append_option(r.policy.map(|p| p.value));
+        epsilon.append_option(r.policy.and_then(|p| p.epsilon));
+        explored.append_option(r.policy.map(|p| p.exploratory));
+    }
+    vec![Arc::new(probs.finish()), Arc::new(value.finish()), Arc::new(epsilon.finish()), Arc::new(explored.finish())]
 }
 
 fn episodes_schema() -> Schema {
@@ -225,7 +271,7 @@ fn steps_batch(rows: &[StepRow], path: &Path) -> Result<RecordBatch, RecordError
         }
         image.append_option(r.image_png.as_deref());
     }
-    let columns: Vec<ArrayRef> = vec![
+    let mut columns: Vec<ArrayRef> = vec![
         i64s(|r| r.episode_index),
         i64s(|r| r.frame_index),
         i64s(|r| r.index),
@@ -244,7 +290,12 @@ fn steps_batch(rows: &[StepRow], path: &Path) -> Result<RecordBatch, RecordError
         Arc::new(image.finish()),
         Arc::new(embedding.finish()),
     ];
-    RecordBatch::try_new(Arc::new(steps_schema()), columns).map_err(arrow_err(path))
+    // Runs of agents without a policy keep the table they always had.
+    let with_policy = rows.iter().any(|r| r.policy.is_some());
+    if with_policy {
+        columns.extend(policy_columns(rows));
+    }
+    RecordBatch::try_new(Arc::new(steps_schema(with_policy)), columns).map_err(arrow_err(path))
 }
 
 fn episodes_batch(rows: &[EpisodeRow], path: &Path) -> Result<RecordBatch, RecordError> {
@@ -366,6 +417,7 @@ pub fn read_steps(path: &Path) -> Result<Vec<StepRow>, RecordError> {
         let oh = column::<FixedSizeBinaryArray>(&b, "observation.hash", path)?;
         let im = column::<BinaryArray>(&b, "observation.image", path)?;
         let em = column::<arrow_array::ListArray>(&b, "observation.embedding", path)?;
+        let policy = read_policy(&b, path)?;
         for k in 0..b.num_rows() {
             rows.push(StepRow {
                 episode_index: ep.value(k),
@@ -392,10 +444,42 @@ pub fn read_steps(path: &Path) -> Result<Vec<StepRow>, RecordError> {
                 } else {
                     None
                 },
+                policy: policy.as_ref().and_then(|p| p(k)),
             });
         }
     }
     Ok(rows)
+}
+
+/// A lookup of a batch's policy columns by row.
+type PolicyLookup<'a> = Box<dyn Fn(usize) -> Option<PolicyStep> + 'a>;
+
+/// The policy columns of a steps batch, when it has them, as a lookup by row.
+fn read_policy<'a>(b: &'a RecordBatch, path: &Path) -> Result<Option<PolicyLookup<'a>>, RecordError> {
+    use arrow_array::{BooleanArray, FixedSizeListArray, Float32Array, Float64Array};
+    if b.column_by_name("policy.probs").is_none() {
+        return Ok(None);
+    }
+    let probs = column::<FixedSizeListArray>(b, "policy.probs", path)?;
+    let values = probs
+        .values()
+        .as_any()
+        .downcast_ref::<Float32Array>()
+        .ok_or_else(|| RecordError::corrupt(path, "column 'policy.probs' does not hold float32 values"))?;
+    let value = column::<Float32Array>(b, "policy.value", path)?;
+    let epsilon = column::<Float64Array>(b, "policy.epsilon", path)?;
+    let explored = column::<BooleanArray>(b, "policy.exploratory", path)?;
+    Ok(Some(Box::new(move |k| {
+        probs.is_valid(k).then(|| {
+            let p = &values.values()[3 * k..3 * k + 3];
+            PolicyStep {
+                probs: [p[0], p[1], p[2]],
+                value: value.value(k),
+                epsilon: epsilon.is_valid(k).then(|| epsilon.value(k)),
+                exploratory: explored.value(k),
+            }
+        })
+    })))
 }
 
 /// Reads one episode's row.

@@ -8,8 +8,8 @@ use sha2::Digest;
 
 use crate::hash::hex;
 use crate::record::{
-    Manifest, RecordError, StepRow, content_hash, encoder_sha256, read_committed, read_committed_rows,
-    simulate_episode, step_rows,
+    Manifest, RecordError, Simulation, StepRow, content_hash, encoder_sha256, read_committed, read_committed_rows,
+    step_rows,
 };
 
 /// Where a replay or diff first found a difference.
@@ -154,10 +154,11 @@ pub fn verify(
     let mut steps_checked = 0;
     let mut hashes = Vec::new();
     let mut divergence = None;
+    let simulation = Simulation::new(&manifest.config)?;
     for episode in read_committed(dir, &manifest) {
         let (recorded, row) = episode?;
         let k = row.episode_index as usize;
-        let replayed = simulate_episode(&manifest.config, k)?;
+        let replayed = simulation.episode(k)?;
         let first = recorded.first().map_or(0, |s| s.index);
         let replayed_rows = step_rows(&replayed, first);
         steps_checked += recorded.len().min(replayed_rows.len());

@@ -21,18 +21,16 @@
 //! checkpoints on 1 or 2 threads, and a resumed run continues exactly.
 
 mod journal;
-mod policy_eval;
 mod ppo;
 mod replay;
 mod rollout;
-mod select;
+mod schedule;
 
 pub use journal::{TRAIN_STEPS_SCHEMA, TrainStep, read_steps};
-pub use policy_eval::{TrainedPolicy, evaluate_policy};
 pub use ppo::{Adam, EpisodeSamples, PpoConfig, Sample, UpdateStats, gae};
 pub use replay::{TrainIntegrity, TrainReplay, replay_training, verify_training};
 pub use rollout::{Rollout, TrainEnv, collect};
-pub use select::{EpsilonSchedule, Selection, argmax};
+pub use schedule::EpsilonSchedule;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -43,7 +41,7 @@ use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::agent::{ActorCritic, PolicyError, PolicyShape, PooledPixels};
+use crate::agent::{ActorCritic, PolicyError, PolicyShape, PooledPixels, Selection};
 use crate::env::{EnvError, MazeConfig, RewardKind, default_max_steps};
 use crate::record::{FileSum, RecordError};
 use crate::render::RenderSettings;
@@ -254,7 +252,7 @@ impl TrainConfig {
             s @ ("egreedy" | "egreedy-sample") => format!("{s}:{eps}"),
             s => s.to_string(),
         };
-        Selection::parse(&name)
+        Selection::parse(&name).map_err(|e| TrainError::Config(e.to_string()))
     }
 
     /// The network's shape.

@@ -1,11 +1,11 @@
 //! Action selection by name, for training and evaluation (`RL_Agent/.../action_selection_options.py`):
 //! `egreedy:EPS` (the reference's `greedy_action`: uniform with probability ε, else the argmax),
 //! `egreedy-sample:EPS` (`greedy_random_choice`: uniform with probability ε, else a sample from
-//! π), `sample`, `argmax`, `random`; and the ε schedule ε ← max(ε·decay, floor) per update.
+//! π), `sample`, `argmax`, `random`.
 
 use serde::{Deserialize, Serialize};
 
-use super::TrainError;
+use super::AgentError;
 use crate::seed::Draws;
 
 /// How an action is chosen from the policy's probabilities.
@@ -25,12 +25,8 @@ pub enum Selection {
 
 impl Selection {
     /// Parses a selection name; an `EPS` is in 0..=1.
-    pub fn parse(text: &str) -> Result<Self, TrainError> {
-        let bad = || {
-            TrainError::Config(format!(
-                "unknown action selection '{text}' (accepted: egreedy:EPS, egreedy-sample:EPS, sample, argmax, random; EPS in 0..1)"
-            ))
-        };
+    pub fn parse(text: &str) -> Result<Self, AgentError> {
+        let bad = || AgentError::UnknownSelection(text.to_string());
         let eps = |v: &str| v.parse::<f64>().ok().filter(|e| (0.0..=1.0).contains(e)).ok_or_else(bad);
         match text.split_once(':') {
             Some(("egreedy", v)) => Ok(Selection::EGreedy(eps(v)?)),
@@ -106,30 +102,6 @@ fn sample(probs: &[f32], u: f64) -> usize {
     probs.len() - 1
 }
 
-/// The ε schedule: start, ×decay after every update, never below the floor.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct EpsilonSchedule {
-    /// ε of the first update.
-    pub start: f64,
-    /// Factor per update (the paper: 0.97).
-    pub decay: f64,
-    /// Floor (the paper's runs: 0.2).
-    pub floor: f64,
-}
-
-impl EpsilonSchedule {
-    /// ε during update `u` (from 0), as the reference's multiply-if-above-floor loop gives it.
-    pub fn at(&self, u: usize) -> f64 {
-        let mut eps = self.start;
-        for _ in 0..u {
-            if eps > self.floor {
-                eps *= self.decay;
-            }
-        }
-        eps
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -149,8 +121,5 @@ mod tests {
         let picks: Vec<usize> = (0..3000).map(|_| Selection::Sample.pick(&probs, &mut rng).0).collect();
         let share = picks.iter().filter(|&&a| a == 1).count() as f64 / 3000.0;
         assert!((share - 0.7).abs() < 0.05, "{share}");
-        // 1.0 → 0.2 by ×0.97 takes 53 updates (the reference's schedule).
-        let s = EpsilonSchedule { start: 1.0, decay: 0.97, floor: 0.2 };
-        assert!(s.at(52) > 0.2 && s.at(53) < 0.2 && s.at(53) == s.at(80));
     }
 }

@@ -1,0 +1,162 @@
+//! A trained policy as an agent: a training checkpoint loaded into the actor-critic
+//! ([`TrainedPolicy`]), and the agent that acts with it ([`PolicyAgent`]): the last `n_stack`
+//! observations' features (copies of the first at reset) → the network's probabilities → the
+//! action by the named [`Selection`], its draws from the agent's own stream.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use candle_core::{Device, Tensor};
+use serde::Deserialize;
+
+use super::{ActorCritic, Agent, AgentError, Choice, PolicyError, PolicyShape, PooledPixels, Selection};
+use crate::env::{Action, StepOutcome};
+use crate::render::Image;
+use crate::seed::{ChaChaStream, SeedTree};
+
+/// What loading a policy needs from a training run's `train.json`.
+#[derive(Deserialize)]
+struct TrainJson {
+    config: PolicyConfig,
+}
+
+#[derive(Deserialize)]
+struct PolicyConfig {
+    seed: u64,
+    features: String,
+    n_stack: usize,
+    hidden: usize,
+    task: TaskView,
+}
+
+#[derive(Deserialize)]
+struct TaskView {
+    observe: [usize; 2],
+}
+
+/// A policy loaded from a training checkpoint.
+pub struct TrainedPolicy {
+    net: ActorCritic,
+    features: PooledPixels,
+    n_stack: usize,
+    observe: [usize; 2],
+    /// The checkpoint file.
+    pub checkpoint: PathBuf,
+    /// SHA-256 of its parameters.
+    pub params_sha256: String,
+}
+
+impl TrainedPolicy {
+    /// Loads `path`: a training run directory (its latest checkpoint) or one of its
+    /// `checkpoints/update-NNNNNN.safetensors`.
+    pub fn load(path: &Path) -> Result<Self, PolicyError> {
+        let bad = |p: &Path, message: String| PolicyError::Checkpoint { path: p.display().to_string(), message };
+        let (run, checkpoint) = if path.is_dir() {
+            (path.to_path_buf(), latest_weights(path).map_err(|m| bad(path, m))?)
+        } else {
+            let run = path.parent().and_then(Path::parent).map(Path::to_path_buf).unwrap_or_default();
+            (run, path.to_path_buf())
+        };
+        let manifest_path = run.join("train.json");
+        let text = std::fs::read_to_string(&manifest_path).map_err(|e| {
+            bad(&manifest_path, format!("{e} (a checkpoint is read from its training run's checkpoints/ folder)"))
+        })?;
+        let config = serde_json::from_str::<TrainJson>(&text).map_err(|e| bad(&manifest_path, e.to_string()))?.config;
+        let features = PooledPixels::parse(&config.features)
+            .ok_or_else(|| bad(&manifest_path, format!("unknown features '{}'", config.features)))?;
+        let shape = PolicyShape { input: features.dim(), n_stack: config.n_stack, hidden: config.hidden, actions: 3 };
+        let net = ActorCritic::new(shape, &SeedTree::new(config.seed).child("init"))?;
+        let tensors: BTreeMap<String, Tensor> = candle_core::safetensors::load(&checkpoint, &Device::Cpu)
+            .map_err(|e| bad(&checkpoint, format!("not a readable checkpoint ({e})")))?
+            .into_iter()
+            .collect();
+        net.load_tensors(&tensors, &checkpoint)?;
+        let params_sha256 = net.params_sha256()?;
+        Ok(TrainedPolicy {
+            net,
+            features,
+            n_stack: config.n_stack,
+            observe: config.task.observe,
+            checkpoint,
+            params_sha256,
+        })
+    }
+
+    /// The observation size it was trained on.
+    pub fn observe(&self) -> [usize; 2] {
+        self.observe
+    }
+
+    /// Probabilities of the actions and the value after the observations `stack` (oldest first).
+    fn decide(&self, stack: &VecDeque<Vec<f32>>) -> Result<([f32; 3], f32), PolicyError> {
+        let input: Vec<f32> = stack.iter().flatten().copied().collect();
+        let (probs, values) = self.net.act(&input, 1)?;
+        let p = &probs[0];
+        Ok(([p[0], p[1], p[2]], values[0]))
+    }
+}
+
+/// The checkpoint with the most updates in a training run's `checkpoints/`.
+fn latest_weights(run: &Path) -> Result<PathBuf, String> {
+    let folder = run.join("checkpoints");
+    let mut names: Vec<String> = std::fs::read_dir(&folder)
+        .map_err(|e| format!("{e} (expected a training run with a checkpoints/ folder)"))?
+        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().to_string()))
+        .filter(|n| n.starts_with("update-") && n.ends_with(".safetensors"))
+        .collect();
+    names.sort();
+    names.last().map(|n| folder.join(n)).ok_or_else(|| "no checkpoint yet".to_string())
+}
+
+/// A trained policy acting by a selection, with its own random stream.
+pub struct PolicyAgent {
+    policy: Arc<TrainedPolicy>,
+    selection: Selection,
+    rng: ChaChaStream,
+    stack: VecDeque<Vec<f32>>,
+}
+
+impl PolicyAgent {
+    /// An agent acting with `policy` by `selection`, drawing from the stream of `seeds`.
+    pub fn new(policy: Arc<TrainedPolicy>, selection: Selection, seeds: &SeedTree) -> Self {
+        PolicyAgent { policy, selection, rng: seeds.stream(), stack: VecDeque::new() }
+    }
+
+    fn features(&self, observation: Option<&Image>) -> Result<Vec<f32>, AgentError> {
+        let frame = observation.ok_or(AgentError::NoObservation)?;
+        let [w, h] = self.policy.observe;
+        if (frame.width, frame.height) != (w, h) {
+            return Err(AgentError::Policy(format!(
+                "the policy was trained on {w}x{h} observations, the env renders {}x{}",
+                frame.width, frame.height
+            )));
+        }
+        Ok(self.policy.features.encode(frame))
+    }
+}
+
+impl Agent for PolicyAgent {
+    fn reset(&mut self, _first: &StepOutcome, observation: Option<&Image>) -> Result<(), AgentError> {
+        let first = self.features(observation)?;
+        self.stack = std::iter::repeat_n(first, self.policy.n_stack).collect();
+        Ok(())
+    }
+
+    fn act(&mut self, last: &StepOutcome, observation: Option<&Image>) -> Result<Choice, AgentError> {
+        if last.step > 0 {
+            let next = self.features(observation)?;
+            self.stack.pop_front();
+            self.stack.push_back(next);
+        }
+        let (probs, value) = self.policy.decide(&self.stack).map_err(|e| AgentError::Policy(e.to_string()))?;
+        let (action, exploratory) = self.selection.pick(&probs, &mut self.rng);
+        Ok(Choice {
+            action: Action::ALL[action],
+            probs: Some(probs),
+            value: Some(value),
+            epsilon: self.selection.epsilon(),
+            exploratory: Some(exploratory),
+        })
+    }
+}
