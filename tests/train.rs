@@ -230,6 +230,49 @@ fn every_training_step_is_recorded_checked_and_replayed_from_a_checkpoint() {
     assert_eq!(o.status.code(), Some(1));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.starts_with("DIVERGED at update 1, row "), "{text}");
+    // The Table II grid: each run's latest checkpoint on the test set under its own task, the
+    // numbers `vsn eval --checkpoint` gives; with --out each evaluation is a recorded run.
+    let grid = dir.join("grid");
+    let o = vsn(&[
+        "table",
+        run.to_str().unwrap(),
+        other.to_str().unwrap(),
+        "--testset",
+        "vsn-s2",
+        "--json",
+        "--out",
+        grid.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows: Vec<serde_json::Value> =
+        String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(rows.len(), 2);
+    for (row, path) in rows.iter().zip([&run, &other]) {
+        let o = vsn(&[
+            "eval",
+            "--checkpoint",
+            path.to_str().unwrap(),
+            "--testset",
+            "vsn-s2",
+            "--max-steps",
+            "96",
+            "--json",
+        ]);
+        let eval: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        for key in ["success", "spe", "reward", "spl", "dtg", "fingerprint"] {
+            assert_eq!(row[key], eval[key], "{key}");
+        }
+        assert_eq!(row["reward_function"], "distance");
+        assert_eq!(row["env_steps"], read_updates(&path.join("updates.parquet")).unwrap()[3].env_steps);
+        let name = path.file_name().unwrap().to_str().unwrap();
+        assert!(vsn(&["verify", grid.join(name).to_str().unwrap()]).status.success());
+    }
+    let table = std::fs::read_to_string(grid.join("table.md")).unwrap();
+    assert!(table.starts_with("| run | reward function | exploration | success |") && table.contains("| other |"));
+    common::assert_one_line_error(
+        &vsn(&["table", run.to_str().unwrap(), "--testset", "paper-s3"]),
+        &["2x2", "paper-s3"],
+    );
     // An updates table that is not the one the checkpoints hashed.
     let rewritten = dir.join("rewritten");
     copy_dir(&run, &rewritten);

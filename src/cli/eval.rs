@@ -99,7 +99,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 }
 
 /// The evaluation report of the run just recorded in `dir` (the same numbers `evaluate` gives).
-fn recorded_report(dir: &std::path::Path, spec: &EvalSpec) -> anyhow::Result<EvalReport> {
+pub(super) fn recorded_report(dir: &std::path::Path, spec: &EvalSpec) -> anyhow::Result<EvalReport> {
     let manifest = vsn::record::Manifest::load(&dir.join("manifest.json"))?;
     let rows = vsn::record::read_committed_rows(dir, &manifest)?;
     let episodes: Vec<EpisodeRecord> = rows

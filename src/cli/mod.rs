@@ -13,6 +13,8 @@ mod render;
 mod replay;
 mod report;
 mod rollout;
+#[cfg(feature = "train")]
+mod table;
 mod task;
 mod testset;
 #[cfg(feature = "train")]
@@ -54,6 +56,9 @@ enum Command {
     /// Train the paper's actor-critic with PPO (a TOML config; see configs/).
     #[cfg(feature = "train")]
     Train(train::Args),
+    /// The paper's Table II grid: training runs' checkpoints evaluated on a test set.
+    #[cfg(feature = "train")]
+    Table(table::Args),
     /// An HTML report over runs: the paper's table, per-maze charts, trajectories, manifests.
     Report(report::Args),
     /// Export a run in another tool's format (LeRobot v3.0, Rerun).
@@ -106,6 +111,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Encode(args) => encode::run(args),
         #[cfg(feature = "train")]
         Command::Train(args) => train::run(args),
+        #[cfg(feature = "train")]
+        Command::Table(args) => table::run(args),
         Command::Report(args) => report::run(args),
         Command::Export(args) => export::run(args),
         Command::Render(args) => render::run(args),

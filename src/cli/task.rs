@@ -117,42 +117,14 @@ impl AgentArgs {
         Ok(config)
     }
 
-    /// The run configuration of `agent` on `testset`'s mazes under `maze`: every test maze, no
-    /// images or embeddings, one file per episode.
-    #[cfg_attr(not(feature = "train"), allow(unused_mut, unused_variables))]
+    /// The run configuration of `agent` (from this seed) on `testset`'s mazes under `maze`.
     pub fn run_config(
         &self,
         agent: &vsn::agent::AgentKind,
         testset: TestSetName,
         maze: &MazeConfig,
     ) -> anyhow::Result<vsn::record::RunConfig> {
-        let mut policy = None;
-        #[cfg(feature = "train")]
-        if let vsn::agent::AgentKind::Policy(p, mode) = agent {
-            let checkpoint = p.checkpoint.canonicalize().context("--checkpoint")?.display().to_string();
-            policy = Some(vsn::record::PolicyRef {
-                checkpoint,
-                params_sha256: p.params_sha256.clone(),
-                selection: mode.name(),
-            });
-        }
-        Ok(vsn::record::RunConfig {
-            testset: testset.name(),
-            agent: if policy.is_some() { "policy".to_string() } else { self.agent.clone() },
-            seed: self.seed,
-            reward: maze.reward.name().to_string(),
-            forward_step: maze.forward_step,
-            turn_step: maze.turn_step,
-            max_steps: maze.max_steps,
-            observe: maze.observation.map(|r| [r.width, r.height]),
-            images: false,
-            episodes: vsn::world::TESTSET_MAZES,
-            encoder: None,
-            shard: None,
-            maze_stream: false,
-            episodes_per_file: 1,
-            policy,
-        })
+        run_config(&self.agent, self.seed, agent, testset, maze)
     }
 
     /// A thread pool of the requested size.
@@ -165,4 +137,41 @@ impl AgentArgs {
         }
         rayon::ThreadPoolBuilder::new().num_threads(self.threads).build().context("thread pool")
     }
+}
+
+/// The run configuration of `agent` (named `name` when it is not a policy) from root seed
+/// `seed` on `testset`'s mazes under `maze`: every test maze, no images or embeddings, one file
+/// per episode.
+#[cfg_attr(not(feature = "train"), allow(unused_mut, unused_variables))]
+pub fn run_config(
+    name: &str,
+    seed: u64,
+    agent: &vsn::agent::AgentKind,
+    testset: TestSetName,
+    maze: &MazeConfig,
+) -> anyhow::Result<vsn::record::RunConfig> {
+    let mut policy = None;
+    #[cfg(feature = "train")]
+    if let vsn::agent::AgentKind::Policy(p, mode) = agent {
+        let checkpoint = p.checkpoint.canonicalize().context("--checkpoint")?.display().to_string();
+        policy =
+            Some(vsn::record::PolicyRef { checkpoint, params_sha256: p.params_sha256.clone(), selection: mode.name() });
+    }
+    Ok(vsn::record::RunConfig {
+        testset: testset.name(),
+        agent: if policy.is_some() { "policy".to_string() } else { name.to_string() },
+        seed,
+        reward: maze.reward.name().to_string(),
+        forward_step: maze.forward_step,
+        turn_step: maze.turn_step,
+        max_steps: maze.max_steps,
+        observe: maze.observation.map(|r| [r.width, r.height]),
+        images: false,
+        episodes: vsn::world::TESTSET_MAZES,
+        encoder: None,
+        shard: None,
+        maze_stream: false,
+        episodes_per_file: 1,
+        policy,
+    })
 }
