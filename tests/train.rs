@@ -329,6 +329,38 @@ fn training_is_the_same_on_one_and_two_threads_and_when_resumed() {
 }
 
 #[test]
+fn training_on_a_frozen_onnx_encoder_is_exact_on_any_thread_count() {
+    // The paper's path (a frozen encoder's embeddings, e.g. an exported CLIP RN50), here with
+    // the built-in ONNX encoder.
+    common::onnx_runtime();
+    let dir = tmp("encoder");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = CONFIG.replace("UPDATES", "2").replace("features = \"pool:8x6\"", "features = \"encoder:builtin:tiny\"");
+    let cfg = dir.join("config.toml");
+    std::fs::write(&cfg, text).unwrap();
+    let (one, two) = (dir.join("one"), dir.join("two"));
+    train(&cfg, &one, &["--threads", "1"]);
+    train(&cfg, &two, &["--threads", "2"]);
+    for name in ["checkpoints/update-000002.safetensors", "steps/update-000001.parquet", "updates.parquet"] {
+        assert_eq!(std::fs::read(one.join(name)).unwrap(), std::fs::read(two.join(name)).unwrap(), "{name}");
+    }
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(one.join("train.json")).unwrap()).unwrap();
+    assert_eq!(manifest["features_sha256"].as_str().map(str::len), Some(64));
+    let o = vsn(&["replay", one.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    let o = vsn(&["eval", "--checkpoint", one.to_str().unwrap(), "--testset", "vsn-s2", "--max-steps", "96"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let missing = dir.join("missing.toml");
+    std::fs::write(&missing, CONFIG.replace("UPDATES", "1").replace("pool:8x6", "encoder:/nonexistent/clip.onnx"))
+        .unwrap();
+    common::assert_one_line_error(
+        &vsn(&["train", "--config", missing.to_str().unwrap(), "--out", dir.join("none").to_str().unwrap()]),
+        &["encoder:/nonexistent/clip.onnx", "no such model file"],
+    );
+}
+
+#[test]
 fn bad_training_configurations_are_one_line_errors() {
     let dir = tmp("bad");
     std::fs::create_dir_all(&dir).unwrap();

@@ -1,9 +1,84 @@
-//! A cheap, exact observation encoding for learning on a CPU: the frame's RGB averaged over a
-//! grid of cells (`pool:COLSxROWS`, e.g. `pool:8x6` on an 80x60 frame is 10x10-pixel cells,
-//! 144 values). Integer sums and one division per value, so every machine gets the same bits;
-//! the red box stays visible as reddish cells, which is what a maze policy needs first.
+//! What a policy sees of an observation ([`Features`], by name): `pool:COLSxROWS`, a cheap,
+//! exact encoding for learning on a CPU — the frame's RGB averaged over a grid of cells
+//! (`pool:8x6` on an 80x60 frame is 10x10-pixel cells, 144 values; integer sums and one
+//! division per value, so every machine gets the same bits; the red box stays visible as
+//! reddish cells, which is what a maze policy needs first) — or `encoder:MODEL`, a frozen ONNX
+//! encoder's embedding after the CLIP preprocessing (an exported CLIP RN50, as the paper, or
+//! `builtin:tiny`).
 
+use rayon::prelude::*;
+
+use super::{BUILTIN_NAME, BatchEncoder, Encoder, EncoderError, EncoderOptions};
 use crate::render::Image;
+
+/// A policy's observation features.
+pub enum Features {
+    /// Average-pooled pixels.
+    Pooled(PooledPixels),
+    /// A frozen encoder's embedding.
+    Encoder {
+        /// The model: a file, or `builtin:tiny`.
+        model: String,
+        /// Its sessions.
+        encoder: Box<BatchEncoder>,
+    },
+}
+
+impl std::fmt::Debug for Features {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.name())
+    }
+}
+
+/// The names [`Features::open`] accepts.
+pub const FEATURES_ACCEPTED: &str = "pool:COLSxROWS (1 to 64 each), encoder:MODEL.onnx or encoder:builtin:tiny";
+
+impl Features {
+    /// Opens the features named `name` for frames of `size` (`encoder:` models get one session
+    /// per worker thread; the embeddings do not depend on how many).
+    pub fn open(name: &str, size: (usize, usize)) -> Result<Self, EncoderError> {
+        if let Some(pool) = PooledPixels::parse(name) {
+            return Ok(Features::Pooled(pool));
+        }
+        let Some(model) = name.strip_prefix("encoder:") else {
+            return Err(EncoderError::Runtime(format!("unknown features '{name}' (accepted: {FEATURES_ACCEPTED})")));
+        };
+        let options = EncoderOptions::default();
+        let make = || {
+            if model == BUILTIN_NAME {
+                Encoder::builtin(options)
+            } else {
+                Encoder::load(std::path::Path::new(model), options)
+            }
+        };
+        let encoder = BatchEncoder::new(make, rayon::current_num_threads(), size)?;
+        Ok(Features::Encoder { model: model.to_string(), encoder: Box::new(encoder) })
+    }
+
+    /// Its name, as [`Features::open`] reads it.
+    pub fn name(&self) -> String {
+        match self {
+            Features::Pooled(p) => p.name(),
+            Features::Encoder { model, .. } => format!("encoder:{model}"),
+        }
+    }
+
+    /// Values per frame.
+    pub fn dim(&self) -> usize {
+        match self {
+            Features::Pooled(p) => p.dim(),
+            Features::Encoder { encoder, .. } => encoder.dim(),
+        }
+    }
+
+    /// The features of every frame, in order (in parallel; each depends only on its frame).
+    pub fn encode_all(&self, frames: &[&Image]) -> Result<Vec<Vec<f32>>, EncoderError> {
+        match self {
+            Features::Pooled(p) => Ok(frames.par_iter().map(|f| p.encode(f)).collect()),
+            Features::Encoder { encoder, .. } => encoder.embed(frames),
+        }
+    }
+}
 
 /// Average-pooled RGB features.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

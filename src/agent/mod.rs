@@ -18,7 +18,7 @@ pub use encoder::{
     BUILTIN_NAME, EmbeddingCache, Encoder, EncoderError, EncoderOptions, ORT_VERSION, file_sha256, model_sha256,
     runtime_library,
 };
-pub use features::PooledPixels;
+pub use features::{FEATURES_ACCEPTED, Features, PooledPixels};
 #[cfg(feature = "train")]
 pub use policy::{ActorCritic, PolicyError, PolicyOutput, PolicyShape};
 pub use random::RandomAgent;

@@ -10,7 +10,7 @@ use std::sync::Arc;
 use candle_core::{Device, Tensor};
 use serde::Deserialize;
 
-use super::{ActorCritic, Agent, AgentError, Choice, PolicyError, PolicyShape, PooledPixels, Selection};
+use super::{ActorCritic, Agent, AgentError, Choice, Features, PolicyError, PolicyShape, Selection};
 use crate::env::{Action, StepOutcome};
 use crate::render::Image;
 use crate::seed::{ChaChaStream, SeedTree};
@@ -38,7 +38,7 @@ struct TaskView {
 /// A policy loaded from a training checkpoint.
 pub struct TrainedPolicy {
     net: ActorCritic,
-    features: PooledPixels,
+    features: Features,
     n_stack: usize,
     observe: [usize; 2],
     /// The checkpoint file.
@@ -63,8 +63,8 @@ impl TrainedPolicy {
             bad(&manifest_path, format!("{e} (a checkpoint is read from its training run's checkpoints/ folder)"))
         })?;
         let config = serde_json::from_str::<TrainJson>(&text).map_err(|e| bad(&manifest_path, e.to_string()))?.config;
-        let features = PooledPixels::parse(&config.features)
-            .ok_or_else(|| bad(&manifest_path, format!("unknown features '{}'", config.features)))?;
+        let [w, h] = config.task.observe;
+        let features = Features::open(&config.features, (w, h)).map_err(|e| bad(&manifest_path, e.to_string()))?;
         let shape = PolicyShape { input: features.dim(), n_stack: config.n_stack, hidden: config.hidden, actions: 3 };
         let net = ActorCritic::new(shape, &SeedTree::new(config.seed).child("init"))?;
         let tensors: BTreeMap<String, Tensor> = candle_core::safetensors::load(&checkpoint, &Device::Cpu)
@@ -132,7 +132,8 @@ impl PolicyAgent {
                 frame.width, frame.height
             )));
         }
-        Ok(self.policy.features.encode(frame))
+        let mut out = self.policy.features.encode_all(&[frame]).map_err(|e| AgentError::Policy(e.to_string()))?;
+        out.pop().ok_or_else(|| AgentError::Policy("the features gave no values".to_string()))
     }
 }
 

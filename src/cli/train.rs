@@ -43,7 +43,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             (None, Some(config), Some(out)) => {
                 let text =
                     std::fs::read_to_string(config).with_context(|| format!("reading '{}'", config.display()))?;
-                Trainer::create(out, TrainConfig::from_toml(&text, &config.display().to_string())?)?
+                let mut parsed = TrainConfig::from_toml(&text, &config.display().to_string())?;
+                // An encoder file is stored by its absolute path, so the run resumes and its
+                // checkpoints evaluate from any directory.
+                if let Some(model) = parsed.features.strip_prefix("encoder:")
+                    && model != vsn::agent::BUILTIN_NAME
+                {
+                    let path = std::path::Path::new(model)
+                        .canonicalize()
+                        .with_context(|| format!("features = 'encoder:{model}': no such model file"))?;
+                    parsed.features = format!("encoder:{}", path.display());
+                }
+                Trainer::create(out, parsed)?
             }
             _ => anyhow::bail!("give --config FILE and --out RUN, or --resume RUN"),
         };

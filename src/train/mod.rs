@@ -41,7 +41,7 @@ use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::agent::{ActorCritic, PolicyError, PolicyShape, PooledPixels, Selection};
+use crate::agent::{ActorCritic, Features, PolicyError, PolicyShape, PooledPixels, Selection};
 use crate::env::{EnvError, MazeConfig, RewardKind, default_max_steps};
 use crate::record::{FileSum, RecordError};
 use crate::render::RenderSettings;
@@ -119,7 +119,8 @@ pub struct TrainConfig {
     pub seed: u64,
     /// The task.
     pub task: TaskConfig,
-    /// Observation features: `pool:COLSxROWS`.
+    /// Observation features: `pool:COLSxROWS`, or `encoder:MODEL` (an ONNX encoder file such as
+    /// an exported CLIP RN50, or `builtin:tiny`) after the CLIP preprocessing.
     #[serde(default = "default_features")]
     pub features: String,
     /// Observations per input sequence (the paper: 10).
@@ -195,7 +196,13 @@ impl TrainConfig {
     /// Checks every value, naming the first that cannot run.
     pub fn check(&self) -> Result<(), TrainError> {
         self.maze()?.validate()?;
-        self.features()?;
+        if PooledPixels::parse(&self.features).is_none() && !self.features.starts_with("encoder:") {
+            return Err(TrainError::Config(format!(
+                "features = '{}' (accepted: {})",
+                self.features,
+                crate::agent::FEATURES_ACCEPTED
+            )));
+        }
         self.selection(1.0)?;
         let bad = |m: String| Err(TrainError::Config(m));
         let p = &self.ppo;
@@ -239,11 +246,18 @@ impl TrainConfig {
         })
     }
 
-    /// The observation features.
-    pub fn features(&self) -> Result<PooledPixels, TrainError> {
-        PooledPixels::parse(&self.features).ok_or_else(|| {
-            TrainError::Config(format!("features = '{}' (accepted: pool:COLSxROWS, 1 to 64 each)", self.features))
-        })
+    /// The observation features, opened (an encoder's sessions are made here).
+    pub fn features(&self) -> Result<Features, TrainError> {
+        let [w, h] = self.task.observe;
+        Features::open(&self.features, (w, h)).map_err(|e| TrainError::Config(format!("features: {e}")))
+    }
+
+    /// The SHA-256 of the features' encoder model, if they have one.
+    fn features_sha256(&self) -> Result<Option<String>, TrainError> {
+        self.features
+            .strip_prefix("encoder:")
+            .map(|model| crate::agent::model_sha256(model).map_err(|e| TrainError::Config(format!("features: {e}"))))
+            .transpose()
     }
 
     /// The action selection with ε = `eps`.
@@ -255,9 +269,9 @@ impl TrainConfig {
         Selection::parse(&name).map_err(|e| TrainError::Config(e.to_string()))
     }
 
-    /// The network's shape.
-    pub fn shape(&self) -> Result<PolicyShape, TrainError> {
-        Ok(PolicyShape { input: self.features()?.dim(), n_stack: self.n_stack, hidden: self.hidden, actions: 3 })
+    /// The network's shape over `features`.
+    pub fn shape(&self, features: &Features) -> PolicyShape {
+        PolicyShape { input: features.dim(), n_stack: self.n_stack, hidden: self.hidden, actions: 3 }
     }
 }
 
@@ -318,6 +332,9 @@ pub struct TrainManifest {
     pub config: TrainConfig,
     /// SHA-256 of the initial parameters.
     pub initial_params_sha256: String,
+    /// SHA-256 of the features' encoder model, when they have one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub features_sha256: Option<String>,
 }
 
 /// The live state of a training run.
@@ -331,6 +348,8 @@ pub struct Trainer {
     rows: Vec<UpdateRow>,
     /// The update files written so far, by name.
     files: BTreeMap<String, FileSum>,
+    /// The observation features.
+    features: Features,
     /// `train.json` as written (the MCAP logs carry it).
     train_json: String,
     env_steps: i64,
@@ -344,12 +363,14 @@ impl Trainer {
         if dir.join("train.json").exists() {
             return Err(TrainError::Config(format!("{} already holds a training run; use --resume", dir.display())));
         }
-        let net = ActorCritic::new(config.shape()?, &SeedTree::new(config.seed).child("init"))?;
+        let features = config.features()?;
+        let net = ActorCritic::new(config.shape(&features), &SeedTree::new(config.seed).child("init"))?;
         let manifest = TrainManifest {
             schema: TRAIN_SCHEMA.to_string(),
             vsn_version: env!("CARGO_PKG_VERSION").to_string(),
             config: config.clone(),
             initial_params_sha256: net.params_sha256()?,
+            features_sha256: config.features_sha256()?,
         };
         prepare_folders(dir, &config)?;
         write_json(&dir.join("train.json"), &manifest)?;
@@ -369,7 +390,15 @@ impl Trainer {
         let manifest = read_manifest(run)?;
         let config = manifest.config;
         config.check()?;
-        let net = ActorCritic::new(config.shape()?, &SeedTree::new(config.seed).child("init"))?;
+        if config.features_sha256()? != manifest.features_sha256 {
+            return Err(TrainError::Config(format!(
+                "{}: the encoder of '{}' is not the file the run was trained with (SHA-256 differs)",
+                run.join("train.json").display(),
+                config.features
+            )));
+        }
+        let features = config.features()?;
+        let net = ActorCritic::new(config.shape(&features), &SeedTree::new(config.seed).child("init"))?;
         if net.params_sha256()? != manifest.initial_params_sha256 {
             return Err(TrainError::Config(format!(
                 "{}: the initial parameters do not hash as recorded (another vsn or CPU?)",
@@ -417,6 +446,7 @@ impl Trainer {
             envs,
             rows,
             files: BTreeMap::new(),
+            features,
             train_json,
             env_steps,
             seconds: [0.0; 2],
@@ -470,11 +500,10 @@ impl Trainer {
         let seeds = SeedTree::new(self.config.seed).child("train").child("update").index(u as u64);
         let eps = self.config.epsilon.at(u);
         let selection = self.config.selection(eps)?;
-        let features = self.config.features()?;
         // Wall-clock time is only reported (`seconds`), never written into the run.
         let clock = std::time::Instant::now();
         let mut rollout =
-            collect(&self.net, &mut self.envs, &features, selection, self.config.steps_per_update, &seeds)?;
+            collect(&self.net, &mut self.envs, &self.features, selection, self.config.steps_per_update, &seeds)?;
         let collected = clock.elapsed().as_secs_f64();
         let stats = ppo::update(
             &self.net,

@@ -11,9 +11,10 @@ use rayon::prelude::*;
 use super::TrainError;
 use super::journal::TrainStep;
 use super::ppo::{EpisodeSamples, Sample};
-use crate::agent::{ActorCritic, PooledPixels, Selection};
+use crate::agent::{ActorCritic, Features, Selection};
 use crate::env::{Action, EpisodeResult, MazeConfig, MazeEnv, StepOutcome};
 use crate::eval::StepChain;
+use crate::render::Image;
 use crate::seed::{ChaChaStream, SeedTree};
 use crate::world::MazeStream;
 
@@ -94,24 +95,26 @@ fn flat(stack: &VecDeque<Vec<f32>>) -> Vec<f32> {
     stack.iter().flatten().copied().collect()
 }
 
+/// An env's observation.
+fn frame(env: &MazeEnv) -> Result<&Image, TrainError> {
+    env.observation().ok_or_else(|| TrainError::Config("training needs observations".into()))
+}
+
 /// Collects at least `target` steps in whole episodes from `envs`.
 pub fn collect(
     net: &ActorCritic,
     envs: &mut [TrainEnv],
-    features: &PooledPixels,
+    features: &Features,
     selection: Selection,
     target: usize,
     seeds: &SeedTree,
 ) -> Result<Rollout, TrainError> {
     let n_stack = net.shape().n_stack;
-    let observe = |env: &MazeEnv| -> Result<Vec<f32>, TrainError> {
-        let frame = env.observation().ok_or_else(|| TrainError::Config("training needs observations".into()))?;
-        Ok(features.encode(frame))
-    };
+    let encode = |frames: &[&Image]| features.encode_all(frames).map_err(|e| TrainError::Config(e.to_string()));
     let start = |te: &mut TrainEnv, e: usize| -> Result<Running, TrainError> {
         let reset = te.env.reset();
         te.episodes += 1;
-        let first = observe(&te.env)?;
+        let first = encode(&[frame(&te.env)?])?.pop().unwrap_or_default();
         let rng = seeds.child("explore").index(e as u64).child("episode").index(te.episodes).stream();
         let stack = std::iter::repeat_n(first, n_stack).collect();
         let mut run = Running { stack, samples: Vec::new(), rng, chain: StepChain::default(), records: Vec::new() };
@@ -137,7 +140,7 @@ pub fn collect(
         let input: Vec<f32> = work.iter().flat_map(|(_, _, run)| flat(&run.stack)).collect();
         let (probs, values) = net.act(&input, work.len())?;
         // Each running env picks and takes its action, in parallel; results in env order.
-        let stepped: Vec<Result<(usize, Running, bool, bool), TrainError>> = work
+        let stepped: Vec<(usize, Running, bool, bool)> = work
             .into_par_iter()
             .enumerate()
             .map(|(slot, (e, te, mut run))| {
@@ -155,13 +158,15 @@ pub fn collect(
                     reward: outcome.reward as f32,
                 });
                 run.record(e, te.episodes - 1, &outcome, Some((&probs[slot], values[slot], epsilon, explored)));
-                run.stack.pop_front();
-                run.stack.push_back(observe(&te.env)?);
                 Ok((e, run, outcome.done, explored))
             })
-            .collect();
-        for result in stepped {
-            let (e, run, done, explored) = result?;
+            .collect::<Result<_, TrainError>>()?;
+        // The new observations' features, in one batch.
+        let frames = stepped.iter().map(|(e, ..)| frame(&envs[*e].env)).collect::<Result<Vec<_>, _>>()?;
+        let observed = encode(&frames)?;
+        for ((e, mut run, done, explored), next) in stepped.into_iter().zip(observed) {
+            run.stack.pop_front();
+            run.stack.push_back(next);
             out.steps += 1;
             out.exploratory += usize::from(explored);
             if !done {
