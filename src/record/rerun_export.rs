@@ -11,6 +11,8 @@
 //! ego                   EncodedImage (PNG): the egocentric view      (every step)
 //! map                   EncodedImage (PNG): top-down map and path    (at the episode's first step)
 //! metrics/reward, metrics/return, metrics/distance, metrics/action   Scalars (every step)
+//! policy/p_turn_left, policy/p_turn_right, policy/p_move_forward, policy/value,
+//! policy/exploratory    Scalars (every step with an action, in runs of a trained policy)
 //! episodes/success, episodes/length, episodes/spl, episodes/return   Scalars (at the episode's last step)
 //! run/manifest          TextDocument (markdown), static
 //! ```
@@ -274,6 +276,25 @@ fn episode_chunks(
             b = b.with_archetype(ids.row(), time_of(s), &Scalars::single(value(i)));
         }
         chunks.push(b.build().map_err(chunk_error)?);
+    }
+    if steps.iter().any(|s| s.policy.is_some()) {
+        type Of = fn(&super::PolicyStep) -> f64;
+        let policy: [(&str, Of); 5] = [
+            ("policy/p_turn_left", |p| f64::from(p.probs[0])),
+            ("policy/p_turn_right", |p| f64::from(p.probs[1])),
+            ("policy/p_move_forward", |p| f64::from(p.probs[2])),
+            ("policy/value", |p| f64::from(p.value)),
+            ("policy/exploratory", |p| if p.exploratory { 1.0 } else { 0.0 }),
+        ];
+        for (name, value) in policy {
+            let mut b = Chunk::builder_with_id(ids.chunk(), name);
+            for s in steps {
+                if let Some(p) = &s.policy {
+                    b = b.with_archetype(ids.row(), time_of(s), &Scalars::single(value(p)));
+                }
+            }
+            chunks.push(b.build().map_err(chunk_error)?);
+        }
     }
     let end = time_of(last);
     let results = [
