@@ -46,16 +46,20 @@ pub fn exit_code(report: &IntegrityReport) -> ExitCode {
     }
 }
 
+/// `DAMAGED RUN: the first problem (and N more problems)`, when there are problems.
+fn damaged(run: &Path, problems: &[impl std::fmt::Display]) -> Option<String> {
+    let first = problems.first()?;
+    let more = problems.len() - 1;
+    let tail = if more > 0 { format!(" (and {more} more problems)") } else { String::new() };
+    Some(format!("DAMAGED {}: {first}{tail}", run.display()))
+}
+
 /// The human-readable verdict: what was checked, the first problem (and how many more), extra
 /// files, and whether the run is incomplete.
 pub fn summary(run: &Path, report: &IntegrityReport) -> String {
     let mut out = String::new();
-    let _ = match report.problems.first() {
-        Some(p) => {
-            let more = report.problems.len() - 1;
-            let tail = if more > 0 { format!(" (and {more} more problems)") } else { String::new() };
-            writeln!(out, "DAMAGED {}: {p}{tail}", run.display())
-        }
+    let _ = match damaged(run, &report.problems) {
+        Some(line) => writeln!(out, "{line}"),
         None => writeln!(
             out,
             "verified {}: {} files ({} bytes), {} episodes, {} steps, {} images, {} embeddings",
@@ -112,12 +116,8 @@ pub fn verify_training_run(run: &Path, _json: bool) -> anyhow::Result<ExitCode> 
 #[cfg(feature = "train")]
 pub fn training_summary(run: &Path, report: &vsn::train::TrainIntegrity) -> String {
     let mut out = String::new();
-    let _ = match report.problems.first() {
-        Some(p) => {
-            let more = report.problems.len() - 1;
-            let tail = if more > 0 { format!(" (and {more} more problems)") } else { String::new() };
-            writeln!(out, "DAMAGED {}: {p}{tail}", run.display())
-        }
+    let _ = match damaged(run, &report.problems) {
+        Some(line) => writeln!(out, "{line}"),
         None => writeln!(
             out,
             "verified training run {}: {} updates recorded, {} checkpointed ({} checkpoints), {} update files ({} bytes){}",

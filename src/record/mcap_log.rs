@@ -69,18 +69,24 @@ pub(crate) struct McapLog {
     source: MazeSource,
 }
 
+/// A new MCAP file at `path` as vsn writes them: zstd chunks, compressed on the calling thread,
+/// the library named `vsn VERSION`.
+pub(crate) fn create_writer(path: &Path) -> Result<mcap::Writer<BufWriter<File>>, RecordError> {
+    let file = File::create(path).map_err(|e| RecordError::io(path, e))?;
+    mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .compression_threads(0)
+        .profile("")
+        .library(format!("vsn {}", env!("CARGO_PKG_VERSION")))
+        .create(BufWriter::new(file))
+        .map_err(|e| RecordError::io(path, e))
+}
+
 impl McapLog {
     /// Creates the file with its schemas and channels, and the run's manifest as metadata.
     pub(crate) fn create(path: &Path, manifest_json: &str, source: MazeSource) -> Result<Self, RecordError> {
         let io = |e: mcap::McapError| RecordError::io(path, e);
-        let file = File::create(path).map_err(|e| RecordError::io(path, e))?;
-        let mut writer = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .compression_threads(0)
-            .profile("")
-            .library(format!("vsn {}", env!("CARGO_PKG_VERSION")))
-            .create(BufWriter::new(file))
-            .map_err(io)?;
+        let mut writer = create_writer(path)?;
         let none = BTreeMap::new();
         let channel = |w: &mut mcap::Writer<_>, name: &str, schema: &str, topic: &str| -> Result<u16, RecordError> {
             let id = w.add_schema(name, "jsonschema", schema.as_bytes()).map_err(io)?;

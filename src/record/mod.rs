@@ -17,6 +17,8 @@ pub use integrity::{IntactRun, IntegrityReport, Problem, check_committed, read_i
 pub use layout::{FileLayout, read_committed, read_committed_rows};
 pub use lerobot::{LEROBOT_VERSION, export_lerobot};
 pub use manifest::{DerivedSeed, FileSum, MANIFEST_SCHEMA, Manifest, PolicyRef, RunConfig, Shard};
+#[cfg(feature = "train")]
+pub(crate) use mcap_log::create_writer as create_mcap_writer;
 pub use mcap_log::{McapContents, McapStep, read_mcap, read_mcap_steps};
 pub use merge::merge;
 #[cfg(feature = "rerun")]

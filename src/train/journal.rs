@@ -5,8 +5,6 @@
 //! its episodes; an episode's rows start with its step 0 (the state after reset, no action).
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -249,14 +247,7 @@ pub fn first_difference(recorded: &TrainStep, replayed: &TrainStep) -> Option<(&
 pub fn write_log(path: &Path, train_json: &str, steps: &[TrainStep], row: &UpdateRow) -> Result<(), TrainError> {
     let io = |e: mcap::McapError| TrainError::from(RecordError::io(path, e));
     let tmp = path.with_extension("mcap.tmp");
-    let file = File::create(&tmp).map_err(|e| RecordError::io(&tmp, e))?;
-    let mut writer = mcap::WriteOptions::new()
-        .compression(Some(mcap::Compression::Zstd))
-        .compression_threads(0)
-        .profile("")
-        .library(format!("vsn {}", env!("CARGO_PKG_VERSION")))
-        .create(BufWriter::new(file))
-        .map_err(io)?;
+    let mut writer = crate::record::create_mcap_writer(&tmp)?;
     let none = BTreeMap::new();
     let step_schema = writer
         .add_schema("vsn.TrainStep", "jsonschema", include_str!("../../schemas/vsn.TrainStep.json").as_bytes())
