@@ -192,6 +192,22 @@ fn every_training_step_is_recorded_checked_and_replayed_from_a_checkpoint() {
         let explored = acted.iter().filter(|s| s.exploratory == Some(true)).count();
         assert_eq!(explored as f64 / acted.len() as f64, row.exploratory, "update {u}");
         assert!(steps.iter().filter(|s| s.done).count() as i64 == row.episodes);
+        // The episodes table: one row per episode, each with its maze's hash and results.
+        let file = std::fs::File::open(run.join(format!("episodes/update-{u:06}.parquet"))).unwrap();
+        let batches: Vec<_> = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file)
+            .unwrap()
+            .build()
+            .unwrap()
+            .map(Result::unwrap)
+            .collect();
+        let episodes: usize = batches.iter().map(|b| b.num_rows()).sum();
+        assert_eq!(episodes as i64, row.episodes);
+        let success = batches[0].column_by_name("success").unwrap();
+        let success = success.as_any().downcast_ref::<arrow_array::BooleanArray>().unwrap();
+        assert_eq!(success.true_count() as f64 / episodes as f64, row.success);
+        let layout = batches[0].column_by_name("layout_hash").unwrap();
+        let layout = layout.as_any().downcast_ref::<arrow_array::StringArray>().unwrap();
+        assert!(layout.iter().all(|h| h.is_some_and(|h| h.len() == 64)));
         // The MCAP log holds the same steps and the update's row.
         let bytes = std::fs::read(run.join(format!("log/update-{u:06}.mcap"))).unwrap();
         let mut topics = std::collections::BTreeMap::<String, usize>::new();
@@ -328,6 +344,7 @@ fn training_is_the_same_on_one_and_two_threads_and_when_resumed() {
         "checkpoints/update-000002.safetensors",
         "checkpoints/update-000004.safetensors",
         "checkpoints/update-000004.json",
+        "episodes/update-000002.parquet",
         "steps/update-000000.parquet",
         "steps/update-000003.parquet",
         "log/update-000001.mcap",

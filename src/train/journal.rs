@@ -1,8 +1,9 @@
 //! What a training run records of every update: each env step of its rollout, with the
 //! policy's probabilities, the critic's value, ε and whether the action was exploratory, as a
 //! Parquet table (`steps/update-NNNNNN.parquet`) and an MCAP log (`log/update-NNNNNN.mcap`,
-//! JSON channels `/train/step` and `/train/update`). Rows are in the order the rollout finished
-//! its episodes; an episode's rows start with its step 0 (the state after reset, no action).
+//! JSON channels `/train/step` and `/train/update`), and each episode's maze and results
+//! (`episodes/update-NNNNNN.parquet`). Rows are in the order the rollout finished its episodes;
+//! an episode's steps start with its step 0 (the state after reset, no action).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -13,7 +14,7 @@ use arrow_array::builder::{
 };
 use arrow_array::{
     Array, ArrayRef, BooleanArray, FixedSizeBinaryArray, FixedSizeListArray, Float32Array, Float64Array, Int64Array,
-    RecordBatch,
+    RecordBatch, StringArray,
 };
 use arrow_schema::{DataType, Field, Schema};
 use mcap::records::{MessageHeader, Metadata};
@@ -25,6 +26,52 @@ use crate::record::RecordError;
 
 /// Schema name and version of a training steps table (`vsn.schema` in its metadata).
 pub const TRAIN_STEPS_SCHEMA: &str = "vsn.train-steps/1";
+/// Schema name and version of a training episodes table.
+pub const TRAIN_EPISODES_SCHEMA: &str = "vsn.train-episodes/1";
+
+/// One episode of a training rollout.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainEpisode {
+    /// The update whose rollout played it.
+    pub update: i64,
+    /// The env that played it.
+    pub env: i64,
+    /// The env's episode, from 0.
+    pub episode: i64,
+    /// SHA-256 of the maze (as `vsn testset` lists the test mazes').
+    pub layout_hash: String,
+    /// Results and metrics.
+    pub result: crate::env::EpisodeResult,
+    /// The last chained state hash, hex.
+    pub episode_hash: String,
+}
+
+/// Writes a training episodes table.
+pub fn write_episodes(path: &Path, rows: &[TrainEpisode]) -> Result<(), TrainError> {
+    let err = |e: arrow_schema::ArrowError| RecordError::io(path, e);
+    let i64s = |f: fn(&TrainEpisode) -> i64| Arc::new(rows.iter().map(f).collect::<Int64Array>()) as ArrayRef;
+    let f64s = |f: fn(&TrainEpisode) -> f64| Arc::new(rows.iter().map(f).collect::<Float64Array>()) as ArrayRef;
+    let bools = |f: fn(&TrainEpisode) -> bool| Arc::new(rows.iter().map(|r| Some(f(r))).collect::<BooleanArray>()) as _;
+    let strs = |f: fn(&TrainEpisode) -> &str| Arc::new(rows.iter().map(|r| Some(f(r))).collect::<StringArray>()) as _;
+    let batch = RecordBatch::try_from_iter([
+        ("update", i64s(|r| r.update)),
+        ("env", i64s(|r| r.env)),
+        ("episode", i64s(|r| r.episode)),
+        ("layout_hash", strs(|r| &r.layout_hash)),
+        ("length", i64s(|r| r.result.steps as i64)),
+        ("return", f64s(|r| r.result.reward)),
+        ("success", bools(|r| r.result.success)),
+        ("reached", bools(|r| r.result.reached)),
+        ("spl", f64s(|r| r.result.spl)),
+        ("dtg", f64s(|r| r.result.dtg)),
+        ("path_length", f64s(|r| r.result.path_length)),
+        ("shortest_path", f64s(|r| r.result.shortest_path)),
+        ("episode_hash", strs(|r| &r.episode_hash)),
+    ])
+    .map_err(err)?;
+    crate::record::write_batch(path, &batch, TRAIN_EPISODES_SCHEMA)?;
+    Ok(())
+}
 
 /// One env step of a training rollout.
 #[derive(Clone, Debug, PartialEq)]

@@ -9,6 +9,7 @@
 //! updates.parquet                   one row per update (losses, KL, clip fraction, ε, success, ...)
 //! steps/update-NNNNNN.parquet       every env step of the update's rollout (`journal`)
 //! log/update-NNNNNN.mcap            the same steps and the update's row as MCAP
+//! episodes/update-NNNNNN.parquet    each episode's maze (layout hash) and results
 //! ```
 //!
 //! A checkpoint lists the size and SHA-256 of every update file before it and a hash of the
@@ -26,7 +27,7 @@ mod replay;
 mod rollout;
 mod schedule;
 
-pub use journal::{TRAIN_STEPS_SCHEMA, TrainStep, read_steps};
+pub use journal::{TRAIN_EPISODES_SCHEMA, TRAIN_STEPS_SCHEMA, TrainEpisode, TrainStep, read_steps};
 pub use ppo::{Adam, EpisodeSamples, PpoConfig, Sample, UpdateStats, gae};
 pub use replay::{TrainIntegrity, TrainReplay, replay_training, verify_training};
 pub use rollout::{Rollout, TrainEnv, collect};
@@ -532,10 +533,15 @@ impl Trainer {
                 .flatten()
                 .map(|s| TrainStep { update: u as i64, ..s })
                 .collect();
-            let [steps_name, log_name] = update_files(u);
-            journal::write_steps(&self.dir.join(&steps_name), &steps)?;
-            journal::write_log(&self.dir.join(&log_name), &self.train_json, &steps, &self.rows[u])?;
-            for name in [steps_name, log_name] {
+            let episodes: Vec<TrainEpisode> = std::mem::take(&mut rollout.episode_rows)
+                .into_iter()
+                .map(|e| TrainEpisode { update: u as i64, ..e })
+                .collect();
+            let names = update_files(u);
+            journal::write_steps(&self.dir.join(&names[0]), &steps)?;
+            journal::write_log(&self.dir.join(&names[1]), &self.train_json, &steps, &self.rows[u])?;
+            journal::write_episodes(&self.dir.join(&names[2]), &episodes)?;
+            for name in names {
                 let sum = FileSum::of(&self.dir.join(&name), None)?
                     .ok_or_else(|| RecordError::io(&self.dir.join(&name), "vanished after writing"))?;
                 self.files.insert(name, sum);
@@ -573,9 +579,13 @@ impl Trainer {
     }
 }
 
-/// The files of update `u`: its steps table and its MCAP log.
-pub fn update_files(u: usize) -> [String; 2] {
-    [format!("steps/update-{u:06}.parquet"), format!("log/update-{u:06}.mcap")]
+/// The files of update `u`: its steps table, its MCAP log and its episodes table.
+pub fn update_files(u: usize) -> [String; 3] {
+    [
+        format!("steps/update-{u:06}.parquet"),
+        format!("log/update-{u:06}.mcap"),
+        format!("episodes/update-{u:06}.parquet"),
+    ]
 }
 
 /// The checkpoint file after `u` updates, with extension `ext` (`safetensors` or `json`).
@@ -594,7 +604,8 @@ pub fn updates_sha256(rows: &[UpdateRow]) -> String {
 
 /// Creates a run's folders.
 fn prepare_folders(dir: &Path, config: &TrainConfig) -> Result<(), TrainError> {
-    let folders: &[&str] = if config.record_steps { &["checkpoints", "steps", "log"] } else { &["checkpoints"] };
+    let folders: &[&str] =
+        if config.record_steps { &["checkpoints", "steps", "log", "episodes"] } else { &["checkpoints"] };
     for f in folders {
         std::fs::create_dir_all(dir.join(f)).map_err(|e| RecordError::io(&dir.join(f), e))?;
     }

@@ -36,7 +36,8 @@ pub struct TrainIntegrity {
     pub steps_recorded: bool,
     /// Update files after the latest checkpoint: not yet covered by a sum (a resume redoes them).
     pub provisional: Vec<String>,
-    /// Files in `steps/` or `log/` that no checkpoint lists and that are not provisional.
+    /// Files in `steps/`, `log/` or `episodes/` that no checkpoint lists and that are not
+    /// provisional.
     pub extra: Vec<String>,
     /// What is wrong, first problem first.
     pub problems: Vec<String>,
@@ -85,9 +86,11 @@ pub fn verify_training(dir: &Path) -> Result<TrainIntegrity, TrainError> {
             listed.insert(name.clone(), sum.clone());
         }
         steps_recorded |= !state.files.is_empty();
+        // Every update before a checkpoint has its steps listed (its other files too, in runs
+        // made since vsn wrote them).
         if config.record_steps
             && state.updates_sha256.is_some()
-            && let Some(missing) = (0..u).flat_map(update_files).find(|n| !state.files.contains_key(n))
+            && let Some(missing) = (0..u).map(|u| update_files(u)[0].clone()).find(|n| !state.files.contains_key(n))
         {
             let json = dir.join(super::checkpoint_name(u, "json"));
             problems.push(format!("{}: {missing} is not listed", json.display()));
@@ -113,7 +116,7 @@ pub fn verify_training(dir: &Path) -> Result<TrainIntegrity, TrainError> {
     }
     let committed = found.last().copied().unwrap_or(0);
     let (mut provisional, mut extra) = (Vec::new(), Vec::new());
-    for folder in ["steps", "log"] {
+    for folder in ["steps", "log", "episodes"] {
         let Ok(entries) = std::fs::read_dir(dir.join(folder)) else { continue };
         let mut names: Vec<String> =
             entries.filter_map(|e| e.ok()).map(|e| format!("{folder}/{}", e.file_name().to_string_lossy())).collect();
@@ -265,7 +268,7 @@ fn row_difference(u: usize, recorded: &UpdateRow, replayed: &UpdateRow) -> Optio
 /// recorded them), naming the first differing step; removes the replay's files.
 fn steps_difference(run: &Path, scratch: &Path, u: usize, compared: &mut usize) -> Result<Option<String>, TrainError> {
     let names = update_files(u);
-    let [steps, log] = [&names[0], &names[1]].map(|n| (run.join(n), scratch.join(n)));
+    let [steps, log, episodes] = [&names[0], &names[1], &names[2]].map(|n| (run.join(n), scratch.join(n)));
     let read = |p: &Path| std::fs::read(p).map_err(|e| TrainError::from(RecordError::io(p, e)));
     let mut found = None;
     if steps.0.exists() && steps.1.exists() {
@@ -289,11 +292,15 @@ fn steps_difference(run: &Path, scratch: &Path, u: usize, compared: &mut usize) 
                     None => format!("update {u}: {} differs in bytes, not in its steps", names[0]),
                 },
             );
-        } else if log.0.exists() && read(&log.0)? != read(&log.1)? {
-            found = Some(format!("update {u}: {} differs from its replay", names[1]));
+        } else if let Some(name) = [(&log, &names[1]), (&episodes, &names[2])]
+            .into_iter()
+            .find(|((recorded, replayed), _)| recorded.exists() && read(recorded).ok() != read(replayed).ok())
+            .map(|(_, name)| name)
+        {
+            found = Some(format!("update {u}: {name} differs from its replay"));
         }
     }
-    for (_, replayed) in [steps, log] {
+    for (_, replayed) in [steps, log, episodes] {
         let _ = std::fs::remove_file(replayed);
     }
     Ok(found)

@@ -9,7 +9,7 @@ use std::collections::VecDeque;
 use rayon::prelude::*;
 
 use super::TrainError;
-use super::journal::TrainStep;
+use super::journal::{TrainEpisode, TrainStep};
 use super::ppo::{EpisodeSamples, Sample};
 use crate::agent::{ActorCritic, Features, Selection};
 use crate::env::{Action, EpisodeResult, MazeConfig, MazeEnv, StepOutcome};
@@ -46,6 +46,8 @@ pub struct Rollout {
     pub results: Vec<EpisodeResult>,
     /// Their steps as the run records them (`update` left 0 for the trainer to set).
     pub records: Vec<Vec<TrainStep>>,
+    /// Their rows of the episodes table (`update` left 0 likewise).
+    pub episode_rows: Vec<TrainEpisode>,
     /// Steps taken.
     pub steps: usize,
     /// Steps whose action was exploratory (uniform).
@@ -59,6 +61,7 @@ struct Running {
     rng: ChaChaStream,
     chain: StepChain,
     records: Vec<TrainStep>,
+    layout_hash: String,
 }
 
 /// What the policy did at a step: probabilities, value, ε, whether it explored.
@@ -117,7 +120,9 @@ pub fn collect(
         let first = encode(&[frame(&te.env)?])?.pop().unwrap_or_default();
         let rng = seeds.child("explore").index(e as u64).child("episode").index(te.episodes).stream();
         let stack = std::iter::repeat_n(first, n_stack).collect();
-        let mut run = Running { stack, samples: Vec::new(), rng, chain: StepChain::default(), records: Vec::new() };
+        let layout_hash = te.env.maze().map(crate::world::TestSet::maze_hash).unwrap_or_default();
+        let mut run =
+            Running { stack, samples: Vec::new(), rng, chain: StepChain::default(), records: Vec::new(), layout_hash };
         run.record(e, te.episodes - 1, &reset, None);
         Ok(run)
     };
@@ -125,7 +130,14 @@ pub fn collect(
     for (e, te) in envs.iter_mut().enumerate() {
         running.push(Some(start(te, e)?));
     }
-    let mut out = Rollout { episodes: Vec::new(), results: Vec::new(), records: Vec::new(), steps: 0, exploratory: 0 };
+    let mut out = Rollout {
+        episodes: Vec::new(),
+        results: Vec::new(),
+        records: Vec::new(),
+        episode_rows: Vec::new(),
+        steps: 0,
+        exploratory: 0,
+    };
     let epsilon = selection.epsilon();
     // Time-outs whose bootstrap value is computed at the end: (episode slot, final stack).
     let mut pending_bootstrap: Vec<(usize, Vec<f32>)> = Vec::new();
@@ -181,6 +193,14 @@ pub fn collect(
                 pending_bootstrap.push((out.episodes.len(), flat(&run.stack)));
             }
             out.episodes.push(EpisodeSamples { samples: run.samples, bootstrap: None });
+            out.episode_rows.push(TrainEpisode {
+                update: 0,
+                env: e as i64,
+                episode: te.episodes as i64 - 1,
+                layout_hash: run.layout_hash,
+                result: result.clone(),
+                episode_hash: run.chain.hex(),
+            });
             out.records.push(run.records);
             out.results.push(result);
             // Whole episodes: start another only while the target is not reached (the steps
