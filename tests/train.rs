@@ -184,12 +184,13 @@ fn every_training_step_is_recorded_checked_and_replayed_from_a_checkpoint() {
         before = row.env_steps;
         assert!(steps.iter().all(|s| s.update == u as i64));
         for s in &acted {
-            let p = s.probs.unwrap();
-            assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-5 && p.iter().all(|&x| x > 0.0), "{p:?}");
-            assert!(s.value.unwrap().is_finite());
-            assert_eq!(s.epsilon, Some(row.epsilon));
+            let p = s.policy.unwrap();
+            assert!((p.probs.iter().sum::<f32>() - 1.0).abs() < 1e-5 && p.probs.iter().all(|&x| x > 0.0), "{p:?}");
+            assert!(p.value.is_finite());
+            assert_eq!(p.epsilon, Some(row.epsilon));
         }
-        let explored = acted.iter().filter(|s| s.exploratory == Some(true)).count();
+        assert!(steps.iter().all(|s| s.action.is_some() == s.policy.is_some()));
+        let explored = acted.iter().filter(|s| s.policy.is_some_and(|p| p.exploratory)).count();
         assert_eq!(explored as f64 / acted.len() as f64, row.exploratory, "update {u}");
         assert!(steps.iter().filter(|s| s.done).count() as i64 == row.episodes);
         // The episodes table: one row per episode, each with its maze's hash and results.

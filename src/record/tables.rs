@@ -188,7 +188,8 @@ fn steps_schema(with_policy: bool) -> Schema {
     Schema::new(fields)
 }
 
-fn policy_fields() -> [Field; 4] {
+/// The four policy columns' fields.
+pub(crate) fn policy_fields() -> [Field; 4] {
     let prob = Arc::new(Field::new("item", DataType::Float32, false));
     [
         Field::new("policy.probs", DataType::FixedSizeList(prob, 3), true),
@@ -198,18 +199,18 @@ fn policy_fields() -> [Field; 4] {
     ]
 }
 
-/// The policy columns of `rows`.
-fn policy_columns(rows: &[StepRow]) -> Vec<ArrayRef> {
+/// The policy columns of rows with these policy steps.
+pub(crate) fn policy_columns(policies: &[Option<PolicyStep>]) -> Vec<ArrayRef> {
     use arrow_array::builder::FixedSizeListBuilder;
     let item = Arc::new(Field::new("item", DataType::Float32, false));
     let mut probs = FixedSizeListBuilder::new(Float32Builder::new(), 3).with_field(item);
     let (mut value, mut epsilon, mut explored) = (Float32Builder::new(), Float64Builder::new(), BooleanBuilder::new());
-    for r in rows {
-        probs.values().append_slice(&r.policy.map_or([0.0; 3], |p| p.probs));
-        probs.append(r.policy.is_some());
-        value.append_option(r.policy.map(|p| p.value));
-        epsilon.append_option(r.policy.and_then(|p| p.epsilon));
-        explored.append_option(r.policy.map(|p| p.exploratory));
+    for policy in policies {
+        probs.values().append_slice(&policy.map_or([0.0; 3], |p| p.probs));
+        probs.append(policy.is_some());
+        value.append_option(policy.map(|p| p.value));
+        epsilon.append_option(policy.and_then(|p| p.epsilon));
+        explored.append_option(policy.map(|p| p.exploratory));
     }
     vec![Arc::new(probs.finish()), Arc::new(value.finish()), Arc::new(epsilon.finish()), Arc::new(explored.finish())]
 }
@@ -293,7 +294,7 @@ fn steps_batch(rows: &[StepRow], path: &Path) -> Result<RecordBatch, RecordError
     // Runs of agents without a policy keep the table they always had.
     let with_policy = rows.iter().any(|r| r.policy.is_some());
     if with_policy {
-        columns.extend(policy_columns(rows));
+        columns.extend(policy_columns(&rows.iter().map(|r| r.policy).collect::<Vec<_>>()));
     }
     RecordBatch::try_new(Arc::new(steps_schema(with_policy)), columns).map_err(arrow_err(path))
 }
@@ -452,10 +453,10 @@ pub fn read_steps(path: &Path) -> Result<Vec<StepRow>, RecordError> {
 }
 
 /// A lookup of a batch's policy columns by row.
-type PolicyLookup<'a> = Box<dyn Fn(usize) -> Option<PolicyStep> + 'a>;
+pub(crate) type PolicyLookup<'a> = Box<dyn Fn(usize) -> Option<PolicyStep> + 'a>;
 
 /// The policy columns of a steps batch, when it has them, as a lookup by row.
-fn read_policy<'a>(b: &'a RecordBatch, path: &Path) -> Result<Option<PolicyLookup<'a>>, RecordError> {
+pub(crate) fn read_policy<'a>(b: &'a RecordBatch, path: &Path) -> Result<Option<PolicyLookup<'a>>, RecordError> {
     use arrow_array::{BooleanArray, FixedSizeListArray, Float32Array, Float64Array};
     if b.column_by_name("policy.probs").is_none() {
         return Ok(None);

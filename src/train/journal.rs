@@ -9,12 +9,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
 
-use arrow_array::builder::{
-    BooleanBuilder, FixedSizeBinaryBuilder, FixedSizeListBuilder, Float32Builder, Float64Builder, Int64Builder,
-};
+use arrow_array::builder::{FixedSizeBinaryBuilder, Int64Builder};
 use arrow_array::{
-    Array, ArrayRef, BooleanArray, FixedSizeBinaryArray, FixedSizeListArray, Float32Array, Float64Array, Int64Array,
-    RecordBatch, StringArray,
+    Array, ArrayRef, BooleanArray, FixedSizeBinaryArray, Float64Array, Int64Array, RecordBatch, StringArray,
 };
 use arrow_schema::{DataType, Field, Schema};
 use mcap::records::{MessageHeader, Metadata};
@@ -22,7 +19,7 @@ use serde_json::json;
 
 use super::{TrainError, UpdateRow};
 use crate::hash::hex;
-use crate::record::RecordError;
+use crate::record::{PolicyStep, RecordError};
 
 /// Schema name and version of a training steps table (`vsn.schema` in its metadata).
 pub const TRAIN_STEPS_SCHEMA: &str = "vsn.train-steps/1";
@@ -86,14 +83,9 @@ pub struct TrainStep {
     pub frame_index: i64,
     /// Action id (none at step 0).
     pub action: Option<i64>,
-    /// The policy's probabilities of the three actions when it chose (none at step 0).
-    pub probs: Option<[f32; 3]>,
-    /// The critic's value of the state the action was chosen in.
-    pub value: Option<f32>,
-    /// ε of the selection, when it has one.
-    pub epsilon: Option<f64>,
-    /// Whether the action was uniform exploration rather than the policy's.
-    pub exploratory: Option<bool>,
+    /// What the policy chose the action from: probabilities, value, ε, exploration (none at
+    /// step 0).
+    pub policy: Option<PolicyStep>,
     /// Reward of the step.
     pub reward: f64,
     /// Episode ended.
@@ -111,17 +103,15 @@ pub struct TrainStep {
 }
 
 fn schema() -> Schema {
-    let prob = Arc::new(Field::new("item", DataType::Float32, false));
-    Schema::new(vec![
+    let mut fields = vec![
         Field::new("update", DataType::Int64, false),
         Field::new("env", DataType::Int64, false),
         Field::new("episode", DataType::Int64, false),
         Field::new("frame_index", DataType::Int64, false),
         Field::new("action", DataType::Int64, true),
-        Field::new("policy.probs", DataType::FixedSizeList(prob, 3), true),
-        Field::new("policy.value", DataType::Float32, true),
-        Field::new("policy.epsilon", DataType::Float64, true),
-        Field::new("policy.exploratory", DataType::Boolean, true),
+    ];
+    fields.extend(crate::record::policy_fields());
+    fields.extend([
         Field::new("next.reward", DataType::Float64, false),
         Field::new("next.done", DataType::Boolean, false),
         Field::new("next.success", DataType::Boolean, false),
@@ -131,7 +121,8 @@ fn schema() -> Schema {
         Field::new("pose.dir", DataType::Float64, false),
         Field::new("state_hash", DataType::FixedSizeBinary(32), false),
         Field::new("observation.hash", DataType::FixedSizeBinary(32), true),
-    ])
+    ]);
+    Schema::new(fields)
 }
 
 /// Writes a training steps table.
@@ -140,43 +131,26 @@ pub fn write_steps(path: &Path, rows: &[TrainStep]) -> Result<(), TrainError> {
     let i64s = |f: fn(&TrainStep) -> i64| Arc::new(rows.iter().map(f).collect::<Int64Array>()) as ArrayRef;
     let f64s = |f: fn(&TrainStep) -> f64| Arc::new(rows.iter().map(f).collect::<Float64Array>()) as ArrayRef;
     let bools = |f: fn(&TrainStep) -> bool| Arc::new(rows.iter().map(|r| Some(f(r))).collect::<BooleanArray>()) as _;
-    let item = Arc::new(Field::new("item", DataType::Float32, false));
-    let mut probs = FixedSizeListBuilder::new(Float32Builder::new(), 3).with_field(item);
-    let (mut action, mut value) = (Int64Builder::new(), Float32Builder::new());
-    let (mut epsilon, mut explored) = (Float64Builder::new(), BooleanBuilder::new());
+    let mut action = Int64Builder::new();
     let mut state = FixedSizeBinaryBuilder::with_capacity(rows.len(), 32);
     let mut obs = FixedSizeBinaryBuilder::with_capacity(rows.len(), 32);
     for r in rows {
         action.append_option(r.action);
-        match r.probs {
-            Some(p) => {
-                probs.values().append_slice(&p);
-                probs.append(true);
-            }
-            None => {
-                probs.values().append_slice(&[0.0; 3]);
-                probs.append(false);
-            }
-        }
-        value.append_option(r.value);
-        epsilon.append_option(r.epsilon);
-        explored.append_option(r.exploratory);
         state.append_value(r.state_hash).map_err(err)?;
         match &r.observation_hash {
             Some(h) => obs.append_value(h).map_err(err)?,
             None => obs.append_null(),
         }
     }
-    let columns: Vec<ArrayRef> = vec![
+    let mut columns: Vec<ArrayRef> = vec![
         i64s(|r| r.update),
         i64s(|r| r.env),
         i64s(|r| r.episode),
         i64s(|r| r.frame_index),
         Arc::new(action.finish()),
-        Arc::new(probs.finish()),
-        Arc::new(value.finish()),
-        Arc::new(epsilon.finish()),
-        Arc::new(explored.finish()),
+    ];
+    columns.extend(crate::record::policy_columns(&rows.iter().map(|r| r.policy).collect::<Vec<_>>()));
+    columns.extend([
         f64s(|r| r.reward),
         bools(|r| r.done),
         bools(|r| r.success),
@@ -186,7 +160,7 @@ pub fn write_steps(path: &Path, rows: &[TrainStep]) -> Result<(), TrainError> {
         f64s(|r| r.pose[2]),
         Arc::new(state.finish()),
         Arc::new(obs.finish()),
-    ];
+    ]);
     let batch = RecordBatch::try_new(Arc::new(schema()), columns).map_err(err)?;
     crate::record::write_batch(path, &batch, TRAIN_STEPS_SCHEMA)?;
     Ok(())
@@ -216,9 +190,9 @@ pub fn read_steps(path: &Path) -> Result<Vec<TrainStep>, TrainError> {
             get!("episode", Int64Array),
             get!("frame_index", Int64Array),
         );
-        let (action, probs, value) =
-            (get!("action", Int64Array), get!("policy.probs", FixedSizeListArray), get!("policy.value", Float32Array));
-        let (epsilon, explored) = (get!("policy.epsilon", Float64Array), get!("policy.exploratory", BooleanArray));
+        let action = get!("action", Int64Array);
+        let policy = crate::record::read_policy(&b, path)?
+            .ok_or_else(|| RecordError::corrupt(path, "the policy columns are missing"))?;
         let (reward, done, success, reached) = (
             get!("next.reward", Float64Array),
             get!("next.done", BooleanArray),
@@ -227,29 +201,17 @@ pub fn read_steps(path: &Path) -> Result<Vec<TrainStep>, TrainError> {
         );
         let (x, z, dir) = (get!("pose.x", Float64Array), get!("pose.z", Float64Array), get!("pose.dir", Float64Array));
         let (state, obs) = (get!("state_hash", FixedSizeBinaryArray), get!("observation.hash", FixedSizeBinaryArray));
-        let prob_values = probs
-            .values()
-            .as_any()
-            .downcast_ref::<Float32Array>()
-            .ok_or_else(|| RecordError::corrupt(path, "column 'policy.probs' does not hold float32 values"))?;
         let hash = |a: &FixedSizeBinaryArray, i: usize| -> Result<[u8; 32], RecordError> {
             a.value(i).try_into().map_err(|_| RecordError::corrupt(path, "a hash is not 32 bytes"))
         };
-        let opt = |a: &dyn Array, i: usize| a.is_valid(i);
         for i in 0..b.num_rows() {
             rows.push(TrainStep {
                 update: update.value(i),
                 env: env.value(i),
                 episode: episode.value(i),
                 frame_index: frame.value(i),
-                action: opt(action, i).then(|| action.value(i)),
-                probs: opt(probs, i).then(|| {
-                    let v = &prob_values.values()[3 * i..3 * i + 3];
-                    [v[0], v[1], v[2]]
-                }),
-                value: opt(value, i).then(|| value.value(i)),
-                epsilon: opt(epsilon, i).then(|| epsilon.value(i)),
-                exploratory: opt(explored, i).then(|| explored.value(i)),
+                action: action.is_valid(i).then(|| action.value(i)),
+                policy: policy(i),
                 reward: reward.value(i),
                 done: done.value(i),
                 success: success.value(i),
@@ -272,13 +234,15 @@ pub fn first_difference(recorded: &TrainStep, replayed: &TrainStep) -> Option<(&
         ("observation.hash", recorded.observation_hash.map(|h| hex(&h)).unwrap_or_default(), {
             replayed.observation_hash.map(|h| hex(&h)).unwrap_or_default()
         }),
-        ("policy.probs", format!("{:?}", recorded.probs.map(|p| p.map(f32::to_bits))), {
-            format!("{:?}", replayed.probs.map(|p| p.map(f32::to_bits)))
+        ("policy.probs", format!("{:?}", recorded.policy.map(|p| p.probs.map(f32::to_bits))), {
+            format!("{:?}", replayed.policy.map(|p| p.probs.map(f32::to_bits)))
         }),
-        ("policy.value", format!("{:?}", recorded.value.map(f32::to_bits)), {
-            format!("{:?}", replayed.value.map(f32::to_bits))
+        ("policy.value", format!("{:?}", recorded.policy.map(|p| p.value.to_bits())), {
+            format!("{:?}", replayed.policy.map(|p| p.value.to_bits()))
         }),
-        ("policy.exploratory", format!("{:?}", recorded.exploratory), format!("{:?}", replayed.exploratory)),
+        ("policy.exploratory", format!("{:?}", recorded.policy.map(|p| p.exploratory)), {
+            format!("{:?}", replayed.policy.map(|p| p.exploratory))
+        }),
         ("action", format!("{:?}", recorded.action), format!("{:?}", replayed.action)),
         ("pose", format!("{:?}", recorded.pose.map(f64::to_bits)), format!("{:?}", replayed.pose.map(f64::to_bits))),
         ("next.reward", recorded.reward.to_bits().to_string(), replayed.reward.to_bits().to_string()),
@@ -313,8 +277,8 @@ pub fn write_log(path: &Path, train_json: &str, steps: &[TrainStep], row: &Updat
     for (i, s) in steps.iter().enumerate() {
         let msg = json!({
             "update": s.update, "env": s.env, "episode": s.episode, "frame_index": s.frame_index,
-            "action": s.action, "probs": s.probs, "value": s.value, "epsilon": s.epsilon,
-            "exploratory": s.exploratory, "reward": s.reward, "done": s.done, "success": s.success,
+            "action": s.action, "probs": s.policy.map(|p| p.probs), "value": s.policy.map(|p| p.value),
+            "epsilon": s.policy.and_then(|p| p.epsilon), "exploratory": s.policy.map(|p| p.exploratory), "reward": s.reward, "done": s.done, "success": s.success,
             "reached": s.reached, "x": s.pose[0], "z": s.pose[1], "dir": s.pose[2],
             "state_hash": hex(&s.state_hash), "observation_hash": s.observation_hash.map(|h| hex(&h)),
         });

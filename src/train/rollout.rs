@@ -71,17 +71,19 @@ impl Running {
     /// Chains `outcome` and records it as the env's next step.
     fn record(&mut self, env: usize, episode: u64, outcome: &StepOutcome, decision: Option<Decision>) {
         self.chain.push(outcome);
-        let probs = decision.map(|(p, ..)| [p[0], p[1], p[2]]);
+        let policy = decision.map(|(p, value, epsilon, exploratory)| crate::record::PolicyStep {
+            probs: [p[0], p[1], p[2]],
+            value,
+            epsilon,
+            exploratory,
+        });
         self.records.push(TrainStep {
             update: 0,
             env: env as i64,
             episode: episode as i64,
             frame_index: outcome.step as i64,
             action: outcome.action.map(|a| i64::from(a.id())),
-            probs,
-            value: decision.map(|(_, v, ..)| v),
-            epsilon: decision.and_then(|(_, _, e, _)| e),
-            exploratory: decision.map(|(.., x)| x),
+            policy,
             reward: outcome.reward,
             done: outcome.done,
             success: outcome.success,
