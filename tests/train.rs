@@ -360,11 +360,14 @@ fn training_is_the_same_on_one_and_two_threads_and_when_resumed() {
 #[test]
 fn training_on_a_frozen_onnx_encoder_is_exact_on_any_thread_count() {
     // The paper's path (a frozen encoder's embeddings, e.g. an exported CLIP RN50), here with
-    // the built-in ONNX encoder.
+    // the built-in ONNX encoder; and PPO's ratio on the ε-mixture that acted.
     common::onnx_runtime();
     let dir = tmp("encoder");
     std::fs::create_dir_all(&dir).unwrap();
-    let text = CONFIG.replace("UPDATES", "2").replace("features = \"pool:8x6\"", "features = \"encoder:builtin:tiny\"");
+    let text = CONFIG
+        .replace("UPDATES", "2")
+        .replace("features = \"pool:8x6\"", "features = \"encoder:builtin:tiny\"")
+        .replace("entropy = 0.01", "entropy = 0.01\nratio = \"behaviour\"");
     let cfg = dir.join("config.toml");
     std::fs::write(&cfg, text).unwrap();
     let (one, two) = (dir.join("one"), dir.join("two"));
@@ -400,6 +403,11 @@ fn bad_training_configurations_are_one_line_errors() {
         ("seed = 1\nupdates = 1\n[task]\nsize = 40\n", &["task.size", "accepted"][..]),
         ("seed = 1\nupdates = 1\nfeatures = \"clip\"\n[task]\nsize = 2\n", &["features", "pool:COLSxROWS"][..]),
         ("seed = \n", &["config.toml"][..]),
+        (
+            "seed = 1\nupdates = 1\nselection = \"egreedy\"\n[task]\nsize = 2\n[ppo]\nratio = \"behaviour\"\n",
+            &["ppo.ratio", "egreedy-sample"][..],
+        ),
+        ("seed = 1\nupdates = 1\n[task]\nsize = 2\n[ppo]\nratio = \"greedy\"\n", &["ratio", "behaviour"][..]),
     ] {
         let cfg = dir.join("config.toml");
         std::fs::write(&cfg, text).unwrap();
@@ -425,29 +433,34 @@ fn every_shipped_config_parses() {
 }
 
 #[test]
-fn the_golden_s3_policy_reproduces_its_table_rows() {
-    // goldens/s3-cpu: configs/s3-cpu.toml after 40 updates (tools/update_training_golden.sh).
+fn the_golden_policies_reproduce_their_table_rows() {
+    // goldens/s3-cpu: configs/s3-cpu.toml after 40 updates; goldens/s5-cpu-geodesic:
+    // configs/s5-cpu-geodesic.toml after 120 (tools/update_training_golden.sh). S5 checks the
+    // paper's evaluator only, to keep the suite short.
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let golden: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(root.join("goldens/s3-cpu-paper-s3.json")).unwrap()).unwrap();
-    let run = root.join("goldens/s3-cpu");
-    for mode in ["egreedy:0.2", "argmax", "sample"] {
-        let o = vsn(&[
-            "eval",
-            "--checkpoint",
-            run.to_str().unwrap(),
-            "--testset",
-            "paper-s3",
-            "--mode",
-            mode,
-            "--json",
-            "--per-episode",
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let got: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        for key in ["success", "spe", "reward", "spl", "dtg", "per_episode", "fingerprint"] {
-            assert_eq!(got[key], golden[mode][key], "{mode}: {key}");
+    /// A golden: its name, test set, eval flags, the modes checked, the paper's success.
+    type Case<'a> = (&'a str, &'a str, &'a [&'a str], &'a [&'a str], f64);
+    let cases: [Case; 2] = [
+        ("s3-cpu", "paper-s3", &[], &["egreedy:0.2", "argmax", "sample"], 0.75),
+        ("s5-cpu-geodesic", "paper-s5", &["--reward", "geodesic"], &["egreedy:0.2"], 0.18),
+    ];
+    for (name, testset, flags, modes, paper) in cases {
+        let golden: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(root.join(format!("goldens/{name}-{testset}.json"))).unwrap(),
+        )
+        .unwrap();
+        let run = root.join("goldens").join(name);
+        for mode in modes {
+            let args = [&["eval", "--checkpoint", run.to_str().unwrap(), "--testset", testset, "--mode", mode], flags]
+                .concat();
+            let o = vsn(&[&args[..], &["--json", "--per-episode"]].concat());
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            let got: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+            for key in ["success", "spe", "reward", "spl", "dtg", "per_episode", "fingerprint"] {
+                assert_eq!(got[key], golden[mode][key], "{name} {mode}: {key}");
+            }
         }
+        let success = golden["egreedy:0.2"]["success"]["mean"].as_f64().unwrap();
+        assert!(success >= paper, "{name}: {success} under the paper's {paper} on {testset}");
     }
-    assert!(golden["egreedy:0.2"]["success"]["mean"].as_f64().unwrap() >= 0.75, "the paper's 0.75 on paper-s3");
 }

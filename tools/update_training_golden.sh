@@ -1,21 +1,27 @@
 #!/usr/bin/env bash
-# Refreshes goldens/s3-cpu (the trained S3 policy) from a training run's checkpoint, and
-# goldens/s3-cpu-paper-s3.json (its evaluation on paper-s3 under each reported mode), which
-# tests/train.rs requires `vsn eval --checkpoint goldens/s3-cpu` to reproduce exactly.
-# Run only on purpose, and say why in the commit.
-#   usage: tools/update_training_golden.sh RUN UPDATE     (e.g. runs/s3-cpu 60)
-#          tools/update_training_golden.sh --evals-only   (keep the checkpoint, re-evaluate it)
+# Refreshes a trained-policy golden: goldens/NAME (the run's train.json and one checkpoint) and
+# goldens/NAME-TESTSET.json (its evaluation on TESTSET under each reported mode, every episode's
+# hash included), which tests/train.rs requires `vsn eval --checkpoint goldens/NAME` to reproduce
+# exactly. Run only on purpose, and say why in the commit.
+#   usage: tools/update_training_golden.sh NAME TESTSET RUN UPDATE [EVAL FLAGS...]
+#          tools/update_training_golden.sh NAME TESTSET --evals-only [EVAL FLAGS...]   (keep the checkpoint)
+#   e.g.   tools/update_training_golden.sh s3-cpu paper-s3 runs/s3-cpu 40
+#          tools/update_training_golden.sh s5-cpu-geodesic paper-s5 runs/s5 120 --reward geodesic
 set -euo pipefail
 cd "$(dirname "$0")/.."
-usage="usage: tools/update_training_golden.sh RUN UPDATE | --evals-only"
+usage="usage: tools/update_training_golden.sh NAME TESTSET (RUN UPDATE | --evals-only) [EVAL FLAGS...]"
+name=${1:?$usage}
+testset=${2:?$usage}
+source=${3:?$usage}
+shift 3
 cargo build --release
-out=goldens/s3-cpu
-if [ "${1:?$usage}" != --evals-only ]; then
-  run=$1
-  update=$(printf '%06d' "${2:?$usage}")
+out=goldens/$name
+if [ "$source" != --evals-only ]; then
+  update=$(printf '%06d' "${1:?$usage}")
+  shift
   rm -rf "$out" && mkdir -p "$out/checkpoints"
-  cp "$run/train.json" "$out/"
-  cp "$run/checkpoints/update-$update.safetensors" "$run/checkpoints/update-$update.json" "$out/checkpoints/"
+  cp "$source/train.json" "$out/"
+  cp "$source/checkpoints/update-$update.safetensors" "$source/checkpoints/update-$update.json" "$out/checkpoints/"
   chmod 644 "$out"/checkpoints/*
 fi
 modes=(egreedy:0.2 argmax sample)
@@ -24,9 +30,9 @@ modes=(egreedy:0.2 argmax sample)
   for i in "${!modes[@]}"; do
     m=${modes[$i]}
     sep=$([ "$i" -lt $((${#modes[@]} - 1)) ] && echo , || true)
-    printf '  "%s": %s%s\n' "$m" "$(target/release/vsn eval --checkpoint "$out" --testset paper-s3 --mode "$m" --json --per-episode)" "$sep"
+    printf '  "%s": %s%s\n' "$m" "$(target/release/vsn eval --checkpoint "$out" --testset "$testset" --mode "$m" "$@" --json --per-episode)" "$sep"
   done
   echo "}"
-} > goldens/s3-cpu-paper-s3.json
+} > "goldens/$name-$testset.json"
 sha256sum "$out"/checkpoints/*.safetensors
-echo "wrote $out and goldens/s3-cpu-paper-s3.json"
+echo "wrote $out and goldens/$name-$testset.json"

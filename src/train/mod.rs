@@ -28,7 +28,7 @@ mod rollout;
 mod schedule;
 
 pub use journal::{TRAIN_EPISODES_SCHEMA, TRAIN_STEPS_SCHEMA, TrainEpisode, TrainStep, read_steps};
-pub use ppo::{Adam, EpisodeSamples, PpoConfig, Sample, UpdateStats, gae};
+pub use ppo::{Adam, EpisodeSamples, PpoConfig, RatioOf, Sample, UpdateStats, gae};
 pub use replay::{TrainIntegrity, TrainReplay, replay_training, verify_training};
 pub use rollout::{Rollout, TrainEnv, collect};
 pub use schedule::EpsilonSchedule;
@@ -188,8 +188,14 @@ fn default_checkpoint_every() -> usize {
 impl TrainConfig {
     /// Parses a TOML configuration.
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, TrainError> {
-        let config: TrainConfig =
-            toml::from_str(text).map_err(|e| TrainError::Config(format!("{origin}: {}", e.message())))?;
+        let config: TrainConfig = toml::from_str(text).map_err(|e| {
+            // Name the line, and quote it, so the message says where as well as what.
+            let at = e.span().map(|span| {
+                let line = text[..span.start.min(text.len())].matches('\n').count();
+                format!(":{} ('{}')", line + 1, text.lines().nth(line).unwrap_or_default().trim())
+            });
+            TrainError::Config(format!("{origin}{}: {}", at.unwrap_or_default(), e.message()))
+        })?;
         config.check()?;
         Ok(config)
     }
@@ -218,6 +224,9 @@ impl TrainConfig {
         }
         if p.epochs == 0 || p.minibatch == 0 || !(p.clip > 0.0 && p.gamma > 0.0 && p.gamma <= 1.0 && p.lambda >= 0.0) {
             return bad("ppo: epochs, minibatch and clip must be positive, gamma in (0, 1], lambda >= 0".to_string());
+        }
+        if p.ratio == RatioOf::Behaviour && self.selection == "egreedy" {
+            return bad("ppo.ratio = \"behaviour\" needs a selection that samples from the policy (accepted: egreedy-sample, sample)".to_string());
         }
         let e = &self.epsilon;
         if !([e.start, e.decay, e.floor].iter().all(|v| (0.0..=1.0).contains(v))) {
@@ -503,8 +512,9 @@ impl Trainer {
         let selection = self.config.selection(eps)?;
         // Wall-clock time is only reported (`seconds`), never written into the run.
         let clock = std::time::Instant::now();
+        let rollout_of = (selection, self.config.ppo.ratio);
         let mut rollout =
-            collect(&self.net, &mut self.envs, &self.features, selection, self.config.steps_per_update, &seeds)?;
+            collect(&self.net, &mut self.envs, &self.features, rollout_of, self.config.steps_per_update, &seeds)?;
         let collected = clock.elapsed().as_secs_f64();
         let stats = ppo::update(
             &self.net,

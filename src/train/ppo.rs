@@ -33,6 +33,21 @@ pub struct PpoConfig {
     pub minibatch: usize,
     /// Entropy bonus weight (the paper: 0).
     pub entropy: f64,
+    /// Which policy's probability the ratio is taken on.
+    pub ratio: RatioOf,
+}
+
+/// What PPO's probability ratio compares.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RatioOf {
+    /// The network's π(a) (textbook PPO; an ε-uniform action's π(a) can be tiny, so its ratio
+    /// is unbounded).
+    #[default]
+    Policy,
+    /// The policy that acted: with `egreedy-sample:ε`, ε/3 + (1 − ε)·π(a), so every ratio is
+    /// bounded by 3/ε.
+    Behaviour,
 }
 
 impl Default for PpoConfig {
@@ -46,6 +61,7 @@ impl Default for PpoConfig {
             epochs: 10,
             minibatch: 128,
             entropy: 0.0,
+            ratio: RatioOf::Policy,
         }
     }
 }
@@ -57,8 +73,11 @@ pub struct Sample {
     pub stack: Vec<f32>,
     /// The action taken.
     pub action: usize,
-    /// Log-probability of that action under the behaviour policy (the network that acted).
+    /// Log-probability of that action under the policy the ratio compares ([`RatioOf`]).
     pub log_prob: f32,
+    /// The ε of the ε-uniform mixture the action was drawn from, for [`RatioOf::Behaviour`]
+    /// (0 otherwise).
+    pub mix: f32,
     /// The critic's value of the state.
     pub value: f32,
     /// The step's reward.
@@ -217,7 +236,12 @@ pub fn update(
             let r = Tensor::from_vec(chunk.iter().map(|&i| ret[i] as f32).collect(), b, &dev)?;
 
             let out = net.forward(&x)?;
-            let new = out.log_probs.gather(&actions, 1)?.squeeze(1)?;
+            let mut new = out.log_probs.gather(&actions, 1)?.squeeze(1)?;
+            if config.ratio == RatioOf::Behaviour {
+                // log(ε/3 + (1 − ε)·π(a)), the log-probability of the policy that acted.
+                let m = Tensor::from_vec(chunk.iter().map(|&i| samples[i].mix).collect(), b, &dev)?;
+                new = ((new.exp()? * (1.0 - &m)?)? + (&m / 3.0)?)?.log()?;
+            }
             let ratio = (&new - &old)?.exp()?;
             let clipped = ratio.clamp(1.0 - config.clip, 1.0 + config.clip)?;
             let surrogate = (&ratio * &a)?.minimum(&(&clipped * &a)?)?;
@@ -274,7 +298,7 @@ mod tests {
 
     #[test]
     fn gae_handles_terminal_and_bootstrapped_ends() {
-        let s = |reward: f32, value: f32| Sample { stack: vec![], action: 0, log_prob: 0.0, value, reward };
+        let s = |reward: f32, value: f32| Sample { stack: vec![], action: 0, log_prob: 0.0, mix: 0.0, value, reward };
         let ep = EpisodeSamples { samples: vec![s(0.0, 0.5), s(1.0, 0.8)], bootstrap: None };
         let (adv, ret) = gae(&ep, 0.9, 0.5);
         // t=1: δ = 1 − 0.8 = 0.2; t=0: δ = 0 + 0.9·0.8 − 0.5 = 0.22, A = 0.22 + 0.45·0.2.

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 use super::TrainError;
 use super::journal::{TrainEpisode, TrainStep};
-use super::ppo::{EpisodeSamples, Sample};
+use super::ppo::{EpisodeSamples, RatioOf, Sample};
 use crate::agent::{ActorCritic, Features, Selection};
 use crate::env::{Action, EpisodeResult, MazeConfig, MazeEnv, StepOutcome};
 use crate::eval::StepChain;
@@ -105,15 +105,20 @@ fn frame(env: &MazeEnv) -> Result<&Image, TrainError> {
     env.observation().ok_or_else(|| TrainError::Config("training needs observations".into()))
 }
 
-/// Collects at least `target` steps in whole episodes from `envs`.
+/// Collects at least `target` steps in whole episodes from `envs`; each sample's log-probability
+/// is that of the policy `ratio` names.
 pub fn collect(
     net: &ActorCritic,
     envs: &mut [TrainEnv],
     features: &Features,
-    selection: Selection,
+    (selection, ratio): (Selection, RatioOf),
     target: usize,
     seeds: &SeedTree,
 ) -> Result<Rollout, TrainError> {
+    let mix = match ratio {
+        RatioOf::Behaviour => selection.epsilon().unwrap_or(0.0) as f32,
+        RatioOf::Policy => 0.0,
+    };
     let n_stack = net.shape().n_stack;
     let encode = |frames: &[&Image]| features.encode_all(frames).map_err(|e| TrainError::Config(e.to_string()));
     let start = |te: &mut TrainEnv, e: usize| -> Result<Running, TrainError> {
@@ -167,7 +172,11 @@ pub fn collect(
                 run.samples.push(Sample {
                     stack,
                     action,
-                    log_prob: probs[slot][action].max(1e-30).ln(),
+                    log_prob: match ratio {
+                        RatioOf::Policy => probs[slot][action].max(1e-30).ln(),
+                        RatioOf::Behaviour => (mix / 3.0 + (1.0 - mix) * probs[slot][action]).max(1e-30).ln(),
+                    },
+                    mix,
                     value: values[slot],
                     reward: outcome.reward as f32,
                 });
