@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Refreshes a trained-policy golden: goldens/NAME (the run's train.json and one checkpoint) and
+# Refreshes a trained-policy golden: goldens/NAME (the run's train.json, updates table and one
+# checkpoint, without the step records) and
 # goldens/NAME-TESTSET.json (its evaluation on TESTSET under each reported mode, every episode's
 # hash included), which tests/train.rs requires `vsn eval --checkpoint goldens/NAME` to reproduce
 # exactly. Run only on purpose, and say why in the commit.
@@ -21,8 +22,13 @@ if [ "$source" != --evals-only ]; then
   shift
   rm -rf "$out" && mkdir -p "$out/checkpoints"
   cp "$source/train.json" "$out/"
-  cp "$source/checkpoints/update-$update.safetensors" "$source/checkpoints/update-$update.json" "$out/checkpoints/"
-  chmod 644 "$out"/checkpoints/*
+  [ -f "$source/updates.parquet" ] && cp "$source/updates.parquet" "$out/"
+  cp "$source/checkpoints/update-$update.safetensors" "$out/checkpoints/"
+  # A checkpoint-only copy: the step records stay behind, so their list goes too (vsn verify then
+  # checks the weights and the updates rows, and says the copy has no step records).
+  python3 -c 'import json, sys; s = json.load(open(sys.argv[1])); s["files"] = {}; print(json.dumps(s, indent=2))' \
+    "$source/checkpoints/update-$update.json" > "$out/checkpoints/update-$update.json"
+  chmod 644 "$out"/checkpoints/* "$out"/*.*
 fi
 modes=(egreedy:0.2 argmax sample)
 {

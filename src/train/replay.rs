@@ -87,9 +87,10 @@ pub fn verify_training(dir: &Path) -> Result<TrainIntegrity, TrainError> {
         }
         steps_recorded |= !state.files.is_empty();
         // Every update before a checkpoint has its steps listed (its other files too, in runs
-        // made since vsn wrote them).
+        // made since vsn wrote them); a checkpoint that lists none is a copy without step records
+        // (as in goldens/).
         if config.record_steps
-            && state.updates_sha256.is_some()
+            && !state.files.is_empty()
             && let Some(missing) = (0..u).map(|u| update_files(u)[0].clone()).find(|n| !state.files.contains_key(n))
         {
             let json = dir.join(super::checkpoint_name(u, "json"));
