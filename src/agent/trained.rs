@@ -41,6 +41,8 @@ pub struct TrainedPolicy {
     features: Features,
     n_stack: usize,
     observe: [usize; 2],
+    /// The training run it comes from.
+    pub run: PathBuf,
     /// The checkpoint file.
     pub checkpoint: PathBuf,
     /// SHA-256 of its parameters.
@@ -78,6 +80,7 @@ impl TrainedPolicy {
             features,
             n_stack: config.n_stack,
             observe: config.task.observe,
+            run,
             checkpoint,
             params_sha256,
         })

@@ -4,7 +4,7 @@
 //! exploration strategy.
 
 use std::fmt::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 
@@ -53,11 +53,6 @@ struct Row {
     report: EvalReport,
 }
 
-/// The training run a path names (a run, or a checkpoint inside one).
-fn run_dir(path: &Path) -> PathBuf {
-    if path.is_dir() { path.to_path_buf() } else { path.parent().and_then(Path::parent).unwrap_or(path).to_path_buf() }
-}
-
 /// The exploration column: how the run chose actions while training.
 fn exploration(config: &TrainConfig) -> String {
     let e = &config.epsilon;
@@ -81,9 +76,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let mut rows = Vec::new();
     for path in &args.runs {
-        let dir = run_dir(path);
-        let config = read_manifest(&dir).with_context(|| format!("{} is not a training run", path.display()))?.config;
         let policy = TrainedPolicy::load(path)?;
+        let dir = policy.run.clone();
+        let config = read_manifest(&dir).with_context(|| format!("{} is not a training run", path.display()))?.config;
         let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().to_string());
         let testset_name = args.testset.clone().unwrap_or_else(|| {
             let n = config.task.size;

@@ -31,7 +31,7 @@ pub use tables::{
     read_episodes, read_steps, write_embeddings, write_episode,
 };
 #[cfg(feature = "train")]
-pub(crate) use tables::{policy_columns, policy_fields, read_batches, read_policy, write_batch};
+pub(crate) use tables::{column, hash32, policy_columns, policy_fields, read_batches, read_policy, write_batch};
 
 use thiserror::Error;
 

@@ -391,14 +391,16 @@ pub(crate) fn read_batches(path: &Path, schema_name: &str) -> Result<Vec<RecordB
     reader.collect::<Result<Vec<_>, _>>().map_err(|e| RecordError::corrupt(path, format!("unreadable rows ({e})")))
 }
 
-fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str, path: &Path) -> Result<&'a T, RecordError> {
+/// Column `name` of `batch` as array type `T`, or an error naming it.
+pub(crate) fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str, path: &Path) -> Result<&'a T, RecordError> {
     batch
         .column_by_name(name)
         .and_then(|c| c.as_any().downcast_ref::<T>())
         .ok_or_else(|| RecordError::corrupt(path, format!("column '{name}' is missing or has the wrong type")))
 }
 
-fn hash32(bytes: &[u8], path: &Path) -> Result<[u8; 32], RecordError> {
+/// A 32-byte hash from a table cell.
+pub(crate) fn hash32(bytes: &[u8], path: &Path) -> Result<[u8; 32], RecordError> {
     bytes.try_into().map_err(|_| RecordError::corrupt(path, "a hash is not 32 bytes"))
 }
 

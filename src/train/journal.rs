@@ -170,55 +170,34 @@ pub fn write_steps(path: &Path, rows: &[TrainStep]) -> Result<(), TrainError> {
 pub fn read_steps(path: &Path) -> Result<Vec<TrainStep>, TrainError> {
     let mut rows = Vec::new();
     for b in crate::record::read_batches(path, TRAIN_STEPS_SCHEMA)? {
-        let col = |name: &str| {
-            b.column_by_name(name)
-                .ok_or_else(|| RecordError::corrupt(path, format!("column '{name}' is missing or has the wrong type")))
-        };
-        fn typed<'a, T: 'static>(c: &'a ArrayRef, path: &Path, name: &str) -> Result<&'a T, RecordError> {
-            c.as_any()
-                .downcast_ref::<T>()
-                .ok_or_else(|| RecordError::corrupt(path, format!("column '{name}' is missing or has the wrong type")))
-        }
-        macro_rules! get {
-            ($name:literal, $t:ty) => {
-                typed::<$t>(col($name)?, path, $name)?
-            };
-        }
-        let (update, env, episode, frame) = (
-            get!("update", Int64Array),
-            get!("env", Int64Array),
-            get!("episode", Int64Array),
-            get!("frame_index", Int64Array),
-        );
-        let action = get!("action", Int64Array);
+        use crate::record::column;
+        let i = |n| column::<Int64Array>(&b, n, path);
+        let f = |n| column::<Float64Array>(&b, n, path);
+        let t = |n| column::<BooleanArray>(&b, n, path);
+        let h = |n| column::<FixedSizeBinaryArray>(&b, n, path);
+        let (update, env, episode, frame, action) =
+            (i("update")?, i("env")?, i("episode")?, i("frame_index")?, i("action")?);
         let policy = crate::record::read_policy(&b, path)?
             .ok_or_else(|| RecordError::corrupt(path, "the policy columns are missing"))?;
-        let (reward, done, success, reached) = (
-            get!("next.reward", Float64Array),
-            get!("next.done", BooleanArray),
-            get!("next.success", BooleanArray),
-            get!("next.reached", BooleanArray),
-        );
-        let (x, z, dir) = (get!("pose.x", Float64Array), get!("pose.z", Float64Array), get!("pose.dir", Float64Array));
-        let (state, obs) = (get!("state_hash", FixedSizeBinaryArray), get!("observation.hash", FixedSizeBinaryArray));
-        let hash = |a: &FixedSizeBinaryArray, i: usize| -> Result<[u8; 32], RecordError> {
-            a.value(i).try_into().map_err(|_| RecordError::corrupt(path, "a hash is not 32 bytes"))
-        };
-        for i in 0..b.num_rows() {
+        let (reward, x, z, dir) = (f("next.reward")?, f("pose.x")?, f("pose.z")?, f("pose.dir")?);
+        let (done, success, reached) = (t("next.done")?, t("next.success")?, t("next.reached")?);
+        let (state, obs) = (h("state_hash")?, h("observation.hash")?);
+        let hash = |a: &FixedSizeBinaryArray, i: usize| crate::record::hash32(a.value(i), path);
+        for k in 0..b.num_rows() {
             rows.push(TrainStep {
-                update: update.value(i),
-                env: env.value(i),
-                episode: episode.value(i),
-                frame_index: frame.value(i),
-                action: action.is_valid(i).then(|| action.value(i)),
-                policy: policy(i),
-                reward: reward.value(i),
-                done: done.value(i),
-                success: success.value(i),
-                reached: reached.value(i),
-                pose: [x.value(i), z.value(i), dir.value(i)],
-                state_hash: hash(state, i)?,
-                observation_hash: if obs.is_valid(i) { Some(hash(obs, i)?) } else { None },
+                update: update.value(k),
+                env: env.value(k),
+                episode: episode.value(k),
+                frame_index: frame.value(k),
+                action: action.is_valid(k).then(|| action.value(k)),
+                policy: policy(k),
+                reward: reward.value(k),
+                done: done.value(k),
+                success: success.value(k),
+                reached: reached.value(k),
+                pose: [x.value(k), z.value(k), dir.value(k)],
+                state_hash: hash(state, k)?,
+                observation_hash: if obs.is_valid(k) { Some(hash(obs, k)?) } else { None },
             });
         }
     }
