@@ -9,8 +9,10 @@
 //! pixel, at the pixel's centre, as GL's multisampling does. All arithmetic is plain IEEE
 //! f32/f64 in a fixed order, so pixels are identical on every machine, thread count and build.
 
+use wide::{f32x4, f64x4, i32x4, u32x4};
+
 use super::image::Image;
-use super::texture::{ColumnSampler, MazeTextures, RowPair};
+use super::texture::{BlendedRows, ColumnSampler, MazeTextures};
 use super::view::{LineLight, Paint, SceneView, Upright};
 use super::{RenderSettings, SKY};
 use crate::sim::AgentPose;
@@ -107,8 +109,9 @@ pub(super) struct Tables {
     /// `1 / tan(fov_y / 2)` and its horizontal counterpart.
     fy: f64,
     fx: f64,
-    /// Per image row: normalised device y of the row's centre (1 at the top), and `fy / ndc_y`
-    /// (a plane `d` above the eye is at depth `d · fy / ndc_y` in that row).
+    /// Per image row: normalised device y of the row's centre (1 at the top; padded with three
+    /// zeros so that any four rows read as a vector), and `fy / ndc_y` (a plane `d` above the
+    /// eye is at depth `d · fy / ndc_y` in that row).
     ndc_y: Vec<f64>,
     fy_over_ndc: Vec<f64>,
     /// A horizontal surface's footprint per pixel: `depth · across` across a row,
@@ -136,7 +139,7 @@ impl Tables {
             fy,
             fx,
             fy_over_ndc: ndc_y.iter().map(|&n| fy / n).collect(),
-            ndc_y,
+            ndc_y: ndc_y.iter().copied().chain([0.0; 3]).collect(),
             across: 2.0 / (w as f64 * fx),
             down: 2.0 / (h as f64 * fy),
         }
@@ -257,14 +260,18 @@ pub(super) fn render(
         planes: &planes,
     };
     let mut rgb = vec![0u8; w * h * 3];
-    let mut column = vec![[0.0f32; 3]; h];
+    let mut column = vec![f32x4::ZERO; h];
+    let mut cache = StripCache::default();
     for x in 0..w {
-        shade_column(&shader, x, &profiles[x * ss..(x + 1) * ss], &mut column);
+        shade_column(&shader, x, &profiles[x * ss..(x + 1) * ss], &mut column, &mut cache);
+        // Four bytes a pixel (one store): the fourth lands on the next pixel's red, written
+        // later, except in the last column, where it would land on the next row's first pixel.
         for (y, px) in column.iter().enumerate() {
             let o = (y * w + x) * 3;
-            for k in 0..3 {
-                // Saturating: negative and NaN become 0, anything past 255 becomes 255.
-                rgb[o + k] = (px[k] + 0.5) as u8;
+            if x + 1 < w {
+                rgb[o..o + 4].copy_from_slice(&to_bytes(*px));
+            } else {
+                rgb[o..o + 3].copy_from_slice(&to_bytes(*px)[..3]);
             }
         }
     }
@@ -335,62 +342,97 @@ struct Shader<'a> {
     planes: &'a Planes,
 }
 
-/// One image row's view of a horizontal plane: the world point under the row's ray of slope
-/// `k` is `base + k · step`, and the footprint's square is `max(across², down² · (1 + k²))`.
-#[derive(Clone, Copy, Debug)]
-struct PlaneRow {
-    base: [f32; 2],
-    step: [f32; 2],
-    across2: f32,
-    down2: f32,
+/// A horizontal plane as every image row sees it, one column of numbers per quantity: the
+/// world point under row `y`'s ray of slope `k` is `base + k · step`, and the footprint's
+/// square is `max(across², down² · (1 + k²))`. Padded by three rows (unseen) so that any four
+/// rows read as vectors.
+struct PlaneRows {
+    base_x: Vec<f32>,
+    base_z: Vec<f32>,
+    step_x: Vec<f32>,
+    step_z: Vec<f32>,
+    across2: Vec<f32>,
+    down2: Vec<f32>,
+    /// Whether the row sees the plane (in front of the eye, within the far distance).
+    seen: Vec<bool>,
 }
 
-impl PlaneRow {
-    #[inline]
-    fn point(&self, k: f32) -> (f32, f32) {
-        (self.base[0] + k * self.step[0], self.base[1] + k * self.step[1])
+/// Four consecutive entries of a column as a vector.
+#[inline(always)]
+fn four(column: &[f32], y: usize) -> f32x4 {
+    // One unaligned load (the padding makes the fallback unreachable).
+    f32x4::new(column[y..y + 4].try_into().unwrap_or([0.0; 4]))
+}
+
+impl PlaneRows {
+    fn new(view: &View, tables: &Tables, far: f64, plane: f64) -> PlaneRows {
+        let rise = plane - view.eye_height;
+        let n = tables.fy_over_ndc.len() + 3;
+        let mut rows = PlaneRows {
+            base_x: vec![0.0; n],
+            base_z: vec![0.0; n],
+            step_x: vec![0.0; n],
+            step_z: vec![0.0; n],
+            across2: vec![0.0; n],
+            down2: vec![0.0; n],
+            seen: vec![false; n],
+        };
+        for (y, &f) in tables.fy_over_ndc.iter().enumerate() {
+            let depth = rise * f;
+            if depth > 0.0 && depth <= far {
+                let across = depth * tables.across;
+                let down = depth * depth * tables.down / rise.abs();
+                rows.base_x[y] = (view.eye[0] + depth * view.forward[0]) as f32;
+                rows.base_z[y] = (view.eye[1] + depth * view.forward[1]) as f32;
+                rows.step_x[y] = (depth * view.right[0]) as f32;
+                rows.step_z[y] = (depth * view.right[1]) as f32;
+                rows.across2[y] = (across * across) as f32;
+                rows.down2[y] = (down * down) as f32;
+                rows.seen[y] = true;
+            }
+        }
+        rows
     }
 
+    /// The world point under row `y`'s ray of slope `k`, if the row sees the plane.
     #[inline]
-    fn footprint2(&self, k2: f32) -> f32 {
-        self.across2.max(self.down2 * k2)
+    fn point(&self, y: usize, k: f32) -> Option<(f32, f32)> {
+        self.seen[y].then(|| (self.base_x[y] + k * self.step_x[y], self.base_z[y] + k * self.step_z[y]))
+    }
+
+    /// [`PlaneRows::point`] for rows `y..y + 4` (unseen rows give meaningless points).
+    #[inline(always)]
+    fn point4(&self, y: usize, k: f32x4) -> (f32x4, f32x4) {
+        (four(&self.base_x, y) + k * four(&self.step_x, y), four(&self.base_z, y) + k * four(&self.step_z, y))
+    }
+
+    /// Which of rows `y..y + 4` see the plane, as a bit mask.
+    #[inline(always)]
+    fn seen4(&self, y: usize) -> u32 {
+        (0..4).fold(0, |mask, l| mask | u32::from(self.seen[y + l]) << l)
+    }
+
+    /// The footprint's square in rows `y..y + 4`, for `k2 = 1 + k²`.
+    #[inline(always)]
+    fn footprint2_4(&self, y: usize, k2: f32x4) -> f32x4 {
+        four(&self.across2, y).max(four(&self.down2, y) * k2)
     }
 }
 
-/// The floor, ceiling and box-top planes row by row (`None` where a row does not see the
-/// plane within the far distance).
+/// The floor, ceiling and box-top planes row by row.
 struct Planes {
-    floor: Vec<Option<PlaneRow>>,
-    ceiling: Vec<Option<PlaneRow>>,
-    box_top: Vec<Option<PlaneRow>>,
+    floor: PlaneRows,
+    ceiling: PlaneRows,
+    box_top: PlaneRows,
 }
 
 impl Planes {
     fn new(view: &View, tables: &Tables, far: f64) -> Planes {
-        let rows = |plane: f64| -> Vec<Option<PlaneRow>> {
-            let rise = plane - view.eye_height;
-            tables
-                .fy_over_ndc
-                .iter()
-                .map(|&f| {
-                    let depth = rise * f;
-                    (depth > 0.0 && depth <= far).then(|| {
-                        let across = depth * tables.across;
-                        let down = depth * depth * tables.down / rise.abs();
-                        PlaneRow {
-                            base: [
-                                (view.eye[0] + depth * view.forward[0]) as f32,
-                                (view.eye[1] + depth * view.forward[1]) as f32,
-                            ],
-                            step: [(depth * view.right[0]) as f32, (depth * view.right[1]) as f32],
-                            across2: (across * across) as f32,
-                            down2: (down * down) as f32,
-                        }
-                    })
-                })
-                .collect()
-        };
-        Planes { floor: rows(0.0), ceiling: rows(WALL_HEIGHT), box_top: rows(BOX_SIZE) }
+        Planes {
+            floor: PlaneRows::new(view, tables, far, 0.0),
+            ceiling: PlaneRows::new(view, tables, far, WALL_HEIGHT),
+            box_top: PlaneRows::new(view, tables, far, BOX_SIZE),
+        }
     }
 }
 
@@ -403,7 +445,7 @@ struct Slice {
     lod: f32,
 }
 
-const SKY_F: [f32; 3] = [SKY[0] as f32, SKY[1] as f32, SKY[2] as f32];
+const SKY_F: f32x4 = f32x4::new([SKY[0] as f32, SKY[1] as f32, SKY[2] as f32, 0.0]);
 
 impl Shader<'_> {
     /// Where the centre ray of pixel column `x` meets an upright, and its mip level for
@@ -444,30 +486,26 @@ impl Shader<'_> {
         })
     }
 
-    /// Colours rows `rows` of the floor (or the ceiling) in pixel column `x` into `out`.
-    fn horizontal_rows(&self, floor: bool, x: usize, rows: std::ops::Range<usize>, out: &mut [[f32; 3]]) {
+    /// Colours rows `rows` of the floor (or the ceiling) in pixel column `x` into `out`, four
+    /// rows at a time (the last four may reach past `rows`: the planes are padded).
+    fn horizontal_rows(&self, floor: bool, x: usize, rows: std::ops::Range<usize>, out: &mut [f32x4]) {
         let (tex, plane) = if floor {
             (&self.textures.floor, &self.planes.floor)
         } else {
             (&self.textures.ceiling, &self.planes.ceiling)
         };
-        let tpm2 = tex.texels_per_metre() * tex.texels_per_metre();
-        let inv = 1.0 / tex.metres;
-        let (k, k2) = (self.tables.pixel_k[x] as f32, self.tables.pixel_k2[x]);
-        for (y, px) in rows.zip(out) {
-            let Some(row) = &plane[y] else {
-                *px = SKY_F;
-                continue;
-            };
-            let (wx, wz) = row.point(k);
-            let light = if floor { self.scene.floor_light(wx, wz) } else { self.scene.ceiling_light(wx, wz) };
-            *px = match light {
-                None => SKY_F,
-                Some(light) => {
-                    let lod = 0.5 * log2_approx((row.footprint2(k2) * tpm2).max(1e-12));
-                    textured(tex.sample(wx * inv, wz * inv, lod), light)
-                }
-            };
+        let tpm2 = f32x4::splat(tex.texels_per_metre() * tex.texels_per_metre());
+        let inv = f32x4::splat(1.0 / tex.metres);
+        let (k, k2) = (f32x4::splat(self.tables.pixel_k[x] as f32), f32x4::splat(self.tables.pixel_k2[x]));
+        for (chunk, y) in out.chunks_mut(4).zip(rows.step_by(4)) {
+            let (wx, wz) = plane.point4(y, k);
+            let lod = f32x4::splat(0.5) * log2_approx4((plane.footprint2_4(y, k2) * tpm2).max(f32x4::splat(1e-12)));
+            let samples = tex.sample4(wx * inv, wz * inv, lod);
+            let (light, lit) = self.scene.horizontal_light4(floor, wx, wz, plane.seen4(y));
+            let light = light.to_array();
+            for (l, px) in chunk.iter_mut().enumerate() {
+                *px = if lit & (1 << l) != 0 { textured(samples[l], light[l]) } else { SKY_F };
+            }
         }
     }
 
@@ -477,7 +515,7 @@ impl Shader<'_> {
         surface: Surface,
         x: usize,
         rows: std::ops::Range<usize>,
-        out: &mut [[f32; 3]],
+        out: &mut [f32x4],
         cache: &mut StripCache<'s>,
     ) {
         match surface {
@@ -488,18 +526,15 @@ impl Shader<'_> {
                 let b = &self.scene.the_box;
                 let k = self.tables.pixel_k[x] as f32;
                 for (y, px) in rows.zip(out) {
-                    *px = match &self.planes.box_top[y] {
-                        Some(row) => {
-                            let (wx, wz) = row.point(k);
-                            flat(b.color, b.top.at(wx, wz))
-                        }
+                    *px = match self.planes.box_top.point(y, k) {
+                        Some((wx, wz)) => flat(b.color, b.top.at(wx, wz)),
                         None => SKY_F,
                     };
                 }
             }
             Surface::Wall(_) | Surface::BoxSide(_) => match cache.get(surface, || self.strip(surface, x)) {
-                Some(strip) => strip.rows(&self.tables.ndc_y, rows, out),
-                None => out.fill(SKY_F),
+                (Some(strip), blended) => strip.rows(&self.tables.ndc_y, rows, out, blended),
+                (None, _) => out.fill(SKY_F),
             },
         }
     }
@@ -523,7 +558,7 @@ struct Strip<'a> {
 
 impl Strip<'_> {
     /// Colours rows `rows` into `out` (one entry per row).
-    fn rows(&self, ndc_y: &[f64], rows: std::ops::Range<usize>, out: &mut [[f32; 3]]) {
+    fn rows(&self, ndc_y: &[f64], rows: std::ops::Range<usize>, out: &mut [f32x4], blended: &mut BlendedRows) {
         let height = |y: usize| (self.eye_height + ndc_y[y] * self.scale) as f32;
         match &self.paint {
             StripPaint::Flat(c) => {
@@ -532,23 +567,43 @@ impl Strip<'_> {
                 }
             }
             StripPaint::Texture(column, inv) => {
-                let mut pair = RowPair::default();
-                for (y, px) in rows.zip(out) {
-                    let h = height(y);
-                    *px = textured(column.sample_along(h * inv, &mut pair), self.light.at(h));
+                let v = |y: usize| height(y) * inv;
+                column.blend_rows(v(rows.start), v(rows.end - 1), blended);
+                // Four rows at a time (the last chunk padded with the table's padding).
+                for (chunk, y) in out.chunks_mut(4).zip(rows.step_by(4)) {
+                    let ndc = f64x4::new(ndc_y[y..y + 4].try_into().unwrap_or([0.0; 4]));
+                    let h =
+                        (f64x4::splat(self.eye_height) + ndc * f64x4::splat(self.scale)).to_array().map(|h| h as f32);
+                    let h = f32x4::new(h);
+                    let light = self.light.at4(h).to_array();
+                    let samples = column.sample4(h * f32x4::splat(*inv), blended);
+                    for (l, px) in chunk.iter_mut().enumerate() {
+                        *px = textured(samples[l], light[l]);
+                    }
                 }
             }
         }
     }
 }
 
-/// The strips already set up for one pixel column.
+/// The strips already set up for one pixel column, and the texel rows scratch they shade with.
+#[derive(Default)]
 struct StripCache<'a> {
     entries: Vec<(Surface, Option<Strip<'a>>)>,
+    blended: BlendedRows,
 }
 
 impl<'a> StripCache<'a> {
-    fn get(&mut self, surface: Surface, make: impl FnOnce() -> Option<Strip<'a>>) -> Option<&Strip<'a>> {
+    /// Forgets the strips (for the next pixel column), keeping the allocations.
+    fn clear(&mut self) {
+        self.entries.clear();
+    }
+
+    fn get(
+        &mut self,
+        surface: Surface,
+        make: impl FnOnce() -> Option<Strip<'a>>,
+    ) -> (Option<&Strip<'a>>, &mut BlendedRows) {
         let i = match self.entries.iter().position(|(k, _)| *k == surface) {
             Some(i) => i,
             None => {
@@ -556,18 +611,24 @@ impl<'a> StripCache<'a> {
                 self.entries.len() - 1
             }
         };
-        self.entries[i].1.as_ref()
+        (self.entries[i].1.as_ref(), &mut self.blended)
     }
 }
 
 /// Colours one pixel column from its sub-columns' profiles into `out` (0..=255 floats).
-fn shade_column(shader: &Shader<'_>, x: usize, profiles: &[Profile], out: &mut [[f32; 3]]) {
-    let mut cache = StripCache { entries: Vec::with_capacity(4) };
+fn shade_column<'s>(
+    shader: &'s Shader<'_>,
+    x: usize,
+    profiles: &[Profile],
+    out: &mut [f32x4],
+    cache: &mut StripCache<'s>,
+) {
+    cache.clear();
     let mut cursor = [0usize; MAX_SUPERSAMPLE];
     let cursor = &mut cursor[..profiles.len()];
     let weight = 1.0 / profiles.len() as f32;
     let rows = out.len();
-    let mut one = [[0.0f32; 3]; 1];
+    let mut one = [f32x4::ZERO; 1];
     let mut y = 0;
     while y < rows {
         let (lo, hi) = (y as f32, y as f32 + 1.0);
@@ -586,7 +647,7 @@ fn shade_column(shader: &Shader<'_>, x: usize, profiles: &[Profile], out: &mut [
         });
         if pure {
             let end = run_end.max(y + 1);
-            shader.rows(first, x, y..end, &mut out[y..end], &mut cache);
+            shader.rows(first, x, y..end, &mut out[y..end], cache);
             y = end;
             continue;
         }
@@ -608,25 +669,45 @@ fn shade_column(shader: &Shader<'_>, x: usize, profiles: &[Profile], out: &mut [
                 i += 1;
             }
         }
-        let mut sum = [0.0f32; 3];
+        let mut sum = f32x4::ZERO;
         for &(surface, cover) in &parts[..n] {
-            shader.rows(surface, x, y..y + 1, &mut one, &mut cache);
-            for k in 0..3 {
-                sum[k] += one[0][k] * cover;
-            }
+            shader.rows(surface, x, y..y + 1, &mut one, cache);
+            sum += one[0] * f32x4::splat(cover);
         }
         out[y] = sum;
         y += 1;
     }
 }
 
-fn flat(c: [u8; 3], light: f32) -> [f32; 3] {
-    [f32::from(c[0]) * light, f32::from(c[1]) * light, f32::from(c[2]) * light]
+/// A flat colour under `light` (the fourth lane 0).
+#[inline(always)]
+fn flat(c: [u8; 3], light: f32) -> f32x4 {
+    f32x4::new([f32::from(c[0]), f32::from(c[1]), f32::from(c[2]), 0.0]) * f32x4::splat(light)
 }
 
-fn textured(t: wide::f32x4, light: f32) -> [f32; 3] {
-    let c = (t * wide::f32x4::splat(light)).to_array();
-    [c[0], c[1], c[2]]
+/// A texture sample under `light`.
+#[inline(always)]
+fn textured(t: f32x4, light: f32) -> f32x4 {
+    t * f32x4::splat(light)
+}
+
+/// A pixel's 0..=255 floats as RGB bytes and a zero, rounded half up and saturating as
+/// `(v + 0.5) as u8` does (negative and NaN become 0, anything past 255 becomes 255).
+#[inline(always)]
+fn to_bytes(px: f32x4) -> [u8; 4] {
+    let v = px + f32x4::splat(0.5);
+    // Lanes not above 0 (NaN among them) become 0; then no NaN is left for `fast_min`.
+    let v = (v & v.simd_gt(f32x4::ZERO)).fast_min(f32x4::splat(255.0)).fast_trunc_int().to_array();
+    ((v[0] | v[1] << 8 | v[2] << 16) as u32).to_le_bytes()
+}
+
+/// [`log2_approx`] in four lanes (the same bit arithmetic).
+#[inline(always)]
+fn log2_approx4(x: f32x4) -> f32x4 {
+    let bits = x.to_bits();
+    let exponent = ((bits >> 23_u32) & u32x4::splat(0xff)).cast_signed() - i32x4::splat(127);
+    let mantissa = f32x4::from_bits((bits & u32x4::splat(0x007f_ffff)) | u32x4::splat(0x3f80_0000));
+    exponent.round_float() + (mantissa - f32x4::splat(1.0))
 }
 
 /// Deterministic log2 (piecewise linear between powers of two, error < 0.09), enough to

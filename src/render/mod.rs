@@ -10,7 +10,7 @@ mod view;
 use std::sync::{Arc, OnceLock};
 
 pub use image::Image;
-pub use texture::{ColumnSampler, Layout, MINIWORLD_TEXTURES, MazeTextures, RowPair, TEXELS_PER_METRE, Texture};
+pub use texture::{ColumnSampler, Layout, MINIWORLD_TEXTURES, MazeTextures, TEXELS_PER_METRE, Texture};
 pub use topdown::render_top_down;
 pub use view::{BOX_RED, Lighting};
 

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use wide::f32x4;
+use wide::{f32x4, i32x4};
 
 use super::{Image, RenderError};
 
@@ -56,6 +56,20 @@ impl Level {
             }
         }
         Level { size, texels, step_u, step_v }
+    }
+
+    /// The bilinear blend of texels `x0, x0 + 1` (wrapped) across, weight `fx` on the second,
+    /// and rows `y0, y0 + 1` down, weight `fy`: the arithmetic of [`ColumnSampler::sample`].
+    #[inline(always)]
+    fn bilinear(&self, wrap: Wrap, x0: i32, fx: f32, y0: i32, fy: f32) -> f32x4 {
+        let (xa, xb) = (wrap.index(x0) * self.step_u, wrap.index(x0 + 1) * self.step_u);
+        let (ya, yb) = (wrap.index(y0) * self.step_v, wrap.index(y0 + 1) * self.step_v);
+        let (t, fx) = (&self.texels, f32x4::splat(fx));
+        let (p, q) = (t[ya + xa], t[ya + xb]);
+        let top = p + (q - p) * fx;
+        let (p, q) = (t[yb + xa], t[yb + xb]);
+        let bottom = p + (q - p) * fx;
+        top + (bottom - top) * f32x4::splat(fy)
     }
 
     fn at(&self, x: usize, y: usize) -> [u8; 4] {
@@ -113,6 +127,32 @@ impl Texture {
         self.column(u, lod).sample(v)
     }
 
+    /// [`Texture::sample`] at four points: the coordinates in vectors where the four share a
+    /// mip level (the same arithmetic in each lane), one at a time where they do not.
+    #[inline(always)]
+    pub fn sample4(&self, u: f32x4, v: f32x4, lod: f32x4) -> [f32x4; 4] {
+        let last = i32x4::splat(self.levels.len() as i32 - 1);
+        // `max` gives 0 for NaN, as the scalar cast does.
+        let index = (lod + f32x4::splat(0.5)).max(f32x4::ZERO).fast_trunc_int().min(last).to_array();
+        if index[1..].iter().any(|&i| i != index[0]) {
+            let (u, v, lod) = (u.to_array(), v.to_array(), lod.to_array());
+            return [0, 1, 2, 3].map(|l| self.sample(u[l], v[l], lod[l]));
+        }
+        let level = &self.levels[index[0] as usize];
+        let (wrap, n) = (Wrap::new(level.size), f32x4::splat(level.size as f32));
+        let half = f32x4::splat(0.5);
+        let (x, y) = (u * n - half, v * n - half);
+        let (x0, y0) = (floor4(x), floor4(y));
+        let (fx, fy) = ((x - x0.round_float()).to_array(), (y - y0.round_float()).to_array());
+        let (x0, y0) = (x0.to_array(), y0.to_array());
+        [
+            level.bilinear(wrap, x0[0], fx[0], y0[0], fy[0]),
+            level.bilinear(wrap, x0[1], fx[1], y0[1], fy[1]),
+            level.bilinear(wrap, x0[2], fx[2], y0[2], fy[2]),
+            level.bilinear(wrap, x0[3], fx[3], y0[3], fy[3]),
+        ]
+    }
+
     /// A sampler for many `v` at one `u` and footprint: the same texels and arithmetic as
     /// [`Texture::sample`], with the column's work done once.
     pub fn column(&self, u: f32, lod: f32) -> ColumnSampler<'_> {
@@ -122,11 +162,11 @@ impl Texture {
         let x = u * n - 0.5;
         let x0 = floor_i32(x);
         ColumnSampler {
-            level,
+            a: &level.texels[wrap.index(x0) * level.step_u..],
+            b: &level.texels[wrap.index(x0 + 1) * level.step_u..],
+            step: level.step_v,
             n,
             wrap,
-            xa: wrap.index(x0) * level.step_u,
-            xb: wrap.index(x0 + 1) * level.step_u,
             fx: f32x4::splat(x - x0 as f32),
         }
     }
@@ -134,56 +174,91 @@ impl Texture {
 
 /// Bilinear samples down one texture column (see [`Texture::column`]).
 pub struct ColumnSampler<'a> {
-    level: &'a Level,
+    /// The level's texels from each of the two texel columns on, the index step of one texel
+    /// row, and the weight of the second column.
+    a: &'a [f32x4],
+    b: &'a [f32x4],
+    step: usize,
     n: f32,
     wrap: Wrap,
-    /// Index offsets of the two texel columns, and the weight of the second.
-    xa: usize,
-    xb: usize,
     fx: f32x4,
 }
 
 impl ColumnSampler<'_> {
     /// The bilinear sample at `v` (in repetitions; wraps).
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, v: f32) -> f32x4 {
-        self.sample_along(v, &mut RowPair::default())
-    }
-
-    /// [`ColumnSampler::sample`] for `v` that move steadily down or up the column: the two
-    /// texel rows a sample blends are kept in `rows` and reused by the next sample that needs
-    /// them (the same values, so the same result).
-    #[inline]
-    pub fn sample_along(&self, v: f32, rows: &mut RowPair) -> f32x4 {
         let y = v * self.n - 0.5;
         let y0 = floor_i32(y);
-        let fy = f32x4::splat(y - y0 as f32);
-        let (top, bottom) = match rows.first {
-            Some(r) if r == y0 => (rows.top, rows.bottom),
-            Some(r) if r == y0 + 1 => (self.row(y0), rows.top),
-            Some(r) if r + 1 == y0 => (rows.bottom, self.row(y0 + 1)),
+        self.blend(y0, y - y0 as f32)
+    }
+
+    /// The texel row a sample at `v` starts from (its top row; the sample also reads the next).
+    #[inline(always)]
+    fn first_row(&self, v: f32) -> i32 {
+        floor_i32(v * self.n - 0.5)
+    }
+
+    /// Blends, once each, every texel row that samples at `v` between `v0` and `v1` (either
+    /// order) read, into `rows`.
+    pub fn blend_rows(&self, v0: f32, v1: f32, rows: &mut BlendedRows) {
+        let (a, b) = (self.first_row(v0), self.first_row(v1));
+        rows.first = a.min(b);
+        rows.rows.clear();
+        rows.rows.extend((rows.first..=a.max(b) + 1).map(|r| self.row(r)));
+    }
+
+    /// Four samples at once, for the `v` of four pixels, from texel rows blended by
+    /// [`ColumnSampler::blend_rows`] (read directly where a sample needs one outside them): the
+    /// same arithmetic as [`ColumnSampler::sample`] in each lane, so the same results.
+    #[inline(always)]
+    pub fn sample4(&self, v: f32x4, rows: &BlendedRows) -> [f32x4; 4] {
+        let y = v * f32x4::splat(self.n) - f32x4::splat(0.5);
+        let y0 = floor4(y);
+        let fy = (y - y0.round_float()).to_array();
+        let y0 = y0.to_array();
+        [
+            self.blend_from(y0[0], fy[0], rows),
+            self.blend_from(y0[1], fy[1], rows),
+            self.blend_from(y0[2], fy[2], rows),
+            self.blend_from(y0[3], fy[3], rows),
+        ]
+    }
+
+    /// [`ColumnSampler::blend`] with the texel rows taken from `rows` where it has them.
+    #[inline(always)]
+    fn blend_from(&self, y0: i32, fy: f32, rows: &BlendedRows) -> f32x4 {
+        let i = y0.wrapping_sub(rows.first) as u32 as usize;
+        let (top, bottom) = match (rows.rows.get(i), rows.rows.get(i + 1)) {
+            (Some(&top), Some(&bottom)) => (top, bottom),
             _ => (self.row(y0), self.row(y0 + 1)),
         };
-        *rows = RowPair { first: Some(y0), top, bottom };
-        top + (bottom - top) * fy
+        top + (bottom - top) * f32x4::splat(fy)
+    }
+
+    /// Texel rows `y0` and `y0 + 1` (wrapped), each blended across the two texel columns, then
+    /// blended with weight `fy` on the second.
+    #[inline(always)]
+    fn blend(&self, y0: i32, fy: f32) -> f32x4 {
+        let (top, bottom) = (self.row(y0), self.row(y0 + 1));
+        top + (bottom - top) * f32x4::splat(fy)
     }
 
     /// Texel row `r` (wrapped) blended across the column's two texel columns.
-    #[inline]
+    #[inline(always)]
     fn row(&self, r: i32) -> f32x4 {
-        let at = self.wrap.index(r) * self.level.step_v;
-        let t = &self.level.texels;
-        let (p, q) = (t[at + self.xa], t[at + self.xb]);
+        let at = self.wrap.index(r) * self.step;
+        let (p, q) = (self.a[at], self.b[at]);
         p + (q - p) * self.fx
     }
 }
 
-/// The two blended texel rows of the last [`ColumnSampler::sample_along`] call.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct RowPair {
-    first: Option<i32>,
-    top: f32x4,
-    bottom: f32x4,
+/// Texel rows of one texture column, blended across its two texel columns (see
+/// [`ColumnSampler::blend_rows`]); reused from strip to strip.
+#[derive(Clone, Debug, Default)]
+pub struct BlendedRows {
+    first: i32,
+    rows: Vec<f32x4>,
 }
 
 /// Texel index wrapping (GL's `REPEAT`): a mask for power-of-two sizes, a remainder otherwise.
@@ -198,7 +273,7 @@ impl Wrap {
         Wrap { size: size as i32, mask: size.is_power_of_two().then_some(size as i32 - 1) }
     }
 
-    #[inline]
+    #[inline(always)]
     fn index(self, i: i32) -> usize {
         match self.mask {
             Some(m) => (i & m) as usize,
@@ -211,6 +286,14 @@ impl Wrap {
 #[inline]
 fn wide4(t: [u8; 4]) -> f32x4 {
     f32x4::new(t.map(f32::from))
+}
+
+/// [`floor_i32`] in four lanes.
+#[inline(always)]
+fn floor4(x: f32x4) -> i32x4 {
+    let i = x.fast_trunc_int();
+    // One less where truncation went up (negative non-integers).
+    i - i.round_float().simd_gt(x).select(i32x4::splat(1), i32x4::ZERO)
 }
 
 /// `floor` as an integer without a libm call (exact for |x| < 2^31).

@@ -3,6 +3,8 @@
 //! fixed-function GL computes it, split into GL's two triangles, and a grid that finds the floor
 //! under a point.
 
+use wide::{f32x4, i32x4};
+
 use crate::world::{BOX_SIZE, GAP_SIZE, ROOM_SIZE, Scene, WALL_HEIGHT};
 
 /// Lighting of the reference (`miniworld.py`, `_render_static`): one light with ambient and
@@ -104,6 +106,16 @@ impl QuadLight {
         t.c + t.gx * dx + t.gy * dy
     }
 
+    /// [`QuadLight::at`] at four points: the same arithmetic in each lane.
+    #[inline(always)]
+    pub(super) fn at4(&self, x: f32x4, y: f32x4) -> f32x4 {
+        let (dx, dy) = (x - f32x4::splat(self.origin[0]), y - f32x4::splat(self.origin[1]));
+        let cross = f32x4::splat(self.diagonal[0]) * dy - f32x4::splat(self.diagonal[1]) * dx;
+        let second = (cross * f32x4::splat(self.first_side)).simd_lt(f32x4::ZERO);
+        let at = |t: &Affine| f32x4::splat(t.c) + f32x4::splat(t.gx) * dx + f32x4::splat(t.gy) * dy;
+        second.select(at(&self.triangles[1]), at(&self.triangles[0]))
+    }
+
     /// The intensity along the line of surface points (x, ·): the same values as [`QuadLight::at`]
     /// with the work that depends on `x` done once.
     pub(super) fn line(&self, x: f32) -> LineLight {
@@ -138,6 +150,16 @@ impl LineLight {
         let dy = y - self.origin;
         let i = usize::from((self.diagonal * dy - self.offset) * self.first_side < 0.0);
         self.base[i] + self.slope[i] * dy
+    }
+
+    /// [`LineLight::at`] at four heights: the same arithmetic in each lane.
+    #[inline(always)]
+    pub(super) fn at4(&self, y: f32x4) -> f32x4 {
+        let dy = y - f32x4::splat(self.origin);
+        let second = ((f32x4::splat(self.diagonal) * dy - f32x4::splat(self.offset)) * f32x4::splat(self.first_side))
+            .simd_lt(f32x4::ZERO);
+        let at = |i: usize| f32x4::splat(self.base[i]) + f32x4::splat(self.slope[i]) * dy;
+        second.select(at(1), at(0))
     }
 }
 
@@ -198,23 +220,45 @@ struct FloorGrid {
 }
 
 impl FloorGrid {
-    fn band(v: f32, n: usize) -> Option<usize> {
+    /// The band of each of four coordinates (x or z), and whether there is one (the band is
+    /// meaningless where not): 3 m rooms and the 0.25 m gaps between them alternate, `n` rooms
+    /// along the axis.
+    #[inline(always)]
+    fn band4(v: f32x4, n: usize) -> (i32x4, f32x4) {
         const PITCH: f32 = (ROOM_SIZE + GAP_SIZE) as f32;
-        if v.is_nan() || v < 0.0 {
-            return None;
-        }
-        // The cell by multiplication (exact cell boundaries do not matter: both sides are floor).
-        let cell = (v * (1.0 / PITCH)) as usize;
-        let band = 2 * cell + usize::from(v - cell as f32 * PITCH > ROOM_SIZE as f32);
-        (band < 2 * n).then_some(band)
+        let q = v * f32x4::splat(1.0 / PITCH);
+        // `band < 2n` exactly when the cell is below n; NaN fails both comparisons.
+        let valid = q.simd_ge(f32x4::ZERO) & q.simd_lt(f32x4::splat(n as f32));
+        let cell = valid.select(q, f32x4::ZERO).fast_trunc_int();
+        let past_room = (v - cell.round_float() * f32x4::splat(PITCH)).simd_gt(f32x4::splat(ROOM_SIZE as f32));
+        (cell + cell + past_room.select(i32x4::splat(1), i32x4::ZERO), valid)
     }
 
-    fn find(&self, x: f32, z: f32) -> Option<usize> {
-        let (bx, bz) = (Self::band(x, self.cols)?, Self::band(z, self.rows)?);
-        let i = self.cells[bz * 2 * self.cols + bx];
-        (i != u32::MAX).then_some(i as usize)
+    /// [`FloorGrid::band4`] of one coordinate.
+    fn band(v: f32, n: usize) -> Option<usize> {
+        let (band, ok) = Self::band4(f32x4::splat(v), n);
+        (ok.to_bitmask() & 1 != 0).then(|| band.to_array()[0] as usize)
+    }
+
+    /// The floor polygon under each of four points (`NONE` where there is none or the lane
+    /// is not in `lanes`, a bit mask).
+    #[inline(always)]
+    fn find4(&self, x: f32x4, z: f32x4, lanes: u32) -> [u32; 4] {
+        let ((bx, x_ok), (bz, z_ok)) = (Self::band4(x, self.cols), Self::band4(z, self.rows));
+        let index = (bz * i32x4::splat(2 * self.cols as i32) + bx).to_array();
+        let ok = (x_ok & z_ok).to_bitmask() & lanes;
+        let mut found = [NONE; 4];
+        for l in 0..4 {
+            if ok & (1 << l) != 0 {
+                found[l] = self.cells[index[l] as usize];
+            }
+        }
+        found
     }
 }
+
+/// No floor polygon.
+const NONE: u32 = u32::MAX;
 
 /// Everything static about a scene that the renderer needs, computed once.
 #[derive(Clone, Debug)]
@@ -270,16 +314,25 @@ impl SceneView {
         }
     }
 
-    /// The floor's lit intensity at (x, z), or `None` where there is no floor.
-    #[inline]
-    pub fn floor_light(&self, x: f32, z: f32) -> Option<f32> {
-        self.grid.find(x, z).map(|i| self.floor_light[i].at(x, z))
-    }
-
-    /// The ceiling's lit intensity at (x, z), or `None` where there is no ceiling.
-    #[inline]
-    pub fn ceiling_light(&self, x: f32, z: f32) -> Option<f32> {
-        self.grid.find(x, z).map(|i| self.ceiling_light[i].at(x, z))
+    /// The floor's (or the ceiling's) lit intensity at four points, and a bit mask of the
+    /// lanes that have one (those in `lanes` with a floor under them); four lanes at once where
+    /// the points share a floor polygon.
+    #[inline(always)]
+    pub fn horizontal_light4(&self, floor: bool, x: f32x4, z: f32x4, lanes: u32) -> (f32x4, u32) {
+        let lights = if floor { &self.floor_light } else { &self.ceiling_light };
+        let found = self.grid.find4(x, z, lanes);
+        if found[0] != NONE && found == [found[0]; 4] {
+            return (lights[found[0] as usize].at4(x, z), 0b1111);
+        }
+        let (xs, zs) = (x.to_array(), z.to_array());
+        let (mut light, mut lit) = ([0.0; 4], 0);
+        for l in 0..4 {
+            if found[l] != NONE {
+                light[l] = lights[found[l] as usize].at(xs[l], zs[l]);
+                lit |= 1 << l;
+            }
+        }
+        (f32x4::new(light), lit)
     }
 }
 
