@@ -9,7 +9,7 @@
 //! pixel, at the pixel's centre, as GL's multisampling does. All arithmetic is plain IEEE
 //! f32/f64 in a fixed order, so pixels are identical on every machine, thread count and build.
 
-use wide::{f32x4, f64x4, i32x4, u32x4};
+use wide::{f32x4, f64x4, i16x8, i32x4, u8x16, u32x4};
 
 use super::image::Image;
 use super::texture::{BlendedRows, ColumnSampler, MazeTextures};
@@ -260,18 +260,32 @@ pub(super) fn render(
         planes: &planes,
     };
     let mut rgb = vec![0u8; w * h * 3];
-    let mut column = vec![f32x4::ZERO; h];
+    // Four pixel columns at a time, then written row by row, four pixels a row.
+    let mut columns = vec![f32x4::ZERO; 4 * h];
     let mut cache = StripCache::default();
-    for x in 0..w {
-        shade_column(&shader, x, &profiles[x * ss..(x + 1) * ss], &mut column, &mut cache);
-        // Four bytes a pixel (one store): the fourth lands on the next pixel's red, written
-        // later, except in the last column, where it would land on the next row's first pixel.
-        for (y, px) in column.iter().enumerate() {
-            let o = (y * w + x) * 3;
-            if x + 1 < w {
-                rgb[o..o + 4].copy_from_slice(&to_bytes(*px));
-            } else {
-                rgb[o..o + 3].copy_from_slice(&to_bytes(*px)[..3]);
+    for x0 in (0..w).step_by(4) {
+        let n = (w - x0).min(4);
+        for (k, column) in columns.chunks_exact_mut(h).take(n).enumerate() {
+            let x = x0 + k;
+            shade_column(&shader, x, &profiles[x * ss..(x + 1) * ss], column, &mut cache);
+        }
+        let (c01, c23) = columns.split_at(2 * h);
+        let ((c0, c1), (c2, c3)) = (c01.split_at(h), c23.split_at(h));
+        let pixels = c0.iter().zip(c1).zip(c2.iter().zip(c3));
+        for (row, ((&p0, &p1), (&p2, &p3))) in rgb.chunks_exact_mut(w * 3).zip(pixels) {
+            let packed = to_bytes([p0, p1, p2, p3]);
+            // Four bytes a pixel (one store): the fourth lands on the next pixel's red, written
+            // later, except in a row's last pixel, where there is no next pixel.
+            for k in 0..n {
+                let (o, px) = ((x0 + k) * 3, [packed[4 * k], packed[4 * k + 1], packed[4 * k + 2], 0]);
+                match row.get_mut(o..o + 4).and_then(|out| <&mut [u8; 4]>::try_from(out).ok()) {
+                    Some(out) => *out = px,
+                    None => {
+                        for (out, &byte) in row[o..].iter_mut().zip(&px[..3]) {
+                            *out = byte;
+                        }
+                    }
+                }
             }
         }
     }
@@ -691,14 +705,17 @@ fn textured(t: f32x4, light: f32) -> f32x4 {
     t * f32x4::splat(light)
 }
 
-/// A pixel's 0..=255 floats as RGB bytes and a zero, rounded half up and saturating as
-/// `(v + 0.5) as u8` does (negative and NaN become 0, anything past 255 becomes 255).
+/// Four pixels' 0..=255 floats as bytes (RGB and a zero each), rounded half up and saturating
+/// as `(v + 0.5) as u8` does (negative and NaN become 0, anything past 255 becomes 255).
 #[inline(always)]
-fn to_bytes(px: f32x4) -> [u8; 4] {
-    let v = px + f32x4::splat(0.5);
-    // Lanes not above 0 (NaN among them) become 0; then no NaN is left for `fast_min`.
-    let v = (v & v.simd_gt(f32x4::ZERO)).fast_min(f32x4::splat(255.0)).fast_trunc_int().to_array();
-    ((v[0] | v[1] << 8 | v[2] << 16) as u32).to_le_bytes()
+fn to_bytes(px: [f32x4; 4]) -> [u8; 16] {
+    let int = |px: f32x4| {
+        let v = px + f32x4::splat(0.5);
+        // Lanes not above 0 (NaN among them) become 0; then no NaN is left for `fast_min`.
+        (v & v.simd_gt(f32x4::ZERO)).fast_min(f32x4::splat(255.0)).fast_trunc_int()
+    };
+    let pair = |p: f32x4, q: f32x4| i16x8::from_i32x8_saturate(wide::bytemuck::cast([int(p), int(q)]));
+    u8x16::narrow_i16x8(pair(px[0], px[1]), pair(px[2], px[3])).to_array()
 }
 
 /// [`log2_approx`] in four lanes (the same bit arithmetic).

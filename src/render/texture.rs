@@ -32,6 +32,7 @@ struct Level {
     /// column-major (for walls, which are sampled down columns).
     step_u: usize,
     step_v: usize,
+    wrap: Wrap,
 }
 
 /// How a texture's texels are laid out in memory, for the direction it is read in most.
@@ -55,13 +56,14 @@ impl Level {
                 texels[x * step_u + y * step_v] = wide4(texel(x, y));
             }
         }
-        Level { size, texels, step_u, step_v }
+        Level { size, texels, step_u, step_v, wrap: Wrap::new(size) }
     }
 
     /// The bilinear blend of texels `x0, x0 + 1` (wrapped) across, weight `fx` on the second,
     /// and rows `y0, y0 + 1` down, weight `fy`: the arithmetic of [`ColumnSampler::sample`].
     #[inline(always)]
-    fn bilinear(&self, wrap: Wrap, x0: i32, fx: f32, y0: i32, fy: f32) -> f32x4 {
+    fn bilinear(&self, x0: i32, fx: f32, y0: i32, fy: f32) -> f32x4 {
+        let wrap = self.wrap;
         let (xa, xb) = (wrap.index(x0) * self.step_u, wrap.index(x0 + 1) * self.step_u);
         let (ya, yb) = (wrap.index(y0) * self.step_v, wrap.index(y0 + 1) * self.step_v);
         let (t, fx) = (&self.texels, f32x4::splat(fx));
@@ -127,29 +129,26 @@ impl Texture {
         self.column(u, lod).sample(v)
     }
 
-    /// [`Texture::sample`] at four points: the coordinates in vectors where the four share a
-    /// mip level (the same arithmetic in each lane), one at a time where they do not.
+    /// [`Texture::sample`] at four points: the coordinates in vectors, each lane on its own mip
+    /// level (the same arithmetic in each lane, so the same results).
     #[inline(always)]
     pub fn sample4(&self, u: f32x4, v: f32x4, lod: f32x4) -> [f32x4; 4] {
         let last = i32x4::splat(self.levels.len() as i32 - 1);
         // `max` gives 0 for NaN, as the scalar cast does.
         let index = (lod + f32x4::splat(0.5)).max(f32x4::ZERO).fast_trunc_int().min(last).to_array();
-        if index[1..].iter().any(|&i| i != index[0]) {
-            let (u, v, lod) = (u.to_array(), v.to_array(), lod.to_array());
-            return [0, 1, 2, 3].map(|l| self.sample(u[l], v[l], lod[l]));
-        }
-        let level = &self.levels[index[0] as usize];
-        let (wrap, n) = (Wrap::new(level.size), f32x4::splat(level.size as f32));
+        let level = |l: usize| &self.levels[index[l] as usize];
+        let levels = [level(0), level(1), level(2), level(3)];
+        let n = f32x4::new([levels[0].size, levels[1].size, levels[2].size, levels[3].size].map(|n| n as f32));
         let half = f32x4::splat(0.5);
         let (x, y) = (u * n - half, v * n - half);
         let (x0, y0) = (floor4(x), floor4(y));
         let (fx, fy) = ((x - x0.round_float()).to_array(), (y - y0.round_float()).to_array());
         let (x0, y0) = (x0.to_array(), y0.to_array());
         [
-            level.bilinear(wrap, x0[0], fx[0], y0[0], fy[0]),
-            level.bilinear(wrap, x0[1], fx[1], y0[1], fy[1]),
-            level.bilinear(wrap, x0[2], fx[2], y0[2], fy[2]),
-            level.bilinear(wrap, x0[3], fx[3], y0[3], fy[3]),
+            levels[0].bilinear(x0[0], fx[0], y0[0], fy[0]),
+            levels[1].bilinear(x0[1], fx[1], y0[1], fy[1]),
+            levels[2].bilinear(x0[2], fx[2], y0[2], fy[2]),
+            levels[3].bilinear(x0[3], fx[3], y0[3], fy[3]),
         ]
     }
 
@@ -157,8 +156,7 @@ impl Texture {
     /// [`Texture::sample`], with the column's work done once.
     pub fn column(&self, u: f32, lod: f32) -> ColumnSampler<'_> {
         let level = self.level(lod);
-        let n = level.size as f32;
-        let wrap = Wrap::new(level.size);
+        let (n, wrap) = (level.size as f32, level.wrap);
         let x = u * n - 0.5;
         let x0 = floor_i32(x);
         ColumnSampler {
@@ -205,7 +203,20 @@ impl ColumnSampler<'_> {
         let (a, b) = (self.first_row(v0), self.first_row(v1));
         rows.first = a.min(b);
         rows.rows.clear();
-        rows.rows.extend((rows.first..=a.max(b) + 1).map(|r| self.row(r)));
+        // In runs that do not wrap: contiguous texels where rows are adjacent in memory.
+        let (mut r, last) = (rows.first, a.max(b) + 1);
+        while r <= last {
+            let i = self.wrap.index(r);
+            let len = ((last - r) as usize + 1).min(self.wrap.size as usize - i);
+            let blend = |(&p, &q): (&f32x4, &f32x4)| p + (q - p) * self.fx;
+            if self.step == 1 {
+                rows.rows.extend(self.a[i..i + len].iter().zip(&self.b[i..i + len]).map(blend));
+            } else {
+                let (a, b) = (self.a[i * self.step..].iter(), self.b[i * self.step..].iter());
+                rows.rows.extend(a.step_by(self.step).zip(b.step_by(self.step)).take(len).map(blend));
+            }
+            r += len as i32;
+        }
     }
 
     /// Four samples at once, for the `v` of four pixels, from texel rows blended by
