@@ -426,7 +426,13 @@ impl PlaneRows {
         (0..4).fold(0, |mask, l| mask | u32::from(self.seen[y + l]) << l)
     }
 
-    /// The footprint's square in rows `y..y + 4`, for `k2 = 1 + k²`.
+    /// The footprint's square in row `y`, for `k2 = 1 + k²`.
+    #[inline]
+    fn footprint2(&self, y: usize, k2: f32) -> f32 {
+        self.across2[y].max(self.down2[y] * k2)
+    }
+
+    /// [`PlaneRows::footprint2`] in rows `y..y + 4`.
     #[inline(always)]
     fn footprint2_4(&self, y: usize, k2: f32x4) -> f32x4 {
         four(&self.across2, y).max(four(&self.down2, y) * k2)
@@ -510,6 +516,17 @@ impl Shader<'_> {
         };
         let tpm2 = f32x4::splat(tex.texels_per_metre() * tex.texels_per_metre());
         let inv = f32x4::splat(1.0 / tex.metres);
+        if let ([px], y) = (&mut *out, rows.start) {
+            // One row (where surfaces meet): the same arithmetic, one lane.
+            let (k, k2) = (self.tables.pixel_k[x] as f32, self.tables.pixel_k2[x]);
+            let lit =
+                plane.point(y, k).and_then(|(wx, wz)| Some((wx, wz, self.scene.horizontal_light(floor, wx, wz)?)));
+            *px = lit.map_or(SKY_F, |(wx, wz, light)| {
+                let lod = 0.5 * log2_approx((plane.footprint2(y, k2) * tpm2.to_array()[0]).max(1e-12));
+                textured(tex.sample(wx * inv.to_array()[0], wz * inv.to_array()[0], lod), light)
+            });
+            return;
+        }
         let (k, k2) = (f32x4::splat(self.tables.pixel_k[x] as f32), f32x4::splat(self.tables.pixel_k2[x]));
         for (chunk, y) in out.chunks_mut(4).zip(rows.step_by(4)) {
             let (wx, wz) = plane.point4(y, k);
@@ -579,6 +596,11 @@ impl Strip<'_> {
                 for (y, px) in rows.zip(out) {
                     *px = flat(*c, self.light.at(height(y)));
                 }
+            }
+            StripPaint::Texture(column, inv) if rows.len() == 1 => {
+                // One row (where surfaces meet): the same arithmetic, one lane.
+                let h = height(rows.start);
+                out[0] = textured(column.sample(h * inv), self.light.at(h));
             }
             StripPaint::Texture(column, inv) => {
                 let v = |y: usize| height(y) * inv;

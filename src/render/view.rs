@@ -78,6 +78,9 @@ pub(super) struct QuadLight {
     /// The sign of the diagonal's cross product on v1's side.
     first_side: f32,
     triangles: [Affine; 2],
+    /// The intensity where it is the same everywhere (both triangles flat and equal, as a
+    /// directional light makes them): `c + 0·dx + 0·dy` is `c` for every finite point.
+    constant: Option<f32>,
 }
 
 impl QuadLight {
@@ -86,20 +89,27 @@ impl QuadLight {
         let o = corners[0];
         let d = [corners[2][0] - o[0], corners[2][1] - o[1]];
         let side = d[0] * (corners[1][1] - o[1]) - d[1] * (corners[1][0] - o[0]);
+        let triangles = [
+            Affine::through(o, [corners[0], corners[1], corners[2]], [light[0], light[1], light[2]]),
+            Affine::through(o, [corners[0], corners[2], corners[3]], [light[0], light[2], light[3]]),
+        ];
+        let flat = |t: &Affine| t.gx == 0.0 && t.gy == 0.0;
+        let [a, b] = triangles;
         QuadLight {
             origin: [o[0] as f32, o[1] as f32],
             diagonal: [d[0] as f32, d[1] as f32],
             first_side: side.signum() as f32,
-            triangles: [
-                Affine::through(o, [corners[0], corners[1], corners[2]], [light[0], light[1], light[2]]),
-                Affine::through(o, [corners[0], corners[2], corners[3]], [light[0], light[2], light[3]]),
-            ],
+            triangles,
+            constant: (flat(&a) && flat(&b) && a.c == b.c).then_some(a.c),
         }
     }
 
     /// The intensity at surface point (x, y).
     #[inline]
     pub(super) fn at(&self, x: f32, y: f32) -> f32 {
+        if let Some(c) = self.constant {
+            return c;
+        }
         let (dx, dy) = (x - self.origin[0], y - self.origin[1]);
         let cross = self.diagonal[0] * dy - self.diagonal[1] * dx;
         let t = &self.triangles[usize::from(cross * self.first_side < 0.0)];
@@ -109,6 +119,9 @@ impl QuadLight {
     /// [`QuadLight::at`] at four points: the same arithmetic in each lane.
     #[inline(always)]
     pub(super) fn at4(&self, x: f32x4, y: f32x4) -> f32x4 {
+        if let Some(c) = self.constant {
+            return f32x4::splat(c);
+        }
         let (dx, dy) = (x - f32x4::splat(self.origin[0]), y - f32x4::splat(self.origin[1]));
         let cross = f32x4::splat(self.diagonal[0]) * dy - f32x4::splat(self.diagonal[1]) * dx;
         let second = (cross * f32x4::splat(self.first_side)).simd_lt(f32x4::ZERO);
@@ -128,6 +141,7 @@ impl QuadLight {
             first_side: self.first_side,
             base: [a.c + a.gx * dx, b.c + b.gx * dx],
             slope: [a.gy, b.gy],
+            constant: self.constant,
         }
     }
 }
@@ -141,12 +155,17 @@ pub(super) struct LineLight {
     first_side: f32,
     base: [f32; 2],
     slope: [f32; 2],
+    /// As [`QuadLight`]'s.
+    constant: Option<f32>,
 }
 
 impl LineLight {
     /// The intensity at (x, y).
     #[inline]
     pub(super) fn at(&self, y: f32) -> f32 {
+        if let Some(c) = self.constant {
+            return c;
+        }
         let dy = y - self.origin;
         let i = usize::from((self.diagonal * dy - self.offset) * self.first_side < 0.0);
         self.base[i] + self.slope[i] * dy
@@ -155,6 +174,9 @@ impl LineLight {
     /// [`LineLight::at`] at four heights: the same arithmetic in each lane.
     #[inline(always)]
     pub(super) fn at4(&self, y: f32x4) -> f32x4 {
+        if let Some(c) = self.constant {
+            return f32x4::splat(c);
+        }
         let dy = y - f32x4::splat(self.origin);
         let second = ((f32x4::splat(self.diagonal) * dy - f32x4::splat(self.offset)) * f32x4::splat(self.first_side))
             .simd_lt(f32x4::ZERO);
@@ -240,6 +262,12 @@ impl FloorGrid {
         (ok.to_bitmask() & 1 != 0).then(|| band.to_array()[0] as usize)
     }
 
+    /// The floor polygon under a point.
+    fn find(&self, x: f32, z: f32) -> Option<usize> {
+        let (bx, bz) = (Self::band(x, self.cols)?, Self::band(z, self.rows)?);
+        Some(self.cells[bz * 2 * self.cols + bx]).filter(|&i| i != NONE).map(|i| i as usize)
+    }
+
     /// The floor polygon under each of four points (`NONE` where there is none or the lane
     /// is not in `lanes`, a bit mask).
     #[inline(always)]
@@ -312,6 +340,12 @@ impl SceneView {
             ceiling_light: horizontal(WALL_HEIGHT, false),
             grid: FloorGrid { cols, rows, cells },
         }
+    }
+
+    /// The floor's (or the ceiling's) lit intensity at (x, z), or `None` where there is no floor.
+    pub fn horizontal_light(&self, floor: bool, x: f32, z: f32) -> Option<f32> {
+        let lights = if floor { &self.floor_light } else { &self.ceiling_light };
+        self.grid.find(x, z).map(|i| lights[i].at(x, z))
     }
 
     /// The floor's (or the ceiling's) lit intensity at four points, and a bit mask of the
