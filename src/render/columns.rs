@@ -272,20 +272,24 @@ pub(super) fn render(
         let (c01, c23) = columns.split_at(2 * h);
         let ((c0, c1), (c2, c3)) = (c01.split_at(h), c23.split_at(h));
         let pixels = c0.iter().zip(c1).zip(c2.iter().zip(c3));
+        // Four pixels whose next pixel in the row comes later: two 8-byte stores (each two
+        // pixels' RGB and two bytes the next store, or the next four columns, overwrite).
+        let whole = n == 4 && x0 + 4 < w;
+        let o = x0 * 3;
         for (row, ((&p0, &p1), (&p2, &p3))) in rgb.chunks_exact_mut(w * 3).zip(pixels) {
-            let packed = to_bytes([p0, p1, p2, p3]);
-            // Four bytes a pixel (one store): the fourth lands on the next pixel's red, written
-            // later, except in a row's last pixel, where there is no next pixel.
+            let bytes = to_bytes([p0, p1, p2, p3]);
+            if let (true, Some(out)) = (whole, row.get_mut(o..o + 14)) {
+                // Two pixels' RGBA as a little-endian u64, to their six RGB bytes.
+                let rgb6 = |half: &[u8]| {
+                    let q = u64::from_le_bytes(half.try_into().unwrap_or_default());
+                    ((q & 0xff_ffff) | ((q >> 8) & 0xffff_ff00_0000)).to_le_bytes()
+                };
+                out[..8].copy_from_slice(&rgb6(&bytes[..8]));
+                out[6..14].copy_from_slice(&rgb6(&bytes[8..]));
+                continue;
+            }
             for k in 0..n {
-                let (o, px) = ((x0 + k) * 3, [packed[4 * k], packed[4 * k + 1], packed[4 * k + 2], 0]);
-                match row.get_mut(o..o + 4).and_then(|out| <&mut [u8; 4]>::try_from(out).ok()) {
-                    Some(out) => *out = px,
-                    None => {
-                        for (out, &byte) in row[o..].iter_mut().zip(&px[..3]) {
-                            *out = byte;
-                        }
-                    }
-                }
+                row[o + 3 * k..o + 3 * k + 3].copy_from_slice(&bytes[4 * k..4 * k + 3]);
             }
         }
     }
@@ -727,8 +731,8 @@ fn textured(t: f32x4, light: f32) -> f32x4 {
     t * f32x4::splat(light)
 }
 
-/// Four pixels' 0..=255 floats as bytes (RGB and a zero each), rounded half up and saturating
-/// as `(v + 0.5) as u8` does (negative and NaN become 0, anything past 255 becomes 255).
+/// Four pixels' 0..=255 floats as bytes (RGB and a fourth each), rounded half up and saturating as `(v + 0.5) as u8` does (negative and NaN
+/// become 0, anything past 255 becomes 255).
 #[inline(always)]
 fn to_bytes(px: [f32x4; 4]) -> [u8; 16] {
     let int = |px: f32x4| {
