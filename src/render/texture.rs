@@ -217,6 +217,8 @@ impl ColumnSampler<'_> {
             }
             r += len as i32;
         }
+        rows.pairs.clear();
+        rows.pairs.extend(rows.rows.windows(2).map(|w| [w[0], w[1] - w[0]]));
     }
 
     /// Four samples at once, for the `v` of four pixels, from texel rows blended by
@@ -240,11 +242,14 @@ impl ColumnSampler<'_> {
     #[inline(always)]
     fn blend_from(&self, y0: i32, fy: f32, rows: &BlendedRows) -> f32x4 {
         let i = y0.wrapping_sub(rows.first) as u32 as usize;
-        let (top, bottom) = match (rows.rows.get(i), rows.rows.get(i + 1)) {
-            (Some(&top), Some(&bottom)) => (top, bottom),
-            _ => (self.row(y0), self.row(y0 + 1)),
+        let [top, step] = match rows.pairs.get(i) {
+            Some(&pair) => pair,
+            None => {
+                let top = self.row(y0);
+                [top, self.row(y0 + 1) - top]
+            }
         };
-        top + (bottom - top) * f32x4::splat(fy)
+        top + step * f32x4::splat(fy)
     }
 
     /// Texel rows `y0` and `y0 + 1` (wrapped), each blended across the two texel columns, then
@@ -270,6 +275,9 @@ impl ColumnSampler<'_> {
 pub struct BlendedRows {
     first: i32,
     rows: Vec<f32x4>,
+    /// Per row from `first`: the row and the difference to the next (`bottom - top` of a sample
+    /// between them, computed once).
+    pairs: Vec<[f32x4; 2]>,
 }
 
 /// Texel index wrapping (GL's `REPEAT`): a mask for power-of-two sizes, a remainder otherwise.
