@@ -3,6 +3,8 @@
 //! a turn undone — reuses its frame instead of rendering it again. A random agent revisits
 //! about half of its poses within the last eight (paper-s3, measured with `vsn rollout`).
 
+use std::sync::Arc;
+
 use crate::render::{Image, Renderer};
 use crate::sim::AgentPose;
 
@@ -12,7 +14,7 @@ pub const RECENT_FRAMES: usize = 8;
 /// The last [`RECENT_FRAMES`] frames of one episode, by pose bits, with hit counts.
 #[derive(Debug, Default)]
 pub struct FrameCache {
-    entries: Vec<([u64; 3], Image, [u8; 32])>,
+    entries: Vec<([u64; 3], Arc<Image>, [u8; 32])>,
     next: usize,
     /// Frames answered from the cache, over the env's life.
     pub hits: u64,
@@ -27,15 +29,16 @@ impl FrameCache {
         self.next = 0;
     }
 
-    /// The frame at `pose` and its SHA-256, rendered only when not cached.
-    pub fn frame(&mut self, renderer: &Renderer, pose: &AgentPose) -> (Image, [u8; 32]) {
+    /// The frame at `pose` and its SHA-256, rendered only when not cached (shared with the
+    /// cache, not copied).
+    pub fn frame(&mut self, renderer: &Renderer, pose: &AgentPose) -> (Arc<Image>, [u8; 32]) {
         let key = [pose.x.to_bits(), pose.z.to_bits(), pose.dir.to_bits()];
         if let Some((_, image, hash)) = self.entries.iter().find(|(k, _, _)| *k == key) {
             self.hits += 1;
             return (image.clone(), *hash);
         }
         self.misses += 1;
-        let image = renderer.render(pose);
+        let image = Arc::new(renderer.render(pose));
         let hash = image.sha256();
         let entry = (key, image.clone(), hash);
         if self.entries.len() < RECENT_FRAMES {

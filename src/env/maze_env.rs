@@ -91,7 +91,7 @@ struct Episode {
     collision: CollisionWorld,
     geodesic: Option<Arc<GeodesicField>>,
     renderer: Option<Renderer>,
-    observation: Option<Image>,
+    observation: Option<Arc<Image>>,
     pose: AgentPose,
     step: usize,
     prev_measure: f64,
@@ -207,7 +207,7 @@ impl MazeEnv {
 
     /// The latest observation (rendered at reset and after every step when the config asks).
     pub fn observation(&self) -> Option<&Image> {
-        self.episode.as_ref().and_then(|ep| ep.observation.as_ref())
+        self.episode.as_ref().and_then(|ep| ep.observation.as_deref())
     }
 
     /// The latest outcome of the episode in progress.
