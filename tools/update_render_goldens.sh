@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --quiet
-vsn=target/release/vsn
+vsn=${CARGO_TARGET_DIR:-target}/release/vsn
 cases=(
   "paper-s3 0 ego 80x60 -"
   "paper-s3 0 ego 80x60 1,1"
@@ -14,6 +14,12 @@ cases=(
   "paper-s3 0 ego 224x224 1,1,2"
   "paper-s5 3 ego 80x60 2,1,1,2,2,0"
   "paper-s3 0 top 80x60 1,1,2,2,0,2"
+  "paper-s3 7 ego 224x224 0,1,0,0,2,0,2,0,0,1,0"
+  "paper-s3 9 ego 224x224 2,2,2,0,0,1,0,0,0,0"
+  "paper-s5 11 ego 224x224 0,0,2,0,1,0,0,0,2"
+  "paper-s3 2 ego 37x23 1,0,0,2,0"
+  "paper-s5 4 ego 161x97 2,0,0,0,1,0,2,0"
+  "paper-s3 3 ego 223x101 0,0,1,0,0,2,0"
 )
 {
   echo "["
