@@ -761,3 +761,39 @@ fn log2_approx(x: f32) -> f32 {
     let mantissa = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
     exponent as f32 + (mantissa - 1.0)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vector_helpers_are_their_scalar_definitions_in_every_lane() {
+        let awkward = [
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            -1.0,
+            -0.5,
+            -0.0,
+            0.0,
+            0.49999997,
+            0.5,
+            1e-30,
+            127.5,
+            254.5,
+            254.49998,
+            255.0,
+            255.5,
+            3.0e9,
+        ];
+        for chunk in awkward.chunks(4) {
+            let lanes: [f32; 4] = chunk.try_into().unwrap();
+            let bytes = to_bytes(lanes.map(f32x4::splat));
+            for (l, &v) in lanes.iter().enumerate() {
+                assert_eq!(bytes[4 * l..4 * l + 3], [(v + 0.5) as u8; 3], "{v}");
+            }
+            let positive = lanes.map(|v| v.abs().max(1e-12));
+            assert_eq!(log2_approx4(f32x4::new(positive)).to_array(), positive.map(log2_approx));
+        }
+    }
+}

@@ -25,6 +25,8 @@ pub struct Texture {
 #[derive(Clone, Debug)]
 struct Level {
     size: usize,
+    /// `size` as a float.
+    n: f32,
     /// RGB8 values (as GL stores an `RGBA8` texture and its mipmaps) and an unused fourth lane,
     /// held as floats so a texel is one aligned load.
     texels: Vec<f32x4>,
@@ -56,7 +58,7 @@ impl Level {
                 texels[x * step_u + y * step_v] = wide4(texel(x, y));
             }
         }
-        Level { size, texels, step_u, step_v, wrap: Wrap::new(size) }
+        Level { size, n: size as f32, texels, step_u, step_v, wrap: Wrap::new(size) }
     }
 
     /// The bilinear blend of texels `x0, x0 + 1` (wrapped) across, weight `fx` on the second,
@@ -138,7 +140,7 @@ impl Texture {
         let index = (lod + f32x4::splat(0.5)).max(f32x4::ZERO).fast_trunc_int().min(last).to_array();
         let level = |l: usize| &self.levels[index[l] as usize];
         let levels = [level(0), level(1), level(2), level(3)];
-        let n = f32x4::new([levels[0].size, levels[1].size, levels[2].size, levels[3].size].map(|n| n as f32));
+        let n = f32x4::new([levels[0].n, levels[1].n, levels[2].n, levels[3].n]);
         let half = f32x4::splat(0.5);
         let (x, y) = (u * n - half, v * n - half);
         let (x0, y0) = (floor4(x), floor4(y));
@@ -156,7 +158,7 @@ impl Texture {
     /// [`Texture::sample`], with the column's work done once.
     pub fn column(&self, u: f32, lod: f32) -> ColumnSampler<'_> {
         let level = self.level(lod);
-        let (n, wrap) = (level.size as f32, level.wrap);
+        let (n, wrap) = (level.n, level.wrap);
         let x = u * n - 0.5;
         let x0 = floor_i32(x);
         ColumnSampler {
@@ -307,10 +309,11 @@ fn wide4(t: [u8; 4]) -> f32x4 {
     f32x4::new(t.map(f32::from))
 }
 
-/// [`floor_i32`] in four lanes.
+/// [`floor_i32`] in four lanes, for every input (`trunc_int` saturates and takes NaN to 0, as
+/// `as i32` does).
 #[inline(always)]
 fn floor4(x: f32x4) -> i32x4 {
-    let i = x.fast_trunc_int();
+    let i = x.trunc_int();
     // One less where truncation went up (negative non-integers).
     i - i.round_float().simd_gt(x).select(i32x4::splat(1), i32x4::ZERO)
 }
@@ -455,4 +458,60 @@ fn concrete(rng: &mut impl Draws) -> Texture {
         let g = 0.635 + n;
         [g, g, g * 1.003]
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Values where a vector path could part from the scalar one: NaN, infinities, the i32
+    /// range's edges, negative fractions, integers.
+    const AWKWARD: [f32; 16] = [
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        3.0e9,
+        -3.0e9,
+        2_147_483_648.0,
+        -2_147_483_648.0,
+        -0.5,
+        -1.0,
+        -0.0,
+        0.0,
+        0.49999997,
+        1.5,
+        -7.25,
+        1e-30,
+        255.49998,
+    ];
+
+    #[test]
+    fn floor4_is_floor_i32_in_every_lane() {
+        for chunk in AWKWARD.chunks(4) {
+            let lanes: [f32; 4] = chunk.try_into().unwrap();
+            assert_eq!(floor4(f32x4::new(lanes)).to_array(), lanes.map(floor_i32), "{lanes:?}");
+        }
+    }
+
+    #[test]
+    fn four_samples_are_four_single_samples() {
+        let textures = MazeTextures::generate(&SeedTree::new(0).child("textures"));
+        let coords = |k: f32| [k * 0.37 - 3.1, k * 1.91 + 0.2, k * 0.11 - 0.45, k * 7.3];
+        for texture in [&textures.wall, &textures.floor, &textures.ceiling] {
+            for k in 0..64 {
+                let (u, v, lod) = (coords(k as f32), coords(k as f32 + 0.5), coords(k as f32 * 0.1 - 1.0));
+                let four = texture.sample4(f32x4::new(u), f32x4::new(v), f32x4::new(lod));
+                for l in 0..4 {
+                    assert_eq!(four[l].to_array(), texture.sample(u[l], v[l], lod[l]).to_array());
+                }
+                let column = texture.column(u[0], lod[0]);
+                let mut rows = BlendedRows::default();
+                column.blend_rows(v[1], v[2], &mut rows);
+                let four = column.sample4(f32x4::new(v), &rows);
+                for l in 0..4 {
+                    assert_eq!(four[l].to_array(), column.sample(v[l]).to_array());
+                }
+            }
+        }
+    }
 }

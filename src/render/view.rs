@@ -249,8 +249,8 @@ impl FloorGrid {
     fn band4(v: f32x4, n: usize) -> (i32x4, f32x4) {
         const PITCH: f32 = (ROOM_SIZE + GAP_SIZE) as f32;
         let q = v * f32x4::splat(1.0 / PITCH);
-        // `band < 2n` exactly when the cell is below n; NaN fails both comparisons.
-        let valid = q.simd_ge(f32x4::ZERO) & q.simd_lt(f32x4::splat(n as f32));
+        // No band below 0 (NaN fails the comparisons); `band < 2n` exactly when the cell is below n.
+        let valid = v.simd_ge(f32x4::ZERO) & q.simd_lt(f32x4::splat(n as f32));
         let cell = valid.select(q, f32x4::ZERO).fast_trunc_int();
         let past_room = (v - cell.round_float() * f32x4::splat(PITCH)).simd_gt(f32x4::splat(ROOM_SIZE as f32));
         (cell + cell + past_room.select(i32x4::splat(1), i32x4::ZERO), valid)
@@ -388,4 +388,70 @@ fn box_view(scene: &Scene, lighting: &Lighting) -> BoxView {
     let top = [[-e, e], [e, e], [e, -e], [-e, -e]].map(world);
     let top_light = top.map(|[x, z]| lighting.intensity([x, BOX_SIZE, z], [0.0, 1.0, 0.0]));
     BoxView { sides, top: QuadLight::new(top, top_light), color: BOX_RED }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The band of a coordinate as the scalar code defined it before the four-lane version.
+    fn reference_band(v: f32, n: usize) -> Option<usize> {
+        const PITCH: f32 = (ROOM_SIZE + GAP_SIZE) as f32;
+        if v.is_nan() || v < 0.0 {
+            return None;
+        }
+        let cell = (v * (1.0 / PITCH)) as usize;
+        let band = 2 * cell + usize::from(v - cell as f32 * PITCH > ROOM_SIZE as f32);
+        (band < 2 * n).then_some(band)
+    }
+
+    #[test]
+    fn four_lane_bands_are_the_scalar_bands() {
+        let mut values = vec![f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -0.0, 0.0, 3.0e9, -1e-7];
+        // Every room and gap edge of a 5x5 maze, and around it, in steps of about 1 mm.
+        values.extend((-100..17_300).map(|i| i as f32 * 0.000_97));
+        values.extend((0..=6).flat_map(|c| {
+            let edge = c as f32 * 3.25;
+            [edge, edge + 3.0, edge.next_down(), (edge + 3.0).next_up()]
+        }));
+        for chunk in values.chunks_exact(4) {
+            let lanes: [f32; 4] = chunk.try_into().unwrap();
+            let (band, ok) = FloorGrid::band4(f32x4::new(lanes), 5);
+            let (band, ok) = (band.to_array(), ok.to_bitmask());
+            for l in 0..4 {
+                let four = (ok & (1 << l) != 0).then_some(band[l] as usize);
+                assert_eq!(four, reference_band(lanes[l], 5), "{}", lanes[l]);
+            }
+        }
+    }
+
+    #[test]
+    fn four_lane_lighting_is_the_scalar_lighting() {
+        // A positional light makes every vertex's intensity differ (the general path); the
+        // reference's directional one makes faces flat (the constant path).
+        let positional = Lighting { position: [1.0, 2.5, 1.0, 1.0], ..Lighting::default() };
+        for lighting in [positional, Lighting::default()] {
+            let wall = Upright::new([0.5, 0.25], [3.25, 0.25], WALL_HEIGHT, [0.0, 1.0], Paint::Wall, &lighting);
+            let floor = [[0.0, 0.0], [3.0, 0.0], [3.0, 3.0], [0.0, 3.0]];
+            let floor = QuadLight::new(floor, floor.map(|[x, z]| lighting.intensity([x, 0.0, z], [0.0, 1.0, 0.0])));
+            for k in 0..200 {
+                let t = k as f32 * 0.0173;
+                let (x, y) = (f32x4::new([t, t * 2.0, 3.0 - t, t * 0.5]), f32x4::new([t * 0.7, 2.9 - t, t, 1.5]));
+                let (xs, ys) = (x.to_array(), y.to_array());
+                let four = floor.at4(x, y).to_array();
+                let line = wall.light.line(xs[0]);
+                let along = line.at4(y).to_array();
+                for l in 0..4 {
+                    assert_eq!(four[l].to_bits(), floor.at(xs[l], ys[l]).to_bits());
+                    assert_eq!(along[l].to_bits(), line.at(ys[l]).to_bits());
+                    assert_eq!(along[l].to_bits(), wall.light.at(xs[0], ys[l]).to_bits());
+                }
+            }
+            // The constant path gives what the affine arithmetic gives.
+            if let Some(c) = floor.constant {
+                let t = &floor.triangles[0];
+                assert_eq!((t.c + t.gx * 1.3 + t.gy * 2.7).to_bits(), c.to_bits());
+            }
+        }
+    }
 }
