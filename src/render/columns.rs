@@ -518,20 +518,19 @@ impl Shader<'_> {
         } else {
             (&self.textures.ceiling, &self.planes.ceiling)
         };
-        let tpm2 = f32x4::splat(tex.texels_per_metre() * tex.texels_per_metre());
-        let inv = f32x4::splat(1.0 / tex.metres);
+        let (tpm2, inv) = (tex.texels_per_metre() * tex.texels_per_metre(), 1.0 / tex.metres);
+        let (k, k2) = (self.tables.pixel_k[x] as f32, self.tables.pixel_k2[x]);
         if let ([px], y) = (&mut *out, rows.start) {
             // One row (where surfaces meet): the same arithmetic, one lane.
-            let (k, k2) = (self.tables.pixel_k[x] as f32, self.tables.pixel_k2[x]);
             let lit =
                 plane.point(y, k).and_then(|(wx, wz)| Some((wx, wz, self.scene.horizontal_light(floor, wx, wz)?)));
             *px = lit.map_or(SKY_F, |(wx, wz, light)| {
-                let lod = 0.5 * log2_approx((plane.footprint2(y, k2) * tpm2.to_array()[0]).max(1e-12));
-                textured(tex.sample(wx * inv.to_array()[0], wz * inv.to_array()[0], lod), light)
+                let lod = 0.5 * log2_approx((plane.footprint2(y, k2) * tpm2).max(1e-12));
+                textured(tex.sample(wx * inv, wz * inv, lod), light)
             });
             return;
         }
-        let (k, k2) = (f32x4::splat(self.tables.pixel_k[x] as f32), f32x4::splat(self.tables.pixel_k2[x]));
+        let (tpm2, inv, k, k2) = (f32x4::splat(tpm2), f32x4::splat(inv), f32x4::splat(k), f32x4::splat(k2));
         for (chunk, y) in out.chunks_mut(4).zip(rows.step_by(4)) {
             let (wx, wz) = plane.point4(y, k);
             let lod = f32x4::splat(0.5) * log2_approx4((plane.footprint2_4(y, k2) * tpm2).max(f32x4::splat(1e-12)));
