@@ -271,6 +271,12 @@ pub(super) fn render(
         }
         let (c01, c23) = columns.split_at(2 * h);
         let ((c0, c1), (c2, c3)) = (c01.split_at(h), c23.split_at(h));
+        #[cfg(target_arch = "x86_64")]
+        if n == 4 && super::avx2::available() {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            unsafe { super::avx2::write_block([c0, c1, c2, c3], &mut rgb, w * 3, x0 * 3) };
+            continue;
+        }
         let pixels = c0.iter().zip(c1).zip(c2.iter().zip(c3));
         // Four pixels whose next pixel in the row comes later: two 8-byte stores (each two
         // pixels' RGB and two bytes the next store, or the next four columns, overwrite).
@@ -608,8 +614,20 @@ impl Strip<'_> {
             StripPaint::Texture(column, inv) => {
                 let v = |y: usize| height(y) * inv;
                 column.blend_rows(v(rows.start), v(rows.end - 1), blended);
+                #[allow(unused_mut)]
+                let mut done = 0;
+                #[cfg(target_arch = "x86_64")]
+                if let Some(light) = self.light.constant()
+                    && super::avx2::available()
+                {
+                    let ndc = &ndc_y[rows.start..];
+                    // SAFETY: the CPU has AVX2 (checked just above).
+                    done = unsafe {
+                        super::avx2::wall_rows(ndc, self.eye_height, self.scale, *inv, column, blended, light, out)
+                    };
+                }
                 // Four rows at a time (the last chunk padded with the table's padding).
-                for (chunk, y) in out.chunks_mut(4).zip(rows.step_by(4)) {
+                for (chunk, y) in out[done..].chunks_mut(4).zip((rows.start + done..rows.end).step_by(4)) {
                     let ndc = f64x4::new(ndc_y[y..y + 4].try_into().unwrap_or([0.0; 4]));
                     let h =
                         (f64x4::splat(self.eye_height) + ndc * f64x4::splat(self.scale)).to_array().map(|h| h as f32);

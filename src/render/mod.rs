@@ -1,6 +1,8 @@
 //! Deterministic CPU rendering: the agent's egocentric RGB view of a scene (textured walls,
 //! floors and ceilings, the lit box, per-vertex lighting, exact anti-aliasing) and a top-down map.
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 mod columns;
 mod image;
 mod texture;

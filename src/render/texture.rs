@@ -243,15 +243,27 @@ impl ColumnSampler<'_> {
     /// [`ColumnSampler::blend`] with the texel rows taken from `rows` where it has them.
     #[inline(always)]
     fn blend_from(&self, y0: i32, fy: f32, rows: &BlendedRows) -> f32x4 {
+        let [top, step] = self.pair(y0, rows);
+        top + step * f32x4::splat(fy)
+    }
+
+    /// Texel row `y0` and its difference to the next (a sample between them is
+    /// `top + step · fy`), from `rows` where it has them.
+    #[inline(always)]
+    pub(super) fn pair(&self, y0: i32, rows: &BlendedRows) -> [f32x4; 2] {
         let i = y0.wrapping_sub(rows.first) as u32 as usize;
-        let [top, step] = match rows.pairs.get(i) {
+        match rows.pairs.get(i) {
             Some(&pair) => pair,
             None => {
                 let top = self.row(y0);
                 [top, self.row(y0 + 1) - top]
             }
-        };
-        top + step * f32x4::splat(fy)
+        }
+    }
+
+    /// The level's size in texels (as a float): `v` in repetitions is texel row `v · n − 0.5`.
+    pub(super) fn texels(&self) -> f32 {
+        self.n
     }
 
     /// Texel rows `y0` and `y0 + 1` (wrapped), each blended across the two texel columns, then

@@ -171,6 +171,11 @@ impl LineLight {
         self.base[i] + self.slope[i] * dy
     }
 
+    /// The intensity everywhere on the line, when it is lit evenly.
+    pub(super) fn constant(&self) -> Option<f32> {
+        self.constant
+    }
+
     /// [`LineLight::at`] at four heights: the same arithmetic in each lane.
     #[inline(always)]
     pub(super) fn at4(&self, y: f32x4) -> f32x4 {
