@@ -3,11 +3,12 @@
 # in one invocation: installs Mesa's EGL/llvmpipe (Debian packages) and Miniworld 2.1 (PyPI)
 # into a virtual environment under target/, builds vsn in release, then
 #   1. steps MiniWorld-MazeS3Fast-v0 with random actions at 80x60 and 224x224 and runs
-#      `vsn bench`, printing steps per CPU-second and the ratios;
+#      `vsn bench`, in rounds (Miniworld then vsn, back to back), printing steps per CPU-second,
+#      each round's ratios and the medians;
 #   2. renders the same poses of paper-s3 mazes in Miniworld (a scene built from the maze's
 #      layout) and in vsn, with vsn's procedural textures and with Miniworld's own, and prints
 #      the mean absolute pixel difference, writing a side-by-side picture.
-# Usage: benches/miniworld/run.sh [--json OUT.json] [--picture OUT.png]
+# Usage: benches/miniworld/run.sh [--rounds N (3)] [--json OUT.json] [--picture OUT.png]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 venv=${VSN_MINIWORLD_VENV:-target/miniworld-venv}

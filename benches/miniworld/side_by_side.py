@@ -2,7 +2,9 @@
 
 Run through benches/miniworld/run.sh, which installs what this needs. Speed: Miniworld's
 MiniWorld-MazeS3Fast-v0 with random actions (rendering on Mesa's llvmpipe through EGL, which may
-use several threads: hence per CPU-second) against `vsn bench` on one thread. Pixels: the same
+use several threads: hence per CPU-second) against `vsn bench` on one thread, in rounds: each round
+measures Miniworld and then vsn back to back, so a round's ratios compare the two under the same
+load of a shared machine, and the medians over the rounds are the figures. Pixels: the same
 paper-s3 mazes built in Miniworld from vsn's layouts (rooms, portals, the box and its yaw), the
 same poses rendered by both, mean absolute difference over all pixels and channels.
 """
@@ -140,37 +142,53 @@ def side_by_side_picture(vsn, testset, path, tmp):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--vsn", required=True)
-    ap.add_argument("--steps", type=int, default=2000, help="Miniworld steps per size")
+    ap.add_argument("--steps", type=int, default=2000, help="Miniworld steps per size and round")
+    ap.add_argument("--rounds", type=int, default=3, help="Miniworld-then-vsn speed rounds (the median is reported)")
     ap.add_argument("--mazes", type=int, default=5)
     ap.add_argument("--poses", type=int, default=6, help="poses per maze for the pixel comparison")
     ap.add_argument("--json", help="also write the figures here")
     ap.add_argument("--picture", help="side-by-side PNG: Miniworld | vsn | vsn with Miniworld's textures")
     args = ap.parse_args()
+    if args.rounds < 1 or args.steps < 1:
+        ap.error("--rounds and --steps: at least 1")
 
     print(f"machine: {os.cpu_count()} CPUs; Miniworld {miniworld.__version__}, Mesa llvmpipe via EGL", flush=True)
-    mw = {size: miniworld_speed(*size, args.steps) for size in [(80, 60), (224, 224)]}
-    bench = vsn_speed(args.vsn, 20_000)
-    env = {(80, 60): bench["render_80x60_steps_per_s"], (224, 224): bench["render_224x224_steps_per_s"]}
-    alone = {(80, 60): bench["render_80x60_frames_per_s"], (224, 224): bench["render_224x224_frames_per_s"]}
+    sizes = [(80, 60), (224, 224)]
+    rounds = []
+    for r in range(args.rounds):
+        mw = {size: miniworld_speed(*size, args.steps) for size in sizes}
+        bench = vsn_speed(args.vsn, 20_000)
+        rounds.append({f"{w}x{h}": {
+            "vsn_env": bench[f"render_{w}x{h}_steps_per_s"], "vsn_renderer": bench[f"render_{w}x{h}_frames_per_s"],
+            "miniworld": mw[(w, h)]["steps_per_cpu_s"], "miniworld_wall": mw[(w, h)]["steps_per_wall_s"],
+        } for w, h in sizes})
+        for row in rounds[-1].values():
+            row["env_ratio"] = row["vsn_env"] / row["miniworld"]
+            row["renderer_ratio"] = row["vsn_renderer"] / row["miniworld"]
+        print(f"round {r + 1} of {args.rounds} measured", flush=True)
     print("\nper CPU-second, 1 thread for vsn (Miniworld: MazeS3Fast-v0, random actions, every frame drawn)")
     print("  vsn env: env step + frame, reusing the frame of a pose seen in the last 8 steps (`vsn bench`)")
     print("  vsn renderer: every frame drawn, over the poses of a random walk")
-    print(f"{'size':<10}{'vsn env':>10}{'vsn renderer':>14}{'Miniworld':>11}{'env ratio':>11}{'renderer ratio':>16}")
+    print(f"{'round':<7}{'size':<10}{'vsn env':>10}{'vsn renderer':>14}{'Miniworld':>11}{'env ratio':>11}"
+          f"{'renderer ratio':>16}")
     rows = {}
-    for size in mw:
-        m = mw[size]["steps_per_cpu_s"]
-        label = f"{size[0]}x{size[1]}"
-        rows[label] = {"vsn_env": env[size], "vsn_renderer": alone[size], "miniworld": m,
-                       "miniworld_wall": mw[size]["steps_per_wall_s"], "env_ratio": env[size] / m,
-                       "renderer_ratio": alone[size] / m}
-        print(f"{label:<10}{env[size]:>10.0f}{alone[size]:>14.0f}{m:>11.0f}{env[size] / m:>10.1f}x{alone[size] / m:>15.1f}x")
+    for label in rounds[0]:
+        series = [rnd[label] for rnd in rounds]
+        for i, v in enumerate(series):
+            print(f"{i + 1:<7}{label:<10}{v['vsn_env']:>10.0f}{v['vsn_renderer']:>14.0f}{v['miniworld']:>11.0f}"
+                  f"{v['env_ratio']:>10.1f}x{v['renderer_ratio']:>15.1f}x")
+        rows[label] = {key: float(np.median([v[key] for v in series])) for key in series[0]}
+        rows[label]["env_ratio_range"] = [min(v["env_ratio"] for v in series), max(v["env_ratio"] for v in series)]
+        m = rows[label]
+        print(f"{'median':<7}{label:<10}{m['vsn_env']:>10.0f}{m['vsn_renderer']:>14.0f}{m['miniworld']:>11.0f}"
+              f"{m['env_ratio']:>10.1f}x{m['renderer_ratio']:>15.1f}x")
     px = pixel_difference(args.vsn, args.mazes, args.poses, 80, 60, args.picture)
     print(f"\nmean absolute pixel difference to Miniworld at the same poses ({px['procedural']['frames']} frames, 80x60, 0-255)")
     for name, v in px.items():
         print(f"  vsn with {name} textures: {v['mean_abs_diff']:.1f} (median {v['median']:.1f})")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"speed": rows, "pixels": px, "cpus": os.cpu_count()}, f, indent=1)
+            json.dump({"speed": rows, "rounds": rounds, "pixels": px, "cpus": os.cpu_count()}, f, indent=1)
     return 0
 
 
