@@ -4,19 +4,13 @@
 //! approximations), so the pixels are the same with and without AVX2: the unit test below
 //! renders frames both ways, and the render goldens hold on either path.
 
-use std::arch::x86_64::{
-    __m128, __m256, __m256d, __m256i, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_GT_OQ, _mm_packus_epi16, _mm_setr_epi8,
-    _mm_shuffle_epi8, _mm256_add_epi32, _mm256_add_pd, _mm256_add_ps, _mm256_and_ps, _mm256_castps_si256,
-    _mm256_castsi256_si128, _mm256_cmp_ps, _mm256_cvtepi32_ps, _mm256_cvtpd_ps, _mm256_cvttps_epi32,
-    _mm256_extracti128_si256, _mm256_min_ps, _mm256_mul_pd, _mm256_mul_ps, _mm256_packs_epi32,
-    _mm256_permute4x64_epi64, _mm256_permutevar8x32_ps, _mm256_set_m128, _mm256_set1_epi32, _mm256_set1_pd,
-    _mm256_set1_ps, _mm256_setr_epi32, _mm256_setzero_ps, _mm256_sub_ps, _mm256_xor_si256,
-};
+use std::arch::x86_64::*;
 
 use wide::bytemuck::cast;
 use wide::f32x4;
 
-use super::texture::{BlendedRows, ColumnSampler};
+use super::columns::PlaneRows;
+use super::texture::{BlendedRows, ColumnSampler, Texture};
 
 /// Whether this CPU runs the AVX2 paths (std caches the check).
 #[inline]
@@ -72,6 +66,74 @@ pub(super) fn wall_rows(
     done
 }
 
+/// Lane `2 · pair` of `v` in the low four lanes and lane `2 · pair + 1` in the high four: two
+/// pixels' weights, for blending two pixels' texels in one instruction.
+#[inline]
+#[target_feature(enable = "avx2")]
+pub(super) fn pair_lanes(v: __m256, pair: usize) -> __m256 {
+    let lanes = _mm256_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1);
+    _mm256_permutevar8x32_ps(v, _mm256_add_epi32(lanes, _mm256_set1_epi32(2 * pair as i32)))
+}
+
+/// Floor or ceiling rows eight at a time: the arithmetic of `Shader::horizontal_rows` (the plane
+/// point under each row, its footprint and mip level, eight texture samples, the light of the
+/// two halves from `light`, sky where a row sees no plane) for rows `first..first + n` into
+/// `out[..n]`, where `n` is the largest multiple of eight rows `out` holds; returns `n`.
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+pub(super) fn plane_rows(
+    plane: &PlaneRows,
+    first: usize,
+    (k, k2): (f32, f32),
+    texture: &Texture,
+    (texels_per_metre2, inv_metres): (f32, f32),
+    light: impl Fn(f32x4, f32x4, u32) -> (f32x4, u32),
+    sky: f32x4,
+    out: &mut [f32x4],
+) -> usize {
+    let done = out.len() / 8 * 8;
+    let (k, k2, tpm2, inv) =
+        (_mm256_set1_ps(k), _mm256_set1_ps(k2), _mm256_set1_ps(texels_per_metre2), _mm256_set1_ps(inv_metres));
+    for (chunk, y) in out[..done].chunks_exact_mut(8).zip((first..).step_by(8)) {
+        let eight =
+            |column: &[f32]| -> __m256 { cast::<[f32; 8], __m256>(column[y..y + 8].try_into().unwrap_or_default()) };
+        let wx = _mm256_add_ps(eight(&plane.base_x), _mm256_mul_ps(k, eight(&plane.step_x)));
+        let wz = _mm256_add_ps(eight(&plane.base_z), _mm256_mul_ps(k, eight(&plane.step_z)));
+        // `f32x4::max`: the first operand where the second is NaN.
+        let (across2, down2) = (eight(&plane.across2), _mm256_mul_ps(eight(&plane.down2), k2));
+        let footprint2 =
+            _mm256_blendv_ps(_mm256_max_ps(across2, down2), across2, _mm256_cmp_ps::<_CMP_UNORD_Q>(down2, down2));
+        let lod = _mm256_mul_ps(
+            _mm256_set1_ps(0.5),
+            log2_approx8(_mm256_max_ps(_mm256_mul_ps(footprint2, tpm2), _mm256_set1_ps(1e-12))),
+        );
+        let samples = texture.sample8(_mm256_mul_ps(wx, inv), _mm256_mul_ps(wz, inv), lod);
+        let (wx, wz): ([f32x4; 2], [f32x4; 2]) = (cast(wx), cast(wz));
+        for (half, (pixels, samples)) in chunk.chunks_exact_mut(4).zip(samples.chunks_exact(4)).enumerate() {
+            let (lights, lit) = light(wx[half], wz[half], plane.seen4(y + 4 * half));
+            let lights = lights.to_array();
+            for (l, px) in pixels.iter_mut().enumerate() {
+                *px = if lit & (1 << l) != 0 { samples[l] * f32x4::splat(lights[l]) } else { sky };
+            }
+        }
+    }
+    done
+}
+
+/// `columns::log2_approx4` in eight lanes (the same bit arithmetic).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn log2_approx8(x: __m256) -> __m256 {
+    let bits = _mm256_castps_si256(x);
+    let exponent = _mm256_sub_epi32(
+        _mm256_and_si256(_mm256_srli_epi32::<23>(bits), _mm256_set1_epi32(0xff)),
+        _mm256_set1_epi32(127),
+    );
+    let mantissa =
+        _mm256_or_si256(_mm256_and_si256(bits, _mm256_set1_epi32(0x007f_ffff)), _mm256_set1_epi32(0x3f80_0000));
+    _mm256_add_ps(_mm256_cvtepi32_ps(exponent), _mm256_sub_ps(_mm256_castsi256_ps(mantissa), _mm256_set1_ps(1.0)))
+}
+
 /// Rows of four pixel columns (colours in 0..=255, one slice per column) as RGB bytes: row
 /// `y`'s four pixels go to `rgb[y · stride + offset..][..12]`. Rounds and saturates as
 /// `columns::to_bytes` does: `(v + 0.5) as u8` in each channel.
@@ -103,7 +165,7 @@ pub(super) fn write_block(columns: [&[f32x4]; 4], rgb: &mut [u8], stride: usize,
 /// saturates and takes NaN to 0 (as `as i32` does), one less where truncation went up.
 #[inline]
 #[target_feature(enable = "avx2")]
-fn floor8(x: __m256) -> __m256i {
+pub(super) fn floor8(x: __m256) -> __m256i {
     let non_nan = _mm256_and_ps(x, _mm256_cmp_ps::<_CMP_EQ_OQ>(x, x));
     let to_max = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_GE_OQ>(x, _mm256_set1_ps(2147483648.0)));
     let i = _mm256_xor_si256(to_max, _mm256_cvttps_epi32(non_nan));
@@ -164,6 +226,18 @@ pub(super) mod tests {
             }
         }
         assert!(frames > 400, "{frames} frames compared");
+    }
+
+    #[test]
+    fn log2_approx8_is_log2_approx_in_every_lane() {
+        use super::*;
+        if !available() {
+            return;
+        }
+        let values = [1e-12, 0.3, 1.0, 1.5, 2.0, 1000.0, 3.4e38, 1e-40];
+        // SAFETY: the CPU has AVX2 (checked above).
+        let got: [f32; 8] = cast(unsafe { log2_approx8(cast(values)) });
+        assert_eq!(got.map(f32::to_bits), values.map(|v| crate::render::columns::log2_approx(v).to_bits()));
     }
 
     #[test]

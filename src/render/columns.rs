@@ -370,13 +370,13 @@ struct Shader<'a> {
 /// world point under row `y`'s ray of slope `k` is `base + k · step`, and the footprint's
 /// square is `max(across², down² · (1 + k²))`. Padded by three rows (unseen) so that any four
 /// rows read as vectors.
-struct PlaneRows {
-    base_x: Vec<f32>,
-    base_z: Vec<f32>,
-    step_x: Vec<f32>,
-    step_z: Vec<f32>,
-    across2: Vec<f32>,
-    down2: Vec<f32>,
+pub(super) struct PlaneRows {
+    pub base_x: Vec<f32>,
+    pub base_z: Vec<f32>,
+    pub step_x: Vec<f32>,
+    pub step_z: Vec<f32>,
+    pub across2: Vec<f32>,
+    pub down2: Vec<f32>,
     /// Whether the row sees the plane (in front of the eye, within the far distance).
     seen: Vec<bool>,
 }
@@ -432,7 +432,7 @@ impl PlaneRows {
 
     /// Which of rows `y..y + 4` see the plane, as a bit mask.
     #[inline(always)]
-    fn seen4(&self, y: usize) -> u32 {
+    pub(super) fn seen4(&self, y: usize) -> u32 {
         (0..4).fold(0, |mask, l| mask | u32::from(self.seen[y + l]) << l)
     }
 
@@ -536,8 +536,16 @@ impl Shader<'_> {
             });
             return;
         }
+        #[allow(unused_mut)]
+        let mut done = 0;
+        #[cfg(target_arch = "x86_64")]
+        if super::avx2::available() {
+            let light = |x, z, lanes| self.scene.horizontal_light4(floor, x, z, lanes);
+            // SAFETY: the CPU has AVX2 (checked just above).
+            done = unsafe { super::avx2::plane_rows(plane, rows.start, (k, k2), tex, (tpm2, inv), light, SKY_F, out) };
+        }
         let (tpm2, inv, k, k2) = (f32x4::splat(tpm2), f32x4::splat(inv), f32x4::splat(k), f32x4::splat(k2));
-        for (chunk, y) in out.chunks_mut(4).zip(rows.step_by(4)) {
+        for (chunk, y) in out[done..].chunks_mut(4).zip((rows.start + done..rows.end).step_by(4)) {
             let (wx, wz) = plane.point4(y, k);
             let lod = f32x4::splat(0.5) * log2_approx4((plane.footprint2_4(y, k2) * tpm2).max(f32x4::splat(1e-12)));
             let samples = tex.sample4(wx * inv, wz * inv, lod);
@@ -772,7 +780,7 @@ fn log2_approx4(x: f32x4) -> f32x4 {
 
 /// Deterministic log2 (piecewise linear between powers of two, error < 0.09), enough to
 /// pick mip levels.
-fn log2_approx(x: f32) -> f32 {
+pub(super) fn log2_approx(x: f32) -> f32 {
     let bits = x.to_bits();
     let exponent = ((bits >> 23) & 0xff) as i32 - 127;
     let mantissa = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);

@@ -3,6 +3,14 @@
 
 use std::path::Path;
 
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::{
+    __m256, _mm256_add_ps, _mm256_cvtepi32_ps, _mm256_cvttps_epi32, _mm256_max_ps, _mm256_min_ps, _mm256_mul_ps,
+    _mm256_set_m128, _mm256_set1_epi32, _mm256_set1_ps, _mm256_setzero_ps, _mm256_srlv_epi32, _mm256_sub_ps,
+};
+
+#[cfg(target_arch = "x86_64")]
+use wide::bytemuck::cast;
 use wide::{f32x4, i32x4};
 
 use super::{Image, RenderError};
@@ -65,15 +73,22 @@ impl Level {
     /// and rows `y0, y0 + 1` down, weight `fy`: the arithmetic of [`ColumnSampler::sample`].
     #[inline(always)]
     fn bilinear(&self, x0: i32, fx: f32, y0: i32, fy: f32) -> f32x4 {
+        let [p, q, p2, q2] = self.corners(x0, y0);
+        let fx = f32x4::splat(fx);
+        let top = p + (q - p) * fx;
+        let bottom = p2 + (q2 - p2) * fx;
+        top + (bottom - top) * f32x4::splat(fy)
+    }
+
+    /// The four texels a bilinear sample from texel (x0, y0) blends (wrapped): (x0, y0),
+    /// (x0 + 1, y0), (x0, y0 + 1), (x0 + 1, y0 + 1).
+    #[inline(always)]
+    fn corners(&self, x0: i32, y0: i32) -> [f32x4; 4] {
         let wrap = self.wrap;
         let (xa, xb) = (wrap.index(x0) * self.step_u, wrap.index(x0 + 1) * self.step_u);
         let (ya, yb) = (wrap.index(y0) * self.step_v, wrap.index(y0 + 1) * self.step_v);
-        let (t, fx) = (&self.texels, f32x4::splat(fx));
-        let (p, q) = (t[ya + xa], t[ya + xb]);
-        let top = p + (q - p) * fx;
-        let (p, q) = (t[yb + xa], t[yb + xb]);
-        let bottom = p + (q - p) * fx;
-        top + (bottom - top) * f32x4::splat(fy)
+        let t = &self.texels;
+        [t[ya + xa], t[ya + xb], t[yb + xa], t[yb + xb]]
     }
 
     fn at(&self, x: usize, y: usize) -> [u8; 4] {
@@ -135,9 +150,10 @@ impl Texture {
     /// level (the same arithmetic in each lane, so the same results).
     #[inline(always)]
     pub fn sample4(&self, u: f32x4, v: f32x4, lod: f32x4) -> [f32x4; 4] {
-        let last = i32x4::splat(self.levels.len() as i32 - 1);
-        // `max` gives 0 for NaN, as the scalar cast does.
-        let index = (lod + f32x4::splat(0.5)).max(f32x4::ZERO).fast_trunc_int().min(last).to_array();
+        let last = f32x4::splat((self.levels.len() - 1) as f32);
+        // `max` gives 0 for NaN, as the scalar cast does, and clamping before the truncation
+        // keeps infinities in range, as the scalar cast's saturation does.
+        let index = (lod + f32x4::splat(0.5)).max(f32x4::ZERO).fast_min(last).fast_trunc_int().to_array();
         let level = |l: usize| &self.levels[index[l] as usize];
         let levels = [level(0), level(1), level(2), level(3)];
         let n = f32x4::new([levels[0].n, levels[1].n, levels[2].n, levels[3].n]);
@@ -152,6 +168,36 @@ impl Texture {
             levels[2].bilinear(x0[2], fx[2], y0[2], fy[2]),
             levels[3].bilinear(x0[3], fx[3], y0[3], fy[3]),
         ]
+    }
+
+    /// [`Texture::sample4`] at eight points, with AVX2 (the same arithmetic in each lane:
+    /// `src/render/avx2.rs`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    pub(super) fn sample8(&self, u: __m256, v: __m256, lod: __m256) -> [f32x4; 8] {
+        let half = _mm256_set1_ps(0.5);
+        let last = _mm256_set1_ps((self.levels.len() - 1) as f32);
+        // As in `sample4`: 0 for NaN, clamped before the truncation.
+        let index =
+            _mm256_cvttps_epi32(_mm256_min_ps(_mm256_max_ps(_mm256_add_ps(lod, half), _mm256_setzero_ps()), last));
+        // Level i is `size >> i` texels across (each level halves the one above, down to 1).
+        let n = _mm256_cvtepi32_ps(_mm256_srlv_epi32(_mm256_set1_epi32(self.levels[0].size as i32), index));
+        let (x, y) = (_mm256_sub_ps(_mm256_mul_ps(u, n), half), _mm256_sub_ps(_mm256_mul_ps(v, n), half));
+        let (x0, y0) = (super::avx2::floor8(x), super::avx2::floor8(y));
+        let (fx, fy) = (_mm256_sub_ps(x, _mm256_cvtepi32_ps(x0)), _mm256_sub_ps(y, _mm256_cvtepi32_ps(y0)));
+        let (index, x0, y0): ([i32; 8], [i32; 8], [i32; 8]) = (cast(index), cast(x0), cast(y0));
+        let corners = |l: usize| self.levels[index[l] as usize].corners(x0[l], y0[l]);
+        let mut out = [f32x4::ZERO; 8];
+        for (pair, two) in out.chunks_exact_mut(2).enumerate() {
+            let (a, b) = (corners(2 * pair), corners(2 * pair + 1));
+            let [p, q, p2, q2] = [0, 1, 2, 3].map(|i| _mm256_set_m128(cast(b[i]), cast(a[i])));
+            let (fx, fy) = (super::avx2::pair_lanes(fx, pair), super::avx2::pair_lanes(fy, pair));
+            let top = _mm256_add_ps(p, _mm256_mul_ps(_mm256_sub_ps(q, p), fx));
+            let bottom = _mm256_add_ps(p2, _mm256_mul_ps(_mm256_sub_ps(q2, p2), fx));
+            let px: [f32x4; 2] = cast(_mm256_add_ps(top, _mm256_mul_ps(_mm256_sub_ps(bottom, top), fy)));
+            two.copy_from_slice(&px);
+        }
+        out
     }
 
     /// A sampler for many `v` at one `u` and footprint: the same texels and arithmetic as
@@ -510,8 +556,13 @@ mod tests {
         let textures = MazeTextures::generate(&SeedTree::new(0).child("textures"));
         let coords = |k: f32| [k * 0.37 - 3.1, k * 1.91 + 0.2, k * 0.11 - 0.45, k * 7.3];
         for texture in [&textures.wall, &textures.floor, &textures.ceiling] {
-            for k in 0..64 {
-                let (u, v, lod) = (coords(k as f32), coords(k as f32 + 0.5), coords(k as f32 * 0.1 - 1.0));
+            for k in 0..66 {
+                let (u, v) = (coords(k as f32), coords(k as f32 + 0.5));
+                let lod = match k {
+                    64 => [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 3.0e9],
+                    65 => [-0.5, 0.5, 1e30, -1e30],
+                    _ => coords(k as f32 * 0.1 - 1.0),
+                };
                 let four = texture.sample4(f32x4::new(u), f32x4::new(v), f32x4::new(lod));
                 for l in 0..4 {
                     assert_eq!(four[l].to_array(), texture.sample(u[l], v[l], lod[l]).to_array());
@@ -522,6 +573,30 @@ mod tests {
                 let four = column.sample4(f32x4::new(v), &rows);
                 for l in 0..4 {
                     assert_eq!(four[l].to_array(), column.sample(v[l]).to_array());
+                }
+            }
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn eight_samples_are_eight_single_samples() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU: Texture::sample8 is never called here");
+            return;
+        }
+        let textures = MazeTextures::generate(&SeedTree::new(0).child("textures"));
+        // Coordinates across many repetitions, both signs; levels from below 0 to past the last.
+        let coords = |k: f32| std::array::from_fn::<f32, 8, _>(|l| (k + l as f32) * 0.73 - 9.1 * (l % 3) as f32);
+        let mut lods = vec![[f32::NAN, -1.0, 0.49, 0.5, 30.0, f32::INFINITY, f32::NEG_INFINITY, 2.5]];
+        lods.extend((0..64).map(|k| coords(k as f32 * 0.05 - 1.0)));
+        for texture in [&textures.wall, &textures.floor, &textures.ceiling] {
+            for (k, lod) in lods.iter().enumerate() {
+                let (u, v) = (coords(k as f32 * 1.3), coords(k as f32 * 0.7 + 0.25));
+                // SAFETY: the CPU has AVX2 (checked above).
+                let eight = unsafe { texture.sample8(cast(u), cast(v), cast(*lod)) };
+                for l in 0..8 {
+                    assert_eq!(eight[l].to_array(), texture.sample(u[l], v[l], lod[l]).to_array(), "{lod:?}");
                 }
             }
         }
