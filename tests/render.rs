@@ -5,7 +5,7 @@
 use serde_json::Value;
 use vsn::env::{Action, MazeConfig, MazeEnv, VecEnv, parse_actions};
 use vsn::hash::hex;
-use vsn::render::{RenderSettings, Renderer, default_textures, parse_size, render_top_down};
+use vsn::render::{RenderSettings, Renderer, default_textures, force_portable, parse_size, render_top_down};
 use vsn::sim::AgentPose;
 use vsn::world::TestSetName;
 
@@ -32,7 +32,15 @@ fn golden_pixel_hashes_match() {
             render_top_down(scene, &poses, 40.0)
         } else {
             let (w, h) = parse_size(case["size"].as_str().unwrap()).unwrap();
-            Renderer::new(scene, default_textures(), RenderSettings::sized(w, h)).render(poses.last().unwrap())
+            let renderer = Renderer::new(scene, default_textures(), RenderSettings::sized(w, h));
+            // On both SIMD paths where the CPU has AVX2 (elsewhere both are the four-lane one).
+            let [fast, portable] = [false, true].map(|portable| {
+                force_portable(portable);
+                renderer.render(poses.last().unwrap())
+            });
+            force_portable(false);
+            assert_eq!(fast, portable, "AVX2 and four-lane paths differ: {case}");
+            fast
         };
         assert_eq!(hex(&image.sha256()), case["sha256"].as_str().unwrap(), "{case}");
     }

@@ -71,8 +71,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let r224 = single_thread(&observed(224, 224), testset, args.render_steps)?;
     let r80_all = all_threads(&observed(80, 60), testset, args.render_steps)?;
     let r224_all = all_threads(&observed(224, 224), testset, args.render_steps)?;
-    let frames80 = renderer_throughput(&config, testset, (80, 60), args.render_steps)?;
-    let frames224 = renderer_throughput(&config, testset, (224, 224), args.render_steps)?;
+    let walk = random_walk(&config, testset, args.render_steps)?;
+    let (frames80, frames224) = (renderer_throughput(&walk, (80, 60)), renderer_throughput(&walk, (224, 224)));
+    let simd = vsn::render::simd_paths();
+    let (speedup80, speedup224) = (simd_speedup(&walk, (80, 60)), simd_speedup(&walk, (224, 224)));
     let recording = recording_overhead(testset, args.record_episodes)?;
     let dataset = dataset_recording(args.dataset_episodes)?;
     #[cfg(feature = "train")]
@@ -129,6 +131,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 "raw_ort_images_per_s_batch16": e.raw16, "pipeline_overhead": e.raw16 / e.batch16 - 1.0,
             })).collect::<Vec<_>>(),
         });
+        doc["render_simd"] = json!(simd);
+        doc["render_80x60_simd_speedup"] = json!(speedup80);
+        doc["render_224x224_simd_speedup"] = json!(speedup224);
         doc["train_env_steps_per_s"] = json!(training.map(|t| t[0]));
         doc["train_shares"] = json!(training.map(|t| json!({"rollout": t[1], "ppo": t[2]})));
         super::emit(&format!("{doc}\n"))?;
@@ -152,6 +157,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "(env steps reuse the frame of a pose seen in the last {} steps; the renderer alone, every frame drawn: {frames80:.0} frames/s at 80x60, {frames224:.0} at 224x224, 1 thread)",
             vsn::env::RECENT_FRAMES
         )?;
+        match (speedup80, speedup224) {
+            (Some(a), Some(b)) => writeln!(
+                out,
+                "renderer SIMD paths: {simd}, {b:.2}x as fast as the four-lane paths at 224x224 and {a:.2}x at 80x60 (the same pixels; each frame drawn both ways in turn)"
+            )?,
+            _ => writeln!(out, "renderer SIMD paths: {simd}")?,
+        }
         writeln!(out, "recording ({} episodes, all threads), steps per second", args.record_episodes)?;
         for (label, v) in [
             ("simulate, no observations", recording[0]),
@@ -231,18 +243,15 @@ fn single_thread(config: &MazeConfig, testset: TestSetName, steps: usize) -> any
     Ok(steps as f64 / start.elapsed().as_secs_f64())
 }
 
-/// Frames per second of the renderer alone (no frame reuse) on one thread, over the poses of
-/// a random walk through the test set's mazes.
-fn renderer_throughput(
-    config: &MazeConfig,
-    testset: TestSetName,
-    (w, h): (usize, usize),
-    steps: usize,
-) -> anyhow::Result<f64> {
+/// The scenes and poses of a random walk of `steps` steps through the test set's mazes.
+type Walk = Vec<(vsn::world::Scene, Vec<vsn::sim::AgentPose>)>;
+
+/// A random walk of `steps` steps through the test set's mazes, episode by episode.
+fn random_walk(config: &MazeConfig, testset: TestSetName, steps: usize) -> anyhow::Result<Walk> {
     let seeds = SeedTree::new(0).child("bench");
     let mut agent = RandomAgent::new(&seeds);
     let mut env = MazeEnv::new(config.clone(), testset.stream(0))?;
-    let mut episodes: Vec<(vsn::world::Scene, Vec<vsn::sim::AgentPose>)> = Vec::new();
+    let mut episodes: Walk = Vec::new();
     let mut last = env.reset();
     for _ in 0..steps {
         if last.done || episodes.is_empty() {
@@ -258,16 +267,44 @@ fn renderer_throughput(
             }
         }
     }
+    Ok(episodes)
+}
+
+/// Frames per second of the renderer alone (no frame reuse) on one thread, over the walk's poses.
+fn renderer_throughput(walk: &Walk, (w, h): (usize, usize)) -> f64 {
     let start = Instant::now();
     let mut frames = 0;
-    for (scene, poses) in &episodes {
+    for (scene, poses) in walk {
         let renderer = vsn::render::Renderer::new(scene, vsn::render::default_textures(), RenderSettings::sized(w, h));
         for pose in poses {
             std::hint::black_box(renderer.render(pose));
             frames += 1;
         }
     }
-    Ok(frames as f64 / start.elapsed().as_secs_f64())
+    frames as f64 / start.elapsed().as_secs_f64()
+}
+
+/// How many times as fast the renderer's AVX2 paths draw the walk's frames as its four-lane
+/// paths, or `None` where the CPU has no AVX2. Each pose is drawn both ways in turn, so both
+/// see the same moment of a shared machine (separate runs drift by more than the difference).
+fn simd_speedup(walk: &Walk, (w, h): (usize, usize)) -> Option<f64> {
+    if vsn::render::simd_paths() == "four-lane" {
+        return None;
+    }
+    let mut seconds = [0.0; 2];
+    for (scene, poses) in walk {
+        let renderer = vsn::render::Renderer::new(scene, vsn::render::default_textures(), RenderSettings::sized(w, h));
+        for pose in poses {
+            for (portable, time) in [true, false].into_iter().zip(&mut seconds) {
+                vsn::render::force_portable(portable);
+                let start = Instant::now();
+                std::hint::black_box(renderer.render(pose));
+                *time += start.elapsed().as_secs_f64();
+            }
+        }
+    }
+    vsn::render::force_portable(false);
+    Some(seconds[0] / seconds[1])
 }
 
 /// 64 envs per thread in a [`VecEnv`], stepped in lockstep.

@@ -6,20 +6,27 @@
 
 use std::arch::x86_64::*;
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use wide::bytemuck::cast;
 use wide::f32x4;
 
 use super::columns::PlaneRows;
 use super::texture::{BlendedRows, ColumnSampler, Texture};
 
-/// Whether this CPU runs the AVX2 paths (std caches the check).
+/// Set by [`super::force_portable`]: take the four-lane paths even where AVX2 is available.
+static PORTABLE: AtomicBool = AtomicBool::new(false);
+
+/// See [`super::force_portable`].
+pub(super) fn force_portable(on: bool) {
+    PORTABLE.store(on, Ordering::Relaxed);
+}
+
+/// Whether this process takes the AVX2 paths: the CPU has AVX2 (std caches the check) and
+/// [`super::force_portable`] is off.
 #[inline]
 pub(super) fn available() -> bool {
-    #[cfg(test)]
-    if tests::PORTABLE.with(std::cell::Cell::get) {
-        return false;
-    }
-    std::arch::is_x86_feature_detected!("avx2")
+    !PORTABLE.load(Ordering::Relaxed) && std::arch::is_x86_feature_detected!("avx2")
 }
 
 /// A wall strip's rows eight at a time, lit evenly by `light`: the arithmetic of
@@ -175,20 +182,12 @@ pub(super) fn floor8(x: __m256) -> __m256i {
 }
 
 #[cfg(test)]
-pub(super) mod tests {
-    use std::cell::Cell;
+mod tests {
+    use super::*;
 
-    thread_local! {
-        /// Set by tests to take the four-lane paths on a CPU with AVX2.
-        pub static PORTABLE: Cell<bool> = const { Cell::new(false) };
-    }
-
-    /// Runs `f` on the four-lane paths.
-    pub fn portable<T>(f: impl FnOnce() -> T) -> T {
-        PORTABLE.with(|p| p.set(true));
-        let out = f();
-        PORTABLE.with(|p| p.set(false));
-        out
+    /// Whether the CPU has AVX2, whatever [`force_portable`] says (another test may have set it).
+    fn cpu_has_avx2() -> bool {
+        std::arch::is_x86_feature_detected!("avx2")
     }
 
     #[test]
@@ -198,7 +197,7 @@ pub(super) mod tests {
         use crate::render::{RenderSettings, Renderer, default_textures};
         use crate::seed::SeedTree;
         use crate::world::TestSetName;
-        if !super::available() {
+        if !cpu_has_avx2() {
             eprintln!("no AVX2 on this CPU: only the four-lane paths exist here");
             return;
         }
@@ -219,8 +218,12 @@ pub(super) mod tests {
             for (w, h) in [(224, 224), (80, 60), (37, 23), (161, 97)] {
                 let renderer = Renderer::new(scene, default_textures(), RenderSettings::sized(w, h));
                 for pose in &poses {
+                    force_portable(false);
                     let fast = renderer.render(pose);
-                    assert_eq!(fast, portable(|| renderer.render(pose)), "{name} maze {maze} {w}x{h} {pose:?}");
+                    force_portable(true);
+                    let portable = renderer.render(pose);
+                    force_portable(false);
+                    assert_eq!(fast, portable, "{name} maze {maze} {w}x{h} {pose:?}");
                     frames += 1;
                 }
             }
@@ -230,8 +233,7 @@ pub(super) mod tests {
 
     #[test]
     fn log2_approx8_is_log2_approx_in_every_lane() {
-        use super::*;
-        if !available() {
+        if !cpu_has_avx2() {
             return;
         }
         let values = [1e-12, 0.3, 1.0, 1.5, 2.0, 1000.0, 3.4e38, 1e-40];
@@ -242,8 +244,7 @@ pub(super) mod tests {
 
     #[test]
     fn floor8_is_floor4_in_every_lane() {
-        use super::*;
-        if !available() {
+        if !cpu_has_avx2() {
             return;
         }
         let awkward = [

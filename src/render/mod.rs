@@ -109,6 +109,27 @@ pub fn default_textures() -> Arc<MazeTextures> {
     TEXTURES.get_or_init(|| Arc::new(MazeTextures::generate(&SeedTree::new(0).child("textures")))).clone()
 }
 
+/// The SIMD paths this process's renderers take: `"avx2"` on x86-64 CPUs with AVX2 (unless
+/// [`force_portable`] is on), otherwise `"four-lane"` (SSE2 on x86-64, NEON on ARM). Every path
+/// gives the same pixels.
+pub fn simd_paths() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    if avx2::available() {
+        return "avx2";
+    }
+    "four-lane"
+}
+
+/// Makes this process's renderers take the four-lane paths even where AVX2 is available (or
+/// lets them take AVX2 again): the pixels are the same either way, so this only changes speed,
+/// for measuring the AVX2 paths (`vsn bench`) and checking that they agree.
+pub fn force_portable(on: bool) {
+    #[cfg(target_arch = "x86_64")]
+    avx2::force_portable(on);
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = on;
+}
+
 /// Renders the egocentric views of one scene.
 pub struct Renderer {
     view: view::SceneView,
