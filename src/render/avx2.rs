@@ -64,9 +64,7 @@ pub(super) fn wall_rows(
             let ([ta, sa], [tb, sb]) = (column.pair(first[2 * k], rows), column.pair(first[2 * k + 1], rows));
             let wide = |a: f32x4, b: f32x4| _mm256_set_m128(cast(b), cast(a));
             let (top, step) = (wide(ta, tb), wide(sa, sb));
-            let lanes = _mm256_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1);
-            let f = _mm256_permutevar8x32_ps(fy, _mm256_add_epi32(lanes, _mm256_set1_epi32(2 * k as i32)));
-            let px: [f32x4; 2] = cast(_mm256_mul_ps(_mm256_add_ps(top, _mm256_mul_ps(step, f)), light));
+            let px: [f32x4; 2] = cast(_mm256_mul_ps(_mm256_add_ps(top, _mm256_mul_ps(step, pair_lanes(fy, k))), light));
             two.copy_from_slice(&px);
         }
     }
