@@ -52,6 +52,14 @@ pub enum EncoderError {
         /// What does not fit.
         message: String,
     },
+    /// The model does not fit the ONNX policy contract ([`super::POLICY_CONTRACT`]).
+    #[error("{path}: {message} (accepted: {contract})", contract = super::POLICY_CONTRACT)]
+    PolicyContract {
+        /// The model file.
+        path: String,
+        /// What does not fit.
+        message: String,
+    },
     /// Inference failed.
     #[error("running the encoder: {0}")]
     Run(String),
@@ -113,6 +121,30 @@ pub fn model_sha256(name: &str) -> Result<String, EncoderError> {
     if name == BUILTIN_NAME { Ok(hex(&Sha256::digest(BUILTIN_MODEL))) } else { file_sha256(Path::new(name)) }
 }
 
+/// An ONNX Runtime session of the model `bytes` (named `label` in errors) with the
+/// deterministic options: one intra-op thread, sequential execution, deterministic compute.
+pub(crate) fn ort_session(bytes: &[u8], label: &str) -> Result<Session, EncoderError> {
+    session_with(bytes, label, EncoderOptions::default())
+}
+
+/// An ONNX Runtime session of the model `bytes` run as `options` say.
+fn session_with(bytes: &[u8], label: &str, options: EncoderOptions) -> Result<Session, EncoderError> {
+    let env = environment()?;
+    let model_err = |e: &dyn std::fmt::Display| EncoderError::Model {
+        path: label.to_string(),
+        message: format!("not a loadable ONNX model ({e})"),
+    };
+    let threads = if options.deterministic { 1 } else { options.intra_threads.max(1) };
+    let mut builder = Session::builder(env).map_err(|e| EncoderError::Runtime(e.to_string()))?;
+    builder = builder.with_intra_threads(threads).map_err(|e| model_err(&e))?;
+    builder = builder.with_inter_threads(1).map_err(|e| model_err(&e))?;
+    builder = builder.with_parallel_execution(false).map_err(|e| model_err(&e))?;
+    if options.deterministic {
+        builder = builder.with_deterministic_compute(true).map_err(|e| model_err(&e))?;
+    }
+    builder.commit_from_memory(bytes).map_err(|e| model_err(&e))
+}
+
 /// How an encoder runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct EncoderOptions {
@@ -171,20 +203,7 @@ impl Encoder {
     pub fn from_bytes(bytes: &[u8], label: &str, options: EncoderOptions) -> Result<Encoder, EncoderError> {
         let path = Path::new(label);
         let sha256 = hex(&Sha256::digest(bytes));
-        let env = environment()?;
-        let model_err = |e: &dyn std::fmt::Display| EncoderError::Model {
-            path: path.display().to_string(),
-            message: format!("not a loadable ONNX model ({e})"),
-        };
-        let threads = if options.deterministic { 1 } else { options.intra_threads.max(1) };
-        let mut builder = Session::builder(env).map_err(|e| EncoderError::Runtime(e.to_string()))?;
-        builder = builder.with_intra_threads(threads).map_err(|e| model_err(&e))?;
-        builder = builder.with_inter_threads(1).map_err(|e| model_err(&e))?;
-        builder = builder.with_parallel_execution(false).map_err(|e| model_err(&e))?;
-        if options.deterministic {
-            builder = builder.with_deterministic_compute(true).map_err(|e| model_err(&e))?;
-        }
-        let session = builder.commit_from_memory(bytes).map_err(|e| model_err(&e))?;
+        let session = session_with(bytes, label, options)?;
         let contract = |message: String| EncoderError::Contract { path: path.display().to_string(), message };
         let [input] = session.inputs() else {
             return Err(contract(format!("the model has {} inputs", session.inputs().len())));

@@ -4,7 +4,9 @@
 
 mod batch;
 mod encoder;
+mod external;
 mod features;
+mod onnx_policy;
 #[cfg(feature = "train")]
 mod policy;
 pub mod preprocess;
@@ -18,7 +20,9 @@ pub use encoder::{
     BUILTIN_NAME, EmbeddingCache, Encoder, EncoderError, EncoderOptions, ORT_VERSION, file_sha256, model_sha256,
     runtime_library,
 };
+pub use external::{ExternalAgent, ExternalChoices};
 pub use features::{FEATURES_ACCEPTED, Features, PooledPixels};
+pub use onnx_policy::{OnnxAgent, OnnxPolicy, POLICY_CONTRACT};
 #[cfg(feature = "train")]
 pub use policy::{ActorCritic, PolicyError, PolicyOutput, PolicyShape};
 pub use random::RandomAgent;
@@ -26,7 +30,6 @@ pub use select::{Selection, argmax};
 #[cfg(feature = "train")]
 pub use trained::{PolicyAgent, TrainedPolicy};
 
-#[cfg(feature = "train")]
 use std::sync::Arc;
 
 use thiserror::Error;
@@ -74,6 +77,10 @@ pub enum AgentKind {
     /// A trained policy acting by a selection.
     #[cfg(feature = "train")]
     Policy(Arc<TrainedPolicy>, Selection),
+    /// An ONNX policy acting by a selection.
+    Onnx(Arc<OnnxPolicy>, Selection),
+    /// Choices made outside `vsn` (a Python policy), played back.
+    External(Arc<ExternalChoices>),
 }
 
 impl std::fmt::Debug for AgentKind {
@@ -99,6 +106,16 @@ pub enum AgentError {
     /// A policy that could not act.
     #[error("policy: {0}")]
     Policy(String),
+    /// An external agent's episode needs more steps than it has choices for.
+    #[error("episode {episode}: the external agent gave {given} actions, but the episode goes on at step {step}")]
+    OutOfChoices {
+        /// The episode.
+        episode: usize,
+        /// How many choices it holds.
+        given: usize,
+        /// The step that has no choice.
+        step: usize,
+    },
 }
 
 impl AgentKind {
@@ -116,15 +133,19 @@ impl AgentKind {
             AgentKind::Random => "random".to_string(),
             #[cfg(feature = "train")]
             AgentKind::Policy(p, s) => format!("policy {} ({})", p.checkpoint.display(), s.name()),
+            AgentKind::Onnx(p, s) => format!("onnx {} ({})", p.path.display(), s.name()),
+            AgentKind::External(c) => format!("external {} {}", c.name, c.version),
         }
     }
 
-    /// A fresh agent whose randomness comes from `seeds`.
-    pub fn build(&self, seeds: &SeedTree) -> Box<dyn Agent> {
+    /// A fresh agent for episode `episode` whose randomness comes from `seeds`.
+    pub fn build(&self, seeds: &SeedTree, episode: usize) -> Box<dyn Agent> {
         match self {
             AgentKind::Random => Box::new(RandomAgent::new(seeds)),
             #[cfg(feature = "train")]
             AgentKind::Policy(p, s) => Box::new(PolicyAgent::new(p.clone(), *s, seeds)),
+            AgentKind::Onnx(p, s) => Box::new(OnnxAgent::new(p.clone(), *s, seeds)),
+            AgentKind::External(c) => Box::new(ExternalAgent::new(c.clone(), episode)),
         }
     }
 }

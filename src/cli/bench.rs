@@ -342,6 +342,7 @@ fn recording_overhead(testset: TestSetName, episodes: usize) -> anyhow::Result<[
         maze_stream: false,
         episodes_per_file: 1,
         policy: None,
+        external: None,
     };
     let scratch = std::env::temp_dir().join(format!("vsn-bench-{}", std::process::id()));
     let mut out = [0.0; 7];
@@ -398,6 +399,7 @@ fn dataset_recording(episodes: usize) -> anyhow::Result<[f64; 4]> {
         maze_stream: true,
         episodes_per_file: 100,
         policy: None,
+        external: None,
     };
     let scratch = std::env::temp_dir().join(format!("vsn-bench-dataset-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&scratch);

@@ -4,7 +4,6 @@ use std::fmt::Write;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use serde_json::json;
 use vsn::eval::{EpisodeRecord, EvalReport, EvalSpec, evaluate};
 
 use super::progress;
@@ -37,7 +36,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (testset, config) = args.task.resolve()?;
     let shard = args.shard.as_deref().map(vsn::record::Shard::parse).transpose().context("--shard")?;
     let mazes = shard.map(|s| s.range(vsn::world::TESTSET_MAZES, 1));
-    let agent = args.who.kind()?;
+    let agent = args.who.kind(args.task.observe_size()?)?;
     let config = args.who.observing(&agent, config)?;
     let spec = EvalSpec { testset, config, agent, seed: args.who.seed, mazes: mazes.clone() };
     let pool = args.who.pool()?;
@@ -53,22 +52,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     bar.finish_and_clear();
     let s = &report.summary;
     if args.json {
-        let mut doc = json!({
-            "testset": report.testset,
-            "fingerprint": report.fingerprint,
-            "agent": report.agent,
-            "seed": report.seed,
-            "reward_kind": spec.config.reward.name(),
-            "forward_step": spec.config.forward_step,
-            "turn_step": spec.config.turn_step,
-            "max_steps": spec.config.max_steps,
-            "episodes": s.episodes,
-            "success": s.success,
-            "spe": s.spe,
-            "reward": s.reward,
-            "spl": s.spl,
-            "dtg": s.dtg,
-        });
+        let mut doc = report.table_row(&spec.config);
         if args.per_episode {
             doc["per_episode"] = serde_json::to_value(&report.episodes)?;
         }

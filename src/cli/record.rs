@@ -19,7 +19,7 @@ fn config_from(args: &Args) -> anyhow::Result<RunConfig> {
         Some(name) => args.task.resolve_named(name, "--mazes")?,
         None => args.task.resolve()?,
     };
-    let agent = args.who.kind()?;
+    let agent = args.who.kind(args.task.observe_size()?)?;
     let maze = args.who.observing(&agent, maze)?;
     let stream = args.mazes.is_some();
     let most = if stream { MAX_STREAM_MAZES } else { TESTSET_MAZES };

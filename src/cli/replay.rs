@@ -20,7 +20,8 @@ pub struct Args {
     /// The encoder to re-encode with, for runs recorded with one (default: the manifest's).
     #[arg(long, value_name = "MODEL")]
     encoder: Option<String>,
-    /// Largest accepted difference in embedding values (0: bit for bit).
+    /// Largest accepted difference in embedding values and in a policy's probabilities and
+    /// values (0: bit for bit).
     #[arg(long, default_value_t = 0.0)]
     tolerance: f32,
     /// Skip the integrity check (`vsn verify`) that runs first.
@@ -92,6 +93,13 @@ fn run_verify(args: &Args) -> anyhow::Result<ExitCode> {
         super::emit(&format!("{}\n", serde_json::json!({"ok": ok, "complete": !incomplete, "report": report})))?;
     } else {
         let mut out = String::new();
+        if let Some(external) = &manifest.config.external {
+            writeln!(
+                out,
+                "actions from the record: the external agent {} {} is not re-run; the world is re-executed from its actions",
+                external.name, external.version
+            )?;
+        }
         match &report.divergence {
             None => writeln!(out, "replayed {} episodes, {} steps: all match", report.episodes, report.steps)?,
             Some(d) => writeln!(out, "DIVERGED at {d}")?,

@@ -4,7 +4,8 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use serde_json::json;
-use vsn::env::{MazeEnv, StepOutcome, parse_actions};
+use vsn::env::{MazeEnv, StepChain, StepOutcome, parse_actions};
+use vsn::hash::hex;
 
 use super::task::TaskArgs;
 
@@ -29,8 +30,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let actions = parse_actions(&text).with_context(|| format!("actions file '{}'", args.actions))?;
     let mut env = MazeEnv::new(config, testset.stream(args.maze))?;
     let mut last = env.reset();
+    let mut chain = StepChain::default();
     let mut out = String::new();
-    print_step(&mut out, &last);
+    print_step(&mut out, &last, &mut chain);
     for (i, &action) in actions.iter().enumerate() {
         if last.done {
             eprintln!(
@@ -42,14 +44,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         if let Some(outcome) = env.step(action) {
             last = outcome;
-            print_step(&mut out, &last);
+            print_step(&mut out, &last, &mut chain);
         }
     }
     super::emit(&out)?;
     Ok(ExitCode::SUCCESS)
 }
 
-fn print_step(out: &mut String, s: &StepOutcome) {
+/// One step's JSON line, with the chained state hash up to it (the hash `vsn eval` and the
+/// Python env give for the same steps).
+fn print_step(out: &mut String, s: &StepOutcome, chain: &mut StepChain) {
+    chain.push(s);
     let line = json!({
         "step": s.step,
         "action": s.action.map(|a| a.id()),
@@ -60,6 +65,7 @@ fn print_step(out: &mut String, s: &StepOutcome) {
         "done": s.done,
         "success": s.success,
         "reached": s.reached,
+        "state_hash": hex(&chain.digest()),
     });
     out.push_str(&line.to_string());
     out.push('\n');

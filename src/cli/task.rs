@@ -30,6 +30,11 @@ pub struct TaskArgs {
 }
 
 impl TaskArgs {
+    /// The `--observe` size as `[width, height]`, when given.
+    pub fn observe_size(&self) -> anyhow::Result<Option<[usize; 2]>> {
+        self.observe.as_deref().map(|s| parse_size(s).map(|(w, h)| [w, h]).context("--observe")).transpose()
+    }
+
     /// The parsed test-set name and the task configuration.
     pub fn resolve(&self) -> anyhow::Result<(TestSetName, MazeConfig)> {
         self.resolve_named(&self.testset, "--testset")
@@ -64,19 +69,22 @@ pub const MAX_THREADS: usize = 512;
 /// Who acts, from which seed, on how many threads.
 #[derive(Debug, clap::Args)]
 pub struct AgentArgs {
-    /// Agent: random (or a trained policy: --checkpoint).
+    /// Agent: random (or a trained policy: --checkpoint; an ONNX policy: --policy).
     #[arg(long, default_value = "random")]
     pub agent: String,
     /// Act with a trained policy: a training run (its latest checkpoint) or one of its
     /// checkpoints/update-NNNNNN.safetensors, instead of --agent.
     #[cfg(feature = "train")]
-    #[arg(long, value_name = "CKPT", conflicts_with = "agent")]
+    #[arg(long, value_name = "CKPT", conflicts_with_all = ["agent", "policy"])]
     pub checkpoint: Option<std::path::PathBuf>,
+    /// Act with an ONNX policy (see "Your own agent" in the README for its input/output
+    /// contract), instead of --agent.
+    #[arg(long, value_name = "MODEL.onnx", conflicts_with = "agent")]
+    pub policy: Option<std::path::PathBuf>,
     /// How the policy picks actions: egreedy:EPS (the paper's evaluator: egreedy:0.2),
-    /// egreedy-sample:EPS, sample, argmax or random.
-    #[cfg(feature = "train")]
-    #[arg(long, default_value = "egreedy:0.2", requires = "checkpoint")]
-    pub mode: String,
+    /// egreedy-sample:EPS, sample, argmax or random [default: egreedy:0.2].
+    #[arg(long)]
+    pub mode: Option<String>,
     /// Root seed of the run.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -86,34 +94,50 @@ pub struct AgentArgs {
 }
 
 impl AgentArgs {
-    /// The agent: the named one, or the trained policy of `--checkpoint`.
-    pub fn kind(&self) -> anyhow::Result<vsn::agent::AgentKind> {
+    /// The action selection of `--mode`, which only a policy takes.
+    fn selection(&self) -> anyhow::Result<vsn::agent::Selection> {
+        vsn::agent::Selection::parse(self.mode.as_deref().unwrap_or("egreedy:0.2")).context("--mode")
+    }
+
+    /// The agent: the named one, the trained policy of `--checkpoint` or the ONNX policy of
+    /// `--policy` (for observations of `observe`, when given; else the size the model fixes).
+    pub fn kind(&self, observe: Option<[usize; 2]>) -> anyhow::Result<vsn::agent::AgentKind> {
+        use vsn::agent::AgentKind;
         #[cfg(feature = "train")]
         if let Some(path) = &self.checkpoint {
             let policy = vsn::agent::TrainedPolicy::load(path).context("--checkpoint")?;
-            let mode = vsn::agent::Selection::parse(&self.mode).context("--mode")?;
-            return Ok(vsn::agent::AgentKind::Policy(std::sync::Arc::new(policy), mode));
+            return Ok(AgentKind::Policy(std::sync::Arc::new(policy), self.selection()?));
         }
-        vsn::agent::AgentKind::parse(&self.agent).context("--agent")
+        if let Some(path) = &self.policy {
+            let sessions = rayon::current_num_threads().max(self.threads);
+            let policy = vsn::agent::OnnxPolicy::load(path, observe, sessions).context("--policy")?;
+            return Ok(AgentKind::Onnx(std::sync::Arc::new(policy), self.selection()?));
+        }
+        if self.mode.is_some() {
+            anyhow::bail!("--mode picks a policy's actions: give --policy MODEL.onnx or --checkpoint RUN with it");
+        }
+        AgentKind::parse(&self.agent).context("--agent")
     }
 
-    /// `config` with the observations the agent needs: a trained policy sees what it was
-    /// trained on (an --observe that differs is refused).
-    #[cfg_attr(not(feature = "train"), allow(unused_mut))]
+    /// `config` with the observations the agent needs: a policy sees what it was trained on
+    /// (an --observe that differs is refused).
     pub fn observing(&self, agent: &vsn::agent::AgentKind, mut config: MazeConfig) -> anyhow::Result<MazeConfig> {
-        #[cfg(feature = "train")]
-        if let vsn::agent::AgentKind::Policy(policy, _) = agent {
-            let [w, h] = policy.observe();
+        let needs = match agent {
+            #[cfg(feature = "train")]
+            vsn::agent::AgentKind::Policy(policy, _) => Some(policy.observe()),
+            vsn::agent::AgentKind::Onnx(policy, _) => Some(policy.observe()),
+            _ => None,
+        };
+        if let Some([w, h]) = needs {
             match config.observation {
                 Some(r) if (r.width, r.height) != (w, h) => anyhow::bail!(
-                    "--observe: {}x{} differs from the {w}x{h} observations the policy was trained on",
+                    "--observe: {}x{} differs from the {w}x{h} observations the policy takes",
                     r.width,
                     r.height
                 ),
                 _ => config.observation = Some(RenderSettings::sized(w, h)),
             }
         }
-        let _ = agent; // (only a policy needs anything)
         Ok(config)
     }
 
@@ -142,7 +166,6 @@ impl AgentArgs {
 /// The run configuration of `agent` (named `name` when it is not a policy) from root seed
 /// `seed` on `testset`'s mazes under `maze`: every test maze, no images or embeddings, one file
 /// per episode.
-#[cfg_attr(not(feature = "train"), allow(unused_mut, unused_variables))]
 pub fn run_config(
     name: &str,
     seed: u64,
@@ -150,13 +173,20 @@ pub fn run_config(
     testset: TestSetName,
     maze: &MazeConfig,
 ) -> anyhow::Result<vsn::record::RunConfig> {
-    let mut policy = None;
-    #[cfg(feature = "train")]
-    if let vsn::agent::AgentKind::Policy(p, mode) = agent {
-        let checkpoint = p.checkpoint.canonicalize().context("--checkpoint")?.display().to_string();
-        policy =
-            Some(vsn::record::PolicyRef { checkpoint, params_sha256: p.params_sha256.clone(), selection: mode.name() });
-    }
+    let policy = match agent {
+        #[cfg(feature = "train")]
+        vsn::agent::AgentKind::Policy(p, mode) => Some(vsn::record::PolicyRef {
+            checkpoint: p.checkpoint.canonicalize().context("--checkpoint")?.display().to_string(),
+            params_sha256: p.params_sha256.clone(),
+            selection: mode.name(),
+        }),
+        vsn::agent::AgentKind::Onnx(p, mode) => Some(vsn::record::PolicyRef {
+            checkpoint: p.path.canonicalize().context("--policy")?.display().to_string(),
+            params_sha256: p.sha256.clone(),
+            selection: mode.name(),
+        }),
+        _ => None,
+    };
     Ok(vsn::record::RunConfig {
         testset: testset.name(),
         agent: if policy.is_some() { "policy".to_string() } else { name.to_string() },
@@ -173,5 +203,6 @@ pub fn run_config(
         maze_stream: false,
         episodes_per_file: 1,
         policy,
+        external: None,
     })
 }

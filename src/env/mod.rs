@@ -2,16 +2,20 @@
 //! (`reset`/`step`), per-episode metrics and a vectorised runner.
 
 mod action;
+mod chain;
 mod config;
 mod frames;
+mod gym;
 mod maze_env;
 mod metrics;
 mod reward;
 mod vector;
 
 pub use action::{Action, parse_actions};
+pub use chain::StepChain;
 pub use config::{MazeConfig, default_max_steps};
 pub use frames::RECENT_FRAMES;
+pub use gym::{Autoreset, GymEnv, GymStep, GymVecEnv, VecEnvStep};
 pub use maze_env::{EpisodeResult, MazeEnv, StepOutcome};
 pub use metrics::{Stat, Summary};
 pub use reward::RewardKind;
@@ -42,5 +46,45 @@ pub enum EnvError {
         name: &'static str,
         /// The value given.
         value: f64,
+    },
+    /// A maze that cannot be played (out of the test set's range, or not a stream).
+    #[error("{0}")]
+    BadMaze(String),
+    /// A step before the first reset.
+    #[error("no episode is running: call reset() first")]
+    NotStarted,
+    /// A step after the episode ended.
+    #[error("the episode ended at step {step}: call reset() before stepping again")]
+    EpisodeOver {
+        /// The step it ended at.
+        step: usize,
+    },
+    /// An action id that is not 0, 1 or 2.
+    #[error("action {value} is out of range (accepted: 0 = turn_left, 1 = turn_right, 2 = move_forward)")]
+    ActionOutOfRange {
+        /// The value given.
+        value: i64,
+    },
+    /// An autoreset mode that is not known.
+    #[error("unknown autoreset mode '{0}' (accepted: next_step, same_step, disabled)")]
+    UnknownAutoreset(String),
+    /// The worker threads could not be started.
+    #[error("thread pool: {0}")]
+    ThreadPool(String),
+    /// A vector env stepped before its first reset.
+    #[error("env {env} of the vector has no episode: call reset() first")]
+    VectorNotReset {
+        /// The env's index.
+        env: usize,
+    },
+    /// A vector env without autoreset stepped after one of its episodes ended.
+    #[error(
+        "env {env} of the vector ended at step {step} and autoreset is disabled: reset it first (reset(options={{\"reset_mask\": mask}}))"
+    )]
+    VectorEnded {
+        /// The env's index.
+        env: usize,
+        /// The step it ended at.
+        step: usize,
     },
 }

@@ -1,13 +1,16 @@
 //! Evaluation: an agent on every maze of a test set, one episode each, in parallel, with
 //! results in maze order whatever the thread count.
 
+mod lockstep;
+
+pub use lockstep::{Lockstep, PolicyAnswer};
 use rayon::prelude::*;
 use serde::Serialize;
 use thiserror::Error;
 
 use crate::agent::{AgentError, AgentKind, Choice};
+pub use crate::env::StepChain;
 use crate::env::{EnvError, EpisodeResult, MazeConfig, MazeEnv, StepOutcome, Summary};
-use crate::hash::{CanonicalHasher, hex};
 use crate::seed::SeedTree;
 use crate::world::{TestSet, TestSetName};
 
@@ -20,6 +23,9 @@ pub enum EvalError {
     /// The agent could not act.
     #[error(transparent)]
     Agent(#[from] AgentError),
+    /// An external policy's play that cannot be evaluated as it stands.
+    #[error("{0}")]
+    External(String),
 }
 
 /// What to evaluate.
@@ -67,6 +73,30 @@ pub struct EvalReport {
     pub summary: Summary,
 }
 
+impl EvalReport {
+    /// The paper's table row as `vsn eval --json` prints it: the run's identity, the task and
+    /// every metric's mean ± std.
+    pub fn table_row(&self, config: &MazeConfig) -> serde_json::Value {
+        let s = &self.summary;
+        serde_json::json!({
+            "testset": self.testset,
+            "fingerprint": self.fingerprint,
+            "agent": self.agent,
+            "seed": self.seed,
+            "reward_kind": config.reward.name(),
+            "forward_step": config.forward_step,
+            "turn_step": config.turn_step,
+            "max_steps": config.max_steps,
+            "episodes": s.episodes,
+            "success": s.success,
+            "spe": s.spe,
+            "reward": s.reward,
+            "spl": s.spl,
+            "dtg": s.dtg,
+        })
+    }
+}
+
 /// Runs the evaluation; `on_episode` is called (from any thread) as each episode finishes.
 pub fn evaluate(spec: &EvalSpec, on_episode: &(dyn Fn() + Sync)) -> Result<EvalReport, EvalError> {
     spec.config.validate()?;
@@ -78,7 +108,7 @@ pub fn evaluate(spec: &EvalSpec, on_episode: &(dyn Fn() + Sync)) -> Result<EvalR
         .into_par_iter()
         .map(|i| {
             let env = MazeEnv::new(spec.config.clone(), spec.testset.stream(i))?;
-            let out = run_episode(env, &spec.agent, &seeds.index(i as u64))?;
+            let out = run_episode(env, &spec.agent, &seeds.index(i as u64), i)?;
             on_episode();
             Ok(out)
         })
@@ -99,9 +129,14 @@ pub fn evaluate(spec: &EvalSpec, on_episode: &(dyn Fn() + Sync)) -> Result<EvalR
     })
 }
 
-/// Plays one episode to its end; returns its results and chained hash.
-pub fn run_episode(env: MazeEnv, agent: &AgentKind, seeds: &SeedTree) -> Result<(EpisodeResult, String), AgentError> {
-    let (result, chain) = play_episode(env, agent, seeds, &mut |_, _, _, _| {})?;
+/// Plays episode `episode` to its end; returns its results and chained hash.
+pub fn run_episode(
+    env: MazeEnv,
+    agent: &AgentKind,
+    seeds: &SeedTree,
+    episode: usize,
+) -> Result<(EpisodeResult, String), AgentError> {
+    let (result, chain) = play_episode(env, agent, seeds, episode, &mut |_, _, _, _| {})?;
     Ok((result, chain.hex()))
 }
 
@@ -109,16 +144,17 @@ pub fn run_episode(env: MazeEnv, agent: &AgentKind, seeds: &SeedTree) -> Result<
 /// the env and the chained hash.
 pub type OnStep<'a> = dyn FnMut(&StepOutcome, Option<&Choice>, &MazeEnv, &StepChain) + 'a;
 
-/// Plays one episode to its end, calling `on_step` with every step (step 0 first), the agent's
-/// choice that led to it (none at step 0), the env (for its observation) and the chained hash
-/// up to that step. Recording and replay both use this.
+/// Plays episode `episode` to its end, calling `on_step` with every step (step 0 first), the
+/// agent's choice that led to it (none at step 0), the env (for its observation) and the chained
+/// hash up to that step. Evaluation, recording and replay all use this.
 pub fn play_episode(
     mut env: MazeEnv,
     agent: &AgentKind,
     seeds: &SeedTree,
+    episode: usize,
     on_step: &mut OnStep,
 ) -> Result<(EpisodeResult, StepChain), AgentError> {
-    let mut agent = agent.build(seeds);
+    let mut agent = agent.build(seeds, episode);
     let mut last = env.reset();
     agent.reset(&last, env.observation())?;
     let mut chain = StepChain::default();
@@ -135,38 +171,4 @@ pub fn play_episode(
     }
     let result = env.episode_result().unwrap_or_default();
     Ok((result, chain))
-}
-
-/// The chained state hash of an episode: each step hashes the previous digest with the step's
-/// index, action, pose bits, reward bits, flags and observation hash (empty when off).
-#[derive(Clone, Default)]
-pub struct StepChain([u8; 32]);
-
-impl StepChain {
-    /// Chains one step.
-    pub fn push(&mut self, s: &StepOutcome) {
-        let mut h = CanonicalHasher::new("vsn-step-v1");
-        h.bytes(&self.0)
-            .u64(s.step as u64)
-            .u64(s.action.map_or(u64::MAX, |a| u64::from(a.id())))
-            .f64(s.pose.x)
-            .f64(s.pose.z)
-            .f64(s.pose.dir)
-            .f64(s.reward)
-            .bool(s.done)
-            .bool(s.success)
-            .bool(s.reached)
-            .bytes(s.observation_hash.as_ref().map_or(&[][..], |h| &h[..]));
-        self.0 = h.finish();
-    }
-
-    /// The current digest.
-    pub fn digest(&self) -> [u8; 32] {
-        self.0
-    }
-
-    /// The current digest as hex.
-    pub fn hex(&self) -> String {
-        hex(&self.0)
-    }
 }

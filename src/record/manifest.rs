@@ -115,6 +115,20 @@ pub struct RunConfig {
     /// The trained policy the agent acts with, when `agent` is `policy`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub policy: Option<PolicyRef>,
+    /// The external agent (a Python policy) whose recorded actions the run holds, when `agent`
+    /// is `external`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub external: Option<ExternalRef>,
+}
+
+/// An agent outside `vsn` that a run's actions came from: named by the user. Its policy cannot
+/// be re-run, so such a run replays the world from the recorded actions.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ExternalRef {
+    /// The agent's name.
+    pub name: String,
+    /// The agent's version.
+    pub version: String,
 }
 
 /// A trained policy a run's agent acts with: which checkpoint, checked by its parameters' hash,

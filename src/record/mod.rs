@@ -16,7 +16,7 @@ mod tables;
 pub use integrity::{IntactRun, IntegrityReport, Problem, check_committed, read_intact_run, verify_run};
 pub use layout::{FileLayout, read_committed, read_committed_rows};
 pub use lerobot::{LEROBOT_VERSION, export_lerobot};
-pub use manifest::{DerivedSeed, FileSum, MANIFEST_SCHEMA, Manifest, PolicyRef, RunConfig, Shard};
+pub use manifest::{DerivedSeed, ExternalRef, FileSum, MANIFEST_SCHEMA, Manifest, PolicyRef, RunConfig, Shard};
 #[cfg(feature = "train")]
 pub(crate) use mcap_log::create_writer as create_mcap_writer;
 pub use mcap_log::{McapContents, McapStep, read_mcap, read_mcap_steps};
@@ -24,7 +24,8 @@ pub use merge::merge;
 #[cfg(feature = "rerun")]
 pub use rerun_export::{RERUN_VERSION, RerunExport, RrdSummary, export_rerun, read_rrd};
 pub use run::{
-    EpisodeData, MAX_EPISODES_PER_FILE, Simulation, StepData, content_hash, encoder_sha256, record, step_rows,
+    EXTERNAL_AGENT, EpisodeData, MAX_EPISODES_PER_FILE, Simulation, StepData, content_hash, encoder_sha256,
+    external_choices, record, record_external, step_rows,
 };
 pub use tables::{
     EMBEDDINGS_SCHEMA, EPISODES_SCHEMA, EmbeddingRow, EpisodeRow, PolicyStep, STEPS_SCHEMA, StepRow, episode_file,

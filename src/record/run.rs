@@ -8,11 +8,11 @@ use rayon::prelude::*;
 
 use super::RecordError;
 use super::layout::{FileLayout, read_committed};
-use super::manifest::{DerivedSeed, FileSum, GrowingSum, MANIFEST_SCHEMA, Manifest, RunConfig};
+use super::manifest::{DerivedSeed, ExternalRef, FileSum, GrowingSum, MANIFEST_SCHEMA, Manifest, RunConfig};
 use super::mcap_log::McapLog;
 use super::tables::{EpisodeRow, PolicyStep, StepRow, write_tables};
-use crate::agent::{AgentKind, BUILTIN_NAME, EmbeddingCache, Encoder, EncoderOptions};
-use crate::env::{EpisodeResult, MazeConfig, MazeEnv, RewardKind, StepOutcome};
+use crate::agent::{AgentKind, BUILTIN_NAME, Choice, EmbeddingCache, Encoder, EncoderOptions, ExternalChoices};
+use crate::env::{Action, EpisodeResult, MazeConfig, MazeEnv, RewardKind, StepOutcome};
 use crate::eval::play_episode;
 use crate::hash::{CanonicalHasher, hex};
 use crate::render::RenderSettings;
@@ -93,52 +93,110 @@ pub(crate) fn resolve_task(config: &RunConfig) -> Result<(MazeSource, MazeConfig
     if config.images && config.observe.is_none() {
         return Err(RecordError::Config("storing images needs observations (--observe WxH)".to_string()));
     }
-    match &config.policy {
-        None => drop(AgentKind::parse(&config.agent).map_err(|e| bad(&e))?),
-        Some(_) if config.agent != "policy" => {
+    match (&config.policy, &config.external) {
+        (None, None) => drop(AgentKind::parse(&config.agent).map_err(|e| bad(&e))?),
+        (Some(_), None) if config.agent != "policy" => {
             return Err(bad(&format!("agent '{}' with a policy (accepted: agent 'policy')", config.agent)));
         }
-        Some(_) => {}
+        (None, Some(_)) if config.agent != EXTERNAL_AGENT => {
+            return Err(bad(&format!(
+                "agent '{}' with an external agent's name (accepted: agent '{EXTERNAL_AGENT}')",
+                config.agent
+            )));
+        }
+        (Some(_), Some(_)) => return Err(bad(&"both a trained policy and an external agent (accepted: one)")),
+        _ => {}
     }
     Ok((source, maze))
 }
 
+/// The agent name of a run whose actions came from outside `vsn` (see [`RunConfig::external`]).
+pub const EXTERNAL_AGENT: &str = "external";
+
 /// The agent a run configuration names: a named one, or its trained policy loaded and checked.
-pub(crate) fn resolve_agent(config: &RunConfig) -> Result<AgentKind, RecordError> {
-    match &config.policy {
-        None => AgentKind::parse(&config.agent).map_err(|e| RecordError::Config(e.to_string())),
-        Some(policy) => load_policy(policy, config.observe),
+/// An external agent's run has none (its actions come from the record: [`external_choices`]).
+pub(crate) fn resolve_agent(config: &RunConfig) -> Result<Option<AgentKind>, RecordError> {
+    match (&config.policy, &config.external) {
+        (_, Some(_)) => Ok(None),
+        (None, None) => AgentKind::parse(&config.agent).map(Some).map_err(|e| RecordError::Config(e.to_string())),
+        (Some(policy), None) => load_policy(policy, config.observe).map(Some),
     }
 }
 
-/// The trained policy a run names, checked against its recorded parameters' hash.
-#[cfg(feature = "train")]
+/// The choices an external agent made in the recorded episodes `episodes` (step rows, step 0
+/// first), to play them again.
+pub fn external_choices(external: &ExternalRef, episodes: &[(usize, &[StepRow])]) -> ExternalChoices {
+    let choices = episodes
+        .iter()
+        .map(|&(index, steps)| {
+            let played = steps
+                .iter()
+                .filter_map(|s| {
+                    let action = Action::from_id(u8::try_from(s.action?).ok()?)?;
+                    Some(Choice {
+                        action,
+                        probs: s.policy.map(|p| p.probs),
+                        value: s.policy.map(|p| p.value),
+                        epsilon: s.policy.and_then(|p| p.epsilon),
+                        exploratory: s.policy.map(|p| p.exploratory),
+                    })
+                })
+                .collect();
+            (index, played)
+        })
+        .collect();
+    ExternalChoices { name: external.name.clone(), version: external.version.clone(), episodes: choices }
+}
+
+/// The policy a run names: an ONNX model (a `.onnx` file) or a training checkpoint, checked
+/// against its recorded hash and the run's observation size.
 fn load_policy(policy: &super::PolicyRef, observe: Option<[usize; 2]>) -> Result<AgentKind, RecordError> {
-    use crate::agent::{Selection, TrainedPolicy};
     let path = Path::new(&policy.checkpoint);
-    let loaded = TrainedPolicy::load(path).map_err(|e| RecordError::Config(e.to_string()))?;
-    if loaded.params_sha256 != policy.params_sha256 {
+    let selection =
+        crate::agent::Selection::parse(&policy.selection).map_err(|e| RecordError::Config(e.to_string()))?;
+    let (kind, hash, takes) = if path.extension().is_some_and(|e| e == "onnx") {
+        let sessions = rayon::current_num_threads();
+        let loaded =
+            crate::agent::OnnxPolicy::load(path, observe, sessions).map_err(|e| RecordError::Config(e.to_string()))?;
+        let (hash, takes) = (loaded.sha256.clone(), loaded.observe());
+        (AgentKind::Onnx(std::sync::Arc::new(loaded), selection), hash, takes)
+    } else {
+        load_checkpoint(path, selection)?
+    };
+    if hash != policy.params_sha256 {
         return Err(RecordError::Config(format!(
-            "{}: parameters hash {}, the run recorded {} (another checkpoint?)",
+            "{}: parameters hash {hash}, the run recorded {} (another model?)",
             path.display(),
-            loaded.params_sha256,
             policy.params_sha256
         )));
     }
-    if observe != Some(loaded.observe()) {
-        let [w, h] = loaded.observe();
+    if observe != Some(takes) {
+        let [w, h] = takes;
         return Err(RecordError::Config(format!("the policy sees {w}x{h} observations (accepted: --observe {w}x{h})")));
     }
-    let selection = Selection::parse(&policy.selection).map_err(|e| RecordError::Config(e.to_string()))?;
-    Ok(AgentKind::Policy(std::sync::Arc::new(loaded), selection))
+    Ok(kind)
+}
+
+/// A training checkpoint as an agent, with its parameters' hash and observation size.
+#[cfg(feature = "train")]
+fn load_checkpoint(
+    path: &Path,
+    selection: crate::agent::Selection,
+) -> Result<(AgentKind, String, [usize; 2]), RecordError> {
+    let loaded = crate::agent::TrainedPolicy::load(path).map_err(|e| RecordError::Config(e.to_string()))?;
+    let (hash, takes) = (loaded.params_sha256.clone(), loaded.observe());
+    Ok((AgentKind::Policy(std::sync::Arc::new(loaded), selection), hash, takes))
 }
 
 /// Without the training feature a run of a trained policy cannot be executed.
 #[cfg(not(feature = "train"))]
-fn load_policy(policy: &super::PolicyRef, _observe: Option<[usize; 2]>) -> Result<AgentKind, RecordError> {
+fn load_checkpoint(
+    path: &Path,
+    _selection: crate::agent::Selection,
+) -> Result<(AgentKind, String, [usize; 2]), RecordError> {
     Err(RecordError::Config(format!(
         "the run's agent is the trained policy {}; this vsn was built without the 'train' feature",
-        policy.checkpoint
+        path.display()
     )))
 }
 
@@ -151,7 +209,7 @@ pub struct Simulation {
     config: RunConfig,
     source: MazeSource,
     maze: MazeConfig,
-    agent: AgentKind,
+    agent: Option<AgentKind>,
 }
 
 impl Simulation {
@@ -161,9 +219,25 @@ impl Simulation {
         Ok(Simulation { config: config.clone(), source, maze, agent: resolve_agent(config)? })
     }
 
+    /// Resolves `config`, whose agent is the external one that made `choices`.
+    pub fn external(config: &RunConfig, choices: ExternalChoices) -> Result<Self, RecordError> {
+        let (source, maze) = resolve_task(config)?;
+        if config.external.is_none() {
+            return Err(RecordError::Config(format!("agent '{}' is not an external agent", config.agent)));
+        }
+        let agent = Some(AgentKind::External(std::sync::Arc::new(choices)));
+        Ok(Simulation { config: config.clone(), source, maze, agent })
+    }
+
     /// Simulates episode `index`.
     pub fn episode(&self, index: usize) -> Result<EpisodeData, RecordError> {
         let config = &self.config;
+        let agent = self.agent.as_ref().ok_or_else(|| {
+            let who = config.external.as_ref().map_or(String::new(), |e| format!(" {} {}", e.name, e.version));
+            RecordError::Config(format!(
+                "the run's actions came from the external agent{who}, which vsn cannot re-run; only its recorded episodes replay"
+            ))
+        })?;
         let seeds = SeedTree::new(config.seed).child("agent").index(index as u64);
         let env = MazeEnv::new(self.maze.clone(), self.source.stream(index))
             .map_err(|e| RecordError::Config(e.to_string()))?;
@@ -173,7 +247,7 @@ impl Simulation {
         let mut cache = EmbeddingCache::default();
         let mut steps = Vec::new();
         let mut failure = None;
-        let played = play_episode(env, &self.agent, &seeds, &mut |outcome, choice, env, chain| {
+        let played = play_episode(env, agent, &seeds, index, &mut |outcome, choice, env, chain| {
             let scene = env.scene();
             let distance =
                 scene.map_or(f64::NAN, |s| reference_distance(s.goal.x - outcome.pose.x, s.goal.z - outcome.pose.z));
@@ -304,6 +378,34 @@ pub fn record(
     resume: bool,
     on_episode: &(dyn Fn() + Sync),
 ) -> Result<Manifest, RecordError> {
+    record_as(dir, config, resume, None, on_episode)
+}
+
+/// Records the run in `dir` whose agent is the external one that made `choices` (every
+/// episode's, played in Python): the same checks, files and hashes as [`record`]. Such a run
+/// cannot be resumed, since its agent cannot be asked again.
+pub fn record_external(
+    dir: &Path,
+    config: RunConfig,
+    choices: ExternalChoices,
+    on_episode: &(dyn Fn() + Sync),
+) -> Result<Manifest, RecordError> {
+    if config.external.is_none() || config.agent != EXTERNAL_AGENT {
+        return Err(RecordError::Config(format!(
+            "agent '{}' without an external agent's name (accepted: agent '{EXTERNAL_AGENT}' with one)",
+            config.agent
+        )));
+    }
+    record_as(dir, config, false, Some(choices), on_episode)
+}
+
+fn record_as(
+    dir: &Path,
+    config: RunConfig,
+    resume: bool,
+    external: Option<ExternalChoices>,
+    on_episode: &(dyn Fn() + Sync),
+) -> Result<Manifest, RecordError> {
     let manifest_path = dir.join("manifest.json");
     if resume {
         let manifest = Manifest::load(&manifest_path)?;
@@ -325,7 +427,7 @@ pub fn record(
             let (steps, row) = episode?;
             writer.committed(&steps, &row)?;
         }
-        return simulate_rest(writer);
+        return simulate_rest(writer, None);
     }
     if manifest_path.exists() {
         return Err(RecordError::Config(format!(
@@ -369,7 +471,7 @@ pub fn record(
     let result = manifest
         .save(&manifest_path)
         .and_then(|()| RunWriter::open(dir, manifest, false, on_episode))
-        .and_then(simulate_rest);
+        .and_then(|writer| simulate_rest(writer, external));
     if result.is_err() && Manifest::load(&manifest_path).is_ok_and(|m| m.completed_episodes == 0) {
         // Nothing was committed: take back what this call created.
         if !existed[0] {
@@ -387,10 +489,14 @@ pub fn record(
     result
 }
 
-/// Simulates the episodes a writer still lacks, in parallel batches, and commits them in order.
-fn simulate_rest(mut writer: RunWriter) -> Result<Manifest, RecordError> {
+/// Simulates the episodes a writer still lacks, in parallel batches, and commits them in order;
+/// an external agent's run plays `external`.
+fn simulate_rest(mut writer: RunWriter, external: Option<ExternalChoices>) -> Result<Manifest, RecordError> {
     let config = writer.manifest.config.clone();
-    let simulation = Simulation::new(&config)?;
+    let simulation = match external {
+        Some(choices) => Simulation::external(&config, choices)?,
+        None => Simulation::new(&config)?,
+    };
     let range = config.episode_range();
     let batch = 2 * rayon::current_num_threads().max(1);
     let mut k = writer.next_episode();

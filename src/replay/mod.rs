@@ -8,8 +8,8 @@ use sha2::Digest;
 
 use crate::hash::hex;
 use crate::record::{
-    Manifest, RecordError, Simulation, StepRow, content_hash, encoder_sha256, read_committed, read_committed_rows,
-    step_rows,
+    Manifest, RecordError, Simulation, StepRow, content_hash, encoder_sha256, external_choices, read_committed,
+    read_committed_rows, step_rows,
 };
 
 /// Where a replay or diff first found a difference.
@@ -53,6 +53,9 @@ pub struct VerifyReport {
     pub recorded_content_hash: Option<String>,
     /// The content hash of the re-executed episodes.
     pub replayed_content_hash: String,
+    /// The actions were taken from the record (an external agent's run: its policy cannot be
+    /// re-run), so the replay checks the world, not the policy.
+    pub actions_from_record: bool,
 }
 
 /// Compares two step rows field by field, in a fixed order; returns the first difference.
@@ -128,12 +131,38 @@ fn first_embedding_divergence(episode: i64, a: &[StepRow], b: &[StepRow], tolera
     })
 }
 
+/// The first step whose policy outputs (probabilities, value) differ by more than `tolerance`
+/// (0: bit for bit; two NaN values, a policy that gave no value, are the same).
+fn first_policy_divergence(episode: i64, a: &[StepRow], b: &[StepRow], tolerance: f32) -> Option<Divergence> {
+    let differs =
+        |x: f32, y: f32| !(x.is_nan() && y.is_nan()) && ((x - y).abs() > tolerance || x.is_nan() != y.is_nan());
+    a.iter().zip(b).find_map(|(sa, sb)| {
+        let describe = |p: Option<crate::record::PolicyStep>| {
+            p.map_or("none".to_string(), |p| format!("probs {:?} value {:?}", p.probs, p.value))
+        };
+        let diverged = match (sa.policy, sb.policy) {
+            (None, None) => false,
+            (Some(p), Some(q)) => {
+                p.probs.iter().zip(&q.probs).any(|(&x, &y)| differs(x, y)) || differs(p.value, q.value)
+            }
+            _ => true,
+        };
+        diverged.then(|| Divergence {
+            episode,
+            step: Some(sa.frame_index),
+            field: "policy".to_string(),
+            expected: describe(sa.policy),
+            got: describe(sb.policy),
+        })
+    })
+}
+
 /// Re-executes every completed episode of the run in `dir` from its manifest, through the
 /// same code path that recorded it, and checks every step.
 ///
 /// A run recorded with an encoder re-encodes its observations with `encoder` (default: the
-/// one the manifest names), which must have the recorded SHA-256; embeddings then match when
-/// every value is within `tolerance` (0: bit for bit).
+/// one the manifest names), which must have the recorded SHA-256; embeddings, and a policy's
+/// probabilities and values, then match when every value is within `tolerance` (0: bit for bit).
 pub fn verify(
     dir: &Path,
     encoder: Option<&str>,
@@ -158,7 +187,13 @@ pub fn verify(
     for episode in read_committed(dir, &manifest) {
         let (recorded, row) = episode?;
         let k = row.episode_index as usize;
-        let replayed = simulation.episode(k)?;
+        let replayed = match &manifest.config.external {
+            Some(external) => {
+                let choices = external_choices(external, &[(k, &recorded)]);
+                Simulation::external(&manifest.config, choices)?.episode(k)?
+            }
+            None => simulation.episode(k)?,
+        };
         let first = recorded.first().map_or(0, |s| s.index);
         let replayed_rows = step_rows(&replayed, first);
         steps_checked += recorded.len().min(replayed_rows.len());
@@ -166,6 +201,7 @@ pub fn verify(
         on_episode();
         if divergence.is_none() {
             divergence = first_step_divergence(k as i64, &recorded, &replayed_rows, false)
+                .or_else(|| first_policy_divergence(k as i64, &recorded, &replayed_rows, tolerance))
                 .or_else(|| first_embedding_divergence(k as i64, &recorded, &replayed_rows, tolerance));
         }
     }
@@ -175,6 +211,7 @@ pub fn verify(
         divergence,
         recorded_content_hash: manifest.content_hash,
         replayed_content_hash: content_hash(&hashes),
+        actions_from_record: manifest.config.external.is_some(),
     })
 }
 

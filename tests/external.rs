@@ -1,0 +1,210 @@
+//! External agents (what the Python package drives): the Gymnasium-contract env and vector
+//! env, lockstep play evaluated and recorded through the usual episode loop, and the replay of
+//! such runs from their recorded actions.
+
+use std::sync::Arc;
+
+use vsn::agent::{AgentError, AgentKind, Choice, ExternalChoices};
+use vsn::env::{Action, Autoreset, EnvError, GymEnv, GymVecEnv, MazeConfig};
+use vsn::eval::{EvalSpec, Lockstep, PolicyAnswer, evaluate};
+use vsn::hash::hex;
+use vsn::record::{EXTERNAL_AGENT, ExternalRef, Manifest, RunConfig, read_committed, record_external};
+use vsn::render::RenderSettings;
+use vsn::world::{MazeSource, TestSetName};
+
+fn observed(size: usize, max_steps: usize) -> MazeConfig {
+    MazeConfig { max_steps, observation: Some(RenderSettings::sized(16, 12)), ..MazeConfig::paper(size) }
+}
+
+/// A fixed pseudo-random action sequence (no RNG crate needed; the test only needs variety).
+fn action(i: usize, t: usize) -> i64 {
+    ((i * 7 + t * 13 + (t * t) % 5) % 3) as i64
+}
+
+#[test]
+fn paper_reset_seed_k_plays_test_maze_k_and_seeded_streams_repeat() {
+    let testset = TestSetName::parse("paper-s3").unwrap();
+    let mut a = GymEnv::new(testset, observed(3, 300)).unwrap();
+    let mut b = GymEnv::new(testset, observed(3, 300)).unwrap();
+    for k in [0, 42, 99] {
+        let seeded = a.reset(Some(k), None).unwrap().state_hash;
+        assert_eq!(b.reset(None, Some(k as usize)).unwrap().state_hash, seeded, "maze {k}");
+    }
+    // A `vsn` stream: the same seed gives the same episodes, and they differ from each other.
+    let vsn = TestSetName::parse("vsn-s3").unwrap();
+    let play = |seed| {
+        let mut env = GymEnv::new(vsn, observed(3, 300)).unwrap();
+        let mut hashes = vec![env.reset(Some(seed), None).unwrap().state_hash];
+        hashes.push(env.reset(None, None).unwrap().state_hash);
+        hashes
+    };
+    assert_eq!(play(5), play(5));
+    assert_ne!(play(5)[0], play(5)[1]);
+    assert_ne!(play(5), play(6));
+}
+
+#[test]
+fn gym_env_ends_with_terminated_or_truncated_and_refuses_more_steps() {
+    let mut env = GymEnv::new(TestSetName::parse("paper-s3").unwrap(), observed(3, 4)).unwrap();
+    assert_eq!(env.step(0).unwrap_err(), EnvError::NotStarted);
+    env.reset(None, Some(1)).unwrap();
+    assert_eq!(env.step(3).unwrap_err(), EnvError::ActionOutOfRange { value: 3 });
+    for _ in 0..4 {
+        env.step(0).unwrap();
+    }
+    let last = env.last().unwrap().clone();
+    assert!(last.truncated && !last.terminated && last.result.is_some());
+    assert_eq!(env.step(0).unwrap_err(), EnvError::EpisodeOver { step: 4 });
+}
+
+/// Every env's state hash and observation after `rounds` steps of `mode` on `threads` threads.
+fn vector_run(mode: Autoreset, threads: usize, rounds: usize) -> Vec<(String, f64, bool, bool)> {
+    let testset = TestSetName::parse("vsn-s3").unwrap();
+    let mut env = GymVecEnv::new(testset, observed(3, 9), 12, mode, threads).unwrap();
+    let seeds: Vec<Option<u64>> = (0..12).map(|i| Some(100 + i)).collect();
+    env.reset(&seeds, None, None).unwrap();
+    let mut obs = vec![0u8; 12 * env.frame_len()];
+    let mut out = Vec::new();
+    for t in 0..rounds {
+        let actions: Vec<i64> = (0..12).map(|i| action(i, t)).collect();
+        for s in env.step(&actions, &mut obs).unwrap() {
+            out.push((hex(&s.step.state_hash), s.reward, s.terminated, s.truncated));
+        }
+        out.push((obs_digest(&obs), 0.0, false, false));
+    }
+    out
+}
+
+#[test]
+fn vector_env_results_do_not_depend_on_the_thread_count() {
+    for mode in [Autoreset::NextStep, Autoreset::SameStep] {
+        let one = vector_run(mode, 1, 30);
+        assert_eq!(one, vector_run(mode, 2, 30), "{mode:?}");
+        assert!(one.iter().any(|s| s.2 || s.3), "episodes ended and were reset ({mode:?})");
+    }
+}
+
+#[test]
+fn vector_env_without_autoreset_refuses_an_ended_env_before_stepping_any() {
+    let testset = TestSetName::parse("paper-s3").unwrap();
+    let mut env = GymVecEnv::new(testset, observed(3, 1), 2, Autoreset::Disabled, 1).unwrap();
+    env.reset(&[Some(0), Some(1)], None, None).unwrap();
+    let mut obs = vec![0u8; 2 * env.frame_len()];
+    env.step(&[0, 0], &mut obs).unwrap();
+    assert_eq!(env.step(&[0, 0], &mut obs).unwrap_err(), EnvError::VectorEnded { env: 0, step: 1 });
+    env.reset(&[None, None], None, Some(&[true, false])).unwrap();
+    assert_eq!(env.step(&[0, 0], &mut obs).unwrap_err(), EnvError::VectorEnded { env: 1, step: 1 });
+}
+
+/// Plays the test set's first `episodes` mazes in lockstep with the fixed actions.
+fn lockstep(source: MazeSource, config: &MazeConfig, episodes: usize, threads: usize) -> Lockstep {
+    let mut play = Lockstep::new(source, config.clone(), episodes, threads).unwrap();
+    let mut t = 0;
+    while !play.finished() {
+        let choices: Vec<_> = (0..episodes)
+            .map(|i| PolicyAnswer { action: action(i, t), probs: Some([0.25, 0.25, 0.5]), value: Some(0.5) })
+            .collect();
+        play.step(&choices).unwrap();
+        t += 1;
+    }
+    play
+}
+
+#[test]
+fn lockstep_play_evaluates_to_the_episode_loops_hashes_on_any_thread_count() {
+    let testset = TestSetName::parse("paper-s3").unwrap();
+    let config = observed(3, 25);
+    let one = lockstep(MazeSource::TestSet(testset), &config, 100, 1);
+    let two = lockstep(MazeSource::TestSet(testset), &config, 100, 2);
+    assert_eq!(one.hashes(), two.hashes());
+    let report = one.evaluate(3, "fixed", "1").unwrap();
+    assert_eq!(report.agent, "external fixed 1");
+    let hashes: Vec<String> = one.hashes().iter().map(|h| hex(h)).collect();
+    assert_eq!(report.episodes.iter().map(|e| e.episode_hash.clone()).collect::<Vec<_>>(), hashes);
+    // The same choices as an agent through `evaluate` directly.
+    let agent = AgentKind::External(Arc::new(one.choices("fixed", "1")));
+    let direct = evaluate(&EvalSpec { testset, config, agent, seed: 3, mazes: None }, &|| {}).unwrap();
+    assert_eq!(direct.summary, report.summary);
+}
+
+#[test]
+fn an_external_agent_out_of_actions_is_an_error_not_a_short_episode() {
+    let testset = TestSetName::parse("paper-s3").unwrap();
+    let mut choices = ExternalChoices { name: "a".into(), version: "1".into(), ..Default::default() };
+    choices.episodes.insert(0, vec![Choice::plain(Action::TurnLeft); 3]);
+    let agent = AgentKind::External(Arc::new(choices));
+    let spec = EvalSpec { testset, config: observed(3, 10), agent, seed: 0, mazes: Some(0..1) };
+    let err = evaluate(&spec, &|| {}).unwrap_err().to_string();
+    assert_eq!(err, AgentError::OutOfChoices { episode: 0, given: 3, step: 4 }.to_string());
+}
+
+fn external_config(testset: &str, episodes: usize, maze_stream: bool) -> RunConfig {
+    RunConfig {
+        testset: testset.to_string(),
+        agent: EXTERNAL_AGENT.to_string(),
+        seed: 9,
+        reward: "distance".to_string(),
+        forward_step: 0.7,
+        turn_step: 45.0,
+        max_steps: 25,
+        observe: Some([16, 12]),
+        images: true,
+        episodes,
+        encoder: None,
+        shard: None,
+        maze_stream,
+        episodes_per_file: 1,
+        policy: None,
+        external: Some(ExternalRef { name: "fixed".to_string(), version: "1".to_string() }),
+    }
+}
+
+#[test]
+fn an_external_run_replays_from_its_recorded_actions_and_passes_every_check() {
+    let dir = tempdir("external-run");
+    let config = observed(3, 25);
+    let play = lockstep(MazeSource::new("vsn-s3", true, 9).unwrap(), &config, 4, 0);
+    let manifest =
+        record_external(&dir, external_config("vsn-s3", 4, true), play.choices("fixed", "1"), &|| {}).unwrap();
+    let hashes: Vec<String> = play.hashes().iter().map(|h| hex(h)).collect();
+    assert_eq!(manifest.content_hash, Some(vsn::record::content_hash(&hashes)));
+    assert!(vsn::record::verify_run(&dir).unwrap().ok());
+    let report = vsn::replay::verify(&dir, None, 0.0, &|| {}).unwrap();
+    assert!(report.actions_from_record && report.divergence.is_none());
+    assert_eq!(report.recorded_content_hash, Some(report.replayed_content_hash.clone()));
+    let recorded: Vec<_> =
+        read_committed(&dir, &Manifest::load(&dir.join("manifest.json")).unwrap()).map(|e| e.unwrap().0).collect();
+    assert!(recorded[0][1].policy.is_some_and(|p| p.probs == [0.25, 0.25, 0.5] && p.value == 0.5));
+    // The agent cannot be asked again: simulating an episode without its recorded actions
+    // (what resuming an unfinished run would need) is refused.
+    let err = vsn::record::Simulation::new(&external_config("vsn-s3", 4, true)).unwrap().episode(0).err();
+    assert!(err.is_some_and(|e| e.to_string().contains("external agent fixed 1, which vsn cannot re-run")));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_external_run_needs_its_name_and_the_external_agent() {
+    let dir = tempdir("external-bad");
+    let mut config = external_config("paper-s3", 2, false);
+    config.external = None;
+    let err = record_external(&dir, config, ExternalChoices::default(), &|| {}).unwrap_err().to_string();
+    assert!(err.contains("without an external agent's name"), "{err}");
+    let mut config = external_config("paper-s3", 2, false);
+    config.agent = "random".to_string();
+    let err = vsn::record::record(&dir, config, false, &|| {}).unwrap_err().to_string();
+    assert!(err.contains("agent 'random' with an external agent's name"), "{err}");
+    assert!(!dir.exists(), "nothing is left behind");
+}
+
+fn tempdir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("vsn-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// A digest of an observation buffer (its bytes through the canonical hasher).
+fn obs_digest(obs: &[u8]) -> String {
+    let mut h = vsn::hash::CanonicalHasher::new("test-obs");
+    h.bytes(obs);
+    hex(&h.finish())
+}
