@@ -481,27 +481,16 @@ impl Play {
         if !self.inner.finished() {
             return Err(value_error("some episodes have not ended: play them to the end before recording"));
         }
-        let config = self.inner.config();
-        let source = self.inner.source();
+        let choices = self.inner.choices(name, version);
+        let stream = matches!(self.inner.source(), MazeSource::Stream { .. });
+        let agent = vsn::agent::AgentKind::External(std::sync::Arc::new(choices.clone()));
         let run = vsn::record::RunConfig {
-            testset: self.testset.name(),
-            agent: vsn::record::EXTERNAL_AGENT.to_string(),
-            seed,
-            reward: config.reward.name().to_string(),
-            forward_step: config.forward_step,
-            turn_step: config.turn_step,
-            max_steps: config.max_steps,
-            observe: config.observation.map(|r| [r.width, r.height]),
             images,
             episodes: self.inner.len(),
-            encoder: None,
-            shard: None,
-            maze_stream: matches!(source, MazeSource::Stream { .. }),
-            episodes_per_file: 1,
-            policy: None,
-            external: Some(vsn::record::ExternalRef { name: name.to_string(), version: version.to_string() }),
+            maze_stream: stream,
+            episodes_per_file: if stream { 100 } else { 1 },
+            ..vsn::record::RunConfig::of(&agent, seed, self.testset, self.inner.config()).map_err(value_error)?
         };
-        let choices = self.inner.choices(name, version);
         let expected = vsn::record::content_hash(&self.inner.hashes().iter().map(|h| hex(h)).collect::<Vec<_>>());
         let manifest = py.detach(|| vsn::record::record_external(&out, run, choices, &|| {})).map_err(value_error)?;
         if manifest.content_hash.as_deref() != Some(expected.as_str()) {
@@ -512,6 +501,62 @@ impl Play {
             )));
         }
         serde_json::to_string(&manifest).map_err(value_error)
+    }
+}
+
+/// An ONNX policy (`vsn eval --policy MODEL --mode MODE`) on a test set: without `out` the
+/// evaluation's table row as JSON (with every episode), with `out` the run recorded there (its
+/// manifest as JSON), its first `episodes` episodes (of the maze stream, with `stream`).
+#[pyfunction]
+#[pyo3(signature = (model, mode, seed, testset, width, height, reward, forward_step, turn_step, max_steps, threads, out=None, episodes=None, stream=false, images=false))]
+#[allow(clippy::too_many_arguments)]
+fn play_onnx(
+    py: Python<'_>,
+    model: PathBuf,
+    mode: &str,
+    seed: u64,
+    testset: &str,
+    width: usize,
+    height: usize,
+    reward: &str,
+    forward_step: f64,
+    turn_step: f64,
+    max_steps: Option<usize>,
+    threads: usize,
+    out: Option<PathBuf>,
+    episodes: Option<usize>,
+    stream: bool,
+    images: bool,
+) -> PyResult<String> {
+    let (name, config) = task(testset, width, height, reward, forward_step, turn_step, max_steps)?;
+    let selection = vsn::agent::Selection::parse(mode).map_err(|e| value_error(format!("mode: {e}")))?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(value_error)?;
+    let sessions = pool.current_num_threads();
+    let policy = vsn::agent::OnnxPolicy::load(&model, Some([width, height]), sessions).map_err(value_error)?;
+    let agent = vsn::agent::AgentKind::Onnx(std::sync::Arc::new(policy), selection);
+    match out {
+        None => {
+            if stream || episodes.is_some() || images {
+                return Err(value_error("episodes, stream and images are for recording (give out=PATH)"));
+            }
+            let spec = vsn::eval::EvalSpec { testset: name, config: config.clone(), agent, seed, mazes: None };
+            let report = py.detach(|| pool.install(|| vsn::eval::evaluate(&spec, &|| {}))).map_err(value_error)?;
+            let mut row = report.table_row(&config);
+            row["per_episode"] = serde_json::to_value(&report.episodes).map_err(value_error)?;
+            Ok(row.to_string())
+        }
+        Some(dir) => {
+            let run = vsn::record::RunConfig {
+                images,
+                episodes: episodes.unwrap_or(vsn::world::TESTSET_MAZES),
+                maze_stream: stream,
+                episodes_per_file: if stream { 100 } else { 1 },
+                ..vsn::record::RunConfig::of(&agent, seed, name, &config).map_err(value_error)?
+            };
+            let manifest =
+                py.detach(|| pool.install(|| vsn::record::record(&dir, run, false, &|| {}))).map_err(value_error)?;
+            serde_json::to_string(&manifest).map_err(value_error)
+        }
     }
 }
 
@@ -528,6 +573,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<VecEnv>()?;
     m.add_class::<Play>()?;
     m.add_function(wrap_pyfunction!(testset_fingerprint, m)?)?;
+    m.add_function(wrap_pyfunction!(play_onnx, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

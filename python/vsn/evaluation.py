@@ -10,7 +10,11 @@ actions (integers 0, 1, 2), or ``(actions, probs)`` / ``(actions, probs, values)
 with keys ``action``, ``probs``, ``value``: probabilities (episodes × 3) and values are then
 recorded in the run's policy columns.
 
-The episodes are played in lockstep, then played again through the Rust episode loop that
+A path to an ONNX model (``str`` or ``os.PathLike``) is a policy too: it runs in Rust through
+ONNX Runtime exactly as ``vsn eval --policy MODEL --mode MODE`` (the contract is in the README,
+"Your own agent"), and a run recorded with it replays by re-executing the model.
+
+The episodes of a callable are played in lockstep, then played again through the Rust episode loop that
 ``vsn eval`` and ``vsn record`` use, with the policy's actions: the numbers and episode hashes
 are exactly the CLI's for the same actions, and the two plays' hashes are checked equal.
 """
@@ -96,10 +100,23 @@ def _task(testset, size, reward, forward_step, turn_step, max_steps) -> dict:
     )
 
 
+def _onnx(policy) -> bool:
+    return isinstance(policy, (str, os.PathLike))
+
+
+def _mode(policy, mode):
+    if _onnx(policy):
+        return "egreedy:0.2" if mode is None else str(mode)
+    if mode is not None:
+        raise ValueError("mode selects an ONNX policy's actions; a Python policy picks its own")
+    return None
+
+
 def evaluate(
     policy,
     testset: str = "paper-s3",
     *,
+    mode: str | None = None,
     seed: int = 0,
     size=(80, 60),
     reward: str = "distance",
@@ -113,9 +130,13 @@ def evaluate(
     """Plays ``policy`` once on every maze of ``testset`` and returns the table row that
     ``vsn eval --json --per-episode`` prints: success, steps per episode (``spe``), reward, SPL
     and DTG as mean and std, the test set's fingerprint, and ``per_episode`` with every
-    episode's metrics and hash."""
+    episode's metrics and hash. ``mode`` is an ONNX policy's action selection (default
+    ``egreedy:0.2``, the paper's evaluator)."""
     task = _task(testset, size, reward, forward_step, turn_step, max_steps)
     seed = _seed(seed)
+    mode = _mode(policy, mode)
+    if mode is not None:
+        return json.loads(_core.play_onnx(os.fspath(policy), mode, seed, threads=int(threads), **task))
     play = _core.Play(episodes=None, stream=False, seed=seed, threads=int(threads), **task)
     _play(policy, play, task["width"], task["height"])
     return json.loads(play.evaluate(seed, str(name), str(version)))
@@ -126,8 +147,9 @@ def record(
     out: str | os.PathLike,
     testset: str = "paper-s3",
     *,
-    name: str,
-    version: str,
+    name: str | None = None,
+    version: str | None = None,
+    mode: str | None = None,
     episodes: int | None = None,
     stream: bool = False,
     images: bool = False,
@@ -142,15 +164,21 @@ def record(
     """Plays ``policy`` and records the episodes as a run in ``out``: the test set's first
     ``episodes`` mazes (all 100 by default), or with ``stream=True`` the first ``episodes`` of the
     run's own maze stream of ``testset``'s size (``vsn-sN`` names only), ``images`` storing every
-    observation as PNG. The manifest names the agent ``external`` with ``name`` and ``version``.
-    ``vsn replay`` of the run re-executes the world from the recorded actions. Returns the
+    observation as PNG. The manifest names a Python policy's agent ``external`` with ``name`` and
+    ``version``, and ``vsn replay`` of the run re-executes the world from the recorded actions; an
+    ONNX policy's run names the model and ``mode`` and replays by re-executing it. Returns the
     manifest."""
-    if not name or not version:
-        raise ValueError("record needs the agent's name and version (name=..., version=...)")
     if stream and episodes is None:
         raise ValueError("a maze stream has no end: give the number of episodes (episodes=N)")
     task = _task(testset, size, reward, forward_step, turn_step, max_steps)
     seed = _seed(seed)
+    mode = _mode(policy, mode)
+    if mode is not None:
+        manifest = _core.play_onnx(os.fspath(policy), mode, seed, threads=int(threads), out=os.fspath(out),
+                                   episodes=episodes, stream=bool(stream), images=bool(images), **task)
+        return json.loads(manifest)
+    if not name or not version:
+        raise ValueError("recording a Python policy needs the agent's name and version (name=..., version=...)")
     play = _core.Play(episodes=episodes, stream=bool(stream), seed=seed, threads=int(threads), **task)
     _play(policy, play, task["width"], task["height"])
     return json.loads(play.record(os.fspath(out), seed, str(name), str(version), bool(images)))

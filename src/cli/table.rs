@@ -112,7 +112,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let bar = progress::bar(vsn::world::TESTSET_MAZES as u64, &name, args.json);
         let report = match &args.out {
             Some(out) => {
-                let run = super::task::run_config("policy", args.seed, &spec.agent, testset, &spec.config)?;
+                let run = super::task::run_config(args.seed, &spec.agent, testset, &spec.config)?;
                 let target = out.join(&name);
                 pool.install(|| vsn::record::record(&target, run, false, &|| bar.inc(1)))?;
                 super::eval::recorded_report(&target, &spec)?

@@ -148,7 +148,7 @@ impl AgentArgs {
         testset: TestSetName,
         maze: &MazeConfig,
     ) -> anyhow::Result<vsn::record::RunConfig> {
-        run_config(&self.agent, self.seed, agent, testset, maze)
+        run_config(self.seed, agent, testset, maze)
     }
 
     /// A thread pool of the requested size.
@@ -163,46 +163,13 @@ impl AgentArgs {
     }
 }
 
-/// The run configuration of `agent` (named `name` when it is not a policy) from root seed
-/// `seed` on `testset`'s mazes under `maze`: every test maze, no images or embeddings, one file
-/// per episode.
+/// The run configuration of `agent` from root seed `seed` on `testset`'s mazes under `maze`
+/// (see [`vsn::record::RunConfig::of`]).
 pub fn run_config(
-    name: &str,
     seed: u64,
     agent: &vsn::agent::AgentKind,
     testset: TestSetName,
     maze: &MazeConfig,
 ) -> anyhow::Result<vsn::record::RunConfig> {
-    let policy = match agent {
-        #[cfg(feature = "train")]
-        vsn::agent::AgentKind::Policy(p, mode) => Some(vsn::record::PolicyRef {
-            checkpoint: p.checkpoint.canonicalize().context("--checkpoint")?.display().to_string(),
-            params_sha256: p.params_sha256.clone(),
-            selection: mode.name(),
-        }),
-        vsn::agent::AgentKind::Onnx(p, mode) => Some(vsn::record::PolicyRef {
-            checkpoint: p.path.canonicalize().context("--policy")?.display().to_string(),
-            params_sha256: p.sha256.clone(),
-            selection: mode.name(),
-        }),
-        _ => None,
-    };
-    Ok(vsn::record::RunConfig {
-        testset: testset.name(),
-        agent: if policy.is_some() { "policy".to_string() } else { name.to_string() },
-        seed,
-        reward: maze.reward.name().to_string(),
-        forward_step: maze.forward_step,
-        turn_step: maze.turn_step,
-        max_steps: maze.max_steps,
-        observe: maze.observation.map(|r| [r.width, r.height]),
-        images: false,
-        episodes: vsn::world::TESTSET_MAZES,
-        encoder: None,
-        shard: None,
-        maze_stream: false,
-        episodes_per_file: 1,
-        policy,
-        external: None,
-    })
+    vsn::record::RunConfig::of(agent, seed, testset, maze).context("the policy's file")
 }

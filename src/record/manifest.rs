@@ -8,9 +8,11 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use super::RecordError;
+use crate::agent::AgentKind;
+use crate::env::MazeConfig;
 use crate::hash::hex;
 use crate::seed::SeedTree;
-use crate::world::MazeSource;
+use crate::world::{MazeSource, TestSetName};
 
 /// Schema of the manifest this build writes and reads (2: with file checksums).
 pub const MANIFEST_SCHEMA: &str = "vsn.manifest/2";
@@ -186,6 +188,58 @@ impl Shard {
 }
 
 impl RunConfig {
+    /// The run configuration of `agent` from root seed `seed` on every maze of `testset` under
+    /// `maze`: no images or embeddings, one file per episode. A policy is named by its file's
+    /// absolute path (so the run replays from any directory) and its hash; an external agent by
+    /// the name and version its user gave.
+    pub fn of(agent: &AgentKind, seed: u64, testset: TestSetName, maze: &MazeConfig) -> Result<Self, RecordError> {
+        let absolute =
+            |path: &Path| path.canonicalize().map(|p| p.display().to_string()).map_err(|e| RecordError::io(path, e));
+        let (name, policy, external) = match agent {
+            AgentKind::Random => ("random", None, None),
+            #[cfg(feature = "train")]
+            AgentKind::Policy(p, mode) => {
+                let checkpoint = absolute(&p.checkpoint)?;
+                (
+                    "policy",
+                    Some(PolicyRef { checkpoint, params_sha256: p.params_sha256.clone(), selection: mode.name() }),
+                    None,
+                )
+            }
+            AgentKind::Onnx(p, mode) => {
+                let checkpoint = absolute(&p.path)?;
+                (
+                    "policy",
+                    Some(PolicyRef { checkpoint, params_sha256: p.sha256.clone(), selection: mode.name() }),
+                    None,
+                )
+            }
+            AgentKind::External(c) => (
+                super::run::EXTERNAL_AGENT,
+                None,
+                Some(ExternalRef { name: c.name.clone(), version: c.version.clone() }),
+            ),
+        };
+        Ok(RunConfig {
+            testset: testset.name(),
+            agent: name.to_string(),
+            seed,
+            reward: maze.reward.name().to_string(),
+            forward_step: maze.forward_step,
+            turn_step: maze.turn_step,
+            max_steps: maze.max_steps,
+            observe: maze.observation.map(|r| [r.width, r.height]),
+            images: false,
+            episodes: crate::world::TESTSET_MAZES,
+            encoder: None,
+            shard: None,
+            maze_stream: false,
+            episodes_per_file: 1,
+            policy,
+            external,
+        })
+    }
+
     /// The agent seed of every episode of the run (all of them, shard or not), then, for a run
     /// on its own maze stream, every episode's maze seed.
     pub fn derived_seeds(&self) -> Vec<DerivedSeed> {

@@ -406,3 +406,44 @@ pub fn diff(left: &Path, right: &Path) -> Result<DiffReport, RecordError> {
     let identical = config_differences.is_empty() && episodes.iter().all(|e| e.verdict == "same");
     Ok(DiffReport { episodes, config_differences, identical })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::PolicyStep;
+
+    fn row(policy: Option<PolicyStep>) -> StepRow {
+        StepRow {
+            episode_index: 0,
+            frame_index: 1,
+            index: 1,
+            timestamp: 0.1,
+            action: Some(2),
+            reward: 0.0,
+            done: false,
+            success: false,
+            reached: false,
+            pose: [1.5, 1.5, 0.0],
+            distance: 1.0,
+            state_hash: [0; 32],
+            observation_hash: None,
+            image_png: None,
+            embedding: None,
+            policy,
+        }
+    }
+
+    #[test]
+    fn policy_outputs_are_compared_within_the_tolerance_and_nan_values_match() {
+        let p = PolicyStep { probs: [0.2, 0.3, 0.5], value: f32::NAN, epsilon: None, exploratory: false };
+        let moved = PolicyStep { probs: [0.2, 0.3 + 1e-4, 0.5 - 1e-4], ..p };
+        let same = |a, b, tol| first_policy_divergence(0, &[row(a)], &[row(b)], tol).is_none();
+        assert!(same(Some(p), Some(p), 0.0), "NaN values (no value given) are the same");
+        assert!(!same(Some(p), Some(moved), 0.0));
+        assert!(same(Some(p), Some(moved), 1e-3));
+        assert!(!same(Some(p), None, 1.0));
+        assert!(!same(Some(p), Some(PolicyStep { value: 0.5, ..p }), 1.0), "a value where NaN was recorded");
+        let d = first_policy_divergence(0, &[row(Some(p))], &[row(Some(moved))], 0.0).unwrap();
+        assert_eq!((d.field.as_str(), d.step), ("policy", Some(1)));
+    }
+}
