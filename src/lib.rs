@@ -1,11 +1,13 @@
 //! `vsn`: the maze benchmark of "Towards Clear Evaluation of Robotic Visual Semantic
 //! Navigation", made deterministic, replayable and fast.
 //!
-//! The flow runs one way: [`seed`] → [`world`] → [`sim`] → [`env`] → [`agent`] / [`eval`].
+//! The flow runs one way: [`seed`] → [`world`] → [`sim`] → [`env`] → [`agent`] / [`eval`] →
+//! [`record`] → [`replay`], [`report`] and [`export`].
 
 pub mod agent;
 pub mod env;
 pub mod eval;
+pub mod export;
 pub mod hash;
 pub mod record;
 pub mod render;

@@ -8,7 +8,8 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use vsn::record::{Manifest, episode_file, read_rrd, read_steps};
+use vsn::export::read_rrd;
+use vsn::record::{Manifest, episode_file, read_steps};
 
 fn vsn(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_vsn")).args(args).output().unwrap()

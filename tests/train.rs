@@ -126,7 +126,7 @@ fn a_short_run_learns_the_2x2_task() {
         let rrd = dir.join("eval.rrd");
         let o = vsn(&["export", "rerun", rec.to_str().unwrap(), "--episode", "0", "--out", rrd.to_str().unwrap()]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let rows = vsn::record::read_rrd(&rrd).unwrap().rows;
+        let rows = vsn::export::read_rrd(&rrd).unwrap().rows;
         for name in ["/policy/p_turn_left", "/policy/p_move_forward", "/policy/value", "/policy/exploratory"] {
             assert_eq!(rows.get(name), Some(&(steps.len() - 1)), "{name}: {rows:?}");
         }

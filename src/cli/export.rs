@@ -36,10 +36,10 @@ enum Format {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     match args.format {
         Format::Lerobot { run, out } => {
-            let (episodes, frames) = vsn::record::export_lerobot(&run, &out)?;
+            let (episodes, frames) = vsn::export::export_lerobot(&run, &out)?;
             super::emit(&format!(
                 "wrote LeRobot {} dataset {}: {episodes} episodes, {frames} frames\n",
-                vsn::record::LEROBOT_VERSION,
+                vsn::export::LEROBOT_VERSION,
                 out.display()
             ))?;
         }
@@ -50,10 +50,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 
 #[cfg(feature = "rerun")]
 fn rerun(run: &std::path::Path, episodes: &[usize], out: &std::path::Path) -> anyhow::Result<ExitCode> {
-    let done = vsn::record::export_rerun(run, episodes, out)?;
+    let done = vsn::export::export_rerun(run, episodes, out)?;
     super::emit(&format!(
         "wrote Rerun {} recording {}: {} episodes, {} steps, recording id {}\n",
-        vsn::record::RERUN_VERSION,
+        vsn::export::RERUN_VERSION,
         out.display(),
         done.episodes,
         done.steps,

@@ -1,38 +1,36 @@
 //! Recording runs: a manifest, an MCAP log and Parquet tables per run directory, written
 //! episode by episode so an interrupted run keeps every completed episode, resumable, checked
-//! byte for byte (`verify_run`), and mergeable from shards (`merge`).
+//! byte for byte (`verify_run`), and mergeable from shards (`merge`). Other formats written
+//! from runs are the `export` stage's.
 
 mod integrity;
 mod layout;
-mod lerobot;
 mod manifest;
 mod mcap_log;
 mod merge;
-#[cfg(feature = "rerun")]
-mod rerun_export;
 mod run;
 mod tables;
 
 pub use integrity::{IntactRun, IntegrityReport, Problem, check_committed, read_intact_run, verify_run};
 pub use layout::{FileLayout, read_committed, read_committed_rows};
-pub use lerobot::{LEROBOT_VERSION, export_lerobot};
 pub use manifest::{DerivedSeed, ExternalRef, FileSum, MANIFEST_SCHEMA, Manifest, PolicyRef, RunConfig, Shard};
 #[cfg(feature = "train")]
 pub(crate) use mcap_log::create_writer as create_mcap_writer;
+#[cfg(feature = "rerun")]
+pub(crate) use mcap_log::scene_of;
 pub use mcap_log::{McapContents, McapStep, read_mcap, read_mcap_steps};
 pub use merge::merge;
-#[cfg(feature = "rerun")]
-pub use rerun_export::{RERUN_VERSION, RerunExport, RrdSummary, export_rerun, read_rrd};
 pub use run::{
     EXTERNAL_AGENT, EpisodeData, MAX_EPISODES_PER_FILE, Simulation, StepData, content_hash, encoder_sha256,
     external_choices, record, record_external, step_rows,
 };
+pub(crate) use tables::write_batch;
 pub use tables::{
     EMBEDDINGS_SCHEMA, EPISODES_SCHEMA, EmbeddingRow, EpisodeRow, PolicyStep, STEPS_SCHEMA, StepRow, episode_file,
     read_episodes, read_steps, write_embeddings, write_episode,
 };
 #[cfg(feature = "train")]
-pub(crate) use tables::{column, hash32, policy_columns, policy_fields, read_batches, read_policy, write_batch};
+pub(crate) use tables::{column, hash32, policy_columns, policy_fields, read_batches, read_policy};
 
 use thiserror::Error;
 

@@ -19,10 +19,7 @@ use arrow_array::{ArrayRef, FixedSizeListArray, Float32Array, RecordBatch, Struc
 use arrow_schema::{DataType, Field, Fields, Schema};
 use serde_json::{Value, json};
 
-use super::RecordError;
-use super::integrity::read_intact_run;
-use super::manifest::Manifest;
-use super::tables::{EpisodeRow, StepRow, write_batch};
+use crate::record::{EpisodeRow, Manifest, RecordError, StepRow, read_intact_run, write_batch};
 use crate::render::Image;
 
 /// The LeRobot format version written.

@@ -37,10 +37,7 @@ use re_sdk_types::archetypes::{Arrows3D, Boxes3D, EncodedImage, LineStrips3D, Sc
 use re_sdk_types::components::{Color, FillMode, MediaType};
 use re_sdk_types::datatypes::Quaternion;
 
-use super::RecordError;
-use super::integrity::{IntactRun, read_intact_run};
-use super::mcap_log::scene_of;
-use super::tables::{EpisodeRow, StepRow};
+use crate::record::{EpisodeRow, IntactRun, PolicyStep, RecordError, StepRow, read_intact_run, scene_of};
 use crate::render::{RenderSettings, Renderer, default_textures, render_top_down};
 use crate::sim::AgentPose;
 
@@ -278,7 +275,7 @@ fn episode_chunks(
         chunks.push(b.build().map_err(chunk_error)?);
     }
     if steps.iter().any(|s| s.policy.is_some()) {
-        type Of = fn(&super::PolicyStep) -> f64;
+        type Of = fn(&PolicyStep) -> f64;
         let policy: [(&str, Of); 5] = [
             ("policy/p_turn_left", |p| f64::from(p.probs[0])),
             ("policy/p_turn_right", |p| f64::from(p.probs[1])),

@@ -1,0 +1,11 @@
+//! Exports: runs and checkpoints written in other tools' formats. A LeRobot v3.0 dataset and a
+//! Rerun recording from a verified run, and (`onnx`) a training checkpoint's actor as an ONNX
+//! policy that `vsn eval --policy` and any ONNX runtime run.
+
+mod lerobot;
+#[cfg(feature = "rerun")]
+mod rerun;
+
+pub use lerobot::{LEROBOT_VERSION, export_lerobot};
+#[cfg(feature = "rerun")]
+pub use rerun::{RERUN_VERSION, RerunExport, RrdSummary, export_rerun, read_rrd};
