@@ -116,3 +116,35 @@ fn a_model_that_takes_any_size_runs_at_the_size_given() {
     let doc: serde_json::Value = serde_json::from_str(&doc).unwrap();
     assert_eq!(doc["episodes"], 100);
 }
+
+/// `vsn eval --json --per-episode` without the agent's name (which names the checkpoint or model).
+fn eval_row(args: &[&str]) -> serde_json::Value {
+    let mut doc: serde_json::Value =
+        serde_json::from_str(&stdout(&vsn(&[&["eval", "--json", "--per-episode"][..], args].concat()))).unwrap();
+    doc.as_object_mut().unwrap().remove("agent");
+    doc
+}
+
+#[test]
+fn an_exported_checkpoint_plays_exactly_what_the_checkpoint_plays() {
+    let dir = tmp("export");
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("actor.onnx");
+    let golden = concat!(env!("CARGO_MANIFEST_DIR"), "/goldens/s3-cpu");
+    let said = stdout(&vsn(&["export", "onnx", golden, "--out", model.to_str().unwrap()]));
+    assert!(said.contains("obs uint8 [N, 60, 80, 3], a stack of 4 frames of 144 features"), "{said}");
+    for mode in ["argmax", "egreedy:0.2"] {
+        let checkpoint = eval_row(&["--checkpoint", golden, "--mode", mode]);
+        assert_eq!(eval_row(&["--policy", model.to_str().unwrap(), "--mode", mode]), checkpoint, "{mode}");
+    }
+    // Never over an existing file; a folder that is no training run is named.
+    common::assert_one_line_error(
+        &vsn(&["export", "onnx", golden, "--out", model.to_str().unwrap()]),
+        &["already exists"],
+    );
+    common::assert_one_line_error(
+        &vsn(&["export", "onnx", dir.to_str().unwrap(), "--out", dir.join("x.onnx").to_str().unwrap()]),
+        &["checkpoints"],
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

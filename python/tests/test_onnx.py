@@ -68,3 +68,31 @@ def test_contract_and_mode_errors_are_one_line_value_errors():
         with pytest.raises(ValueError, match=message) as e:
             call()
         assert "\n" not in str(e.value)
+
+
+class OrtStackedArgmax:
+    """`vsn export onnx`'s model in onnxruntime: the frame stack is its state pair."""
+
+    def __init__(self, path):
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = 1
+        self.session = ort.InferenceSession(str(path), options)
+        self.stack = None
+
+    def __call__(self, obs, first):
+        if self.stack is None:
+            shape = self.session.get_inputs()[2].shape
+            self.stack = np.zeros((len(obs), shape[1], shape[2]), np.float32)
+        probs, value, self.stack = self.session.run(None, {"obs": obs, "first": first, "stack_in": self.stack})
+        return np.argmax(probs, axis=1), probs, value
+
+
+def test_an_exported_checkpoint_run_in_onnxruntime_plays_the_checkpoints_episodes(vsn_bin, tmp_path):
+    model = tmp_path / "actor.onnx"
+    golden = REPO / "goldens" / "s3-cpu"
+    run_cli(vsn_bin, "export", "onnx", golden, "--out", model)
+    cli = json.loads(run_cli(vsn_bin, "eval", "--checkpoint", golden, "--mode", "argmax", "--json",
+                             "--per-episode").stdout)
+    row = vsn.evaluate(OrtStackedArgmax(model), "paper-s3", name="s3-cpu", version="onnxruntime")
+    assert [e["episode_hash"] for e in row["per_episode"]] == [e["episode_hash"] for e in cli["per_episode"]]
+    assert row["success"] == cli["success"] and row["success"]["mean"] > 0.5

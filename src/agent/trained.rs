@@ -91,6 +91,16 @@ impl TrainedPolicy {
         self.observe
     }
 
+    /// The actor-critic network.
+    pub fn network(&self) -> &ActorCritic {
+        &self.net
+    }
+
+    /// The observation features the network reads.
+    pub fn features(&self) -> &Features {
+        &self.features
+    }
+
     /// Probabilities of the actions and the value after the observations `stack` (oldest first).
     fn decide(&self, stack: &VecDeque<Vec<f32>>) -> Result<([f32; 3], f32), PolicyError> {
         let input: Vec<f32> = stack.iter().flatten().copied().collect();

@@ -1,4 +1,5 @@
-//! `vsn export lerobot RUN OUT`, `vsn export rerun RUN --out FILE`: a run in another tool's format.
+//! `vsn export lerobot RUN OUT`, `vsn export rerun RUN --out FILE`: a run in another tool's format;
+//! `vsn export onnx CHECKPOINT --out FILE`: a trained policy as an ONNX model.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -31,6 +32,16 @@ enum Format {
         #[arg(long)]
         out: PathBuf,
     },
+    /// A trained policy (its features, frame stack, actor and critic) as an ONNX model under
+    /// the contract `vsn eval --policy` reads: `vsn eval --policy FILE --mode M` plays what
+    /// `vsn eval --checkpoint CHECKPOINT --mode M` plays.
+    Onnx {
+        /// A training run (its latest checkpoint) or one of its checkpoints/update-NNNNNN.safetensors.
+        checkpoint: PathBuf,
+        /// The .onnx file to write (must not exist).
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -44,6 +55,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             ))?;
         }
         Format::Rerun { run, episodes, out } => return rerun(&run, &episodes, &out),
+        Format::Onnx { checkpoint, out } => return onnx(&checkpoint, &out),
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -65,4 +77,25 @@ fn rerun(run: &std::path::Path, episodes: &[usize], out: &std::path::Path) -> an
 #[cfg(not(feature = "rerun"))]
 fn rerun(_: &std::path::Path, _: &[usize], _: &std::path::Path) -> anyhow::Result<ExitCode> {
     anyhow::bail!("this vsn was built without Rerun export; rebuild it with `cargo build --release --features rerun`")
+}
+
+#[cfg(feature = "train")]
+fn onnx(checkpoint: &std::path::Path, out: &std::path::Path) -> anyhow::Result<ExitCode> {
+    let done = vsn::export::export_onnx(checkpoint, out)?;
+    let [w, h] = done.observe;
+    super::emit(&format!(
+        "wrote ONNX policy {} ({} bytes): obs uint8 [N, {h}, {w}, 3], a stack of {} frames of {} features, probs and value\n",
+        out.display(),
+        done.bytes,
+        done.n_stack,
+        done.features
+    ))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(not(feature = "train"))]
+fn onnx(_: &std::path::Path, _: &std::path::Path) -> anyhow::Result<ExitCode> {
+    anyhow::bail!(
+        "this vsn was built without the 'train' feature, which reads checkpoints; rebuild it with default features"
+    )
 }
