@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Side by side with Miniworld 2.1 (the simulator a user would otherwise pick), on this machine,
 # in one invocation: installs Mesa's EGL/llvmpipe (Debian packages) and Miniworld 2.1 (PyPI)
-# into a virtual environment under target/, builds vsn in release, then
+# into a virtual environment under target/ (setup.sh), builds vsn in release, then
 #   1. steps MiniWorld-MazeS3Fast-v0 with random actions at 80x60 and 224x224 and runs
 #      `vsn bench`, in rounds (Miniworld then vsn, back to back), printing steps per CPU-second,
 #      each round's ratios and the medians;
@@ -11,17 +11,6 @@
 # Usage: benches/miniworld/run.sh [--rounds N (3)] [--json OUT.json] [--picture OUT.png]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-venv=${VSN_MINIWORLD_VENV:-target/miniworld-venv}
-need=()
-for pkg in libegl1 libegl-mesa0 libgl1-mesa-dri libglu1-mesa; do
-  dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
-done
-if [ ${#need[@]} -gt 0 ]; then
-  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}" >/dev/null
-fi
-if [ ! -x "$venv/bin/python" ]; then
-  python3 -m venv "$venv"
-  "$venv/bin/pip" install -q "miniworld==2.1.0" "pillow>=10"
-fi
+venv=$(bash benches/miniworld/setup.sh)
 cargo build --release --quiet
 exec "$venv/bin/python" benches/miniworld/side_by_side.py --vsn target/release/vsn "$@"

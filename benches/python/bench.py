@@ -1,0 +1,117 @@
+"""The Python package's speed, in rounds on this machine: the Rust-stepped vector env
+(`vsn.MazeVectorEnv`, 80x60 frames, random actions) and the single Gymnasium env, against
+`vsn bench`'s env step with a frame (`render_80x60_steps_per_s`, one thread) and Miniworld 2.1's
+Gymnasium step (MiniWorld-MazeS3Fast-v0 at 80x60, per CPU-second: its llvmpipe renderer may use
+several threads). Each round measures all of them back to back; the medians over rounds are the
+figures. Run through benches/python/run.sh, which installs what this needs.
+"""
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import vsn
+
+
+def vector_env(num_envs, threads, steps, seed=0):
+    env = vsn.MazeVectorEnv(num_envs, testset="paper-s3", threads=threads, copy=False)
+    env.reset(seed=seed)
+    actions = np.random.default_rng(seed).integers(0, 3, size=(steps, num_envs))
+    for a in actions[:20]:  # warm up: first frames, caches
+        env.step(a)
+    cpu, wall = time.process_time(), time.perf_counter()
+    for a in actions:
+        env.step(a)
+    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+    return {"steps_per_s": num_envs * steps / wall, "steps_per_cpu_s": num_envs * steps / cpu}
+
+
+def single_env(steps, seed=0):
+    env = gym.make("vsn/Maze-S3-v0")
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    cpu, wall = time.process_time(), time.perf_counter()
+    for _ in range(steps):
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        if term or trunc:
+            env.reset()
+    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+    return {"steps_per_s": steps / wall, "steps_per_cpu_s": steps / cpu}
+
+
+def miniworld(steps, seed=0):
+    import pyglet
+
+    pyglet.options["headless"] = True
+    import miniworld  # noqa: F401
+
+    env = gym.make("MiniWorld-MazeS3Fast-v0", obs_width=80, obs_height=60)
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    cpu, wall = time.process_time(), time.perf_counter()
+    for _ in range(steps):
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        if term or trunc:
+            env.reset()
+    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+    env.close()
+    return {"steps_per_s": steps / wall, "steps_per_cpu_s": steps / cpu}
+
+
+def vsn_bench(binary):
+    out = subprocess.run(
+        [binary, "bench", "--json", "--no-encoder", "--steps", "20000", "--render-steps", "3000",
+         "--record-episodes", "1"],
+        check=True, capture_output=True, text=True,
+    ).stdout
+    return json.loads(out)["render_80x60_steps_per_s"]
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--vsn", required=True, help="the vsn binary (release build)")
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--num-envs", type=int, default=16)
+    parser.add_argument("--steps", type=int, default=300, help="vector steps per measurement")
+    parser.add_argument("--no-miniworld", action="store_true", help="skip Miniworld (not installed)")
+    parser.add_argument("--json", help="also write every round and the medians here")
+    args = parser.parse_args()
+    rounds = []
+    for k in range(args.rounds):
+        r = {
+            "vsn_bench_80x60_steps_per_s": vsn_bench(args.vsn),
+            "vector_1_thread": vector_env(args.num_envs, 1, args.steps),
+            "vector_2_threads": vector_env(args.num_envs, 2, args.steps),
+            "single_env": single_env(args.steps * 8),
+        }
+        if not args.no_miniworld:
+            r["miniworld"] = miniworld(1000)
+        r["vector_vs_bench"] = r["vector_1_thread"]["steps_per_s"] / r["vsn_bench_80x60_steps_per_s"]
+        if "miniworld" in r:
+            r["vector_vs_miniworld_per_cpu_s"] = r["vector_1_thread"]["steps_per_cpu_s"] / r["miniworld"]["steps_per_cpu_s"]
+            r["single_vs_miniworld_per_cpu_s"] = r["single_env"]["steps_per_cpu_s"] / r["miniworld"]["steps_per_cpu_s"]
+        rounds.append(r)
+        line = (f"round {k + 1}: vsn bench {r['vsn_bench_80x60_steps_per_s']:,.0f} steps/s; vector env "
+                f"{r['vector_1_thread']['steps_per_s']:,.0f} (1 thread, {r['vector_vs_bench']:.2f}x bench), "
+                f"{r['vector_2_threads']['steps_per_s']:,.0f} (2 threads); single env {r['single_env']['steps_per_s']:,.0f}")
+        if "miniworld" in r:
+            line += (f"; Miniworld {r['miniworld']['steps_per_cpu_s']:,.0f} per CPU-s -> vector "
+                     f"{r['vector_vs_miniworld_per_cpu_s']:.1f}x, single {r['single_vs_miniworld_per_cpu_s']:.1f}x")
+        print(line, flush=True)
+    keys = ["vector_vs_bench"] + (["vector_vs_miniworld_per_cpu_s", "single_vs_miniworld_per_cpu_s"] if not args.no_miniworld else [])
+    medians = {key: statistics.median(r[key] for r in rounds) for key in keys}
+    print("medians: " + ", ".join(f"{k} {v:.2f}" for k, v in medians.items()))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"rounds": rounds, "medians": medians}, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
