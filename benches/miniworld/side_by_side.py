@@ -33,8 +33,9 @@ TEXTURES = os.path.join(os.path.dirname(miniworld.__file__), "textures")
 PITCH = 3.25  # room size 3 + gap 0.25
 
 
-def miniworld_speed(width, height, steps, seed=0):
-    env = gym.make("MiniWorld-MazeS3Fast-v0", obs_width=width, obs_height=height)
+def random_steps(env, steps, seed=0):
+    """Steps a Gymnasium env with random actions (resetting ended episodes); steps per CPU-second
+    and per second. benches/python/bench.py times vsn's Python envs with it too."""
     env.reset(seed=seed)
     env.action_space.seed(seed)
     cpu, wall = time.process_time(), time.perf_counter()
@@ -45,6 +46,11 @@ def miniworld_speed(width, height, steps, seed=0):
     cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
     env.close()
     return {"steps_per_cpu_s": steps / cpu, "steps_per_wall_s": steps / wall}
+
+
+def miniworld_speed(width, height, steps, seed=0):
+    env = gym.make("MiniWorld-MazeS3Fast-v0", obs_width=width, obs_height=height)
+    return random_steps(env, steps, seed)
 
 
 def vsn_speed(vsn, render_steps):

@@ -13,10 +13,16 @@ import subprocess
 import sys
 import time
 
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 
 import vsn
+
+# Miniworld's side-by-side (same venv) times Miniworld; its random-action loop times vsn's envs too.
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "miniworld"))
+from side_by_side import miniworld_speed, random_steps  # noqa: E402
 
 
 def vector_env(num_envs, threads, steps, seed=0):
@@ -29,39 +35,7 @@ def vector_env(num_envs, threads, steps, seed=0):
     for a in actions:
         env.step(a)
     cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
-    return {"steps_per_s": num_envs * steps / wall, "steps_per_cpu_s": num_envs * steps / cpu}
-
-
-def single_env(steps, seed=0):
-    env = gym.make("vsn/Maze-S3-v0")
-    env.reset(seed=seed)
-    env.action_space.seed(seed)
-    cpu, wall = time.process_time(), time.perf_counter()
-    for _ in range(steps):
-        _, _, term, trunc, _ = env.step(env.action_space.sample())
-        if term or trunc:
-            env.reset()
-    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
-    return {"steps_per_s": steps / wall, "steps_per_cpu_s": steps / cpu}
-
-
-def miniworld(steps, seed=0):
-    import pyglet
-
-    pyglet.options["headless"] = True
-    import miniworld  # noqa: F401
-
-    env = gym.make("MiniWorld-MazeS3Fast-v0", obs_width=80, obs_height=60)
-    env.reset(seed=seed)
-    env.action_space.seed(seed)
-    cpu, wall = time.process_time(), time.perf_counter()
-    for _ in range(steps):
-        _, _, term, trunc, _ = env.step(env.action_space.sample())
-        if term or trunc:
-            env.reset()
-    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
-    env.close()
-    return {"steps_per_s": steps / wall, "steps_per_cpu_s": steps / cpu}
+    return {"steps_per_wall_s": num_envs * steps / wall, "steps_per_cpu_s": num_envs * steps / cpu}
 
 
 def vsn_bench(binary):
@@ -79,7 +53,7 @@ def main():
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--num-envs", type=int, default=16)
     parser.add_argument("--steps", type=int, default=300, help="vector steps per measurement")
-    parser.add_argument("--no-miniworld", action="store_true", help="skip Miniworld (not installed)")
+    parser.add_argument("--no-miniworld", action="store_true", help="skip stepping Miniworld")
     parser.add_argument("--json", help="also write every round and the medians here")
     args = parser.parse_args()
     rounds = []
@@ -88,18 +62,18 @@ def main():
             "vsn_bench_80x60_steps_per_s": vsn_bench(args.vsn),
             "vector_1_thread": vector_env(args.num_envs, 1, args.steps),
             "vector_2_threads": vector_env(args.num_envs, 2, args.steps),
-            "single_env": single_env(args.steps * 8),
+            "single_env": random_steps(gym.make("vsn/Maze-S3-v0"), args.steps * 8),
         }
         if not args.no_miniworld:
-            r["miniworld"] = miniworld(1000)
-        r["vector_vs_bench"] = r["vector_1_thread"]["steps_per_s"] / r["vsn_bench_80x60_steps_per_s"]
+            r["miniworld"] = miniworld_speed(80, 60, 1000)
+        r["vector_vs_bench"] = r["vector_1_thread"]["steps_per_wall_s"] / r["vsn_bench_80x60_steps_per_s"]
         if "miniworld" in r:
             r["vector_vs_miniworld_per_cpu_s"] = r["vector_1_thread"]["steps_per_cpu_s"] / r["miniworld"]["steps_per_cpu_s"]
             r["single_vs_miniworld_per_cpu_s"] = r["single_env"]["steps_per_cpu_s"] / r["miniworld"]["steps_per_cpu_s"]
         rounds.append(r)
         line = (f"round {k + 1}: vsn bench {r['vsn_bench_80x60_steps_per_s']:,.0f} steps/s; vector env "
-                f"{r['vector_1_thread']['steps_per_s']:,.0f} (1 thread, {r['vector_vs_bench']:.2f}x bench), "
-                f"{r['vector_2_threads']['steps_per_s']:,.0f} (2 threads); single env {r['single_env']['steps_per_s']:,.0f}")
+                f"{r['vector_1_thread']['steps_per_wall_s']:,.0f} (1 thread, {r['vector_vs_bench']:.2f}x bench), "
+                f"{r['vector_2_threads']['steps_per_wall_s']:,.0f} (2 threads); single env {r['single_env']['steps_per_wall_s']:,.0f}")
         if "miniworld" in r:
             line += (f"; Miniworld {r['miniworld']['steps_per_cpu_s']:,.0f} per CPU-s -> vector "
                      f"{r['vector_vs_miniworld_per_cpu_s']:.1f}x, single {r['single_vs_miniworld_per_cpu_s']:.1f}x")

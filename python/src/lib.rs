@@ -31,29 +31,53 @@ fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
-/// The task options every entry point takes, checked: the test set (or stream) name and the
-/// configuration with observations of `width` × `height`.
-#[allow(clippy::too_many_arguments)]
-fn task(
-    testset: &str,
-    width: usize,
-    height: usize,
-    reward: &str,
-    forward_step: f64,
-    turn_step: f64,
-    max_steps: Option<usize>,
-) -> PyResult<(TestSetName, MazeConfig)> {
-    let name = TestSetName::parse(testset).map_err(|e| value_error(format!("testset: {e}")))?;
-    let config = MazeConfig {
-        size: name.size,
-        forward_step,
-        turn_step,
-        max_steps: max_steps.unwrap_or_else(|| default_max_steps(name.size)),
-        reward: RewardKind::parse(reward).map_err(|e| value_error(format!("reward: {e}")))?,
-        observation: Some(RenderSettings::sized(width, height)),
-    };
-    config.validate().map_err(env_error)?;
-    Ok((name, config))
+/// A checked task: the test set (or stream) name and the configuration with observations of
+/// `width` × `height` (every entry point takes one).
+#[pyclass(module = "vsn._core", frozen)]
+#[derive(Clone)]
+struct Task {
+    testset: TestSetName,
+    config: MazeConfig,
+}
+
+#[pymethods]
+impl Task {
+    #[new]
+    #[pyo3(signature = (testset="paper-s3", width=80, height=60, reward="distance", forward_step=0.7, turn_step=45.0, max_steps=None))]
+    fn new(
+        testset: &str,
+        width: usize,
+        height: usize,
+        reward: &str,
+        forward_step: f64,
+        turn_step: f64,
+        max_steps: Option<usize>,
+    ) -> PyResult<Self> {
+        let name = TestSetName::parse(testset).map_err(|e| value_error(format!("testset: {e}")))?;
+        let config = MazeConfig {
+            size: name.size,
+            forward_step,
+            turn_step,
+            max_steps: max_steps.unwrap_or_else(|| default_max_steps(name.size)),
+            reward: RewardKind::parse(reward).map_err(|e| value_error(format!("reward: {e}")))?,
+            observation: Some(RenderSettings::sized(width, height)),
+        };
+        config.validate().map_err(env_error)?;
+        Ok(Task { testset: name, config })
+    }
+
+    /// The step limit.
+    #[getter]
+    fn max_steps(&self) -> usize {
+        self.config.max_steps
+    }
+}
+
+impl Task {
+    /// The observation size `[width, height]`.
+    fn observe(&self) -> [usize; 2] {
+        self.config.observation.map_or([0, 0], |r| [r.width, r.height])
+    }
 }
 
 fn image<'py>(py: Python<'py>, img: &Image) -> PyResult<Bound<'py, PyArray3<u8>>> {
@@ -153,25 +177,8 @@ struct Env {
 #[pymethods]
 impl Env {
     #[new]
-    #[pyo3(signature = (testset="paper-s3", width=80, height=60, reward="distance", forward_step=0.7, turn_step=45.0, max_steps=None))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        testset: &str,
-        width: usize,
-        height: usize,
-        reward: &str,
-        forward_step: f64,
-        turn_step: f64,
-        max_steps: Option<usize>,
-    ) -> PyResult<Self> {
-        let (name, config) = task(testset, width, height, reward, forward_step, turn_step, max_steps)?;
-        Ok(Env { inner: GymEnv::new(name, config).map_err(env_error)? })
-    }
-
-    /// The step limit.
-    #[getter]
-    fn max_steps(&self) -> usize {
-        self.inner.config().max_steps
+    fn new(task: &Task) -> PyResult<Self> {
+        Ok(Env { inner: GymEnv::new(task.testset, task.config.clone()).map_err(env_error)? })
     }
 
     /// Starts an episode; returns (observation, info).
@@ -239,29 +246,11 @@ struct VecEnv {
 #[pymethods]
 impl VecEnv {
     #[new]
-    #[pyo3(signature = (num_envs, testset="paper-s3", width=80, height=60, reward="distance", forward_step=0.7, turn_step=45.0, max_steps=None, autoreset="next_step", threads=0))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        num_envs: usize,
-        testset: &str,
-        width: usize,
-        height: usize,
-        reward: &str,
-        forward_step: f64,
-        turn_step: f64,
-        max_steps: Option<usize>,
-        autoreset: &str,
-        threads: usize,
-    ) -> PyResult<Self> {
-        let (name, config) = task(testset, width, height, reward, forward_step, turn_step, max_steps)?;
+    #[pyo3(signature = (task, num_envs, autoreset="next_step", threads=0))]
+    fn new(task: &Task, num_envs: usize, autoreset: &str, threads: usize) -> PyResult<Self> {
         let mode = Autoreset::parse(autoreset).map_err(env_error)?;
-        Ok(VecEnv { inner: GymVecEnv::new(name, config, num_envs, mode, threads).map_err(env_error)? })
-    }
-
-    /// The step limit.
-    #[getter]
-    fn max_steps(&self) -> usize {
-        self.inner.env(0).map_or(0, |e| e.config().max_steps)
+        let inner = GymVecEnv::new(task.testset, task.config.clone(), num_envs, mode, threads).map_err(env_error)?;
+        Ok(VecEnv { inner })
     }
 
     /// Resets the envs `mask` selects (all without one), env i with `seeds[i]`; writes their
@@ -374,26 +363,13 @@ struct Play {
 #[pymethods]
 impl Play {
     #[new]
-    #[pyo3(signature = (testset="paper-s3", episodes=None, stream=false, seed=0, width=80, height=60, reward="distance", forward_step=0.7, turn_step=45.0, max_steps=None, threads=0))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        testset: &str,
-        episodes: Option<usize>,
-        stream: bool,
-        seed: u64,
-        width: usize,
-        height: usize,
-        reward: &str,
-        forward_step: f64,
-        turn_step: f64,
-        max_steps: Option<usize>,
-        threads: usize,
-    ) -> PyResult<Self> {
-        let (name, config) = task(testset, width, height, reward, forward_step, turn_step, max_steps)?;
-        let source = MazeSource::new(testset, stream, seed).map_err(|e| value_error(format!("testset: {e}")))?;
+    #[pyo3(signature = (task, episodes=None, stream=false, seed=0, threads=0))]
+    fn new(task: &Task, episodes: Option<usize>, stream: bool, seed: u64, threads: usize) -> PyResult<Self> {
+        let source =
+            MazeSource::new(&task.testset.name(), stream, seed).map_err(|e| value_error(format!("testset: {e}")))?;
         let episodes = episodes.unwrap_or(if stream { 0 } else { vsn::world::TESTSET_MAZES });
-        let inner = Lockstep::new(source, config, episodes, threads).map_err(env_error)?;
-        Ok(Play { inner, testset: name })
+        let inner = Lockstep::new(source, task.config.clone(), episodes, threads).map_err(env_error)?;
+        Ok(Play { inner, testset: task.testset })
     }
 
     /// Number of episodes.
@@ -508,31 +484,25 @@ impl Play {
 /// evaluation's table row as JSON (with every episode), with `out` the run recorded there (its
 /// manifest as JSON), its first `episodes` episodes (of the maze stream, with `stream`).
 #[pyfunction]
-#[pyo3(signature = (model, mode, seed, testset, width, height, reward, forward_step, turn_step, max_steps, threads, out=None, episodes=None, stream=false, images=false))]
+#[pyo3(signature = (task, model, mode, seed, threads, out=None, episodes=None, stream=false, images=false))]
 #[allow(clippy::too_many_arguments)]
 fn play_onnx(
     py: Python<'_>,
+    task: &Task,
     model: PathBuf,
     mode: &str,
     seed: u64,
-    testset: &str,
-    width: usize,
-    height: usize,
-    reward: &str,
-    forward_step: f64,
-    turn_step: f64,
-    max_steps: Option<usize>,
     threads: usize,
     out: Option<PathBuf>,
     episodes: Option<usize>,
     stream: bool,
     images: bool,
 ) -> PyResult<String> {
-    let (name, config) = task(testset, width, height, reward, forward_step, turn_step, max_steps)?;
+    let (name, config) = (task.testset, task.config.clone());
     let selection = vsn::agent::Selection::parse(mode).map_err(|e| value_error(format!("mode: {e}")))?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(value_error)?;
     let sessions = pool.current_num_threads();
-    let policy = vsn::agent::OnnxPolicy::load(&model, Some([width, height]), sessions).map_err(value_error)?;
+    let policy = vsn::agent::OnnxPolicy::load(&model, Some(task.observe()), sessions).map_err(value_error)?;
     let agent = vsn::agent::AgentKind::Onnx(std::sync::Arc::new(policy), selection);
     match out {
         None => {
@@ -569,6 +539,7 @@ fn testset_fingerprint(name: &str) -> PyResult<String> {
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Task>()?;
     m.add_class::<Env>()?;
     m.add_class::<VecEnv>()?;
     m.add_class::<Play>()?;

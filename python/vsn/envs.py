@@ -30,6 +30,17 @@ def _size(size) -> tuple[int, int]:
     return width, height
 
 
+def task_of(testset, size, reward, forward_step, turn_step, max_steps) -> _core.Task:
+    """The checked task every entry point takes (a one-line ValueError names what is wrong)."""
+    width, height = _size(size)
+    return _core.Task(testset, width, height, reward, float(forward_step), float(turn_step), max_steps)
+
+
+def _check_render_mode(render_mode):
+    if render_mode not in (None, "rgb_array"):
+        raise ValueError(f"render_mode {render_mode!r} is not supported (accepted: None, 'rgb_array')")
+
+
 def _seed(seed) -> int | None:
     if seed is None:
         return None
@@ -110,16 +121,14 @@ class MazeEnv(gymnasium.Env):
         render_view: str = "ego",
         max_episode_steps: int | None = None,
     ):
-        width, height = _size(size)
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode {render_mode!r} is not supported (accepted: None, 'rgb_array')")
+        task = task_of(testset, size, reward, forward_step, turn_step, max_steps or max_episode_steps)
+        _check_render_mode(render_mode)
         if render_view not in _RENDER_VIEWS:
             raise ValueError(f"render_view {render_view!r} is not known (accepted: {', '.join(_RENDER_VIEWS)})")
-        self._env = _core.Env(
-            testset, width, height, reward, float(forward_step), float(turn_step), max_steps or max_episode_steps
-        )
+        self._env = _core.Env(task)
+        width, height = _size(size)
         self.testset = testset
-        self.max_steps = self._env.max_steps
+        self.max_steps = task.max_steps
         self.observation_space = spaces.Box(0, 255, (height, width, 3), np.uint8)
         self.action_space = spaces.Discrete(3)
         self.render_mode = render_mode
@@ -166,27 +175,16 @@ class MazeVectorEnv(VectorEnv):
         render_mode: str | None = None,
         max_episode_steps: int | None = None,
     ):
-        width, height = _size(size)
+        task = task_of(testset, size, reward, forward_step, turn_step, max_steps or max_episode_steps)
         mode = _autoreset_mode(autoreset_mode)
         if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
             raise ValueError(f"num_envs {num_envs!r} is not a positive integer")
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode {render_mode!r} is not supported (accepted: None, 'rgb_array')")
-        self._env = _core.VecEnv(
-            int(num_envs),
-            testset,
-            width,
-            height,
-            reward,
-            float(forward_step),
-            float(turn_step),
-            max_steps or max_episode_steps,
-            _AUTORESET_NAMES[mode],
-            int(threads),
-        )
+        _check_render_mode(render_mode)
+        self._env = _core.VecEnv(task, int(num_envs), _AUTORESET_NAMES[mode], int(threads))
+        width, height = _size(size)
         self.num_envs = int(num_envs)
         self.testset = testset
-        self.max_steps = self._env.max_steps
+        self.max_steps = task.max_steps
         self.copy = copy
         self.render_mode = render_mode
         self.single_observation_space = spaces.Box(0, 255, (height, width, 3), np.uint8)

@@ -28,7 +28,7 @@ import os
 import numpy as np
 
 from . import _core
-from .envs import _seed, _size
+from .envs import _seed, _size, task_of
 
 
 def _arity(policy) -> int:
@@ -87,19 +87,6 @@ def _play(policy, play, width: int, height: int):
         play.step(*_outputs(out, n))
 
 
-def _task(testset, size, reward, forward_step, turn_step, max_steps) -> dict:
-    width, height = _size(size)
-    return dict(
-        testset=testset,
-        width=width,
-        height=height,
-        reward=reward,
-        forward_step=float(forward_step),
-        turn_step=float(turn_step),
-        max_steps=max_steps,
-    )
-
-
 def _onnx(policy) -> bool:
     return isinstance(policy, (str, os.PathLike))
 
@@ -132,13 +119,13 @@ def evaluate(
     and DTG as mean and std, the test set's fingerprint, and ``per_episode`` with every
     episode's metrics and hash. ``mode`` is an ONNX policy's action selection (default
     ``egreedy:0.2``, the paper's evaluator)."""
-    task = _task(testset, size, reward, forward_step, turn_step, max_steps)
+    task = task_of(testset, size, reward, forward_step, turn_step, max_steps)
     seed = _seed(seed)
     mode = _mode(policy, mode)
     if mode is not None:
-        return json.loads(_core.play_onnx(os.fspath(policy), mode, seed, threads=int(threads), **task))
-    play = _core.Play(episodes=None, stream=False, seed=seed, threads=int(threads), **task)
-    _play(policy, play, task["width"], task["height"])
+        return json.loads(_core.play_onnx(task, os.fspath(policy), mode, seed, int(threads)))
+    play = _core.Play(task, episodes=None, stream=False, seed=seed, threads=int(threads))
+    _play(policy, play, *_size(size))
     return json.loads(play.evaluate(seed, str(name), str(version)))
 
 
@@ -170,15 +157,15 @@ def record(
     manifest."""
     if stream and episodes is None:
         raise ValueError("a maze stream has no end: give the number of episodes (episodes=N)")
-    task = _task(testset, size, reward, forward_step, turn_step, max_steps)
+    task = task_of(testset, size, reward, forward_step, turn_step, max_steps)
     seed = _seed(seed)
     mode = _mode(policy, mode)
     if mode is not None:
-        manifest = _core.play_onnx(os.fspath(policy), mode, seed, threads=int(threads), out=os.fspath(out),
-                                   episodes=episodes, stream=bool(stream), images=bool(images), **task)
+        manifest = _core.play_onnx(task, os.fspath(policy), mode, seed, int(threads), out=os.fspath(out),
+                                   episodes=episodes, stream=bool(stream), images=bool(images))
         return json.loads(manifest)
     if not name or not version:
         raise ValueError("recording a Python policy needs the agent's name and version (name=..., version=...)")
-    play = _core.Play(episodes=episodes, stream=bool(stream), seed=seed, threads=int(threads), **task)
-    _play(policy, play, task["width"], task["height"])
+    play = _core.Play(task, episodes=episodes, stream=bool(stream), seed=seed, threads=int(threads))
+    _play(policy, play, *_size(size))
     return json.loads(play.record(os.fspath(out), seed, str(name), str(version), bool(images)))
