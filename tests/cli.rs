@@ -76,6 +76,48 @@ fn rollout_prints_one_line_per_step_from_stdin() {
 }
 
 #[test]
+fn a_new_users_rough_edges_are_one_line_errors_that_say_what_was_expected() {
+    let golden = concat!(env!("CARGO_MANIFEST_DIR"), "/goldens/s3-cpu");
+    assert_input_error(
+        &["eval", "--checkpoint", golden, "--mode", "egreedy:2"],
+        None,
+        &["ε is out of range", "0 to 1"],
+    );
+    assert_input_error(&["eval", "--checkpoint", "/nonexistent/run"], None, &["/nonexistent/run", "no such file"]);
+    let fixtures = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures");
+    assert_input_error(&["eval", "--checkpoint", fixtures], None, &["not a training run", "no train.json"]);
+    assert_input_error(&["train", "--resume", fixtures], None, &["not a training run", "has no train.json"]);
+    assert_input_error(
+        &["render", "--maze", "0", "--view", "top", "--size", "224x224", "--hash"],
+        None,
+        &["--size", "top view", "--scale"],
+    );
+    // A checkpoint whose weights are not the ones its record lists is never acted with.
+    let copy = std::env::temp_dir().join(format!("vsn-cli-checkpoint-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&copy);
+    common::copy_dir(std::path::Path::new(golden), &copy);
+    let weights = copy.join("checkpoints/update-000040.safetensors");
+    let mut bytes = std::fs::read(&weights).unwrap();
+    let last = bytes.len() - 8;
+    bytes[last] ^= 1;
+    std::fs::write(&weights, bytes).unwrap();
+    let c = copy.to_str().unwrap();
+    assert_input_error(
+        &["eval", "--checkpoint", c, "--mode", "argmax"],
+        None,
+        &["update-000040.safetensors", "replaced or damaged"],
+    );
+    let out = copy.join("out");
+    assert_input_error(
+        &["record", "--checkpoint", c, "--episodes", "1", "--out", out.to_str().unwrap()],
+        None,
+        &["replaced or damaged"],
+    );
+    assert!(!out.exists());
+    let _ = std::fs::remove_dir_all(&copy);
+}
+
+#[test]
 fn bad_names_and_values_are_one_line_errors() {
     assert_input_error(&["testset", "paper-s7x"], None, &["paper-s7x", "accepted"]);
     assert_input_error(&["testset", "habitat-s3"], None, &["habitat-s3", "paper or vsn"]);

@@ -21,19 +21,6 @@ fn tmp(name: &str) -> PathBuf {
     dir
 }
 
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for entry in std::fs::read_dir(from).unwrap() {
-        let entry = entry.unwrap();
-        let target = to.join(entry.file_name());
-        if entry.path().is_dir() {
-            copy_dir(&entry.path(), &target);
-        } else {
-            std::fs::copy(entry.path(), target).unwrap();
-        }
-    }
-}
-
 /// The run's files, relative, sorted.
 fn files(dir: &Path) -> Vec<String> {
     let mut out = Vec::new();
@@ -158,7 +145,7 @@ fn no_corruption_passes_verify_or_replay() {
     let work = tmp("work");
     for n in 0..320 {
         let _ = std::fs::remove_dir_all(&work);
-        copy_dir(&base, &work);
+        common::copy_dir(&base, &work);
         let (what, names) = mutate(&work, n, &mut rng);
         for cmd in ["verify", "replay"] {
             let o = vsn(&[cmd, work.to_str().unwrap()]);

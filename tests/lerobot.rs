@@ -49,6 +49,13 @@ fn lerobot_export_has_the_v3_layout_and_the_run_s_steps() {
     // A second export into the same folder is refused, and so is a damaged run.
     let o = vsn(&["export", "lerobot", run.to_str().unwrap(), out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
+    // Never into the run itself (vsn verify would then find files that are not the run's).
+    let inside = run.join("lerobot");
+    common::assert_one_line_error(
+        &vsn(&["export", "lerobot", run.to_str().unwrap(), inside.to_str().unwrap()]),
+        &["is inside the run", "outside it"],
+    );
+    assert!(!inside.exists());
     std::fs::remove_file(episode_file(&run, "steps", 1)).unwrap();
     let o = vsn(&["export", "lerobot", run.to_str().unwrap(), tmp.join("again").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));

@@ -242,6 +242,29 @@ fn new_user_pitfalls_are_refused_with_one_line_errors() {
     assert!(vsn(&["golden", r, "--out", g]).status.success());
     assert_input_error(&["golden", r, "--out", g], &["already exists", "--force"]);
     assert!(vsn(&["golden", r, "--out", g, "--force"]).status.success());
+    // A golden is never made from a damaged run (a flipped byte, an edited seed) unless asked.
+    let damaged = tmp("pitfalls-damaged");
+    common::copy_dir(&run, &damaged);
+    let steps = damaged.join("steps/episode-000000.parquet");
+    let mut bytes = std::fs::read(&steps).unwrap();
+    let middle = bytes.len() / 2;
+    bytes[middle] ^= 0x10;
+    std::fs::write(&steps, bytes).unwrap();
+    let fresh = tmp("pitfalls-damaged.json");
+    let o = vsn(&["golden", damaged.to_str().unwrap(), "--out", fresh.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("episode-000000.parquet"));
+    assert!(!fresh.exists(), "no golden from a damaged run");
+    let o = vsn(&["golden", damaged.to_str().unwrap(), "--out", fresh.to_str().unwrap(), "--no-verify"]);
+    assert!(o.status.success() && fresh.exists(), "--no-verify writes it anyway");
+    let edited = tmp("pitfalls-edited");
+    common::copy_dir(&run, &edited);
+    let mut doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap()).unwrap();
+    doc["config"]["seed"] = serde_json::json!(doc["config"]["seed"].as_u64().unwrap() + 1);
+    std::fs::write(edited.join("manifest.json"), serde_json::to_string_pretty(&doc).unwrap()).unwrap();
+    let o = vsn(&["golden", edited.to_str().unwrap(), "--out", tmp("pitfalls-edited.json").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "an edited manifest: {}", String::from_utf8_lossy(&o.stdout));
     // A failed start leaves nothing behind, so a retry is not blocked.
     let stub = tmp("stub");
     let bad_model = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/encoder_bad_shape.onnx");

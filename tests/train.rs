@@ -232,7 +232,7 @@ fn every_training_step_is_recorded_checked_and_replayed_from_a_checkpoint() {
     );
     // Damage is named by verify and stops replay.
     let damaged = dir.join("damaged");
-    copy_dir(&run, &damaged);
+    common::copy_dir(&run, &damaged);
     let target = damaged.join("log/update-000003.mcap");
     let len = std::fs::metadata(&target).unwrap().len();
     std::fs::OpenOptions::new().write(true).open(&target).unwrap().set_len(len / 2).unwrap();
@@ -250,7 +250,7 @@ fn every_training_step_is_recorded_checked_and_replayed_from_a_checkpoint() {
     let other = dir.join("other");
     train(&config_with_seed(&dir, 4, 4), &other, &[]);
     let swapped = dir.join("swapped");
-    copy_dir(&run, &swapped);
+    common::copy_dir(&run, &swapped);
     std::fs::copy(other.join("steps/update-000001.parquet"), swapped.join("steps/update-000001.parquet")).unwrap();
     let o = vsn(&["verify", swapped.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1));
@@ -303,7 +303,7 @@ fn every_training_step_is_recorded_checked_and_replayed_from_a_checkpoint() {
     );
     // An updates table that is not the one the checkpoints hashed.
     let rewritten = dir.join("rewritten");
-    copy_dir(&run, &rewritten);
+    common::copy_dir(&run, &rewritten);
     std::fs::copy(other.join("updates.parquet"), rewritten.join("updates.parquet")).unwrap();
     let o = vsn(&["verify", rewritten.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1));
@@ -314,19 +314,6 @@ fn every_training_step_is_recorded_checked_and_replayed_from_a_checkpoint() {
 fn recorded_steps(run: &Path) -> usize {
     let manifest = vsn::record::Manifest::load(&run.join("manifest.json")).unwrap();
     vsn::record::read_committed_rows(run, &manifest).unwrap().iter().map(|r| r.length as usize).sum()
-}
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for entry in std::fs::read_dir(from).unwrap() {
-        let entry = entry.unwrap();
-        let target = to.join(entry.file_name());
-        if entry.file_type().unwrap().is_dir() {
-            copy_dir(&entry.path(), &target);
-        } else {
-            std::fs::copy(entry.path(), target).unwrap();
-        }
-    }
 }
 
 #[test]

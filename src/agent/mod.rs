@@ -100,6 +100,9 @@ pub enum AgentError {
         "unknown action selection '{0}' (accepted: egreedy:EPS, egreedy-sample:EPS, sample, argmax, random; EPS in 0..1)"
     )]
     UnknownSelection(String),
+    /// An ε outside 0..1.
+    #[error("'{0}': ε is out of range (accepted: 0 to 1, e.g. egreedy:0.2)")]
+    EpsilonOutOfRange(String),
     /// An agent that needs observations got none.
     #[error("this agent needs observations (render them: --observe WxH)")]
     NoObservation,

@@ -27,7 +27,11 @@ impl Selection {
     /// Parses a selection name; an `EPS` is in 0..=1.
     pub fn parse(text: &str) -> Result<Self, AgentError> {
         let bad = || AgentError::UnknownSelection(text.to_string());
-        let eps = |v: &str| v.parse::<f64>().ok().filter(|e| (0.0..=1.0).contains(e)).ok_or_else(bad);
+        let eps = |v: &str| match v.parse::<f64>() {
+            Ok(e) if (0.0..=1.0).contains(&e) => Ok(e),
+            Ok(_) => Err(AgentError::EpsilonOutOfRange(text.to_string())),
+            Err(_) => Err(bad()),
+        };
         match text.split_once(':') {
             Some(("egreedy", v)) => Ok(Selection::EGreedy(eps(v)?)),
             Some(("egreedy-sample", v)) => Ok(Selection::EGreedySample(eps(v)?)),
@@ -111,7 +115,8 @@ mod tests {
     fn selections_parse_and_pick_as_named() {
         assert_eq!(Selection::parse("egreedy:0.2").unwrap(), Selection::EGreedy(0.2));
         assert_eq!(Selection::parse("argmax").unwrap(), Selection::Argmax);
-        assert!(Selection::parse("egreedy:1.5").is_err());
+        assert_eq!(Selection::parse("egreedy:1.5"), Err(AgentError::EpsilonOutOfRange("egreedy:1.5".into())));
+        assert_eq!(Selection::parse("egreedy:x"), Err(AgentError::UnknownSelection("egreedy:x".into())));
         assert!(Selection::parse("greedy").is_err());
         let mut rng = SeedTree::new(1).stream();
         let probs = [0.1, 0.7, 0.2];

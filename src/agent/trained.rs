@@ -54,12 +54,25 @@ impl TrainedPolicy {
     /// `checkpoints/update-NNNNNN.safetensors`.
     pub fn load(path: &Path) -> Result<Self, PolicyError> {
         let bad = |p: &Path, message: String| PolicyError::Checkpoint { path: p.display().to_string(), message };
+        if !path.exists() {
+            return Err(bad(
+                path,
+                "no such file or folder (accepted: a training run, or one of its checkpoints/update-NNNNNN.safetensors)"
+                    .to_string(),
+            ));
+        }
+        if path.is_dir() && !path.join("train.json").is_file() {
+            let what =
+                if path.join("manifest.json").is_file() { "; it is a recorded run, not a training run" } else { "" };
+            return Err(bad(path, format!("not a training run: no train.json{what}")));
+        }
         let (run, checkpoint) = if path.is_dir() {
             (path.to_path_buf(), latest_weights(path).map_err(|m| bad(path, m))?)
         } else {
             let run = path.parent().and_then(Path::parent).map(Path::to_path_buf).unwrap_or_default();
             (run, path.to_path_buf())
         };
+        check_weights(&checkpoint).map_err(|m| bad(&checkpoint, m))?;
         let manifest_path = run.join("train.json");
         let text = std::fs::read_to_string(&manifest_path).map_err(|e| {
             bad(&manifest_path, format!("{e} (a checkpoint is read from its training run's checkpoints/ folder)"))
@@ -108,6 +121,39 @@ impl TrainedPolicy {
         let p = &probs[0];
         Ok(([p[0], p[1], p[2]], values[0]))
     }
+}
+
+/// Checks a checkpoint's weights file against the size and SHA-256 that its own JSON (the
+/// `update-NNNNNN.json` beside it) lists, so a replaced or damaged file is never acted with.
+fn check_weights(weights: &Path) -> Result<(), String> {
+    #[derive(Deserialize)]
+    struct Sum {
+        size: u64,
+        sha256: String,
+    }
+    #[derive(Deserialize)]
+    struct CheckpointJson {
+        weights: Sum,
+    }
+    let json = weights.with_extension("json");
+    let text = std::fs::read_to_string(&json).map_err(|e| {
+        format!("its record {} cannot be read ({e}); a checkpoint is checked against it", json.display())
+    })?;
+    let listed = serde_json::from_str::<CheckpointJson>(&text)
+        .map_err(|e| format!("its record {} is not a checkpoint record ({e})", json.display()))?
+        .weights;
+    let bytes = std::fs::read(weights).map_err(|e| e.to_string())?;
+    let sha256 = crate::hash::hex(&<sha2::Sha256 as sha2::Digest>::digest(&bytes));
+    if bytes.len() as u64 != listed.size || sha256 != listed.sha256 {
+        return Err(format!(
+            "{} bytes with SHA-256 {sha256}, but {} lists {} bytes with SHA-256 {} (a replaced or damaged checkpoint; copy it again)",
+            bytes.len(),
+            json.display(),
+            listed.size,
+            listed.sha256
+        ));
+    }
+    Ok(())
 }
 
 /// The checkpoint with the most updates in a training run's `checkpoints/`.

@@ -18,18 +18,23 @@ pub struct Args {
     /// Overwrite `--out` if it exists (never a file of the run itself).
     #[arg(long)]
     force: bool,
+    /// Skip the integrity check (`vsn verify`) that runs first.
+    #[arg(long)]
+    no_verify: bool,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let golden = golden_of(&args.run)?;
-    let inside = |p: &std::path::Path| {
-        let parent = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
-        match (parent.canonicalize(), args.run.canonicalize()) {
-            (Ok(a), Ok(b)) => a.starts_with(b),
-            _ => false,
+    // A golden is what later runs are judged by: it is only made from a run that verifies.
+    if !args.no_verify {
+        let report = vsn::record::verify_run(&args.run)?;
+        if !report.ok() {
+            super::emit(&super::verify::summary(&args.run, &report))?;
+            eprintln!("vsn: no golden written: {} does not verify (or give --no-verify)", args.run.display());
+            return Ok(ExitCode::from(1));
         }
-    };
-    if inside(&args.out) {
+    }
+    let golden = golden_of(&args.run)?;
+    if vsn::record::inside_run(&args.run, &args.out) {
         anyhow::bail!("--out '{}' is inside the run directory; write the golden file elsewhere", args.out.display());
     }
     if args.out.exists() && !args.force {

@@ -36,9 +36,10 @@ pub struct Args {
     /// ego: the agent's camera; top: the map.
     #[arg(long, value_enum, default_value = "ego")]
     view: View,
-    /// Image size WIDTHxHEIGHT for the ego view [default: 80x60, the reference's observation].
-    #[arg(long, default_value = "80x60")]
-    size: String,
+    /// Image size WIDTHxHEIGHT for the ego view [default: 80x60, the reference's observation]
+    /// (the top view's size follows the maze and --scale).
+    #[arg(long)]
+    size: Option<String>,
     /// Anti-aliasing rays per pixel across (coverage down each ray is exact).
     #[arg(long, default_value_t = RenderSettings::default().supersample)]
     supersample: usize,
@@ -63,7 +64,12 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (testset, config) = args.task.resolve()?;
     testset.check_index(args.maze).context("--maze")?;
-    let (width, height) = parse_size(&args.size).context("--size")?;
+    if args.size.is_some() && matches!(args.view, View::Top) {
+        anyhow::bail!(
+            "--size sets the ego view's image; the top view's size follows the maze and --scale (pixels per metre, default 40)"
+        );
+    }
+    let (width, height) = parse_size(args.size.as_deref().unwrap_or("80x60")).context("--size")?;
     if !(1..=8).contains(&args.supersample) {
         anyhow::bail!("--supersample: {} is out of range (accepted: 1 to 8)", args.supersample);
     }

@@ -19,7 +19,7 @@ use arrow_array::{ArrayRef, FixedSizeListArray, Float32Array, RecordBatch, Struc
 use arrow_schema::{DataType, Field, Fields, Schema};
 use serde_json::{Value, json};
 
-use crate::record::{EpisodeRow, Manifest, RecordError, StepRow, read_intact_run, write_batch};
+use crate::record::{EpisodeRow, Manifest, RecordError, StepRow, inside_run, read_intact_run, write_batch};
 use crate::render::Image;
 
 /// The LeRobot format version written.
@@ -51,7 +51,10 @@ struct Frame<'a> {
 pub fn export_lerobot(dir: &Path, out: &Path) -> Result<(usize, usize), RecordError> {
     let run = read_intact_run(dir)?;
     if out.exists() {
-        return Err(RecordError::Config(format!("{} already exists; choose a new folder", out.display())));
+        return Err(RecordError::output(out, "already exists (accepted: a new folder)"));
+    }
+    if inside_run(dir, out) {
+        return Err(RecordError::output(out, "is inside the run (accepted: a folder outside it)"));
     }
     let result = write_dataset(&run.manifest, &run.episodes, out);
     if result.is_err() {

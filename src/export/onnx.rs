@@ -36,7 +36,7 @@ pub struct OnnxExport {
 /// which must not exist.
 pub fn export_onnx(checkpoint: &Path, out: &Path) -> Result<OnnxExport, RecordError> {
     if out.exists() {
-        return Err(RecordError::Config(format!("{} already exists; choose a new file", out.display())));
+        return Err(RecordError::output(out, "already exists (accepted: a new file)"));
     }
     let policy = TrainedPolicy::load(checkpoint).map_err(|e| RecordError::Config(e.to_string()))?;
     let [width, height] = policy.observe();

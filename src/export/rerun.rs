@@ -81,7 +81,7 @@ pub fn export_rerun(dir: &Path, only: &[usize], out: &Path) -> Result<RerunExpor
         )));
     }
     if out.exists() {
-        return Err(RecordError::Config(format!("{} already exists; choose a new file", out.display())));
+        return Err(RecordError::output(out, "already exists (accepted: a new file)"));
     }
     let result = write_rrd(&run, only, out);
     if result.is_err() {

@@ -127,3 +127,14 @@ pub fn read_committed_rows(dir: &Path, manifest: &Manifest) -> Result<Vec<Episod
     }
     Ok(rows)
 }
+
+/// Whether `path` (a file or folder to be written, which need not exist yet) lies inside the run
+/// directory `run`: outputs never go there, since `vsn verify` would then find files that are not
+/// part of the run.
+pub fn inside_run(run: &Path, path: &Path) -> bool {
+    let parent = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    match (parent.canonicalize(), run.canonicalize()) {
+        (Ok(a), Ok(b)) => a.starts_with(b),
+        _ => false,
+    }
+}

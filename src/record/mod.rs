@@ -12,7 +12,7 @@ mod run;
 mod tables;
 
 pub use integrity::{IntactRun, IntegrityReport, Problem, check_committed, read_intact_run, verify_run};
-pub use layout::{FileLayout, read_committed, read_committed_rows};
+pub use layout::{FileLayout, inside_run, read_committed, read_committed_rows};
 pub use manifest::{DerivedSeed, ExternalRef, FileSum, MANIFEST_SCHEMA, Manifest, PolicyRef, RunConfig, Shard};
 #[cfg(feature = "train")]
 pub(crate) use mcap_log::create_writer as create_mcap_writer;
@@ -68,11 +68,24 @@ pub enum RecordError {
     /// A run configuration that cannot be executed.
     #[error("run configuration: {0}")]
     Config(String),
+    /// A place to write to that is refused (it exists, or lies inside a run).
+    #[error("{path}: {message}")]
+    Output {
+        /// The file or folder to be written.
+        path: String,
+        /// Why it is refused, and what is accepted.
+        message: String,
+    },
 }
 
 impl RecordError {
     pub(crate) fn io(path: &std::path::Path, e: impl std::fmt::Display) -> Self {
         RecordError::Io { path: path.display().to_string(), message: e.to_string() }
+    }
+
+    /// `path` is refused as an output: `message` says why.
+    pub(crate) fn output(path: &std::path::Path, message: &str) -> Self {
+        RecordError::Output { path: path.display().to_string(), message: message.to_string() }
     }
 
     pub(crate) fn corrupt(path: &std::path::Path, e: impl std::fmt::Display) -> Self {

@@ -625,6 +625,9 @@ fn prepare_folders(dir: &Path, config: &TrainConfig) -> Result<(), TrainError> {
 /// Reads `train.json`.
 pub fn read_manifest(dir: &Path) -> Result<TrainManifest, TrainError> {
     let path = dir.join("train.json");
+    if !path.is_file() {
+        return Err(TrainError::Config(not_a_training_run(dir)));
+    }
     let text = std::fs::read_to_string(&path).map_err(|e| RecordError::io(&path, e))?;
     let manifest: TrainManifest = serde_json::from_str(&text).map_err(|e| RecordError::corrupt(&path, e))?;
     if manifest.schema != TRAIN_SCHEMA {
@@ -756,4 +759,18 @@ pub fn read_updates(path: &Path) -> Result<Vec<UpdateRow>, TrainError> {
         }
     }
     Ok(rows)
+}
+
+/// What to say of a folder that is not a training run.
+fn not_a_training_run(dir: &Path) -> String {
+    if dir.is_dir() {
+        let what =
+            if dir.join("manifest.json").is_file() { " (it is a recorded run: vsn record/eval --out)" } else { "" };
+        format!("not a training run: {} has no train.json{what}", dir.display())
+    } else {
+        format!(
+            "not a training run: {} does not exist (accepted: a folder vsn train wrote, with its train.json)",
+            dir.display()
+        )
+    }
 }
