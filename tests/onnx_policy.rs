@@ -144,7 +144,7 @@ fn an_exported_checkpoint_plays_exactly_what_the_checkpoint_plays() {
     );
     common::assert_one_line_error(
         &vsn(&["export", "onnx", dir.to_str().unwrap(), "--out", dir.join("x.onnx").to_str().unwrap()]),
-        &["checkpoints"],
+        &["not a training run", "no train.json"],
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

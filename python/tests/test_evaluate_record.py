@@ -102,6 +102,14 @@ def test_a_python_run_verifies_and_replays_from_its_actions(vsn_bin, python_run)
     assert "6 same, 0 differ" in same.stdout
 
 
+def test_a_python_run_is_reported_and_exported(vsn_bin, python_run, tmp_path):
+    run, _ = python_run
+    run_cli(vsn_bin, "report", run, "--out", tmp_path / "report")
+    assert "external pixels 0.1" in (tmp_path / "report" / "index.html").read_text()
+    out = run_cli(vsn_bin, "export", "lerobot", run, tmp_path / "lerobot").stdout
+    assert "6 episodes" in out
+
+
 def test_policy_outputs_land_in_the_policy_columns(python_run):
     run, _ = python_run
     table = pq.read_table(run / "steps")

@@ -38,18 +38,18 @@ pub fn export_onnx(checkpoint: &Path, out: &Path) -> Result<OnnxExport, RecordEr
     if out.exists() {
         return Err(RecordError::output(out, "already exists (accepted: a new file)"));
     }
-    let policy = TrainedPolicy::load(checkpoint).map_err(|e| RecordError::Config(e.to_string()))?;
+    let policy = TrainedPolicy::load(checkpoint).map_err(|e| RecordError::Input(e.to_string()))?;
     let [width, height] = policy.observe();
     let pool = match policy.features() {
         Features::Pooled(p) if height % p.rows == 0 && width % p.cols == 0 => *p,
         Features::Pooled(p) => {
-            return Err(RecordError::Config(format!(
+            return Err(RecordError::Input(format!(
                 "features {} on {width}x{height} frames have cells of unequal size; the export takes grids that divide the frame",
                 p.name()
             )));
         }
         other => {
-            return Err(RecordError::Config(format!(
+            return Err(RecordError::Input(format!(
                 "features {} cannot be exported yet (accepted: pool:COLSxROWS features)",
                 other.name()
             )));

@@ -256,6 +256,16 @@ impl RunConfig {
         MazeSource::new(&self.testset, self.maze_stream, self.seed).map_err(|e| RecordError::Config(e.to_string()))
     }
 
+    /// The agent as people read it: `external NAME VERSION` for an external agent, `policy
+    /// (SELECTION)` for a policy, else its name.
+    pub fn agent_label(&self) -> String {
+        match (&self.external, &self.policy) {
+            (Some(e), _) => format!("{} {} {}", self.agent, e.name, e.version),
+            (None, Some(p)) => format!("{} ({})", self.agent, p.selection),
+            (None, None) => self.agent.clone(),
+        }
+    }
+
     /// The episodes this run records: all of them, or its shard's.
     pub fn episode_range(&self) -> std::ops::Range<usize> {
         self.shard.map_or(0..self.episodes, |s| s.range(self.episodes, self.episodes_per_file))

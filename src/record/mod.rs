@@ -68,6 +68,9 @@ pub enum RecordError {
     /// A run configuration that cannot be executed.
     #[error("run configuration: {0}")]
     Config(String),
+    /// An input that is not what the command reads (the message names it and what is accepted).
+    #[error("{0}")]
+    Input(String),
     /// A place to write to that is refused (it exists, or lies inside a run).
     #[error("{path}: {message}")]
     Output {

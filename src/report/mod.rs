@@ -283,7 +283,7 @@ fn results_table(views: &[RunView]) -> String {
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             escape(&v.name),
             escape(&mazes),
-            escape(&c.agent),
+            escape(&c.agent_label()),
             c.seed,
             v.rows.len(),
             stat(|r| f64::from(u8::from(r.success))),
