@@ -150,15 +150,24 @@ fn a_short_run_learns_the_2x2_task() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(vsn(&["replay", stream.to_str().unwrap()]).status.success());
-    // A checkpoint replaced after recording is named, not replayed.
+    // A checkpoint replaced after recording is named, not replayed: its weights alone (they no
+    // longer match the checkpoint's own record), or weights and record together (their
+    // parameters are not the run's).
     let latest = run.join("checkpoints/update-000008.safetensors");
-    let saved = std::fs::read(&latest).unwrap();
+    let record = run.join("checkpoints/update-000008.json");
+    let (saved, saved_record) = (std::fs::read(&latest).unwrap(), std::fs::read(&record).unwrap());
     std::fs::copy(run.join("checkpoints/update-000004.safetensors"), &latest).unwrap();
+    common::assert_one_line_error(
+        &vsn(&["replay", rec.to_str().unwrap()]),
+        &["update-000008.safetensors", "replaced or damaged"],
+    );
+    std::fs::copy(run.join("checkpoints/update-000004.json"), &record).unwrap();
     common::assert_one_line_error(
         &vsn(&["replay", rec.to_str().unwrap()]),
         &["update-000008.safetensors", "parameters hash"],
     );
     std::fs::write(&latest, saved).unwrap();
+    std::fs::write(&record, saved_record).unwrap();
     // The whole training re-executes to the same rows, steps and checkpoints.
     let o = vsn(&["replay", run.to_str().unwrap()]);
     assert!(o.status.success(), "{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
