@@ -370,7 +370,7 @@ impl GymVecEnv {
 
     /// Bytes of one observation.
     pub fn frame_len(&self) -> usize {
-        self.envs[0].config().observation.map_or(0, |r| r.width * r.height * 3)
+        self.envs.first().and_then(|e| e.config().observation).map_or(0, |r| r.width * r.height * 3)
     }
 }
 

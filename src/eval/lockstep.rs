@@ -86,7 +86,7 @@ impl Lockstep {
     /// Writes every episode's latest observation into `out` (`len() · frame` bytes, episode
     /// order; an ended episode's last one).
     pub fn observations(&self, out: &mut [u8]) -> Result<(), EnvError> {
-        let frame = self.envs[0].config().observation.map_or(0, |r| r.width * r.height * 3);
+        let frame = self.config.observation.map_or(0, |r| r.width * r.height * 3);
         if out.len() != frame * self.envs.len() {
             return Err(EnvError::BadParameter { name: "observation buffer length", value: out.len() as f64 });
         }
