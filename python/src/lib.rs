@@ -19,10 +19,10 @@ use vsn::world::{MazeSource, TestSetName};
 /// (no episode, an ended one), `ValueError` for everything a user gave.
 fn env_error(e: EnvError) -> PyErr {
     match e {
-        EnvError::NotStarted | EnvError::EpisodeOver { .. } | EnvError::VectorNotReset { .. } => {
-            PyRuntimeError::new_err(e.to_string())
-        }
-        EnvError::VectorEnded { .. } => PyRuntimeError::new_err(e.to_string()),
+        EnvError::NotStarted
+        | EnvError::EpisodeOver { .. }
+        | EnvError::VectorNotReset { .. }
+        | EnvError::VectorEnded { .. } => PyRuntimeError::new_err(e.to_string()),
         other => PyValueError::new_err(other.to_string()),
     }
 }
