@@ -254,6 +254,40 @@ fn every_training_step_is_recorded_checked_and_replayed_from_a_checkpoint() {
             "{text}"
         );
     }
+    // Without its last checkpoint the run is intact but incomplete: replay checks what is there
+    // and exits 3, as verify does. An update file missing after the last checkpoint (no sum
+    // covers it yet) is damage, named by verify, by replay, and by replay without verify.
+    let cut = dir.join("cut");
+    common::copy_dir(&run, &cut);
+    for ext in ["json", "safetensors"] {
+        std::fs::remove_file(cut.join(format!("checkpoints/update-000004.{ext}"))).unwrap();
+    }
+    for args in [&["verify"][..], &["replay"][..]] {
+        let o = vsn(&[args, &[cut.to_str().unwrap()]].concat());
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(o.status.code(), Some(3), "{args:?}: {text}");
+        assert!(text.contains("incomplete: 2 of 4 updates") && text.contains("vsn train --resume"), "{text}");
+    }
+    let o = vsn(&["replay", cut.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(3));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!((report["ok"].as_bool(), report["complete"].as_bool()), (Some(true), Some(false)));
+    for name in ["steps/update-000003.parquet", "log/update-000002.mcap", "episodes/update-000003.parquet"] {
+        let holed = dir.join("holed");
+        let _ = std::fs::remove_dir_all(&holed);
+        common::copy_dir(&cut, &holed);
+        std::fs::remove_file(holed.join(name)).unwrap();
+        for args in [&["verify"][..], &["replay"][..]] {
+            let o = vsn(&[args, &[holed.to_str().unwrap()]].concat());
+            let text = String::from_utf8_lossy(&o.stdout);
+            assert_eq!(o.status.code(), Some(1), "{args:?} {name}: {text}");
+            assert!(text.contains("DAMAGED") && text.contains(name) && text.contains("missing"), "{text}");
+        }
+        let o = vsn(&["replay", holed.to_str().unwrap(), "--no-verify"]);
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(o.status.code(), Some(1), "{name}: {text}");
+        assert!(text.contains(&format!("{name} is missing from the run")), "{text}");
+    }
     // Another seed's records in place of this run's: verify names the sums, and replay without
     // the integrity check names the first step that differs.
     let other = dir.join("other");
@@ -393,6 +427,13 @@ fn bad_training_configurations_are_one_line_errors() {
     let dir = tmp("bad");
     std::fs::create_dir_all(&dir).unwrap();
     let out = dir.join("run");
+    let refused = |text: &str, needles: &[&str]| {
+        let cfg = dir.join("config.toml");
+        std::fs::write(&cfg, text).unwrap();
+        let o = vsn(&["train", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        common::assert_one_line_error(&o, needles);
+        assert!(!out.exists(), "a refused configuration writes nothing");
+    };
     for (text, needles) in [
         ("seed = 1\nupdates = 1\ncolour = 3\n[task]\nsize = 2\n", &["colour"][..]),
         ("seed = 1\nupdates = 1\nselection = \"greedy\"\n[task]\nsize = 2\n", &["greedy", "accepted"][..]),
@@ -405,13 +446,62 @@ fn bad_training_configurations_are_one_line_errors() {
         ),
         ("seed = 1\nupdates = 1\n[task]\nsize = 2\n[ppo]\nratio = \"greedy\"\n", &["ratio", "behaviour"][..]),
     ] {
-        let cfg = dir.join("config.toml");
-        std::fs::write(&cfg, text).unwrap();
-        let o = vsn(&["train", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-        common::assert_one_line_error(&o, needles);
-        assert!(!out.exists(), "a refused configuration writes nothing");
+        refused(text, needles);
+    }
+    // Every numeric field is checked against its range; the error names the field, its line
+    // (quoted) and what is accepted.
+    let base = "seed = 1\nupdates = 1\n[task]\nsize = 2\n";
+    for (section, line, needles) in [
+        ("[ppo]", "actor_lr = -1e-4", &["ppo.actor_lr = -0.0001", "greater than 0"][..]),
+        ("[ppo]", "critic_lr = 0.0", &["ppo.critic_lr = 0", "greater than 0"][..]),
+        ("[ppo]", "clip = 1.5", &["ppo.clip = 1.5", "less than 1"][..]),
+        ("[ppo]", "gamma = 0.0", &["ppo.gamma = 0", "at most 1"][..]),
+        ("[ppo]", "lambda = 1.2", &["ppo.lambda = 1.2", "0 to 1"][..]),
+        ("[ppo]", "entropy = nan", &["ppo.entropy = NaN", "0 to 1"][..]),
+        ("[ppo]", "epochs = 0", &["ppo.epochs = 0", "1 to 1000"][..]),
+        ("[ppo]", "minibatch = 0", &["ppo.minibatch = 0", "accepted: 1 to"][..]),
+        ("[task]", "forward_step = -0.5", &["task.forward_step = -0.5", "greater than 0"][..]),
+        ("[task]", "observe = [0, 60]", &["task.observe = [0, 60]", "each 1 to 4096"][..]),
+    ] {
+        let text = if section == "[task]" { format!("{base}{line}\n") } else { format!("{base}{section}\n{line}\n") };
+        let at = format!("config.toml:{} ('{line}')", text.lines().position(|l| l == line).unwrap() + 1);
+        refused(&text, &[&[at.as_str()][..], needles].concat());
+    }
+    for (line, needles) in [
+        ("envs = 0", &["envs = 0", "1 to 2048"][..]),
+        ("n_stack = 100", &["n_stack = 100"][..]),
+        ("epsilon = { start = 2.0, decay = 0.9, floor = 0.1 }", &["epsilon.start = 2", "0 to 1"][..]),
+    ] {
+        refused(&format!("{line}\n{base}"), &[&["config.toml:1"][..], needles].concat());
     }
     common::assert_one_line_error(&vsn(&["train", "--resume", dir.join("none").to_str().unwrap()]), &["train.json"]);
+}
+
+/// A training run on a terminal shows its progress (updates, env steps, ETA); in a pipe it
+/// prints its result alone. The terminal is a pseudo-terminal from util-linux's `script`.
+#[test]
+fn training_shows_progress_on_a_terminal_only() {
+    let dir = tmp("progress");
+    let cfg = common::tiny_training_config(&dir, 2, 10);
+    let command = format!(
+        "{} train --config {} --out {}",
+        env!("CARGO_BIN_EXE_vsn"),
+        cfg.display(),
+        dir.join("on-terminal").display()
+    );
+    let o = Command::new("script").args(["-qefc", &command, "/dev/null"]).env_remove("CI").output().unwrap();
+    let shown = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{shown}");
+    assert!(shown.contains("train: update 1 of 2 running") && shown.contains("ETA"), "{shown}");
+    assert!(shown.contains("trained 2 of 2 updates"), "{shown}");
+    let piped = Command::new(env!("CARGO_BIN_EXE_vsn"))
+        .args(["train", "--config", cfg.to_str().unwrap(), "--out", dir.join("piped").to_str().unwrap()])
+        .env_remove("CI")
+        .output()
+        .unwrap();
+    assert!(piped.status.success());
+    assert!(piped.stderr.is_empty(), "{}", String::from_utf8_lossy(&piped.stderr));
+    assert!(String::from_utf8_lossy(&piped.stdout).starts_with("trained 2 of 2 updates"));
 }
 
 #[test]

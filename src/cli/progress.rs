@@ -11,9 +11,13 @@ pub fn bar(len: u64, label: &str, quiet: bool) -> ProgressBar {
         Some(len),
         if visible { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() },
     );
-    if let Ok(style) = ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {elapsed}") {
+    if let Ok(style) = ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {elapsed} (ETA {eta})") {
         bar.set_style(style.progress_chars("=> "));
     }
     bar.set_message(label.to_string());
+    if visible {
+        // Redrawn every second, so the clock moves while one long item (a training update) runs.
+        bar.enable_steady_tick(std::time::Duration::from_secs(1));
+    }
     bar
 }

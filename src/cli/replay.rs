@@ -57,7 +57,7 @@ fn integrity_first(args: &Args, run: &std::path::Path) -> anyhow::Result<Option<
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let training = args.run.join("train.json").exists();
+    let training = vsn::record::is_training_run(&args.run);
     if !training && (args.from_update != 0 || args.updates.is_some()) {
         anyhow::bail!(
             "--from-update and --updates replay part of a training run; {} is not one (no train.json)",
@@ -184,8 +184,11 @@ fn run_training(args: &Args) -> anyhow::Result<ExitCode> {
     let report = vsn::train::replay_training(&args.run, args.from_update, args.updates, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let ok = report.divergence.is_none();
+    let planned = vsn::train::read_manifest(&args.run)?.config.updates;
+    let committed = vsn::train::checkpoints(&args.run)?.last().copied().unwrap_or(0);
+    let complete = committed == planned;
     if args.json {
-        super::emit(&format!("{}\n", serde_json::json!({"ok": ok, "report": report})))?;
+        super::emit(&format!("{}\n", serde_json::json!({"ok": ok, "complete": complete, "report": report})))?;
     } else {
         let mut out = String::new();
         match &report.divergence {
@@ -208,9 +211,22 @@ fn run_training(args: &Args) -> anyhow::Result<ExitCode> {
             )?,
             Some(d) => writeln!(out, "DIVERGED at {d}")?,
         }
+        if ok && !complete {
+            writeln!(
+                out,
+                "incomplete: {committed} of {planned} updates (continue it with vsn train --resume {})",
+                args.run.display()
+            )?;
+        }
         super::emit(&out)?;
     }
-    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if !ok {
+        ExitCode::from(1)
+    } else if !complete {
+        ExitCode::from(super::verify::INCOMPLETE)
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 /// Replaying a training run needs the training feature.

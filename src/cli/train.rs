@@ -62,6 +62,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let end = args.stop_after.map_or(total, |n| (trainer.updates_done() + n).min(total));
         let bar = progress::bar(total as u64, "train", args.json);
         bar.set_position(trainer.updates_done() as u64);
+        bar.set_message(format!("train: update {} of {total} running", trainer.updates_done() + 1));
         let started = std::time::Instant::now();
         while trainer.updates_done() < end {
             let row = trainer.step()?.clone();
@@ -70,8 +71,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 super::emit(&format!("{}\n", serde_json::to_string(&row)?))?;
             } else {
                 bar.set_message(format!(
-                    "success {:.2} · SPE {:.0} · return {:.2} · ε {:.2} · {:.0} steps/s",
-                    row.success, row.steps_per_episode, row.episode_return, row.epsilon, rate
+                    "train: {} of {total} updates · {} env steps · success {:.2} · SPE {:.0} · return {:.2} · ε {:.2} · {:.0} steps/s",
+                    row.update + 1,
+                    row.env_steps,
+                    row.success,
+                    row.steps_per_episode,
+                    row.episode_return,
+                    row.epsilon,
+                    rate
                 ));
             }
             bar.inc(1);

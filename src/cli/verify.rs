@@ -22,7 +22,7 @@ pub struct Args {
 pub const INCOMPLETE: u8 = 3;
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    if args.run.join("train.json").exists() {
+    if vsn::record::is_training_run(&args.run) {
         return verify_training_run(&args.run, args.json);
     }
     let report = verify_run(&args.run)?;

@@ -138,3 +138,13 @@ pub fn inside_run(run: &Path, path: &Path) -> bool {
         _ => false,
     }
 }
+
+/// Whether `dir` holds a training run (what `vsn train` writes: `train.json`, `updates.parquet`,
+/// `checkpoints/`; any of them, so a run that lost its `train.json` is still named as one) rather
+/// than a recorded run (a `manifest.json`).
+pub fn is_training_run(dir: &Path) -> bool {
+    !dir.join("manifest.json").exists()
+        && (dir.join("train.json").is_file()
+            || dir.join("updates.parquet").is_file()
+            || dir.join("checkpoints").is_dir())
+}

@@ -76,6 +76,11 @@ impl FileSum {
         }
         Ok(Some(FileSum { size, sha256: hex(&h.finalize()) }))
     }
+
+    /// The size and SHA-256 of `bytes` (a file's content held in memory).
+    pub fn of_bytes(bytes: &[u8]) -> FileSum {
+        FileSum { size: bytes.len() as u64, sha256: hex(&Sha256::digest(bytes)) }
+    }
 }
 
 /// The resolved configuration of a run.
@@ -344,6 +349,7 @@ impl Manifest {
         let mut sealed = self.clone();
         sealed.manifest_sha256 = Some(self.own_sha256().map_err(|e| RecordError::io(path, e))?);
         let text = serde_json::to_string_pretty(&sealed).map_err(|e| RecordError::io(path, e))?;
+        let _writing = hold_manifest_writes();
         write_atomically(path, text.as_bytes())
     }
 
@@ -353,6 +359,16 @@ impl Manifest {
         bare.manifest_sha256 = None;
         Ok(hex(&Sha256::digest(serde_json::to_string_pretty(&bare)?.as_bytes())))
     }
+}
+
+/// Taken by every manifest write of this process.
+static MANIFEST_WRITES: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Waits for a manifest write in progress, then holds off every other for as long as the guard
+/// lives: what a run's manifest says is then what stays committed (an interrupt handler reads it
+/// and exits holding this).
+pub fn hold_manifest_writes() -> std::sync::MutexGuard<'static, ()> {
+    MANIFEST_WRITES.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// Writes `bytes` to `path` through `path.tmp` and a rename, so readers never see half a file.

@@ -12,8 +12,10 @@ mod run;
 mod tables;
 
 pub use integrity::{IntactRun, IntegrityReport, Problem, check_committed, read_intact_run, verify_run};
-pub use layout::{FileLayout, inside_run, read_committed, read_committed_rows};
-pub use manifest::{DerivedSeed, ExternalRef, FileSum, MANIFEST_SCHEMA, Manifest, PolicyRef, RunConfig, Shard};
+pub use layout::{FileLayout, inside_run, is_training_run, read_committed, read_committed_rows};
+pub use manifest::{
+    DerivedSeed, ExternalRef, FileSum, MANIFEST_SCHEMA, Manifest, PolicyRef, RunConfig, Shard, hold_manifest_writes,
+};
 #[cfg(feature = "train")]
 pub(crate) use mcap_log::create_writer as create_mcap_writer;
 #[cfg(feature = "rerun")]
@@ -71,6 +73,14 @@ pub enum RecordError {
     /// An input that is not what the command reads (the message names it and what is accepted).
     #[error("{0}")]
     Input(String),
+    /// A step of the work that failed: an episode's play, an encoder, an export's conversion.
+    #[error("{stage}: {message}")]
+    Failed {
+        /// What was being done, e.g. `Rerun export`.
+        stage: &'static str,
+        /// What went wrong.
+        message: String,
+    },
     /// A place to write to that is refused (it exists, or lies inside a run).
     #[error("{path}: {message}")]
     Output {
@@ -82,6 +92,11 @@ pub enum RecordError {
 }
 
 impl RecordError {
+    /// A failure while `stage` was being done.
+    pub(crate) fn failed(stage: &'static str, e: impl std::fmt::Display) -> Self {
+        RecordError::Failed { stage, message: e.to_string() }
+    }
+
     pub(crate) fn io(path: &std::path::Path, e: impl std::fmt::Display) -> Self {
         RecordError::Io { path: path.display().to_string(), message: e.to_string() }
     }

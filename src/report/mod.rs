@@ -87,16 +87,16 @@ pub fn write_report(runs: &[&Path], out: &Path, options: &ReportOptions) -> Resu
         return Err(ReportError::Options(format!("{} already exists; choose a new folder", out.display())));
     }
     // Training runs (a train.json, no manifest.json) get learning curves; the rest are runs.
-    let (training, runs): (Vec<&Path>, Vec<&Path>) = runs.iter().partition(|d| is_training_run(d));
+    let (training, runs): (Vec<&Path>, Vec<&Path>) = runs.iter().partition(|d| crate::record::is_training_run(d));
     let runs = &runs[..];
     let mut views = Vec::new();
     for (i, dir) in runs.iter().enumerate() {
         let report = verify_run(dir)?;
         if let Some(p) = report.problems.first() {
-            return Err(RecordError::Config(format!("{} is damaged: {p}", dir.display())).into());
+            return Err(RecordError::Input(format!("{} is damaged: {p}", dir.display())).into());
         }
         if !report.complete() {
-            return Err(RecordError::Config(format!("{} is incomplete; finish it first", dir.display())).into());
+            return Err(RecordError::Input(format!("{} is incomplete; finish it first", dir.display())).into());
         }
         let manifest = Manifest::load(&dir.join("manifest.json"))?;
         let rows = read_committed_rows(dir, &manifest)?;
@@ -229,11 +229,6 @@ struct CurvePoint {
     steps_per_episode: f64,
 }
 
-/// Whether `dir` holds a training run (`vsn train`) rather than a recorded run.
-fn is_training_run(dir: &Path) -> bool {
-    dir.join("train.json").is_file() && !dir.join("manifest.json").exists()
-}
-
 /// A training run's name and its updates.
 fn learning_rows(dir: &Path) -> Result<(String, Vec<CurvePoint>), ReportError> {
     let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().to_string());
@@ -300,7 +295,15 @@ fn results_table(views: &[RunView]) -> String {
 /// A run's manifest: configuration, identity and hashes.
 fn manifest_summary(v: &RunView) -> String {
     let m = &v.manifest;
-    let config = serde_json::to_value(&m.config).unwrap_or_default();
+    let mut config = serde_json::to_value(&m.config).unwrap_or_default();
+    // The manifest keeps model files by absolute path (so runs replay from anywhere); the page
+    // names them by their folder and file and by their hashes, never by this machine's paths.
+    if let Some(path) = config.pointer_mut("/policy/checkpoint") {
+        *path = shown_path(path, 3);
+    }
+    if let Some(path) = config.get_mut("encoder") {
+        *path = shown_path(path, 1);
+    }
     let mut rows = String::new();
     for (key, value) in config.as_object().into_iter().flatten() {
         let _ = write!(rows, "<tr><td>{}</td><td><code>{}</code></td></tr>", escape(key), escape(&value.to_string()));
@@ -324,6 +327,19 @@ fn manifest_summary(v: &RunView) -> String {
         escape(&m.vsn_version),
         escape(&m.git_revision),
     )
+}
+
+/// An absolute path as the report shows it: `…/` and its last `keep` components (a checkpoint:
+/// its training run, folder and file); other values as they are.
+fn shown_path(value: &serde_json::Value, keep: usize) -> serde_json::Value {
+    match value.as_str().map(Path::new) {
+        Some(path) if path.is_absolute() => {
+            let names: Vec<_> = path.components().rev().take(keep).map(|c| c.as_os_str().to_string_lossy()).collect();
+            let tail: Vec<_> = names.into_iter().rev().collect();
+            serde_json::Value::String(format!("…/{}", tail.join("/")))
+        }
+        _ => value.clone(),
+    }
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {

@@ -21,12 +21,14 @@
 //! order (`train/update/U/shuffle/EPOCH`); so the same configuration gives the same
 //! checkpoints on 1 or 2 threads, and a resumed run continues exactly.
 
+mod config;
 mod journal;
 mod ppo;
 mod replay;
 mod rollout;
 mod schedule;
 
+pub use config::{TaskConfig, TrainConfig};
 pub use journal::{TRAIN_EPISODES_SCHEMA, TRAIN_STEPS_SCHEMA, TrainEpisode, TrainStep, read_steps};
 pub use ppo::{Adam, EpisodeSamples, PpoConfig, RatioOf, Sample, UpdateStats, gae};
 pub use replay::{TrainIntegrity, TrainReplay, replay_training, verify_training};
@@ -40,12 +42,12 @@ use std::sync::Arc;
 use arrow_array::{ArrayRef, Float64Array, Int64Array, RecordBatch};
 use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
+use sha2::Digest;
 use thiserror::Error;
 
-use crate::agent::{ActorCritic, Features, PolicyError, PolicyShape, PooledPixels, Selection};
-use crate::env::{EnvError, MazeConfig, RewardKind, default_max_steps};
+use crate::agent::{ActorCritic, Features, PolicyError};
+use crate::env::EnvError;
 use crate::record::{FileSum, RecordError};
-use crate::render::RenderSettings;
 use crate::seed::SeedTree;
 
 /// Schema of `train.json`.
@@ -73,215 +75,6 @@ pub enum TrainError {
 impl From<candle_core::Error> for TrainError {
     fn from(e: candle_core::Error) -> Self {
         TrainError::Policy(PolicyError::Tensor(e))
-    }
-}
-
-/// The maze task trained on (a `vsn`-profile maze stream per env).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TaskConfig {
-    /// Rooms per side.
-    pub size: usize,
-    /// Reward name: distance, geodesic or navigation.
-    #[serde(default = "default_reward")]
-    pub reward: String,
-    /// Forward step, metres.
-    #[serde(default = "default_forward")]
-    pub forward_step: f64,
-    /// Turn step, degrees.
-    #[serde(default = "default_turn")]
-    pub turn_step: f64,
-    /// Step limit [default: the paper's for the size].
-    #[serde(default)]
-    pub max_steps: Option<usize>,
-    /// Observation size `[width, height]`.
-    #[serde(default = "default_observe")]
-    pub observe: [usize; 2],
-}
-
-fn default_reward() -> String {
-    "distance".to_string()
-}
-fn default_forward() -> f64 {
-    0.7
-}
-fn default_turn() -> f64 {
-    45.0
-}
-fn default_observe() -> [usize; 2] {
-    [80, 60]
-}
-
-/// A training run's configuration (a TOML file; see `configs/`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TrainConfig {
-    /// Root seed.
-    pub seed: u64,
-    /// The task.
-    pub task: TaskConfig,
-    /// Observation features: `pool:COLSxROWS`, or `encoder:MODEL` (an ONNX encoder file such as
-    /// an exported CLIP RN50, or `builtin:tiny`) after the CLIP preprocessing.
-    #[serde(default = "default_features")]
-    pub features: String,
-    /// Observations per input sequence (the paper: 10).
-    #[serde(default = "default_n_stack")]
-    pub n_stack: usize,
-    /// LSTM and dense width (the paper: 128).
-    #[serde(default = "default_hidden")]
-    pub hidden: usize,
-    /// Action selection while training: egreedy, egreedy-sample, sample, argmax or random
-    /// (ε from `epsilon`).
-    #[serde(default = "default_selection")]
-    pub selection: String,
-    /// The ε schedule.
-    #[serde(default = "default_epsilon")]
-    pub epsilon: EpsilonSchedule,
-    /// PPO's settings.
-    #[serde(default)]
-    pub ppo: PpoConfig,
-    /// Environments stepping together.
-    #[serde(default = "default_envs")]
-    pub envs: usize,
-    /// Steps collected per update, at least, in whole episodes (the paper: 5000).
-    #[serde(default = "default_steps_per_update")]
-    pub steps_per_update: usize,
-    /// Updates to run.
-    pub updates: usize,
-    /// A checkpoint every this many updates (and after the last).
-    #[serde(default = "default_checkpoint_every")]
-    pub checkpoint_every: usize,
-    /// Record every env step (`steps/`, `log/`); off only to save disk.
-    #[serde(default = "default_record_steps")]
-    pub record_steps: bool,
-}
-
-fn default_record_steps() -> bool {
-    true
-}
-
-fn default_features() -> String {
-    "pool:8x6".to_string()
-}
-fn default_n_stack() -> usize {
-    10
-}
-fn default_hidden() -> usize {
-    128
-}
-fn default_selection() -> String {
-    "egreedy".to_string()
-}
-fn default_epsilon() -> EpsilonSchedule {
-    EpsilonSchedule { start: 1.0, decay: 0.97, floor: 0.2 }
-}
-fn default_envs() -> usize {
-    8
-}
-fn default_steps_per_update() -> usize {
-    5000
-}
-fn default_checkpoint_every() -> usize {
-    10
-}
-
-impl TrainConfig {
-    /// Parses a TOML configuration.
-    pub fn from_toml(text: &str, origin: &str) -> Result<Self, TrainError> {
-        let config: TrainConfig = toml::from_str(text).map_err(|e| {
-            // Name the line, and quote it, so the message says where as well as what.
-            let at = e.span().map(|span| {
-                let line = text[..span.start.min(text.len())].matches('\n').count();
-                format!(":{} ('{}')", line + 1, text.lines().nth(line).unwrap_or_default().trim())
-            });
-            TrainError::Config(format!("{origin}{}: {}", at.unwrap_or_default(), e.message()))
-        })?;
-        config.check()?;
-        Ok(config)
-    }
-
-    /// Checks every value, naming the first that cannot run.
-    pub fn check(&self) -> Result<(), TrainError> {
-        self.maze()?.validate()?;
-        if PooledPixels::parse(&self.features).is_none() && !self.features.starts_with("encoder:") {
-            return Err(TrainError::Config(format!(
-                "features = '{}' (accepted: {})",
-                self.features,
-                crate::agent::FEATURES_ACCEPTED
-            )));
-        }
-        self.selection(1.0)?;
-        let bad = |m: String| Err(TrainError::Config(m));
-        let p = &self.ppo;
-        if !(1..=2048).contains(&self.envs) {
-            return bad(format!("envs = {} (accepted: 1 to 2048)", self.envs));
-        }
-        if !(1..=64).contains(&self.n_stack) || !(1..=1024).contains(&self.hidden) {
-            return bad(format!("n_stack = {}, hidden = {} (accepted: 1 to 64, 1 to 1024)", self.n_stack, self.hidden));
-        }
-        if self.updates == 0 || self.steps_per_update == 0 || self.checkpoint_every == 0 {
-            return bad("updates, steps_per_update and checkpoint_every must be at least 1".to_string());
-        }
-        if p.epochs == 0 || p.minibatch == 0 || !(p.clip > 0.0 && p.gamma > 0.0 && p.gamma <= 1.0 && p.lambda >= 0.0) {
-            return bad("ppo: epochs, minibatch and clip must be positive, gamma in (0, 1], lambda >= 0".to_string());
-        }
-        if p.ratio == RatioOf::Behaviour && self.selection == "egreedy" {
-            return bad("ppo.ratio = \"behaviour\" needs a selection that samples from the policy (accepted: egreedy-sample, sample)".to_string());
-        }
-        let e = &self.epsilon;
-        if !([e.start, e.decay, e.floor].iter().all(|v| (0.0..=1.0).contains(v))) {
-            return bad("epsilon: start, decay and floor must be in 0..1".to_string());
-        }
-        Ok(())
-    }
-
-    /// The maze task.
-    pub fn maze(&self) -> Result<MazeConfig, TrainError> {
-        let t = &self.task;
-        if !(crate::world::MIN_SIZE..=crate::world::MAX_SIZE).contains(&t.size) {
-            return Err(TrainError::Config(format!(
-                "task.size = {} (accepted: {} to {})",
-                t.size,
-                crate::world::MIN_SIZE,
-                crate::world::MAX_SIZE
-            )));
-        }
-        Ok(MazeConfig {
-            size: t.size,
-            forward_step: t.forward_step,
-            turn_step: t.turn_step,
-            max_steps: t.max_steps.unwrap_or_else(|| default_max_steps(t.size)),
-            reward: RewardKind::parse(&t.reward).map_err(|e| TrainError::Config(format!("task.reward: {e}")))?,
-            observation: Some(RenderSettings::sized(t.observe[0], t.observe[1])),
-        })
-    }
-
-    /// The observation features, opened (an encoder's sessions are made here).
-    pub fn features(&self) -> Result<Features, TrainError> {
-        let [w, h] = self.task.observe;
-        Features::open(&self.features, (w, h)).map_err(|e| TrainError::Config(format!("features: {e}")))
-    }
-
-    /// The SHA-256 of the features' encoder model, if they have one.
-    fn features_sha256(&self) -> Result<Option<String>, TrainError> {
-        self.features
-            .strip_prefix("encoder:")
-            .map(|model| crate::agent::model_sha256(model).map_err(|e| TrainError::Config(format!("features: {e}"))))
-            .transpose()
-    }
-
-    /// The action selection with ε = `eps`.
-    pub fn selection(&self, eps: f64) -> Result<Selection, TrainError> {
-        let name = match self.selection.as_str() {
-            s @ ("egreedy" | "egreedy-sample") => format!("{s}:{eps}"),
-            s => s.to_string(),
-        };
-        Selection::parse(&name).map_err(|e| TrainError::Config(e.to_string()))
-    }
-
-    /// The network's shape over `features`.
-    pub fn shape(&self, features: &Features) -> PolicyShape {
-        PolicyShape { input: features.dim(), n_stack: self.n_stack, hidden: self.hidden, actions: 3 }
     }
 }
 
@@ -329,6 +122,23 @@ pub struct CheckpointState {
     /// Every update file before this checkpoint (`steps/…`, `log/…`), by name.
     #[serde(default)]
     pub files: BTreeMap<String, FileSum>,
+    /// `train.json`'s size and SHA-256 (none in runs made before vsn recorded them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub train_json: Option<FileSum>,
+    /// `updates.parquet`'s size and SHA-256 as this checkpoint left it (later updates rewrite it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub updates_file: Option<FileSum>,
+    /// SHA-256 of this state written without this field: the checkpoint file's own seal.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub state_sha256: Option<String>,
+}
+
+impl CheckpointState {
+    /// The SHA-256 `state_sha256` must hold: of the state as written, without the seal.
+    pub fn own_sha256(&self) -> Result<String, serde_json::Error> {
+        let bare = CheckpointState { state_sha256: None, ..self.clone() };
+        Ok(crate::hash::hex(&sha2::Sha256::digest(serde_json::to_string_pretty(&bare)?.as_bytes())))
+    }
 }
 
 /// `train.json`: a training run's configuration and identity.
@@ -575,15 +385,21 @@ impl Trainer {
         let tmp = path.with_extension("safetensors.tmp");
         candle_core::safetensors::save(&tensors.into_iter().collect(), &tmp)?;
         std::fs::rename(&tmp, &path).map_err(|e| RecordError::io(&path, e))?;
-        let state = CheckpointState {
+        let sum = |path: &Path| FileSum::of(path, None)?.ok_or_else(|| RecordError::io(path, "vanished after writing"));
+        let mut state = CheckpointState {
             updates_done: u,
             env_episodes: self.envs.iter().map(|e| e.episodes).collect(),
             adam_steps: [self.actor_opt.t, self.critic_opt.t],
             params_sha256: self.net.params_sha256()?,
-            weights: FileSum::of(&path, None)?.ok_or_else(|| RecordError::io(&path, "vanished after writing"))?,
+            weights: sum(&path)?,
             updates_sha256: Some(updates_sha256(&self.rows)),
             files: self.files.clone(),
+            // The run's own train.json (a replay's scratch folder has none; the text is the file's).
+            train_json: Some(FileSum::of_bytes(self.train_json.as_bytes())),
+            updates_file: Some(sum(&self.dir.join("updates.parquet"))?),
+            state_sha256: None,
         };
+        state.state_sha256 = Some(state.own_sha256().map_err(|e| RecordError::io(&path, e))?);
         write_json(&path.with_extension("json"), &state)?;
         Ok(state)
     }
@@ -764,6 +580,12 @@ pub fn read_updates(path: &Path) -> Result<Vec<UpdateRow>, TrainError> {
 /// What to say of a folder that is not a training run.
 fn not_a_training_run(dir: &Path) -> String {
     if dir.is_dir() {
+        if crate::record::is_training_run(dir) {
+            return format!(
+                "{}: missing (the folder holds a training run's updates.parquet or checkpoints, so the run is damaged)",
+                dir.join("train.json").display()
+            );
+        }
         let what =
             if dir.join("manifest.json").is_file() { " (it is a recorded run: vsn record/eval --out)" } else { "" };
         format!("not a training run: {} has no train.json{what}", dir.display())

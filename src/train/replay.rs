@@ -78,7 +78,7 @@ pub fn verify_training(dir: &Path) -> Result<TrainIntegrity, TrainError> {
                 continue;
             }
         };
-        problems.extend(check_checkpoint(dir, u, &state, &rows));
+        problems.extend(check_checkpoint(dir, u, &state, &rows, found.last() == Some(&u)));
         for (name, sum) in &state.files {
             if listed.get(name).is_some_and(|s| s != sum) {
                 problems.push(format!("{name}: checkpoint {u} lists another sum than an earlier checkpoint"));
@@ -116,6 +116,22 @@ pub fn verify_training(dir: &Path) -> Result<TrainIntegrity, TrainError> {
         }
     }
     let committed = found.last().copied().unwrap_or(0);
+    // A checkpoint is written every `checkpoint_every` updates (and after the last).
+    let every = config.checkpoint_every.max(1);
+    for u in (every..committed).step_by(every).filter(|u| !found.contains(u)) {
+        let json = dir.join(super::checkpoint_name(u, "json"));
+        problems.push(format!("{}: missing (a checkpoint every {every} updates)", json.display()));
+    }
+    // A run that records steps writes an update's files before its row, so every update after
+    // the last checkpoint (not yet covered by a sum) has its files too.
+    let steps_recorded = config.record_steps && (steps_recorded || found.is_empty());
+    if steps_recorded {
+        for u in committed..rows.len() {
+            for name in update_files(u).iter().filter(|n| !dir.join(n).exists()) {
+                problems.push(format!("{}: missing (update {u} is in updates.parquet)", dir.join(name).display()));
+            }
+        }
+    }
     let (mut provisional, mut extra) = (Vec::new(), Vec::new());
     for folder in ["steps", "log", "episodes"] {
         let Ok(entries) = std::fs::read_dir(dir.join(folder)) else { continue };
@@ -144,12 +160,26 @@ pub fn verify_training(dir: &Path) -> Result<TrainIntegrity, TrainError> {
     })
 }
 
-/// The problems of checkpoint `u` of `dir`: its weights file and its hash of the updates rows.
-fn check_checkpoint(dir: &Path, u: usize, state: &CheckpointState, rows: &[UpdateRow]) -> Vec<String> {
+/// The problems of checkpoint `u` of `dir`: its own seal, its weights file, `train.json`, its
+/// hash of the updates rows, and (for the `latest` checkpoint when no update followed it) the
+/// updates table's bytes.
+fn check_checkpoint(dir: &Path, u: usize, state: &CheckpointState, rows: &[UpdateRow], latest: bool) -> Vec<String> {
     let mut problems = Vec::new();
     let json = dir.join(super::checkpoint_name(u, "json"));
+    if state.state_sha256.as_ref().is_some_and(|h| state.own_sha256().ok().as_ref() != Some(h)) {
+        problems.push(format!("{}: content differs from its own SHA-256 (edited)", json.display()));
+    }
     if state.updates_done != u {
         problems.push(format!("{}: says {} updates done", json.display(), state.updates_done));
+    }
+    let recorded = [
+        (dir.join("train.json"), state.train_json.as_ref()),
+        (dir.join("updates.parquet"), state.updates_file.as_ref().filter(|_| latest && rows.len() == u)),
+    ];
+    for (path, sum) in recorded.iter().filter_map(|(p, s)| Some((p, (*s)?))) {
+        if FileSum::of(path, None).ok().flatten().as_ref() != Some(sum) {
+            problems.push(format!("{}: differs from what checkpoint {u} recorded (altered)", path.display()));
+        }
     }
     let weights = dir.join(super::checkpoint_name(u, "safetensors"));
     match FileSum::of(&weights, None) {
@@ -232,6 +262,12 @@ pub fn replay_training(
     let scratch = Scratch::new()?;
     let mut trainer = Trainer::open_at(dir, from, &scratch.0)?;
     let have = checkpoints(dir)?;
+    // Copies without step records (goldens/) keep checkpoints that list no update files.
+    let latest_lists_files = match have.last() {
+        Some(&u) => !checkpoint_state(dir, u)?.files.is_empty(),
+        None => true,
+    };
+    let holds_steps = trainer.config().record_steps && latest_lists_files;
     let mut report =
         TrainReplay { from, to, updates_with_steps: 0, steps: 0, checkpoints: Vec::new(), divergence: None };
     for (u, recorded) in rows.iter().enumerate().take(to).skip(from) {
@@ -240,7 +276,7 @@ pub fn replay_training(
         report.steps += (row.env_steps - before) as u64;
         report.divergence = row_difference(u, recorded, &row);
         if report.divergence.is_none() {
-            report.divergence = steps_difference(dir, &scratch.0, u, &mut report.updates_with_steps)?;
+            report.divergence = steps_difference(dir, &scratch.0, u, holds_steps, &mut report.updates_with_steps)?;
         }
         if report.divergence.is_none() && have.contains(&(u + 1)) {
             report.checkpoints.push(u + 1);
@@ -266,13 +302,26 @@ fn row_difference(u: usize, recorded: &UpdateRow, replayed: &UpdateRow) -> Optio
 }
 
 /// Compares update `u`'s step files in `run` with the replay's in `scratch` (when the run
-/// recorded them), naming the first differing step; removes the replay's files.
-fn steps_difference(run: &Path, scratch: &Path, u: usize, compared: &mut usize) -> Result<Option<String>, TrainError> {
+/// recorded them: `holds_steps`, and then a missing one is a difference), naming the first
+/// differing step; removes the replay's files.
+fn steps_difference(
+    run: &Path,
+    scratch: &Path,
+    u: usize,
+    holds_steps: bool,
+    compared: &mut usize,
+) -> Result<Option<String>, TrainError> {
     let names = update_files(u);
     let [steps, log, episodes] = [&names[0], &names[1], &names[2]].map(|n| (run.join(n), scratch.join(n)));
     let read = |p: &Path| std::fs::read(p).map_err(|e| TrainError::from(RecordError::io(p, e)));
     let mut found = None;
-    if steps.0.exists() && steps.1.exists() {
+    let missing = [&steps, &log, &episodes]
+        .into_iter()
+        .zip(&names)
+        .find(|((recorded, replayed), _)| holds_steps && replayed.exists() && !recorded.exists());
+    if let Some((_, name)) = missing {
+        found = Some(format!("update {u}: {name} is missing from the run (it records every update's files)"));
+    } else if steps.0.exists() && steps.1.exists() {
         *compared += 1;
         if read(&steps.0)? != read(&steps.1)? {
             let (recorded, replayed) = (read_steps(&steps.0)?, read_steps(&steps.1)?);

@@ -91,3 +91,17 @@ pub fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
         }
     }
 }
+
+/// Writes `DIR/config.toml`: a training run of `updates` tiny updates on 2x2 mazes (300 steps
+/// of 4 envs, n_stack 2, hidden 16, one epoch), a checkpoint every `checkpoint_every`; returns
+/// its path.
+#[allow(dead_code)] // not every test binary trains
+pub fn tiny_training_config(dir: &std::path::Path, updates: usize, checkpoint_every: usize) -> std::path::PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join("config.toml");
+    let text = format!(
+        "seed = 1\nupdates = {updates}\ncheckpoint_every = {checkpoint_every}\nsteps_per_update = 300\nenvs = 4\nn_stack = 2\nhidden = 16\n[task]\nsize = 2\nmax_steps = 50\n[ppo]\nepochs = 1\n"
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
