@@ -199,10 +199,9 @@ fn damaged_runs_are_one_line_errors() {
     // Recording over an existing run, and a golden file that is not one.
     let again = tmp("again");
     record(&again, &["--episodes", "1", "--no-observe"]);
-    assert_input_error(
-        &["record", "--episodes", "1", "--no-observe", "--out", again.to_str().unwrap()],
-        &["already holds a run", "--resume"],
-    );
+    let o = vsn(&["record", "--episodes", "1", "--no-observe", "--out", again.to_str().unwrap()]);
+    common::assert_one_line_error(&o, &[&format!("{}: already holds a run", again.display()), "--resume"]);
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("run configuration"), "not a configuration error");
     let bad = again.join("bad.json");
     std::fs::write(&bad, "[1, 2]").unwrap();
     assert_input_error(&["replay", again.to_str().unwrap(), "--diff", bad.to_str().unwrap()], &["bad.json", "golden"]);
@@ -313,4 +312,39 @@ fn relative_model_paths_replay_from_anywhere() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(0), "{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
+}
+
+/// Ctrl-C (SIGINT) during `vsn record` says how many episodes are committed and how to go on,
+/// exits 130, and the run continues with `--resume` to the run recorded in one go.
+#[test]
+fn an_interrupted_recording_says_what_it_committed_and_resumes() {
+    let run = tmp("interrupted");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_vsn"))
+        .args(["record", "--testset", "paper-s3", "--agent", "random", "--seed", "7", "--images", "--out"])
+        .arg(&run)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Interrupted once a few episodes are committed.
+    while Manifest::load(&run.join("manifest.json")).map_or(true, |m| m.completed_episodes < 3) {
+        assert!(child.try_wait().unwrap().is_none(), "the recording ended before it could be interrupted");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let kill = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    let committed = Manifest::load(&run.join("manifest.json")).unwrap().completed_episodes;
+    assert!(committed < 100, "interrupted before the end");
+    let said = format!("interrupted: {committed} of 100 episodes committed to {}", run.display());
+    assert!(err.trim_end().ends_with(&format!("continue with vsn record --resume {}", run.display())), "{err}");
+    assert!(err.contains(&said), "{err}");
+    assert_eq!(vsn(&["verify", run.to_str().unwrap()]).status.code(), Some(3), "intact, incomplete");
+    let o = vsn(&["record", "--resume", run.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let resumed: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let whole = tmp("uninterrupted");
+    assert_eq!(resumed["content_hash"].as_str().unwrap(), record(&whole, &["--images"]));
 }

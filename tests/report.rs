@@ -105,7 +105,9 @@ fn the_report_shows_every_run_and_every_image_it_names() {
     let fresh = tmp("fresh");
     let fr = fresh.to_str().unwrap();
     std::fs::remove_file(stream.join("log/part-000001.mcap")).unwrap();
-    common::assert_one_line_error(&vsn(&["report", f, s, "--out", fr]), &["damaged", "log/part-000001.mcap"]);
+    let o = vsn(&["report", f, s, "--out", fr]);
+    common::assert_one_line_error(&o, &["damaged", "log/part-000001.mcap"]);
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("run configuration"), "not a configuration error");
     common::assert_one_line_error(&vsn(&["report", "/nonexistent-run", "--out", fr]), &["manifest.json"]);
     assert!(!fresh.exists(), "a refused report writes nothing");
     assert_eq!(vsn(&["report", "--out", fr]).status.code(), Some(2));
@@ -115,10 +117,7 @@ fn the_report_shows_every_run_and_every_image_it_names() {
 #[test]
 fn a_training_run_gets_learning_curves() {
     let dir = tmp("training");
-    std::fs::create_dir_all(&dir).unwrap();
-    let cfg = dir.join("config.toml");
-    let text = "seed = 1\nupdates = 2\nsteps_per_update = 300\nenvs = 4\nn_stack = 2\nhidden = 16\n[task]\nsize = 2\nmax_steps = 50\n[ppo]\nepochs = 1\n";
-    std::fs::write(&cfg, text).unwrap();
+    let cfg = common::tiny_training_config(&dir, 2, 10);
     let run = dir.join("tiny");
     let o = vsn(&["train", "--config", cfg.to_str().unwrap(), "--out", run.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -134,4 +133,31 @@ fn a_training_run_gets_learning_curves() {
         assert!(svg.contains("<polyline") || svg.contains("<path"), "{src} draws a line");
         assert!(svg.contains("tiny"), "{src} names the run");
     }
+    // A run of its checkpoint: the page names the checkpoint by its training run, folder and
+    // file and by its parameters' hash, never by this machine's absolute path (which the
+    // manifest keeps so that the run replays from anywhere).
+    let rec = dir.join("rec");
+    let o = vsn(&[
+        "record",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--testset",
+        "vsn-s2",
+        "--episodes",
+        "2",
+        "--max-steps",
+        "20",
+        "--out",
+        rec.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let policy = Manifest::load(&rec.join("manifest.json")).unwrap().config.policy.unwrap();
+    assert!(Path::new(&policy.checkpoint).is_absolute());
+    let page = dir.join("page");
+    let o = vsn(&["report", rec.to_str().unwrap(), "--out", page.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let html = std::fs::read_to_string(page.join("index.html")).unwrap();
+    assert!(html.contains("…/tiny/checkpoints/update-000002.safetensors"), "{html}");
+    assert!(html.contains(&policy.params_sha256));
+    assert!(!html.contains(dir.to_str().unwrap()), "no absolute path in the page");
 }

@@ -1,10 +1,11 @@
 //! `vsn record`: run an agent on a test set (or its own seeded maze stream) and write a
 //! replayable run directory.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
+use indicatif::ProgressBar;
 use serde_json::json;
 use vsn::record::{MAX_EPISODES_PER_FILE, Manifest, RunConfig, Shard, record};
 use vsn::world::{MAX_STREAM_MAZES, TESTSET_MAZES};
@@ -80,6 +81,25 @@ fn refuse_conflicting_flags(args: &Args, recorded: &RunConfig) -> anyhow::Result
     Ok(())
 }
 
+/// On Ctrl-C (SIGINT), says how many episodes of the run in `dir` are committed and how to
+/// continue it, then exits 130 as an interrupted command does; what was committed stays (a run
+/// is committed episode file by episode file, the manifest last).
+fn say_what_is_committed_on_interrupt(dir: &Path, episodes: usize, bar: &ProgressBar) {
+    let (dir, bar) = (dir.to_path_buf(), bar.clone());
+    // Only one handler per process; a second call (none in vsn) would leave the first in place.
+    let _ = ctrlc::set_handler(move || {
+        let _no_more_commits = vsn::record::hold_manifest_writes();
+        bar.finish_and_clear();
+        let committed = Manifest::load(&dir.join("manifest.json")).map_or(0, |m| m.completed_episodes);
+        eprintln!(
+            "interrupted: {committed} of {episodes} episodes committed to {}; continue with vsn record --resume {}",
+            dir.display(),
+            dir.display()
+        );
+        std::process::exit(130);
+    });
+}
+
 /// Arguments of `vsn record`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -134,6 +154,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let pool = args.who.pool()?;
     let bar = progress::bar(config.episodes as u64, "record", args.json);
+    say_what_is_committed_on_interrupt(&dir, config.episodes, &bar);
     let manifest = pool.install(|| record(&dir, config, resume, &|| bar.inc(1)))?;
     bar.finish_and_clear();
     let hash = manifest.content_hash.clone().unwrap_or_default();

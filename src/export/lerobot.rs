@@ -313,7 +313,7 @@ fn stats_json(frames: &[&Frame], images: bool) -> Result<Value, RecordError> {
         for f in frames {
             let Some(png) = &f.now.image_png else { continue };
             let img = Image::from_png(png)
-                .map_err(|e| RecordError::Config(format!("a stored image does not decode ({e})")))?;
+                .map_err(|e| RecordError::failed("LeRobot export", format!("a stored image does not decode ({e})")))?;
             for px in img.rgb.chunks_exact(3) {
                 for c in 0..3 {
                     channels[c].push(f64::from(px[c]) / 255.0);

@@ -59,9 +59,10 @@ pub fn export_onnx(checkpoint: &Path, out: &Path) -> Result<OnnxExport, RecordEr
     let shape = policy.network().shape();
     let tensors = policy.network().tensors();
     let param = |name: &str| -> Result<(Vec<usize>, Vec<f32>), RecordError> {
-        let t = tensors.get(name).ok_or_else(|| RecordError::Config(format!("the checkpoint has no '{name}'")))?;
+        let t =
+            tensors.get(name).ok_or_else(|| RecordError::Input(format!("the checkpoint has no tensor '{name}'")))?;
         let values =
-            t.flatten_all().and_then(|t| t.to_vec1::<f32>()).map_err(|e| RecordError::Config(e.to_string()))?;
+            t.flatten_all().and_then(|t| t.to_vec1::<f32>()).map_err(|e| RecordError::failed("ONNX export", e))?;
         Ok((t.dims().to_vec(), values))
     };
     let features = pooled_features(&mut graph, pool, width, height);

@@ -73,7 +73,7 @@ pub fn export_rerun(dir: &Path, only: &[usize], out: &Path) -> Result<RerunExpor
     let run = read_intact_run(dir)?;
     let range = run.manifest.config.episode_range();
     if let Some(k) = only.iter().find(|&&k| !range.contains(&k)) {
-        return Err(RecordError::Config(format!(
+        return Err(RecordError::Input(format!(
             "episode {k} is not in {} (accepted: {}..{})",
             dir.display(),
             range.start,
@@ -94,7 +94,7 @@ pub fn export_rerun(dir: &Path, only: &[usize], out: &Path) -> Result<RerunExpor
 fn write_rrd(run: &IntactRun, only: &[usize], out: &Path) -> Result<RerunExport, RecordError> {
     let content_hash = run.manifest.content_hash.clone().unwrap_or_default();
     let application = ApplicationId::try_new(format!("vsn-{}", &content_hash[..content_hash.len().min(12)]))
-        .map_err(|e| RecordError::Config(format!("Rerun application id: {e}")))?;
+        .map_err(|e| RecordError::failed("Rerun export", format!("application id: {e}")))?;
     let store_id = StoreId::new(StoreKind::Recording, application, content_hash.clone());
     let file = File::create(out).map_err(|e| RecordError::io(out, e))?;
     let encode = |e: &dyn std::fmt::Display| RecordError::io(out, format!("Rerun encoder: {e}"));
@@ -152,7 +152,7 @@ impl Ids {
 
 /// A chunk builder error as a record error.
 fn chunk_error(e: impl std::fmt::Display) -> RecordError {
-    RecordError::Config(format!("building a Rerun chunk: {e}"))
+    RecordError::failed("Rerun export", format!("building a chunk: {e}"))
 }
 
 /// The static entities: the world's axes and the manifest summary.
@@ -218,8 +218,9 @@ fn episode_chunks(
         return Ok(Vec::new());
     };
     let source = run.manifest.config.maze_source()?;
-    let scene = scene_of(&source, row)
-        .ok_or_else(|| RecordError::Config(format!("episode {}: unknown maze", row.episode_index)))?;
+    let scene = scene_of(&source, row).ok_or_else(|| {
+        RecordError::Input(format!("episode {}: its maze is not in the run's test set", row.episode_index))
+    })?;
     let start = time_of(first);
     let mut chunks = Vec::new();
     let solids = scene.solids();
@@ -240,7 +241,7 @@ fn episode_chunks(
     chunks.push(one_row(ids, "world/trajectory", &start, &strip)?);
     let poses: Vec<AgentPose> =
         steps.iter().map(|s| AgentPose { x: s.pose[0], z: s.pose[1], dir: s.pose[2] }).collect();
-    let map = render_top_down(&scene, &poses, 40.0).to_png().map_err(|e| RecordError::Config(e.to_string()))?;
+    let map = render_top_down(&scene, &poses, 40.0).to_png().map_err(|e| RecordError::failed("Rerun export", e))?;
     chunks.push(one_row(ids, "map", &start, &png_image(map))?);
 
     let mut agent = Chunk::builder_with_id(ids.chunk(), "world/agent");
@@ -334,7 +335,7 @@ fn ego_chunk(
     for (s, p) in steps.iter().zip(poses) {
         let png = match &s.image_png {
             Some(png) => png.clone(),
-            None => renderer.render(p).to_png().map_err(|e| RecordError::Config(e.to_string()))?,
+            None => renderer.render(p).to_png().map_err(|e| RecordError::failed("Rerun export", e))?,
         };
         ego = ego.with_archetype(ids.row(), time_of(s), &png_image(png));
     }

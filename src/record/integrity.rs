@@ -180,10 +180,10 @@ pub struct IntactRun {
 pub fn read_intact_run(dir: &Path) -> Result<IntactRun, RecordError> {
     let report = verify_run(dir)?;
     if let Some(p) = report.problems.first() {
-        return Err(RecordError::Config(format!("{} is damaged: {p}", dir.display())));
+        return Err(RecordError::Input(format!("{} is damaged: {p}", dir.display())));
     }
     if !report.complete() {
-        return Err(RecordError::Config(format!("{} is incomplete; finish it first", dir.display())));
+        return Err(RecordError::Input(format!("{} is incomplete; finish it first", dir.display())));
     }
     let manifest = Manifest::load(&dir.join("manifest.json"))?;
     let episodes = read_committed(dir, &manifest).collect::<Result<_, _>>()?;

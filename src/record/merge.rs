@@ -15,7 +15,7 @@ use super::run::{RunWriter, utc_now};
 /// `out`; refuses shards of different configurations, duplicates and gaps. `on_episode` is
 /// called as each episode is written. Returns the merged manifest.
 pub fn merge(shards: &[&Path], out: &Path, on_episode: &(dyn Fn() + Sync)) -> Result<Manifest, RecordError> {
-    let refuse = |m: String| Err(RecordError::Config(m));
+    let refuse = |m: String| Err(RecordError::Input(m));
     if shards.is_empty() {
         return refuse("no shard runs to merge".to_string());
     }

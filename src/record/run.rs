@@ -289,9 +289,9 @@ impl Simulation {
                 policy,
             });
         });
-        let (result, _) = played.map_err(|e| RecordError::Config(format!("episode {index}: {e}")))?;
+        let (result, _) = played.map_err(|e| RecordError::failed("playing", format!("episode {index}: {e}")))?;
         if let Some(message) = failure {
-            return Err(RecordError::Config(format!("encoding an observation: {message}")));
+            return Err(RecordError::failed("encoding an observation", message));
         }
         Ok(EpisodeData { index, steps, result, layout_hash, agent_seed: DerivedSeed::of(&seeds) })
     }
@@ -416,7 +416,7 @@ fn record_as(
             )));
         }
         if let Some(problem) = super::integrity::check_committed(dir, &manifest, false).into_iter().next() {
-            return Err(RecordError::Config(format!(
+            return Err(RecordError::Input(format!(
                 "{} is damaged, so it is not resumed: {problem} (run `vsn verify {}`)",
                 dir.display(),
                 dir.display()
@@ -430,10 +430,10 @@ fn record_as(
         return simulate_rest(writer, None);
     }
     if manifest_path.exists() {
-        return Err(RecordError::Config(format!(
-            "{} already holds a run; continue it with --resume or choose another --out",
-            dir.display()
-        )));
+        return Err(RecordError::Output {
+            path: dir.display().to_string(),
+            message: "already holds a run; continue it with --resume or choose another --out".to_string(),
+        });
     }
     let (source, _) = resolve_task(&config)?;
     resolve_agent(&config)?;
@@ -591,10 +591,7 @@ impl<'a> RunWriter<'a> {
     pub(crate) fn push(&mut self, mut steps: Vec<StepRow>, row: EpisodeRow) -> Result<(), RecordError> {
         let k = self.next_episode();
         if row.episode_index != k as i64 {
-            return Err(RecordError::Config(format!(
-                "episode {} written where episode {k} belongs",
-                row.episode_index
-            )));
+            return Err(RecordError::Input(format!("episode {} written where episode {k} belongs", row.episode_index)));
         }
         for (n, s) in steps.iter_mut().enumerate() {
             s.index = self.next_index + n as i64;
@@ -654,7 +651,7 @@ impl<'a> RunWriter<'a> {
     pub(crate) fn finish(mut self) -> Result<Manifest, RecordError> {
         let range = self.manifest.config.episode_range();
         if self.hashes.len() != range.len() || !self.pending.is_empty() {
-            return Err(RecordError::Config(format!(
+            return Err(RecordError::Input(format!(
                 "the run ends after {} of its {} episodes",
                 self.hashes.len() + self.pending.len(),
                 range.len()

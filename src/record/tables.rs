@@ -48,7 +48,10 @@ pub fn write_embeddings(path: &Path, rows: &[EmbeddingRow], dim: usize) -> Resul
     let mut values = Vec::with_capacity(rows.len() * dim);
     for r in rows {
         if r.embedding.len() != dim {
-            return Err(RecordError::Config(format!("an embedding has {} values, expected {dim}", r.embedding.len())));
+            return Err(RecordError::failed(
+                "writing the steps table",
+                format!("an embedding has {} values, expected {dim}", r.embedding.len()),
+            ));
         }
         source.append_value(&r.source);
         step.append_option(r.step);

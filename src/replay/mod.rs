@@ -174,7 +174,7 @@ pub fn verify(
         let name = encoder.map(str::to_string).or_else(|| manifest.config.encoder.clone()).unwrap_or_default();
         let found = encoder_sha256(&name)?;
         if &found != expected {
-            return Err(RecordError::Config(format!(
+            return Err(RecordError::Input(format!(
                 "encoder '{name}' has SHA-256 {found}, but the run was recorded with {expected}; replay with the same encoder (--encoder FILE)"
             )));
         }
