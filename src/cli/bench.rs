@@ -8,7 +8,7 @@ use anyhow::Context;
 use serde_json::json;
 use vsn::agent::{Agent, RandomAgent};
 use vsn::agent::{Encoder, EncoderOptions};
-use vsn::env::{Action, MazeConfig, MazeEnv, VecEnv};
+use vsn::env::{Action, Autoreset, GymVecEnv, MazeConfig, MazeEnv, VecEnv};
 use vsn::record::{RunConfig, Simulation, episode_file, read_steps, record};
 use vsn::render::RenderSettings;
 use vsn::seed::{Draws, SeedTree};
@@ -65,12 +65,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let config = MazeConfig::paper(testset.size);
     let single = single_thread(&config, testset, args.steps)?;
     let threads = rayon::current_num_threads();
-    let parallel = all_threads(&config, testset, args.steps)?;
     let observed = |w, h| MazeConfig { observation: Some(RenderSettings::sized(w, h)), ..config.clone() };
     let r80 = single_thread(&observed(80, 60), testset, args.render_steps)?;
     let r224 = single_thread(&observed(224, 224), testset, args.render_steps)?;
-    let r80_all = all_threads(&observed(80, 60), testset, args.render_steps)?;
-    let r224_all = all_threads(&observed(224, 224), testset, args.render_steps)?;
+    let one_and_all = |c: &MazeConfig, steps| -> anyhow::Result<[f64; 2]> {
+        Ok([lockstep(c, testset, steps, 1)?, lockstep(c, testset, steps, threads)?])
+    };
+    let [serial, parallel] = one_and_all(&config, args.steps)?;
+    let [r80_serial, r80_all] = one_and_all(&observed(80, 60), args.render_steps)?;
+    let [r224_serial, r224_all] = one_and_all(&observed(224, 224), args.render_steps)?;
+    let [vector1, vector_all] =
+        [vector_env(testset, args.render_steps, 1)?, vector_env(testset, args.render_steps, threads)?];
     let walk = random_walk(&config, testset, args.render_steps)?;
     let (frames80, frames224) = (renderer_throughput(&walk, (80, 60)), renderer_throughput(&walk, (224, 224)));
     let simd = vsn::render::simd_paths();
@@ -131,6 +136,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 "raw_ort_images_per_s_batch16": e.raw16, "pipeline_overhead": e.raw16 / e.batch16 - 1.0,
             })).collect::<Vec<_>>(),
         });
+        for (key, value) in [
+            ("env_steps_per_s_lockstep_1_thread", serial),
+            ("render_80x60_steps_per_s_lockstep_1_thread", r80_serial),
+            ("render_224x224_steps_per_s_lockstep_1_thread", r224_serial),
+            ("vector_env_80x60_steps_per_s_1_thread", vector1),
+            ("vector_env_80x60_steps_per_s_all_threads", vector_all),
+        ] {
+            doc[key] = json!(value);
+        }
         doc["render_simd"] = json!(simd);
         doc["render_80x60_simd_speedup"] = json!(speedup80);
         doc["render_224x224_simd_speedup"] = json!(speedup224);
@@ -144,14 +158,27 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "environment steps per second ({}, random actions, resets and episode metrics included)",
             testset.name()
         )?;
-        writeln!(out, "{:<28}{:>14}{:>14}", "", "1 thread", format!("{threads} threads"))?;
-        for (label, one, all) in [
-            ("no rendering", single, parallel),
-            ("rendering 80x60", r80, r80_all),
-            ("rendering 224x224", r224, r224_all),
+        writeln!(
+            out,
+            "{:<28}{:>14}{:>22}{:>22}",
+            "",
+            "1 env",
+            "lockstep, 1 thread",
+            format!("lockstep, {threads} threads")
+        )?;
+        for (label, one, serial, all) in [
+            ("no rendering", single, serial, parallel),
+            ("rendering 80x60", r80, r80_serial, r80_all),
+            ("rendering 224x224", r224, r224_serial, r224_all),
+            ("Python's vector env, 80x60", f64::NAN, vector1, vector_all),
         ] {
-            writeln!(out, "{label:<28}{one:>14.0}{all:>14.0}")?;
+            let one = if one.is_nan() { "-".to_string() } else { format!("{one:.0}") };
+            writeln!(out, "{label:<28}{one:>14}{serial:>22.0}{all:>22.0}")?;
         }
+        writeln!(
+            out,
+            "(lockstep: {LOCKSTEP_ENVS_PER_THREAD} envs a thread, at least {LOCKSTEP_ROUNDS} rounds, steps timed alone; the vector env steps into one numpy-shaped buffer)"
+        )?;
         writeln!(
             out,
             "(env steps reuse the frame of a pose seen in the last {} steps; the renderer alone, every frame drawn: {frames80:.0} frames/s at 80x60, {frames224:.0} at 224x224, 1 thread)",
@@ -307,17 +334,48 @@ fn simd_speedup(walk: &Walk, (w, h): (usize, usize)) -> Option<f64> {
     Some(seconds[0] / seconds[1])
 }
 
-/// 64 envs per thread in a [`VecEnv`], stepped in lockstep.
-fn all_threads(config: &MazeConfig, testset: TestSetName, steps: usize) -> anyhow::Result<f64> {
-    let n = 64 * rayon::current_num_threads();
+/// Envs a thread in the lockstep measurements.
+const LOCKSTEP_ENVS_PER_THREAD: usize = 64;
+/// Fewest lockstep rounds timed.
+const LOCKSTEP_ROUNDS: usize = 100;
+
+/// Steps per second of [`LOCKSTEP_ENVS_PER_THREAD`] envs a thread in a [`VecEnv`] on `threads`
+/// threads, stepped in lockstep with random actions (drawn before the clock starts); the envs
+/// are made and reset before it too, so only steps (and the resets of ended episodes) count.
+fn lockstep(config: &MazeConfig, testset: TestSetName, steps: usize, threads: usize) -> anyhow::Result<f64> {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let n = LOCKSTEP_ENVS_PER_THREAD * threads;
+    let rounds = steps.div_ceil(n).max(LOCKSTEP_ROUNDS);
     let envs = (0..n).map(|i| MazeEnv::new(config.clone(), testset.stream(i))).collect::<Result<Vec<_>, _>>()?;
     let mut rng = SeedTree::new(0).child("bench-vec").stream();
+    let actions: Vec<Vec<Action>> =
+        (0..rounds).map(|_| (0..n).map(|_| Action::ALL[rng.randint(3) as usize]).collect()).collect();
+    pool.install(|| {
+        let (mut runner, _) = VecEnv::new(envs);
+        let start = Instant::now();
+        for round in &actions {
+            std::hint::black_box(runner.step(round));
+        }
+        Ok((rounds * n) as f64 / start.elapsed().as_secs_f64())
+    })
+}
+
+/// Steps per second of the Python package's vector env ([`GymVecEnv`]: 80x60 frames written
+/// into one buffer, next-step autoreset) with [`LOCKSTEP_ENVS_PER_THREAD`] envs a thread on
+/// `threads` threads; made and reset before the clock starts.
+fn vector_env(testset: TestSetName, steps: usize, threads: usize) -> anyhow::Result<f64> {
+    let config = MazeConfig { observation: Some(RenderSettings::sized(80, 60)), ..MazeConfig::paper(testset.size) };
+    let n = LOCKSTEP_ENVS_PER_THREAD * threads;
+    let mut vector = GymVecEnv::new(testset, config, n, Autoreset::NextStep, threads)?;
+    let seeds: Vec<Option<u64>> = (0..n as u64).map(Some).collect();
+    vector.reset(&seeds, None, None)?;
+    let mut obs = vec![0u8; n * vector.frame_len()];
+    let rounds = steps.div_ceil(n).max(LOCKSTEP_ROUNDS);
+    let mut rng = SeedTree::new(0).child("bench-vector-env").stream();
+    let actions: Vec<Vec<i64>> = (0..rounds).map(|_| (0..n).map(|_| rng.randint(3) as i64).collect()).collect();
     let start = Instant::now();
-    let (mut runner, _) = VecEnv::new(envs);
-    let rounds = steps.div_ceil(n);
-    for _ in 0..rounds {
-        let actions: Vec<Action> = (0..n).map(|_| Action::ALL[rng.randint(3) as usize]).collect();
-        runner.step(&actions);
+    for round in &actions {
+        std::hint::black_box(vector.step(round, &mut obs)?);
     }
     Ok((rounds * n) as f64 / start.elapsed().as_secs_f64())
 }
