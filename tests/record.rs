@@ -314,34 +314,46 @@ fn relative_model_paths_replay_from_anywhere() {
     assert_eq!(o.status.code(), Some(0), "{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
 }
 
-/// Ctrl-C (SIGINT) during `vsn record` says how many episodes are committed and how to go on,
-/// exits 130, and the run continues with `--resume` to the run recorded in one go.
-#[test]
-fn an_interrupted_recording_says_what_it_committed_and_resumes() {
-    let run = tmp("interrupted");
+/// Runs `vsn ARGS --out RUN`, sends it SIGINT once 3 episodes are committed, and checks that it
+/// exits 130 saying how many episodes are committed (what the manifest then holds) and how to
+/// continue, and that the run is intact but incomplete.
+fn interrupt_after_three_episodes(args: &[&str], run: &Path) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_vsn"))
-        .args(["record", "--testset", "paper-s3", "--agent", "random", "--seed", "7", "--images", "--out"])
-        .arg(&run)
+        .args(args)
+        .arg("--out")
+        .arg(run)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Interrupted once a few episodes are committed.
     while Manifest::load(&run.join("manifest.json")).map_or(true, |m| m.completed_episodes < 3) {
-        assert!(child.try_wait().unwrap().is_none(), "the recording ended before it could be interrupted");
+        assert!(child.try_wait().unwrap().is_none(), "{args:?} ended before it could be interrupted");
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     let kill = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     assert!(kill.success());
     let o = child.wait_with_output().unwrap();
     let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert_eq!(o.status.code(), Some(130), "{args:?}: {err}");
     let committed = Manifest::load(&run.join("manifest.json")).unwrap().completed_episodes;
     assert!(committed < 100, "interrupted before the end");
     let said = format!("interrupted: {committed} of 100 episodes committed to {}", run.display());
     assert!(err.trim_end().ends_with(&format!("continue with vsn record --resume {}", run.display())), "{err}");
     assert!(err.contains(&said), "{err}");
     assert_eq!(vsn(&["verify", run.to_str().unwrap()]).status.code(), Some(3), "intact, incomplete");
+}
+
+/// Ctrl-C (SIGINT) during `vsn record` or `vsn eval --out` says how many episodes are committed
+/// and how to go on, exits 130, and the run continues with `--resume` to the run recorded in one go.
+#[test]
+fn an_interrupted_recording_says_what_it_committed_and_resumes() {
+    let evaluation = tmp("interrupted-eval");
+    interrupt_after_three_episodes(&["eval", "--testset", "paper-s3", "--observe", "224x224"], &evaluation);
+    let run = tmp("interrupted");
+    interrupt_after_three_episodes(
+        &["record", "--testset", "paper-s3", "--agent", "random", "--seed", "7", "--images"],
+        &run,
+    );
     let o = vsn(&["record", "--resume", run.to_str().unwrap(), "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let resumed: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();

@@ -44,6 +44,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let report = match &args.out {
         Some(dir) => {
             let run = args.who.run_config(&spec.agent, testset, &spec.config)?;
+            super::record::say_what_is_committed_on_interrupt(dir, run.episode_range().len(), &bar);
             pool.install(|| vsn::record::record(dir, run, false, &|| bar.inc(1)))?;
             recorded_report(dir, &spec)?
         }

@@ -84,7 +84,7 @@ fn refuse_conflicting_flags(args: &Args, recorded: &RunConfig) -> anyhow::Result
 /// On Ctrl-C (SIGINT), says how many episodes of the run in `dir` are committed and how to
 /// continue it, then exits 130 as an interrupted command does; what was committed stays (a run
 /// is committed episode file by episode file, the manifest last).
-fn say_what_is_committed_on_interrupt(dir: &Path, episodes: usize, bar: &ProgressBar) {
+pub(super) fn say_what_is_committed_on_interrupt(dir: &Path, episodes: usize, bar: &ProgressBar) {
     let (dir, bar) = (dir.to_path_buf(), bar.clone());
     // Only one handler per process; a second call (none in vsn) would leave the first in place.
     let _ = ctrlc::set_handler(move || {
@@ -154,7 +154,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let pool = args.who.pool()?;
     let bar = progress::bar(config.episodes as u64, "record", args.json);
-    say_what_is_committed_on_interrupt(&dir, config.episodes, &bar);
+    say_what_is_committed_on_interrupt(&dir, config.episode_range().len(), &bar);
     let manifest = pool.install(|| record(&dir, config, resume, &|| bar.inc(1)))?;
     bar.finish_and_clear();
     let hash = manifest.content_hash.clone().unwrap_or_default();
