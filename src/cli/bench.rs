@@ -167,12 +167,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             format!("lockstep, {threads} threads")
         )?;
         for (label, one, serial, all) in [
-            ("no rendering", single, serial, parallel),
-            ("rendering 80x60", r80, r80_serial, r80_all),
-            ("rendering 224x224", r224, r224_serial, r224_all),
-            ("Python's vector env, 80x60", f64::NAN, vector1, vector_all),
+            ("no rendering", Some(single), serial, parallel),
+            ("rendering 80x60", Some(r80), r80_serial, r80_all),
+            ("rendering 224x224", Some(r224), r224_serial, r224_all),
+            ("Python's vector env, 80x60", None, vector1, vector_all),
         ] {
-            let one = if one.is_nan() { "-".to_string() } else { format!("{one:.0}") };
+            let one = one.map_or_else(|| "-".to_string(), |v| format!("{v:.0}"));
             writeln!(out, "{label:<28}{one:>14}{serial:>22.0}{all:>22.0}")?;
         }
         writeln!(

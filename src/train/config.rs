@@ -128,7 +128,7 @@ impl TrainConfig {
             let at = value_start(text, invalid.field).map(|start| line_at(text, start)).unwrap_or_default();
             return Err(TrainError::Config(format!("{origin}{at}: {}", invalid.message)));
         }
-        config.check()?;
+        config.check_choices()?;
         Ok(config)
     }
 
@@ -137,6 +137,12 @@ impl TrainConfig {
         if let Some(invalid) = self.first_out_of_range() {
             return Err(TrainError::Config(invalid.message));
         }
+        self.check_choices()
+    }
+
+    /// Checks the named choices (task, features, selection, ratio) of a configuration whose
+    /// numbers are in range.
+    fn check_choices(&self) -> Result<(), TrainError> {
         self.maze()?.validate()?;
         if PooledPixels::parse(&self.features).is_none() && !self.features.starts_with("encoder:") {
             return Err(TrainError::Config(format!(

@@ -69,7 +69,7 @@ pub fn verify_training(dir: &Path) -> Result<TrainIntegrity, TrainError> {
     }
     let found = checkpoints(dir)?;
     let mut listed: BTreeMap<String, FileSum> = BTreeMap::new();
-    let mut steps_recorded = false;
+    let mut any_lists_files = false;
     for &u in &found {
         let state = match checkpoint_state(dir, u) {
             Ok(s) => s,
@@ -85,7 +85,7 @@ pub fn verify_training(dir: &Path) -> Result<TrainIntegrity, TrainError> {
             }
             listed.insert(name.clone(), sum.clone());
         }
-        steps_recorded |= !state.files.is_empty();
+        any_lists_files |= !state.files.is_empty();
         // Every update before a checkpoint has its steps listed (its other files too, in runs
         // made since vsn wrote them); a checkpoint that lists none is a copy without step records
         // (as in goldens/).
@@ -124,7 +124,7 @@ pub fn verify_training(dir: &Path) -> Result<TrainIntegrity, TrainError> {
     }
     // A run that records steps writes an update's files before its row, so every update after
     // the last checkpoint (not yet covered by a sum) has its files too.
-    let steps_recorded = config.record_steps && (steps_recorded || found.is_empty());
+    let steps_recorded = holds_step_records(config.record_steps, found.is_empty(), any_lists_files);
     if steps_recorded {
         for u in committed..rows.len() {
             for name in update_files(u).iter().filter(|n| !dir.join(n).exists()) {
@@ -158,6 +158,13 @@ pub fn verify_training(dir: &Path) -> Result<TrainIntegrity, TrainError> {
         extra,
         problems,
     })
+}
+
+/// Whether a run holds step records: it records steps, and it has no checkpoint yet or one that
+/// lists update files (copies without step records, as in goldens/, keep checkpoints that list
+/// none).
+fn holds_step_records(record_steps: bool, no_checkpoint: bool, a_checkpoint_lists_files: bool) -> bool {
+    record_steps && (no_checkpoint || a_checkpoint_lists_files)
 }
 
 /// The problems of checkpoint `u` of `dir`: its own seal, its weights file, `train.json`, its
@@ -262,12 +269,11 @@ pub fn replay_training(
     let scratch = Scratch::new()?;
     let mut trainer = Trainer::open_at(dir, from, &scratch.0)?;
     let have = checkpoints(dir)?;
-    // Copies without step records (goldens/) keep checkpoints that list no update files.
-    let latest_lists_files = match have.last() {
-        Some(&u) => !checkpoint_state(dir, u)?.files.is_empty(),
-        None => true,
-    };
-    let holds_steps = trainer.config().record_steps && latest_lists_files;
+    let mut any_lists_files = false;
+    for &u in &have {
+        any_lists_files |= !checkpoint_state(dir, u)?.files.is_empty();
+    }
+    let holds_steps = holds_step_records(trainer.config().record_steps, have.is_empty(), any_lists_files);
     let mut report =
         TrainReplay { from, to, updates_with_steps: 0, steps: 0, checkpoints: Vec::new(), divergence: None };
     for (u, recorded) in rows.iter().enumerate().take(to).skip(from) {
