@@ -9,6 +9,8 @@ pub mod env;
 pub mod eval;
 pub mod export;
 pub mod hash;
+pub mod house;
+pub mod objectnav;
 pub mod record;
 pub mod render;
 pub mod replay;

@@ -86,6 +86,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let training = Some(training_throughput()?);
     #[cfg(not(feature = "train"))]
     let training: Option<[f64; 3]> = None;
+    let [house_steps, house_frames] = super::house::house_throughput(args.render_steps)?;
     let preprocess = preprocess_throughput();
     let pipeline = if args.no_encoder { None } else { Some(pipeline_throughput(testset, args.render_steps)?) };
     let mut encoders = Vec::new();
@@ -145,6 +146,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         ] {
             doc[key] = json!(value);
         }
+        doc["house_224x224_steps_per_s"] = json!(house_steps);
+        doc["house_224x224_frames_per_s"] = json!(house_frames);
         doc["render_simd"] = json!(simd);
         doc["render_80x60_simd_speedup"] = json!(speedup80);
         doc["render_224x224_simd_speedup"] = json!(speedup224);
@@ -191,6 +194,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             )?,
             _ => writeln!(out, "renderer SIMD paths: {simd}")?,
         }
+        writeln!(
+            out,
+            "houses (house-chair, 224x224, 1 thread): {house_steps:.0} env steps/s with a frame each, {house_frames:.0} frames/s for the triangle renderer alone"
+        )?;
         writeln!(out, "recording ({} episodes, all threads), steps per second", args.record_episodes)?;
         for (label, v) in [
             ("simulate, no observations", recording[0]),

@@ -72,15 +72,27 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             spec.config.turn_step,
             spec.config.max_steps
         )?;
-        writeln!(out, "  success rate        {}", s.success.display())?;
-        writeln!(out, "  steps per episode   {}", s.spe.display())?;
-        writeln!(out, "  episode reward      {}", s.reward.display())?;
-        writeln!(out, "  SPL                 {}", s.spl.display())?;
-        writeln!(out, "  DTG (m)             {}", s.dtg.display())?;
+        metric_lines(
+            &mut out,
+            &[
+                ("success rate", s.success),
+                ("steps per episode", s.spe),
+                ("episode reward", s.reward),
+                ("SPL", s.spl),
+                ("DTG (m)", s.dtg),
+            ],
+        );
         writeln!(out, "test set fingerprint {}", report.fingerprint)?;
         super::emit(&out)?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// A metric table's rows: each name padded to 20 columns, then `mean ± std`.
+pub(super) fn metric_lines(out: &mut String, rows: &[(&str, vsn::env::Stat)]) {
+    for (name, stat) in rows {
+        out.push_str(&format!("  {name:<20}{}\n", stat.display()));
+    }
 }
 
 /// The evaluation report of the run just recorded in `dir` (the same numbers `evaluate` gives).

@@ -6,6 +6,7 @@ mod encode;
 mod eval;
 mod export;
 mod golden;
+mod house;
 mod merge;
 mod progress;
 mod record;
@@ -67,6 +68,8 @@ enum Command {
     Render(render::Args),
     /// Measure environment throughput.
     Bench(bench::Args),
+    /// The indoor ObjectNav task on generated houses: test sets, evaluation, pictures.
+    House(house::Args),
 }
 
 /// Writes text to standard output, returning an error (not panicking) if it is closed.
@@ -117,5 +120,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Export(args) => export::run(args),
         Command::Render(args) => render::run(args),
         Command::Bench(args) => bench::run(args),
+        Command::House(args) => house::run(args),
     }
 }

@@ -43,6 +43,11 @@ impl TaskArgs {
     /// The name `name` given by `flag` (a test set, or a maze stream's), parsed, and the task
     /// configuration.
     pub fn resolve_named(&self, name: &str, flag: &str) -> anyhow::Result<(TestSetName, MazeConfig)> {
+        if vsn::house::HouseSetName::is_house_name(name) {
+            anyhow::bail!(
+                "{flag}: '{name}' is a house test set; the indoor task runs under `vsn house` (vsn house eval --testset {name}), this command takes maze test sets (paper-s3, paper-s5, vsn-sN)"
+            );
+        }
         let testset = TestSetName::parse(name).with_context(|| flag.to_string())?;
         let config = MazeConfig {
             size: testset.size,

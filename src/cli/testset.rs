@@ -10,7 +10,8 @@ use vsn::world::{TestSet, TestSetName};
 /// Arguments of `vsn testset`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Test set: PROFILE-sSIZE (paper-s3, paper-s5, vsn-s3, ...).
+    /// Test set: PROFILE-sSIZE (paper-s3, paper-s5, vsn-s3, ...), or a house test set
+    /// (house-chair, house-multi).
     name: String,
     /// Print JSON: {"testset", "fingerprint", "mazes": [{"index", "edges", "box_yaw"}]}.
     #[arg(long)]
@@ -18,6 +19,9 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    if vsn::house::HouseSetName::is_house_name(&args.name) {
+        return super::house::testset(super::house::TestsetArgs { name: args.name, json: args.json });
+    }
     let name = TestSetName::parse(&args.name).context("test set")?;
     let set = TestSet::generate(name);
     if args.json {

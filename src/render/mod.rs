@@ -5,6 +5,8 @@
 mod avx2;
 mod columns;
 mod image;
+mod indoor;
+mod raster;
 mod texture;
 mod topdown;
 mod view;
@@ -12,6 +14,8 @@ mod view;
 use std::sync::{Arc, OnceLock};
 
 pub use image::Image;
+pub use indoor::{HOUSE_HFOV_DEG, HouseRenderer, house_mesh, instance_colour, render_house_top_down};
+pub use raster::{Camera, Frame, Mesh, Triangle, rasterize};
 pub use texture::{ColumnSampler, Layout, MINIWORLD_TEXTURES, MazeTextures, TEXELS_PER_METRE, Texture};
 pub use topdown::render_top_down;
 pub use view::{BOX_RED, Lighting};

@@ -3,7 +3,9 @@
 //! arithmetic, so ties at exactly the agent's radius resolve as they do there.
 
 mod collision;
+mod indoor;
 mod motion;
 
 pub use collision::CollisionWorld;
+pub use indoor::{CONTACT_GAP, IndoorCollision, StepResult};
 pub use motion::{AgentPose, reference_distance};

@@ -1,0 +1,292 @@
+//! Named house test sets: [`HOUSES_PER_SET`] valid houses and [`EPISODES_PER_HOUSE`] episodes
+//! in each (start pose, goal category, the geodesic start distance in the paper's band),
+//! fingerprinted like the maze test sets.
+//!
+//! House `k` of every set is the first valid draw below `houses/k/attempt/A` (A = 0, 1, ...)
+//! of the seed tree with root 0; the episodes of a set are drawn below `episodes/NAME/k`, so
+//! `house-chair` and `house-multi` share their houses.
+
+use std::sync::{Arc, OnceLock};
+
+use rayon::prelude::*;
+
+use super::furnish::{Category, GOAL_CATEGORIES, furnish};
+use super::nav::NavGrid;
+use super::plan::{House, generate_plan};
+use super::viewpoints::GoalSet;
+use super::{AGENT_RADIUS, HouseError};
+use crate::hash::{CanonicalHasher, hex};
+use crate::seed::{Draws, SeedTree};
+
+/// Houses in every set.
+pub const HOUSES_PER_SET: usize = 20;
+/// Episodes per house.
+pub const EPISODES_PER_HOUSE: usize = 5;
+/// Geodesic start distances of episodes, in metres: the range of pyRIL's one-scene chair set
+/// (3.00–6.84 m, `paper-benchmark.md` B8).
+pub const GEODESIC_BAND: (f64, f64) = (3.0, 6.84);
+/// The smallest share of the free cells the main component must hold.
+const MIN_MAIN_SHARE: f64 = 0.9;
+/// The fewest chairs (with view points) a house must have.
+const MIN_CHAIRS: usize = 2;
+/// Start draws per episode before its category is given up.
+const START_TRIES: usize = 20_000;
+
+/// A named house test set.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HouseSetName {
+    /// Find a chair (pyRIL's `one_scene_chair`).
+    Chair,
+    /// Find one of the six goal categories present in the house (pyRIL's `one_scene_full`).
+    Multi,
+}
+
+impl HouseSetName {
+    /// Parses `house-chair` or `house-multi`.
+    pub fn parse(name: &str) -> Result<Self, HouseError> {
+        match name {
+            "house-chair" => Ok(HouseSetName::Chair),
+            "house-multi" => Ok(HouseSetName::Multi),
+            _ => Err(HouseError::UnknownTestSet(name.to_string())),
+        }
+    }
+
+    /// Whether a name is meant as a house test set (starts with `house-`).
+    pub fn is_house_name(name: &str) -> bool {
+        name.starts_with("house-")
+    }
+
+    /// The canonical name.
+    pub fn name(self) -> &'static str {
+        match self {
+            HouseSetName::Chair => "house-chair",
+            HouseSetName::Multi => "house-multi",
+        }
+    }
+}
+
+/// The seed-tree node of house `index` of the test sets.
+pub fn house_node(index: usize) -> SeedTree {
+    SeedTree::new(0).child("houses").index(index as u64)
+}
+
+/// A valid house with its navigation grid and its goals, built once per category.
+#[derive(Debug)]
+pub struct HouseWorld {
+    /// The house.
+    pub house: House,
+    /// Its free space for the agent.
+    pub grid: NavGrid,
+    /// The seed-tree attempt that gave the first valid house.
+    pub attempt: u64,
+    goals: [OnceLock<Option<GoalSet>>; GOAL_CATEGORIES.len()],
+}
+
+impl HouseWorld {
+    /// The first valid house below `node` (see the module's rules).
+    pub fn generate(node: &SeedTree) -> HouseWorld {
+        (0u64..)
+            .find_map(|attempt| {
+                let n = node.child("attempt").index(attempt);
+                let mut house = generate_plan(&n)?;
+                furnish(&mut house, &mut n.child("furniture").stream());
+                HouseWorld::checked(house, attempt)
+            })
+            .expect("an unbounded search ends with a valid house")
+    }
+
+    /// A house with its grid and goals, when it passes the validity rules: one main component
+    /// with at least 90 % of the free cells, at least two chairs with view points, and starts
+    /// in the geodesic band.
+    pub fn checked(house: House, attempt: u64) -> Option<HouseWorld> {
+        let grid = NavGrid::new(&house, AGENT_RADIUS);
+        let (free, main) = grid.counts();
+        if (main as f64) < MIN_MAIN_SHARE * free as f64 {
+            return None;
+        }
+        let world = HouseWorld { house, grid, attempt, goals: Default::default() };
+        let chairs = world.goal(Category::Chair)?;
+        if chairs.instances.len() < MIN_CHAIRS || !world.reaches_band(chairs) {
+            return None;
+        }
+        Some(world)
+    }
+
+    /// The goals of `category` (built on first use), or `None` when the house has no instance
+    /// of it with a view point.
+    pub fn goal(&self, category: Category) -> Option<&GoalSet> {
+        let slot = &self.goals[category.goal_id()?];
+        slot.get_or_init(|| GoalSet::new(&self.house, &self.grid, category)).as_ref()
+    }
+
+    /// Whether some main-component cell lies in the geodesic band of `goal`.
+    fn reaches_band(&self, goal: &GoalSet) -> bool {
+        self.grid.main_cells().iter().any(|&c| in_band(goal.field_at(&self.grid, c)))
+    }
+}
+
+fn in_band(d: f64) -> bool {
+    (GEODESIC_BAND.0..=GEODESIC_BAND.1).contains(&d)
+}
+
+/// One episode: where the agent starts and what it must find.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Episode {
+    /// The house's index in the set.
+    pub house: usize,
+    /// Start position (x, z), a free cell's centre.
+    pub start: [f64; 2],
+    /// Start yaw in radians.
+    pub yaw: f64,
+    /// The goal category.
+    pub category: Category,
+    /// Geodesic distance from the start to the nearest view point (SPL's d₀).
+    pub geodesic: f64,
+    /// Euclidean distance from the start to the nearest goal instance's centre.
+    pub euclidean: f64,
+    /// That instance's id.
+    pub closest_goal: u32,
+}
+
+/// A generated house test set.
+#[derive(Debug)]
+pub struct HouseSet {
+    /// Its name.
+    pub name: HouseSetName,
+    /// Its houses.
+    pub houses: Vec<Arc<HouseWorld>>,
+    /// Its episodes, house by house.
+    pub episodes: Vec<Episode>,
+}
+
+impl HouseSet {
+    /// Generates the named set (houses in parallel; the result does not depend on threads).
+    pub fn generate(name: HouseSetName) -> HouseSet {
+        let houses: Vec<Arc<HouseWorld>> =
+            (0..HOUSES_PER_SET).into_par_iter().map(|k| Arc::new(HouseWorld::generate(&house_node(k)))).collect();
+        let episodes: Vec<Vec<Episode>> =
+            houses.par_iter().enumerate().map(|(k, world)| sample_episodes(name, k, world)).collect();
+        HouseSet { name, houses, episodes: episodes.into_iter().flatten().collect() }
+    }
+
+    /// Episode `index`, or an error naming the valid range.
+    pub fn episode(&self, index: usize) -> Result<&Episode, HouseError> {
+        self.episodes.get(index).ok_or_else(|| HouseError::EpisodeOutOfRange {
+            testset: self.name.name().to_string(),
+            index,
+            last: self.episodes.len() - 1,
+        })
+    }
+
+    /// SHA-256 of one house's canonical encoding (tag `vsn-house-v1`).
+    pub fn house_hash(house: &House) -> String {
+        let mut h = CanonicalHasher::new("vsn-house-v1");
+        encode_house(&mut h, house);
+        hex(&h.finish())
+    }
+
+    /// SHA-256 over the canonical encoding of every house and episode: tag `vsn-houseset-v1`,
+    /// the name, the house count, each house (rooms, walls, doors, objects, thickness, height,
+    /// extent as u64 codes and f64 bits), the episode count and each episode's fields, all
+    /// little-endian.
+    pub fn fingerprint(&self) -> String {
+        let mut h = CanonicalHasher::new("vsn-houseset-v1");
+        h.bytes(self.name.name().as_bytes()).u64(self.houses.len() as u64);
+        for w in &self.houses {
+            encode_house(&mut h, &w.house);
+        }
+        h.u64(self.episodes.len() as u64);
+        for e in &self.episodes {
+            h.u64(e.house as u64).f64(e.start[0]).f64(e.start[1]).f64(e.yaw).u64(e.category.code());
+            h.f64(e.geodesic).f64(e.euclidean).u64(u64::from(e.closest_goal));
+        }
+        hex(&h.finish())
+    }
+}
+
+fn encode_house(h: &mut CanonicalHasher, house: &House) {
+    h.u64(house.rooms.len() as u64);
+    for r in &house.rooms {
+        h.u64(r.kind.code()).f64(r.min[0]).f64(r.min[1]).f64(r.max[0]).f64(r.max[1]);
+    }
+    h.u64(house.walls.len() as u64);
+    for w in &house.walls {
+        h.f64(w.min[0]).f64(w.min[1]).f64(w.max[0]).f64(w.max[1]);
+    }
+    h.u64(house.doors.len() as u64);
+    for d in &house.doors {
+        h.f64(d.center[0]).f64(d.center[1]).f64(d.width).bool(d.along_x).u64(d.rooms[0] as u64).u64(d.rooms[1] as u64);
+    }
+    h.u64(house.objects.len() as u64);
+    for o in &house.objects {
+        let f = &o.footprint;
+        h.u64(o.category.code()).u64(u64::from(o.instance)).u64(o.room as u64);
+        h.f64(f.center[0])
+            .f64(f.center[1])
+            .f64(f.yaw)
+            .f64(f.half[0])
+            .f64(f.half[1])
+            .f64(o.height)
+            .u64(u64::from(o.variant));
+    }
+    h.f64(house.wall_thickness).f64(house.wall_height).f64(house.extent[0]).f64(house.extent[1]);
+}
+
+/// The episodes of house `k` in set `name`: for each, a category (chair, or one of the house's
+/// goal categories), then start cells drawn uniformly from the main component until the
+/// geodesic distance is in the band and, for near-straight paths (geodesic / Euclidean < 1.05),
+/// Habitat's acceptance test `p = 20·(ratio − 0.98)²` passes; yaw ~ U[0, 2π).
+fn sample_episodes(name: HouseSetName, k: usize, world: &HouseWorld) -> Vec<Episode> {
+    let mut rng = SeedTree::new(0).child("episodes").child(name.name()).index(k as u64).stream();
+    let cells = world.grid.main_cells();
+    let present: Vec<Category> = match name {
+        HouseSetName::Chair => vec![Category::Chair],
+        HouseSetName::Multi => {
+            GOAL_CATEGORIES.into_iter().filter(|&c| world.goal(c).is_some_and(|g| world.reaches_band(g))).collect()
+        }
+    };
+    let mut episodes = Vec::with_capacity(EPISODES_PER_HOUSE);
+    while episodes.len() < EPISODES_PER_HOUSE {
+        let category = present[rng.randint(present.len() as u32) as usize];
+        let goal = world.goal(category).expect("present categories have goals");
+        if let Some(e) = sample_start(&mut rng, world, goal, &cells, k) {
+            episodes.push(e);
+        }
+    }
+    episodes
+}
+
+fn sample_start(
+    rng: &mut impl Draws,
+    world: &HouseWorld,
+    goal: &GoalSet,
+    cells: &[[usize; 2]],
+    house: usize,
+) -> Option<Episode> {
+    for _ in 0..START_TRIES {
+        let cell = cells[rng.randint(cells.len() as u32) as usize];
+        let start = world.grid.centre(cell);
+        let geodesic = goal.distance(&world.grid, start);
+        if !in_band(geodesic) {
+            continue;
+        }
+        let (euclidean, closest_goal) = goal
+            .instances
+            .iter()
+            .map(|&i| {
+                let c = world.house.objects[i as usize - 1].footprint.center;
+                {
+                    let (dx, dz) = (c[0] - start[0], c[1] - start[1]);
+                    ((dx * dx + dz * dz).sqrt(), i)
+                }
+            })
+            .fold((f64::INFINITY, 0), |best, x| if x.0 < best.0 { x } else { best });
+        let ratio = geodesic / euclidean;
+        if ratio < 1.05 && rng.random_sample() > 20.0 * (ratio - 0.98) * (ratio - 0.98) {
+            continue;
+        }
+        let yaw = rng.uniform(0.0, std::f64::consts::TAU);
+        return Some(Episode { house, start, yaw, category: goal.category, geodesic, euclidean, closest_goal });
+    }
+    None
+}
