@@ -8,7 +8,9 @@
 #   2. renders the same poses of paper-s3 mazes in Miniworld (a scene built from the maze's
 #      layout) and in vsn, with vsn's procedural textures and with Miniworld's own, and prints
 #      the mean absolute pixel difference, writing a side-by-side picture.
-# Usage: benches/miniworld/run.sh [--rounds N (3)] [--json OUT.json] [--picture OUT.png]
+#   3. with --houses, only the indoor comparison: MiniWorld-RoomObjects-v0 (a room with meshes)
+#      at 224x224 against `vsn house bench` (an indoor env step with a 224x224 frame), in rounds.
+# Usage: benches/miniworld/run.sh [--rounds N (3)] [--json OUT.json] [--picture OUT.png] [--houses]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 venv=$(bash benches/miniworld/setup.sh)

@@ -53,6 +53,29 @@ def miniworld_speed(width, height, steps, seed=0):
     return random_steps(env, steps, seed)
 
 
+def house_speed(vsn, steps, rounds):
+    """MiniWorld-RoomObjects-v0 (a room with meshes) at 224x224 against `vsn house bench` (an
+    indoor env step with a 224x224 frame, 1 thread), in rounds, back to back; medians."""
+    rows = []
+    for _ in range(rounds):
+        env = gym.make("MiniWorld-RoomObjects-v0", obs_width=224, obs_height=224)
+        mw = random_steps(env, steps)
+        out = subprocess.run([vsn, "house", "bench", "--json", "--steps", "3000"], check=True, capture_output=True,
+                             text=True).stdout
+        v = json.loads(out)
+        rows.append({"miniworld": mw["steps_per_cpu_s"], "miniworld_wall": mw["steps_per_wall_s"],
+                     "vsn_env": v["house_224x224_steps_per_s"], "vsn_renderer": v["house_224x224_frames_per_s"]})
+        rows[-1]["env_ratio"] = rows[-1]["vsn_env"] / rows[-1]["miniworld"]
+    print("\nhouses: per CPU-second at 224x224 (Miniworld: RoomObjects-v0, random actions; vsn: house-chair, 1 thread)")
+    print(f"{'round':<7}{'vsn env':>10}{'vsn renderer':>14}{'Miniworld':>11}{'env ratio':>11}")
+    for i, v in enumerate(rows):
+        print(f"{i + 1:<7}{v['vsn_env']:>10.0f}{v['vsn_renderer']:>14.0f}{v['miniworld']:>11.0f}{v['env_ratio']:>10.1f}x")
+    median = {key: float(np.median([v[key] for v in rows])) for key in rows[0]}
+    print(f"{'median':<7}{median['vsn_env']:>10.0f}{median['vsn_renderer']:>14.0f}{median['miniworld']:>11.0f}"
+          f"{median['env_ratio']:>10.1f}x")
+    return {"median": median, "rounds": rows}
+
+
 def vsn_speed(vsn, render_steps):
     out = subprocess.run(
         [vsn, "bench", "--json", "--no-encoder", "--steps", "20000", "--render-steps", str(render_steps),
@@ -154,9 +177,17 @@ def main():
     ap.add_argument("--poses", type=int, default=6, help="poses per maze for the pixel comparison")
     ap.add_argument("--json", help="also write the figures here")
     ap.add_argument("--picture", help="side-by-side PNG: Miniworld | vsn | vsn with Miniworld's textures")
+    ap.add_argument("--houses", action="store_true",
+                    help="only the indoor comparison: RoomObjects-v0 against `vsn house bench`, 224x224")
     args = ap.parse_args()
     if args.rounds < 1 or args.steps < 1:
         ap.error("--rounds and --steps: at least 1")
+    if args.houses:
+        figures = house_speed(args.vsn, args.steps, args.rounds)
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump({"houses": figures, "cpus": os.cpu_count()}, f, indent=1)
+        return 0
 
     print(f"machine: {os.cpu_count()} CPUs; Miniworld {miniworld.__version__}, Mesa llvmpipe via EGL", flush=True)
     sizes = [(80, 60), (224, 224)]
