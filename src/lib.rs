@@ -15,6 +15,7 @@ pub mod record;
 pub mod render;
 pub mod replay;
 pub mod report;
+pub mod scene;
 pub mod seed;
 pub mod sim;
 #[cfg(feature = "train")]

@@ -12,7 +12,7 @@ use vsn::house::{
     HouseSetName, HouseWorld, NavGrid, Obb, Room, RoomType, Wall, segment_hits_obb,
 };
 use vsn::objectnav::{HouseEnv, IndoorAction, IndoorAgent, ObjectNavConfig, StopRule, evaluate};
-use vsn::render::{HouseRenderer, Mesh, house_mesh, rasterize};
+use vsn::render::{IndoorRenderer, Mesh, house_mesh, rasterize};
 use vsn::seed::Draws;
 use vsn::sim::{CONTACT_GAP, IndoorCollision};
 
@@ -263,7 +263,7 @@ fn random_walks_never_enter_an_obstacle_and_pitch_is_clamped() {
 fn frames_are_identical_on_any_thread_count_and_culling_changes_no_pixel() {
     let set = HouseSet::generate(HouseSetName::Chair);
     let world = &set.houses[3];
-    let renderer = HouseRenderer::new(&world.house);
+    let renderer = IndoorRenderer::new(&world.house);
     let poses: Vec<([f64; 2], f64, f64)> = set
         .episodes
         .iter()
@@ -310,7 +310,7 @@ fn view_points_see_their_object_in_the_instance_view() {
     let set = HouseSet::generate(HouseSetName::Chair);
     let (mut sampled, mut seen) = (0, 0);
     for world in set.houses.iter().take(6) {
-        let renderer = HouseRenderer::new(&world.house);
+        let renderer = IndoorRenderer::new(&world.house);
         let chairs = world.goal(Category::Chair).unwrap();
         for &instance in &chairs.instances {
             let points: Vec<_> = chairs.view_points.iter().filter(|v| v.instance == instance).collect();

@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use vsn::house::{HouseSet, HouseSetName};
 use vsn::objectnav::{HouseEnv, IndoorAction, IndoorAgent, ObjectNavConfig, StopRule, evaluate, follower_action};
-use vsn::render::{HouseRenderer, Image, instance_colour, parse_size, render_house_top_down};
+use vsn::render::{Image, IndoorRenderer, instance_colour, parse_size, render_house_top_down};
 
 use super::progress;
 use super::task::MAX_THREADS;
@@ -30,6 +30,59 @@ enum Command {
     Render(RenderArgs),
     /// Measure house frames and env steps with frames per second, on one thread.
     Bench(BenchArgs),
+    /// Run the task on a scene you bring: a .glb (or HM3D's .basis.glb) with its stage config
+    /// and semantics.
+    Import(ImportArgs),
+}
+
+/// Arguments of `vsn house import`.
+#[derive(Debug, clap::Args)]
+pub struct ImportArgs {
+    /// The scene: a .glb file (HM3D's ID.basis.glb, a plain ID.glb, any glTF binary).
+    scene: PathBuf,
+    /// Habitat's stage config (`up`, `front`, `scale`), e.g. simple_room.stage_config.json.
+    #[arg(long, value_name = "JSON")]
+    stage: Option<PathBuf>,
+    /// HM3D's semantic mesh (ID.semantic.glb: the instances as vertex colours).
+    #[arg(long, value_name = "GLB", requires = "semantic_txt")]
+    semantic_mesh: Option<PathBuf>,
+    /// HM3D's ID.semantic.txt (instance id, colour, category, region).
+    #[arg(long, value_name = "TXT", requires = "semantic_mesh")]
+    semantic_txt: Option<PathBuf>,
+    /// Make a node an instance of a goal category: NODE=CATEGORY (repeatable), for scenes
+    /// without semantics.
+    #[arg(long, value_name = "NODE=CATEGORY")]
+    label: Vec<String>,
+    /// The goal category: chair, bed, plant, toilet, tv_monitor or sofa.
+    #[arg(long, default_value = "chair")]
+    goal: String,
+    /// Episodes to sample and play.
+    #[arg(long, default_value_t = 3)]
+    episodes: usize,
+    /// Geodesic start distances, MIN,MAX in metres (OVON's HM3D band: 1,30).
+    #[arg(long, default_value = "1,30", value_name = "MIN,MAX")]
+    band: String,
+    /// Root seed of the episodes and the random agent.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Agent: random or follower.
+    #[arg(long, default_value = "random")]
+    agent: String,
+    /// oracle or action (see `vsn house eval`).
+    #[arg(long, default_value = "oracle")]
+    stop: String,
+    /// Step limit.
+    #[arg(long, default_value_t = 500)]
+    max_steps: usize,
+    /// Write the top-down map (free space, goal instances, view points, episode 0's path).
+    #[arg(long, value_name = "PNG")]
+    top: Option<PathBuf>,
+    /// Write the agent's view at the end of episode 0 (224x224).
+    #[arg(long, value_name = "PNG")]
+    view: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `vsn house bench`.
@@ -163,7 +216,204 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Command::Eval(a) => eval(a),
         Command::Render(a) => render(a),
         Command::Bench(a) => bench(a),
+        Command::Import(a) => import(a),
     }
+}
+
+/// Reads a file for import, naming it in the error.
+fn read_bytes(path: &std::path::Path) -> anyhow::Result<Vec<u8>> {
+    std::fs::read(path).with_context(|| format!("reading '{}'", path.display()))
+}
+
+fn import(args: ImportArgs) -> anyhow::Result<ExitCode> {
+    use vsn::objectnav::{ImportOptions, ImportedWorld, IndoorWorld};
+    use vsn::scene::{StageAxes, load_glb, parse_semantic_txt, parse_stage_config};
+    let goal = vsn::house::Category::parse_goal(&args.goal).context("--goal")?;
+    let agent = IndoorAgent::parse(&args.agent).context("--agent")?;
+    let band = parse_band(&args.band).context("--band")?;
+    if !(1..=10_000).contains(&args.episodes) {
+        anyhow::bail!("--episodes: {} is out of range (accepted: 1 to 10000)", args.episodes);
+    }
+    let config = ObjectNavConfig {
+        stop: StopRule::parse(&args.stop).context("--stop")?,
+        max_steps: args.max_steps,
+        observation: None,
+        ..ObjectNavConfig::default()
+    };
+    config.validate().context("task configuration")?;
+    let labels: Vec<(String, vsn::house::Category)> = args
+        .label
+        .iter()
+        .map(|l| {
+            let (node, category) =
+                l.split_once('=').with_context(|| format!("--label '{l}': expected NODE=CATEGORY"))?;
+            Ok((
+                node.to_string(),
+                vsn::house::Category::parse_goal(category).with_context(|| format!("--label '{l}'"))?,
+            ))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let axes = match &args.stage {
+        Some(p) => parse_stage_config(&String::from_utf8_lossy(&read_bytes(p)?), &p.display().to_string())?,
+        None => StageAxes::default(),
+    };
+    let shown = args.scene.display().to_string();
+    let scene = load_glb(&read_bytes(&args.scene)?, &shown, &axes)?;
+    for (node, _) in &labels {
+        if !scene.node_names.iter().any(|n| n.as_deref() == Some(node.as_str())) {
+            let names: Vec<&str> = scene.node_names.iter().flatten().map(String::as_str).collect();
+            anyhow::bail!("--label: no node named '{node}' in '{shown}' (its nodes: {})", names.join(", "));
+        }
+    }
+    let semantic = match (&args.semantic_mesh, &args.semantic_txt) {
+        (Some(mesh), Some(txt)) => {
+            let m = load_glb(&read_bytes(mesh)?, &mesh.display().to_string(), &axes)?;
+            let t = parse_semantic_txt(&String::from_utf8_lossy(&read_bytes(txt)?), &txt.display().to_string())?;
+            Some((m, t))
+        }
+        _ => None,
+    };
+    let world = ImportedWorld::build(
+        &scene,
+        semantic.as_ref().map(|(m, t)| (m, t.as_slice())),
+        &labels,
+        ImportOptions::default(),
+    )
+    .map_err(|e| anyhow::anyhow!("{shown}: {e}"))?;
+    let world = std::sync::Arc::new(world);
+    let goals = world.goal(goal);
+    let Some(goals) = goals else {
+        let found: Vec<String> =
+            world.instances.iter().map(|i| format!("{} ({})", i.name, i.category.map_or("-", |c| c.name()))).collect();
+        anyhow::bail!(
+            "{shown}: no '{}' with a view point to find (instances: {}; accepted: --label NODE={} or semantics naming one)",
+            goal.name(),
+            if found.is_empty() { "none".to_string() } else { found.join(", ") },
+            goal.name()
+        );
+    };
+    let episodes = world.episodes(goal, args.episodes, args.seed, band);
+    if episodes.is_empty() {
+        anyhow::bail!(
+            "{shown}: no start in the main free space lies {}–{} m from a '{}' view point (try --band)",
+            band.0,
+            band.1,
+            goal.name()
+        );
+    }
+    let mut rows = Vec::new();
+    let mut first_path = Vec::new();
+    let mut last_pose = None;
+    for (k, e) in episodes.iter().enumerate() {
+        let mut env = HouseEnv::new(world.clone(), e.clone(), config)?;
+        let mut path = vec![e.start];
+        vsn::objectnav::play_episode(&mut env, agent, args.seed, k, &mut |s| {
+            path.push(s.position);
+            if k == 0 {
+                last_pose = Some(*s);
+            }
+        })?;
+        if k == 0 {
+            first_path = path;
+        }
+        rows.push((e.clone(), env.result(), env.episode_hash()));
+    }
+    let results: Vec<_> = rows.iter().map(|r| r.1.clone()).collect();
+    let summary = vsn::objectnav::HouseSummary::of(&results);
+    if let Some(out) = &args.top {
+        let boxes: Vec<([f64; 2], [f64; 2], [u8; 3])> = world
+            .instances
+            .iter()
+            .map(|i| {
+                (
+                    [i.min[0], i.min[2]],
+                    [i.max[0], i.max[2]],
+                    if i.category == Some(goal) { [220, 40, 40] } else { [90, 100, 140] },
+                )
+            })
+            .collect();
+        let image = vsn::render::render_grid_top_down(
+            &world.grid,
+            &|c| world.has_floor(c),
+            &boxes,
+            &goals.view_points,
+            &first_path,
+            40.0,
+        );
+        image.write_png(out)?;
+    }
+    if let (Some(out), Some(s)) = (&args.view, last_pose) {
+        let eye = [s.position[0], world.eye_height(s.position), s.position[1]];
+        world.renderer().render_from(eye, s.yaw, s.pitch, [224, 224]).image.write_png(out)?;
+    }
+    let (free, main) = world.grid.counts();
+    if args.json {
+        let doc = serde_json::json!({
+            "scene": shown, "triangles": scene.triangles.len(),
+            "textures": {"basis": scene.textures[0], "png": scene.textures[1], "not_decoded": scene.textures[2]},
+            "grid": {"origin": world.grid.origin, "cols": world.grid.cols, "rows": world.grid.rows, "free_cells": free, "main_cells": main},
+            "instances": world.instances, "goal": goal.name(), "goal_instances": goals.instances, "view_points": goals.view_points.len(),
+            "agent": agent.name(), "config": config, "summary": summary,
+            "episodes": rows.iter().map(|(e, r, h)| serde_json::json!({"episode": e, "result": r, "episode_hash": h})).collect::<Vec<_>>(),
+        });
+        super::emit(&format!("{doc}\n"))?;
+    } else {
+        let mut out = String::new();
+        writeln!(
+            out,
+            "{shown}: {} triangles, textures decoded {} Basis + {} PNG ({} not decoded); free space {:.1} m² ({:.1} m² in the main component); {} instances",
+            scene.triangles.len(),
+            scene.textures[0],
+            scene.textures[1],
+            scene.textures[2],
+            free as f64 * 0.0025,
+            main as f64 * 0.0025,
+            world.instances.len()
+        )?;
+        writeln!(
+            out,
+            "goal {}: instances {:?}, {} view points",
+            goal.name(),
+            goals.instances,
+            goals.view_points.len()
+        )?;
+        for (k, (e, r, h)) in rows.iter().enumerate() {
+            writeln!(
+                out,
+                "episode {k}: start ({:.2}, {:.2}) geodesic {:.2} m · {} steps · success {} · DTG {:.2} m · SPL {:.2} · hash {}",
+                e.start[0],
+                e.start[1],
+                e.geodesic,
+                r.steps,
+                r.success,
+                r.dtg,
+                r.spl,
+                &h[..16]
+            )?;
+        }
+        writeln!(
+            out,
+            "agent {} · stop {} · success {} · SoftSPL {} · DTG {}",
+            agent.name(),
+            config.stop.name(),
+            summary.success.display(),
+            summary.soft_spl.display(),
+            summary.dtg.display()
+        )?;
+        super::emit(&out)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Parses `MIN,MAX` metres.
+fn parse_band(text: &str) -> anyhow::Result<(f64, f64)> {
+    let bad = || anyhow::anyhow!("'{text}': expected MIN,MAX in metres with 0 <= MIN < MAX, e.g. 1,30");
+    let (a, b) = text.split_once(',').ok_or_else(bad)?;
+    let (a, b): (f64, f64) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+    if !(a.is_finite() && b.is_finite() && a >= 0.0 && a < b) {
+        return Err(bad());
+    }
+    Ok((a, b))
 }
 
 fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
@@ -207,7 +457,7 @@ pub(super) fn house_throughput(steps: usize) -> anyhow::Result<[f64; 2]> {
         episode += 1;
     }
     let steps_per_s = steps as f64 / clock.elapsed().as_secs_f64();
-    let renderers: Vec<HouseRenderer> = set.houses.iter().map(|w| HouseRenderer::new(&w.house)).collect();
+    let renderers: Vec<IndoorRenderer> = set.houses.iter().map(|w| IndoorRenderer::new(&w.house)).collect();
     let clock = std::time::Instant::now();
     for &(house, position, yaw, pitch) in &poses {
         std::hint::black_box(renderers[house].render(position, yaw, pitch, [224, 224]));
@@ -385,7 +635,7 @@ fn render(args: RenderArgs) -> anyhow::Result<ExitCode> {
             render_house_top_down(&world.house, &world.grid, &goal.view_points, &path, args.scale)
         }
         View::Ego | View::Instances => {
-            let frame = HouseRenderer::new(&world.house).render(last.position, last.yaw, last.pitch, [width, height]);
+            let frame = IndoorRenderer::new(&world.house).render(last.position, last.yaw, last.pitch, [width, height]);
             match args.view {
                 View::Ego => frame.image,
                 _ => {

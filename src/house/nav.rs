@@ -43,6 +43,8 @@ const MOVES: [(isize, isize); 16] = [
 /// Free space of one house for a disc of a given radius.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NavGrid {
+    /// The corner (x, z) of cell (0, 0).
+    pub origin: [f64; 2],
     /// Cells along x.
     pub cols: usize,
     /// Cells along z.
@@ -66,7 +68,7 @@ impl NavGrid {
             let (c1, r1) = ((room.max[0] / GRID_CELL).ceil() as usize, (room.max[1] / GRID_CELL).ceil() as usize);
             for r in r0..r1.min(rows) {
                 for c in c0..c1.min(cols) {
-                    if room.contains(cell_centre(c, r)) {
+                    if room.contains(cell_centre([0.0; 2], c, r)) {
                         free[r * cols + c] = true;
                     }
                 }
@@ -81,26 +83,31 @@ impl NavGrid {
             let r1 = ((max[1] / GRID_CELL).ceil().max(0.0) as usize).min(rows);
             for r in r0..r1 {
                 for c in c0..c1 {
-                    if free[r * cols + c] && obb.distance(cell_centre(c, r)) <= radius {
+                    if free[r * cols + c] && obb.distance(cell_centre([0.0; 2], c, r)) <= radius {
                         free[r * cols + c] = false;
                     }
                 }
             }
         }
+        NavGrid::from_free([0.0; 2], cols, rows, radius, free)
+    }
+
+    /// A grid from its free cells (row by row from `origin`), e.g. of an imported scene.
+    pub fn from_free(origin: [f64; 2], cols: usize, rows: usize, radius: f64, free: Vec<bool>) -> Self {
         let (component, main, main_cells) = components(&free, cols, rows);
-        NavGrid { cols, rows, radius, free, component, main, main_cells }
+        NavGrid { origin, cols, rows, radius, free, component, main, main_cells }
     }
 
     /// The cell holding `p`, if it is on the grid.
     pub fn cell_of(&self, p: [f64; 2]) -> Option<[usize; 2]> {
-        let (c, r) = ((p[0] / GRID_CELL).floor(), (p[1] / GRID_CELL).floor());
+        let (c, r) = (((p[0] - self.origin[0]) / GRID_CELL).floor(), ((p[1] - self.origin[1]) / GRID_CELL).floor());
         (c >= 0.0 && r >= 0.0 && (c as usize) < self.cols && (r as usize) < self.rows)
             .then_some([c as usize, r as usize])
     }
 
     /// The centre of cell `[c, r]`.
     pub fn centre(&self, cell: [usize; 2]) -> [f64; 2] {
-        cell_centre(cell[0], cell[1])
+        cell_centre(self.origin, cell[0], cell[1])
     }
 
     /// Whether cell `[c, r]` is free.
@@ -166,7 +173,10 @@ impl NavGrid {
     /// centre. A point the agent can reach always finds one: its disc touches no obstacle,
     /// so free cells lie within a few cells of it.
     pub fn distance_at(&self, field: &[f64], p: [f64; 2]) -> f64 {
-        let (c, r) = ((p[0] / GRID_CELL).floor() as isize, (p[1] / GRID_CELL).floor() as isize);
+        let (c, r) = (
+            ((p[0] - self.origin[0]) / GRID_CELL).floor() as isize,
+            ((p[1] - self.origin[1]) / GRID_CELL).floor() as isize,
+        );
         let best_within = |k: isize| {
             let mut best = f64::INFINITY;
             for dz in -k..=k {
@@ -179,7 +189,7 @@ impl NavGrid {
                     if !self.free[i] || !field[i].is_finite() {
                         continue;
                     }
-                    let q = cell_centre(cc as usize, rr as usize);
+                    let q = cell_centre(self.origin, cc as usize, rr as usize);
                     let (ex, ez) = (p[0] - q[0], p[1] - q[1]);
                     best = best.min(field[i] + (ex * ex + ez * ez).sqrt());
                 }
@@ -211,9 +221,9 @@ impl NavGrid {
     }
 }
 
-/// The centre of cell (c, r).
-fn cell_centre(c: usize, r: usize) -> [f64; 2] {
-    [(c as f64 + 0.5) * GRID_CELL, (r as f64 + 0.5) * GRID_CELL]
+/// The centre of cell (c, r) of a grid whose cell (0, 0) has its corner at `origin`.
+fn cell_centre(origin: [f64; 2], c: usize, r: usize) -> [f64; 2] {
+    [origin[0] + (c as f64 + 0.5) * GRID_CELL, origin[1] + (r as f64 + 0.5) * GRID_CELL]
 }
 
 /// 4-connected components of the free cells: labels, the largest's label (the first found on

@@ -238,7 +238,6 @@ fn encode_house(h: &mut CanonicalHasher, house: &House) {
 /// Habitat's acceptance test `p = 20·(ratio − 0.98)²` passes; yaw ~ U[0, 2π).
 fn sample_episodes(name: HouseSetName, k: usize, world: &HouseWorld) -> Vec<Episode> {
     let mut rng = SeedTree::new(0).child("episodes").child(name.name()).index(k as u64).stream();
-    let cells = world.grid.main_cells();
     let present: Vec<Category> = match name {
         HouseSetName::Chair => vec![Category::Chair],
         HouseSetName::Multi => {
@@ -249,36 +248,43 @@ fn sample_episodes(name: HouseSetName, k: usize, world: &HouseWorld) -> Vec<Epis
     while episodes.len() < EPISODES_PER_HOUSE {
         let category = present[rng.randint(present.len() as u32) as usize];
         let goal = world.goal(category).expect("present categories have goals");
-        if let Some(e) = sample_start(&mut rng, world, goal, &cells, k) {
+        let centre_of = |i: u32| world.house.objects[i as usize - 1].footprint.center;
+        if let Some(e) = sample_start(&mut rng, &world.grid, goal, &centre_of, GEODESIC_BAND, k) {
             episodes.push(e);
         }
     }
     episodes
 }
 
-fn sample_start(
+/// Draws one episode's start for `goal` on `grid` (see [`sample_episodes`]'s rules) with the
+/// geodesic start distance in `band`; `centre_of` gives a goal instance's centre. `None` after
+/// [`START_TRIES`] draws.
+pub fn sample_start(
     rng: &mut impl Draws,
-    world: &HouseWorld,
+    grid: &NavGrid,
     goal: &GoalSet,
-    cells: &[[usize; 2]],
+    centre_of: &dyn Fn(u32) -> [f64; 2],
+    band: (f64, f64),
     house: usize,
 ) -> Option<Episode> {
+    let cells = grid.main_cells();
+    if cells.is_empty() {
+        return None;
+    }
     for _ in 0..START_TRIES {
         let cell = cells[rng.randint(cells.len() as u32) as usize];
-        let start = world.grid.centre(cell);
-        let geodesic = goal.distance(&world.grid, start);
-        if !in_band(geodesic) {
+        let start = grid.centre(cell);
+        let geodesic = goal.distance(grid, start);
+        if !(band.0..=band.1).contains(&geodesic) {
             continue;
         }
         let (euclidean, closest_goal) = goal
             .instances
             .iter()
             .map(|&i| {
-                let c = world.house.objects[i as usize - 1].footprint.center;
-                {
-                    let (dx, dz) = (c[0] - start[0], c[1] - start[1]);
-                    ((dx * dx + dz * dz).sqrt(), i)
-                }
+                let c = centre_of(i);
+                let (dx, dz) = (c[0] - start[0], c[1] - start[1]);
+                ((dx * dx + dz * dz).sqrt(), i)
             })
             .fold((f64::INFINITY, 0), |best, x| if x.0 < best.0 { x } else { best });
         let ratio = geodesic / euclidean;

@@ -57,6 +57,17 @@ impl GoalSet {
                 view_points.extend(points);
             }
         }
+        GoalSet::from_view_points(grid, category, instances, view_points)
+    }
+
+    /// The goals of `category` given their view points (e.g. found by rendering an imported
+    /// scene's instance view), or `None` when there are none.
+    pub fn from_view_points(
+        grid: &NavGrid,
+        category: Category,
+        instances: Vec<u32>,
+        view_points: Vec<ViewPoint>,
+    ) -> Option<GoalSet> {
         if view_points.is_empty() {
             return None;
         }

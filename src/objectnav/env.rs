@@ -5,11 +5,11 @@
 use std::sync::Arc;
 
 use super::metrics::{EpisodeTrace, HouseEpisodeResult};
+use super::world::{Collider, IndoorWorld};
 use super::{IndoorAction, ObjectNavConfig, ObjectNavError, StopRule};
 use crate::hash::{CanonicalHasher, hex};
-use crate::house::{AGENT_RADIUS, Episode, GoalSet, HouseWorld};
-use crate::render::{Frame, HouseRenderer};
-use crate::sim::IndoorCollision;
+use crate::house::{Episode, GoalSet};
+use crate::render::{Frame, IndoorRenderer};
 
 /// pyRIL's slack reward per step.
 const SLACK_REWARD: f64 = -0.01;
@@ -46,11 +46,11 @@ pub struct IndoorStep {
 
 /// An ObjectNav environment for one episode of a house test set.
 pub struct HouseEnv {
-    world: Arc<HouseWorld>,
+    world: Arc<dyn IndoorWorld>,
     episode: Episode,
     config: ObjectNavConfig,
-    collision: IndoorCollision,
-    renderer: Option<HouseRenderer>,
+    collision: Box<dyn Collider>,
+    renderer: Option<IndoorRenderer>,
     state: State,
 }
 
@@ -74,11 +74,14 @@ struct State {
 }
 
 impl HouseEnv {
-    /// An env for `episode` of a house of `world`.
-    pub fn new(world: Arc<HouseWorld>, episode: Episode, config: ObjectNavConfig) -> Result<Self, ObjectNavError> {
+    /// An env for `episode` in `world` (a generated house, an imported scene).
+    pub fn new(world: Arc<dyn IndoorWorld>, episode: Episode, config: ObjectNavConfig) -> Result<Self, ObjectNavError> {
         config.validate()?;
-        let collision = IndoorCollision::new(&world.house, AGENT_RADIUS);
-        let renderer = config.observation.map(|_| HouseRenderer::new(&world.house));
+        if world.goal(episode.category).is_none() {
+            return Err(ObjectNavError::NoGoal(episode.category.name()));
+        }
+        let collision = world.collider();
+        let renderer = config.observation.map(|_| world.renderer());
         let mut env = HouseEnv { world, episode, config, collision, renderer, state: State::default() };
         env.reset();
         Ok(env)
@@ -90,7 +93,7 @@ impl HouseEnv {
 
     /// Starts the episode over; returns step 0.
     pub fn reset(&mut self) -> IndoorStep {
-        let dtg = self.goal().distance(&self.world.grid, self.episode.start);
+        let dtg = self.goal().distance(self.world.grid(), self.episode.start);
         self.state = State { position: self.episode.start, yaw: self.episode.yaw, dtg, ..State::default() };
         self.observe();
         self.record(None, 0.0, false)
@@ -122,7 +125,7 @@ impl HouseEnv {
         }
         s.steps += 1;
         let previous = s.dtg;
-        let dtg = self.world.goal(self.episode.category).expect("goals exist").distance(&self.world.grid, s.position);
+        let dtg = self.world.goal(self.episode.category).expect("goals exist").distance(self.world.grid(), s.position);
         s.dtg = dtg;
         if s.oracle_path.is_none() && dtg <= c.success_distance {
             s.oracle_path = Some(s.path_length);
@@ -145,7 +148,8 @@ impl HouseEnv {
     fn observe(&mut self) {
         if let (Some(renderer), Some(size)) = (&self.renderer, self.config.observation) {
             let s = &self.state;
-            self.state.frame = Some(renderer.render(s.position, s.yaw, self.pitch(), size));
+            let eye = [s.position[0], self.world.eye_height(s.position), s.position[1]];
+            self.state.frame = Some(renderer.render_from(eye, s.yaw, self.pitch(), size));
         }
     }
 
@@ -193,7 +197,7 @@ impl HouseEnv {
     /// follower's look-ahead; the state does not change).
     pub fn look_ahead(&self, yaw: f64) -> f64 {
         let r = self.collision.step(self.state.position, yaw, self.config.forward_step);
-        self.goal().distance(&self.world.grid, r.position)
+        self.goal().distance(self.world.grid(), r.position)
     }
 
     /// The current yaw and distance to the goal.

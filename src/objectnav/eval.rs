@@ -2,7 +2,7 @@
 
 use rayon::prelude::*;
 
-use super::env::HouseEnv;
+use super::env::{HouseEnv, IndoorStep};
 use super::metrics::{HouseEpisodeResult, HouseSummary};
 use super::{IndoorAction, ObjectNavConfig, ObjectNavError, StopRule};
 use crate::house::{Category, HouseSet};
@@ -100,6 +100,27 @@ pub fn follower_action(env: &HouseEnv) -> IndoorAction {
     }
 }
 
+/// Plays `env`'s episode to its end with `agent` (episode `k` of a run with root `seed`: the
+/// random agent draws from seed-tree node `agent/k`), calling `on_step` after every step.
+pub fn play_episode(
+    env: &mut HouseEnv,
+    agent: IndoorAgent,
+    seed: u64,
+    k: usize,
+    on_step: &mut dyn FnMut(&IndoorStep),
+) -> Result<(), ObjectNavError> {
+    let rule = env.config().stop;
+    let mut rng = SeedTree::new(seed).child("agent").index(k as u64).stream();
+    while !env.is_done() {
+        let action = match agent {
+            IndoorAgent::Random => IndoorAction::from_id(rng.randint(rule.action_count() as u32) as usize, rule)?,
+            IndoorAgent::Follower => follower_action(env),
+        };
+        on_step(&env.step(action)?);
+    }
+    Ok(())
+}
+
 /// `agent` on every episode of `set`, in parallel; results do not depend on the thread count.
 pub fn evaluate(
     set: &HouseSet,
@@ -115,16 +136,7 @@ pub fn evaluate(
             let episode = set.episodes[k].clone();
             let world = set.houses[episode.house].clone();
             let mut env = HouseEnv::new(world, episode.clone(), *config)?;
-            let mut rng = SeedTree::new(seed).child("agent").index(k as u64).stream();
-            while !env.is_done() {
-                let action = match agent {
-                    IndoorAgent::Random => {
-                        IndoorAction::from_id(rng.randint(config.stop.action_count() as u32) as usize, config.stop)?
-                    }
-                    IndoorAgent::Follower => follower_action(&env),
-                };
-                env.step(action)?;
-            }
+            play_episode(&mut env, agent, seed, k, &mut |_| {})?;
             on_episode();
             Ok(HouseEpisodeRecord {
                 episode: k,

@@ -5,11 +5,15 @@
 
 mod env;
 mod eval;
+mod imported;
 mod metrics;
+mod world;
 
 pub use env::{HouseEnv, IndoorStep};
-pub use eval::{HouseEpisodeRecord, HouseEvalReport, IndoorAgent, evaluate, follower_action};
+pub use eval::{HouseEpisodeRecord, HouseEvalReport, IndoorAgent, evaluate, follower_action, play_episode};
+pub use imported::{ImportOptions, ImportedWorld, SceneInstance, category_of_name};
 pub use metrics::{EpisodeTrace, HouseEpisodeResult, HouseSummary};
+pub use world::{Collider, GridCollider, IndoorWorld};
 
 use thiserror::Error;
 
@@ -195,6 +199,9 @@ pub enum ObjectNavError {
     /// An agent that cannot act in houses.
     #[error("unknown house agent '{0}' (accepted: random, follower)")]
     UnsupportedAgent(String),
+    /// An episode whose category has no goal in its world.
+    #[error("the world has no reachable '{0}' to find (no instance of it has a view point)")]
+    NoGoal(&'static str),
     /// A step after the episode ended.
     #[error("the episode ended at step {0}: reset before stepping again")]
     EpisodeOver(usize),

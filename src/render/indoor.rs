@@ -17,16 +17,22 @@ const LIGHT: [f64; 3] = [0.35, 0.85, 0.4];
 const WALL: [u8; 3] = [222, 216, 200];
 const CEILING: [u8; 3] = [240, 240, 235];
 
-/// The triangles of a house, built once; frames from any pose.
+/// The triangles of an indoor scene (a house, an imported scene), built once; frames from any
+/// pose.
 #[derive(Clone, Debug)]
-pub struct HouseRenderer {
+pub struct IndoorRenderer {
     mesh: Mesh,
 }
 
-impl HouseRenderer {
-    /// Builds the house's mesh.
+impl IndoorRenderer {
+    /// Builds a house's mesh.
     pub fn new(house: &House) -> Self {
-        HouseRenderer { mesh: house_mesh(house) }
+        IndoorRenderer { mesh: house_mesh(house) }
+    }
+
+    /// A renderer of any mesh.
+    pub fn from_mesh(mesh: Mesh) -> Self {
+        IndoorRenderer { mesh }
     }
 
     /// The triangles.
@@ -36,20 +42,18 @@ impl HouseRenderer {
 
     /// The agent's view from `(x, z)` at `yaw` and `pitch` (radians), the camera at 0.88 m.
     pub fn render(&self, position: [f64; 2], yaw: f64, pitch: f64, size: [usize; 2]) -> Frame {
-        let camera = Camera {
-            eye: [position[0], CAMERA_HEIGHT, position[1]],
-            yaw,
-            pitch,
-            hfov_deg: HOUSE_HFOV_DEG,
-            width: size[0],
-            height: size[1],
-        };
+        self.render_from([position[0], CAMERA_HEIGHT, position[1]], yaw, pitch, size)
+    }
+
+    /// The view from the eye point `eye` (x, y, z) at the Habitat camera's field of view.
+    pub fn render_from(&self, eye: [f64; 3], yaw: f64, pitch: f64, size: [usize; 2]) -> Frame {
+        let camera = Camera { eye, yaw, pitch, hfov_deg: HOUSE_HFOV_DEG, width: size[0], height: size[1] };
         rasterize(&self.mesh, &camera, BACKGROUND)
     }
 }
 
-/// Flat shading: the colour times 0.55 + 0.45 · max(0, n · light).
-fn shade(rgb: [u8; 3], normal: [f64; 3]) -> [u8; 3] {
+/// Flat shading, the same for every indoor mesh: the colour times 0.55 + 0.45 · max(0, n · light).
+pub fn shade(rgb: [u8; 3], normal: [f64; 3]) -> [u8; 3] {
     let len = (LIGHT[0] * LIGHT[0] + LIGHT[1] * LIGHT[1] + LIGHT[2] * LIGHT[2]).sqrt();
     let lambert = ((normal[0] * LIGHT[0] + normal[1] * LIGHT[1] + normal[2] * LIGHT[2]) / len).max(0.0);
     rgb.map(|c| (f64::from(c) * (0.55 + 0.45 * lambert)).round().min(255.0) as u8)
@@ -237,6 +241,18 @@ pub fn render_house_top_down(
             put(&mut image, x, y, rgb);
         }
     }
+    draw_marks(&mut image, view_points, path, scale);
+    image
+}
+
+/// View points (green dots) and a path (blue, from a white start dot) over a map whose
+/// origin is the world's (0, 0), `scale` pixels per metre.
+fn draw_marks(image: &mut Image, view_points: &[ViewPoint], path: &[[f64; 2]], scale: f64) {
+    let (w, h) = (image.width, image.height);
+    let put = |image: &mut Image, x: usize, y: usize, rgb: [u8; 3]| {
+        let i = (y * w + x) * 3;
+        image.rgb[i..i + 3].copy_from_slice(&rgb);
+    };
     let dot = |image: &mut Image, p: [f64; 2], radius: f64, rgb: [u8; 3]| {
         let (cx, cy) = (p[0] * scale, p[1] * scale);
         let r = radius * scale;
@@ -252,7 +268,7 @@ pub fn render_house_top_down(
         }
     };
     for v in view_points {
-        dot(&mut image, v.position, 0.025, [40, 200, 60]);
+        dot(image, v.position, 0.025, [40, 200, 60]);
     }
     for pair in path.windows(2) {
         let (a, b) = (pair[0], pair[1]);
@@ -260,13 +276,53 @@ pub fn render_house_top_down(
         let n = (len * scale).ceil().max(1.0) as usize;
         for k in 0..=n {
             let t = k as f64 / n as f64;
-            dot(&mut image, [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t], 0.03, MAP_PATH);
+            dot(image, [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t], 0.03, MAP_PATH);
         }
     }
     if let (Some(&first), Some(&last)) = (path.first(), path.last()) {
-        dot(&mut image, first, 0.12, [255, 255, 255]);
-        dot(&mut image, last, 0.09, MAP_PATH);
+        dot(image, last, 0.09, MAP_PATH);
+        dot(image, first, 0.12, [255, 255, 255]);
     }
+}
+
+/// The top-down map of a grid (an imported scene's free space): the main component light,
+/// other free cells grey, cells with a floor but blocked dark, no floor black; `boxes` (floor
+/// bounds and a colour, e.g. goal instances) drawn over it; view points and a path as in
+/// [`render_house_top_down`]. `has_floor` tells the floor cells.
+pub fn render_grid_top_down(
+    grid: &NavGrid,
+    has_floor: &dyn Fn([usize; 2]) -> bool,
+    boxes: &[([f64; 2], [f64; 2], [u8; 3])],
+    view_points: &[ViewPoint],
+    path: &[[f64; 2]],
+    scale: f64,
+) -> Image {
+    let (ex, ez) = (grid.cols as f64 * crate::house::GRID_CELL, grid.rows as f64 * crate::house::GRID_CELL);
+    let (w, h) = ((ex * scale).ceil() as usize, (ez * scale).ceil() as usize);
+    let mut image = Image::filled(w, h, [0, 0, 0]);
+    let to_world = |x: f64, y: f64| [grid.origin[0] + x / scale, grid.origin[1] + y / scale];
+    for y in 0..h {
+        for x in 0..w {
+            let p = to_world(x as f64 + 0.5, y as f64 + 0.5);
+            let rgb = match grid.cell_of(p) {
+                Some(c) if grid.is_main(c) => [215, 215, 205],
+                Some(c) if grid.is_free(c) => [140, 140, 135],
+                Some(c) if has_floor(c) => [70, 70, 75],
+                _ => [0, 0, 0],
+            };
+            let rgb = boxes
+                .iter()
+                .rev()
+                .find(|(lo, hi, _)| (lo[0]..=hi[0]).contains(&p[0]) && (lo[1]..=hi[1]).contains(&p[1]))
+                .map_or(rgb, |b| b.2);
+            let i = (y * w + x) * 3;
+            image.rgb[i..i + 3].copy_from_slice(&rgb);
+        }
+    }
+    let shifted = |q: [f64; 2]| [q[0] - grid.origin[0], q[1] - grid.origin[1]];
+    let marks: Vec<ViewPoint> = view_points.iter().map(|v| ViewPoint { position: shifted(v.position), ..*v }).collect();
+    let path: Vec<[f64; 2]> = path.iter().map(|&q| shifted(q)).collect();
+    draw_marks(&mut image, &marks, &path, scale);
     image
 }
 

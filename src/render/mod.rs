@@ -14,7 +14,9 @@ mod view;
 use std::sync::{Arc, OnceLock};
 
 pub use image::Image;
-pub use indoor::{HOUSE_HFOV_DEG, HouseRenderer, house_mesh, instance_colour, render_house_top_down};
+pub use indoor::{
+    HOUSE_HFOV_DEG, IndoorRenderer, house_mesh, instance_colour, render_grid_top_down, render_house_top_down, shade,
+};
 pub use raster::{Camera, Frame, Mesh, Triangle, rasterize};
 pub use texture::{ColumnSampler, Layout, MINIWORLD_TEXTURES, MazeTextures, TEXELS_PER_METRE, Texture};
 pub use topdown::render_top_down;
