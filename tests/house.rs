@@ -439,3 +439,71 @@ fn the_shortest_path_follower_succeeds_everywhere_with_spl_near_one() {
     assert!(report.summary.spl.mean > 0.97, "{:?}", report.summary.spl);
     assert!(report.episodes.iter().all(|e| e.result.spl > 0.85), "every episode near the shortest path");
 }
+
+#[test]
+fn recorded_house_evaluations_verify_replay_and_name_their_damage() {
+    let dir = std::env::temp_dir().join(format!("vsn-house-run-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run = |name: &str, threads: &str| {
+        let out = dir.join(name);
+        let o = vsn(&[
+            "house",
+            "eval",
+            "--max-steps",
+            "40",
+            "--observe",
+            "32x32",
+            "--threads",
+            threads,
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        out
+    };
+    let (one, two) = (run("one", "1"), run("two", "2"));
+    // Byte for byte the same on 1 and 2 threads.
+    for file in ["house.json", "steps.parquet"] {
+        assert_eq!(std::fs::read(one.join(file)).unwrap(), std::fs::read(two.join(file)).unwrap(), "{file}");
+    }
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    assert!(vsn(&["house", "verify", &s(&one)]).status.success());
+    let o = vsn(&["house", "replay", &s(&one), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["ok"], true);
+    // A flipped byte in the table: verify and replay say which file, exit 1.
+    let mut bytes = std::fs::read(two.join("steps.parquet")).unwrap();
+    let k = bytes.len() / 2;
+    bytes[k] ^= 0x40;
+    std::fs::write(two.join("steps.parquet"), &bytes).unwrap();
+    for cmd in ["verify", "replay"] {
+        let o = vsn(&["house", cmd, &s(&two)]);
+        assert_eq!(o.status.code(), Some(1), "{cmd}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("steps.parquet"), "{cmd}");
+    }
+    // A manifest whose episode hash was edited: the rows no longer chain to it.
+    let manifest = std::fs::read_to_string(one.join("house.json")).unwrap();
+    let mut doc: serde_json::Value = serde_json::from_str(&manifest).unwrap();
+    doc["episodes"][3]["episode_hash"] = serde_json::json!("00".repeat(32));
+    std::fs::write(one.join("house.json"), serde_json::to_string(&doc).unwrap()).unwrap();
+    let o = vsn(&["house", "verify", &s(&one)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("episode 3"));
+    // Another seed in the manifest: intact files, but the re-execution differs and says where.
+    doc["episodes"][3]["episode_hash"] =
+        serde_json::from_str::<serde_json::Value>(&manifest).unwrap()["episodes"][3]["episode_hash"].clone();
+    doc["seed"] = serde_json::json!(9);
+    std::fs::write(one.join("house.json"), serde_json::to_string(&doc).unwrap()).unwrap();
+    assert!(vsn(&["house", "verify", &s(&one)]).status.success());
+    let o = vsn(&["house", "replay", &s(&one)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("episode 0 step 1"), "{}", String::from_utf8_lossy(&o.stderr));
+    // Bad input: a manifest that is not JSON, another schema, an --out that is not empty.
+    std::fs::write(one.join("house.json"), "{").unwrap();
+    common::assert_one_line_error(&vsn(&["house", "verify", &s(&one)]), &["house.json", "not a house run manifest"]);
+    std::fs::write(one.join("house.json"), r#"{"schema": "vsn-house-run-v0"}"#).unwrap();
+    common::assert_one_line_error(&vsn(&["house", "replay", &s(&one)]), &["vsn-house-run-v0", "vsn-house-run-v1"]);
+    common::assert_one_line_error(&vsn(&["house", "eval", "--max-steps", "5", "--out", &s(&one)]), &["not empty"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -33,6 +33,21 @@ enum Command {
     /// Run the task on a scene you bring: a .glb (or HM3D's .basis.glb) with its stage config
     /// and semantics.
     Import(ImportArgs),
+    /// Check a recorded house evaluation without re-executing it (exit 1: damaged).
+    Verify(RunArgs),
+    /// Verify, then re-execute a recorded house evaluation and compare every step (exit 1: a
+    /// difference, named).
+    Replay(RunArgs),
+}
+
+/// Arguments of `vsn house verify` and `vsn house replay`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// The run folder (`vsn house eval --out RUN`).
+    run: PathBuf,
+    /// Print JSON: {"run", "ok", "problems"} (verify) or {"run", "ok", "difference"} (replay).
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `vsn house import`.
@@ -165,6 +180,10 @@ pub struct EvalArgs {
     /// With --json, also list every episode.
     #[arg(long, requires = "json")]
     per_episode: bool,
+    /// Also record the evaluation: RUN/house.json (task, fingerprint, every episode's hash and
+    /// measures) and RUN/steps.parquet (every step); `vsn house verify` and `replay` check it.
+    #[arg(long, value_name = "RUN")]
+    out: Option<PathBuf>,
 }
 
 /// Which picture `vsn house render` draws.
@@ -217,7 +236,50 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Command::Render(a) => render(a),
         Command::Bench(a) => bench(a),
         Command::Import(a) => import(a),
+        Command::Verify(a) => verify(a),
+        Command::Replay(a) => replay(a),
     }
+}
+
+fn verify(args: RunArgs) -> anyhow::Result<ExitCode> {
+    let problems = vsn::objectnav::verify_house_run(&args.run)?;
+    let shown = args.run.display().to_string();
+    if args.json {
+        super::emit(&format!(
+            "{}\n",
+            serde_json::json!({"run": shown, "ok": problems.is_empty(), "problems": problems})
+        ))?;
+    } else if problems.is_empty() {
+        super::emit(&format!(
+            "{shown}: intact (steps.parquet matches its sum, every episode's rows chain to its hash)\n"
+        ))?;
+    } else {
+        for p in &problems {
+            eprintln!("{shown}: {p}");
+        }
+    }
+    Ok(if problems.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+fn replay(args: RunArgs) -> anyhow::Result<ExitCode> {
+    let shown = args.run.display().to_string();
+    let problems = vsn::objectnav::verify_house_run(&args.run)?;
+    let difference = match problems.first() {
+        Some(p) => Some(format!("not intact: {p}")),
+        None => vsn::objectnav::replay_house_run(&args.run)?,
+    };
+    if args.json {
+        super::emit(&format!(
+            "{}\n",
+            serde_json::json!({"run": shown, "ok": difference.is_none(), "difference": difference})
+        ))?;
+    } else {
+        match &difference {
+            None => super::emit(&format!("{shown}: replayed exactly (every step and episode hash)\n"))?,
+            Some(d) => eprintln!("{shown}: {d}"),
+        }
+    }
+    Ok(if difference.is_none() { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
 /// Reads a file for import, naming it in the error.
@@ -532,6 +594,9 @@ pub fn testset(args: TestsetArgs) -> anyhow::Result<ExitCode> {
 fn eval(args: EvalArgs) -> anyhow::Result<ExitCode> {
     let (name, config) = args.task.resolve()?;
     let agent = IndoorAgent::parse(&args.agent).context("--agent")?;
+    if let Some(dir) = &args.out {
+        vsn::objectnav::check_new_run_dir(dir).context("--out")?;
+    }
     if args.threads > MAX_THREADS {
         anyhow::bail!("--threads: {} is out of range (accepted: 0 for all cores, or 1 to {MAX_THREADS})", args.threads);
     }
@@ -540,6 +605,9 @@ fn eval(args: EvalArgs) -> anyhow::Result<ExitCode> {
     let bar = progress::bar(set.episodes.len() as u64, "house eval", args.json);
     let report = pool.install(|| evaluate(&set, &config, agent, args.seed, &|| bar.inc(1)))?;
     bar.finish_and_clear();
+    if let Some(dir) = &args.out {
+        vsn::objectnav::write_house_run(dir, &report)?;
+    }
     let s = &report.summary;
     if args.json {
         let mut doc = serde_json::json!({

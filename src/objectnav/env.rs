@@ -44,6 +44,27 @@ pub struct IndoorStep {
     pub observation_hash: Option<[u8; 32]>,
 }
 
+/// The episode hash after `step`: SHA-256 (tag `vsn-indoor-step-v1`) of the previous digest,
+/// the step's index, action id under `rule` (u64::MAX at reset), position, yaw, pitch, reward
+/// and distance bits, its flags and its observation hash (empty when off).
+pub fn chain_step(previous: &[u8; 32], step: &IndoorStep, rule: StopRule) -> [u8; 32] {
+    let mut h = CanonicalHasher::new("vsn-indoor-step-v1");
+    h.bytes(previous)
+        .u64(step.step as u64)
+        .u64(step.action.map_or(u64::MAX, |a| a.id(rule) as u64))
+        .f64(step.position[0])
+        .f64(step.position[1])
+        .f64(step.yaw)
+        .f64(step.pitch)
+        .f64(step.reward)
+        .f64(step.dtg)
+        .bool(step.collided)
+        .bool(step.done)
+        .bool(step.success)
+        .bytes(step.observation_hash.as_ref().map_or(&[][..], |h| &h[..]));
+    h.finish()
+}
+
 /// An ObjectNav environment for one episode of a house test set.
 pub struct HouseEnv {
     world: Arc<dyn IndoorWorld>,
@@ -52,6 +73,7 @@ pub struct HouseEnv {
     collision: Box<dyn Collider>,
     renderer: Option<IndoorRenderer>,
     state: State,
+    start: Option<IndoorStep>,
 }
 
 /// The running episode's state.
@@ -82,7 +104,7 @@ impl HouseEnv {
         }
         let collision = world.collider();
         let renderer = config.observation.map(|_| world.renderer());
-        let mut env = HouseEnv { world, episode, config, collision, renderer, state: State::default() };
+        let mut env = HouseEnv { world, episode, config, collision, renderer, state: State::default(), start: None };
         env.reset();
         Ok(env)
     }
@@ -96,7 +118,14 @@ impl HouseEnv {
         let dtg = self.goal().distance(self.world.grid(), self.episode.start);
         self.state = State { position: self.episode.start, yaw: self.episode.yaw, dtg, ..State::default() };
         self.observe();
-        self.record(None, 0.0, false)
+        let start = self.record(None, 0.0, false);
+        self.start = Some(start);
+        start
+    }
+
+    /// Step 0: the state the last reset produced.
+    pub fn start_step(&self) -> IndoorStep {
+        self.start.expect("new() resets")
     }
 
     /// Applies an action.
@@ -175,21 +204,7 @@ impl HouseEnv {
             success: s.success,
             observation_hash,
         };
-        let mut h = CanonicalHasher::new("vsn-indoor-step-v1");
-        h.bytes(&s.chain)
-            .u64(out.step as u64)
-            .u64(action.map_or(u64::MAX, |a| a.id(self.config.stop) as u64))
-            .f64(out.position[0])
-            .f64(out.position[1])
-            .f64(out.yaw)
-            .f64(out.pitch)
-            .f64(out.reward)
-            .f64(out.dtg)
-            .bool(out.collided)
-            .bool(out.done)
-            .bool(out.success)
-            .bytes(out.observation_hash.as_ref().map_or(&[][..], |h| &h[..]));
-        self.state.chain = h.finish();
+        self.state.chain = chain_step(&self.state.chain, &out, self.config.stop);
         out
     }
 

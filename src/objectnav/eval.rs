@@ -21,6 +21,9 @@ pub struct HouseEpisodeRecord {
     pub result: HouseEpisodeResult,
     /// The chained hash of its steps.
     pub episode_hash: String,
+    /// Every step, step 0 (the reset) first.
+    #[serde(skip)]
+    pub steps: Vec<IndoorStep>,
 }
 
 /// An evaluation's results.
@@ -136,7 +139,8 @@ pub fn evaluate(
             let episode = set.episodes[k].clone();
             let world = set.houses[episode.house].clone();
             let mut env = HouseEnv::new(world, episode.clone(), *config)?;
-            play_episode(&mut env, agent, seed, k, &mut |_| {})?;
+            let mut steps = vec![env.start_step()];
+            play_episode(&mut env, agent, seed, k, &mut |s| steps.push(*s))?;
             on_episode();
             Ok(HouseEpisodeRecord {
                 episode: k,
@@ -144,6 +148,7 @@ pub fn evaluate(
                 category: episode.category,
                 result: env.result(),
                 episode_hash: env.episode_hash(),
+                steps,
             })
         })
         .collect::<Result<_, ObjectNavError>>()?;

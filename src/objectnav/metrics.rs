@@ -5,7 +5,7 @@ use super::StopRule;
 use crate::env::Stat;
 
 /// One episode's measures.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HouseEpisodeResult {
     /// Steps taken (SPE over a set).
     pub steps: usize,

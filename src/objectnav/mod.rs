@@ -7,18 +7,23 @@ mod env;
 mod eval;
 mod imported;
 mod metrics;
+mod run;
 mod world;
 
-pub use env::{HouseEnv, IndoorStep};
+pub use env::{HouseEnv, IndoorStep, chain_step};
 pub use eval::{HouseEpisodeRecord, HouseEvalReport, IndoorAgent, evaluate, follower_action, play_episode};
 pub use imported::{ImportOptions, ImportedWorld, SceneInstance, category_of_name};
 pub use metrics::{EpisodeTrace, HouseEpisodeResult, HouseSummary};
+pub use run::{
+    HOUSE_RUN_SCHEMA, HouseRunManifest, RunEpisode, check_new_run_dir, read_house_manifest, replay_house_run,
+    verify_house_run, write_house_run,
+};
 pub use world::{Collider, GridCollider, IndoorWorld};
 
 use thiserror::Error;
 
 /// How an episode ends in success.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StopRule {
     /// pyRIL's oracle stop: success as soon as the distance to the goal is ≤ the success
@@ -108,7 +113,8 @@ impl IndoorAction {
 }
 
 /// The task's settings; [`Default`] is the paper's Habitat run (oracle stop).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ObjectNavConfig {
     /// Forward step in metres.
     pub forward_step: f64,

@@ -31,8 +31,9 @@ pub use tables::{
     EMBEDDINGS_SCHEMA, EPISODES_SCHEMA, EmbeddingRow, EpisodeRow, PolicyStep, STEPS_SCHEMA, StepRow, episode_file,
     read_episodes, read_steps, write_embeddings, write_episode,
 };
+pub(crate) use tables::{column, read_batches};
 #[cfg(feature = "train")]
-pub(crate) use tables::{column, hash32, policy_columns, policy_fields, read_batches, read_policy};
+pub(crate) use tables::{hash32, policy_columns, policy_fields, read_policy};
 
 use thiserror::Error;
 

@@ -195,7 +195,7 @@ impl Target {
                 let mut inside = true;
                 for k in 0..3 {
                     let (a, b) = edges[k];
-                    let v = (b[0] - a[0]) * (py - a[1]) - (b[1] - a[1]) * (px - a[0]);
+                    let v = edge_function(a, b, px, py);
                     if v < 0.0 || (v == 0.0 && !top_left[k]) {
                         inside = false;
                         break;
@@ -214,6 +214,18 @@ impl Target {
                 }
             }
         }
+    }
+}
+
+/// The edge function of `a → b` at (px, py): positive on its left in screen space. It is
+/// always evaluated from the lexicographically smaller endpoint (and negated for the other
+/// direction), so the two triangles sharing an edge get exactly opposite values and a pixel on
+/// it is never dropped by both (rounding) nor drawn by both (the top-left rule on exact zeros).
+fn edge_function(a: [f64; 3], b: [f64; 3], px: f64, py: f64) -> f64 {
+    if (a[0], a[1]) <= (b[0], b[1]) {
+        (b[0] - a[0]) * (py - a[1]) - (b[1] - a[1]) * (px - a[0])
+    } else {
+        -((a[0] - b[0]) * (py - b[1]) - (a[1] - b[1]) * (px - b[0]))
     }
 }
 
