@@ -11,7 +11,7 @@ use std::sync::Arc;
 use serde_json::{Value, json};
 use vsn::house::Category;
 use vsn::objectnav::{HouseEnv, ImportOptions, ImportedWorld, IndoorWorld, ObjectNavConfig, StopRule, follower_action};
-use vsn::scene::{StageAxes, decode_basis, load_glb, parse_semantic_txt, parse_stage_config};
+use vsn::scene::{StageAxes, decode_basis, load_glb, parse_objectnav_episodes, parse_semantic_txt, parse_stage_config};
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(name)
@@ -385,5 +385,75 @@ fn bad_scene_input_is_a_one_line_error() {
         &["--goal", "unknown category 'lamp'"],
     );
     common::assert_one_line_error(&vsn(&["house", "import", &s(&glb), "--band", "5,1"]), &["--band", "MIN,MAX"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn habitat_episode_datasets_play_with_their_starts_rotations_and_categories() {
+    use std::io::Write;
+    let q = |deg: f64| {
+        let h = deg.to_radians() / 2.0;
+        [0.0, h.sin(), 0.0, h.cos()]
+    };
+    // Start (1.0, 3.5) sees the chair (x 4.6–5.1, z 1.8–2.3) past the table: the geodesic is the
+    // straight line to the nearest point 1 m from the chair's box, an independent figure.
+    let straight = (3.6f64.hypot(1.2)) - 1.0;
+    let dataset = json!({"episodes": [
+        {"episode_id": "7", "scene_id": "room.basis.glb", "object_category": "chair",
+         "start_position": [1.0, 0.0, 3.5], "start_rotation": q(0.0), "info": {"geodesic_distance": straight}},
+        {"episode_id": 8, "object_category": "lamp", "start_position": [1.0, 0.0, 1.0], "start_rotation": q(0.0)},
+        {"object_category": "chair", "start_position": [3.0, 0.0, 3.5], "start_rotation": q(90.0)},
+    ]});
+    let text = serde_json::to_vec(&dataset).unwrap();
+    let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    gz.write_all(&text).unwrap();
+    let gz = gz.finish().unwrap();
+    let parsed = parse_objectnav_episodes(&gz, "eps.json.gz").unwrap();
+    assert_eq!(parsed, parse_objectnav_episodes(&text, "eps.json").unwrap());
+    assert_eq!(
+        (parsed[0].episode_id.as_str(), parsed[1].episode_id.as_str(), parsed[2].episode_id.as_str()),
+        ("7", "8", "2")
+    );
+    // Habitat's agent faces −z at rotation 0 (vsn's yaw π/2) and −x after 90° about +y (yaw π).
+    assert!((parsed[0].yaw() - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+    assert!((parsed[2].yaw() - std::f64::consts::PI).abs() < 1e-12);
+    let render = load_glb(&synthetic_room(false), "room.basis.glb", &StageAxes::default()).unwrap();
+    let semantic = load_glb(&synthetic_room(true), "room.semantic.glb", &StageAxes::default()).unwrap();
+    let objects = parse_semantic_txt(SEMANTIC_TXT, "room.semantic.txt").unwrap();
+    let world = ImportedWorld::build(&render, Some((&semantic, &objects)), &[], ImportOptions::default()).unwrap();
+    let episodes = world.episodes_from_habitat(&parsed);
+    assert_eq!(episodes.len(), 2, "the lamp episode has no goal here");
+    assert!((episodes[0].geodesic - straight).abs() < 0.12, "vsn {} against {straight}", episodes[0].geodesic);
+    assert_eq!(episodes[1].yaw, parsed[2].yaw());
+    // Through the CLI, with Habitat's figure beside vsn's.
+    let dir = std::env::temp_dir().join(format!("vsn-import-eps-{}", std::process::id()));
+    let (glb, mesh, txt) = write_synthetic(&dir);
+    let eps = dir.join("room.json.gz");
+    std::fs::write(&eps, &gz).unwrap();
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let o = vsn(&[
+        "house",
+        "import",
+        &s(&glb),
+        "--semantic-mesh",
+        &s(&mesh),
+        "--semantic-txt",
+        &s(&txt),
+        "--episodes-file",
+        &s(&eps),
+        "--agent",
+        "follower",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(doc["episodes"].as_array().unwrap().len(), 2);
+    assert_eq!(doc["episodes"][0]["habitat_geodesic"], json!(straight));
+    assert_eq!(doc["summary"]["success"]["mean"], 1.0);
+    std::fs::write(&eps, b"{\"episodes\": [{\"object_category\": \"chair\"}]}").unwrap();
+    common::assert_one_line_error(
+        &vsn(&["house", "import", &s(&glb), "--episodes-file", &s(&eps)]),
+        &["room.json.gz", "not an ObjectNav episode dataset"],
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -68,9 +68,15 @@ pub struct ImportArgs {
     /// without semantics.
     #[arg(long, value_name = "NODE=CATEGORY")]
     label: Vec<String>,
-    /// The goal category: chair, bed, plant, toilet, tv_monitor or sofa.
-    #[arg(long, default_value = "chair")]
-    goal: String,
+    /// The goal category: chair, bed, plant, toilet, tv_monitor or sofa [default: chair, or
+    /// the first episode's with --episodes-file].
+    #[arg(long)]
+    goal: Option<String>,
+    /// Play the episodes of Habitat's ObjectNav dataset file (.json.gz or .json) instead of
+    /// sampling them: their starts, rotations and categories; their stored geodesic distance is
+    /// printed beside vsn's.
+    #[arg(long, value_name = "FILE", conflicts_with = "episodes")]
+    episodes_file: Option<PathBuf>,
     /// Episodes to sample and play.
     #[arg(long, default_value_t = 3)]
     episodes: usize,
@@ -290,8 +296,19 @@ fn read_bytes(path: &std::path::Path) -> anyhow::Result<Vec<u8>> {
 fn import(args: ImportArgs) -> anyhow::Result<ExitCode> {
     use vsn::objectnav::{ImportOptions, ImportedWorld, IndoorWorld};
     use vsn::scene::{StageAxes, load_glb, parse_semantic_txt, parse_stage_config};
-    let goal = vsn::house::Category::parse_goal(&args.goal).context("--goal")?;
     let agent = IndoorAgent::parse(&args.agent).context("--agent")?;
+    let habitat = match &args.episodes_file {
+        Some(p) => Some(vsn::scene::parse_objectnav_episodes(&read_bytes(p)?, &p.display().to_string())?),
+        None => None,
+    };
+    let goal = match (&args.goal, &habitat) {
+        (Some(g), _) => vsn::house::Category::parse_goal(g).context("--goal")?,
+        (None, Some(h)) => h
+            .iter()
+            .find_map(|e| vsn::objectnav::category_of_name(&e.object_category))
+            .context("--episodes-file: no episode asks for a goal category vsn knows (chair, bed, plant, toilet, tv_monitor, sofa)")?,
+        (None, None) => vsn::house::Category::Chair,
+    };
     let band = parse_band(&args.band).context("--band")?;
     if !(1..=10_000).contains(&args.episodes) {
         anyhow::bail!("--episodes: {} is out of range (accepted: 1 to 10000)", args.episodes);
@@ -354,7 +371,21 @@ fn import(args: ImportArgs) -> anyhow::Result<ExitCode> {
             goal.name()
         );
     };
-    let episodes = world.episodes(goal, args.episodes, args.seed, band);
+    let episodes = match &habitat {
+        Some(h) => world.episodes_from_habitat(h),
+        None => world.episodes(goal, args.episodes, args.seed, band),
+    };
+    let habitat_geodesic = |k: usize| -> Option<f64> {
+        let h = habitat.as_ref()?;
+        let mapped: Vec<&vsn::scene::HabitatEpisode> = h
+            .iter()
+            .filter(|e| vsn::objectnav::category_of_name(&e.object_category).is_some_and(|c| world.goal(c).is_some()))
+            .collect();
+        mapped.get(k)?.geodesic_distance
+    };
+    if episodes.is_empty() && habitat.is_some() {
+        anyhow::bail!("--episodes-file: none of its episodes asks for a category with a goal in '{shown}'");
+    }
     if episodes.is_empty() {
         anyhow::bail!(
             "{shown}: no start in the main free space lies {}–{} m from a '{}' view point (try --band)",
@@ -416,7 +447,9 @@ fn import(args: ImportArgs) -> anyhow::Result<ExitCode> {
             "grid": {"origin": world.grid.origin, "cols": world.grid.cols, "rows": world.grid.rows, "free_cells": free, "main_cells": main},
             "instances": world.instances, "goal": goal.name(), "goal_instances": goals.instances, "view_points": goals.view_points.len(),
             "agent": agent.name(), "config": config, "summary": summary,
-            "episodes": rows.iter().map(|(e, r, h)| serde_json::json!({"episode": e, "result": r, "episode_hash": h})).collect::<Vec<_>>(),
+            "episodes": rows.iter().enumerate().map(|(k, (e, r, h))| serde_json::json!({
+                "episode": e, "result": r, "episode_hash": h, "habitat_geodesic": habitat_geodesic(k),
+            })).collect::<Vec<_>>(),
         });
         super::emit(&format!("{doc}\n"))?;
     } else {

@@ -256,6 +256,19 @@ fn sample_episodes(name: HouseSetName, k: usize, world: &HouseWorld) -> Vec<Epis
     episodes
 }
 
+/// The Euclidean distance from `p` to the nearest goal instance's centre, and that instance
+/// (the first on a tie).
+pub fn nearest_instance(goal: &GoalSet, centre_of: &dyn Fn(u32) -> [f64; 2], p: [f64; 2]) -> (f64, u32) {
+    goal.instances
+        .iter()
+        .map(|&i| {
+            let c = centre_of(i);
+            let (dx, dz) = (c[0] - p[0], c[1] - p[1]);
+            ((dx * dx + dz * dz).sqrt(), i)
+        })
+        .fold((f64::INFINITY, 0), |best, x| if x.0 < best.0 { x } else { best })
+}
+
 /// Draws one episode's start for `goal` on `grid` (see [`sample_episodes`]'s rules) with the
 /// geodesic start distance in `band`; `centre_of` gives a goal instance's centre. `None` after
 /// [`START_TRIES`] draws.
@@ -278,15 +291,7 @@ pub fn sample_start(
         if !(band.0..=band.1).contains(&geodesic) {
             continue;
         }
-        let (euclidean, closest_goal) = goal
-            .instances
-            .iter()
-            .map(|&i| {
-                let c = centre_of(i);
-                let (dx, dz) = (c[0] - start[0], c[1] - start[1]);
-                ((dx * dx + dz * dz).sqrt(), i)
-            })
-            .fold((f64::INFINITY, 0), |best, x| if x.0 < best.0 { x } else { best });
+        let (euclidean, closest_goal) = nearest_instance(goal, centre_of, start);
         let ratio = geodesic / euclidean;
         if ratio < 1.05 && rng.random_sample() > 20.0 * (ratio - 0.98) * (ratio - 0.98) {
             continue;

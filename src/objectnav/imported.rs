@@ -15,7 +15,7 @@ use rayon::prelude::*;
 use super::world::{Collider, GridCollider, IndoorWorld};
 use crate::house::{
     AGENT_RADIUS, CAMERA_HEIGHT, Category, Episode, GOAL_CATEGORIES, GRID_CELL, GoalSet, MAX_VIEW_DISTANCE, NavGrid,
-    ViewPoint, sample_start,
+    ViewPoint, nearest_instance, sample_start,
 };
 use crate::render::{IndoorRenderer, Mesh, Triangle, shade};
 use crate::scene::{ImportedScene, SemanticObject};
@@ -253,6 +253,27 @@ impl ImportedWorld {
         let centre_of =
             |i: u32| self.instances.iter().find(|s| s.instance == i).map_or([0.0; 2], SceneInstance::centre);
         (0..count).filter_map(|_| sample_start(&mut rng, &self.grid, goal, &centre_of, band, 0)).collect()
+    }
+}
+
+impl ImportedWorld {
+    /// Habitat's episodes as vsn episodes: the start (x, z) and yaw, the goal category of the
+    /// episode's `object_category`, and vsn's own geodesic start distance (compare it with the
+    /// dataset's `info.geodesic_distance`); episodes whose category has no goal here are left out.
+    pub fn episodes_from_habitat(&self, episodes: &[crate::scene::HabitatEpisode]) -> Vec<Episode> {
+        episodes
+            .iter()
+            .filter_map(|h| {
+                let category = category_of_name(&h.object_category)?;
+                let goal = self.goal(category)?;
+                let start = [h.start_position[0], h.start_position[2]];
+                let geodesic = goal.distance(&self.grid, start);
+                let centre_of =
+                    |i: u32| self.instances.iter().find(|s| s.instance == i).map_or([0.0; 2], SceneInstance::centre);
+                let (euclidean, closest_goal) = nearest_instance(goal, &centre_of, start);
+                Some(Episode { house: 0, start, yaw: h.yaw(), category, geodesic, euclidean, closest_goal })
+            })
+            .collect()
     }
 }
 

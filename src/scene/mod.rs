@@ -1,11 +1,14 @@
 //! Scenes users bring: glTF/GLB files (plain, or HM3D's `.basis.glb` with Basis Universal
 //! textures), Habitat's stage config for their axes and scale, and HM3D's `.semantic.txt`
-//! categories, read into world-space triangles with colours and instance ids.
+//! categories, read into world-space triangles with colours and instance ids; and Habitat's
+//! ObjectNav episode datasets.
 
+mod episodes;
 mod glb;
 mod semantic;
 mod stage;
 
+pub use episodes::{HabitatEpisode, parse_objectnav_episodes};
 pub use glb::{SceneTriangle, decode_basis, load_glb};
 pub use semantic::{SemanticObject, parse_semantic_txt};
 pub use stage::{StageAxes, parse_stage_config};
