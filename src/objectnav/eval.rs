@@ -61,7 +61,7 @@ impl IndoorAgent {
         match name {
             "random" => Ok(IndoorAgent::Random),
             "follower" => Ok(IndoorAgent::Follower),
-            _ => Err(ObjectNavError::UnsupportedAgent(name.to_string())),
+            _ => Err(ObjectNavError::UnknownAgent(name.to_string())),
         }
     }
 

@@ -202,9 +202,9 @@ pub enum ObjectNavError {
         /// The largest accepted value.
         max: f64,
     },
-    /// An agent that cannot act in houses.
+    /// An agent name that is not known indoors.
     #[error("unknown house agent '{0}' (accepted: random, follower)")]
-    UnsupportedAgent(String),
+    UnknownAgent(String),
     /// An episode whose category has no goal in its world.
     #[error("the world has no reachable '{0}' to find (no instance of it has a view point)")]
     NoGoal(&'static str),
