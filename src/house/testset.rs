@@ -244,12 +244,13 @@ fn sample_episodes(name: HouseSetName, k: usize, world: &HouseWorld) -> Vec<Epis
             GOAL_CATEGORIES.into_iter().filter(|&c| world.goal(c).is_some_and(|g| world.reaches_band(g))).collect()
         }
     };
+    let cells = world.grid.main_cells();
     let mut episodes = Vec::with_capacity(EPISODES_PER_HOUSE);
     while episodes.len() < EPISODES_PER_HOUSE {
         let category = present[rng.randint(present.len() as u32) as usize];
         let goal = world.goal(category).expect("present categories have goals");
         let centre_of = |i: u32| world.house.objects[i as usize - 1].footprint.center;
-        if let Some(e) = sample_start(&mut rng, &world.grid, goal, &centre_of, GEODESIC_BAND, k) {
+        if let Some(e) = sample_start(&mut rng, &world.grid, &cells, goal, &centre_of, GEODESIC_BAND, k) {
             episodes.push(e);
         }
     }
@@ -269,18 +270,19 @@ pub fn nearest_instance(goal: &GoalSet, centre_of: &dyn Fn(u32) -> [f64; 2], p: 
         .fold((f64::INFINITY, 0), |best, x| if x.0 < best.0 { x } else { best })
 }
 
-/// Draws one episode's start for `goal` on `grid` (see [`sample_episodes`]'s rules) with the
-/// geodesic start distance in `band`; `centre_of` gives a goal instance's centre. `None` after
+/// Draws one episode's start for `goal` on `grid` (see [`sample_episodes`]'s rules) from
+/// `cells`, the grid's [`NavGrid::main_cells`] (listed once by the caller), with the geodesic
+/// start distance in `band`; `centre_of` gives a goal instance's centre. `None` after
 /// [`START_TRIES`] draws.
 pub fn sample_start(
     rng: &mut impl Draws,
     grid: &NavGrid,
+    cells: &[[usize; 2]],
     goal: &GoalSet,
     centre_of: &dyn Fn(u32) -> [f64; 2],
     band: (f64, f64),
     house: usize,
 ) -> Option<Episode> {
-    let cells = grid.main_cells();
     if cells.is_empty() {
         return None;
     }

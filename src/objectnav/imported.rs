@@ -252,7 +252,8 @@ impl ImportedWorld {
         let mut rng = SeedTree::new(seed).child("import").child("episodes").stream();
         let centre_of =
             |i: u32| self.instances.iter().find(|s| s.instance == i).map_or([0.0; 2], SceneInstance::centre);
-        (0..count).filter_map(|_| sample_start(&mut rng, &self.grid, goal, &centre_of, band, 0)).collect()
+        let cells = self.grid.main_cells();
+        (0..count).filter_map(|_| sample_start(&mut rng, &self.grid, &cells, goal, &centre_of, band, 0)).collect()
     }
 }
 
