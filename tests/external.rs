@@ -174,7 +174,7 @@ fn an_external_run_replays_from_its_recorded_actions_and_passes_every_check() {
     assert_eq!(report.recorded_content_hash, Some(report.replayed_content_hash.clone()));
     let recorded: Vec<_> =
         read_committed(&dir, &Manifest::load(&dir.join("manifest.json")).unwrap()).map(|e| e.unwrap().0).collect();
-    assert!(recorded[0][1].policy.is_some_and(|p| p.probs == [0.25, 0.25, 0.5] && p.value == 0.5));
+    assert!(recorded[0][1].policy.is_some_and(|p| p.probs[..] == [0.25, 0.25, 0.5] && p.value == 0.5));
     // The agent cannot be asked again: simulating an episode without its recorded actions
     // (what resuming an unfinished run would need) is refused.
     let err = vsn::record::Simulation::new(&external_config("vsn-s3", 4, true)).unwrap().episode(0).err();

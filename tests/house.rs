@@ -332,14 +332,14 @@ fn view_points_see_their_object_in_the_instance_view() {
 fn the_random_agent_evaluates_the_same_on_any_thread_count() {
     let set = HouseSet::generate(HouseSetName::Chair);
     let config = ObjectNavConfig { observation: Some([32, 32]), max_steps: 60, ..ObjectNavConfig::default() };
-    let one = pool(1).install(|| evaluate(&set, &config, IndoorAgent::Random, 3, &|| {}).unwrap());
-    let two = pool(2).install(|| evaluate(&set, &config, IndoorAgent::Random, 3, &|| {}).unwrap());
+    let one = pool(1).install(|| evaluate(&set, &config, &IndoorAgent::Random, 3, &|| {}).unwrap());
+    let two = pool(2).install(|| evaluate(&set, &config, &IndoorAgent::Random, 3, &|| {}).unwrap());
     assert_eq!(one, two);
-    let other = pool(2).install(|| evaluate(&set, &config, IndoorAgent::Random, 4, &|| {}).unwrap());
+    let other = pool(2).install(|| evaluate(&set, &config, &IndoorAgent::Random, 4, &|| {}).unwrap());
     assert_ne!(one.episodes[0].episode_hash, other.episodes[0].episode_hash);
     // Observations enter the hashes.
     let blind = ObjectNavConfig { observation: None, ..config };
-    let unseen = pool(2).install(|| evaluate(&set, &blind, IndoorAgent::Random, 3, &|| {}).unwrap());
+    let unseen = pool(2).install(|| evaluate(&set, &blind, &IndoorAgent::Random, 3, &|| {}).unwrap());
     assert_eq!(one.summary, unseen.summary);
     assert_ne!(one.episodes[0].episode_hash, unseen.episodes[0].episode_hash);
 }
@@ -434,7 +434,7 @@ fn the_shortest_path_follower_succeeds_everywhere_with_spl_near_one() {
     // episode and an SPL near 1 say that d0, DTG and the dynamics agree.
     let set = HouseSet::generate(HouseSetName::Chair);
     let config = ObjectNavConfig { stop: StopRule::Action, ..ObjectNavConfig::default() };
-    let report = evaluate(&set, &config, IndoorAgent::Follower, 0, &|| {}).unwrap();
+    let report = evaluate(&set, &config, &IndoorAgent::Follower, 0, &|| {}).unwrap();
     assert_eq!(report.summary.success.mean, 1.0);
     assert!(report.summary.spl.mean > 0.97, "{:?}", report.summary.spl);
     assert!(report.episodes.iter().all(|e| e.result.spl > 0.85), "every episode near the shortest path");

@@ -550,3 +550,128 @@ fn the_golden_policies_reproduce_their_table_rows() {
         assert!(success >= paper, "{name}: {success} under the paper's {paper} on {testset}");
     }
 }
+
+/// A small house run: every episode in a fresh generated house, goals of several categories.
+const HOUSE_CONFIG: &str = r#"
+seed = 5
+features = "pool:4x4"
+n_stack = 2
+hidden = 16
+selection = "egreedy-sample"
+envs = 3
+steps_per_update = 120
+updates = 4
+checkpoint_every = 2
+
+[house]
+goals = "multi"
+max_steps = 60
+observe = [24, 24]
+
+[ppo]
+epochs = 2
+minibatch = 64
+"#;
+
+#[test]
+fn a_house_run_is_exact_on_any_thread_count_replays_and_evaluates() {
+    let dir = tmp("house");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("house.toml");
+    std::fs::write(&cfg, HOUSE_CONFIG).unwrap();
+    let (one, two, cut) = (dir.join("one"), dir.join("two"), dir.join("cut"));
+    train(&cfg, &one, &["--threads", "1"]);
+    train(&cfg, &two, &["--threads", "2"]);
+    train(&cfg, &cut, &["--threads", "2", "--stop-after", "2"]);
+    let o = vsn(&["train", "--resume", cut.to_str().unwrap(), "--threads", "1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for name in [
+        "updates.parquet",
+        "checkpoints/update-000004.safetensors",
+        "checkpoints/update-000004.json",
+        "steps/update-000001.parquet",
+        "steps/update-000003.parquet",
+        "log/update-000003.mcap",
+        "episodes/update-000002.parquet",
+    ] {
+        let bytes = std::fs::read(one.join(name)).unwrap();
+        assert_eq!(bytes, std::fs::read(two.join(name)).unwrap(), "{name}: 1 vs 2 threads");
+        assert_eq!(bytes, std::fs::read(cut.join(name)).unwrap(), "{name}: resumed vs straight");
+    }
+    // The steps carry the 5 actions' probabilities and the camera's pitch; every episode is
+    // in a house of its own.
+    let steps = read_steps(&one.join("steps/update-000000.parquet")).unwrap();
+    let acted: Vec<_> = steps.iter().filter(|s| s.action.is_some()).collect();
+    assert!(acted.iter().all(|s| s.policy.unwrap().probs.len() == 5 && s.action.unwrap() < 5));
+    assert!(steps.iter().all(|s| s.pitch.is_some_and(|p| p.abs() <= 60f64.to_radians() + 1e-12)));
+    assert!(acted.iter().any(|s| s.action == Some(3)), "look up is played");
+    let o = vsn(&["verify", one.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = vsn(&["replay", one.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("matches"));
+    // The policy on the house test set, recorded and replayed; thread count does not matter.
+    let run = one.to_str().unwrap();
+    let eval = |threads: &str, out: &Path| {
+        let o = vsn(&[
+            "house",
+            "eval",
+            "--checkpoint",
+            run,
+            "--testset",
+            "house-multi",
+            "--max-steps",
+            "40",
+            "--mode",
+            "sample",
+            "--threads",
+            threads,
+            "--json",
+            "--per-episode",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
+    };
+    let (e1, e2) = (eval("1", &dir.join("eval-1")), eval("2", &dir.join("eval-2")));
+    assert_eq!(e1["per_episode"], e2["per_episode"]);
+    assert!(e1["agent"].as_str().unwrap().starts_with("policy "));
+    let o = vsn(&["house", "replay", dir.join("eval-1").to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // A house policy is refused where it cannot act, and a maze policy indoors.
+    let maze = Path::new(env!("CARGO_MANIFEST_DIR")).join("goldens/s3-cpu");
+    for (args, needles) in [
+        (vec!["eval", "--checkpoint", run, "--testset", "vsn-s2"], &["trained on houses", "vsn house eval"][..]),
+        (vec!["table", run], &["trained on houses"][..]),
+        (vec!["house", "eval", "--checkpoint", run, "--stop", "action"], &["oracle stop rule", "--stop oracle"][..]),
+        (vec!["house", "eval", "--checkpoint", run, "--observe", "32x32"], &["24x24", "--observe 24x24"][..]),
+        (vec!["house", "eval", "--checkpoint", maze.to_str().unwrap()], &["trained on mazes", "[house]"][..]),
+        (vec!["house", "eval", "--checkpoint", run, "--mode", "greedy"], &["--mode", "greedy"][..]),
+    ] {
+        common::assert_one_line_error(&vsn(&args), needles);
+    }
+}
+
+#[test]
+fn bad_house_training_configurations_are_one_line_errors() {
+    let dir = tmp("house-bad");
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("run");
+    let base = "seed = 1\nupdates = 1\n";
+    for (text, needles) in [
+        (format!("{base}[house]\ngoals = \"sofa\"\n"), &["house.goals = 'sofa'", "chair, multi"][..]),
+        (format!("{base}[house]\nstop = \"never\"\n"), &["house.stop", "oracle, action"][..]),
+        (format!("{base}[house]\nmax_steps = 0\n"), &["house.max_steps = 0", "1 to 100000"][..]),
+        (format!("{base}[house]\nobserve = [0, 8]\n"), &["house.observe = [0, 8]", "each 1 to 4096"][..]),
+        (format!("{base}[house]\nsuccess_distance = -1.0\n"), &["house.success_distance = -1"][..]),
+        (format!("{base}[house]\n[task]\nsize = 2\n"), &["both [task]", "one of them"][..]),
+        (base.to_string(), &["no task", "[house]"][..]),
+    ] {
+        let cfg = dir.join("config.toml");
+        std::fs::write(&cfg, &text).unwrap();
+        let o = vsn(&["train", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        common::assert_one_line_error(&o, needles);
+        assert!(!out.exists(), "a refused configuration writes nothing");
+    }
+}

@@ -12,6 +12,8 @@ use serde::Deserialize;
 
 use super::{ActorCritic, Agent, AgentError, Choice, Features, PolicyError, PolicyShape, Selection};
 use crate::env::{Action, StepOutcome};
+use crate::house::GOAL_CATEGORIES;
+use crate::objectnav::StopRule;
 use crate::render::Image;
 use crate::seed::{ChaChaStream, SeedTree};
 
@@ -27,11 +29,20 @@ struct PolicyConfig {
     features: String,
     n_stack: usize,
     hidden: usize,
-    task: TaskView,
+    #[serde(default)]
+    task: Option<TaskView>,
+    #[serde(default)]
+    house: Option<HouseView>,
 }
 
 #[derive(Deserialize)]
 struct TaskView {
+    observe: [usize; 2],
+}
+
+#[derive(Deserialize)]
+struct HouseView {
+    stop: String,
     observe: [usize; 2],
 }
 
@@ -41,6 +52,8 @@ pub struct TrainedPolicy {
     features: Features,
     n_stack: usize,
     observe: [usize; 2],
+    /// The stop rule of a policy trained on houses (none for a maze policy).
+    house: Option<StopRule>,
     /// The training run it comes from.
     pub run: PathBuf,
     /// The checkpoint file.
@@ -50,9 +63,35 @@ pub struct TrainedPolicy {
 }
 
 impl TrainedPolicy {
-    /// Loads `path`: a training run directory (its latest checkpoint) or one of its
-    /// `checkpoints/update-NNNNNN.safetensors`.
+    /// Loads a maze policy from `path`: a training run directory (its latest checkpoint) or one
+    /// of its `checkpoints/update-NNNNNN.safetensors`; a house run is refused.
     pub fn load(path: &Path) -> Result<Self, PolicyError> {
+        let policy = TrainedPolicy::open(path)?;
+        if policy.house.is_some() {
+            return Err(PolicyError::Checkpoint {
+                path: path.display().to_string(),
+                message: "trained on houses (accepted here: a maze training run; evaluate it with vsn house eval --checkpoint)"
+                    .to_string(),
+            });
+        }
+        Ok(policy)
+    }
+
+    /// Loads a house policy from `path`, as [`TrainedPolicy::load`] does a maze policy; a maze
+    /// run is refused.
+    pub fn load_house(path: &Path) -> Result<Self, PolicyError> {
+        let policy = TrainedPolicy::open(path)?;
+        if policy.house.is_none() {
+            return Err(PolicyError::Checkpoint {
+                path: path.display().to_string(),
+                message: "trained on mazes (accepted here: a house training run, [house] in its config)".to_string(),
+            });
+        }
+        Ok(policy)
+    }
+
+    /// Loads the policy of a maze or a house run.
+    fn open(path: &Path) -> Result<Self, PolicyError> {
         let bad = |p: &Path, message: String| PolicyError::Checkpoint { path: p.display().to_string(), message };
         if !path.exists() {
             return Err(bad(
@@ -78,9 +117,19 @@ impl TrainedPolicy {
             bad(&manifest_path, format!("{e} (a checkpoint is read from its training run's checkpoints/ folder)"))
         })?;
         let config = serde_json::from_str::<TrainJson>(&text).map_err(|e| bad(&manifest_path, e.to_string()))?.config;
-        let [w, h] = config.task.observe;
+        let (observe, house) = match (&config.task, &config.house) {
+            (_, Some(h)) => {
+                let stop = StopRule::parse(&h.stop).map_err(|e| bad(&manifest_path, format!("house.stop: {e}")))?;
+                (h.observe, Some(stop))
+            }
+            (Some(t), None) => (t.observe, None),
+            (None, None) => return Err(bad(&manifest_path, "the configuration has no [task] or [house]".to_string())),
+        };
+        let [w, h] = observe;
         let features = Features::open(&config.features, (w, h)).map_err(|e| bad(&manifest_path, e.to_string()))?;
-        let shape = PolicyShape { input: features.dim(), n_stack: config.n_stack, hidden: config.hidden, actions: 3 };
+        let (goal, actions) = house.map_or((0, 3), |rule| (GOAL_CATEGORIES.len(), rule.action_count()));
+        let shape =
+            PolicyShape { input: features.dim() + goal, n_stack: config.n_stack, hidden: config.hidden, actions };
         let net = ActorCritic::new(shape, &SeedTree::new(config.seed).child("init"))?;
         let tensors: BTreeMap<String, Tensor> = candle_core::safetensors::load(&checkpoint, &Device::Cpu)
             .map_err(|e| bad(&checkpoint, format!("not a readable checkpoint ({e})")))?
@@ -88,15 +137,7 @@ impl TrainedPolicy {
             .collect();
         net.load_tensors(&tensors, &checkpoint)?;
         let params_sha256 = net.params_sha256()?;
-        Ok(TrainedPolicy {
-            net,
-            features,
-            n_stack: config.n_stack,
-            observe: config.task.observe,
-            run,
-            checkpoint,
-            params_sha256,
-        })
+        Ok(TrainedPolicy { net, features, n_stack: config.n_stack, observe, house, run, checkpoint, params_sha256 })
     }
 
     /// The observation size it was trained on.
@@ -114,12 +155,22 @@ impl TrainedPolicy {
         &self.features
     }
 
-    /// Probabilities of the actions and the value after the observations `stack` (oldest first).
-    fn decide(&self, stack: &VecDeque<Vec<f32>>) -> Result<([f32; 3], f32), PolicyError> {
+    /// The stop rule of a house policy (none for a maze policy).
+    pub fn house_stop_rule(&self) -> Option<StopRule> {
+        self.house
+    }
+
+    /// Observations per network input.
+    pub fn n_stack(&self) -> usize {
+        self.n_stack
+    }
+
+    /// Probabilities of the actions and the value after the observations `stack` (oldest
+    /// first, each its features and, in a house, the goal's one-hot).
+    pub fn decide(&self, stack: &VecDeque<Vec<f32>>) -> Result<(Vec<f32>, f32), PolicyError> {
         let input: Vec<f32> = stack.iter().flatten().copied().collect();
-        let (probs, values) = self.net.act(&input, 1)?;
-        let p = &probs[0];
-        Ok(([p[0], p[1], p[2]], values[0]))
+        let (mut probs, values) = self.net.act(&input, 1)?;
+        Ok((probs.swap_remove(0), values[0]))
     }
 }
 
@@ -210,6 +261,8 @@ impl Agent for PolicyAgent {
             self.stack.push_back(next);
         }
         let (probs, value) = self.policy.decide(&self.stack).map_err(|e| AgentError::Policy(e.to_string()))?;
+        let probs = <[f32; 3]>::try_from(probs)
+            .map_err(|p| AgentError::Policy(format!("a maze policy gives 3 probabilities, this one {}", p.len())))?;
         let (action, exploratory) = self.selection.pick(&probs, &mut self.rng);
         Ok(Choice {
             action: Action::ALL[action],

@@ -174,6 +174,15 @@ pub struct EvalArgs {
     /// Agent: random, or follower (the shortest-path oracle, an upper bound).
     #[arg(long, default_value = "random")]
     agent: String,
+    /// A policy trained on houses (`vsn train` with a [house] config) instead of --agent: a
+    /// training run (its latest checkpoint) or one of its checkpoints/update-NNNNNN.safetensors.
+    /// Observations are rendered at the size it was trained on.
+    #[arg(long, value_name = "RUN|CKPT", conflicts_with = "agent")]
+    checkpoint: Option<PathBuf>,
+    /// How the policy picks actions: argmax (the paper's test), sample, egreedy:EPS,
+    /// egreedy-sample:EPS or random.
+    #[arg(long, requires = "checkpoint", default_value = "argmax")]
+    mode: String,
     /// Root seed of the run.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -400,7 +409,7 @@ fn import(args: ImportArgs) -> anyhow::Result<ExitCode> {
     for (k, e) in episodes.iter().enumerate() {
         let mut env = HouseEnv::new(world.clone(), e.clone(), config)?;
         let mut path = vec![e.start];
-        vsn::objectnav::play_episode(&mut env, agent, args.seed, k, &mut |s| {
+        vsn::objectnav::play_episode(&mut env, &agent, args.seed, k, &mut |s| {
             path.push(s.position);
             if k == 0 {
                 last_pose = Some(*s);
@@ -624,9 +633,32 @@ pub fn testset(args: TestsetArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The agent of `vsn house eval`, and `config` with the observations it needs.
+fn eval_agent(args: &EvalArgs, mut config: ObjectNavConfig) -> anyhow::Result<(IndoorAgent, ObjectNavConfig)> {
+    let Some(path) = &args.checkpoint else {
+        return Ok((IndoorAgent::parse(&args.agent).context("--agent")?, config));
+    };
+    #[cfg(feature = "train")]
+    {
+        let policy = vsn::agent::TrainedPolicy::load_house(path).context("--checkpoint")?;
+        let selection = vsn::agent::Selection::parse(&args.mode).context("--mode")?;
+        config.observation = config.observation.or(Some(policy.observe()));
+        vsn::objectnav::check_policy_task(&policy, &config).context("--checkpoint")?;
+        Ok((IndoorAgent::Policy(std::sync::Arc::new(policy), selection), config))
+    }
+    #[cfg(not(feature = "train"))]
+    {
+        let _ = &mut config;
+        anyhow::bail!(
+            "--checkpoint {}: this vsn was built without training (cargo build with the train feature)",
+            path.display()
+        )
+    }
+}
+
 fn eval(args: EvalArgs) -> anyhow::Result<ExitCode> {
     let (name, config) = args.task.resolve()?;
-    let agent = IndoorAgent::parse(&args.agent).context("--agent")?;
+    let (agent, config) = eval_agent(&args, config)?;
     if let Some(dir) = &args.out {
         vsn::objectnav::check_new_run_dir(dir).context("--out")?;
     }
@@ -636,7 +668,7 @@ fn eval(args: EvalArgs) -> anyhow::Result<ExitCode> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build().context("thread pool")?;
     let set = pool.install(|| HouseSet::generate(name));
     let bar = progress::bar(set.episodes.len() as u64, "house eval", args.json);
-    let report = pool.install(|| evaluate(&set, &config, agent, args.seed, &|| bar.inc(1)))?;
+    let report = pool.install(|| evaluate(&set, &config, &agent, args.seed, &|| bar.inc(1)))?;
     bar.finish_and_clear();
     if let Some(dir) = &args.out {
         vsn::objectnav::write_house_run(dir, &report)?;

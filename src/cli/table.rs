@@ -80,8 +80,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let dir = policy.run.clone();
         let config = read_manifest(&dir).with_context(|| format!("{} is not a training run", path.display()))?.config;
         let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().to_string());
+        let Some(task) = &config.task else {
+            anyhow::bail!(
+                "{}: trained on houses; vsn table grids maze runs (accepted: maze training runs; evaluate this one with vsn house eval --checkpoint {})",
+                path.display(),
+                path.display()
+            );
+        };
         let testset_name = args.testset.clone().unwrap_or_else(|| {
-            let n = config.task.size;
+            let n = task.size;
             if n == 3 || n == 5 { format!("paper-s{n}") } else { format!("vsn-s{n}") }
         });
         let testset = TestSetName::parse(&testset_name).context("--testset")?;
@@ -133,7 +140,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             let doc = json!({
                 "run": r.name, "checkpoint": r.report.agent, "testset": r.report.testset,
                 "fingerprint": r.report.fingerprint, "mode": args.mode, "seed": args.seed,
-                "reward_function": r.config.task.reward, "exploration": exploration(&r.config),
+                "reward_function": reward_function(&r.config), "exploration": exploration(&r.config),
                 "env_steps": r.env_steps, "episodes": s.episodes, "success": s.success, "spe": s.spe,
                 "reward": s.reward, "spl": s.spl, "dtg": s.dtg,
             });
@@ -144,6 +151,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         super::emit(&table)?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The reward function a maze run trained with.
+fn reward_function(config: &TrainConfig) -> &str {
+    config.task.as_ref().map_or("-", |t| t.reward.as_str())
 }
 
 /// The grid as a Markdown table, Table II's columns first.
@@ -160,7 +172,7 @@ fn markdown(rows: &[Row], mode: &str) -> String {
             out,
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             r.name,
-            r.config.task.reward,
+            reward_function(&r.config),
             exploration(&r.config),
             s.success.display(),
             s.spe.display(),

@@ -19,7 +19,7 @@ pub use nav::{GRID_CELL, NavGrid};
 pub use plan::{Door, House, Room, RoomType, Wall, generate_plan};
 pub use testset::{
     EPISODES_PER_HOUSE, Episode, GEODESIC_BAND, HOUSES_PER_SET, HouseSet, HouseSetName, HouseWorld, house_node,
-    nearest_instance, sample_start,
+    nearest_instance, sample_start, streamed_episode,
 };
 pub use viewpoints::{GoalSet, MAX_VIEW_DISTANCE, ViewPoint};
 

@@ -238,23 +238,44 @@ fn encode_house(h: &mut CanonicalHasher, house: &House) {
 /// Habitat's acceptance test `p = 20·(ratio − 0.98)²` passes; yaw ~ U[0, 2π).
 fn sample_episodes(name: HouseSetName, k: usize, world: &HouseWorld) -> Vec<Episode> {
     let mut rng = SeedTree::new(0).child("episodes").child(name.name()).index(k as u64).stream();
+    let cells = world.grid.main_cells();
+    (0..EPISODES_PER_HOUSE).map(|_| draw_episode(&mut rng, name, world, &cells, k)).collect()
+}
+
+/// One episode of house `k` by the goal rule of `name` (see [`sample_episodes`]): a category,
+/// then a start drawn from `cells` (the main component's), again until one is accepted.
+fn draw_episode(
+    rng: &mut impl Draws,
+    name: HouseSetName,
+    world: &HouseWorld,
+    cells: &[[usize; 2]],
+    k: usize,
+) -> Episode {
     let present: Vec<Category> = match name {
         HouseSetName::Chair => vec![Category::Chair],
         HouseSetName::Multi => {
             GOAL_CATEGORIES.into_iter().filter(|&c| world.goal(c).is_some_and(|g| world.reaches_band(g))).collect()
         }
     };
-    let cells = world.grid.main_cells();
-    let mut episodes = Vec::with_capacity(EPISODES_PER_HOUSE);
-    while episodes.len() < EPISODES_PER_HOUSE {
+    let centre_of = |i: u32| world.house.objects[i as usize - 1].footprint.center;
+    loop {
         let category = present[rng.randint(present.len() as u32) as usize];
         let goal = world.goal(category).expect("present categories have goals");
-        let centre_of = |i: u32| world.house.objects[i as usize - 1].footprint.center;
-        if let Some(e) = sample_start(&mut rng, &world.grid, &cells, goal, &centre_of, GEODESIC_BAND, k) {
-            episodes.push(e);
+        if let Some(e) = sample_start(rng, &world.grid, cells, goal, &centre_of, GEODESIC_BAND, k) {
+            return e;
         }
     }
-    episodes
+}
+
+/// Episode `index` of a stream of fresh houses below `node` (a training env's): house
+/// `node/index`, the first valid draw below it as a test set's house is, and one episode in it
+/// by the goal rule of `name`, drawn from `node/index/episode`. Its `house` field is `index`.
+pub fn streamed_episode(node: &SeedTree, index: u64, name: HouseSetName) -> (Arc<HouseWorld>, Episode) {
+    let at = node.index(index);
+    let world = HouseWorld::generate(&at);
+    let cells = world.grid.main_cells();
+    let episode = draw_episode(&mut at.child("episode").stream(), name, &world, &cells, index as usize);
+    (Arc::new(world), episode)
 }
 
 /// The Euclidean distance from `p` to the nearest goal instance's centre, and that instance

@@ -240,6 +240,16 @@ impl HouseEnv {
         hex(&self.state.chain)
     }
 
+    /// The chained hash of every step so far, as bytes.
+    pub fn digest(&self) -> [u8; 32] {
+        self.state.chain
+    }
+
+    /// The category the episode asks for.
+    pub fn category(&self) -> crate::house::Category {
+        self.episode.category
+    }
+
     /// The episode's metrics so far.
     pub fn result(&self) -> HouseEpisodeResult {
         let s = &self.state;

@@ -11,6 +11,8 @@ mod run;
 mod world;
 
 pub use env::{HouseEnv, IndoorStep, chain_step};
+#[cfg(feature = "train")]
+pub use eval::check_policy_task;
 pub use eval::{HouseEpisodeRecord, HouseEvalReport, IndoorAgent, evaluate, follower_action, play_episode};
 pub use imported::{ImportOptions, ImportedWorld, SceneInstance, category_of_name};
 pub use metrics::{EpisodeTrace, HouseEpisodeResult, HouseSummary};
@@ -208,6 +210,9 @@ pub enum ObjectNavError {
     /// An episode whose category has no goal in its world.
     #[error("the world has no reachable '{0}' to find (no instance of it has a view point)")]
     NoGoal(&'static str),
+    /// A trained policy that cannot act here (its task differs, its network failed).
+    #[error("house policy: {0}")]
+    Policy(String),
     /// A step after the episode ended.
     #[error("the episode ended at step {0}: reset before stepping again")]
     EpisodeOver(usize),

@@ -11,7 +11,7 @@ use arrow_array::{ArrayRef, BinaryArray, BooleanArray, Float64Array, Int64Array,
 use arrow_schema::{DataType, Field, Schema};
 
 use super::env::{IndoorStep, chain_step};
-use super::eval::{HouseEvalReport, IndoorAgent, evaluate};
+use super::eval::{HouseEvalReport, IndoorAgent, PolicyOrigin, evaluate};
 use super::metrics::HouseEpisodeResult;
 use super::{IndoorAction, ObjectNavConfig};
 use crate::hash::hex;
@@ -54,6 +54,9 @@ pub struct HouseRunManifest {
     pub fingerprint: String,
     /// The agent's name.
     pub agent: String,
+    /// The trained policy that acted, when the agent is one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy: Option<PolicyOrigin>,
     /// The run's root seed.
     pub seed: u64,
     /// The task's settings.
@@ -138,6 +141,7 @@ pub fn write_house_run(dir: &Path, report: &HouseEvalReport) -> Result<HouseRunM
         testset: report.testset.clone(),
         fingerprint: report.fingerprint.clone(),
         agent: report.agent.clone(),
+        policy: report.policy.clone(),
         seed: report.seed,
         config: report.config,
         steps_file,
@@ -285,11 +289,38 @@ pub fn verify_house_run(dir: &Path) -> Result<Vec<String>, RecordError> {
     Ok(problems)
 }
 
+/// The agent a run recorded: a named one, or its trained policy loaded again from the
+/// checkpoint it names (refused when its parameters no longer hash as recorded).
+fn recorded_agent(manifest: &HouseRunManifest) -> Result<IndoorAgent, RecordError> {
+    let Some(origin) = &manifest.policy else {
+        return IndoorAgent::parse(&manifest.agent).map_err(|e| RecordError::Input(e.to_string()));
+    };
+    #[cfg(feature = "train")]
+    {
+        let policy = crate::agent::TrainedPolicy::load_house(Path::new(&origin.checkpoint))
+            .map_err(|e| RecordError::Input(e.to_string()))?;
+        if policy.params_sha256 != origin.params_sha256 {
+            return Err(RecordError::Input(format!(
+                "{}: its parameters hash to {}, the run recorded {}",
+                origin.checkpoint, policy.params_sha256, origin.params_sha256
+            )));
+        }
+        let selection =
+            crate::agent::Selection::parse(&origin.selection).map_err(|e| RecordError::Input(e.to_string()))?;
+        Ok(IndoorAgent::Policy(Arc::new(policy), selection))
+    }
+    #[cfg(not(feature = "train"))]
+    Err(RecordError::Input(format!(
+        "the run's agent is the trained policy {}; this vsn was built without training (accepted: a build with the train feature)",
+        origin.checkpoint
+    )))
+}
+
 /// The first difference between a run and its re-execution, if any.
 pub fn replay_house_run(dir: &Path) -> Result<Option<String>, RecordError> {
     let manifest = read_house_manifest(dir)?;
     let name = HouseSetName::parse(&manifest.testset).map_err(|e| RecordError::Input(e.to_string()))?;
-    let agent = IndoorAgent::parse(&manifest.agent).map_err(|e| RecordError::Input(e.to_string()))?;
+    let agent = recorded_agent(&manifest)?;
     let set = HouseSet::generate(name);
     if set.fingerprint() != manifest.fingerprint {
         return Ok(Some(format!(
@@ -299,7 +330,7 @@ pub fn replay_house_run(dir: &Path) -> Result<Option<String>, RecordError> {
             manifest.fingerprint
         )));
     }
-    let report = evaluate(&set, &manifest.config, agent, manifest.seed, &|| {})
+    let report = evaluate(&set, &manifest.config, &agent, manifest.seed, &|| {})
         .map_err(|e| RecordError::failed("replay", e.to_string()))?;
     let rows = read_rows(&dir.join(STEPS), &manifest)?;
     let mut at = 0;

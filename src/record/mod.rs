@@ -28,8 +28,8 @@ pub use run::{
 };
 pub(crate) use tables::write_batch;
 pub use tables::{
-    EMBEDDINGS_SCHEMA, EPISODES_SCHEMA, EmbeddingRow, EpisodeRow, PolicyStep, STEPS_SCHEMA, StepRow, episode_file,
-    read_episodes, read_steps, write_embeddings, write_episode,
+    ActionProbs, EMBEDDINGS_SCHEMA, EPISODES_SCHEMA, EmbeddingRow, EpisodeRow, MAX_ACTIONS, PolicyStep, STEPS_SCHEMA,
+    StepRow, episode_file, read_episodes, read_steps, write_embeddings, write_episode,
 };
 pub(crate) use tables::{column, read_batches};
 #[cfg(feature = "train")]

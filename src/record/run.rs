@@ -135,7 +135,7 @@ pub fn external_choices(external: &ExternalRef, episodes: &[(usize, &[StepRow])]
                     let action = Action::from_id(u8::try_from(s.action?).ok()?)?;
                     Some(Choice {
                         action,
-                        probs: s.policy.map(|p| p.probs),
+                        probs: s.policy.and_then(|p| <[f32; 3]>::try_from(&p.probs[..]).ok()),
                         value: s.policy.map(|p| p.value),
                         epsilon: s.policy.and_then(|p| p.epsilon),
                         exploratory: s.policy.map(|p| p.exploratory),
@@ -274,7 +274,7 @@ impl Simulation {
             };
             let policy = choice.and_then(|c| {
                 Some(PolicyStep {
-                    probs: c.probs?,
+                    probs: c.probs?.into(),
                     value: c.value?,
                     epsilon: c.epsilon,
                     exploratory: c.exploratory.unwrap_or(false),

@@ -114,12 +114,59 @@ pub struct StepRow {
     pub policy: Option<PolicyStep>,
 }
 
+/// The most actions a policy chooses among (6: a house with the STOP action).
+pub const MAX_ACTIONS: usize = 6;
+
+/// A policy's probabilities of its actions, in action-id order: 3 in a maze, 5 or 6 in a
+/// house. Reads as a slice.
+#[derive(Clone, Copy, PartialEq)]
+pub struct ActionProbs {
+    values: [f32; MAX_ACTIONS],
+    len: u8,
+}
+
+impl ActionProbs {
+    /// The probabilities `p`, or `None` when there are more than [`MAX_ACTIONS`].
+    pub fn new(p: &[f32]) -> Option<Self> {
+        let mut values = [0.0; MAX_ACTIONS];
+        values.get_mut(..p.len())?.copy_from_slice(p);
+        Some(ActionProbs { values, len: p.len() as u8 })
+    }
+}
+
+impl std::ops::Deref for ActionProbs {
+    type Target = [f32];
+    fn deref(&self) -> &[f32] {
+        &self.values[..usize::from(self.len)]
+    }
+}
+
+impl std::fmt::Debug for ActionProbs {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_list().entries(self.iter()).finish()
+    }
+}
+
+impl serde::Serialize for ActionProbs {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.iter())
+    }
+}
+
+impl From<[f32; 3]> for ActionProbs {
+    fn from(p: [f32; 3]) -> Self {
+        let mut values = [0.0; MAX_ACTIONS];
+        values[..3].copy_from_slice(&p);
+        ActionProbs { values, len: 3 }
+    }
+}
+
 /// A policy's view of a step: the columns `policy.probs`, `policy.value`, `policy.epsilon` and
 /// `policy.exploratory`, present in the steps tables of runs whose agent is a trained policy.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PolicyStep {
-    /// Probabilities of the three actions.
-    pub probs: [f32; 3],
+    /// Probabilities of the actions, in action-id order.
+    pub probs: ActionProbs,
     /// The critic's value of the state.
     pub value: f32,
     /// ε of the selection, when it has one.
@@ -186,30 +233,33 @@ fn steps_schema(with_policy: bool) -> Schema {
         ),
     ];
     if with_policy {
-        fields.extend(policy_fields());
+        fields.extend(policy_fields(3));
     }
     Schema::new(fields)
 }
 
-/// The four policy columns' fields.
-pub(crate) fn policy_fields() -> [Field; 4] {
+/// The four policy columns' fields, for a policy over `actions` actions.
+pub(crate) fn policy_fields(actions: usize) -> [Field; 4] {
     let prob = Arc::new(Field::new("item", DataType::Float32, false));
     [
-        Field::new("policy.probs", DataType::FixedSizeList(prob, 3), true),
+        Field::new("policy.probs", DataType::FixedSizeList(prob, actions as i32), true),
         Field::new("policy.value", DataType::Float32, true),
         Field::new("policy.epsilon", DataType::Float64, true),
         Field::new("policy.exploratory", DataType::Boolean, true),
     ]
 }
 
-/// The policy columns of rows with these policy steps.
-pub(crate) fn policy_columns(policies: &[Option<PolicyStep>]) -> Vec<ArrayRef> {
+/// The policy columns of rows with these policy steps, over `actions` actions (a step whose
+/// probabilities have another length is an error of the caller's, written as zeros).
+pub(crate) fn policy_columns(policies: &[Option<PolicyStep>], actions: usize) -> Vec<ArrayRef> {
     use arrow_array::builder::FixedSizeListBuilder;
     let item = Arc::new(Field::new("item", DataType::Float32, false));
-    let mut probs = FixedSizeListBuilder::new(Float32Builder::new(), 3).with_field(item);
+    let mut probs = FixedSizeListBuilder::new(Float32Builder::new(), actions as i32).with_field(item);
     let (mut value, mut epsilon, mut explored) = (Float32Builder::new(), Float64Builder::new(), BooleanBuilder::new());
+    let zeros = vec![0.0; actions];
     for policy in policies {
-        probs.values().append_slice(&policy.map_or([0.0; 3], |p| p.probs));
+        let given = policy.as_ref().map(|p| &p.probs[..]).filter(|p| p.len() == actions);
+        probs.values().append_slice(given.unwrap_or(&zeros));
         probs.append(policy.is_some());
         value.append_option(policy.map(|p| p.value));
         epsilon.append_option(policy.and_then(|p| p.epsilon));
@@ -297,7 +347,7 @@ fn steps_batch(rows: &[StepRow], path: &Path) -> Result<RecordBatch, RecordError
     // Runs of agents without a policy keep the table they always had.
     let with_policy = rows.iter().any(|r| r.policy.is_some());
     if with_policy {
-        columns.extend(policy_columns(&rows.iter().map(|r| r.policy).collect::<Vec<_>>()));
+        columns.extend(policy_columns(&rows.iter().map(|r| r.policy).collect::<Vec<_>>(), 3));
     }
     RecordBatch::try_new(Arc::new(steps_schema(with_policy)), columns).map_err(arrow_err(path))
 }
@@ -475,11 +525,18 @@ pub(crate) fn read_policy<'a>(b: &'a RecordBatch, path: &Path) -> Result<Option<
     let value = column::<Float32Array>(b, "policy.value", path)?;
     let epsilon = column::<Float64Array>(b, "policy.epsilon", path)?;
     let explored = column::<BooleanArray>(b, "policy.exploratory", path)?;
+    let n = probs.value_length() as usize;
+    if !(1..=MAX_ACTIONS).contains(&n) {
+        return Err(RecordError::corrupt(
+            path,
+            format!("column 'policy.probs' holds {n} probabilities per row (accepted: 1 to {MAX_ACTIONS})"),
+        ));
+    }
     Ok(Some(Box::new(move |k| {
         probs.is_valid(k).then(|| {
-            let p = &values.values()[3 * k..3 * k + 3];
+            let p = &values.values()[n * k..n * k + n];
             PolicyStep {
-                probs: [p[0], p[1], p[2]],
+                probs: ActionProbs::new(p).unwrap_or(ActionProbs::from([0.0; 3])),
                 value: value.value(k),
                 epsilon: epsilon.is_valid(k).then(|| epsilon.value(k)),
                 exploratory: explored.value(k),

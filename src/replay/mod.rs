@@ -143,7 +143,9 @@ fn first_policy_divergence(episode: i64, a: &[StepRow], b: &[StepRow], tolerance
         let diverged = match (sa.policy, sb.policy) {
             (None, None) => false,
             (Some(p), Some(q)) => {
-                p.probs.iter().zip(&q.probs).any(|(&x, &y)| differs(x, y)) || differs(p.value, q.value)
+                p.probs.len() != q.probs.len()
+                    || p.probs.iter().zip(q.probs.iter()).any(|(&x, &y)| differs(x, y))
+                    || differs(p.value, q.value)
             }
             _ => true,
         };
@@ -435,8 +437,8 @@ mod tests {
 
     #[test]
     fn policy_outputs_are_compared_within_the_tolerance_and_nan_values_match() {
-        let p = PolicyStep { probs: [0.2, 0.3, 0.5], value: f32::NAN, epsilon: None, exploratory: false };
-        let moved = PolicyStep { probs: [0.2, 0.3 + 1e-4, 0.5 - 1e-4], ..p };
+        let p = PolicyStep { probs: [0.2, 0.3, 0.5].into(), value: f32::NAN, epsilon: None, exploratory: false };
+        let moved = PolicyStep { probs: [0.2, 0.3 + 1e-4, 0.5 - 1e-4].into(), ..p };
         let same = |a, b, tol| first_policy_divergence(0, &[row(a)], &[row(b)], tol).is_none();
         assert!(same(Some(p), Some(p), 0.0), "NaN values (no value given) are the same");
         assert!(!same(Some(p), Some(moved), 0.0));

@@ -1,11 +1,14 @@
-//! A training run's configuration (`configs/*.toml`, resolved into `train.json`): the task, the
-//! network, exploration and PPO's settings, each value checked against its accepted range.
+//! A training run's configuration (`configs/*.toml`, resolved into `train.json`): the task (a
+//! maze `[task]` or a house `[house]`), the network, exploration and PPO's settings, each value
+//! checked against its accepted range.
 
 use serde::{Deserialize, Serialize};
 
 use super::{EpsilonSchedule, PpoConfig, RatioOf, TrainError};
 use crate::agent::{Features, PolicyShape, PooledPixels, Selection};
 use crate::env::{MazeConfig, RewardKind, default_max_steps};
+use crate::house::{GOAL_CATEGORIES, HouseSetName};
+use crate::objectnav::{ObjectNavConfig, StopRule};
 use crate::render::RenderSettings;
 
 /// The maze task trained on (a `vsn`-profile maze stream per env).
@@ -31,6 +34,71 @@ pub struct TaskConfig {
     pub observe: [usize; 2],
 }
 
+/// The house task trained on (`[house]`): ObjectNav in a new generated house every episode,
+/// with Habitat's dynamics and pyRIL's reward ([`ObjectNavConfig`]'s defaults for the rest).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HouseTaskConfig {
+    /// What to find: `chair` (episodes as `house-chair` draws them) or `multi` (one of the six
+    /// goal categories present, as `house-multi`).
+    #[serde(default = "default_goals")]
+    pub goals: String,
+    /// How success is decided: `oracle` (5 actions, success within the success distance) or
+    /// `action` (6 actions with STOP).
+    #[serde(default = "default_stop")]
+    pub stop: String,
+    /// Step limit (the paper: 500).
+    #[serde(default = "default_house_steps")]
+    pub max_steps: usize,
+    /// Success distance to the nearest view point, metres (pyRIL 0.2).
+    #[serde(default = "default_success_distance")]
+    pub success_distance: f64,
+    /// Observation size `[width, height]` (the paper: 224x224).
+    #[serde(default = "default_house_observe")]
+    pub observe: [usize; 2],
+}
+
+fn default_goals() -> String {
+    "chair".to_string()
+}
+fn default_stop() -> String {
+    "oracle".to_string()
+}
+fn default_house_steps() -> usize {
+    500
+}
+fn default_success_distance() -> f64 {
+    0.2
+}
+fn default_house_observe() -> [usize; 2] {
+    [224, 224]
+}
+
+impl HouseTaskConfig {
+    /// The episodes' goal rule, as the test set of the same rule draws them.
+    pub fn goal_rule(&self) -> Result<HouseSetName, TrainError> {
+        match self.goals.as_str() {
+            "chair" => Ok(HouseSetName::Chair),
+            "multi" => Ok(HouseSetName::Multi),
+            other => Err(TrainError::Config(format!("house.goals = '{other}' (accepted: chair, multi)"))),
+        }
+    }
+
+    /// The task's settings.
+    pub fn objectnav(&self) -> Result<ObjectNavConfig, TrainError> {
+        let stop = StopRule::parse(&self.stop).map_err(|e| TrainError::Config(format!("house.stop: {e}")))?;
+        let config = ObjectNavConfig {
+            max_steps: self.max_steps,
+            success_distance: self.success_distance,
+            stop,
+            observation: Some(self.observe),
+            ..ObjectNavConfig::default()
+        };
+        config.validate().map_err(|e| TrainError::Config(format!("[house]: {e}")))?;
+        Ok(config)
+    }
+}
+
 fn default_reward() -> String {
     "distance".to_string()
 }
@@ -50,8 +118,12 @@ fn default_observe() -> [usize; 2] {
 pub struct TrainConfig {
     /// Root seed.
     pub seed: u64,
-    /// The task.
-    pub task: TaskConfig,
+    /// The maze task (`[task]`); a run has this or `[house]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task: Option<TaskConfig>,
+    /// The house task (`[house]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub house: Option<HouseTaskConfig>,
     /// Observation features: `pool:COLSxROWS`, or `encoder:MODEL` (an ONNX encoder file such as
     /// an exported CLIP RN50, or `builtin:tiny`) after the CLIP preprocessing.
     #[serde(default = "default_features")]
@@ -143,7 +215,14 @@ impl TrainConfig {
     /// Checks the named choices (task, features, selection, ratio) of a configuration whose
     /// numbers are in range.
     fn check_choices(&self) -> Result<(), TrainError> {
-        self.maze()?.validate()?;
+        self.one_task()?;
+        match &self.house {
+            Some(house) => {
+                house.goal_rule()?;
+                house.objectnav()?;
+            }
+            None => self.maze()?.validate()?,
+        }
         if PooledPixels::parse(&self.features).is_none() && !self.features.starts_with("encoder:") {
             return Err(TrainError::Config(format!(
                 "features = '{}' (accepted: {})",
@@ -161,12 +240,32 @@ impl TrainConfig {
     /// The first numeric field outside its accepted range (NaN and infinities are outside every
     /// range).
     fn first_out_of_range(&self) -> Option<OutOfRange> {
-        let (t, p, e) = (&self.task, &self.ppo, &self.epsilon);
+        let (p, e) = (&self.ppo, &self.epsilon);
         let unit_open = |v: f64| v > 0.0 && v <= 1.0;
         let unit = |v: f64| (0.0..=1.0).contains(&v);
-        let reals: [RealRange; 11] = [
-            ("task.forward_step", t.forward_step, &|v| v > 0.0 && v <= 10.0, "greater than 0, at most 10 (metres)"),
-            ("task.turn_step", t.turn_step, &|v| v > 0.0 && v <= 180.0, "greater than 0, at most 180 (degrees)"),
+        let mut reals: Vec<RealRange> = Vec::new();
+        let mut counts: Vec<(&'static str, usize, std::ops::RangeInclusive<usize>)> = Vec::new();
+        if let Some(t) = &self.task {
+            reals.extend([
+                ("task.forward_step", t.forward_step, &|v| v > 0.0 && v <= 10.0, "greater than 0, at most 10 (metres)"),
+                ("task.turn_step", t.turn_step, &|v| v > 0.0 && v <= 180.0, "greater than 0, at most 180 (degrees)"),
+            ] as [RealRange; 2]);
+            counts.extend([
+                ("task.size", t.size, crate::world::MIN_SIZE..=crate::world::MAX_SIZE),
+                ("task.max_steps", t.max_steps.unwrap_or(1), 1..=1_000_000),
+            ]);
+        }
+        if let Some(h) = &self.house {
+            reals.push((
+                "house.success_distance",
+                h.success_distance,
+                &|v| v > 0.0 && v <= 5.0,
+                "greater than 0, at most 5 (metres)",
+            ));
+            counts.push(("house.max_steps", h.max_steps, 1..=100_000));
+        }
+        let observe = self.observe();
+        reals.extend([
             ("ppo.gamma", p.gamma, &unit_open, "greater than 0, at most 1"),
             ("ppo.lambda", p.lambda, &unit, "0 to 1"),
             ("ppo.clip", p.clip, &|v| v > 0.0 && v < 1.0, "greater than 0, less than 1"),
@@ -176,12 +275,11 @@ impl TrainConfig {
             ("epsilon.start", e.start, &unit, "0 to 1"),
             ("epsilon.decay", e.decay, &unit, "0 to 1"),
             ("epsilon.floor", e.floor, &unit, "0 to 1"),
-        ];
-        let counts: [(&'static str, usize, std::ops::RangeInclusive<usize>); 12] = [
-            ("task.size", t.size, crate::world::MIN_SIZE..=crate::world::MAX_SIZE),
-            ("task.max_steps", t.max_steps.unwrap_or(1), 1..=1_000_000),
-            ("task.observe", t.observe[0].min(t.observe[1]), 1..=4096),
-            ("task.observe", t.observe[0].max(t.observe[1]), 1..=4096),
+        ] as [RealRange; 9]);
+        let observe_field = if self.house.is_some() { "house.observe" } else { "task.observe" };
+        counts.extend([
+            (observe_field, observe[0].min(observe[1]), 1..=4096),
+            (observe_field, observe[0].max(observe[1]), 1..=4096),
             ("n_stack", self.n_stack, 1..=64),
             ("hidden", self.hidden, 1..=1024),
             ("envs", self.envs, 1..=2048),
@@ -190,7 +288,7 @@ impl TrainConfig {
             ("checkpoint_every", self.checkpoint_every, 1..=1_000_000),
             ("ppo.epochs", p.epochs, 1..=1000),
             ("ppo.minibatch", p.minibatch, 1..=1_000_000),
-        ];
+        ]);
         let real = reals.iter().find(|(_, v, ok, _)| !ok(*v)).map(|&(field, v, _, accepted)| OutOfRange {
             field,
             message: format!("{field} = {v} (accepted: {accepted})"),
@@ -199,16 +297,39 @@ impl TrainConfig {
             counts.iter().find(|(_, v, range)| !range.contains(v)).map(|(field, v, range)| OutOfRange {
                 field,
                 message: match *field {
-                    "task.observe" => format!("task.observe = {:?} (accepted: each 1 to 4096)", t.observe),
+                    "task.observe" | "house.observe" => format!("{field} = {observe:?} (accepted: each 1 to 4096)"),
                     _ => format!("{field} = {v} (accepted: {} to {})", range.start(), range.end()),
                 },
             })
         })
     }
 
-    /// The maze task.
+    /// Checks that the configuration names exactly one task.
+    fn one_task(&self) -> Result<(), TrainError> {
+        match (&self.task, &self.house) {
+            (Some(_), None) | (None, Some(_)) => Ok(()),
+            (None, None) => Err(TrainError::Config(
+                "no task: the configuration needs a [task] table (a maze) or a [house] table (accepted: one of them)"
+                    .to_string(),
+            )),
+            (Some(_), Some(_)) => {
+                Err(TrainError::Config("both [task] (a maze) and [house] are set (accepted: one of them)".to_string()))
+            }
+        }
+    }
+
+    /// The observation size of the task.
+    pub fn observe(&self) -> [usize; 2] {
+        match (&self.house, &self.task) {
+            (Some(h), _) => h.observe,
+            (None, Some(t)) => t.observe,
+            (None, None) => default_observe(),
+        }
+    }
+
+    /// The maze task (an error for a house run).
     pub fn maze(&self) -> Result<MazeConfig, TrainError> {
-        let t = &self.task;
+        let t = self.task.as_ref().ok_or_else(|| TrainError::Config("the run trains on houses, not mazes".into()))?;
         if !(crate::world::MIN_SIZE..=crate::world::MAX_SIZE).contains(&t.size) {
             return Err(TrainError::Config(format!(
                 "task.size = {} (accepted: {} to {})",
@@ -229,7 +350,7 @@ impl TrainConfig {
 
     /// The observation features, opened (an encoder's sessions are made here).
     pub fn features(&self) -> Result<Features, TrainError> {
-        let [w, h] = self.task.observe;
+        let [w, h] = self.observe();
         Features::open(&self.features, (w, h)).map_err(|e| TrainError::Config(format!("features: {e}")))
     }
 
@@ -250,9 +371,15 @@ impl TrainConfig {
         Selection::parse(&name).map_err(|e| TrainError::Config(e.to_string()))
     }
 
-    /// The network's shape over `features`.
+    /// The network's shape over `features`: in a house, each observation's features are
+    /// followed by the goal category's one-hot (six values), and the actions are the stop
+    /// rule's 5 or 6.
     pub fn shape(&self, features: &Features) -> PolicyShape {
-        PolicyShape { input: features.dim(), n_stack: self.n_stack, hidden: self.hidden, actions: 3 }
+        let (goal, actions) = match &self.house {
+            Some(h) => (GOAL_CATEGORIES.len(), StopRule::parse(&h.stop).map_or(5, StopRule::action_count)),
+            None => (0, 3),
+        };
+        PolicyShape { input: features.dim() + goal, n_stack: self.n_stack, hidden: self.hidden, actions }
     }
 }
 

@@ -94,15 +94,20 @@ pub struct TrainStep {
     pub success: bool,
     /// Geometric success.
     pub reached: bool,
-    /// Pose x, z, heading.
+    /// Pose x, z, heading (a house's yaw).
     pub pose: [f64; 3],
-    /// Chained state hash of the episode after this step (as `vsn record`'s).
+    /// The camera's pitch in radians (houses only).
+    pub pitch: Option<f64>,
+    /// Chained state hash of the episode after this step (`vsn record`'s in a maze, the
+    /// indoor chain `vsn house` records in a house).
     pub state_hash: [u8; 32],
     /// SHA-256 of the observation's pixels.
     pub observation_hash: Option<[u8; 32]>,
 }
 
-fn schema() -> Schema {
+/// The steps table's schema for a policy over `actions` actions, with the `pose.pitch` column
+/// when `pitch` (houses).
+fn schema(actions: usize, pitch: bool) -> Schema {
     let mut fields = vec![
         Field::new("update", DataType::Int64, false),
         Field::new("env", DataType::Int64, false),
@@ -110,7 +115,7 @@ fn schema() -> Schema {
         Field::new("frame_index", DataType::Int64, false),
         Field::new("action", DataType::Int64, true),
     ];
-    fields.extend(crate::record::policy_fields());
+    fields.extend(crate::record::policy_fields(actions));
     fields.extend([
         Field::new("next.reward", DataType::Float64, false),
         Field::new("next.done", DataType::Boolean, false),
@@ -119,14 +124,20 @@ fn schema() -> Schema {
         Field::new("pose.x", DataType::Float64, false),
         Field::new("pose.z", DataType::Float64, false),
         Field::new("pose.dir", DataType::Float64, false),
+    ]);
+    if pitch {
+        fields.push(Field::new("pose.pitch", DataType::Float64, false));
+    }
+    fields.extend([
         Field::new("state_hash", DataType::FixedSizeBinary(32), false),
         Field::new("observation.hash", DataType::FixedSizeBinary(32), true),
     ]);
     Schema::new(fields)
 }
 
-/// Writes a training steps table.
-pub fn write_steps(path: &Path, rows: &[TrainStep]) -> Result<(), TrainError> {
+/// Writes a training steps table of a policy over `actions` actions (a house run's rows carry
+/// the camera's pitch, and the table its `pose.pitch` column).
+pub fn write_steps(path: &Path, rows: &[TrainStep], actions: usize) -> Result<(), TrainError> {
     let err = |e: arrow_schema::ArrowError| RecordError::io(path, e);
     let i64s = |f: fn(&TrainStep) -> i64| Arc::new(rows.iter().map(f).collect::<Int64Array>()) as ArrayRef;
     let f64s = |f: fn(&TrainStep) -> f64| Arc::new(rows.iter().map(f).collect::<Float64Array>()) as ArrayRef;
@@ -149,7 +160,7 @@ pub fn write_steps(path: &Path, rows: &[TrainStep]) -> Result<(), TrainError> {
         i64s(|r| r.frame_index),
         Arc::new(action.finish()),
     ];
-    columns.extend(crate::record::policy_columns(&rows.iter().map(|r| r.policy).collect::<Vec<_>>()));
+    columns.extend(crate::record::policy_columns(&rows.iter().map(|r| r.policy).collect::<Vec<_>>(), actions));
     columns.extend([
         f64s(|r| r.reward),
         bools(|r| r.done),
@@ -158,10 +169,13 @@ pub fn write_steps(path: &Path, rows: &[TrainStep]) -> Result<(), TrainError> {
         f64s(|r| r.pose[0]),
         f64s(|r| r.pose[1]),
         f64s(|r| r.pose[2]),
-        Arc::new(state.finish()),
-        Arc::new(obs.finish()),
     ]);
-    let batch = RecordBatch::try_new(Arc::new(schema()), columns).map_err(err)?;
+    let pitch = rows.iter().any(|r| r.pitch.is_some());
+    if pitch {
+        columns.push(f64s(|r| r.pitch.unwrap_or(f64::NAN)));
+    }
+    columns.extend([Arc::new(state.finish()) as ArrayRef, Arc::new(obs.finish())]);
+    let batch = RecordBatch::try_new(Arc::new(schema(actions, pitch)), columns).map_err(err)?;
     crate::record::write_batch(path, &batch, TRAIN_STEPS_SCHEMA)?;
     Ok(())
 }
@@ -181,6 +195,7 @@ pub fn read_steps(path: &Path) -> Result<Vec<TrainStep>, TrainError> {
             .ok_or_else(|| RecordError::corrupt(path, "the policy columns are missing"))?;
         let (reward, x, z, dir) = (f("next.reward")?, f("pose.x")?, f("pose.z")?, f("pose.dir")?);
         let (done, success, reached) = (t("next.done")?, t("next.success")?, t("next.reached")?);
+        let pitch = b.column_by_name("pose.pitch").is_some().then(|| f("pose.pitch")).transpose()?;
         let (state, obs) = (h("state_hash")?, h("observation.hash")?);
         let hash = |a: &FixedSizeBinaryArray, i: usize| crate::record::hash32(a.value(i), path);
         for k in 0..b.num_rows() {
@@ -196,6 +211,7 @@ pub fn read_steps(path: &Path) -> Result<Vec<TrainStep>, TrainError> {
                 success: success.value(k),
                 reached: reached.value(k),
                 pose: [x.value(k), z.value(k), dir.value(k)],
+                pitch: pitch.map(|p| p.value(k)),
                 state_hash: hash(state, k)?,
                 observation_hash: if obs.is_valid(k) { Some(hash(obs, k)?) } else { None },
             });
@@ -206,16 +222,16 @@ pub fn read_steps(path: &Path) -> Result<Vec<TrainStep>, TrainError> {
 
 /// The first field in which two steps differ, as `(name, recorded, replayed)`.
 pub fn first_difference(recorded: &TrainStep, replayed: &TrainStep) -> Option<(&'static str, String, String)> {
-    let fields: [(&'static str, String, String); 12] = [
+    let bits =
+        |p: Option<crate::record::PolicyStep>| p.map(|p| p.probs.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+    let fields: [(&'static str, String, String); 13] = [
         ("env", recorded.env.to_string(), replayed.env.to_string()),
         ("episode", recorded.episode.to_string(), replayed.episode.to_string()),
         ("frame_index", recorded.frame_index.to_string(), replayed.frame_index.to_string()),
         ("observation.hash", recorded.observation_hash.map(|h| hex(&h)).unwrap_or_default(), {
             replayed.observation_hash.map(|h| hex(&h)).unwrap_or_default()
         }),
-        ("policy.probs", format!("{:?}", recorded.policy.map(|p| p.probs.map(f32::to_bits))), {
-            format!("{:?}", replayed.policy.map(|p| p.probs.map(f32::to_bits)))
-        }),
+        ("policy.probs", format!("{:?}", bits(recorded.policy)), format!("{:?}", bits(replayed.policy))),
         ("policy.value", format!("{:?}", recorded.policy.map(|p| p.value.to_bits())), {
             format!("{:?}", replayed.policy.map(|p| p.value.to_bits()))
         }),
@@ -224,6 +240,11 @@ pub fn first_difference(recorded: &TrainStep, replayed: &TrainStep) -> Option<(&
         }),
         ("action", format!("{:?}", recorded.action), format!("{:?}", replayed.action)),
         ("pose", format!("{:?}", recorded.pose.map(f64::to_bits)), format!("{:?}", replayed.pose.map(f64::to_bits))),
+        (
+            "pose.pitch",
+            format!("{:?}", recorded.pitch.map(f64::to_bits)),
+            format!("{:?}", replayed.pitch.map(f64::to_bits)),
+        ),
         ("next.reward", recorded.reward.to_bits().to_string(), replayed.reward.to_bits().to_string()),
         ("next.done", recorded.done.to_string(), replayed.done.to_string()),
         ("state_hash", hex(&recorded.state_hash), hex(&replayed.state_hash)),
@@ -254,13 +275,16 @@ pub fn write_log(path: &Path, train_json: &str, steps: &[TrainStep], row: &Updat
     writer.write_metadata(&metadata).map_err(io)?;
     const TICK_NS: u64 = 100_000_000;
     for (i, s) in steps.iter().enumerate() {
-        let msg = json!({
+        let mut msg = json!({
             "update": s.update, "env": s.env, "episode": s.episode, "frame_index": s.frame_index,
             "action": s.action, "probs": s.policy.map(|p| p.probs), "value": s.policy.map(|p| p.value),
             "epsilon": s.policy.and_then(|p| p.epsilon), "exploratory": s.policy.map(|p| p.exploratory), "reward": s.reward, "done": s.done, "success": s.success,
             "reached": s.reached, "x": s.pose[0], "z": s.pose[1], "dir": s.pose[2],
             "state_hash": hex(&s.state_hash), "observation_hash": s.observation_hash.map(|h| hex(&h)),
         });
+        if let Some(pitch) = s.pitch {
+            msg["pitch"] = json!(pitch);
+        }
         let t = i as u64 * TICK_NS;
         let header = MessageHeader { channel_id: step_channel, sequence: i as u32, log_time: t, publish_time: t };
         writer.write_to_known_channel(&header, msg.to_string().as_bytes()).map_err(io)?;

@@ -234,7 +234,6 @@ impl Trainer {
             )));
         }
         let state = if at == 0 { None } else { Some(checkpoint_state(run, at)?) };
-        let maze = config.maze()?;
         let env_episodes = state.as_ref().map_or_else(|| vec![0; config.envs], |s| s.env_episodes.clone());
         if env_episodes.len() != config.envs {
             return Err(TrainError::Config(format!(
@@ -246,7 +245,7 @@ impl Trainer {
         let envs = env_episodes
             .iter()
             .enumerate()
-            .map(|(e, &n)| TrainEnv::new(&maze, config.seed, e, n))
+            .map(|(e, &n)| TrainEnv::new(&config, config.seed, e, n))
             .collect::<Result<Vec<_>, _>>()?;
         let (actor_opt, critic_opt) =
             (Adam::new(net.vars_of(true), config.ppo.actor_lr)?, Adam::new(net.vars_of(false), config.ppo.critic_lr)?);
@@ -358,7 +357,7 @@ impl Trainer {
                 .map(|e| TrainEpisode { update: u as i64, ..e })
                 .collect();
             let names = update_files(u);
-            journal::write_steps(&self.dir.join(&names[0]), &steps)?;
+            journal::write_steps(&self.dir.join(&names[0]), &steps, self.net.shape().actions)?;
             journal::write_log(&self.dir.join(&names[1]), &self.train_json, &steps, &self.rows[u])?;
             journal::write_episodes(&self.dir.join(&names[2]), &episodes)?;
             for name in names {

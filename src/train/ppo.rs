@@ -238,9 +238,9 @@ pub fn update(
             let out = net.forward(&x)?;
             let mut new = out.log_probs.gather(&actions, 1)?.squeeze(1)?;
             if config.ratio == RatioOf::Behaviour {
-                // log(ε/3 + (1 − ε)·π(a)), the log-probability of the policy that acted.
+                // log(ε/n + (1 − ε)·π(a)) over n actions, the log-probability of the policy that acted.
                 let m = Tensor::from_vec(chunk.iter().map(|&i| samples[i].mix).collect(), b, &dev)?;
-                new = ((new.exp()? * (1.0 - &m)?)? + (&m / 3.0)?)?.log()?;
+                new = ((new.exp()? * (1.0 - &m)?)? + (&m / shape.actions as f64)?)?.log()?;
             }
             let ratio = (&new - &old)?.exp()?;
             let clipped = ratio.clamp(1.0 - config.clip, 1.0 + config.clip)?;

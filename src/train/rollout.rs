@@ -1,40 +1,205 @@
 //! Rollouts: several environments step in lockstep, one batched policy pass per step over the
 //! envs still running, until at least the update's step target is collected in whole episodes
 //! (an env starts another episode only while the target is not reached). Each env has its own
-//! maze stream and, per update, its own exploration stream; envs are visited in index order, so
-//! the batch does not depend on the thread count.
+//! maze or house stream and, per update, its own exploration stream; envs are visited in index
+//! order, so the batch does not depend on the thread count.
 
 use std::collections::VecDeque;
 
 use rayon::prelude::*;
 
-use super::TrainError;
 use super::journal::{TrainEpisode, TrainStep};
 use super::ppo::{EpisodeSamples, RatioOf, Sample};
+use super::{TrainConfig, TrainError};
 use crate::agent::{ActorCritic, Features, Selection};
-use crate::env::{Action, EpisodeResult, MazeConfig, MazeEnv, StepOutcome};
+use crate::env::{Action, EpisodeResult, MazeEnv, StepOutcome};
 use crate::eval::StepChain;
+use crate::house::{GOAL_CATEGORIES, HouseSet, HouseSetName, streamed_episode};
+use crate::objectnav::{HouseEnv, IndoorAction, IndoorStep, ObjectNavConfig, StopRule};
 use crate::render::Image;
 use crate::seed::{ChaChaStream, SeedTree};
 use crate::world::MazeStream;
 
 /// One training environment and how many episodes it has started.
 pub struct TrainEnv {
-    env: MazeEnv,
-    /// Episodes started so far (its maze stream's position).
+    world: TrainWorld,
+    /// Episodes started so far (its maze or house stream's position).
     pub episodes: u64,
 }
 
-impl TrainEnv {
-    /// Env `index` of a run: maze stream `SeedTree(root)/train/mazes/index`, advanced past
-    /// `episodes` mazes already used.
-    pub fn new(config: &MazeConfig, root: u64, index: usize, episodes: u64) -> Result<Self, TrainError> {
-        let tree = SeedTree::new(root).child("train").child("mazes").index(index as u64);
-        let mut stream = MazeStream::vsn(config.size, config.size, tree);
-        for _ in 0..episodes {
-            stream.next_maze();
+/// What a training env plays.
+enum TrainWorld {
+    /// A maze stream, and the chained hash of the running episode.
+    Maze { env: Box<MazeEnv>, chain: StepChain },
+    /// A stream of fresh houses below `node`, one episode each, by the goal rule `rule`.
+    House { node: SeedTree, rule: HouseSetName, config: ObjectNavConfig, env: Option<Box<HouseEnv>>, layout: String },
+}
+
+/// One step as a training env reports it, whichever its world.
+struct EnvStep {
+    step: usize,
+    action: Option<i64>,
+    reward: f64,
+    done: bool,
+    success: bool,
+    reached: bool,
+    pose: [f64; 3],
+    pitch: Option<f64>,
+    state_hash: [u8; 32],
+    observation_hash: Option<[u8; 32]>,
+}
+
+impl EnvStep {
+    fn of_maze(outcome: &StepOutcome, chain: &mut StepChain) -> Self {
+        chain.push(outcome);
+        EnvStep {
+            step: outcome.step,
+            action: outcome.action.map(|a| i64::from(a.id())),
+            reward: outcome.reward,
+            done: outcome.done,
+            success: outcome.success,
+            reached: outcome.reached,
+            pose: [outcome.pose.x, outcome.pose.z, outcome.pose.dir],
+            pitch: None,
+            state_hash: chain.digest(),
+            observation_hash: outcome.observation_hash,
         }
-        Ok(TrainEnv { env: MazeEnv::new(config.clone(), stream)?, episodes })
+    }
+
+    fn of_house(step: &IndoorStep, env: &HouseEnv) -> Self {
+        let rule = env.config().stop;
+        EnvStep {
+            step: step.step,
+            action: step.action.map(|a| a.id(rule) as i64),
+            reward: step.reward,
+            done: step.done,
+            success: step.success,
+            reached: step.dtg <= env.config().success_distance,
+            pose: [step.position[0], step.position[1], step.yaw],
+            pitch: Some(step.pitch),
+            state_hash: env.digest(),
+            observation_hash: step.observation_hash,
+        }
+    }
+}
+
+impl TrainEnv {
+    /// Env `index` of a run with root seed `root`, past `episodes` episodes already played: a
+    /// maze run's maze stream `SeedTree(root)/train/mazes/index`, or a house run's house
+    /// stream `SeedTree(root)/train/houses/index` (episode j in house `…/index/j`).
+    pub fn new(config: &TrainConfig, root: u64, index: usize, episodes: u64) -> Result<Self, TrainError> {
+        let train = SeedTree::new(root).child("train");
+        let world = match &config.house {
+            Some(house) => TrainWorld::House {
+                node: train.child("houses").index(index as u64),
+                rule: house.goal_rule()?,
+                config: house.objectnav()?,
+                env: None,
+                layout: String::new(),
+            },
+            None => {
+                let maze = config.maze()?;
+                let mut stream = MazeStream::vsn(maze.size, maze.size, train.child("mazes").index(index as u64));
+                for _ in 0..episodes {
+                    stream.next_maze();
+                }
+                TrainWorld::Maze { env: Box::new(MazeEnv::new(maze, stream)?), chain: StepChain::default() }
+            }
+        };
+        Ok(TrainEnv { world, episodes })
+    }
+
+    /// Starts the next episode (the next maze, or a fresh house); returns its step 0.
+    fn reset(&mut self) -> Result<EnvStep, TrainError> {
+        let step = match &mut self.world {
+            TrainWorld::Maze { env, chain } => {
+                *chain = StepChain::default();
+                EnvStep::of_maze(&env.reset(), chain)
+            }
+            TrainWorld::House { node, rule, config, env, layout } => {
+                let (world, episode) = streamed_episode(node, self.episodes, *rule);
+                *layout = HouseSet::house_hash(&world.house);
+                let started = HouseEnv::new(world, episode, *config).map_err(|e| TrainError::Config(e.to_string()))?;
+                let step = EnvStep::of_house(&started.start_step(), &started);
+                *env = Some(Box::new(started));
+                step
+            }
+        };
+        self.episodes += 1;
+        Ok(step)
+    }
+
+    /// Takes action `id` (the task's action ids).
+    fn step(&mut self, id: usize) -> Result<EnvStep, TrainError> {
+        let finished = || TrainError::Config("a finished env stepped".into());
+        match &mut self.world {
+            TrainWorld::Maze { env, chain } => {
+                let outcome = env.step(Action::ALL[id]).ok_or_else(finished)?;
+                Ok(EnvStep::of_maze(&outcome, chain))
+            }
+            TrainWorld::House { env, .. } => {
+                let env = env.as_mut().ok_or_else(finished)?;
+                let action =
+                    IndoorAction::from_id(id, env.config().stop).map_err(|e| TrainError::Config(e.to_string()))?;
+                let step = env.step(action).map_err(|e| TrainError::Config(e.to_string()))?;
+                Ok(EnvStep::of_house(&step, env))
+            }
+        }
+    }
+
+    /// The current observation.
+    fn frame(&self) -> Result<&Image, TrainError> {
+        let image = match &self.world {
+            TrainWorld::Maze { env, .. } => env.observation(),
+            TrainWorld::House { env, .. } => env.as_ref().and_then(|e| e.frame()).map(|f| &f.image),
+        };
+        image.ok_or_else(|| TrainError::Config("training needs observations".into()))
+    }
+
+    /// The goal category's one-hot that follows each observation's features in a house (none
+    /// in a maze).
+    fn goal_one_hot(&self) -> Option<[f32; GOAL_CATEGORIES.len()]> {
+        let TrainWorld::House { env: Some(env), .. } = &self.world else { return None };
+        let mut hot = [0.0; GOAL_CATEGORIES.len()];
+        hot[env.category().goal_id()?] = 1.0;
+        Some(hot)
+    }
+
+    /// SHA-256 of the running episode's maze or house.
+    fn layout_hash(&self) -> String {
+        match &self.world {
+            TrainWorld::Maze { env, .. } => env.maze().map(crate::world::TestSet::maze_hash).unwrap_or_default(),
+            TrainWorld::House { layout, .. } => layout.clone(),
+        }
+    }
+
+    /// The finished episode's results, and whether the step limit cut it (away from the goal
+    /// in a maze; before success and without STOP in a house), so its return is bootstrapped.
+    fn finish(&mut self) -> Result<(EpisodeResult, bool), TrainError> {
+        match &mut self.world {
+            TrainWorld::Maze { env, .. } => {
+                let result = env.episode_result().ok_or_else(|| TrainError::Config("no episode result".into()))?;
+                let cut = !result.reached;
+                Ok((result, cut))
+            }
+            TrainWorld::House { env, .. } => {
+                let env = env.as_ref().ok_or_else(|| TrainError::Config("no episode result".into()))?;
+                let r = env.result();
+                let config = env.config();
+                let cut = !r.success && r.steps >= config.max_steps;
+                let result = EpisodeResult {
+                    steps: r.steps,
+                    reward: r.reward,
+                    success: r.success,
+                    reached: r.oracle_success,
+                    path_length: r.path_length,
+                    shortest_path: r.geodesic,
+                    spl: if config.stop == StopRule::Oracle { r.spl_oracle } else { r.spl },
+                    dtg: r.dtg,
+                };
+                Ok((result, cut))
+            }
+        }
     }
 }
 
@@ -59,7 +224,6 @@ struct Running {
     stack: VecDeque<Vec<f32>>,
     samples: Vec<Sample>,
     rng: ChaChaStream,
-    chain: StepChain,
     records: Vec<TrainStep>,
     layout_hash: String,
 }
@@ -68,11 +232,10 @@ struct Running {
 type Decision<'a> = (&'a [f32], f32, Option<f64>, bool);
 
 impl Running {
-    /// Chains `outcome` and records it as the env's next step.
-    fn record(&mut self, env: usize, episode: u64, outcome: &StepOutcome, decision: Option<Decision>) {
-        self.chain.push(outcome);
+    /// Records `step` as the env's next.
+    fn record(&mut self, env: usize, episode: u64, step: &EnvStep, decision: Option<Decision>) {
         let policy = decision.map(|(p, value, epsilon, exploratory)| crate::record::PolicyStep {
-            probs: [p[0], p[1], p[2]],
+            probs: crate::record::ActionProbs::new(p).unwrap_or_else(|| [0.0; 3].into()),
             value,
             epsilon,
             exploratory,
@@ -81,16 +244,17 @@ impl Running {
             update: 0,
             env: env as i64,
             episode: episode as i64,
-            frame_index: outcome.step as i64,
-            action: outcome.action.map(|a| i64::from(a.id())),
+            frame_index: step.step as i64,
+            action: step.action,
             policy,
-            reward: outcome.reward,
-            done: outcome.done,
-            success: outcome.success,
-            reached: outcome.reached,
-            pose: [outcome.pose.x, outcome.pose.z, outcome.pose.dir],
-            state_hash: self.chain.digest(),
-            observation_hash: outcome.observation_hash,
+            reward: step.reward,
+            done: step.done,
+            success: step.success,
+            reached: step.reached,
+            pose: step.pose,
+            pitch: step.pitch,
+            state_hash: step.state_hash,
+            observation_hash: step.observation_hash,
         });
     }
 }
@@ -98,11 +262,6 @@ impl Running {
 /// Flattens a frame stack, oldest first.
 fn flat(stack: &VecDeque<Vec<f32>>) -> Vec<f32> {
     stack.iter().flatten().copied().collect()
-}
-
-/// An env's observation.
-fn frame(env: &MazeEnv) -> Result<&Image, TrainError> {
-    env.observation().ok_or_else(|| TrainError::Config("training needs observations".into()))
 }
 
 /// Collects at least `target` steps in whole episodes from `envs`; each sample's log-probability
@@ -119,17 +278,23 @@ pub fn collect(
         RatioOf::Behaviour => selection.epsilon().unwrap_or(0.0) as f32,
         RatioOf::Policy => 0.0,
     };
-    let n_stack = net.shape().n_stack;
-    let encode = |frames: &[&Image]| features.encode_all(frames).map_err(|e| TrainError::Config(e.to_string()));
+    let (n_stack, actions) = (net.shape().n_stack, net.shape().actions);
+    // The observations' features of `envs`, in one batch, each followed by its goal's one-hot
+    // in a house.
+    let observe = |envs: &[&TrainEnv]| -> Result<Vec<Vec<f32>>, TrainError> {
+        let frames = envs.iter().map(|te| te.frame()).collect::<Result<Vec<_>, _>>()?;
+        let mut out = features.encode_all(&frames).map_err(|e| TrainError::Config(e.to_string()))?;
+        for (f, te) in out.iter_mut().zip(envs) {
+            f.extend(te.goal_one_hot().iter().flatten());
+        }
+        Ok(out)
+    };
     let start = |te: &mut TrainEnv, e: usize| -> Result<Running, TrainError> {
-        let reset = te.env.reset();
-        te.episodes += 1;
-        let first = encode(&[frame(&te.env)?])?.pop().unwrap_or_default();
+        let reset = te.reset()?;
+        let first = observe(&[&*te])?.pop().unwrap_or_default();
         let rng = seeds.child("explore").index(e as u64).child("episode").index(te.episodes).stream();
         let stack = std::iter::repeat_n(first, n_stack).collect();
-        let layout_hash = te.env.maze().map(crate::world::TestSet::maze_hash).unwrap_or_default();
-        let mut run =
-            Running { stack, samples: Vec::new(), rng, chain: StepChain::default(), records: Vec::new(), layout_hash };
+        let mut run = Running { stack, samples: Vec::new(), rng, records: Vec::new(), layout_hash: te.layout_hash() };
         run.record(e, te.episodes - 1, &reset, None);
         Ok(run)
     };
@@ -164,17 +329,16 @@ pub fn collect(
             .enumerate()
             .map(|(slot, (e, te, mut run))| {
                 let (action, explored) = selection.pick(&probs[slot], &mut run.rng);
-                let outcome = te
-                    .env
-                    .step(Action::ALL[action])
-                    .ok_or_else(|| TrainError::Config("a finished env stepped".into()))?;
+                let outcome = te.step(action)?;
                 let stack = flat(&run.stack);
                 run.samples.push(Sample {
                     stack,
                     action,
                     log_prob: match ratio {
                         RatioOf::Policy => probs[slot][action].max(1e-30).ln(),
-                        RatioOf::Behaviour => (mix / 3.0 + (1.0 - mix) * probs[slot][action]).max(1e-30).ln(),
+                        RatioOf::Behaviour => {
+                            (mix / actions as f32 + (1.0 - mix) * probs[slot][action]).max(1e-30).ln()
+                        }
                     },
                     mix,
                     value: values[slot],
@@ -185,8 +349,7 @@ pub fn collect(
             })
             .collect::<Result<_, TrainError>>()?;
         // The new observations' features, in one batch.
-        let frames = stepped.iter().map(|(e, ..)| frame(&envs[*e].env)).collect::<Result<Vec<_>, _>>()?;
-        let observed = encode(&frames)?;
+        let observed = observe(&stepped.iter().map(|(e, ..)| &envs[*e]).collect::<Vec<_>>())?;
         for ((e, mut run, done, explored), next) in stepped.into_iter().zip(observed) {
             run.stack.pop_front();
             run.stack.push_back(next);
@@ -197,9 +360,8 @@ pub fn collect(
                 continue;
             }
             let te = &mut envs[e];
-            let result = te.env.episode_result().ok_or_else(|| TrainError::Config("no episode result".into()))?;
-            // Cut by the step limit away from the goal: bootstrapped, not terminal.
-            let timed_out = !result.reached;
+            // Cut by the step limit: bootstrapped, not terminal.
+            let (result, timed_out) = te.finish()?;
             if timed_out {
                 pending_bootstrap.push((out.episodes.len(), flat(&run.stack)));
             }
@@ -210,7 +372,7 @@ pub fn collect(
                 episode: te.episodes as i64 - 1,
                 layout_hash: run.layout_hash,
                 result: result.clone(),
-                episode_hash: run.chain.hex(),
+                episode_hash: run.records.last().map(|s| crate::hash::hex(&s.state_hash)).unwrap_or_default(),
             });
             out.records.push(run.records);
             out.results.push(result);
