@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
+    name_rayon_threads();
     let args = cli::Cli::parse();
     match cli::run(args) {
         Ok(code) => code,
@@ -16,5 +17,18 @@ fn main() -> ExitCode {
             eprintln!("vsn: error: {err:#}");
             ExitCode::from(2)
         }
+    }
+}
+
+/// Sets `RAYON_NUM_THREADS`, when unset, to what rayon would take anyway (the available
+/// cores). candle asks for its thread count on every matrix product and, without the
+/// variable, reads `/proc/cpuinfo` to find it: 26,000 reads in 5 s of a house evaluation, which
+/// then spent three quarters of its time in the kernel. Results do not depend on the count
+/// (`tests/train.rs` trains with 3 and with the default).
+fn name_rayon_threads() {
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
+        // SAFETY: the first thing main does, before any other thread exists.
+        unsafe { std::env::set_var("RAYON_NUM_THREADS", cores.to_string()) };
     }
 }

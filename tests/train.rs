@@ -585,6 +585,18 @@ fn a_house_run_is_exact_on_any_thread_count_replays_and_evaluates() {
     train(&cfg, &cut, &["--threads", "2", "--stop-after", "2"]);
     let o = vsn(&["train", "--resume", cut.to_str().unwrap(), "--threads", "1"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // candle's own thread count (RAYON_NUM_THREADS, which vsn sets when it is unset) changes
+    // nothing either.
+    let three = dir.join("three");
+    let o = Command::new(env!("CARGO_BIN_EXE_vsn"))
+        .env("RAYON_NUM_THREADS", "3")
+        .args(["train", "--config", cfg.to_str().unwrap(), "--out", three.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for name in ["checkpoints/update-000004.safetensors", "steps/update-000003.parquet"] {
+        assert_eq!(std::fs::read(one.join(name)).unwrap(), std::fs::read(three.join(name)).unwrap(), "{name}");
+    }
     for name in [
         "updates.parquet",
         "checkpoints/update-000004.safetensors",
@@ -674,4 +686,29 @@ fn bad_house_training_configurations_are_one_line_errors() {
         common::assert_one_line_error(&o, needles);
         assert!(!out.exists(), "a refused configuration writes nothing");
     }
+}
+
+#[test]
+fn the_golden_house_policy_reproduces_its_row_and_beats_the_random_agent() {
+    // goldens/house-chair-cpu: configs/house-chair-cpu.toml after its last update
+    // (tools/update_training_golden.sh house-chair-cpu house-chair RUN UPDATE); one mode is
+    // checked, to keep the suite short.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let golden: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("goldens/house-chair-cpu-house-chair.json")).unwrap())
+            .unwrap();
+    let run = root.join("goldens/house-chair-cpu");
+    let mode = "sample";
+    let o = vsn(&["house", "eval", "--checkpoint", run.to_str().unwrap(), "--mode", mode, "--json", "--per-episode"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let got: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for key in ["summary", "per_episode", "fingerprint", "config"] {
+        assert_eq!(got[key], golden[mode][key], "{mode}: {key}");
+    }
+    let o = vsn(&["house", "eval", "--agent", "random", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let random: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (trained, chance) =
+        (got["summary"]["success"]["mean"].as_f64().unwrap(), random["summary"]["success"]["mean"].as_f64().unwrap());
+    assert!(trained >= chance + 0.08 && trained >= 3.0 * chance, "trained {trained}, random {chance}");
 }

@@ -2,12 +2,14 @@
 # Refreshes a trained-policy golden: goldens/NAME (the run's train.json, updates table and one
 # checkpoint, without the step records) and
 # goldens/NAME-TESTSET.json (its evaluation on TESTSET under each reported mode, every episode's
-# hash included), which tests/train.rs requires `vsn eval --checkpoint goldens/NAME` to reproduce
-# exactly. Run only on purpose, and say why in the commit.
+# hash included), which tests/train.rs requires `vsn eval --checkpoint goldens/NAME` (for a house
+# test set, `vsn house eval --checkpoint goldens/NAME`) to reproduce exactly. Run only on purpose,
+# and say why in the commit.
 #   usage: tools/update_training_golden.sh NAME TESTSET RUN UPDATE [EVAL FLAGS...]
 #          tools/update_training_golden.sh NAME TESTSET --evals-only [EVAL FLAGS...]   (keep the checkpoint)
 #   e.g.   tools/update_training_golden.sh s3-cpu paper-s3 runs/s3-cpu 40
 #          tools/update_training_golden.sh s5-cpu-geodesic paper-s5 runs/s5 120 --reward geodesic
+#          tools/update_training_golden.sh house-chair-cpu house-chair runs/house-chair-cpu 400
 set -euo pipefail
 cd "$(dirname "$0")/.."
 usage="usage: tools/update_training_golden.sh NAME TESTSET (RUN UPDATE | --evals-only) [EVAL FLAGS...]"
@@ -16,6 +18,7 @@ testset=${2:?$usage}
 source=${3:?$usage}
 shift 3
 cargo build --release
+vsn="${CARGO_TARGET_DIR:-target}/release/vsn"
 out=goldens/$name
 if [ "$source" != --evals-only ]; then
   update=$(printf '%06d' "${1:?$usage}")
@@ -31,12 +34,14 @@ if [ "$source" != --evals-only ]; then
   chmod 644 "$out"/checkpoints/* "$out"/*.*
 fi
 modes=(egreedy:0.2 argmax sample)
+evaluate=("$vsn" eval)
+case "$testset" in house-*) evaluate=("$vsn" house eval) ;; esac
 {
   echo "{"
   for i in "${!modes[@]}"; do
     m=${modes[$i]}
     sep=$([ "$i" -lt $((${#modes[@]} - 1)) ] && echo , || true)
-    printf '  "%s": %s%s\n' "$m" "$(target/release/vsn eval --checkpoint "$out" --testset "$testset" --mode "$m" "$@" --json --per-episode)" "$sep"
+    printf '  "%s": %s%s\n' "$m" "$("${evaluate[@]}" --checkpoint "$out" --testset "$testset" --mode "$m" "$@" --json --per-episode)" "$sep"
   done
   echo "}"
 } > "goldens/$name-$testset.json"
