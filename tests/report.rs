@@ -161,3 +161,58 @@ fn a_training_run_gets_learning_curves() {
     assert!(html.contains(&policy.params_sha256));
     assert!(!html.contains(dir.to_str().unwrap()), "no absolute path in the page");
 }
+
+#[test]
+fn house_evaluations_get_their_measures_and_top_down_figures() {
+    let dir = tmp("house");
+    let (follower, random) = (dir.join("follower"), dir.join("random"));
+    for (agent, run) in [("follower", &follower), ("random", &random)] {
+        let o = vsn(&["house", "eval", "--agent", agent, "--max-steps", "60", "--out", run.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let report = |out: &Path, runs: &[&Path]| {
+        let args: Vec<&str> = ["report"]
+            .into_iter()
+            .chain(runs.iter().map(|r| r.to_str().unwrap()))
+            .chain(["--out", out.to_str().unwrap()])
+            .collect();
+        vsn(&args)
+    };
+    let (out, again) = (dir.join("out"), dir.join("again"));
+    for o in [report(&out, &[&follower, &random]), report(&again, &[&follower, &random])] {
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("House evaluations"));
+    // Each run's success as the manifest's episodes give it.
+    for run in [&follower, &random] {
+        let manifest: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(run.join("house.json")).unwrap()).unwrap();
+        let success: Vec<f64> = manifest["episodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| f64::from(u8::from(e["result"]["success"].as_bool().unwrap())))
+            .collect();
+        assert!(html.contains(&format!("<td>{}</td>", Stat::of(&success).display())), "{}", run.display());
+    }
+    let sources = image_sources(&html);
+    assert!(sources.len() >= 6, "{sources:?}");
+    for src in &sources {
+        let bytes = std::fs::read(out.join(src)).unwrap();
+        assert_eq!(bytes, std::fs::read(again.join(src)).unwrap(), "{src}: the same on a second report");
+        assert!(Image::from_png(&bytes).unwrap().width > 100, "{src}");
+    }
+    assert_eq!(html, std::fs::read_to_string(again.join("index.html")).unwrap());
+    // A damaged house run is refused and nothing is written.
+    let damaged = dir.join("damaged");
+    common::copy_dir(&random, &damaged);
+    let table = damaged.join("steps.parquet");
+    let mut bytes = std::fs::read(&table).unwrap();
+    let at = bytes.len() / 2;
+    bytes[at] ^= 0x40;
+    std::fs::write(&table, bytes).unwrap();
+    let refused = dir.join("refused");
+    common::assert_one_line_error(&report(&refused, &[&damaged]), &["damaged"]);
+    assert!(!refused.exists());
+}

@@ -180,6 +180,18 @@ pub fn read_house_manifest(dir: &Path) -> Result<HouseRunManifest, RecordError> 
     serde_json::from_value(value).map_err(|e| RecordError::Input(format!("{}: {e}", path.display())))
 }
 
+/// Each recorded episode's path, the (x, z) of its steps from step 0, by episode index.
+pub fn house_run_paths(
+    dir: &Path,
+    manifest: &HouseRunManifest,
+) -> Result<std::collections::BTreeMap<usize, Vec<[f64; 2]>>, RecordError> {
+    let mut paths = std::collections::BTreeMap::<usize, Vec<[f64; 2]>>::new();
+    for row in read_rows(&dir.join(STEPS), manifest)? {
+        paths.entry(row.episode).or_default().push(row.step.position);
+    }
+    Ok(paths)
+}
+
 /// A recorded step as the table holds it.
 #[derive(Clone, Debug, PartialEq)]
 struct Row {

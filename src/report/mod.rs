@@ -3,12 +3,14 @@
 //! episode against env steps), the paper-style table per run (success, steps per episode and
 //! reward as mean ± std, SPL, DTG), success and steps per test maze (SVG charts drawn with
 //! `plotters`), top-down trajectory figures of chosen successes and failures (PNG, the
-//! renderer's top-down map), and each run's manifest summary with its hashes.
+//! renderer's top-down map), and each run's manifest summary with its hashes; recorded house
+//! evaluations get Habitat's measures and top-down figures of their episodes (`house`).
 //!
 //! The output is a pure function of the runs: no clock, no absolute paths, so two reports of
 //! the same runs are byte-identical.
 
 mod charts;
+mod house;
 
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -86,8 +88,11 @@ pub fn write_report(runs: &[&Path], out: &Path, options: &ReportOptions) -> Resu
     if out.exists() {
         return Err(ReportError::Options(format!("{} already exists; choose a new folder", out.display())));
     }
-    // Training runs (a train.json, no manifest.json) get learning curves; the rest are runs.
+    // Training runs (a train.json, no manifest.json) get learning curves, house evaluations (a
+    // house.json) their own section; the rest are runs.
     let (training, runs): (Vec<&Path>, Vec<&Path>) = runs.iter().partition(|d| crate::record::is_training_run(d));
+    let (houses, runs): (Vec<&Path>, Vec<&Path>) = runs.into_iter().partition(|d| d.join("house.json").is_file());
+    let houses = houses.iter().enumerate().map(|(i, d)| house::house_view(d, i + 1)).collect::<Result<Vec<_>, _>>()?;
     let runs = &runs[..];
     let mut views = Vec::new();
     for (i, dir) in runs.iter().enumerate() {
@@ -105,7 +110,7 @@ pub fn write_report(runs: &[&Path], out: &Path, options: &ReportOptions) -> Resu
     }
     let curves = training.iter().map(|d| learning_rows(d)).collect::<Result<Vec<_>, _>>()?;
     std::fs::create_dir_all(out).map_err(|e| ReportError::write(out, e))?;
-    let result = write_files(runs, &views, &curves, out, options);
+    let result = write_files(runs, (&views, &houses), &curves, out, options);
     if result.is_err() {
         let _ = std::fs::remove_dir_all(out);
     }
@@ -114,7 +119,7 @@ pub fn write_report(runs: &[&Path], out: &Path, options: &ReportOptions) -> Resu
 
 fn write_files(
     runs: &[&Path],
-    views: &[RunView],
+    (views, houses): (&[RunView], &[house::HouseView]),
     curves: &[(String, Vec<CurvePoint>)],
     out: &Path,
     options: &ReportOptions,
@@ -124,7 +129,7 @@ fn write_files(
     let _ = write!(
         html,
         "{HEAD}<h1>vsn report</h1>\n<p>{} run(s) and {} training run(s), written by vsn {}.</p>\n",
-        views.len(),
+        views.len() + houses.len(),
         curves.len(),
         env!("CARGO_PKG_VERSION")
     );
@@ -148,10 +153,13 @@ fn write_files(
             files.push(file);
         }
     }
+    if !houses.is_empty() {
+        html.push_str(&house::house_section(houses, out, options, &mut files)?);
+    }
     if views.is_empty() {
         html.push_str(TAIL);
         write_file(&out.join("index.html"), html.as_bytes())?;
-        return Ok(ReportSummary { runs: curves.len(), files });
+        return Ok(ReportSummary { runs: curves.len() + houses.len(), files });
     }
     html.push_str(&results_table(views));
 
@@ -215,7 +223,7 @@ fn write_files(
     }
     html.push_str(TAIL);
     write_file(&out.join("index.html"), html.as_bytes())?;
-    Ok(ReportSummary { runs: views.len() + curves.len(), files })
+    Ok(ReportSummary { runs: views.len() + curves.len() + houses.len(), files })
 }
 
 /// A learning curve's file name, axis label and value.
