@@ -79,3 +79,71 @@ fn rerun_export_reads_back_with_every_entity_and_row() {
     assert!(!Path::new(&tmp.join("x.rrd")).exists(), "nothing is left behind");
     let _ = std::fs::remove_dir_all(&tmp);
 }
+
+#[test]
+fn a_house_run_exports_with_its_house_view_points_and_views() {
+    let tmp = std::env::temp_dir().join(format!("vsn-rerun-house-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).unwrap();
+    let run = tmp.join("run");
+    let o = vsn(&["house", "eval", "--agent", "follower", "--max-steps", "30", "--out", run.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("house.json")).unwrap()).unwrap();
+    let lengths: Vec<usize> = manifest["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["result"]["steps"].as_u64().unwrap() as usize + 1)
+        .collect();
+    let out = tmp.join("house.rrd");
+    let export = |out: &Path| {
+        vsn(&[
+            "export",
+            "rerun",
+            run.to_str().unwrap(),
+            "--episode",
+            "3",
+            "--episode",
+            "7",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let o = export(&out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = read_rrd(&out).unwrap();
+    assert_eq!(summary.recording_id, manifest["steps_file"]["sha256"].as_str().unwrap());
+    assert_eq!(summary.timelines, ["episode", "frame", "step"]);
+    let steps = lengths[3] + lengths[7];
+    let mut expected = std::collections::BTreeMap::new();
+    for entity in ["world", "run/manifest"] {
+        expected.insert(format!("/{entity}"), 1);
+    }
+    for entity in ["world/house", "world/view_points", "world/trajectory", "map"] {
+        expected.insert(format!("/{entity}"), 2);
+    }
+    for entity in ["episodes/success", "episodes/length", "episodes/soft_spl", "episodes/spl_oracle"] {
+        expected.insert(format!("/{entity}"), 2);
+    }
+    for entity in
+        ["world/agent", "ego", "metrics/reward", "metrics/return", "metrics/dtg", "metrics/pitch", "metrics/action"]
+    {
+        expected.insert(format!("/{entity}"), steps);
+    }
+    assert_eq!(summary.rows, expected);
+    let again = tmp.join("again.rrd");
+    assert!(export(&again).status.success());
+    assert_eq!(read_rrd(&again).unwrap(), summary);
+    let o = vsn(&["export", "rerun", run.to_str().unwrap(), "--episode", "100", "--out", "x.rrd"]);
+    common::assert_one_line_error(&o, &["episode 100", "accepted: 0..100"]);
+    let table = run.join("steps.parquet");
+    let mut bytes = std::fs::read(&table).unwrap();
+    let at = bytes.len() / 2;
+    bytes[at] ^= 0x40;
+    std::fs::write(&table, bytes).unwrap();
+    let refused = tmp.join("refused.rrd");
+    common::assert_one_line_error(&export(&refused), &["damaged"]);
+    assert!(!refused.exists(), "nothing is left behind");
+    let _ = std::fs::remove_dir_all(&tmp);
+}

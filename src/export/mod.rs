@@ -7,6 +7,8 @@ mod lerobot;
 mod onnx;
 #[cfg(feature = "rerun")]
 mod rerun;
+#[cfg(feature = "rerun")]
+mod rerun_house;
 
 pub use lerobot::{LEROBOT_VERSION, export_lerobot};
 #[cfg(feature = "train")]

@@ -68,8 +68,12 @@ pub struct RrdSummary {
     pub timelines: Vec<String>,
 }
 
-/// Exports the complete, intact run in `dir` (the episodes `only`, or all) to the new file `out`.
+/// Exports the complete, intact run in `dir` (the episodes `only`, or all) to the new file `out`;
+/// a recorded house evaluation (`house.json`) is exported by [`super::rerun_house`].
 pub fn export_rerun(dir: &Path, only: &[usize], out: &Path) -> Result<RerunExport, RecordError> {
+    if dir.join("house.json").is_file() {
+        return super::rerun_house::export_house_rerun(dir, only, out);
+    }
     let run = read_intact_run(dir)?;
     let range = run.manifest.config.episode_range();
     if let Some(k) = only.iter().find(|&&k| !range.contains(&k)) {
@@ -80,78 +84,116 @@ pub fn export_rerun(dir: &Path, only: &[usize], out: &Path) -> Result<RerunExpor
             range.end
         )));
     }
+    write_new(out, |out| write_rrd(&run, only, out))
+}
+
+/// Runs `write` into the new file `out`, removing what it left when it fails.
+pub(super) fn write_new(
+    out: &Path,
+    write: impl FnOnce(&Path) -> Result<RerunExport, RecordError>,
+) -> Result<RerunExport, RecordError> {
     if out.exists() {
         return Err(RecordError::output(out, "already exists (accepted: a new file)"));
     }
-    let result = write_rrd(&run, only, out);
+    let result = write(out);
     if result.is_err() {
         let _ = std::fs::remove_file(out);
     }
     result
 }
 
+/// An open `.rrd` file: one recording whose ids derive from `content_hash`, chunks appended in
+/// order.
+pub(super) struct RrdWriter {
+    encoder: re_log_encoding::Encoder<BufWriter<File>>,
+    store_id: StoreId,
+    out: std::path::PathBuf,
+    /// The ids of the rows and chunks to come.
+    pub ids: Ids,
+}
+
+impl RrdWriter {
+    /// Creates `out` and writes the recording's store info.
+    pub fn create(out: &Path, content_hash: &str) -> Result<Self, RecordError> {
+        let application = ApplicationId::try_new(format!("vsn-{}", &content_hash[..content_hash.len().min(12)]))
+            .map_err(|e| RecordError::failed("Rerun export", format!("application id: {e}")))?;
+        let store_id = StoreId::new(StoreKind::Recording, application, content_hash.to_string());
+        let file = File::create(out).map_err(|e| RecordError::io(out, e))?;
+        let encoder = re_log_encoding::Encoder::new_eager(
+            CrateVersion::LOCAL,
+            EncodingOptions::PROTOBUF_COMPRESSED,
+            BufWriter::new(file),
+        )
+        .map_err(|e| RecordError::io(out, format!("Rerun encoder: {e}")))?;
+        let info = StoreInfo::new(store_id.clone(), StoreSource::Other(format!("vsn {}", env!("CARGO_PKG_VERSION"))));
+        let mut writer = RrdWriter { encoder, store_id, out: out.to_path_buf(), ids: Ids::default() };
+        let msg = LogMsg::SetStoreInfo(SetStoreInfo { row_id: writer.ids.row().as_tuid(), info });
+        writer.encoder.append(&msg).map_err(|e| writer.error(&e))?;
+        Ok(writer)
+    }
+
+    fn error(&self, e: &dyn std::fmt::Display) -> RecordError {
+        RecordError::io(&self.out, format!("Rerun encoder: {e}"))
+    }
+
+    /// Appends `chunks`, in order.
+    pub fn append(&mut self, chunks: Vec<Chunk>) -> Result<(), RecordError> {
+        for chunk in chunks {
+            let msg = chunk.to_arrow_msg().map_err(|e| self.error(&e))?;
+            self.encoder.append(&LogMsg::ArrowMsg(self.store_id.clone(), msg)).map_err(|e| self.error(&e))?;
+        }
+        Ok(())
+    }
+
+    /// Ends the file.
+    pub fn finish(mut self) -> Result<(), RecordError> {
+        self.encoder.finish().map_err(|e| self.error(&e))
+    }
+}
+
 /// Builds the chunks of a run and encodes them.
 fn write_rrd(run: &IntactRun, only: &[usize], out: &Path) -> Result<RerunExport, RecordError> {
     let content_hash = run.manifest.content_hash.clone().unwrap_or_default();
-    let application = ApplicationId::try_new(format!("vsn-{}", &content_hash[..content_hash.len().min(12)]))
-        .map_err(|e| RecordError::failed("Rerun export", format!("application id: {e}")))?;
-    let store_id = StoreId::new(StoreKind::Recording, application, content_hash.clone());
-    let file = File::create(out).map_err(|e| RecordError::io(out, e))?;
-    let encode = |e: &dyn std::fmt::Display| RecordError::io(out, format!("Rerun encoder: {e}"));
-    let mut encoder = re_log_encoding::Encoder::new_eager(
-        CrateVersion::LOCAL,
-        EncodingOptions::PROTOBUF_COMPRESSED,
-        BufWriter::new(file),
-    )
-    .map_err(|e| encode(&e))?;
-    let info = StoreInfo::new(store_id.clone(), StoreSource::Other(format!("vsn {}", env!("CARGO_PKG_VERSION"))));
-    let mut ids = Ids::default();
-    encoder
-        .append(&LogMsg::SetStoreInfo(SetStoreInfo { row_id: ids.row().as_tuid(), info }))
-        .map_err(|e| encode(&e))?;
-    let mut chunks = static_chunks(&mut ids, run)?;
+    let mut writer = RrdWriter::create(out, &content_hash)?;
+    let mut chunks = static_chunks(&mut writer.ids, run)?;
     let mut exported = RerunExport { episodes: 0, steps: 0, recording_id: content_hash };
     for (steps, row) in &run.episodes {
         if !only.is_empty() && !only.contains(&(row.episode_index as usize)) {
             continue;
         }
-        chunks.extend(episode_chunks(&mut ids, run, steps, row)?);
+        chunks.extend(episode_chunks(&mut writer.ids, run, steps, row)?);
         exported.episodes += 1;
         exported.steps += steps.len();
-        for chunk in chunks.drain(..) {
-            let msg = chunk.to_arrow_msg().map_err(|e| encode(&e))?;
-            encoder.append(&LogMsg::ArrowMsg(store_id.clone(), msg)).map_err(|e| encode(&e))?;
-        }
+        writer.append(std::mem::take(&mut chunks))?;
     }
-    for chunk in chunks.drain(..) {
-        let msg = chunk.to_arrow_msg().map_err(|e| encode(&e))?;
-        encoder.append(&LogMsg::ArrowMsg(store_id.clone(), msg)).map_err(|e| encode(&e))?;
-    }
-    encoder.finish().map_err(|e| encode(&e))?;
+    writer.append(chunks)?;
+    writer.finish()?;
     Ok(exported)
 }
 
 /// Row and chunk ids counting up from fixed starting values (Rerun orders rows by id).
 #[derive(Default)]
-struct Ids {
+pub(super) struct Ids {
     rows: u64,
     chunks: u64,
 }
 
 impl Ids {
-    fn row(&mut self) -> RowId {
+    /// The next row id.
+    pub fn row(&mut self) -> RowId {
         self.rows += 1;
         RowId::from_u128((1u128 << 64) | u128::from(self.rows))
     }
 
-    fn chunk(&mut self) -> ChunkId {
+    /// The next chunk id.
+    pub fn chunk(&mut self) -> ChunkId {
         self.chunks += 1;
         ChunkId::from_u128((1u128 << 64) | u128::from(self.chunks))
     }
 }
 
 /// A chunk builder error as a record error.
-fn chunk_error(e: impl std::fmt::Display) -> RecordError {
+pub(super) fn chunk_error(e: impl std::fmt::Display) -> RecordError {
     RecordError::failed("Rerun export", format!("building a chunk: {e}"))
 }
 
@@ -196,13 +238,13 @@ fn time_of(step: &StepRow) -> TimePoint {
 }
 
 /// A colour from linear 0..1 RGB.
-fn color(rgb: [f64; 3]) -> Color {
+pub(super) fn color(rgb: [f64; 3]) -> Color {
     let byte = |v: f64| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
     Color::from_rgb(byte(rgb[0]), byte(rgb[1]), byte(rgb[2]))
 }
 
 /// The PNG of an image, as a Rerun encoded image.
-fn png_image(png: Vec<u8>) -> EncodedImage {
+pub(super) fn png_image(png: Vec<u8>) -> EncodedImage {
     EncodedImage::new(png).with_media_type(MediaType::png())
 }
 
@@ -308,7 +350,7 @@ fn episode_chunks(
 }
 
 /// A chunk of one row.
-fn one_row(
+pub(super) fn one_row(
     ids: &mut Ids,
     entity: &str,
     time: &TimePoint,

@@ -65,6 +65,16 @@ impl Category {
         GOAL_CATEGORIES.iter().position(|&c| c == self)
     }
 
+    /// The goal's one-hot over pyRIL's six goal categories (all zeros for a distractor): what a
+    /// house policy reads after each frame's features.
+    pub fn one_hot(self) -> [f32; GOAL_CATEGORIES.len()] {
+        let mut hot = [0.0; GOAL_CATEGORIES.len()];
+        if let Some(id) = self.goal_id() {
+            hot[id] = 1.0;
+        }
+        hot
+    }
+
     /// A stable code for fingerprints.
     pub fn code(self) -> u64 {
         self as u64

@@ -137,11 +137,7 @@ struct PolicyInputs<'a> {
 impl<'a> PolicyInputs<'a> {
     /// The inputs after `env`'s reset.
     fn new(policy: &'a TrainedPolicy, env: &HouseEnv) -> Result<Self, ObjectNavError> {
-        let mut goal = [0.0; GOAL_CATEGORIES.len()];
-        if let Some(id) = env.category().goal_id() {
-            goal[id] = 1.0;
-        }
-        let mut inputs = PolicyInputs { policy, goal, stack: Default::default() };
+        let mut inputs = PolicyInputs { policy, goal: env.category().one_hot(), stack: Default::default() };
         let first = inputs.features(env)?;
         inputs.stack = std::iter::repeat_n(first, policy.n_stack()).collect();
         Ok(inputs)

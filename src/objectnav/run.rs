@@ -180,16 +180,16 @@ pub fn read_house_manifest(dir: &Path) -> Result<HouseRunManifest, RecordError> 
     serde_json::from_value(value).map_err(|e| RecordError::Input(format!("{}: {e}", path.display())))
 }
 
-/// Each recorded episode's path, the (x, z) of its steps from step 0, by episode index.
-pub fn house_run_paths(
+/// Each recorded episode's steps, step 0 first, by episode index.
+pub fn house_run_steps(
     dir: &Path,
     manifest: &HouseRunManifest,
-) -> Result<std::collections::BTreeMap<usize, Vec<[f64; 2]>>, RecordError> {
-    let mut paths = std::collections::BTreeMap::<usize, Vec<[f64; 2]>>::new();
+) -> Result<std::collections::BTreeMap<usize, Vec<IndoorStep>>, RecordError> {
+    let mut steps = std::collections::BTreeMap::<usize, Vec<IndoorStep>>::new();
     for row in read_rows(&dir.join(STEPS), manifest)? {
-        paths.entry(row.episode).or_default().push(row.step.position);
+        steps.entry(row.episode).or_default().push(row.step);
     }
-    Ok(paths)
+    Ok(steps)
 }
 
 /// A recorded step as the table holds it.

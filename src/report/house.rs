@@ -8,7 +8,7 @@ use std::path::Path;
 use super::{ReportError, ReportOptions, escape, write_file};
 use crate::house::{Category, HouseSet, HouseSetName};
 use crate::objectnav::{
-    HouseRunManifest, HouseSummary, RunEpisode, house_run_paths, read_house_manifest, verify_house_run,
+    HouseRunManifest, HouseSummary, RunEpisode, house_run_steps, read_house_manifest, verify_house_run,
 };
 use crate::record::RecordError;
 use crate::render::render_house_top_down;
@@ -82,7 +82,7 @@ pub(super) fn house_section(
             ))
             .into());
         }
-        let paths = house_run_paths(&v.dir, &v.manifest)?;
+        let steps = house_run_steps(&v.dir, &v.manifest)?;
         let _ = writeln!(html, "<h3>{}</h3>\n<div class=\"grid\">", escape(&v.name));
         for e in chosen {
             let world = set.houses.get(e.house).ok_or_else(|| {
@@ -90,8 +90,8 @@ pub(super) fn house_section(
             })?;
             let goal = Category::parse_goal(&e.category).ok().and_then(|c| world.goal(c));
             let view_points = goal.map_or(&[][..], |g| &g.view_points[..]);
-            let path = paths.get(&e.episode).map_or(&[][..], Vec::as_slice);
-            let image = render_house_top_down(&world.house, &world.grid, view_points, path, 40.0);
+            let path: Vec<[f64; 2]> = steps.get(&e.episode).into_iter().flatten().map(|s| s.position).collect();
+            let image = render_house_top_down(&world.house, &world.grid, view_points, &path, 40.0);
             let png = image.to_png().map_err(|err| ReportError::write(out, err))?;
             let file = format!("house-{}-{:06}.png", i + 1, e.episode);
             write_file(&out.join(&file), &png)?;

@@ -160,9 +160,7 @@ impl TrainEnv {
     /// in a maze).
     fn goal_one_hot(&self) -> Option<[f32; GOAL_CATEGORIES.len()]> {
         let TrainWorld::House { env: Some(env), .. } = &self.world else { return None };
-        let mut hot = [0.0; GOAL_CATEGORIES.len()];
-        hot[env.category().goal_id()?] = 1.0;
-        Some(hot)
+        Some(env.category().one_hot())
     }
 
     /// SHA-256 of the running episode's maze or house.
