@@ -472,15 +472,22 @@ fn recorded_house_evaluations_verify_replay_and_name_their_damage() {
     let o = vsn(&["house", "replay", &s(&one), "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["ok"], true);
+    // vsn verify and vsn replay take a house run as vsn house does.
+    for cmd in ["verify", "replay"] {
+        let o = vsn(&[cmd, &s(&one), "--json"]);
+        assert!(o.status.success(), "{cmd}: {}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["ok"], true, "{cmd}");
+    }
+    common::assert_one_line_error(&vsn(&["replay", &s(&one), "--diff", &s(&two)]), &["--diff", "house run"]);
     // A flipped byte in the table: verify and replay say which file, exit 1.
     let mut bytes = std::fs::read(two.join("steps.parquet")).unwrap();
     let k = bytes.len() / 2;
     bytes[k] ^= 0x40;
     std::fs::write(two.join("steps.parquet"), &bytes).unwrap();
-    for cmd in ["verify", "replay"] {
-        let o = vsn(&["house", cmd, &s(&two)]);
-        assert_eq!(o.status.code(), Some(1), "{cmd}");
-        assert!(String::from_utf8_lossy(&o.stderr).contains("steps.parquet"), "{cmd}");
+    for cmd in [&["house", "verify"][..], &["house", "replay"], &["verify"], &["replay"]] {
+        let o = vsn(&[cmd, &[s(&two).as_str()]].concat());
+        assert_eq!(o.status.code(), Some(1), "{cmd:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("steps.parquet"), "{cmd:?}");
     }
     // A manifest whose episode hash was edited: the rows no longer chain to it.
     let manifest = std::fs::read_to_string(one.join("house.json")).unwrap();

@@ -257,9 +257,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 }
 
 fn verify(args: RunArgs) -> anyhow::Result<ExitCode> {
-    let problems = vsn::objectnav::verify_house_run(&args.run)?;
-    let shown = args.run.display().to_string();
-    if args.json {
+    verify_run(&args.run, args.json)
+}
+
+/// `vsn house verify RUN` (and `vsn verify` of a house run).
+pub(super) fn verify_run(run: &std::path::Path, json: bool) -> anyhow::Result<ExitCode> {
+    let problems = vsn::objectnav::verify_house_run(run)?;
+    let shown = run.display().to_string();
+    if json {
         super::emit(&format!(
             "{}\n",
             serde_json::json!({"run": shown, "ok": problems.is_empty(), "problems": problems})
@@ -277,13 +282,18 @@ fn verify(args: RunArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn replay(args: RunArgs) -> anyhow::Result<ExitCode> {
-    let shown = args.run.display().to_string();
-    let problems = vsn::objectnav::verify_house_run(&args.run)?;
+    replay_run(&args.run, args.json)
+}
+
+/// `vsn house replay RUN` (and `vsn replay` of a house run).
+pub(super) fn replay_run(run: &std::path::Path, json: bool) -> anyhow::Result<ExitCode> {
+    let shown = run.display().to_string();
+    let problems = vsn::objectnav::verify_house_run(run)?;
     let difference = match problems.first() {
         Some(p) => Some(format!("not intact: {p}")),
-        None => vsn::objectnav::replay_house_run(&args.run)?,
+        None => vsn::objectnav::replay_house_run(run)?,
     };
-    if args.json {
+    if json {
         super::emit(&format!(
             "{}\n",
             serde_json::json!({"run": shown, "ok": difference.is_none(), "difference": difference})

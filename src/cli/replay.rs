@@ -67,6 +67,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if training {
         return run_training(&args);
     }
+    if args.run.join("house.json").is_file() {
+        if args.diff.is_some() || args.encoder.is_some() || args.no_verify || args.tolerance != 0.0 {
+            anyhow::bail!(
+                "--diff, --encoder, --no-verify and --tolerance apply to recorded maze runs; {} is a house run (accepted: vsn replay RUN [--json])",
+                args.run.display()
+            );
+        }
+        return super::house::replay_run(&args.run, args.json);
+    }
     for side in std::iter::once(&args.run).chain(&args.diff) {
         if let Some(code) = integrity_first(&args, side)? {
             return Ok(code);

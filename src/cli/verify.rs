@@ -25,6 +25,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if vsn::record::is_training_run(&args.run) {
         return verify_training_run(&args.run, args.json);
     }
+    if args.run.join("house.json").is_file() {
+        return super::house::verify_run(&args.run, args.json);
+    }
     let report = verify_run(&args.run)?;
     if args.json {
         let doc = serde_json::json!({"ok": report.ok(), "complete": report.complete(), "report": report});
