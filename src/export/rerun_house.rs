@@ -28,10 +28,13 @@ use re_sdk_types::archetypes::{Arrows3D, LineStrips3D, Mesh3D, Points3D, Scalars
 use re_sdk_types::components::{Color, MediaType};
 
 use super::rerun::{RerunExport, RrdWriter, chunk_error, one_row, png_image, write_new};
-use crate::house::{Category, HouseSet, HouseSetName, HouseWorld};
-use crate::objectnav::{HouseRunManifest, IndoorStep, house_run_steps, read_house_manifest, verify_house_run};
+use crate::house::{Category, HouseWorld};
+use crate::objectnav::{
+    HouseRunManifest, IndoorStep, house_run_steps, read_house_manifest, recorded_house, recorded_testset,
+    verify_house_run,
+};
 use crate::record::RecordError;
-use crate::render::{IndoorRenderer, house_mesh, render_house_top_down};
+use crate::render::{IndoorRenderer, render_house_top_down};
 
 /// The frame size of the agent's view when the run rendered none (the paper's).
 const EGO_SIZE: [usize; 2] = [224, 224];
@@ -46,17 +49,7 @@ pub(super) fn export_house_rerun(dir: &Path, only: &[usize], out: &Path) -> Resu
     if let Some(k) = only.iter().find(|&&k| !manifest.episodes.iter().any(|e| e.episode == k)) {
         return Err(RecordError::Input(format!("episode {k} is not in {} (accepted: 0..{count})", dir.display())));
     }
-    let name = HouseSetName::parse(&manifest.testset).map_err(|e| RecordError::Input(e.to_string()))?;
-    let set = HouseSet::generate(name);
-    if set.fingerprint() != manifest.fingerprint {
-        return Err(RecordError::Input(format!(
-            "{}: test set {} has fingerprint {} here, the run recorded {}",
-            dir.display(),
-            manifest.testset,
-            set.fingerprint(),
-            manifest.fingerprint
-        )));
-    }
+    let set = recorded_testset(dir, &manifest)?;
     let steps = house_run_steps(dir, &manifest)?;
     write_new(out, |out| {
         let mut writer = RrdWriter::create(out, &manifest.steps_file.sha256)?;
@@ -67,9 +60,7 @@ pub(super) fn export_house_rerun(dir: &Path, only: &[usize], out: &Path) -> Resu
         for e in &manifest.episodes {
             let episode = steps.get(&e.episode).map_or(&[][..], Vec::as_slice);
             if only.is_empty() || only.contains(&e.episode) {
-                let world = set.houses.get(e.house).ok_or_else(|| {
-                    RecordError::Input(format!("{}: episode {} names house {}", dir.display(), e.episode, e.house))
-                })?;
+                let world = recorded_house(&set, dir, e)?;
                 let goal = Category::parse_goal(&e.category).map_err(|err| RecordError::Input(err.to_string()))?;
                 let at = Episode { index: e.episode, first_step: index, world, goal, steps: episode };
                 let chunks = episode_chunks(&mut writer, &manifest, &at, &e.result)?;
@@ -137,9 +128,10 @@ fn episode_chunks(
     let ids = &mut writer.ids;
     let (start, end) = (e.time(0), e.time(last));
     let house = &e.world.house;
+    let renderer = IndoorRenderer::new(house);
     let mut chunks = Vec::new();
     // The mesh the renderer draws, without the ceilings (which would hide the house from above).
-    let triangles: Vec<_> = house_mesh(house).triangles.into_iter().filter(|t| t.normal[1] > -0.5).collect();
+    let triangles: Vec<_> = renderer.mesh().triangles.iter().filter(|t| t.normal[1] > -0.5).collect();
     let positions = triangles.iter().flat_map(|t| t.v.map(|v| v.map(|c| c as f32)));
     let colours = triangles.iter().flat_map(|t| [Color::from_rgb(t.rgb[0], t.rgb[1], t.rgb[2]); 3]);
     chunks.push(one_row(ids, "world/house", &start, &Mesh3D::new(positions).with_vertex_colors(colours))?);
@@ -158,7 +150,6 @@ fn episode_chunks(
         .map_err(|err| RecordError::failed("Rerun export", err))?;
     chunks.push(one_row(ids, "map", &start, &png_image(map))?);
 
-    let renderer = IndoorRenderer::new(house);
     let size = m.config.observation.unwrap_or(EGO_SIZE);
     let (mut agent, mut ego) =
         (Chunk::builder_with_id(ids.chunk(), "world/agent"), Chunk::builder_with_id(ids.chunk(), "ego"));

@@ -18,7 +18,7 @@ pub use imported::{ImportOptions, ImportedWorld, SceneInstance, category_of_name
 pub use metrics::{EpisodeTrace, HouseEpisodeResult, HouseSummary};
 pub use run::{
     HOUSE_RUN_SCHEMA, HouseRunManifest, RunEpisode, check_new_run_dir, house_run_steps, read_house_manifest,
-    replay_house_run, verify_house_run, write_house_run,
+    recorded_house, recorded_testset, replay_house_run, verify_house_run, write_house_run,
 };
 pub use world::{Collider, GridCollider, IndoorWorld};
 

@@ -15,7 +15,7 @@ use super::eval::{HouseEvalReport, IndoorAgent, PolicyOrigin, evaluate};
 use super::metrics::HouseEpisodeResult;
 use super::{IndoorAction, ObjectNavConfig};
 use crate::hash::hex;
-use crate::house::{HouseSet, HouseSetName};
+use crate::house::{HouseSet, HouseSetName, HouseWorld};
 use crate::record::{FileSum, RecordError};
 
 /// The manifest's schema tag.
@@ -178,6 +178,31 @@ pub fn read_house_manifest(dir: &Path) -> Result<HouseRunManifest, RecordError> 
         });
     }
     serde_json::from_value(value).map_err(|e| RecordError::Input(format!("{}: {e}", path.display())))
+}
+
+/// The test set a house run was recorded on, regenerated; an error naming both fingerprints
+/// when it no longer matches the recorded one.
+pub fn recorded_testset(dir: &Path, manifest: &HouseRunManifest) -> Result<HouseSet, RecordError> {
+    let name = HouseSetName::parse(&manifest.testset).map_err(|e| RecordError::Input(e.to_string()))?;
+    let set = HouseSet::generate(name);
+    let found = set.fingerprint();
+    if found != manifest.fingerprint {
+        return Err(RecordError::Input(format!(
+            "{}: test set {} has fingerprint {found} here, the run recorded {}",
+            dir.display(),
+            manifest.testset,
+            manifest.fingerprint
+        )));
+    }
+    Ok(set)
+}
+
+/// The house of recorded episode `e` in `set` (the run's regenerated test set).
+pub fn recorded_house<'a>(set: &'a HouseSet, dir: &Path, e: &RunEpisode) -> Result<&'a HouseWorld, RecordError> {
+    set.houses
+        .get(e.house)
+        .map(|w| &**w)
+        .ok_or_else(|| RecordError::Input(format!("{}: episode {} names house {}", dir.display(), e.episode, e.house)))
 }
 
 /// Each recorded episode's steps, step 0 first, by episode index.

@@ -5,10 +5,11 @@
 use std::fmt::Write;
 use std::path::Path;
 
-use super::{ReportError, ReportOptions, escape, write_file};
-use crate::house::{Category, HouseSet, HouseSetName};
+use super::{ReportError, ReportOptions, choose, escape, write_file};
+use crate::house::Category;
 use crate::objectnav::{
-    HouseRunManifest, HouseSummary, RunEpisode, house_run_steps, read_house_manifest, verify_house_run,
+    HouseRunManifest, HouseSummary, house_run_steps, read_house_manifest, recorded_house, recorded_testset,
+    verify_house_run,
 };
 use crate::record::RecordError;
 use crate::render::render_house_top_down;
@@ -68,26 +69,15 @@ pub(super) fn house_section(
     html.push_str("</table>\n<p>Habitat's measures, mean ± sample standard deviation (ddof 1).</p>\n");
     html.push_str("<p>Top-down maps: the free space (light), chairs and other goals by colour, the goal's view points (green), the path (blue) from its start (white).</p>\n");
     for (i, v) in views.iter().enumerate() {
-        let chosen = choose(&v.manifest.episodes, options.trajectories);
+        let chosen = choose(&v.manifest.episodes, options.trajectories, |e| e.result.success, |e| e.episode);
         if chosen.is_empty() {
             continue;
         }
-        let name = HouseSetName::parse(&v.manifest.testset).map_err(|e| RecordError::Input(e.to_string()))?;
-        let set = HouseSet::generate(name);
-        if set.fingerprint() != v.manifest.fingerprint {
-            return Err(RecordError::Input(format!(
-                "{}: test set {} has another fingerprint here than the run recorded",
-                v.dir.display(),
-                v.manifest.testset
-            ))
-            .into());
-        }
+        let set = recorded_testset(&v.dir, &v.manifest)?;
         let steps = house_run_steps(&v.dir, &v.manifest)?;
         let _ = writeln!(html, "<h3>{}</h3>\n<div class=\"grid\">", escape(&v.name));
         for e in chosen {
-            let world = set.houses.get(e.house).ok_or_else(|| {
-                RecordError::Input(format!("{}: episode {} names house {}", v.dir.display(), e.episode, e.house))
-            })?;
+            let world = recorded_house(&set, &v.dir, e)?;
             let goal = Category::parse_goal(&e.category).ok().and_then(|c| world.goal(c));
             let view_points = goal.map_or(&[][..], |g| &g.view_points[..]);
             let path: Vec<[f64; 2]> = steps.get(&e.episode).into_iter().flatten().map(|s| s.position).collect();
@@ -125,13 +115,4 @@ fn shown_agent(m: &HouseRunManifest) -> String {
         }
         None => m.agent.clone(),
     }
-}
-
-/// The first `n` successes and the first `n` failures, in episode order.
-fn choose(episodes: &[RunEpisode], n: usize) -> Vec<&RunEpisode> {
-    let successes = episodes.iter().filter(|e| e.result.success).take(n);
-    let failures = episodes.iter().filter(|e| !e.result.success).take(n);
-    let mut chosen: Vec<&RunEpisode> = successes.chain(failures).collect();
-    chosen.sort_by_key(|e| e.episode);
-    chosen
 }

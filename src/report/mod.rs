@@ -184,7 +184,7 @@ fn write_files(
 
     html.push_str("<h2>Trajectories</h2>\n<p>Top-down maps (x right, z down): the path in blue, the last pose in green, the red box.</p>\n");
     for (i, (dir, v)) in runs.iter().zip(views).enumerate() {
-        let chosen = choose(&v.rows, options.trajectories);
+        let chosen = choose(&v.rows, options.trajectories, |r| r.success, |r| r.episode_index);
         if chosen.is_empty() {
             continue;
         }
@@ -262,12 +262,13 @@ fn learning_rows(dir: &Path) -> Result<(String, Vec<CurvePoint>), ReportError> {
     Err(ReportError::Options(format!("{name}: a training run, and this vsn was built without training")))
 }
 
-/// The first `n` successes and the first `n` failures, in episode order.
-fn choose(rows: &[EpisodeRow], n: usize) -> Vec<&EpisodeRow> {
-    let successes = rows.iter().filter(|r| r.success).take(n);
-    let failures = rows.iter().filter(|r| !r.success).take(n);
-    let mut chosen: Vec<&EpisodeRow> = successes.chain(failures).collect();
-    chosen.sort_by_key(|r| r.episode_index);
+/// The first `n` successes and the first `n` failures of `rows`, in episode order (`success`
+/// and `episode` read a row's).
+fn choose<T, K: Ord>(rows: &[T], n: usize, success: fn(&T) -> bool, episode: fn(&T) -> K) -> Vec<&T> {
+    let successes = rows.iter().filter(|r| success(r)).take(n);
+    let failures = rows.iter().filter(|r| !success(r)).take(n);
+    let mut chosen: Vec<&T> = successes.chain(failures).collect();
+    chosen.sort_by_key(|r| episode(r));
     chosen
 }
 
