@@ -35,20 +35,7 @@ fn foxglove_channels_validate_against_the_official_schemas() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let bytes = std::fs::read(run.join("run.mcap")).unwrap();
-    let mut per_topic: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
-    let mut sample = Vec::new();
-    for message in mcap::MessageStream::new(&bytes).unwrap() {
-        let message = message.unwrap();
-        let schema = message.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
-        assert_eq!(message.channel.message_encoding, "json");
-        let data: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
-        let seen = per_topic.entry(message.channel.topic.clone()).or_default();
-        if schema.starts_with("foxglove.") && seen.len() < 5 {
-            sample.push(serde_json::json!({"schema": schema, "topic": message.channel.topic, "data": data.clone()}));
-        }
-        seen.push(data);
-    }
+    let (per_topic, sample) = read_log(&run.join("run.mcap"));
     for topic in ["/vsn/pose", "/vsn/camera", "/tf", "/vsn/scene"] {
         assert!(per_topic.contains_key(topic), "{topic} is published");
     }
@@ -68,6 +55,32 @@ fn foxglove_channels_validate_against_the_official_schemas() {
     assert_eq!(path["id"], "trajectory");
     assert_eq!(path["lines"][0]["points"].as_array().unwrap().len(), per_topic["/vsn/step"].len() / 2);
 
+    check_with_foxglove_schemas(&run, &sample);
+    let _ = std::fs::remove_dir_all(&run);
+}
+
+/// Every message of an MCAP log by topic, and the first five of each `foxglove.*` channel.
+fn read_log(path: &Path) -> (BTreeMap<String, Vec<serde_json::Value>>, Vec<serde_json::Value>) {
+    let bytes = std::fs::read(path).unwrap();
+    let mut per_topic: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
+    let mut sample = Vec::new();
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        let schema = message.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+        assert_eq!(message.channel.message_encoding, "json");
+        let data: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
+        let seen = per_topic.entry(message.channel.topic.clone()).or_default();
+        if schema.starts_with("foxglove.") && seen.len() < 5 {
+            sample.push(serde_json::json!({"schema": schema, "topic": message.channel.topic, "data": data.clone()}));
+        }
+        seen.push(data);
+    }
+    (per_topic, sample)
+}
+
+/// Validates `sample` against Foxglove's official schemas (writing it into `run`), requiring
+/// every one of the four kinds vsn publishes to be checked.
+fn check_with_foxglove_schemas(run: &Path, sample: &[serde_json::Value]) {
     let file = run.join("foxglove-sample.json");
     std::fs::write(&file, serde_json::to_vec(&sample).unwrap()).unwrap();
     let o = Command::new("node")
@@ -87,5 +100,35 @@ fn foxglove_channels_validate_against_the_official_schemas() {
     {
         assert!(text.contains(schema), "{schema} was checked: {text}");
     }
-    let _ = std::fs::remove_dir_all(&run);
+}
+
+#[test]
+fn a_house_run_log_validates_against_the_official_schemas() {
+    let dir = std::env::temp_dir().join(format!("vsn-foxglove-house-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run = dir.join("run");
+    let o = Command::new(env!("CARGO_BIN_EXE_vsn"))
+        .args(["house", "record", "--episodes", "2", "--max-steps", "20", "--observe", "24x18", "--images", "--out"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (per_topic, sample) = read_log(&run.join("run.mcap"));
+    // Poses in the house frame, which /tf places in the z-up world; the house's walls and
+    // furniture at each episode's start, its path at the end.
+    assert!(per_topic["/vsn/pose"].iter().all(|p| p["frame_id"] == "house"));
+    assert_eq!(per_topic["/tf"][0]["child_frame_id"], "house");
+    let scenes = &per_topic["/vsn/scene"];
+    assert_eq!(
+        (scenes.len(), &scenes[0]["entities"][0]["id"], &scenes[1]["entities"][0]["id"]),
+        (4, &"house".into(), &"path".into())
+    );
+    // A level camera's orientation is a turn about y alone; every quaternion is a unit one.
+    for p in &per_topic["/vsn/pose"] {
+        let q = &p["pose"]["orientation"];
+        let n: f64 = ["x", "y", "z", "w"].iter().map(|k| q[k].as_f64().unwrap().powi(2)).sum();
+        assert!((n - 1.0).abs() < 1e-12, "{q}");
+    }
+    check_with_foxglove_schemas(&dir, &sample);
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -416,7 +416,10 @@ fn bad_house_input_is_a_one_line_error() {
     common::assert_one_line_error(&vsn(&["house", "eval", "--stop", "never"]), &["--stop", "oracle, action"]);
     common::assert_one_line_error(&vsn(&["house", "eval", "--success-distance=-1"]), &["success distance"]);
     common::assert_one_line_error(&vsn(&["house", "eval", "--agent", "ppo"]), &["--agent", "random, follower"]);
-    common::assert_one_line_error(&vsn(&["eval", "--testset", "house-chair"]), &["vsn house eval"]);
+    common::assert_one_line_error(
+        &vsn(&["render", "--testset", "house-chair", "--maze", "0", "--hash"]),
+        &["vsn house"],
+    );
     let dir = std::env::temp_dir().join(format!("vsn-house-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let actions = dir.join("actions.txt");
@@ -464,9 +467,7 @@ fn recorded_house_evaluations_verify_replay_and_name_their_damage() {
     };
     let (one, two) = (run("one", "1"), run("two", "2"));
     // Byte for byte the same on 1 and 2 threads.
-    for file in ["house.json", "steps.parquet"] {
-        assert_eq!(std::fs::read(one.join(file)).unwrap(), std::fs::read(two.join(file)).unwrap(), "{file}");
-    }
+    common::assert_same_tree(&one, &two);
     let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
     assert!(vsn(&["house", "verify", &s(&one)]).status.success());
     let o = vsn(&["house", "replay", &s(&one), "--json"]);
@@ -479,15 +480,16 @@ fn recorded_house_evaluations_verify_replay_and_name_their_damage() {
         assert_eq!(serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["ok"], true, "{cmd}");
     }
     common::assert_one_line_error(&vsn(&["replay", &s(&one), "--diff", &s(&two)]), &["--diff", "house run"]);
-    // A flipped byte in the table: verify and replay say which file, exit 1.
-    let mut bytes = std::fs::read(two.join("steps.parquet")).unwrap();
+    // A flipped byte in a table: verify and replay say which file, exit 1.
+    let table = two.join("steps/episode-000004.parquet");
+    let mut bytes = std::fs::read(&table).unwrap();
     let k = bytes.len() / 2;
     bytes[k] ^= 0x40;
-    std::fs::write(two.join("steps.parquet"), &bytes).unwrap();
+    std::fs::write(&table, &bytes).unwrap();
     for cmd in [&["house", "verify"][..], &["house", "replay"], &["verify"], &["replay"]] {
         let o = vsn(&[cmd, &[s(&two).as_str()]].concat());
         assert_eq!(o.status.code(), Some(1), "{cmd:?}");
-        assert!(String::from_utf8_lossy(&o.stderr).contains("steps.parquet"), "{cmd:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("steps/episode-000004.parquet"), "{cmd:?}");
     }
     // A manifest whose episode hash was edited: the rows no longer chain to it.
     let manifest = std::fs::read_to_string(one.join("house.json")).unwrap();
@@ -497,12 +499,21 @@ fn recorded_house_evaluations_verify_replay_and_name_their_damage() {
     let o = vsn(&["house", "verify", &s(&one)]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("episode 3"));
-    // Another seed in the manifest: intact files, but the re-execution differs and says where.
+    // Another seed in the manifest of a complete run: its log (which names the seed) is no
+    // longer the tables' log.
     doc["episodes"][3]["episode_hash"] =
         serde_json::from_str::<serde_json::Value>(&manifest).unwrap()["episodes"][3]["episode_hash"].clone();
     doc["seed"] = serde_json::json!(9);
     std::fs::write(one.join("house.json"), serde_json::to_string(&doc).unwrap()).unwrap();
-    assert!(vsn(&["house", "verify", &s(&one)]).status.success());
+    let o = vsn(&["house", "verify", &s(&one)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("run.mcap: not the log of the run's tables"));
+    // The same in a run still being recorded (no log yet): intact files, but the re-execution
+    // differs and says where.
+    doc.as_object_mut().unwrap().remove("content_hash");
+    doc["files"].as_object_mut().unwrap().remove("run.mcap");
+    std::fs::write(one.join("house.json"), serde_json::to_string(&doc).unwrap()).unwrap();
+    assert_eq!(vsn(&["house", "verify", &s(&one)]).status.code(), Some(3), "intact, incomplete");
     let o = vsn(&["house", "replay", &s(&one)]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("episode 0 step 1"), "{}", String::from_utf8_lossy(&o.stderr));
@@ -510,7 +521,7 @@ fn recorded_house_evaluations_verify_replay_and_name_their_damage() {
     std::fs::write(one.join("house.json"), "{").unwrap();
     common::assert_one_line_error(&vsn(&["house", "verify", &s(&one)]), &["house.json", "not a house run manifest"]);
     std::fs::write(one.join("house.json"), r#"{"schema": "vsn-house-run-v0"}"#).unwrap();
-    common::assert_one_line_error(&vsn(&["house", "replay", &s(&one)]), &["vsn-house-run-v0", "vsn-house-run-v1"]);
+    common::assert_one_line_error(&vsn(&["house", "replay", &s(&one)]), &["vsn-house-run-v0", "vsn-house-run-v2"]);
     common::assert_one_line_error(&vsn(&["house", "eval", "--max-steps", "5", "--out", &s(&one)]), &["not empty"]);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -207,7 +207,7 @@ fn house_evaluations_get_their_measures_and_top_down_figures() {
     // A damaged house run is refused and nothing is written.
     let damaged = dir.join("damaged");
     common::copy_dir(&random, &damaged);
-    let table = damaged.join("steps.parquet");
+    let table = damaged.join("steps/episode-000000.parquet");
     let mut bytes = std::fs::read(&table).unwrap();
     let at = bytes.len() / 2;
     bytes[at] ^= 0x40;

@@ -113,7 +113,7 @@ fn a_house_run_exports_with_its_house_view_points_and_views() {
     let o = export(&out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary = read_rrd(&out).unwrap();
-    assert_eq!(summary.recording_id, manifest["steps_file"]["sha256"].as_str().unwrap());
+    assert_eq!(summary.recording_id, manifest["content_hash"].as_str().unwrap());
     assert_eq!(summary.timelines, ["episode", "frame", "step"]);
     let steps = lengths[3] + lengths[7];
     let mut expected = std::collections::BTreeMap::new();
@@ -137,7 +137,7 @@ fn a_house_run_exports_with_its_house_view_points_and_views() {
     assert_eq!(read_rrd(&again).unwrap(), summary);
     let o = vsn(&["export", "rerun", run.to_str().unwrap(), "--episode", "100", "--out", "x.rrd"]);
     common::assert_one_line_error(&o, &["episode 100", "accepted: 0..100"]);
-    let table = run.join("steps.parquet");
+    let table = run.join("steps/episode-000000.parquet");
     let mut bytes = std::fs::read(&table).unwrap();
     let at = bytes.len() / 2;
     bytes[at] ^= 0x40;

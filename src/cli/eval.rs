@@ -33,6 +33,9 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    if vsn::house::HouseSetName::is_house_name(&args.task.testset) {
+        return evaluate_houses(&args);
+    }
     let (testset, config) = args.task.resolve()?;
     let shard = args.shard.as_deref().map(vsn::record::Shard::parse).transpose().context("--shard")?;
     let mazes = shard.map(|s| s.range(vsn::world::TESTSET_MAZES, 1));
@@ -44,7 +47,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let report = match &args.out {
         Some(dir) => {
             let run = args.who.run_config(&spec.agent, testset, &spec.config)?;
-            super::record::say_what_is_committed_on_interrupt(dir, run.episode_range().len(), &bar);
+            super::record::say_what_is_committed_on_interrupt(
+                dir,
+                run.episode_range().len(),
+                &bar,
+                super::record::committed,
+            );
             pool.install(|| vsn::record::record(dir, run, false, &|| bar.inc(1)))?;
             recorded_report(dir, &spec)?
         }
@@ -86,6 +94,29 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         super::emit(&out)?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `vsn eval --testset house-...`: the house evaluation of `vsn house eval` with the flags the
+/// two share (the maze-only ones refused).
+fn evaluate_houses(args: &Args) -> anyhow::Result<ExitCode> {
+    if args.shard.is_some() {
+        anyhow::bail!(
+            "--shard: a house evaluation is not sharded (accepted: vsn record --testset {} --shard K/N, then vsn merge)",
+            args.task.testset
+        );
+    }
+    let (name, config) = args.task.house_task()?;
+    let (agent, config) = args.who.house_agent(config)?;
+    super::house::evaluate_houses(super::house::HouseEvaluation {
+        name,
+        config,
+        agent,
+        seed: args.who.seed,
+        threads: args.who.threads,
+        json: args.json,
+        per_episode: args.per_episode,
+        out: args.out.clone(),
+    })
 }
 
 /// A metric table's rows: each name padded to 20 columns, then `mean ± std`.

@@ -7,7 +7,10 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use vsn::house::{HouseSet, HouseSetName};
-use vsn::objectnav::{HouseEnv, IndoorAction, IndoorAgent, ObjectNavConfig, StopRule, evaluate, follower_action};
+use vsn::objectnav::{
+    HouseEnv, HouseEvalReport, HouseRunConfig, IndoorAction, IndoorAgent, ObjectNavConfig, StopRule, evaluate,
+    follower_action,
+};
 use vsn::render::{Image, IndoorRenderer, instance_colour, parse_size, render_house_top_down};
 
 use super::progress;
@@ -33,7 +36,10 @@ enum Command {
     /// Run the task on a scene you bring: a .glb (or HM3D's .basis.glb) with its stage config
     /// and semantics.
     Import(ImportArgs),
-    /// Check a recorded house evaluation without re-executing it (exit 1: damaged).
+    /// Record an agent's episodes on a house test set into a run folder, committed episode by
+    /// episode: resumable, shardable (merge with `vsn merge`), verified and replayed exactly.
+    Record(super::house_record::Args),
+    /// Check a recorded house run without re-executing it (exit 1: damaged).
     Verify(RunArgs),
     /// Verify, then re-execute a recorded house evaluation and compare every step (exit 1: a
     /// difference, named).
@@ -43,7 +49,7 @@ enum Command {
 /// Arguments of `vsn house verify` and `vsn house replay`.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
-    /// The run folder (`vsn house eval --out RUN`).
+    /// The run folder (`vsn house record --out RUN`, `vsn house eval --out RUN`).
     run: PathBuf,
     /// Print JSON: {"run", "ok", "problems"} (verify) or {"run", "ok", "difference"} (replay).
     #[arg(long)]
@@ -129,7 +135,7 @@ pub struct TestsetArgs {
 
 /// The task's options; the defaults are the paper's Habitat run.
 #[derive(Debug, clap::Args)]
-struct TaskArgs {
+pub(super) struct TaskArgs {
     /// House test set: house-chair or house-multi.
     #[arg(long, default_value = "house-chair")]
     testset: String,
@@ -150,7 +156,7 @@ struct TaskArgs {
 }
 
 impl TaskArgs {
-    fn resolve(&self) -> anyhow::Result<(HouseSetName, ObjectNavConfig)> {
+    pub(super) fn resolve(&self) -> anyhow::Result<(HouseSetName, ObjectNavConfig)> {
         let name = HouseSetName::parse(&self.testset).context("--testset")?;
         let observation =
             self.observe.as_deref().map(|s| parse_size(s).map(|(w, h)| [w, h]).context("--observe")).transpose()?;
@@ -166,11 +172,9 @@ impl TaskArgs {
     }
 }
 
-/// Arguments of `vsn house eval`.
+/// Who acts in a house, from which seed, on how many threads.
 #[derive(Debug, clap::Args)]
-pub struct EvalArgs {
-    #[command(flatten)]
-    task: TaskArgs,
+pub(super) struct HouseAgentArgs {
     /// Agent: random, or follower (the shortest-path oracle, an upper bound).
     #[arg(long, default_value = "random")]
     agent: String,
@@ -185,18 +189,42 @@ pub struct EvalArgs {
     mode: String,
     /// Root seed of the run.
     #[arg(long, default_value_t = 0)]
-    seed: u64,
+    pub(super) seed: u64,
     /// Worker threads (0: all cores); results do not depend on it.
     #[arg(long, default_value_t = 0)]
-    threads: usize,
+    pub(super) threads: usize,
+}
+
+impl HouseAgentArgs {
+    /// The agent, and `config` with the observations it needs.
+    pub(super) fn resolve(&self, config: ObjectNavConfig) -> anyhow::Result<(IndoorAgent, ObjectNavConfig)> {
+        house_agent(&self.agent, self.checkpoint.as_deref(), &self.mode, config)
+    }
+}
+
+/// A thread pool of `threads` workers (0: all cores).
+pub(super) fn pool(threads: usize) -> anyhow::Result<rayon::ThreadPool> {
+    if threads > MAX_THREADS {
+        anyhow::bail!("--threads: {threads} is out of range (accepted: 0 for all cores, or 1 to {MAX_THREADS})");
+    }
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("thread pool")
+}
+
+/// Arguments of `vsn house eval`.
+#[derive(Debug, clap::Args)]
+pub struct EvalArgs {
+    #[command(flatten)]
+    task: TaskArgs,
+    #[command(flatten)]
+    who: HouseAgentArgs,
     /// Print a JSON summary instead of the table.
     #[arg(long)]
     json: bool,
     /// With --json, also list every episode.
     #[arg(long, requires = "json")]
     per_episode: bool,
-    /// Also record the evaluation: RUN/house.json (task, fingerprint, every episode's hash and
-    /// measures) and RUN/steps.parquet (every step); `vsn house verify` and `replay` check it.
+    /// Also record the evaluation as `vsn house record --out RUN` does (house.json, a steps
+    /// and an episodes table per episode, run.mcap); `vsn verify` and `vsn replay` check it.
     #[arg(long, value_name = "RUN")]
     out: Option<PathBuf>,
 }
@@ -251,6 +279,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Command::Render(a) => render(a),
         Command::Bench(a) => bench(a),
         Command::Import(a) => import(a),
+        Command::Record(a) => super::house_record::run(a),
         Command::Verify(a) => verify(a),
         Command::Replay(a) => replay(a),
     }
@@ -260,51 +289,81 @@ fn verify(args: RunArgs) -> anyhow::Result<ExitCode> {
     verify_run(&args.run, args.json)
 }
 
-/// `vsn house verify RUN` (and `vsn verify` of a house run).
+/// `vsn house verify RUN` (and `vsn verify` of a house run): exit 0 complete and intact, 1
+/// damaged, 3 intact but incomplete.
 pub(super) fn verify_run(run: &std::path::Path, json: bool) -> anyhow::Result<ExitCode> {
     let problems = vsn::objectnav::verify_house_run(run)?;
+    let difference = problems.first().cloned();
+    let manifest = vsn::objectnav::read_house_manifest(run)?;
     let shown = run.display().to_string();
     if json {
-        super::emit(&format!(
-            "{}\n",
-            serde_json::json!({"run": shown, "ok": problems.is_empty(), "problems": problems})
-        ))?;
+        let doc = serde_json::json!({"run": shown, "ok": problems.is_empty(), "complete": manifest.complete(), "problems": problems});
+        super::emit(&format!("{doc}\n"))?;
     } else if problems.is_empty() {
         super::emit(&format!(
-            "{shown}: intact (steps.parquet matches its sum, every episode's rows chain to its hash)\n"
+            "{shown}: intact ({} episodes: every file matches its sum, every episode's rows chain to its hash{})\n{}",
+            manifest.episodes.len(),
+            if manifest.complete() { ", the log is the tables'" } else { "" },
+            incomplete_line(run, &manifest)
         ))?;
     } else {
         for p in &problems {
             eprintln!("{shown}: {p}");
         }
     }
-    Ok(if problems.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(house_exit(&difference, &manifest))
+}
+
+/// The line naming an incomplete run's progress and how to continue it (empty when complete).
+fn incomplete_line(run: &std::path::Path, m: &vsn::objectnav::HouseRunManifest) -> String {
+    if m.complete() {
+        return String::new();
+    }
+    format!(
+        "incomplete: {} of {} episodes (finish it with vsn record --resume {})\n",
+        m.episodes.len(),
+        m.run.episode_range().len(),
+        run.display()
+    )
+}
+
+/// Exit 1 on a problem or difference, else 3 for an incomplete run, else 0.
+fn house_exit(problem: &Option<String>, m: &vsn::objectnav::HouseRunManifest) -> ExitCode {
+    match (problem, m.complete()) {
+        (Some(_), _) => ExitCode::from(1),
+        (None, false) => ExitCode::from(super::verify::INCOMPLETE),
+        (None, true) => ExitCode::SUCCESS,
+    }
 }
 
 fn replay(args: RunArgs) -> anyhow::Result<ExitCode> {
     replay_run(&args.run, args.json)
 }
 
-/// `vsn house replay RUN` (and `vsn replay` of a house run).
+/// `vsn house replay RUN` (and `vsn replay` of a house run): its committed episodes
+/// re-executed; exit as `verify_run`.
 pub(super) fn replay_run(run: &std::path::Path, json: bool) -> anyhow::Result<ExitCode> {
     let shown = run.display().to_string();
     let problems = vsn::objectnav::verify_house_run(run)?;
+    let manifest = vsn::objectnav::read_house_manifest(run)?;
     let difference = match problems.first() {
         Some(p) => Some(format!("not intact: {p}")),
         None => vsn::objectnav::replay_house_run(run)?,
     };
     if json {
-        super::emit(&format!(
-            "{}\n",
-            serde_json::json!({"run": shown, "ok": difference.is_none(), "difference": difference})
-        ))?;
+        let doc = serde_json::json!({"run": shown, "ok": difference.is_none(), "complete": manifest.complete(), "difference": difference});
+        super::emit(&format!("{doc}\n"))?;
     } else {
         match &difference {
-            None => super::emit(&format!("{shown}: replayed exactly (every step and episode hash)\n"))?,
+            None => super::emit(&format!(
+                "{shown}: replayed exactly ({} episodes: every step, image and episode hash)\n{}",
+                manifest.episodes.len(),
+                incomplete_line(run, &manifest)
+            ))?,
             Some(d) => eprintln!("{shown}: {d}"),
         }
     }
-    Ok(if difference.is_none() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(house_exit(&difference, &manifest))
 }
 
 /// Reads a file for import, naming it in the error.
@@ -419,7 +478,7 @@ fn import(args: ImportArgs) -> anyhow::Result<ExitCode> {
     for (k, e) in episodes.iter().enumerate() {
         let mut env = HouseEnv::new(world.clone(), e.clone(), config)?;
         let mut path = vec![e.start];
-        vsn::objectnav::play_episode(&mut env, &agent, args.seed, k, &mut |s| {
+        vsn::objectnav::play_episode(&mut env, &agent, args.seed, k, &mut |s, _| {
             path.push(s.position);
             if k == 0 {
                 last_pose = Some(*s);
@@ -643,22 +702,28 @@ pub fn testset(args: TestsetArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The agent of `vsn house eval`, and `config` with the observations it needs.
-fn eval_agent(args: &EvalArgs, mut config: ObjectNavConfig) -> anyhow::Result<(IndoorAgent, ObjectNavConfig)> {
-    let Some(path) = &args.checkpoint else {
-        return Ok((IndoorAgent::parse(&args.agent).context("--agent")?, config));
+/// The agent `agent` names, or the trained house policy at `checkpoint` acting by `mode`;
+/// and `config` with the observations it needs.
+pub(super) fn house_agent(
+    agent: &str,
+    checkpoint: Option<&std::path::Path>,
+    mode: &str,
+    mut config: ObjectNavConfig,
+) -> anyhow::Result<(IndoorAgent, ObjectNavConfig)> {
+    let Some(path) = checkpoint else {
+        return Ok((IndoorAgent::parse(agent).context("--agent")?, config));
     };
     #[cfg(feature = "train")]
     {
         let policy = vsn::agent::TrainedPolicy::load_house(path).context("--checkpoint")?;
-        let selection = vsn::agent::Selection::parse(&args.mode).context("--mode")?;
+        let selection = vsn::agent::Selection::parse(mode).context("--mode")?;
         config.observation = config.observation.or(Some(policy.observe()));
         vsn::objectnav::check_policy_task(&policy, &config).context("--checkpoint")?;
         Ok((IndoorAgent::Policy(std::sync::Arc::new(policy), selection), config))
     }
     #[cfg(not(feature = "train"))]
     {
-        let _ = &mut config;
+        let _ = (&mut config, mode);
         anyhow::bail!(
             "--checkpoint {}: this vsn was built without training (cargo build with the train feature)",
             path.display()
@@ -668,21 +733,64 @@ fn eval_agent(args: &EvalArgs, mut config: ObjectNavConfig) -> anyhow::Result<(I
 
 fn eval(args: EvalArgs) -> anyhow::Result<ExitCode> {
     let (name, config) = args.task.resolve()?;
-    let (agent, config) = eval_agent(&args, config)?;
+    let (agent, config) = args.who.resolve(config)?;
+    let evaluation = HouseEvaluation {
+        name,
+        config,
+        agent,
+        seed: args.who.seed,
+        threads: args.who.threads,
+        json: args.json,
+        per_episode: args.per_episode,
+        out: args.out,
+    };
+    evaluate_houses(evaluation)
+}
+
+/// A house evaluation the flags of `vsn house eval` (or `vsn eval --testset house-...`) describe.
+pub(super) struct HouseEvaluation {
+    /// The test set.
+    pub(super) name: HouseSetName,
+    /// The task.
+    pub(super) config: ObjectNavConfig,
+    /// Who acts.
+    pub(super) agent: IndoorAgent,
+    /// The root seed.
+    pub(super) seed: u64,
+    /// Worker threads (0: all cores).
+    pub(super) threads: usize,
+    /// Print JSON.
+    pub(super) json: bool,
+    /// With `json`, list every episode.
+    pub(super) per_episode: bool,
+    /// Also record the evaluation into this run folder.
+    pub(super) out: Option<PathBuf>,
+}
+
+/// Runs a house evaluation and prints Habitat's metrics.
+pub(super) fn evaluate_houses(args: HouseEvaluation) -> anyhow::Result<ExitCode> {
+    let (name, config, agent) = (args.name, args.config, &args.agent);
     if let Some(dir) = &args.out {
         vsn::objectnav::check_new_run_dir(dir).context("--out")?;
     }
-    if args.threads > MAX_THREADS {
-        anyhow::bail!("--threads: {} is out of range (accepted: 0 for all cores, or 1 to {MAX_THREADS})", args.threads);
-    }
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build().context("thread pool")?;
+    let pool = pool(args.threads)?;
     let set = pool.install(|| HouseSet::generate(name));
     let bar = progress::bar(set.episodes.len() as u64, "house eval", args.json);
-    let report = pool.install(|| evaluate(&set, &config, &agent, args.seed, &|| bar.inc(1)))?;
+    let report = match &args.out {
+        Some(dir) => {
+            let run = HouseRunConfig::new(name, agent, args.seed, config, set.episodes.len());
+            super::record::say_what_is_committed_on_interrupt(
+                dir,
+                set.episodes.len(),
+                &bar,
+                super::house_record::committed,
+            );
+            let manifest = pool.install(|| vsn::objectnav::record_house(dir, run, agent, &|| bar.inc(1)))?;
+            HouseEvalReport::of_run(&manifest)?
+        }
+        None => pool.install(|| evaluate(&set, &config, agent, args.seed, &|| bar.inc(1)))?,
+    };
     bar.finish_and_clear();
-    if let Some(dir) = &args.out {
-        vsn::objectnav::write_house_run(dir, &report)?;
-    }
     let s = &report.summary;
     if args.json {
         let mut doc = serde_json::json!({

@@ -24,6 +24,9 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let shards: Vec<&std::path::Path> = args.shards.iter().map(PathBuf::as_path).collect();
+    if shards.first().is_some_and(|d| vsn::objectnav::is_house_run(d)) {
+        return super::house_record::merge(&shards, &args.out, args.json);
+    }
     let total = shards
         .first()
         .and_then(|d| vsn::record::Manifest::load(&d.join("manifest.json")).ok())

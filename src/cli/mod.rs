@@ -7,6 +7,7 @@ mod eval;
 mod export;
 mod golden;
 mod house;
+mod house_record;
 mod merge;
 mod progress;
 mod record;

@@ -81,16 +81,27 @@ fn refuse_conflicting_flags(args: &Args, recorded: &RunConfig) -> anyhow::Result
     Ok(())
 }
 
-/// On Ctrl-C (SIGINT), says how many episodes of the run in `dir` are committed and how to
-/// continue it, then exits 130 as an interrupted command does; what was committed stays (a run
-/// is committed episode file by episode file, the manifest last).
-pub(super) fn say_what_is_committed_on_interrupt(dir: &Path, episodes: usize, bar: &ProgressBar) {
+/// How many episodes the maze run in `dir` has committed.
+pub(super) fn committed(dir: &Path) -> usize {
+    Manifest::load(&dir.join("manifest.json")).map_or(0, |m| m.completed_episodes)
+}
+
+/// On Ctrl-C (SIGINT), says how many episodes of the run in `dir` are committed (`committed`
+/// reads its manifest) and how to continue it, then exits 130 as an interrupted command does;
+/// what was committed stays (a run is committed episode file by episode file, the manifest
+/// last).
+pub(super) fn say_what_is_committed_on_interrupt(
+    dir: &Path,
+    episodes: usize,
+    bar: &ProgressBar,
+    committed: fn(&Path) -> usize,
+) {
     let (dir, bar) = (dir.to_path_buf(), bar.clone());
     // Only one handler per process; a second call (none in vsn) would leave the first in place.
     let _ = ctrlc::set_handler(move || {
         let _no_more_commits = vsn::record::hold_manifest_writes();
         bar.finish_and_clear();
-        let committed = Manifest::load(&dir.join("manifest.json")).map_or(0, |m| m.completed_episodes);
+        let committed = committed(&dir);
         eprintln!(
             "interrupted: {committed} of {episodes} episodes committed to {}; continue with vsn record --resume {}",
             dir.display(),
@@ -143,7 +154,40 @@ pub struct Args {
     json: bool,
 }
 
+/// The house recording `vsn record --testset house-...` describes: the flags a house run
+/// shares with a maze run; the maze-only ones are refused.
+fn house_recording(args: &Args) -> anyhow::Result<super::house_record::Recording> {
+    let maze_only = [
+        ("--mazes", args.mazes.is_some()),
+        ("--episodes-per-file", args.episodes_per_file.is_some()),
+        ("--encoder", args.encoder.is_some()),
+        ("--no-observe", args.no_observe),
+    ];
+    super::task::refuse_maze_only(&maze_only)?;
+    let (name, config) = args.task.house_task()?;
+    let (agent, config) = args.who.house_agent(config)?;
+    Ok(super::house_record::Recording {
+        name,
+        config,
+        agent,
+        seed: args.who.seed,
+        episodes: (args.episodes != TESTSET_MAZES).then_some(args.episodes),
+        images: args.images,
+        shard: args.shard.clone(),
+        out: args.out.clone().context("--out")?,
+    })
+}
+
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    match &args.resume {
+        Some(dir) if vsn::objectnav::is_house_run(dir) => {
+            return super::house_record::resume(dir, args.who.threads, args.json);
+        }
+        None if vsn::house::HouseSetName::is_house_name(&args.task.testset) => {
+            return super::house_record::record(house_recording(&args)?, args.who.threads, args.json);
+        }
+        _ => {}
+    }
     let (dir, config, resume) = match &args.resume {
         Some(dir) => {
             let manifest = Manifest::load(&dir.join("manifest.json"))?;
@@ -154,7 +198,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let pool = args.who.pool()?;
     let bar = progress::bar(config.episodes as u64, "record", args.json);
-    say_what_is_committed_on_interrupt(&dir, config.episode_range().len(), &bar);
+    say_what_is_committed_on_interrupt(&dir, config.episode_range().len(), &bar, committed);
     let manifest = pool.install(|| record(&dir, config, resume, &|| bar.inc(1)))?;
     bar.finish_and_clear();
     let hash = manifest.content_hash.clone().unwrap_or_default();

@@ -67,7 +67,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if training {
         return run_training(&args);
     }
-    if args.run.join("house.json").is_file() {
+    if vsn::objectnav::is_house_run(&args.run) {
         if args.diff.is_some() || args.encoder.is_some() || args.no_verify || args.tolerance != 0.0 {
             anyhow::bail!(
                 "--diff, --encoder, --no-verify and --tolerance apply to recorded maze runs; {} is a house run (accepted: vsn replay RUN [--json])",

@@ -68,6 +68,37 @@ impl TaskArgs {
     }
 }
 
+/// Refuses the first of `flags` (a maze-only flag and whether it was given) that was given,
+/// for a house test set.
+pub fn refuse_maze_only(flags: &[(&str, bool)]) -> anyhow::Result<()> {
+    match flags.iter().find(|(_, given)| *given) {
+        Some((flag, _)) => anyhow::bail!(
+            "{flag} is a maze option; a house test set takes Habitat's task (accepted here: --agent, --checkpoint, --mode, --seed, --max-steps, --observe and the command's own flags; the rest in vsn house)"
+        ),
+        None => Ok(()),
+    }
+}
+
+impl TaskArgs {
+    /// For a house test set (`--testset house-...`): its name and Habitat's task with this
+    /// step limit (500 unless given) and observations; the maze-only flags are refused.
+    pub fn house_task(&self) -> anyhow::Result<(vsn::house::HouseSetName, vsn::objectnav::ObjectNavConfig)> {
+        refuse_maze_only(&[
+            ("--reward", self.reward != "distance"),
+            ("--forward-step", self.forward_step != 0.7),
+            ("--turn-step", self.turn_step != 45.0),
+        ])?;
+        let name = vsn::house::HouseSetName::parse(&self.testset).context("--testset")?;
+        let config = vsn::objectnav::ObjectNavConfig {
+            max_steps: self.max_steps.unwrap_or(500),
+            observation: self.observe_size()?,
+            ..Default::default()
+        };
+        config.validate().context("task configuration")?;
+        Ok((name, config))
+    }
+}
+
 /// The most worker threads a command accepts.
 pub const MAX_THREADS: usize = 512;
 
@@ -87,7 +118,8 @@ pub struct AgentArgs {
     #[arg(long, value_name = "MODEL.onnx", conflicts_with = "agent")]
     pub policy: Option<std::path::PathBuf>,
     /// How the policy picks actions: egreedy:EPS (the paper's evaluator: egreedy:0.2),
-    /// egreedy-sample:EPS, sample, argmax or random [default: egreedy:0.2].
+    /// egreedy-sample:EPS, sample, argmax or random [default: egreedy:0.2; on a house test set
+    /// argmax, the paper's Habitat test].
     #[arg(long)]
     pub mode: Option<String>,
     /// Root seed of the run.
@@ -144,6 +176,25 @@ impl AgentArgs {
             }
         }
         Ok(config)
+    }
+
+    /// For a house test set: the agent (`--agent`, or the house policy of `--checkpoint` acting
+    /// by `--mode`, argmax unless given, the paper's test) and `config` with the observations it
+    /// needs; `--policy` (an ONNX maze policy) is refused.
+    pub fn house_agent(
+        &self,
+        config: vsn::objectnav::ObjectNavConfig,
+    ) -> anyhow::Result<(vsn::objectnav::IndoorAgent, vsn::objectnav::ObjectNavConfig)> {
+        refuse_maze_only(&[("--policy", self.policy.is_some())])?;
+        #[cfg(feature = "train")]
+        let checkpoint = self.checkpoint.as_deref();
+        #[cfg(not(feature = "train"))]
+        let checkpoint = None;
+        if self.mode.is_some() && checkpoint.is_none() {
+            anyhow::bail!("--mode picks a policy's actions: give --checkpoint RUN with it");
+        }
+        let mode = self.mode.as_deref().unwrap_or("argmax");
+        super::house::house_agent(&self.agent, checkpoint, mode, config)
     }
 
     /// The run configuration of `agent` (from this seed) on `testset`'s mazes under `maze`.

@@ -25,7 +25,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if vsn::record::is_training_run(&args.run) {
         return verify_training_run(&args.run, args.json);
     }
-    if args.run.join("house.json").is_file() {
+    if vsn::objectnav::is_house_run(&args.run) {
         return super::house::verify_run(&args.run, args.json);
     }
     let report = verify_run(&args.run)?;

@@ -71,7 +71,7 @@ pub struct RrdSummary {
 /// Exports the complete, intact run in `dir` (the episodes `only`, or all) to the new file `out`;
 /// a recorded house evaluation (`house.json`) is exported by [`super::rerun_house`].
 pub fn export_rerun(dir: &Path, only: &[usize], out: &Path) -> Result<RerunExport, RecordError> {
-    if dir.join("house.json").is_file() {
+    if crate::objectnav::is_house_run(dir) {
         return super::rerun_house::export_house_rerun(dir, only, out);
     }
     let run = read_intact_run(dir)?;

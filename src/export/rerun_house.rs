@@ -17,7 +17,7 @@
 //! ```
 //!
 //! Timelines as a maze run's: `step` (the run's global step index), `frame` (the step within its
-//! episode) and `episode`. The recording id is the SHA-256 of the run's steps table, so two
+//! episode) and `episode`. The recording id is the run's content hash, so two
 //! exports give the same chunks.
 
 use std::path::Path;
@@ -51,11 +51,12 @@ pub(super) fn export_house_rerun(dir: &Path, only: &[usize], out: &Path) -> Resu
     }
     let set = recorded_testset(dir, &manifest)?;
     let steps = house_run_steps(dir, &manifest)?;
+    let recording_id = run_hash(&manifest);
     write_new(out, |out| {
-        let mut writer = RrdWriter::create(out, &manifest.steps_file.sha256)?;
+        let mut writer = RrdWriter::create(out, &recording_id)?;
         let statics = static_chunks(&mut writer, &manifest)?;
         writer.append(statics)?;
-        let mut exported = RerunExport { episodes: 0, steps: 0, recording_id: manifest.steps_file.sha256.clone() };
+        let mut exported = RerunExport { episodes: 0, steps: 0, recording_id: recording_id.clone() };
         let mut index = 0;
         for e in &manifest.episodes {
             let episode = steps.get(&e.episode).map_or(&[][..], Vec::as_slice);
@@ -75,20 +76,27 @@ pub(super) fn export_house_rerun(dir: &Path, only: &[usize], out: &Path) -> Resu
     })
 }
 
+/// The run's content hash: its manifest's, or for a run still being recorded the hash its
+/// committed episodes chain to.
+fn run_hash(m: &HouseRunManifest) -> String {
+    let hashes: Vec<String> = m.episodes.iter().map(|e| e.episode_hash.clone()).collect();
+    m.content_hash.clone().unwrap_or_else(|| crate::record::content_hash(&hashes))
+}
+
 /// The world's axes and the manifest's summary.
 fn static_chunks(writer: &mut RrdWriter, m: &HouseRunManifest) -> Result<Vec<Chunk>, RecordError> {
     let text = format!(
         "# vsn house run\n\n| | |\n|---|---|\n| test set | `{}` |\n| fingerprint | `{}` |\n| agent | `{}` |\n\
          | seed | {} |\n| stop rule | {} |\n| success distance | {} m |\n| episodes | {} |\n\
-         | steps table SHA-256 | `{}` |\n| vsn | {} |\n",
-        m.testset,
+         | content hash | `{}` |\n| vsn | {} |\n",
+        m.run.testset,
         m.fingerprint,
-        m.agent,
-        m.seed,
-        m.config.stop.name(),
-        m.config.success_distance,
+        m.run.agent,
+        m.run.seed,
+        m.run.config.stop.name(),
+        m.run.config.success_distance,
         m.episodes.len(),
-        m.steps_file.sha256,
+        run_hash(m),
         m.vsn_version,
     );
     let ids = &mut writer.ids;
@@ -150,7 +158,7 @@ fn episode_chunks(
         .map_err(|err| RecordError::failed("Rerun export", err))?;
     chunks.push(one_row(ids, "map", &start, &png_image(map))?);
 
-    let size = m.config.observation.unwrap_or(EGO_SIZE);
+    let size = m.run.config.observation.unwrap_or(EGO_SIZE);
     let (mut agent, mut ego) =
         (Chunk::builder_with_id(ids.chunk(), "world/agent"), Chunk::builder_with_id(ids.chunk(), "ego"));
     for (k, s) in e.steps.iter().enumerate() {
@@ -174,7 +182,7 @@ fn episode_chunks(
             Some(*total)
         })
         .collect();
-    let rule = m.config.stop;
+    let rule = m.run.config.stop;
     let series: [(&str, &dyn Fn(usize) -> f64); 5] = [
         ("metrics/reward", &|k| e.steps[k].reward),
         ("metrics/return", &|k| returns[k]),

@@ -192,13 +192,14 @@ pub fn follower_action(env: &HouseEnv) -> IndoorAction {
 }
 
 /// Plays `env`'s episode to its end with `agent` (episode `k` of a run with root `seed`: the
-/// random agent draws from seed-tree node `agent/k`), calling `on_step` after every step.
+/// random agent draws from seed-tree node `agent/k`), calling `on_step` after every step with
+/// the step and the env after it.
 pub fn play_episode(
     env: &mut HouseEnv,
     agent: &IndoorAgent,
     seed: u64,
     k: usize,
-    on_step: &mut dyn FnMut(&IndoorStep),
+    on_step: &mut dyn FnMut(&IndoorStep, &HouseEnv),
 ) -> Result<(), ObjectNavError> {
     let rule = env.config().stop;
     let mut rng = SeedTree::new(seed).child("agent").index(k as u64).stream();
@@ -219,7 +220,8 @@ pub fn play_episode(
                 IndoorAction::from_id(selection.pick(&probs, &mut rng).0, rule)?
             }
         };
-        on_step(&env.step(action)?);
+        let step = env.step(action)?;
+        on_step(&step, env);
         #[cfg(feature = "train")]
         if let Some(inputs) = inputs.as_mut().filter(|_| !env.is_done()) {
             inputs.push(env)?;
@@ -244,20 +246,9 @@ pub fn evaluate(
     let episodes: Vec<HouseEpisodeRecord> = (0..set.episodes.len())
         .into_par_iter()
         .map(|k| {
-            let episode = set.episodes[k].clone();
-            let world = set.houses[episode.house].clone();
-            let mut env = HouseEnv::new(world, episode.clone(), *config)?;
-            let mut steps = vec![env.start_step()];
-            play_episode(&mut env, agent, seed, k, &mut |s| steps.push(*s))?;
+            let record = evaluate_episode(set, config, agent, seed, k, &mut |_| {})?;
             on_episode();
-            Ok(HouseEpisodeRecord {
-                episode: k,
-                house: episode.house,
-                category: episode.category,
-                result: env.result(),
-                episode_hash: env.episode_hash(),
-                steps,
-            })
+            Ok(record)
         })
         .collect::<Result<_, ObjectNavError>>()?;
     let results: Vec<HouseEpisodeResult> = episodes.iter().map(|e| e.result.clone()).collect();
@@ -270,6 +261,35 @@ pub fn evaluate(
         config: *config,
         summary: HouseSummary::of(&results),
         episodes,
+    })
+}
+
+/// Episode `k` of `set` played by `agent` from root seed `seed` (as [`evaluate`] plays it),
+/// calling `on_frame` with the env after the reset and after every step.
+pub fn evaluate_episode(
+    set: &HouseSet,
+    config: &ObjectNavConfig,
+    agent: &IndoorAgent,
+    seed: u64,
+    k: usize,
+    on_frame: &mut dyn FnMut(&HouseEnv),
+) -> Result<HouseEpisodeRecord, ObjectNavError> {
+    let episode = set.episodes.get(k).cloned().ok_or(ObjectNavError::EpisodeOutOfRange(k, set.episodes.len()))?;
+    let world = set.houses[episode.house].clone();
+    let mut env = HouseEnv::new(world, episode.clone(), *config)?;
+    let mut steps = vec![env.start_step()];
+    on_frame(&env);
+    play_episode(&mut env, agent, seed, k, &mut |s, env| {
+        steps.push(*s);
+        on_frame(env);
+    })?;
+    Ok(HouseEpisodeRecord {
+        episode: k,
+        house: episode.house,
+        category: episode.category,
+        result: env.result(),
+        episode_hash: env.episode_hash(),
+        steps,
     })
 }
 

@@ -6,20 +6,28 @@
 mod env;
 mod eval;
 mod imported;
+mod log;
 mod metrics;
+mod record;
 mod run;
+mod tables;
 mod world;
 
 pub use env::{HouseEnv, IndoorStep, chain_step};
 #[cfg(feature = "train")]
 pub use eval::check_policy_task;
-pub use eval::{HouseEpisodeRecord, HouseEvalReport, IndoorAgent, evaluate, follower_action, play_episode};
+pub use eval::{
+    HouseEpisodeRecord, HouseEvalReport, IndoorAgent, PolicyOrigin, evaluate, evaluate_episode, follower_action,
+    play_episode,
+};
 pub use imported::{ImportOptions, ImportedWorld, SceneInstance, category_of_name};
 pub use metrics::{EpisodeTrace, HouseEpisodeResult, HouseSummary};
+pub use record::{merge_house, record_house, resume_house};
 pub use run::{
-    HOUSE_RUN_SCHEMA, HouseRunManifest, RunEpisode, check_new_run_dir, house_run_steps, read_house_manifest,
-    recorded_house, recorded_testset, replay_house_run, verify_house_run, write_house_run,
+    HOUSE_RUN_SCHEMA, HouseRunConfig, HouseRunManifest, RunEpisode, check_new_run_dir, house_run_steps, is_house_run,
+    read_house_manifest, recorded_house, recorded_testset, replay_house_run, verify_house_run,
 };
+pub use tables::{HOUSE_EPISODES_SCHEMA, HOUSE_STEPS_SCHEMA};
 pub use world::{Collider, GridCollider, IndoorWorld};
 
 use thiserror::Error;
@@ -216,4 +224,7 @@ pub enum ObjectNavError {
     /// A step after the episode ended.
     #[error("the episode ended at step {0}: reset before stepping again")]
     EpisodeOver(usize),
+    /// An episode index beyond the test set (the index, the set's episode count).
+    #[error("episode {0} is out of range (accepted: 0..{1})")]
+    EpisodeOutOfRange(usize, usize),
 }

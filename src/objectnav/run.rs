@@ -1,30 +1,34 @@
-//! Recorded house evaluations (`vsn house eval --out RUN`): `house.json`, a manifest with the
-//! task, the test set's fingerprint and every episode's hash and measures, and
-//! `steps.parquet`, every step of every episode. `verify` checks them without re-executing (the
-//! table's sum, every row, and each episode's chained hash recomputed from its rows);
-//! `replay` re-executes the run and names the first step that differs.
+//! Recorded house runs (`vsn house record`, `vsn record --testset house-...`, `vsn house eval
+//! --out`): `house.json`, a manifest with the task, the test set's fingerprint, every committed
+//! episode's hash and measures and every file's size and SHA-256; per episode a steps and an
+//! episodes table (`super::tables`); and once the run is complete `run.mcap`, the MCAP log
+//! built from the tables (`super::log`). `verify` checks them without re-executing (the sums,
+//! every row, each episode's chained hash recomputed from its rows, the log rebuilt from the
+//! rows); `replay` re-executes the run and names the first step that differs.
 
+use std::collections::BTreeMap;
+use std::ops::Range;
 use std::path::Path;
+#[cfg(feature = "train")]
 use std::sync::Arc;
 
-use arrow_array::{ArrayRef, BinaryArray, BooleanArray, Float64Array, Int64Array, RecordBatch};
-use arrow_schema::{DataType, Field, Schema};
+use rayon::prelude::*;
 
 use super::env::{IndoorStep, chain_step};
-use super::eval::{HouseEvalReport, IndoorAgent, PolicyOrigin, evaluate};
-use super::metrics::HouseEpisodeResult;
-use super::{IndoorAction, ObjectNavConfig};
+use super::eval::{HouseEpisodeRecord, HouseEvalReport, IndoorAgent, PolicyOrigin};
+use super::metrics::{HouseEpisodeResult, HouseSummary};
+use super::tables::{HouseStepRow, read_episodes, read_steps};
+use super::{ObjectNavConfig, record};
 use crate::hash::hex;
-use crate::house::{HouseSet, HouseSetName, HouseWorld};
-use crate::record::{FileSum, RecordError};
+use crate::house::{Category, HouseSet, HouseSetName, HouseWorld};
+use crate::record::{FileSum, RecordError, Shard, content_hash, episode_file, write_atomically};
 
 /// The manifest's schema tag.
-pub const HOUSE_RUN_SCHEMA: &str = "vsn-house-run-v1";
-/// The steps table's schema tag.
-const STEPS_SCHEMA: &str = "vsn-house-steps-v1";
-/// File names in a run folder.
-const MANIFEST: &str = "house.json";
-const STEPS: &str = "steps.parquet";
+pub const HOUSE_RUN_SCHEMA: &str = "vsn-house-run-v2";
+/// The manifest's file name in a run folder.
+pub(super) const MANIFEST: &str = "house.json";
+/// The MCAP log's file name in a run folder.
+pub(super) const LOG: &str = "run.mcap";
 
 /// One recorded episode in the manifest.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -41,49 +45,126 @@ pub struct RunEpisode {
     pub result: HouseEpisodeResult,
 }
 
-/// A recorded house evaluation's manifest.
+/// What a house run records: which episodes of which test set, by which agent, under which
+/// task. Shards of one run differ only in `shard`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct HouseRunManifest {
-    /// [`HOUSE_RUN_SCHEMA`].
-    pub schema: String,
-    /// The vsn that recorded it.
-    pub vsn_version: String,
+pub struct HouseRunConfig {
     /// The test set's name.
     pub testset: String,
-    /// Its fingerprint when recorded.
-    pub fingerprint: String,
     /// The agent's name.
     pub agent: String,
-    /// The trained policy that acted, when the agent is one.
+    /// The trained policy that acts, when the agent is one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub policy: Option<PolicyOrigin>,
     /// The run's root seed.
     pub seed: u64,
     /// The task's settings.
     pub config: ObjectNavConfig,
-    /// Size and SHA-256 of `steps.parquet`.
-    pub steps_file: FileSum,
-    /// Every episode.
-    pub episodes: Vec<RunEpisode>,
+    /// The run covers the test set's episodes `0..episode_count`.
+    pub episode_count: usize,
+    /// Only this shard of them (a contiguous block), to merge with the others.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<Shard>,
+    /// Whether every observation is stored as PNG (steps tables and the log's `/vsn/camera`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub images: bool,
 }
 
-fn steps_schema() -> Schema {
-    let f = |n: &str, t: DataType| Field::new(n, t, false);
-    Schema::new(vec![
-        f("episode", DataType::Int64),
-        f("step", DataType::Int64),
-        f("action", DataType::Int64),
-        f("x", DataType::Float64),
-        f("z", DataType::Float64),
-        f("yaw", DataType::Float64),
-        f("pitch", DataType::Float64),
-        f("reward", DataType::Float64),
-        f("dtg", DataType::Float64),
-        f("collided", DataType::Boolean),
-        f("done", DataType::Boolean),
-        f("success", DataType::Boolean),
-        f("observation_hash", DataType::Binary),
-    ])
+impl HouseRunConfig {
+    /// The run of `agent` from root seed `seed` on the first `episode_count` episodes of
+    /// `testset` under `config`, without images, unsharded. A policy's checkpoint is named by
+    /// its absolute path, so the run replays from any directory.
+    pub fn new(
+        testset: HouseSetName,
+        agent: &IndoorAgent,
+        seed: u64,
+        config: ObjectNavConfig,
+        episode_count: usize,
+    ) -> Self {
+        let policy = agent.origin().map(|mut o| {
+            if let Ok(path) = Path::new(&o.checkpoint).canonicalize() {
+                o.checkpoint = path.display().to_string();
+            }
+            o
+        });
+        HouseRunConfig {
+            testset: testset.name().to_string(),
+            agent: agent.name(),
+            policy,
+            seed,
+            config,
+            episode_count,
+            shard: None,
+            images: false,
+        }
+    }
+
+    /// The episodes this run (or shard) records.
+    pub fn episode_range(&self) -> Range<usize> {
+        self.shard.map_or(0..self.episode_count, |s| s.range(self.episode_count, 1))
+    }
+
+    /// Checks the configuration against its test set `set`.
+    pub(super) fn check(&self, set: &HouseSet) -> Result<(), RecordError> {
+        let bad = |m: String| Err(RecordError::Config(m));
+        self.config.validate().map_err(|e| RecordError::Config(e.to_string()))?;
+        if self.testset != set.name.name() {
+            return bad(format!("test set '{}' given with the episodes of {}", self.testset, set.name.name()));
+        }
+        if !(1..=set.episodes.len()).contains(&self.episode_count) {
+            return bad(format!(
+                "{} episodes asked (accepted: 1 to {}, the episodes of {})",
+                self.episode_count,
+                set.episodes.len(),
+                self.testset
+            ));
+        }
+        if self.images && self.config.observation.is_none() {
+            return bad("storing images needs observations (accepted: --observe WxH with --images)".to_string());
+        }
+        Ok(())
+    }
+}
+
+/// A recorded house run's manifest.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct HouseRunManifest {
+    /// [`HOUSE_RUN_SCHEMA`].
+    pub schema: String,
+    /// The vsn that recorded it.
+    pub vsn_version: String,
+    /// The test set's fingerprint when recorded.
+    pub fingerprint: String,
+    /// What the run records.
+    #[serde(flatten)]
+    pub run: HouseRunConfig,
+    /// Every committed file (run-relative path) with its size and SHA-256.
+    pub files: BTreeMap<String, FileSum>,
+    /// Every committed episode, in order.
+    pub episodes: Vec<RunEpisode>,
+    /// SHA-256 chained over the episodes' hashes (as a maze run's), once every episode is in.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub content_hash: Option<String>,
+}
+
+impl HouseRunManifest {
+    /// Whether every episode of the run's range is committed and the run closed.
+    pub fn complete(&self) -> bool {
+        self.content_hash.is_some()
+    }
+
+    /// Writes the manifest to `dir/house.json` (through a temporary file and a rename, so an
+    /// interrupted write leaves the last committed manifest).
+    pub(super) fn save(&self, dir: &Path) -> Result<(), RecordError> {
+        let path = dir.join(MANIFEST);
+        let text = serde_json::to_string_pretty(self).map_err(|e| RecordError::io(&path, e))?;
+        write_atomically(&path, (text + "\n").as_bytes())
+    }
+}
+
+/// The run-relative names of episode `k`'s steps and episodes tables.
+pub(super) fn table_names(k: usize) -> [String; 2] {
+    ["steps", "episodes"].map(|t| episode_file(Path::new(""), t, k).display().to_string())
 }
 
 /// Checks that `dir` can hold a new run: it does not exist, or is an empty folder.
@@ -97,70 +178,9 @@ pub fn check_new_run_dir(dir: &Path) -> Result<(), RecordError> {
     Ok(())
 }
 
-/// Writes `report` (with its steps) as a run in the new folder `dir`.
-pub fn write_house_run(dir: &Path, report: &HouseEvalReport) -> Result<HouseRunManifest, RecordError> {
-    check_new_run_dir(dir)?;
-    std::fs::create_dir_all(dir).map_err(|e| RecordError::io(dir, e))?;
-    let rule = report.config.stop;
-    let rows: Vec<(usize, &IndoorStep)> =
-        report.episodes.iter().flat_map(|e| e.steps.iter().map(move |s| (e.episode, s))).collect();
-    let i64s = |f: &dyn Fn(&(usize, &IndoorStep)) -> i64| -> ArrayRef {
-        Arc::new(Int64Array::from_iter_values(rows.iter().map(f)))
-    };
-    let f64s = |f: &dyn Fn(&IndoorStep) -> f64| -> ArrayRef {
-        Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| f(r.1))))
-    };
-    let bools = |f: &dyn Fn(&IndoorStep) -> bool| -> ArrayRef {
-        Arc::new(BooleanArray::from_iter(rows.iter().map(|r| Some(f(r.1)))))
-    };
-    let columns: Vec<ArrayRef> = vec![
-        i64s(&|r| r.0 as i64),
-        i64s(&|r| r.1.step as i64),
-        i64s(&|r| r.1.action.map_or(-1, |a| a.id(rule) as i64)),
-        f64s(&|s| s.position[0]),
-        f64s(&|s| s.position[1]),
-        f64s(&|s| s.yaw),
-        f64s(&|s| s.pitch),
-        f64s(&|s| s.reward),
-        f64s(&|s| s.dtg),
-        bools(&|s| s.collided),
-        bools(&|s| s.done),
-        bools(&|s| s.success),
-        Arc::new(BinaryArray::from_iter_values(
-            rows.iter().map(|r| r.1.observation_hash.map_or(Vec::new(), |h| h.to_vec())),
-        )),
-    ];
-    let path = dir.join(STEPS);
-    let batch = RecordBatch::try_new(Arc::new(steps_schema()), columns)
-        .map_err(|e| RecordError::corrupt(&path, format!("building the steps table: {e}")))?;
-    crate::record::write_batch(&path, &batch, STEPS_SCHEMA)?;
-    let steps_file = FileSum::of(&path, None)?.expect("the whole file");
-    let manifest = HouseRunManifest {
-        schema: HOUSE_RUN_SCHEMA.to_string(),
-        vsn_version: env!("CARGO_PKG_VERSION").to_string(),
-        testset: report.testset.clone(),
-        fingerprint: report.fingerprint.clone(),
-        agent: report.agent.clone(),
-        policy: report.policy.clone(),
-        seed: report.seed,
-        config: report.config,
-        steps_file,
-        episodes: report
-            .episodes
-            .iter()
-            .map(|e| RunEpisode {
-                episode: e.episode,
-                house: e.house,
-                category: e.category.name().to_string(),
-                episode_hash: e.episode_hash.clone(),
-                result: e.result.clone(),
-            })
-            .collect(),
-    };
-    let text = serde_json::to_string_pretty(&manifest).expect("a manifest serialises");
-    let mpath = dir.join(MANIFEST);
-    std::fs::write(&mpath, text + "\n").map_err(|e| RecordError::io(&mpath, e))?;
-    Ok(manifest)
+/// Whether `dir` holds a recorded house run (its `house.json`).
+pub fn is_house_run(dir: &Path) -> bool {
+    dir.join(MANIFEST).is_file()
 }
 
 /// Reads a run's manifest (bad JSON or an unknown schema is an input error).
@@ -183,14 +203,14 @@ pub fn read_house_manifest(dir: &Path) -> Result<HouseRunManifest, RecordError> 
 /// The test set a house run was recorded on, regenerated; an error naming both fingerprints
 /// when it no longer matches the recorded one.
 pub fn recorded_testset(dir: &Path, manifest: &HouseRunManifest) -> Result<HouseSet, RecordError> {
-    let name = HouseSetName::parse(&manifest.testset).map_err(|e| RecordError::Input(e.to_string()))?;
+    let name = HouseSetName::parse(&manifest.run.testset).map_err(|e| RecordError::Input(e.to_string()))?;
     let set = HouseSet::generate(name);
     let found = set.fingerprint();
     if found != manifest.fingerprint {
         return Err(RecordError::Input(format!(
             "{}: test set {} has fingerprint {found} here, the run recorded {}",
             dir.display(),
-            manifest.testset,
+            manifest.run.testset,
             manifest.fingerprint
         )));
     }
@@ -205,132 +225,157 @@ pub fn recorded_house<'a>(set: &'a HouseSet, dir: &Path, e: &RunEpisode) -> Resu
         .ok_or_else(|| RecordError::Input(format!("{}: episode {} names house {}", dir.display(), e.episode, e.house)))
 }
 
-/// Each recorded episode's steps, step 0 first, by episode index.
-pub fn house_run_steps(
+/// The stored rows of committed episode `e`, checked to be its own.
+pub(super) fn episode_rows(
     dir: &Path,
     manifest: &HouseRunManifest,
-) -> Result<std::collections::BTreeMap<usize, Vec<IndoorStep>>, RecordError> {
-    let mut steps = std::collections::BTreeMap::<usize, Vec<IndoorStep>>::new();
-    for row in read_rows(&dir.join(STEPS), manifest)? {
-        steps.entry(row.episode).or_default().push(row.step);
-    }
-    Ok(steps)
-}
-
-/// A recorded step as the table holds it.
-#[derive(Clone, Debug, PartialEq)]
-struct Row {
-    episode: usize,
-    step: IndoorStep,
-}
-
-/// Reads the steps table.
-fn read_rows(path: &Path, manifest: &HouseRunManifest) -> Result<Vec<Row>, RecordError> {
-    use crate::record::{column, read_batches};
-    let rule = manifest.config.stop;
-    let mut rows = Vec::new();
-    for b in read_batches(path, STEPS_SCHEMA)? {
-        let i = |n| column::<Int64Array>(&b, n, path);
-        let f = |n| column::<Float64Array>(&b, n, path);
-        let t = |n| column::<BooleanArray>(&b, n, path);
-        let (ep, st, ac) = (i("episode")?, i("step")?, i("action")?);
-        let (x, z, yaw, pitch, reward, dtg) = (f("x")?, f("z")?, f("yaw")?, f("pitch")?, f("reward")?, f("dtg")?);
-        let (collided, done, success) = (t("collided")?, t("done")?, t("success")?);
-        let obs = column::<BinaryArray>(&b, "observation_hash", path)?;
-        for r in 0..b.num_rows() {
-            let action = match ac.value(r) {
-                -1 => None,
-                id => Some(
-                    usize::try_from(id)
-                        .ok()
-                        .and_then(|id| IndoorAction::from_id(id, rule).ok())
-                        .ok_or_else(|| RecordError::corrupt(path, format!("row {r}: action {id} is not an action")))?,
-                ),
-            };
-            let observation_hash = match obs.value(r) {
-                [] => None,
-                h => Some(
-                    h.try_into().map_err(|_| RecordError::corrupt(path, format!("row {r}: a hash is not 32 bytes")))?,
-                ),
-            };
-            rows.push(Row {
-                episode: usize::try_from(ep.value(r))
-                    .map_err(|_| RecordError::corrupt(path, format!("row {r}: episode")))?,
-                step: IndoorStep {
-                    step: usize::try_from(st.value(r))
-                        .map_err(|_| RecordError::corrupt(path, format!("row {r}: step")))?,
-                    action,
-                    position: [x.value(r), z.value(r)],
-                    yaw: yaw.value(r),
-                    pitch: pitch.value(r),
-                    reward: reward.value(r),
-                    dtg: dtg.value(r),
-                    collided: collided.value(r),
-                    done: done.value(r),
-                    success: success.value(r),
-                    observation_hash,
-                },
-            });
-        }
+    e: &RunEpisode,
+) -> Result<Vec<HouseStepRow>, RecordError> {
+    let path = dir.join(&table_names(e.episode)[0]);
+    let rows = read_steps(&path, manifest.run.config.stop)?;
+    if let Some(r) = rows.iter().find(|r| r.episode != e.episode) {
+        return Err(RecordError::corrupt(
+            &path,
+            format!("holds a row of episode {} (accepted: {})", r.episode, e.episode),
+        ));
     }
     Ok(rows)
 }
 
-/// Checks a run without re-executing it: the steps table's size and SHA-256, its rows, and
-/// each episode's chained hash and final measures against the manifest. Returns the problems
-/// found (empty: intact).
+/// Each committed episode's steps, step 0 first, by episode index.
+pub fn house_run_steps(
+    dir: &Path,
+    manifest: &HouseRunManifest,
+) -> Result<BTreeMap<usize, Vec<IndoorStep>>, RecordError> {
+    manifest
+        .episodes
+        .iter()
+        .map(|e| Ok((e.episode, episode_rows(dir, manifest, e)?.into_iter().map(|r| r.step).collect())))
+        .collect()
+}
+
+/// The files a manifest must list: each committed episode's tables, and the log once complete.
+fn expected_files(manifest: &HouseRunManifest) -> Vec<String> {
+    let mut files: Vec<String> = manifest.episodes.iter().flat_map(|e| table_names(e.episode)).collect();
+    if manifest.complete() {
+        files.push(LOG.to_string());
+    }
+    files
+}
+
+/// Checks a run without re-executing it: the committed episodes are the run's next ones in
+/// order; every file the manifest lists has its size and SHA-256 and no other is listed; each
+/// episode's rows chain to its hash and end in its measures, its episodes row is the
+/// manifest's; and once complete, the content hash and the log rebuilt from the rows. Returns
+/// the problems found (empty: intact).
 pub fn verify_house_run(dir: &Path) -> Result<Vec<String>, RecordError> {
     let manifest = read_house_manifest(dir)?;
-    let path = dir.join(STEPS);
+    let range = manifest.run.episode_range();
+    let committed: Vec<usize> = manifest.episodes.iter().map(|e| e.episode).collect();
     let mut problems = Vec::new();
-    match FileSum::of(&path, None) {
-        Ok(Some(sum)) if sum == manifest.steps_file => {}
-        Ok(_) => problems.push(format!("{}: size or SHA-256 differs from the manifest's", path.display())),
-        Err(e) => problems.push(e.to_string()),
+    if committed.iter().copied().ne(range.start..range.start + committed.len()) || committed.len() > range.len() {
+        problems.push(format!(
+            "{MANIFEST}: its episodes are not the run's episodes {}..{} in order",
+            range.start, range.end
+        ));
+        return Ok(problems);
+    }
+    // Every episode committed without a content hash is a run stopped before it was closed
+    // (resumable); a content hash before every episode is in is damage.
+    if manifest.complete() && committed.len() != range.len() {
+        problems.push(format!("{MANIFEST}: a content hash, but only {} of {} episodes", committed.len(), range.len()));
+    }
+    let expected = expected_files(&manifest);
+    for name in manifest.files.keys().filter(|n| !expected.contains(n)) {
+        problems.push(format!("{MANIFEST}: lists {name}, which is not part of the run"));
+    }
+    for name in &expected {
+        let path = dir.join(name);
+        match (manifest.files.get(name), FileSum::of(&path, None)) {
+            (None, _) => problems.push(format!("{MANIFEST}: has no size and SHA-256 of {name}")),
+            (Some(sum), Ok(Some(found))) if found == *sum => {}
+            (Some(_), Ok(_)) => {
+                problems.push(format!("{}: size or SHA-256 differs from the manifest's", path.display()))
+            }
+            (Some(_), Err(e)) => problems.push(e.to_string()),
+        }
     }
     if !problems.is_empty() {
         return Ok(problems);
     }
-    let rows = match read_rows(&path, &manifest) {
-        Ok(rows) => rows,
-        Err(e) => return Ok(vec![e.to_string()]),
-    };
-    let mut at = 0;
+    let mut steps = BTreeMap::new();
     for e in &manifest.episodes {
-        let mut chain = [0u8; 32];
-        let mut last: Option<&IndoorStep> = None;
-        while at < rows.len() && rows[at].episode == e.episode {
-            chain = chain_step(&chain, &rows[at].step, manifest.config.stop);
-            last = Some(&rows[at].step);
-            at += 1;
-        }
-        let Some(last) = last else {
-            problems.push(format!("episode {}: no steps in {STEPS}", e.episode));
-            continue;
-        };
-        if hex(&chain) != e.episode_hash {
-            problems.push(format!(
-                "episode {}: its rows chain to {} but the manifest says {}",
-                e.episode,
-                hex(&chain),
-                e.episode_hash
-            ));
-        }
-        if last.step != e.result.steps || last.dtg != e.result.dtg || last.success != e.result.success || !last.done {
-            problems.push(format!("episode {}: its last row disagrees with the manifest's measures", e.episode));
+        match check_episode(dir, &manifest, e) {
+            Ok(rows) => drop(steps.insert(e.episode, rows)),
+            Err(problem) => problems.push(problem),
         }
     }
-    if at != rows.len() {
-        problems.push(format!("{STEPS}: {} rows belong to no episode of the manifest", rows.len() - at));
+    if !problems.is_empty() || !manifest.complete() {
+        return Ok(problems);
+    }
+    let hashes: Vec<String> = manifest.episodes.iter().map(|e| e.episode_hash.clone()).collect();
+    if manifest.content_hash.as_deref() != Some(content_hash(&hashes).as_str()) {
+        problems.push(format!("{MANIFEST}: the content hash is not the one its episodes' hashes chain to"));
+    }
+    let set = recorded_testset(dir, &manifest)?;
+    let log = super::log::house_log(&manifest, &set, &steps)?;
+    if std::fs::read(dir.join(LOG)).map_err(|e| RecordError::io(&dir.join(LOG), e))? != log {
+        problems.push(format!("{LOG}: not the log of the run's tables (rebuilt from them, its bytes differ)"));
+    }
+    for table in ["steps", "episodes"] {
+        for name in listed(&dir.join(table)).into_iter().filter(|n| !expected.contains(&format!("{table}/{n}"))) {
+            problems.push(format!("{table}/{name}: not part of the run (the manifest does not list it)"));
+        }
     }
     Ok(problems)
 }
 
+/// The names of the files in folder `dir` (none when it cannot be read), in order.
+fn listed(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+        .collect();
+    names.sort();
+    names
+}
+
+/// One committed episode's rows, checked: they chain to its hash, the last ends the episode
+/// with its measures, and its episodes row is the manifest's.
+fn check_episode(dir: &Path, manifest: &HouseRunManifest, e: &RunEpisode) -> Result<Vec<HouseStepRow>, String> {
+    let rows = episode_rows(dir, manifest, e).map_err(|err| err.to_string())?;
+    let k = e.episode;
+    let Some(last) = rows.last().map(|r| &r.step) else {
+        return Err(format!("episode {k}: no steps in {}", table_names(k)[0]));
+    };
+    let chain = rows.iter().fold([0u8; 32], |c, r| chain_step(&c, &r.step, manifest.run.config.stop));
+    if hex(&chain) != e.episode_hash {
+        return Err(format!("episode {k}: its rows chain to {} but the manifest says {}", hex(&chain), e.episode_hash));
+    }
+    let r = &e.result;
+    if last.step != r.steps || last.dtg != r.dtg || last.success != r.success || !last.done {
+        return Err(format!("episode {k}: its last row disagrees with the manifest's measures"));
+    }
+    let stored = rows.iter().filter(|r| r.image_png.is_some()).count();
+    if stored != if manifest.run.images { rows.len() } else { 0 } {
+        return Err(format!(
+            "episode {k}: its images are not what the manifest says (images: {})",
+            manifest.run.images
+        ));
+    }
+    let table = dir.join(&table_names(k)[1]);
+    if read_episodes(&table).map_err(|err| err.to_string())? != [e.clone()] {
+        return Err(format!("{}: not the manifest's measures of episode {k}", table.display()));
+    }
+    Ok(rows)
+}
+
 /// The agent a run recorded: a named one, or its trained policy loaded again from the
 /// checkpoint it names (refused when its parameters no longer hash as recorded).
-fn recorded_agent(manifest: &HouseRunManifest) -> Result<IndoorAgent, RecordError> {
-    let Some(origin) = &manifest.policy else {
-        return IndoorAgent::parse(&manifest.agent).map_err(|e| RecordError::Input(e.to_string()));
+pub(super) fn recorded_agent(run: &HouseRunConfig) -> Result<IndoorAgent, RecordError> {
+    let Some(origin) = &run.policy else {
+        return IndoorAgent::parse(&run.agent).map_err(|e| RecordError::Input(e.to_string()));
     };
     #[cfg(feature = "train")]
     {
@@ -353,43 +398,86 @@ fn recorded_agent(manifest: &HouseRunManifest) -> Result<IndoorAgent, RecordErro
     )))
 }
 
-/// The first difference between a run and its re-execution, if any.
+/// The first difference between a run's committed episodes and their re-execution, if any
+/// (images compared byte for byte too).
 pub fn replay_house_run(dir: &Path) -> Result<Option<String>, RecordError> {
     let manifest = read_house_manifest(dir)?;
-    let name = HouseSetName::parse(&manifest.testset).map_err(|e| RecordError::Input(e.to_string()))?;
-    let agent = recorded_agent(&manifest)?;
-    let set = HouseSet::generate(name);
-    if set.fingerprint() != manifest.fingerprint {
-        return Ok(Some(format!(
-            "test set {} has fingerprint {} here, the run recorded {}",
-            manifest.testset,
-            set.fingerprint(),
-            manifest.fingerprint
-        )));
-    }
-    let report = evaluate(&set, &manifest.config, &agent, manifest.seed, &|| {})
-        .map_err(|e| RecordError::failed("replay", e.to_string()))?;
-    let rows = read_rows(&dir.join(STEPS), &manifest)?;
-    let mut at = 0;
-    for (e, recorded) in report.episodes.iter().zip(&manifest.episodes) {
-        for s in &e.steps {
-            match rows.get(at) {
-                Some(r) if r.episode == e.episode && r.step == *s => at += 1,
-                Some(r) => {
-                    return Ok(Some(format!(
-                        "episode {} step {}: replayed {:?}, recorded {:?} (episode {})",
-                        e.episode, s.step, s, r.step, r.episode
-                    )));
+    let agent = recorded_agent(&manifest.run)?;
+    let set = match recorded_testset(dir, &manifest) {
+        Ok(set) => set,
+        Err(e) => return Ok(Some(e.to_string())),
+    };
+    let batch = 2 * rayon::current_num_threads().max(1);
+    for chunk in manifest.episodes.chunks(batch) {
+        let replayed = chunk
+            .par_iter()
+            .map(|e| record::record_episode(&set, &manifest.run, &agent, e.episode))
+            .collect::<Result<Vec<_>, _>>()?;
+        for (e, again) in chunk.iter().zip(replayed) {
+            let rows = episode_rows(dir, &manifest, e)?;
+            let images = again.images.unwrap_or_default();
+            for (n, s) in again.record.steps.iter().enumerate() {
+                match rows.get(n) {
+                    Some(r) if r.step != *s => {
+                        return Ok(Some(format!(
+                            "episode {} step {}: replayed {s:?}, recorded {:?}",
+                            e.episode, s.step, r.step
+                        )));
+                    }
+                    Some(r) if r.image_png.as_deref() != images.get(n).map(Vec::as_slice) => {
+                        return Ok(Some(format!("episode {} step {}: the image differs", e.episode, s.step)));
+                    }
+                    Some(_) => {}
+                    None => return Ok(Some(format!("episode {} step {}: not recorded", e.episode, s.step))),
                 }
-                None => return Ok(Some(format!("episode {} step {}: not recorded", e.episode, s.step))),
             }
-        }
-        if e.episode_hash != recorded.episode_hash {
-            return Ok(Some(format!(
-                "episode {}: hash {} replayed, {} recorded",
-                e.episode, e.episode_hash, recorded.episode_hash
-            )));
+            if rows.len() > again.record.steps.len() {
+                return Ok(Some(format!(
+                    "episode {}: {} steps recorded, {} replayed",
+                    e.episode,
+                    rows.len(),
+                    again.record.steps.len()
+                )));
+            }
+            if again.record.episode_hash != e.episode_hash {
+                return Ok(Some(format!(
+                    "episode {}: hash {} replayed, {} recorded",
+                    e.episode, again.record.episode_hash, e.episode_hash
+                )));
+            }
         }
     }
     Ok(None)
+}
+
+impl HouseEvalReport {
+    /// The evaluation a recorded run holds: its committed episodes' measures and hashes (their
+    /// steps are in the run's tables) and their summary.
+    pub fn of_run(m: &HouseRunManifest) -> Result<Self, RecordError> {
+        let episodes = m
+            .episodes
+            .iter()
+            .map(|e| {
+                Ok(HouseEpisodeRecord {
+                    episode: e.episode,
+                    house: e.house,
+                    category: Category::parse_goal(&e.category).map_err(|err| RecordError::Input(err.to_string()))?,
+                    result: e.result.clone(),
+                    episode_hash: e.episode_hash.clone(),
+                    steps: Vec::new(),
+                })
+            })
+            .collect::<Result<Vec<_>, RecordError>>()?;
+        let results: Vec<HouseEpisodeResult> = m.episodes.iter().map(|e| e.result.clone()).collect();
+        Ok(HouseEvalReport {
+            testset: m.run.testset.clone(),
+            fingerprint: m.fingerprint.clone(),
+            agent: m.run.agent.clone(),
+            seed: m.run.seed,
+            config: m.run.config,
+            policy: m.run.policy.clone(),
+            summary: HouseSummary::of(&results),
+            episodes,
+        })
+    }
 }

@@ -69,17 +69,20 @@ pub(crate) struct McapLog {
     source: MazeSource,
 }
 
-/// A new MCAP file at `path` as vsn writes them: zstd chunks, compressed on the calling thread,
-/// the library named `vsn VERSION`.
-pub(crate) fn create_writer(path: &Path) -> Result<mcap::Writer<BufWriter<File>>, RecordError> {
-    let file = File::create(path).map_err(|e| RecordError::io(path, e))?;
+/// How vsn writes MCAP files: zstd chunks, compressed on the calling thread, the library named
+/// `vsn VERSION`.
+pub(crate) fn write_options() -> mcap::WriteOptions {
     mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
         .compression_threads(0)
         .profile("")
         .library(format!("vsn {}", env!("CARGO_PKG_VERSION")))
-        .create(BufWriter::new(file))
-        .map_err(|e| RecordError::io(path, e))
+}
+
+/// A new MCAP file at `path` as vsn writes them ([`write_options`]).
+pub(crate) fn create_writer(path: &Path) -> Result<mcap::Writer<BufWriter<File>>, RecordError> {
+    let file = File::create(path).map_err(|e| RecordError::io(path, e))?;
+    write_options().create(BufWriter::new(file)).map_err(|e| RecordError::io(path, e))
 }
 
 impl McapLog {

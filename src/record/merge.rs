@@ -66,11 +66,8 @@ pub fn merge(shards: &[&Path], out: &Path, on_episode: &(dyn Fn() + Sync)) -> Re
         }
     }
     let indices: Vec<usize> = parts.iter().map(|(i, _, _)| *i).collect();
-    if let Some(w) = indices.windows(2).find(|w| w[0] == w[1]) {
-        return refuse(format!("shard {}/{count} is given twice", w[0]));
-    }
-    if let Some(missing) = (0..count).find(|i| !indices.contains(i)) {
-        return refuse(format!("shard {missing}/{count} is missing (accepted: every shard 0..{count} once)"));
+    if let Some(problem) = shard_cover_problem(&indices, count) {
+        return refuse(problem);
     }
     let existed = out.exists();
     let result = write_merged(&parts, base, first, out, on_episode);
@@ -78,6 +75,16 @@ pub fn merge(shards: &[&Path], out: &Path, on_episode: &(dyn Fn() + Sync)) -> Re
         let _ = std::fs::remove_dir_all(out);
     }
     result
+}
+
+/// What keeps the sorted shard indices `indices` of `count` shards from covering them exactly
+/// once: a shard given twice or one missing.
+pub(crate) fn shard_cover_problem(indices: &[usize], count: usize) -> Option<String> {
+    if let Some(w) = indices.windows(2).find(|w| w[0] == w[1]) {
+        return Some(format!("shard {}/{count} is given twice", w[0]));
+    }
+    let missing = (0..count).find(|i| !indices.contains(i))?;
+    Some(format!("shard {missing}/{count} is missing (accepted: every shard 0..{count} once)"))
 }
 
 fn unsharded(config: &RunConfig) -> RunConfig {

@@ -13,6 +13,7 @@ mod tables;
 
 pub use integrity::{IntactRun, IntegrityReport, Problem, check_committed, read_intact_run, verify_run};
 pub use layout::{FileLayout, inside_run, is_training_run, read_committed, read_committed_rows};
+pub(crate) use manifest::write_atomically;
 pub use manifest::{
     DerivedSeed, ExternalRef, FileSum, MANIFEST_SCHEMA, Manifest, PolicyRef, RunConfig, Shard, hold_manifest_writes,
 };
@@ -20,8 +21,10 @@ pub use manifest::{
 pub(crate) use mcap_log::create_writer as create_mcap_writer;
 #[cfg(feature = "rerun")]
 pub(crate) use mcap_log::scene_of;
+pub(crate) use mcap_log::write_options as mcap_write_options;
 pub use mcap_log::{McapContents, McapStep, read_mcap, read_mcap_steps};
 pub use merge::merge;
+pub(crate) use merge::shard_cover_problem;
 pub use run::{
     EXTERNAL_AGENT, EpisodeData, MAX_EPISODES_PER_FILE, Simulation, StepData, content_hash, encoder_sha256,
     external_choices, record, record_external, step_rows,

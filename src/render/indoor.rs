@@ -326,8 +326,8 @@ pub fn render_grid_top_down(
     image
 }
 
-/// A category's colour on the map.
-fn map_colour(category: Category) -> [u8; 3] {
+/// A category's colour on the top-down map (and on the MCAP log's house).
+pub fn map_colour(category: Category) -> [u8; 3] {
     match category {
         Category::Chair => [220, 40, 40],
         Category::Table | Category::Desk => [120, 80, 50],

@@ -15,7 +15,8 @@ use std::sync::{Arc, OnceLock};
 
 pub use image::Image;
 pub use indoor::{
-    HOUSE_HFOV_DEG, IndoorRenderer, house_mesh, instance_colour, render_grid_top_down, render_house_top_down, shade,
+    HOUSE_HFOV_DEG, IndoorRenderer, house_mesh, instance_colour, map_colour, render_grid_top_down,
+    render_house_top_down, shade,
 };
 pub use raster::{Camera, Frame, Mesh, Triangle, rasterize};
 pub use texture::{ColumnSampler, Layout, MINIWORLD_TEXTURES, MazeTextures, TEXELS_PER_METRE, Texture};

@@ -51,10 +51,10 @@ pub(super) fn house_section(
             html,
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             escape(&v.name),
-            escape(&m.testset),
+            escape(&m.run.testset),
             escape(&shown_agent(m)),
-            m.config.stop.name(),
-            m.seed,
+            m.run.config.stop.name(),
+            m.run.seed,
             s.episodes,
             s.success.display(),
             s.spl.display(),
@@ -107,12 +107,12 @@ pub(super) fn house_section(
 /// The agent as the page names it: a policy by its checkpoint's file name and its selection,
 /// not by this machine's path.
 fn shown_agent(m: &HouseRunManifest) -> String {
-    match &m.policy {
+    match &m.run.policy {
         Some(p) => {
             let file =
                 Path::new(&p.checkpoint).file_name().map_or_else(String::new, |n| n.to_string_lossy().to_string());
             format!("policy {file} ({})", p.selection)
         }
-        None => m.agent.clone(),
+        None => m.run.agent.clone(),
     }
 }

@@ -91,7 +91,7 @@ pub fn write_report(runs: &[&Path], out: &Path, options: &ReportOptions) -> Resu
     // Training runs (a train.json, no manifest.json) get learning curves, house evaluations (a
     // house.json) their own section; the rest are runs.
     let (training, runs): (Vec<&Path>, Vec<&Path>) = runs.iter().partition(|d| crate::record::is_training_run(d));
-    let (houses, runs): (Vec<&Path>, Vec<&Path>) = runs.into_iter().partition(|d| d.join("house.json").is_file());
+    let (houses, runs): (Vec<&Path>, Vec<&Path>) = runs.into_iter().partition(|d| crate::objectnav::is_house_run(d));
     let houses = houses.iter().enumerate().map(|(i, d)| house::house_view(d, i + 1)).collect::<Result<Vec<_>, _>>()?;
     let runs = &runs[..];
     let mut views = Vec::new();

@@ -92,6 +92,36 @@ pub fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
     }
 }
 
+/// Every file below `dir` (relative paths, in order) with its bytes.
+#[allow(dead_code)] // not every test binary compares runs
+pub fn tree(dir: &std::path::Path) -> Vec<(std::path::PathBuf, Vec<u8>)> {
+    let mut files = Vec::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for entry in std::fs::read_dir(&d).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                todo.push(path);
+            } else {
+                files.push((path.strip_prefix(dir).unwrap().to_path_buf(), std::fs::read(&path).unwrap()));
+            }
+        }
+    }
+    files.sort();
+    files
+}
+
+/// Asserts that two folders hold the same files with the same bytes.
+#[allow(dead_code)] // not every test binary compares runs
+pub fn assert_same_tree(a: &std::path::Path, b: &std::path::Path) {
+    let (x, y) = (tree(a), tree(b));
+    let names = |t: &[(std::path::PathBuf, Vec<u8>)]| t.iter().map(|f| f.0.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&x), names(&y), "{} and {} hold other files", a.display(), b.display());
+    for ((name, p), (_, q)) in x.iter().zip(&y) {
+        assert!(p == q, "{}: differs between {} and {}", name.display(), a.display(), b.display());
+    }
+}
+
 /// Writes `DIR/config.toml`: a training run of `updates` tiny updates on 2x2 mazes (300 steps
 /// of 4 envs, n_stack 2, hidden 16, one epoch), a checkpoint every `checkpoint_every`; returns
 /// its path.
