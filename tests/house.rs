@@ -479,7 +479,10 @@ fn recorded_house_evaluations_verify_replay_and_name_their_damage() {
         assert!(o.status.success(), "{cmd}: {}", String::from_utf8_lossy(&o.stderr));
         assert_eq!(serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["ok"], true, "{cmd}");
     }
-    common::assert_one_line_error(&vsn(&["replay", &s(&one), "--diff", &s(&two)]), &["--diff", "house run"]);
+    // Two house runs compare step by step: identical.
+    let o = vsn(&["replay", &s(&one), "--diff", &s(&two), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["identical"], true);
     // A flipped byte in a table: verify and replay say which file, exit 1.
     let table = two.join("steps/episode-000004.parquet");
     let mut bytes = std::fs::read(&table).unwrap();

@@ -203,6 +203,45 @@ fn the_house_log_holds_every_step_pose_and_image_of_the_tables() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The house goldens (`tools/update_goldens.sh`) are reproduced by fresh recordings, and a
+/// recording that differs is named episode by episode and step by step.
+#[test]
+fn fresh_house_recordings_reproduce_their_goldens() {
+    let dir = tmp("goldens");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let goldens: [(&str, &[&str]); 3] = [
+        ("random-house-chair", &["--testset", "house-chair"]),
+        ("random-house-multi-stop", &["--testset", "house-multi", "--stop", "action"]),
+        ("random-house-chair-images", &["--episodes", "3", "--observe", "224x224", "--images"]),
+    ];
+    for (name, args) in goldens {
+        let run = dir.join(name);
+        ok(&[&["house", "record", "--agent", "random", "--seed", "0"][..], args, &["--out", s(&run)]].concat());
+        let golden = format!("{root}/goldens/{name}.json");
+        let o = vsn(&["replay", s(&run), "--diff", &golden]);
+        assert_eq!(o.status.code(), Some(0), "{name}: {}", String::from_utf8_lossy(&o.stdout));
+        // The golden of the fresh run is the file itself.
+        let again = dir.join(format!("{name}.json"));
+        ok(&["golden", s(&run), "--out", s(&again)]);
+        assert_eq!(std::fs::read(&again).unwrap(), std::fs::read(&golden).unwrap(), "{name}");
+    }
+    // Another seed: every differing episode named, the first differing step when both are runs.
+    let other = dir.join("other");
+    ok(&["house", "record", "--seed", "1", "--episodes", "3", "--observe", "224x224", "--images", "--out", s(&other)]);
+    let o = vsn(&["replay", s(&other), "--diff", &format!("{root}/goldens/random-house-chair-images.json"), "--json"]);
+    assert_eq!(o.status.code(), Some(1));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(report["config_differences"], serde_json::json!(["seed: 1 vs 0"]));
+    let o = vsn(&["replay", s(&other), "--diff", s(&dir.join("random-house-chair-images")), "--json"]);
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let first = &report["episodes"][0]["divergence"];
+    assert_eq!((first["step"].as_i64(), first["field"].as_str()), (Some(1), Some("action")), "{report}");
+    // A maze golden is no house golden.
+    let maze = format!("{root}/goldens/random-paper-s3.json");
+    common::assert_one_line_error(&vsn(&["replay", s(&other), "--diff", &maze]), &["--diff", "not both house runs"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn vsn_eval_on_a_house_test_set_is_vsn_house_eval() {
     let dir = tmp("eval");

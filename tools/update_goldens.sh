@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --quiet
-vsn=target/release/vsn
+vsn="${CARGO_TARGET_DIR:-target}/release/vsn"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 "$vsn" record --testset paper-s3 --agent random --seed 0 --no-observe --out "$tmp/s3" >/dev/null
@@ -14,7 +14,14 @@ trap 'rm -rf "$tmp"' EXIT
 "$vsn" golden "$tmp/s5" --force --out goldens/random-paper-s5.json
 "$vsn" record --testset paper-s3 --agent random --seed 0 --episodes 3 --observe 80x60 --images --out "$tmp/img" >/dev/null
 "$vsn" golden "$tmp/img" --force --out goldens/random-paper-s3-images.json
+"$vsn" house record --testset house-chair --agent random --seed 0 --out "$tmp/house" >/dev/null
+"$vsn" golden "$tmp/house" --force --out goldens/random-house-chair.json
+"$vsn" house record --testset house-multi --stop action --agent random --seed 0 --out "$tmp/multi" >/dev/null
+"$vsn" golden "$tmp/multi" --force --out goldens/random-house-multi-stop.json
+"$vsn" house record --testset house-chair --agent random --seed 0 --episodes 3 --observe 224x224 --images --out "$tmp/house-img" >/dev/null
+"$vsn" golden "$tmp/house-img" --force --out goldens/random-house-chair-images.json
 rm -rf fixtures/runs/random-s3-seed2
 "$vsn" record --testset paper-s3 --agent random --seed 2 --episodes 6 --no-observe --out fixtures/runs/random-s3-seed2 >/dev/null
 echo "wrote fixtures/runs/random-s3-seed2 (docs/analysis.md's run)"
 echo "wrote goldens/random-paper-s3.json, goldens/random-paper-s5.json, goldens/random-paper-s3-images.json"
+echo "wrote goldens/random-house-chair.json, goldens/random-house-multi-stop.json, goldens/random-house-chair-images.json"

@@ -24,16 +24,26 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let house = vsn::objectnav::is_house_run(&args.run);
     // A golden is what later runs are judged by: it is only made from a run that verifies.
     if !args.no_verify {
-        let report = vsn::record::verify_run(&args.run)?;
-        if !report.ok() {
-            super::emit(&super::verify::summary(&args.run, &report))?;
+        let problem = if house {
+            vsn::objectnav::verify_house_run(&args.run)?.into_iter().next()
+        } else {
+            let report = vsn::record::verify_run(&args.run)?;
+            (!report.ok()).then(|| super::verify::summary(&args.run, &report))
+        };
+        if let Some(problem) = problem {
+            eprintln!("{}: {}", args.run.display(), problem.trim_end());
             eprintln!("vsn: no golden written: {} does not verify (or give --no-verify)", args.run.display());
             return Ok(ExitCode::from(1));
         }
     }
-    let golden = golden_of(&args.run)?;
+    let text = if house {
+        serde_json::to_string_pretty(&vsn::objectnav::house_golden_of(&args.run)?)?
+    } else {
+        serde_json::to_string_pretty(&golden_of(&args.run)?)?
+    };
     if vsn::record::inside_run(&args.run, &args.out) {
         anyhow::bail!("--out '{}' is inside the run directory; write the golden file elsewhere", args.out.display());
     }
@@ -43,7 +53,6 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             args.out.display()
         );
     }
-    let text = serde_json::to_string_pretty(&golden)?;
     std::fs::write(&args.out, text + "\n").with_context(|| format!("writing '{}'", args.out.display()))?;
     Ok(ExitCode::SUCCESS)
 }

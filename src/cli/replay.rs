@@ -67,14 +67,38 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if training {
         return run_training(&args);
     }
+    let house = |p: &std::path::Path| vsn::objectnav::is_house_run(p) || vsn::objectnav::is_house_golden(p);
+    if let Some(other) = &args.diff
+        && house(&args.run) != house(other)
+    {
+        anyhow::bail!(
+            "--diff: {} and {} are not both house runs (or house goldens) or both maze ones",
+            args.run.display(),
+            other.display()
+        );
+    }
     if vsn::objectnav::is_house_run(&args.run) {
-        if args.diff.is_some() || args.encoder.is_some() || args.no_verify || args.tolerance != 0.0 {
+        if args.encoder.is_some() || args.tolerance != 0.0 {
             anyhow::bail!(
-                "--diff, --encoder, --no-verify and --tolerance apply to recorded maze runs; {} is a house run (accepted: vsn replay RUN [--json])",
+                "--encoder and --tolerance apply to recorded maze runs; {} is a house run (accepted: vsn replay RUN [--diff OTHER] [--no-verify] [--json])",
                 args.run.display()
             );
         }
-        return super::house::replay_run(&args.run, args.json);
+        return match &args.diff {
+            Some(other) => {
+                for side in [&args.run, other].into_iter().filter(|p| p.is_dir() && !args.no_verify) {
+                    if let Some(problem) = vsn::objectnav::verify_house_run(side)?.first() {
+                        eprintln!("{}: not intact: {problem}", side.display());
+                        return Ok(ExitCode::from(1));
+                    }
+                }
+                print_diff(args.json, &vsn::objectnav::diff_house(&args.run, other)?)
+            }
+            None if args.no_verify => {
+                anyhow::bail!("--no-verify: a house run's replay always verifies it first (accepted with --diff)")
+            }
+            None => super::house::replay_run(&args.run, args.json),
+        };
     }
     for side in std::iter::once(&args.run).chain(&args.diff) {
         if let Some(code) = integrity_first(&args, side)? {
@@ -142,9 +166,13 @@ fn run_verify(args: &Args) -> anyhow::Result<ExitCode> {
 }
 
 fn run_diff(args: &Args, other: &std::path::Path) -> anyhow::Result<ExitCode> {
-    let report = diff(&args.run, other)?;
-    if args.json {
-        super::emit(&format!("{}\n", serde_json::to_string(&report)?))?;
+    print_diff(args.json, &diff(&args.run, other)?)
+}
+
+/// Prints a diff's verdict (JSON with `json`); exit 0 when identical, else 1.
+fn print_diff(json: bool, report: &vsn::replay::DiffReport) -> anyhow::Result<ExitCode> {
+    if json {
+        super::emit(&format!("{}\n", serde_json::to_string(report)?))?;
     } else {
         let mut out = String::new();
         for c in &report.config_differences {

@@ -5,6 +5,7 @@
 
 mod env;
 mod eval;
+mod golden;
 mod imported;
 mod log;
 mod metrics;
@@ -20,6 +21,7 @@ pub use eval::{
     HouseEpisodeRecord, HouseEvalReport, IndoorAgent, PolicyOrigin, evaluate, evaluate_episode, follower_action,
     play_episode,
 };
+pub use golden::{HOUSE_GOLDEN_SCHEMA, HouseGolden, diff_house, house_golden_of, is_house_golden, load_house_golden};
 pub use imported::{ImportOptions, ImportedWorld, SceneInstance, category_of_name};
 pub use metrics::{EpisodeTrace, HouseEpisodeResult, HouseSummary};
 pub use record::{merge_house, record_house, resume_house};
