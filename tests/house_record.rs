@@ -203,6 +203,53 @@ fn the_house_log_holds_every_step_pose_and_image_of_the_tables() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+#[test]
+fn house_streams_record_fresh_houses_the_same_way_on_any_thread_count_and_in_shards() {
+    let dir = tmp("stream");
+    let task = ["--max-steps", "40", "--observe", "24x24", "--episodes", "10"];
+    let (one, two, merged) = (dir.join("one"), dir.join("two"), dir.join("merged"));
+    ok(&[&["house", "record", "--stream", "--seed", "4", "--threads", "1"][..], &task, &["--out", s(&one)]].concat());
+    ok(&[&["record", "--mazes", "house-chair", "--seed", "4", "--threads", "2"][..], &task, &["--out", s(&two)]]
+        .concat());
+    common::assert_same_tree(&one, &two);
+    let shards: Vec<PathBuf> = (0..2).map(|k| dir.join(format!("shard{k}"))).collect();
+    for (k, shard) in shards.iter().enumerate() {
+        let part = format!("{k}/2");
+        ok(&[&["house", "record", "--stream", "--seed", "4", "--shard", &part][..], &task, &["--out", s(shard)]]
+            .concat());
+    }
+    ok(&["merge", s(&shards[1]), s(&shards[0]), "--out", s(&merged)]);
+    common::assert_same_tree(&one, &merged);
+    ok(&["verify", s(&one)]);
+    ok(&["replay", s(&one)]);
+    // Episode k is in the stream's house k: fresh houses, none of the test set's.
+    use vsn::house::{HouseSet, HouseSetName};
+    use vsn::objectnav::HouseSource;
+    let manifest = read_house_manifest(&one).unwrap();
+    assert!(manifest.run.stream);
+    assert!(manifest.episodes.iter().enumerate().all(|(k, e)| e.house == k));
+    let tests: Vec<String> =
+        HouseSet::generate(HouseSetName::Chair).houses.iter().map(|w| HouseSet::house_hash(&w.house)).collect();
+    let stream = HouseSource::new(HouseSetName::Chair, true, 4);
+    for k in 0..10 {
+        let (world, episode) = stream.episode(k).unwrap();
+        assert!(!tests.contains(&HouseSet::house_hash(&world.house)), "stream house {k} is a test house");
+        assert_eq!(episode.category, vsn::house::Category::Chair);
+    }
+    // Another seed: another stream.
+    let other = HouseSource::new(HouseSetName::Chair, true, 5);
+    assert_ne!(other.fingerprint().unwrap(), manifest.fingerprint);
+    // A fingerprint that is not the stream's is named.
+    let path = one.join("house.json");
+    let mut doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    doc["fingerprint"] = serde_json::json!(other.fingerprint().unwrap());
+    std::fs::write(&path, serde_json::to_string(&doc).unwrap()).unwrap();
+    let o = vsn(&["replay", s(&one)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("house stream of house-chair has fingerprint"), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// The house goldens (`tools/update_goldens.sh`) are reproduced by fresh recordings, and a
 /// recording that differs is named episode by episode and step by step.
 #[test]

@@ -105,7 +105,7 @@ fn evaluate_houses(args: &Args) -> anyhow::Result<ExitCode> {
             args.task.testset
         );
     }
-    let (name, config) = args.task.house_task()?;
+    let (name, config) = args.task.house_task(None)?;
     let (agent, config) = args.who.house_agent(config)?;
     super::house::evaluate_houses(super::house::HouseEvaluation {
         name,

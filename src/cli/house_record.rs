@@ -7,8 +7,10 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use serde_json::json;
-use vsn::house::{HouseSet, HouseSetName};
-use vsn::objectnav::{HouseRunConfig, HouseRunManifest, IndoorAgent, ObjectNavConfig, read_house_manifest};
+use vsn::house::HouseSetName;
+use vsn::objectnav::{
+    HouseRunConfig, HouseRunManifest, HouseSource, IndoorAgent, ObjectNavConfig, read_house_manifest,
+};
 use vsn::record::Shard;
 
 use super::house::{HouseAgentArgs, TaskArgs, pool};
@@ -22,9 +24,14 @@ pub struct Args {
     task: TaskArgs,
     #[command(flatten)]
     who: HouseAgentArgs,
-    /// Record the test set's first N episodes [default: all of them].
-    #[arg(long, value_name = "N")]
+    /// Record the test set's first N episodes [default: all of them]; with --stream, N
+    /// episodes of the stream.
+    #[arg(long, value_name = "N", required_if_eq("stream", "true"))]
     episodes: Option<usize>,
+    /// Record a dataset on a stream of fresh houses instead of the test set: episode k in house
+    /// SeedTree(seed)/houses/TESTSET/k, drawn by the test set's goal rule (chair, or multi).
+    #[arg(long)]
+    stream: bool,
     /// Store every observation as PNG, in the steps tables and on the log's /vsn/camera
     /// (needs --observe).
     #[arg(long)]
@@ -37,7 +44,7 @@ pub struct Args {
     #[arg(long, required_unless_present = "resume")]
     out: Option<PathBuf>,
     /// Continue the interrupted run in this folder (it keeps its manifest's configuration).
-    #[arg(long, value_name = "RUN", conflicts_with_all = ["out", "episodes", "images", "shard"])]
+    #[arg(long, value_name = "RUN", conflicts_with_all = ["out", "episodes", "images", "shard", "stream"])]
     resume: Option<PathBuf>,
     /// Print a JSON summary.
     #[arg(long)]
@@ -56,6 +63,8 @@ pub(super) struct Recording {
     pub(super) seed: u64,
     /// The first N episodes, or all.
     pub(super) episodes: Option<usize>,
+    /// A stream of fresh houses instead of the test set.
+    pub(super) stream: bool,
     /// Store observations as PNG.
     pub(super) images: bool,
     /// `--shard K/N`.
@@ -76,6 +85,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         agent,
         seed: args.who.seed,
         episodes: args.episodes,
+        stream: args.stream,
         images: args.images,
         shard: args.shard,
         out: args.out.context("--out")?,
@@ -87,14 +97,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 pub(super) fn record(r: Recording, threads: usize, json: bool) -> anyhow::Result<ExitCode> {
     vsn::objectnav::check_new_run_dir(&r.out).context("--out")?;
     let pool = pool(threads)?;
-    let set = pool.install(|| HouseSet::generate(r.name));
-    let count = r.episodes.unwrap_or(set.episodes.len());
-    if !(1..=set.episodes.len()).contains(&count) {
-        anyhow::bail!(
-            "--episodes: {count} is out of range (accepted: 1 to {}, the episodes of {})",
-            set.episodes.len(),
-            r.name.name()
-        );
+    let source = pool.install(|| HouseSource::new(r.name, r.stream, r.seed));
+    let count = r.episodes.unwrap_or(source.capacity());
+    if !(1..=source.capacity()).contains(&count) {
+        let what = if r.stream { "the most a house stream records" } else { "the test set's episodes" };
+        anyhow::bail!("--episodes: {count} is out of range (accepted: 1 to {}, {what})", source.capacity());
     }
     if r.images && r.config.observation.is_none() {
         anyhow::bail!("--images: storing images needs observations (accepted: --observe WxH with it, e.g. 224x224)");
@@ -102,6 +109,7 @@ pub(super) fn record(r: Recording, threads: usize, json: bool) -> anyhow::Result
     let run = HouseRunConfig {
         shard: r.shard.as_deref().map(Shard::parse).transpose().context("--shard")?,
         images: r.images,
+        stream: r.stream,
         ..HouseRunConfig::new(r.name, &r.agent, r.seed, r.config, count)
     };
     let bar = progress::bar(run.episode_range().len() as u64, "house record", json);

@@ -122,7 +122,8 @@ pub struct Args {
     #[arg(long, default_value_t = TESTSET_MAZES)]
     episodes: usize,
     /// Record a dataset on the run's own seeded maze stream of this size instead of a test set
-    /// (vsn-sSIZE, e.g. vsn-s5): maze k comes from SeedTree(seed)/mazes/sSIZE/k, any number of them.
+    /// (vsn-sSIZE, e.g. vsn-s5): maze k comes from SeedTree(seed)/mazes/sSIZE/k, any number of them;
+    /// or on a stream of fresh houses (house-chair, house-multi: `vsn house record --stream`).
     #[arg(long, value_name = "NAME", conflicts_with = "testset")]
     mazes: Option<String>,
     /// Episodes per Parquet and MCAP file [default: 1 for a test set, 100 for a maze stream];
@@ -158,20 +159,21 @@ pub struct Args {
 /// shares with a maze run; the maze-only ones are refused.
 fn house_recording(args: &Args) -> anyhow::Result<super::house_record::Recording> {
     let maze_only = [
-        ("--mazes", args.mazes.is_some()),
         ("--episodes-per-file", args.episodes_per_file.is_some()),
         ("--encoder", args.encoder.is_some()),
         ("--no-observe", args.no_observe),
     ];
     super::task::refuse_maze_only(&maze_only)?;
-    let (name, config) = args.task.house_task()?;
+    let (name, config) = args.task.house_task(args.mazes.as_deref())?;
     let (agent, config) = args.who.house_agent(config)?;
     Ok(super::house_record::Recording {
         name,
         config,
         agent,
         seed: args.who.seed,
-        episodes: (args.episodes != TESTSET_MAZES).then_some(args.episodes),
+        // A stream records the episodes asked (100 by default, as a maze stream's first 100).
+        episodes: (args.mazes.is_some() || args.episodes != TESTSET_MAZES).then_some(args.episodes),
+        stream: args.mazes.is_some(),
         images: args.images,
         shard: args.shard.clone(),
         out: args.out.clone().context("--out")?,
@@ -183,7 +185,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Some(dir) if vsn::objectnav::is_house_run(dir) => {
             return super::house_record::resume(dir, args.who.threads, args.json);
         }
-        None if vsn::house::HouseSetName::is_house_name(&args.task.testset) => {
+        None if std::iter::once(&args.task.testset)
+            .chain(&args.mazes)
+            .any(|name| vsn::house::HouseSetName::is_house_name(name)) =>
+        {
             return super::house_record::record(house_recording(&args)?, args.who.threads, args.json);
         }
         _ => {}

@@ -80,15 +80,22 @@ pub fn refuse_maze_only(flags: &[(&str, bool)]) -> anyhow::Result<()> {
 }
 
 impl TaskArgs {
-    /// For a house test set (`--testset house-...`): its name and Habitat's task with this
-    /// step limit (500 unless given) and observations; the maze-only flags are refused.
-    pub fn house_task(&self) -> anyhow::Result<(vsn::house::HouseSetName, vsn::objectnav::ObjectNavConfig)> {
+    /// For a house test set (`--testset house-...`, or the stream named `stream`): its name and
+    /// Habitat's task with this step limit (500 unless given) and observations; the maze-only
+    /// flags are refused.
+    pub fn house_task(
+        &self,
+        stream: Option<&str>,
+    ) -> anyhow::Result<(vsn::house::HouseSetName, vsn::objectnav::ObjectNavConfig)> {
         refuse_maze_only(&[
             ("--reward", self.reward != "distance"),
             ("--forward-step", self.forward_step != 0.7),
             ("--turn-step", self.turn_step != 45.0),
         ])?;
-        let name = vsn::house::HouseSetName::parse(&self.testset).context("--testset")?;
+        let name = match stream {
+            Some(name) => vsn::house::HouseSetName::parse(name).context("--mazes")?,
+            None => vsn::house::HouseSetName::parse(&self.testset).context("--testset")?,
+        };
         let config = vsn::objectnav::ObjectNavConfig {
             max_steps: self.max_steps.unwrap_or(500),
             observation: self.observe_size()?,

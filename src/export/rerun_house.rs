@@ -30,7 +30,7 @@ use re_sdk_types::components::{Color, MediaType};
 use super::rerun::{RerunExport, RrdWriter, chunk_error, one_row, png_image, write_new};
 use crate::house::{Category, HouseWorld};
 use crate::objectnav::{
-    HouseRunManifest, IndoorStep, house_run_steps, read_house_manifest, recorded_house, recorded_testset,
+    HouseRunManifest, IndoorStep, house_run_steps, read_house_manifest, recorded_house, recorded_source,
     verify_house_run,
 };
 use crate::record::RecordError;
@@ -49,7 +49,7 @@ pub(super) fn export_house_rerun(dir: &Path, only: &[usize], out: &Path) -> Resu
     if let Some(k) = only.iter().find(|&&k| !manifest.episodes.iter().any(|e| e.episode == k)) {
         return Err(RecordError::Input(format!("episode {k} is not in {} (accepted: 0..{count})", dir.display())));
     }
-    let set = recorded_testset(dir, &manifest)?;
+    let source = recorded_source(dir, &manifest)?;
     let steps = house_run_steps(dir, &manifest)?;
     let recording_id = run_hash(&manifest);
     write_new(out, |out| {
@@ -61,9 +61,9 @@ pub(super) fn export_house_rerun(dir: &Path, only: &[usize], out: &Path) -> Resu
         for e in &manifest.episodes {
             let episode = steps.get(&e.episode).map_or(&[][..], Vec::as_slice);
             if only.is_empty() || only.contains(&e.episode) {
-                let world = recorded_house(&set, dir, e)?;
+                let world = recorded_house(&source, dir, e)?;
                 let goal = Category::parse_goal(&e.category).map_err(|err| RecordError::Input(err.to_string()))?;
-                let at = Episode { index: e.episode, first_step: index, world, goal, steps: episode };
+                let at = Episode { index: e.episode, first_step: index, world: &world, goal, steps: episode };
                 let chunks = episode_chunks(&mut writer, &manifest, &at, &e.result)?;
                 writer.append(chunks)?;
                 exported.episodes += 1;

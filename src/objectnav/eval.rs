@@ -1,6 +1,5 @@
 //! An agent over every episode of a house test set, with Habitat's metrics.
 
-#[cfg(feature = "train")]
 use std::sync::Arc;
 
 use rayon::prelude::*;
@@ -8,7 +7,7 @@ use rayon::prelude::*;
 use super::env::{HouseEnv, IndoorStep};
 use super::metrics::{HouseEpisodeResult, HouseSummary};
 use super::{IndoorAction, ObjectNavConfig, ObjectNavError, StopRule};
-use crate::house::{Category, HouseSet};
+use crate::house::{Category, Episode, HouseSet, HouseWorld};
 use crate::seed::{Draws, SeedTree};
 #[cfg(feature = "train")]
 use crate::{
@@ -246,7 +245,8 @@ pub fn evaluate(
     let episodes: Vec<HouseEpisodeRecord> = (0..set.episodes.len())
         .into_par_iter()
         .map(|k| {
-            let record = evaluate_episode(set, config, agent, seed, k, &mut |_| {})?;
+            let e = set.episodes[k].clone();
+            let record = evaluate_episode((set.houses[e.house].clone(), e), config, agent, seed, k, &mut |_| {})?;
             on_episode();
             Ok(record)
         })
@@ -264,18 +264,17 @@ pub fn evaluate(
     })
 }
 
-/// Episode `k` of `set` played by `agent` from root seed `seed` (as [`evaluate`] plays it),
-/// calling `on_frame` with the env after the reset and after every step.
+/// Episode `k` of a run (`episode` in `world`) played by `agent` from root seed `seed` (as
+/// [`evaluate`] plays a test set's), calling `on_frame` with the env after the reset and after
+/// every step.
 pub fn evaluate_episode(
-    set: &HouseSet,
+    (world, episode): (Arc<HouseWorld>, Episode),
     config: &ObjectNavConfig,
     agent: &IndoorAgent,
     seed: u64,
     k: usize,
     on_frame: &mut dyn FnMut(&HouseEnv),
 ) -> Result<HouseEpisodeRecord, ObjectNavError> {
-    let episode = set.episodes.get(k).cloned().ok_or(ObjectNavError::EpisodeOutOfRange(k, set.episodes.len()))?;
-    let world = set.houses[episode.house].clone();
     let mut env = HouseEnv::new(world, episode.clone(), *config)?;
     let mut steps = vec![env.start_step()];
     on_frame(&env);

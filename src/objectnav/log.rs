@@ -1,22 +1,25 @@
-//! `run.mcap` of a house run, built from its tables once the run is complete (so a merged run's
-//! log is the unsharded run's, byte for byte, and `verify` rebuilds it to compare): typed
+//! `run.mcap` of a house run, built from its tables once the run is complete, one episode at a
+//! time (so a merged run's log is the unsharded run's, byte for byte, and `verify` rebuilds it
+//! into a hash to compare, in bounded memory): typed
 //! channels `/vsn/house_step`, `/vsn/episode`, `/vsn/pose`, `/vsn/camera` (with images), and
 //! for Foxglove's 3D panel `/tf` (the z-up world to the house's y-up frame) and `/vsn/scene`
 //! (the house's walls and furniture as boxes, and the episode's path); JSON-encoded with the
 //! JSON schemas of `schemas/`, one zstd chunk per episode.
 
 use std::collections::BTreeMap;
-use std::io::Cursor;
+use std::io::Write;
 
 use base64::Engine;
 use mcap::records::{MessageHeader, Metadata};
+use mcap::write::NoSeek;
 use serde_json::{Value, json};
 
 use super::env::chain_step;
 use super::run::{HouseRunManifest, LOG, RunEpisode};
+use super::source::HouseSource;
 use super::tables::HouseStepRow;
 use crate::hash::hex;
-use crate::house::{House, HouseSet};
+use crate::house::House;
 use crate::record::{RecordError, mcap_write_options};
 
 /// Simulation time between steps, nanoseconds (log time = global step index × tick).
@@ -32,15 +35,19 @@ struct Channels {
     scene: u16,
 }
 
-/// The log's bytes for the run `manifest` over `set`, from each committed episode's rows.
-pub(super) fn house_log(
+/// Writes the log of the run `manifest` over its episodes' `source` to `out`, each committed
+/// episode's rows read by `rows_of` when its turn comes; returns `out`.
+pub(super) fn write_house_log<W: Write>(
+    out: W,
     manifest: &HouseRunManifest,
-    set: &HouseSet,
-    rows: &BTreeMap<usize, Vec<HouseStepRow>>,
-) -> Result<Vec<u8>, RecordError> {
+    source: &HouseSource,
+    rows_of: &mut dyn FnMut(&RunEpisode) -> Result<Vec<HouseStepRow>, RecordError>,
+) -> Result<W, RecordError> {
     let path = std::path::Path::new(LOG);
     let io = |e: mcap::McapError| RecordError::failed("writing the MCAP log", e);
-    let mut w = mcap_write_options().create(Cursor::new(Vec::new())).map_err(io)?;
+    // Chunks are buffered (one episode's at most) rather than sought back to, so the log can
+    // stream into a file or a hash alike.
+    let mut w = mcap_write_options().disable_seeking(true).create(NoSeek::new(out)).map_err(io)?;
     let none = BTreeMap::new();
     let mut channel = |name: &str, schema: &str, topic: &str| -> Result<u16, RecordError> {
         let id = w.add_schema(name, "jsonschema", schema.as_bytes()).map_err(io)?;
@@ -81,8 +88,9 @@ pub(super) fn house_log(
     };
     let mut index = 0u64;
     for e in &manifest.episodes {
-        let steps = rows.get(&e.episode).map_or(&[][..], Vec::as_slice);
-        let house = &super::run::recorded_house(set, path, e)?.house;
+        let steps = &rows_of(e)?;
+        let world = super::run::recorded_house(source, path, e)?;
+        let house = &world.house;
         let start = json!({"episode": e.episode, "event": "start", "house": e.house, "category": e.category});
         put(&mut w, channels.episode, index, &start)?;
         let half = std::f64::consts::FRAC_PI_4;

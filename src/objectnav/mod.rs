@@ -11,6 +11,7 @@ mod log;
 mod metrics;
 mod record;
 mod run;
+mod source;
 mod tables;
 mod world;
 
@@ -27,8 +28,9 @@ pub use metrics::{EpisodeTrace, HouseEpisodeResult, HouseSummary};
 pub use record::{merge_house, record_house, resume_house};
 pub use run::{
     HOUSE_RUN_SCHEMA, HouseRunConfig, HouseRunManifest, RunEpisode, check_new_run_dir, house_run_steps, is_house_run,
-    read_house_manifest, recorded_house, recorded_testset, replay_house_run, verify_house_run,
+    read_house_manifest, recorded_house, recorded_source, replay_house_run, verify_house_run,
 };
+pub use source::{HouseSource, MAX_STREAM_EPISODES};
 pub use tables::{HOUSE_EPISODES_SCHEMA, HOUSE_STEPS_SCHEMA};
 pub use world::{Collider, GridCollider, IndoorWorld};
 
@@ -226,7 +228,4 @@ pub enum ObjectNavError {
     /// A step after the episode ended.
     #[error("the episode ended at step {0}: reset before stepping again")]
     EpisodeOver(usize),
-    /// An episode index beyond the test set (the index, the set's episode count).
-    #[error("episode {0} is out of range (accepted: 0..{1})")]
-    EpisodeOutOfRange(usize, usize),
 }

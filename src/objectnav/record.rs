@@ -11,10 +11,10 @@ use rayon::prelude::*;
 use super::eval::{HouseEpisodeRecord, IndoorAgent, evaluate_episode};
 use super::run::{
     HOUSE_RUN_SCHEMA, HouseRunConfig, HouseRunManifest, LOG, MANIFEST, RunEpisode, check_new_run_dir, episode_rows,
-    read_house_manifest, recorded_agent, recorded_testset, table_names, verify_house_run,
+    read_house_manifest, recorded_agent, recorded_source, table_names, verify_house_run,
 };
+use super::source::HouseSource;
 use super::tables::{write_episode, write_steps};
-use crate::house::{HouseSet, HouseSetName};
 use crate::record::{FileSum, RecordError, content_hash};
 
 /// An episode played for a run: its record, and its observations as PNG when the run stores
@@ -26,16 +26,16 @@ pub(super) struct RecordedEpisode {
     pub(super) images: Option<Vec<Vec<u8>>>,
 }
 
-/// Plays episode `k` of `set` as the run `run` does.
+/// Plays episode `k` of `source` as the run `run` does.
 pub(super) fn record_episode(
-    set: &HouseSet,
+    source: &HouseSource,
     run: &HouseRunConfig,
     agent: &IndoorAgent,
     k: usize,
 ) -> Result<RecordedEpisode, RecordError> {
     let mut images = run.images.then(Vec::new);
     let mut failure = None;
-    let record = evaluate_episode(set, &run.config, agent, run.seed, k, &mut |env| {
+    let record = evaluate_episode(source.episode(k)?, &run.config, agent, run.seed, k, &mut |env| {
         if let Some(images) = images.as_mut() {
             match env.frame().map(|f| f.image.to_png()) {
                 Some(Ok(png)) => images.push(png),
@@ -71,9 +71,8 @@ pub fn record_house(
             agent.name()
         )));
     }
-    let name = HouseSetName::parse(&run.testset).map_err(|e| RecordError::Config(e.to_string()))?;
-    let set = HouseSet::generate(name);
-    run.check(&set)?;
+    let source = run.source().map_err(|e| RecordError::Config(e.to_string()))?;
+    run.check(&source)?;
     #[cfg(feature = "train")]
     if let IndoorAgent::Policy(policy, _) = agent {
         super::check_policy_task(policy, &run.config).map_err(|e| RecordError::Config(e.to_string()))?;
@@ -81,7 +80,7 @@ pub fn record_house(
     let manifest = HouseRunManifest {
         schema: HOUSE_RUN_SCHEMA.to_string(),
         vsn_version: env!("CARGO_PKG_VERSION").to_string(),
-        fingerprint: set.fingerprint(),
+        fingerprint: source.fingerprint()?,
         run,
         files: Default::default(),
         episodes: Vec::new(),
@@ -90,7 +89,7 @@ pub fn record_house(
     let existed = dir.exists();
     let result = create_folders(dir).and_then(|()| {
         manifest.save(dir)?;
-        continue_run(dir, manifest, &set, agent, on_episode)
+        continue_run(dir, manifest, &source, agent, on_episode)
     });
     if result.is_err() && read_house_manifest(dir).is_ok_and(|m| m.episodes.is_empty()) {
         // Nothing was committed: take back what this call created.
@@ -132,41 +131,55 @@ pub fn resume_house(dir: &Path, on_episode: &(dyn Fn() + Sync)) -> Result<HouseR
             dir.display()
         )));
     }
-    let set = recorded_testset(dir, &manifest)?;
+    let source = recorded_source(dir, &manifest)?;
     let agent = recorded_agent(&manifest.run)?;
-    continue_run(dir, manifest, &set, &agent, on_episode)
+    continue_run(dir, manifest, &source, &agent, on_episode)
 }
 
-/// Plays the episodes `manifest` still lacks in parallel batches, commits them in order, then
+/// Plays the episodes `manifest` still lacks in parallel batches and writes their tables in
+/// order, committing them (the manifest with their sums) every 1 % of the run or batch,
+/// whichever is larger, so a long run writes its growing manifest about a hundred times; then
 /// closes the run.
 fn continue_run(
     dir: &Path,
     mut manifest: HouseRunManifest,
-    set: &HouseSet,
+    source: &HouseSource,
     agent: &IndoorAgent,
     on_episode: &(dyn Fn() + Sync),
 ) -> Result<HouseRunManifest, RecordError> {
     let range = manifest.run.episode_range();
     let batch = 2 * rayon::current_num_threads().max(1);
+    let commit_every = batch.max(range.len().div_ceil(100));
     let mut k = range.start + manifest.episodes.len();
+    let mut pending = 0;
     while k < range.end {
         let upto = (k + batch).min(range.end);
         let played = (k..upto)
             .into_par_iter()
-            .map(|i| record_episode(set, &manifest.run, agent, i))
+            .map(|i| record_episode(source, &manifest.run, agent, i))
             .collect::<Result<Vec<_>, _>>()?;
         for episode in &played {
-            commit_episode(dir, &mut manifest, episode)?;
+            write_episode_tables(dir, &mut manifest, episode)?;
             on_episode();
         }
+        pending += played.len();
         k = upto;
+        if pending >= commit_every || k == range.end {
+            manifest.save(dir)?;
+            pending = 0;
+        }
     }
-    close_run(dir, &mut manifest, set)?;
+    close_run(dir, &mut manifest, source)?;
     Ok(manifest)
 }
 
-/// Writes an episode's tables, then the manifest that lists them.
-fn commit_episode(dir: &Path, manifest: &mut HouseRunManifest, episode: &RecordedEpisode) -> Result<(), RecordError> {
+/// Writes an episode's tables and lists them, with the episode, in `manifest` (committed when
+/// the manifest is next saved).
+fn write_episode_tables(
+    dir: &Path,
+    manifest: &mut HouseRunManifest,
+    episode: &RecordedEpisode,
+) -> Result<(), RecordError> {
     let e = &episode.record;
     let entry = RunEpisode {
         episode: e.episode,
@@ -182,21 +195,25 @@ fn commit_episode(dir: &Path, manifest: &mut HouseRunManifest, episode: &Recorde
         manifest.files.insert(name.clone(), whole_sum(&dir.join(name))?);
     }
     manifest.episodes.push(entry);
-    manifest.save(dir)
+    Ok(())
 }
 
-/// Closes a run whose every episode is committed: its log built from the tables, its content
-/// hash.
-fn close_run(dir: &Path, manifest: &mut HouseRunManifest, set: &HouseSet) -> Result<(), RecordError> {
-    let steps = manifest
-        .episodes
-        .iter()
-        .map(|e| Ok((e.episode, episode_rows(dir, manifest, e)?)))
-        .collect::<Result<_, RecordError>>()?;
-    let log = super::log::house_log(manifest, set, &steps)?;
+/// Closes a run whose every episode is committed: its log built from the tables (one episode
+/// at a time), its content hash.
+fn close_run(dir: &Path, manifest: &mut HouseRunManifest, source: &HouseSource) -> Result<(), RecordError> {
     let path = dir.join(LOG);
-    crate::record::write_atomically(&path, &log)?;
-    manifest.files.insert(LOG.to_string(), FileSum::of_bytes(&log));
+    let tmp = path.with_extension("mcap.tmp");
+    let file = std::fs::File::create(&tmp).map_err(|e| RecordError::io(&tmp, e))?;
+    let written = super::log::write_house_log(std::io::BufWriter::new(file), manifest, source, &mut |e| {
+        episode_rows(dir, manifest, e)
+    })?;
+    written
+        .into_inner()
+        .map_err(|e| RecordError::io(&tmp, e.error()))?
+        .sync_all()
+        .map_err(|e| RecordError::io(&tmp, e))?;
+    std::fs::rename(&tmp, &path).map_err(|e| RecordError::io(&path, e))?;
+    manifest.files.insert(LOG.to_string(), whole_sum(&path)?);
     let hashes: Vec<String> = manifest.episodes.iter().map(|e| e.episode_hash.clone()).collect();
     manifest.content_hash = Some(content_hash(&hashes));
     manifest.save(dir)
@@ -254,8 +271,7 @@ pub fn merge_house(
     if let Some(problem) = crate::record::shard_cover_problem(&indices, first_shard.count) {
         return refuse(problem);
     }
-    let name = HouseSetName::parse(&first.run.testset).map_err(|e| RecordError::Input(e.to_string()))?;
-    let set = HouseSet::generate(name);
+    let source = first.run.source()?;
     let mut manifest = HouseRunManifest {
         run: unsharded(first),
         vsn_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -280,7 +296,7 @@ pub fn merge_house(
                 on_episode();
             }
         }
-        close_run(out, &mut manifest, &set)?;
+        close_run(out, &mut manifest, &source)?;
         Ok(manifest)
     });
     if result.is_err() {

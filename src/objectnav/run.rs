@@ -9,7 +9,6 @@
 use std::collections::BTreeMap;
 use std::ops::Range;
 use std::path::Path;
-#[cfg(feature = "train")]
 use std::sync::Arc;
 
 use rayon::prelude::*;
@@ -17,11 +16,12 @@ use rayon::prelude::*;
 use super::env::{IndoorStep, chain_step};
 use super::eval::{HouseEpisodeRecord, HouseEvalReport, IndoorAgent, PolicyOrigin};
 use super::metrics::{HouseEpisodeResult, HouseSummary};
+use super::source::HouseSource;
 use super::tables::{HouseStepRow, read_episodes, read_steps};
 use super::{ObjectNavConfig, record};
 use crate::hash::hex;
-use crate::house::{Category, HouseSet, HouseSetName, HouseWorld};
-use crate::record::{FileSum, RecordError, Shard, content_hash, episode_file, write_atomically};
+use crate::house::{Category, HouseSetName, HouseWorld};
+use crate::record::{FileSum, GrowingSum, RecordError, Shard, content_hash, episode_file, write_atomically};
 
 /// The manifest's schema tag.
 pub const HOUSE_RUN_SCHEMA: &str = "vsn-house-run-v2";
@@ -68,6 +68,10 @@ pub struct HouseRunConfig {
     /// Whether every observation is stored as PNG (steps tables and the log's `/vsn/camera`).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub images: bool,
+    /// The episodes are a stream of fresh houses drawn by `testset`'s goal rule
+    /// ([`HouseSource::Stream`]), not the test set's.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub stream: bool,
 }
 
 impl HouseRunConfig {
@@ -96,7 +100,14 @@ impl HouseRunConfig {
             episode_count,
             shard: None,
             images: false,
+            stream: false,
         }
+    }
+
+    /// The source of the run's episodes (a test set generated, or a stream).
+    pub fn source(&self) -> Result<HouseSource, RecordError> {
+        let name = HouseSetName::parse(&self.testset).map_err(|e| RecordError::Input(e.to_string()))?;
+        Ok(HouseSource::new(name, self.stream, self.seed))
     }
 
     /// The episodes this run (or shard) records.
@@ -104,19 +115,16 @@ impl HouseRunConfig {
         self.shard.map_or(0..self.episode_count, |s| s.range(self.episode_count, 1))
     }
 
-    /// Checks the configuration against its test set `set`.
-    pub(super) fn check(&self, set: &HouseSet) -> Result<(), RecordError> {
+    /// Checks the configuration against the source of its episodes.
+    pub(super) fn check(&self, source: &HouseSource) -> Result<(), RecordError> {
         let bad = |m: String| Err(RecordError::Config(m));
         self.config.validate().map_err(|e| RecordError::Config(e.to_string()))?;
-        if self.testset != set.name.name() {
-            return bad(format!("test set '{}' given with the episodes of {}", self.testset, set.name.name()));
-        }
-        if !(1..=set.episodes.len()).contains(&self.episode_count) {
+        if !(1..=source.capacity()).contains(&self.episode_count) {
+            let what = if self.stream { "the most a house stream records" } else { "the test set's episodes" };
             return bad(format!(
-                "{} episodes asked (accepted: 1 to {}, the episodes of {})",
+                "{} episodes asked (accepted: 1 to {}, {what})",
                 self.episode_count,
-                set.episodes.len(),
-                self.testset
+                source.capacity()
             ));
         }
         if self.images && self.config.observation.is_none() {
@@ -200,29 +208,36 @@ pub fn read_house_manifest(dir: &Path) -> Result<HouseRunManifest, RecordError> 
     serde_json::from_value(value).map_err(|e| RecordError::Input(format!("{}: {e}", path.display())))
 }
 
-/// The test set a house run was recorded on, regenerated; an error naming both fingerprints
-/// when it no longer matches the recorded one.
-pub fn recorded_testset(dir: &Path, manifest: &HouseRunManifest) -> Result<HouseSet, RecordError> {
-    let name = HouseSetName::parse(&manifest.run.testset).map_err(|e| RecordError::Input(e.to_string()))?;
-    let set = HouseSet::generate(name);
-    let found = set.fingerprint();
+/// The episodes a house run was recorded on (its test set regenerated, or its stream); an
+/// error naming both fingerprints when they no longer match the recorded one.
+pub fn recorded_source(dir: &Path, manifest: &HouseRunManifest) -> Result<HouseSource, RecordError> {
+    let source = manifest.run.source()?;
+    let found = source.fingerprint()?;
     if found != manifest.fingerprint {
+        let what = if manifest.run.stream { "the house stream of" } else { "test set" };
         return Err(RecordError::Input(format!(
-            "{}: test set {} has fingerprint {found} here, the run recorded {}",
+            "{}: {what} {} has fingerprint {found} here, the run recorded {}",
             dir.display(),
             manifest.run.testset,
             manifest.fingerprint
         )));
     }
-    Ok(set)
+    Ok(source)
 }
 
-/// The house of recorded episode `e` in `set` (the run's regenerated test set).
-pub fn recorded_house<'a>(set: &'a HouseSet, dir: &Path, e: &RunEpisode) -> Result<&'a HouseWorld, RecordError> {
-    set.houses
-        .get(e.house)
-        .map(|w| &**w)
-        .ok_or_else(|| RecordError::Input(format!("{}: episode {} names house {}", dir.display(), e.episode, e.house)))
+/// The house of recorded episode `e` (from the run's source), checked to be the one recorded.
+pub fn recorded_house(source: &HouseSource, dir: &Path, e: &RunEpisode) -> Result<Arc<HouseWorld>, RecordError> {
+    let (world, episode) = source.episode(e.episode)?;
+    if episode.house != e.house {
+        return Err(RecordError::Input(format!(
+            "{}: episode {} names house {}, its source house {}",
+            dir.display(),
+            e.episode,
+            e.house,
+            episode.house
+        )));
+    }
+    Ok(world)
 }
 
 /// The stored rows of committed episode `e`, checked to be its own.
@@ -303,11 +318,9 @@ pub fn verify_house_run(dir: &Path) -> Result<Vec<String>, RecordError> {
     if !problems.is_empty() {
         return Ok(problems);
     }
-    let mut steps = BTreeMap::new();
     for e in &manifest.episodes {
-        match check_episode(dir, &manifest, e) {
-            Ok(rows) => drop(steps.insert(e.episode, rows)),
-            Err(problem) => problems.push(problem),
+        if let Err(problem) = check_episode(dir, &manifest, e) {
+            problems.push(problem);
         }
     }
     if !problems.is_empty() || !manifest.complete() {
@@ -317,9 +330,16 @@ pub fn verify_house_run(dir: &Path) -> Result<Vec<String>, RecordError> {
     if manifest.content_hash.as_deref() != Some(content_hash(&hashes).as_str()) {
         problems.push(format!("{MANIFEST}: the content hash is not the one its episodes' hashes chain to"));
     }
-    let set = recorded_testset(dir, &manifest)?;
-    let log = super::log::house_log(&manifest, &set, &steps)?;
-    if std::fs::read(dir.join(LOG)).map_err(|e| RecordError::io(&dir.join(LOG), e))? != log {
+    let source = match recorded_source(dir, &manifest) {
+        Ok(source) => source,
+        Err(e) => return Ok(vec![e.to_string()]),
+    };
+    // The log rebuilt into a sum: the file's sum is the manifest's (checked above), so equal
+    // sums are equal bytes.
+    let rebuilt = super::log::write_house_log(GrowingSum::default(), &manifest, &source, &mut |e| {
+        episode_rows(dir, &manifest, e)
+    })?;
+    if Some(&rebuilt.sum()) != manifest.files.get(LOG) {
         problems.push(format!("{LOG}: not the log of the run's tables (rebuilt from them, its bytes differ)"));
     }
     for table in ["steps", "episodes"] {
@@ -341,9 +361,9 @@ fn listed(dir: &Path) -> Vec<String> {
     names
 }
 
-/// One committed episode's rows, checked: they chain to its hash, the last ends the episode
-/// with its measures, and its episodes row is the manifest's.
-fn check_episode(dir: &Path, manifest: &HouseRunManifest, e: &RunEpisode) -> Result<Vec<HouseStepRow>, String> {
+/// Checks one committed episode's rows: they chain to its hash, the last ends the episode with
+/// its measures, and its episodes row is the manifest's.
+fn check_episode(dir: &Path, manifest: &HouseRunManifest, e: &RunEpisode) -> Result<(), String> {
     let rows = episode_rows(dir, manifest, e).map_err(|err| err.to_string())?;
     let k = e.episode;
     let Some(last) = rows.last().map(|r| &r.step) else {
@@ -368,7 +388,7 @@ fn check_episode(dir: &Path, manifest: &HouseRunManifest, e: &RunEpisode) -> Res
     if read_episodes(&table).map_err(|err| err.to_string())? != [e.clone()] {
         return Err(format!("{}: not the manifest's measures of episode {k}", table.display()));
     }
-    Ok(rows)
+    Ok(())
 }
 
 /// The agent a run recorded: a named one, or its trained policy loaded again from the
@@ -403,15 +423,15 @@ pub(super) fn recorded_agent(run: &HouseRunConfig) -> Result<IndoorAgent, Record
 pub fn replay_house_run(dir: &Path) -> Result<Option<String>, RecordError> {
     let manifest = read_house_manifest(dir)?;
     let agent = recorded_agent(&manifest.run)?;
-    let set = match recorded_testset(dir, &manifest) {
-        Ok(set) => set,
+    let source = match recorded_source(dir, &manifest) {
+        Ok(source) => source,
         Err(e) => return Ok(Some(e.to_string())),
     };
     let batch = 2 * rayon::current_num_threads().max(1);
     for chunk in manifest.episodes.chunks(batch) {
         let replayed = chunk
             .par_iter()
-            .map(|e| record::record_episode(&set, &manifest.run, &agent, e.episode))
+            .map(|e| record::record_episode(&source, &manifest.run, &agent, e.episode))
             .collect::<Result<Vec<_>, _>>()?;
         for (e, again) in chunk.iter().zip(replayed) {
             let rows = episode_rows(dir, &manifest, e)?;

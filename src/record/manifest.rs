@@ -19,7 +19,8 @@ pub const MANIFEST_SCHEMA: &str = "vsn.manifest/2";
 
 /// The running size and SHA-256 of a file that only grows (the MCAP log while it is written):
 /// each [`GrowingSum::update`] reads just the bytes appended since the last, so committing
-/// every episode does not hash the whole log again.
+/// every episode does not hash the whole log again. As a writer, it sums what is written to it
+/// (content compared by its sum and never stored, as a house log that `verify` rebuilds).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct GrowingSum {
     hasher: Sha256,
@@ -41,7 +42,24 @@ impl GrowingSum {
             self.hasher.update(&buf[..n]);
             self.size += n as u64;
         }
-        Ok(FileSum { size: self.size, sha256: hex(&self.hasher.clone().finalize()) })
+        Ok(self.sum())
+    }
+
+    /// The size and SHA-256 of everything taken in so far.
+    pub(crate) fn sum(&self) -> FileSum {
+        FileSum { size: self.size, sha256: hex(&self.hasher.clone().finalize()) }
+    }
+}
+
+impl std::io::Write for GrowingSum {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.hasher.update(buf);
+        self.size += buf.len() as u64;
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
     }
 }
 

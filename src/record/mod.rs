@@ -13,10 +13,10 @@ mod tables;
 
 pub use integrity::{IntactRun, IntegrityReport, Problem, check_committed, read_intact_run, verify_run};
 pub use layout::{FileLayout, inside_run, is_training_run, read_committed, read_committed_rows};
-pub(crate) use manifest::write_atomically;
 pub use manifest::{
     DerivedSeed, ExternalRef, FileSum, MANIFEST_SCHEMA, Manifest, PolicyRef, RunConfig, Shard, hold_manifest_writes,
 };
+pub(crate) use manifest::{GrowingSum, write_atomically};
 #[cfg(feature = "train")]
 pub(crate) use mcap_log::create_writer as create_mcap_writer;
 #[cfg(feature = "rerun")]

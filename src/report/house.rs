@@ -8,7 +8,7 @@ use std::path::Path;
 use super::{ReportError, ReportOptions, choose, escape, write_file};
 use crate::house::Category;
 use crate::objectnav::{
-    HouseRunManifest, HouseSummary, house_run_steps, read_house_manifest, recorded_house, recorded_testset,
+    HouseRunManifest, HouseSummary, house_run_steps, read_house_manifest, recorded_house, recorded_source,
     verify_house_run,
 };
 use crate::record::RecordError;
@@ -73,11 +73,11 @@ pub(super) fn house_section(
         if chosen.is_empty() {
             continue;
         }
-        let set = recorded_testset(&v.dir, &v.manifest)?;
+        let source = recorded_source(&v.dir, &v.manifest)?;
         let steps = house_run_steps(&v.dir, &v.manifest)?;
         let _ = writeln!(html, "<h3>{}</h3>\n<div class=\"grid\">", escape(&v.name));
         for e in chosen {
-            let world = recorded_house(&set, &v.dir, e)?;
+            let world = recorded_house(&source, &v.dir, e)?;
             let goal = Category::parse_goal(&e.category).ok().and_then(|c| world.goal(c));
             let view_points = goal.map_or(&[][..], |g| &g.view_points[..]);
             let path: Vec<[f64; 2]> = steps.get(&e.episode).into_iter().flatten().map(|s| s.position).collect();
