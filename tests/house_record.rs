@@ -321,17 +321,16 @@ fn damaged_house_runs_and_bad_house_recordings_are_named() {
         }
         copy
     };
-    let flip = |path: &Path| {
-        let mut bytes = std::fs::read(path).unwrap();
-        let k = bytes.len() / 2;
-        bytes[k] ^= 0x01;
-        std::fs::write(path, bytes).unwrap();
-    };
-    damaged(
+    let flip = common::flip_middle_byte;
+    let flipped = damaged(
         "flipped",
         &|d| flip(&d.join("episodes/episode-000003.parquet")),
         &["episodes/episode-000003.parquet", "SHA-256"],
     );
+    let golden = dir.join("flipped.json");
+    let o = vsn(&["golden", s(&flipped), "--out", s(&golden)]);
+    assert_eq!(o.status.code(), Some(1), "no golden from a damaged house run");
+    assert!(stderr(&o).contains("episodes/episode-000003.parquet") && !golden.exists());
     damaged(
         "missing",
         &|d| std::fs::remove_file(d.join("steps/episode-000002.parquet")).unwrap(),

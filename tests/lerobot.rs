@@ -10,6 +10,19 @@ use std::process::Command;
 
 use vsn::record::{episode_file, read_steps};
 
+/// `tools/check_lerobot.py`'s verdict on the dataset in `out` (it must pass): its summary.
+fn check_with_pyarrow(out: &Path) -> serde_json::Value {
+    let py = common::python_with(&["pyarrow"], &["duckdb==2.0.1", "pyarrow==26.0.1"]);
+    let o = Command::new(py)
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/check_lerobot.py"))
+        .arg(out)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{text}{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_str(text.trim()).unwrap()
+}
+
 #[test]
 fn lerobot_export_has_the_v3_layout_and_the_run_s_steps() {
     let tmp = std::env::temp_dir().join(format!("vsn-lerobot-{}", std::process::id()));
@@ -28,15 +41,7 @@ fn lerobot_export_has_the_v3_layout_and_the_run_s_steps() {
     ] {
         assert!(out.join(f).is_file(), "{f}");
     }
-    let py = common::python_with(&["pyarrow"], &["duckdb==2.0.1", "pyarrow==26.0.1"]);
-    let o = Command::new(py)
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/check_lerobot.py"))
-        .arg(&out)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{text}{}", String::from_utf8_lossy(&o.stderr));
-    let summary: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    let summary = check_with_pyarrow(&out);
     let steps: Vec<_> = (0..3).map(|k| read_steps(&episode_file(&run, "steps", k)).unwrap()).collect();
     let frames: usize = steps.iter().map(|s| s.len() - 1).sum();
     assert_eq!(summary["frames"], frames);
@@ -60,5 +65,51 @@ fn lerobot_export_has_the_v3_layout_and_the_run_s_steps() {
     let o = vsn(&["export", "lerobot", run.to_str().unwrap(), tmp.join("again").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("steps/episode-000001.parquet"));
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+#[test]
+fn a_house_run_exports_with_its_pose_pitch_tasks_and_images() {
+    let tmp = std::env::temp_dir().join(format!("vsn-lerobot-house-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let (run, out) = (tmp.join("run"), tmp.join("dataset"));
+    let vsn = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_vsn")).args(args).output().unwrap();
+    // A stream of house-multi: several goal categories, so several tasks.
+    let args = ["house", "record", "--testset", "house-multi", "--stream", "--episodes", "6", "--max-steps", "15"];
+    let o = vsn(&[&args[..], &["--observe", "32x24", "--images", "--out", run.to_str().unwrap()]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = vsn(&["export", "lerobot", run.to_str().unwrap(), out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = check_with_pyarrow(&out);
+    let manifest = vsn::objectnav::read_house_manifest(&run).unwrap();
+    let rows: Vec<_> =
+        manifest.episodes.iter().map(|e| vsn::objectnav::house_episode_rows(&run, &manifest, e).unwrap()).collect();
+    assert_eq!(summary["frames"], rows.iter().map(|r| r.len() - 1).sum::<usize>());
+    assert_eq!(summary["episodes"], 6);
+    let actions: Vec<i64> =
+        rows[0][1..6].iter().map(|r| r.step.action.unwrap().id(manifest.run.config.stop) as i64).collect();
+    assert_eq!(summary["actions"], serde_json::json!(actions), "frame t holds the action taken at step t");
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("meta/info.json")).unwrap()).unwrap();
+    assert_eq!(info["robot_type"], "vsn-house-agent");
+    assert_eq!(info["features"]["observation.state"]["names"], serde_json::json!(["x", "z", "yaw", "pitch"]));
+    assert_eq!(info["features"]["observation.images.ego"]["shape"], serde_json::json!([24, 32, 3]));
+    let mut categories: Vec<&str> = manifest.episodes.iter().map(|e| e.category.as_str()).collect();
+    categories.sort();
+    categories.dedup();
+    assert!(categories.len() > 1, "house-multi draws several categories: {categories:?}");
+    assert_eq!(info["total_tasks"], categories.len());
+    // The same dataset again, byte for byte.
+    let again = tmp.join("again");
+    assert!(vsn(&["export", "lerobot", run.to_str().unwrap(), again.to_str().unwrap()]).status.success());
+    common::assert_same_tree(&out, &again);
+    // A damaged house run is refused by name, and nothing is written.
+    common::flip_middle_byte(&run.join("steps/episode-000002.parquet"));
+    let refused = tmp.join("refused");
+    common::assert_one_line_error(
+        &vsn(&["export", "lerobot", run.to_str().unwrap(), refused.to_str().unwrap()]),
+        &["damaged", "steps/episode-000002.parquet"],
+    );
+    assert!(!refused.exists());
     let _ = std::fs::remove_dir_all(&tmp);
 }

@@ -27,14 +27,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let house = vsn::objectnav::is_house_run(&args.run);
     // A golden is what later runs are judged by: it is only made from a run that verifies.
     if !args.no_verify {
-        let problem = if house {
-            vsn::objectnav::verify_house_run(&args.run)?.into_iter().next()
+        let intact = if house {
+            let problems = vsn::objectnav::verify_house_run(&args.run)?;
+            problems.iter().for_each(|p| eprintln!("{}: {p}", args.run.display()));
+            problems.is_empty()
         } else {
             let report = vsn::record::verify_run(&args.run)?;
-            (!report.ok()).then(|| super::verify::summary(&args.run, &report))
+            if !report.ok() {
+                super::emit(&super::verify::summary(&args.run, &report))?;
+            }
+            report.ok()
         };
-        if let Some(problem) = problem {
-            eprintln!("{}: {}", args.run.display(), problem.trim_end());
+        if !intact {
             eprintln!("vsn: no golden written: {} does not verify (or give --no-verify)", args.run.display());
             return Ok(ExitCode::from(1));
         }

@@ -10,6 +10,8 @@
 //! taken there and what it led to (row `t + 1`'s action, reward, done and success), so an
 //! episode of `L` steps has `L` frames and its terminal observation is dropped, as LeRobot
 //! datasets expect an action on every frame. `timestamp = frame_index / 10` (vsn's 0.1 s tick).
+//! A house run's state is `[x, z, yaw, pitch]`, its action the stop rule's id, and its tasks
+//! `find a CATEGORY`, one per goal category.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -19,7 +21,8 @@ use arrow_array::{ArrayRef, FixedSizeListArray, Float32Array, RecordBatch, Struc
 use arrow_schema::{DataType, Field, Fields, Schema};
 use serde_json::{Value, json};
 
-use crate::record::{EpisodeRow, Manifest, RecordError, StepRow, inside_run, read_intact_run, write_batch};
+use crate::objectnav::{HouseRunManifest, HouseStepRow, StopRule, house_episode_rows, is_house_run};
+use crate::record::{RecordError, inside_run, read_intact_run, write_batch};
 use crate::render::Image;
 
 /// The LeRobot format version written.
@@ -29,87 +32,281 @@ const FPS: u32 = 10;
 /// LeRobot's default data file size cap.
 const DATA_FILE_MB: usize = 100;
 /// The one task of a maze run.
-const TASK: &str = "navigate to the red box";
+const MAZE_TASK: &str = "navigate to the red box";
+
+/// One exported frame: the state and observation at step `t` of an episode, the action taken
+/// there and what it led to (step `t + 1`'s reward, done and success).
+struct Frame<'a> {
+    episode: i64,
+    frame: i64,
+    index: i64,
+    /// The state, as the run stores it (the data file holds it as float32).
+    state: Vec<f64>,
+    action: i64,
+    reward: f64,
+    done: bool,
+    success: bool,
+    task: i64,
+    image: Option<&'a [u8]>,
+    embedding: Option<&'a [f32]>,
+}
+
+/// One exported episode's metadata.
+struct EpisodeMeta {
+    index: i64,
+    task: i64,
+    /// Its maze (maze runs) or house (house runs).
+    place: i64,
+    success: bool,
+    spl: f64,
+    hash: String,
+}
+
+/// What a dataset holds, in LeRobot's terms: the run's kind, its state and action names, its
+/// tasks, its images' size.
+struct Description {
+    robot_type: &'static str,
+    state_names: &'static [&'static str],
+    action_names: &'static str,
+    /// The episodes metadata column naming an episode's maze or house.
+    place_column: &'static str,
+    tasks: Vec<String>,
+    image_size: Option<[usize; 2]>,
+    embedding_dim: Option<usize>,
+    vsn: Value,
+}
 
 /// Where one episode's frames are: its data file and its global frame range.
 struct Span<'a> {
-    row: &'a EpisodeRow,
+    meta: &'a EpisodeMeta,
     file: usize,
     from: i64,
     to: i64,
 }
 
-/// One exported frame.
-struct Frame<'a> {
-    now: &'a StepRow,
-    next: &'a StepRow,
-    index: i64,
-}
-
-/// Writes the LeRobot v3.0 dataset of the complete, intact run in `dir` into `out` (which must
-/// not exist yet). Returns the number of episodes and frames.
+/// Writes the LeRobot v3.0 dataset of the complete, intact run in `dir` (a maze run, or a
+/// recorded house run) into `out` (which must not exist yet). Returns the number of episodes
+/// and frames.
 pub fn export_lerobot(dir: &Path, out: &Path) -> Result<(usize, usize), RecordError> {
-    let run = read_intact_run(dir)?;
-    if out.exists() {
-        return Err(RecordError::output(out, "already exists (accepted: a new folder)"));
-    }
-    if inside_run(dir, out) {
-        return Err(RecordError::output(out, "is inside the run (accepted: a folder outside it)"));
-    }
-    let result = write_dataset(&run.manifest, &run.episodes, out);
+    let house = is_house_run(dir);
+    let check = |out: &Path| {
+        if out.exists() {
+            return Err(RecordError::output(out, "already exists (accepted: a new folder)"));
+        }
+        if inside_run(dir, out) {
+            return Err(RecordError::output(out, "is inside the run (accepted: a folder outside it)"));
+        }
+        Ok(())
+    };
+    let result = if house {
+        let (manifest, episodes) = read_house_run(dir)?;
+        check(out)?;
+        write_house_dataset(&manifest, &episodes, out)
+    } else {
+        let run = read_intact_run(dir)?;
+        check(out)?;
+        write_maze_dataset(&run.manifest, &run.episodes, out)
+    };
     if result.is_err() {
         let _ = std::fs::remove_dir_all(out);
     }
     result
 }
 
+fn write_maze_dataset(
+    manifest: &crate::record::Manifest,
+    episodes: &[(Vec<crate::record::StepRow>, crate::record::EpisodeRow)],
+    out: &Path,
+) -> Result<(usize, usize), RecordError> {
+    let dim = episodes.iter().flat_map(|(s, _)| s.iter()).find_map(|s| s.embedding.as_ref().map(Vec::len));
+    let description = Description {
+        robot_type: "vsn-maze-agent",
+        state_names: &["x", "z", "heading"],
+        action_names: "0 turn_left, 1 turn_right, 2 move_forward",
+        place_column: "vsn/maze_index",
+        tasks: vec![MAZE_TASK.to_string()],
+        image_size: manifest.config.images.then(|| manifest.config.observe.unwrap_or([80, 60])),
+        embedding_dim: dim,
+        vsn: json!({"testset": manifest.config.testset, "seed": manifest.config.seed, "content_hash": manifest.content_hash}),
+    };
+    let episodes: Vec<(EpisodeMeta, Vec<Frame>)> = episodes
+        .iter()
+        .map(|(steps, row)| {
+            let meta = EpisodeMeta {
+                index: row.episode_index,
+                task: 0,
+                place: row.maze_index,
+                success: row.success,
+                spl: row.spl,
+                hash: row.episode_hash.clone(),
+            };
+            let frames = steps
+                .windows(2)
+                .map(|pair| {
+                    let (now, next) = (&pair[0], &pair[1]);
+                    Frame {
+                        episode: now.episode_index,
+                        frame: now.frame_index,
+                        index: 0,
+                        state: now.pose.to_vec(),
+                        action: next.action.unwrap_or(-1),
+                        reward: next.reward,
+                        done: next.done,
+                        success: next.success,
+                        task: 0,
+                        image: now.image_png.as_deref(),
+                        embedding: now.embedding.as_deref(),
+                    }
+                })
+                .collect();
+            (meta, frames)
+        })
+        .collect();
+    write_dataset(&description, episodes, out)
+}
+
+/// A complete, intact house run: its manifest and each episode's rows.
+fn read_house_run(dir: &Path) -> Result<(HouseRunManifest, Vec<Vec<HouseStepRow>>), RecordError> {
+    if let Some(problem) = crate::objectnav::verify_house_run(dir)?.first() {
+        return Err(RecordError::Input(format!("{} is damaged: {problem}", dir.display())));
+    }
+    let manifest = crate::objectnav::read_house_manifest(dir)?;
+    if !manifest.complete() {
+        return Err(RecordError::Input(format!(
+            "{} is incomplete ({} of {} episodes); finish it with vsn record --resume {}",
+            dir.display(),
+            manifest.episodes.len(),
+            manifest.run.episode_range().len(),
+            dir.display()
+        )));
+    }
+    let rows = manifest.episodes.iter().map(|e| house_episode_rows(dir, &manifest, e)).collect::<Result<_, _>>()?;
+    Ok((manifest, rows))
+}
+
+fn write_house_dataset(
+    manifest: &HouseRunManifest,
+    rows: &[Vec<HouseStepRow>],
+    out: &Path,
+) -> Result<(usize, usize), RecordError> {
+    let rule = manifest.run.config.stop;
+    // One task per goal category, in name order.
+    let mut tasks: Vec<String> = manifest.episodes.iter().map(|e| format!("find a {}", e.category)).collect();
+    tasks.sort();
+    tasks.dedup();
+    let task_of = |category: &str| tasks.iter().position(|t| *t == format!("find a {category}")).unwrap_or(0) as i64;
+    let episodes: Vec<(EpisodeMeta, Vec<Frame>)> = manifest
+        .episodes
+        .iter()
+        .zip(rows)
+        .map(|(e, steps)| {
+            let task = task_of(&e.category);
+            let meta = EpisodeMeta {
+                index: e.episode as i64,
+                task,
+                place: e.house as i64,
+                success: e.result.success,
+                spl: e.result.spl,
+                hash: e.episode_hash.clone(),
+            };
+            let frames = steps
+                .windows(2)
+                .map(|pair| {
+                    let (now, next) = (&pair[0], &pair[1]);
+                    let s = &now.step;
+                    Frame {
+                        episode: now.episode as i64,
+                        frame: s.step as i64,
+                        index: 0,
+                        state: vec![s.position[0], s.position[1], s.yaw, s.pitch],
+                        action: next.step.action.map_or(-1, |a| a.id(rule) as i64),
+                        reward: next.step.reward,
+                        done: next.step.done,
+                        success: next.step.success,
+                        task,
+                        image: now.image_png.as_deref(),
+                        embedding: None,
+                    }
+                })
+                .collect();
+            (meta, frames)
+        })
+        .collect();
+    let description = Description {
+        robot_type: "vsn-house-agent",
+        state_names: &["x", "z", "yaw", "pitch"],
+        action_names: match rule {
+            StopRule::Oracle => "0 move_forward, 1 turn_left, 2 turn_right, 3 look_up, 4 look_down",
+            StopRule::Action => "0 stop, 1 move_forward, 2 turn_left, 3 turn_right, 4 look_up, 5 look_down",
+        },
+        place_column: "vsn/house",
+        image_size: manifest.run.images.then_some(manifest.run.config.observation).flatten(),
+        embedding_dim: None,
+        vsn: json!({
+            "testset": manifest.run.testset, "stream": manifest.run.stream, "seed": manifest.run.seed,
+            "stop": rule.name(), "content_hash": manifest.content_hash,
+        }),
+        tasks,
+    };
+    write_dataset(&description, episodes, out)
+}
+
 fn write_dataset(
-    manifest: &Manifest,
-    episodes: &[(Vec<StepRow>, EpisodeRow)],
+    description: &Description,
+    mut episodes: Vec<(EpisodeMeta, Vec<Frame>)>,
     out: &Path,
 ) -> Result<(usize, usize), RecordError> {
     let mkdir = |p: &Path| std::fs::create_dir_all(p).map_err(|e| RecordError::io(p, e));
     mkdir(&out.join("data/chunk-000"))?;
     mkdir(&out.join("meta/episodes/chunk-000"))?;
-    let images = manifest.config.images;
-    let dim = episodes.iter().flat_map(|(s, _)| s.iter()).find_map(|s| s.embedding.as_ref().map(Vec::len));
-    // Frames, split into data files of at most ~100 MB.
-    let mut files: Vec<Vec<Frame>> = vec![Vec::new()];
-    let mut bytes = 0usize;
-    let mut spans = Vec::new();
+    let (images, dim) = (description.image_size.is_some(), description.embedding_dim);
+    // Global frame indices, and data files of at most ~100 MB.
     let mut index = 0i64;
-    for (steps, row) in episodes {
-        let from = index;
-        let size: usize = steps.iter().map(|s| s.image_png.as_ref().map_or(64, |p| p.len() + 64)).sum();
+    let mut file_of = Vec::with_capacity(episodes.len());
+    let (mut file, mut bytes) = (0usize, 0usize);
+    for (_, frames) in &mut episodes {
+        let size: usize = frames.iter().map(|f| f.image.map_or(64, |p| p.len() + 64)).sum();
         if bytes > 0 && bytes + size > DATA_FILE_MB << 20 {
-            files.push(Vec::new());
+            file += 1;
             bytes = 0;
         }
         bytes += size;
-        let file = files.len() - 1;
-        for pair in steps.windows(2) {
-            files[file].push(Frame { now: &pair[0], next: &pair[1], index });
+        file_of.push(file);
+        for f in frames.iter_mut() {
+            f.index = index;
             index += 1;
         }
-        spans.push(Span { row, file, from, to: index });
     }
-    for (i, frames) in files.iter().enumerate() {
+    let spans: Vec<Span> = episodes
+        .iter()
+        .zip(&file_of)
+        .map(|((meta, frames), &file)| {
+            let from = frames.first().map_or(0, |f| f.index);
+            Span { meta, file, from, to: from + frames.len() as i64 }
+        })
+        .collect();
+    for i in 0..=file {
+        let frames: Vec<&Frame> =
+            episodes.iter().zip(&file_of).filter(|(_, f)| **f == i).flat_map(|((_, frames), _)| frames).collect();
         let path = out.join(format!("data/chunk-000/file-{i:03}.parquet"));
-        write_batch(&path, &frames_batch(frames, images, dim, &path)?, "lerobot/v3.0/data")?;
+        write_batch(&path, &frames_batch(&frames, description, &path)?, "lerobot/v3.0/data")?;
     }
     let path = out.join("meta/episodes/chunk-000/file-000.parquet");
-    write_batch(&path, &episodes_batch(&spans, &path)?, "lerobot/v3.0/episodes")?;
+    write_batch(&path, &episodes_batch(&spans, description, &path)?, "lerobot/v3.0/episodes")?;
     let path = out.join("meta/tasks.parquet");
     let tasks = RecordBatch::try_from_iter([
-        ("task_index", Arc::new(arrow_array::Int64Array::from(vec![0i64])) as ArrayRef),
-        ("task", Arc::new(arrow_array::StringArray::from(vec![TASK])) as ArrayRef),
+        (
+            "task_index",
+            Arc::new(arrow_array::Int64Array::from_iter_values(0..description.tasks.len() as i64)) as ArrayRef,
+        ),
+        ("task", Arc::new(arrow_array::StringArray::from(description.tasks.clone())) as ArrayRef),
     ])
     .map_err(|e| RecordError::io(&path, e))?;
     write_batch(&path, &tasks, "lerobot/v3.0/tasks")?;
-    let frames: Vec<&Frame> = files.iter().flatten().collect();
-    let info = info_json(manifest, episodes.len(), frames.len(), images, dim);
+    let frames: Vec<&Frame> = episodes.iter().flat_map(|(_, f)| f).collect();
+    let info = info_json(description, episodes.len(), frames.len());
     write_json(&out.join("meta/info.json"), &info)?;
-    write_json(&out.join("meta/stats.json"), &stats_json(&frames, images)?)?;
+    write_json(&out.join("meta/stats.json"), &stats_json(&frames, description.state_names.len(), images, dim)?)?;
     Ok((episodes.len(), frames.len()))
 }
 
@@ -118,7 +315,8 @@ fn write_json(path: &Path, value: &Value) -> Result<(), RecordError> {
     std::fs::write(path, text + "\n").map_err(|e| RecordError::io(path, e))
 }
 
-fn frames_batch(frames: &[Frame], images: bool, dim: Option<usize>, path: &Path) -> Result<RecordBatch, RecordError> {
+fn frames_batch(frames: &[&Frame], description: &Description, path: &Path) -> Result<RecordBatch, RecordError> {
+    let (images, dim) = (description.image_size.is_some(), description.embedding_dim);
     let err = |e: arrow_schema::ArrowError| RecordError::io(path, e);
     let f32_list = |values: Vec<f32>, n: usize| -> Result<ArrayRef, RecordError> {
         let item = Arc::new(Field::new("item", DataType::Float32, false));
@@ -131,7 +329,7 @@ fn frames_batch(frames: &[Frame], images: bool, dim: Option<usize>, path: &Path)
         let mut png = BinaryBuilder::new();
         let mut paths = StringBuilder::new();
         for f in frames {
-            png.append_option(f.now.image_png.as_deref());
+            png.append_option(f.image);
             paths.append_null();
         }
         let fields =
@@ -140,11 +338,11 @@ fn frames_batch(frames: &[Frame], images: bool, dim: Option<usize>, path: &Path)
             StructArray::try_new(fields, vec![Arc::new(png.finish()), Arc::new(paths.finish())], None).map_err(err)?;
         columns.push(("observation.images.ego", Arc::new(image)));
     }
-    let state: Vec<f32> = frames.iter().flat_map(|f| f.now.pose.map(|v| v as f32)).collect();
-    columns.push(("observation.state", f32_list(state, 3)?));
+    let state: Vec<f32> = frames.iter().flat_map(|f| f.state.iter().map(|&v| v as f32)).collect();
+    columns.push(("observation.state", f32_list(state, description.state_names.len())?));
     if let Some(d) = dim {
         let emb: Vec<f32> =
-            frames.iter().flat_map(|f| f.now.embedding.clone().unwrap_or_else(|| vec![f32::NAN; d])).collect();
+            frames.iter().flat_map(|f| f.embedding.map_or_else(|| vec![f32::NAN; d], <[f32]>::to_vec)).collect();
         columns.push(("observation.embedding", f32_list(emb, d)?));
     }
     let ints = |f: &dyn Fn(&Frame) -> i64| {
@@ -162,32 +360,32 @@ fn frames_batch(frames: &[Frame], images: bool, dim: Option<usize>, path: &Path)
         frames.iter().for_each(|x| b.append_value(f(x)));
         Arc::new(b.finish()) as ArrayRef
     };
-    columns.push(("action", ints(&|f| f.next.action.unwrap_or(-1))));
-    columns.push(("next.reward", floats(&|f| f.next.reward as f32)));
-    columns.push(("next.done", bools(&|f| f.next.done)));
-    columns.push(("next.success", bools(&|f| f.next.success)));
-    columns.push(("timestamp", floats(&|f| f.now.frame_index as f32 / FPS as f32)));
-    columns.push(("frame_index", ints(&|f| f.now.frame_index)));
-    columns.push(("episode_index", ints(&|f| f.now.episode_index)));
+    columns.push(("action", ints(&|f| f.action)));
+    columns.push(("next.reward", floats(&|f| f.reward as f32)));
+    columns.push(("next.done", bools(&|f| f.done)));
+    columns.push(("next.success", bools(&|f| f.success)));
+    columns.push(("timestamp", floats(&|f| f.frame as f32 / FPS as f32)));
+    columns.push(("frame_index", ints(&|f| f.frame)));
+    columns.push(("episode_index", ints(&|f| f.episode)));
     columns.push(("index", ints(&|f| f.index)));
-    columns.push(("task_index", ints(&|_| 0)));
+    columns.push(("task_index", ints(&|f| f.task)));
     let schema =
         Schema::new(columns.iter().map(|(n, a)| Field::new(*n, a.data_type().clone(), true)).collect::<Vec<_>>());
     RecordBatch::try_new(Arc::new(schema), columns.into_iter().map(|(_, a)| a).collect()).map_err(err)
 }
 
-fn episodes_batch(spans: &[Span], path: &Path) -> Result<RecordBatch, RecordError> {
+fn episodes_batch(spans: &[Span], description: &Description, path: &Path) -> Result<RecordBatch, RecordError> {
     let err = |e: arrow_schema::ArrowError| RecordError::io(path, e);
     let int = |f: &dyn Fn(&Span) -> i64| {
         Arc::new(arrow_array::Int64Array::from(spans.iter().map(f).collect::<Vec<_>>())) as ArrayRef
     };
     let mut tasks = ListBuilder::new(StringBuilder::new());
-    for _ in spans {
-        tasks.values().append_value(TASK);
+    for s in spans {
+        tasks.values().append_value(&description.tasks[s.meta.task as usize]);
         tasks.append(true);
     }
     RecordBatch::try_from_iter([
-        ("episode_index", int(&|s| s.row.episode_index)),
+        ("episode_index", int(&|s| s.meta.index)),
         ("tasks", Arc::new(tasks.finish()) as ArrayRef),
         ("length", int(&|s| s.to - s.from)),
         ("data/chunk_index", int(&|_| 0)),
@@ -196,45 +394,40 @@ fn episodes_batch(spans: &[Span], path: &Path) -> Result<RecordBatch, RecordErro
         ("dataset_to_index", int(&|s| s.to)),
         ("meta/episodes/chunk_index", int(&|_| 0)),
         ("meta/episodes/file_index", int(&|_| 0)),
-        ("vsn/maze_index", int(&|s| s.row.maze_index)),
+        (description.place_column, int(&|s| s.meta.place)),
         (
             "vsn/success",
-            Arc::new(arrow_array::BooleanArray::from(spans.iter().map(|s| s.row.success).collect::<Vec<_>>()))
+            Arc::new(arrow_array::BooleanArray::from(spans.iter().map(|s| s.meta.success).collect::<Vec<_>>()))
                 as ArrayRef,
         ),
         (
             "vsn/spl",
-            Arc::new(arrow_array::Float64Array::from(spans.iter().map(|s| s.row.spl).collect::<Vec<_>>())) as ArrayRef,
+            Arc::new(arrow_array::Float64Array::from(spans.iter().map(|s| s.meta.spl).collect::<Vec<_>>())) as ArrayRef,
         ),
         (
             "vsn/episode_hash",
-            Arc::new(arrow_array::StringArray::from(
-                spans.iter().map(|s| s.row.episode_hash.clone()).collect::<Vec<_>>(),
-            )) as ArrayRef,
+            Arc::new(arrow_array::StringArray::from(spans.iter().map(|s| s.meta.hash.clone()).collect::<Vec<_>>()))
+                as ArrayRef,
         ),
     ])
     .map_err(err)
 }
 
-fn info_json(manifest: &Manifest, episodes: usize, frames: usize, images: bool, dim: Option<usize>) -> Value {
+fn info_json(description: &Description, episodes: usize, frames: usize) -> Value {
     let scalar = |dtype: &str| json!({"dtype": dtype, "shape": [1], "names": null});
     let mut features = serde_json::Map::new();
-    if images {
-        let [w, h] = manifest.config.observe.unwrap_or([80, 60]);
+    if let Some([w, h]) = description.image_size {
         features.insert(
             "observation.images.ego".into(),
             json!({"dtype": "image", "shape": [h, w, 3], "names": ["height", "width", "channels"]}),
         );
     }
-    features
-        .insert("observation.state".into(), json!({"dtype": "float32", "shape": [3], "names": ["x", "z", "heading"]}));
-    if let Some(d) = dim {
+    let names = description.state_names;
+    features.insert("observation.state".into(), json!({"dtype": "float32", "shape": [names.len()], "names": names}));
+    if let Some(d) = description.embedding_dim {
         features.insert("observation.embedding".into(), json!({"dtype": "float32", "shape": [d], "names": null}));
     }
-    features.insert(
-        "action".into(),
-        json!({"dtype": "int64", "shape": [1], "names": ["0 turn_left, 1 turn_right, 2 move_forward"]}),
-    );
+    features.insert("action".into(), json!({"dtype": "int64", "shape": [1], "names": [description.action_names]}));
     features.insert("next.reward".into(), scalar("float32"));
     features.insert("next.done".into(), scalar("bool"));
     features.insert("next.success".into(), scalar("bool"));
@@ -249,10 +442,10 @@ fn info_json(manifest: &Manifest, episodes: usize, frames: usize, images: bool, 
     }
     json!({
         "codebase_version": LEROBOT_VERSION,
-        "robot_type": "vsn-maze-agent",
+        "robot_type": description.robot_type,
         "total_episodes": episodes,
         "total_frames": frames,
-        "total_tasks": 1,
+        "total_tasks": description.tasks.len(),
         "chunks_size": 1000,
         "data_files_size_in_mb": DATA_FILE_MB,
         "video_files_size_in_mb": 200,
@@ -261,7 +454,7 @@ fn info_json(manifest: &Manifest, episodes: usize, frames: usize, images: bool, 
         "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet",
         "video_path": null,
         "features": features,
-        "vsn": {"testset": manifest.config.testset, "seed": manifest.config.seed, "content_hash": manifest.content_hash},
+        "vsn": description.vsn,
     })
 }
 
@@ -275,7 +468,7 @@ fn summary(values: &[f64]) -> (f64, f64, f64, f64) {
     (min, max, mean, var.sqrt())
 }
 
-fn stats_json(frames: &[&Frame], images: bool) -> Result<Value, RecordError> {
+fn stats_json(frames: &[&Frame], state: usize, images: bool, dim: Option<usize>) -> Result<Value, RecordError> {
     let count = frames.len();
     let per_channel = |columns: Vec<Vec<f64>>, nest: bool| {
         let s: Vec<_> = columns.iter().map(|c| summary(c)).collect();
@@ -292,16 +485,16 @@ fn stats_json(frames: &[&Frame], images: bool) -> Result<Value, RecordError> {
     let mut stats = serde_json::Map::new();
     stats.insert(
         "observation.state".into(),
-        per_channel((0..3).map(|i| frames.iter().map(|f| f.now.pose[i]).collect()).collect(), false),
+        per_channel((0..state).map(|i| frames.iter().map(|f| f.state[i]).collect()).collect(), false),
     );
-    stats.insert("action".into(), per_channel(column(&|f| f.next.action.unwrap_or(-1) as f64), false));
-    stats.insert("next.reward".into(), per_channel(column(&|f| f.next.reward), false));
-    stats.insert("timestamp".into(), per_channel(column(&|f| f.now.frame_index as f64 / f64::from(FPS)), false));
-    stats.insert("frame_index".into(), per_channel(column(&|f| f.now.frame_index as f64), false));
-    stats.insert("episode_index".into(), per_channel(column(&|f| f.now.episode_index as f64), false));
+    stats.insert("action".into(), per_channel(column(&|f| f.action as f64), false));
+    stats.insert("next.reward".into(), per_channel(column(&|f| f.reward), false));
+    stats.insert("timestamp".into(), per_channel(column(&|f| f.frame as f64 / f64::from(FPS)), false));
+    stats.insert("frame_index".into(), per_channel(column(&|f| f.frame as f64), false));
+    stats.insert("episode_index".into(), per_channel(column(&|f| f.episode as f64), false));
     stats.insert("index".into(), per_channel(column(&|f| f.index as f64), false));
-    if let Some(d) = frames.iter().find_map(|f| f.now.embedding.as_ref().map(Vec::len)) {
-        let value = |f: &Frame, i: usize| f.now.embedding.as_ref().map_or(f64::NAN, |e| f64::from(e[i]));
+    if let Some(d) = dim {
+        let value = |f: &Frame, i: usize| f.embedding.map_or(f64::NAN, |e| f64::from(e[i]));
         stats.insert(
             "observation.embedding".into(),
             per_channel((0..d).map(|i| frames.iter().map(|f| value(f, i)).collect()).collect(), false),
@@ -311,7 +504,7 @@ fn stats_json(frames: &[&Frame], images: bool) -> Result<Value, RecordError> {
         // Per channel over every pixel of every frame, in 0..1, shaped [3, 1, 1] as LeRobot's.
         let mut channels = vec![Vec::new(), Vec::new(), Vec::new()];
         for f in frames {
-            let Some(png) = &f.now.image_png else { continue };
+            let Some(png) = f.image else { continue };
             let img = Image::from_png(png)
                 .map_err(|e| RecordError::failed("LeRobot export", format!("a stored image does not decode ({e})")))?;
             for px in img.rgb.chunks_exact(3) {

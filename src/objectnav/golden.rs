@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use super::run::{HouseRunConfig, RunEpisode, episode_rows, read_house_manifest};
+use super::run::{HouseRunConfig, RunEpisode, house_episode_rows, read_house_manifest};
 use super::tables::HouseStepRow;
 use crate::record::RecordError;
 use crate::replay::{DiffReport, Divergence, EpisodeVerdict};
@@ -143,7 +143,7 @@ pub fn diff_house(left: &Path, right: &Path) -> Result<DiffReport, RecordError> 
             (Some(a), Some(b)) => {
                 let steps = match (da, db, &ma, &mb) {
                     (Some(x), Some(y), Some(mx), Some(my)) => {
-                        first_step_divergence(k, &episode_rows(x, mx, a)?, &episode_rows(y, my, b)?)
+                        first_step_divergence(k, &house_episode_rows(x, mx, a)?, &house_episode_rows(y, my, b)?)
                     }
                     _ => None,
                 };

@@ -27,11 +27,12 @@ pub use imported::{ImportOptions, ImportedWorld, SceneInstance, category_of_name
 pub use metrics::{EpisodeTrace, HouseEpisodeResult, HouseSummary};
 pub use record::{merge_house, record_house, resume_house};
 pub use run::{
-    HOUSE_RUN_SCHEMA, HouseRunConfig, HouseRunManifest, RunEpisode, check_new_run_dir, house_run_steps, is_house_run,
-    read_house_manifest, recorded_house, recorded_source, replay_house_run, verify_house_run,
+    HOUSE_RUN_SCHEMA, HouseRunConfig, HouseRunManifest, RunEpisode, check_new_run_dir, house_episode_rows,
+    house_run_steps, is_house_run, read_house_manifest, recorded_house, recorded_source, replay_house_run,
+    verify_house_run,
 };
 pub use source::{HouseSource, MAX_STREAM_EPISODES};
-pub use tables::{HOUSE_EPISODES_SCHEMA, HOUSE_STEPS_SCHEMA};
+pub use tables::{HOUSE_EPISODES_SCHEMA, HOUSE_STEPS_SCHEMA, HouseStepRow};
 pub use world::{Collider, GridCollider, IndoorWorld};
 
 use thiserror::Error;

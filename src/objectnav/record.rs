@@ -10,8 +10,8 @@ use rayon::prelude::*;
 
 use super::eval::{HouseEpisodeRecord, IndoorAgent, evaluate_episode};
 use super::run::{
-    HOUSE_RUN_SCHEMA, HouseRunConfig, HouseRunManifest, LOG, MANIFEST, RunEpisode, check_new_run_dir, episode_rows,
-    read_house_manifest, recorded_agent, recorded_source, table_names, verify_house_run,
+    HOUSE_RUN_SCHEMA, HouseRunConfig, HouseRunManifest, LOG, MANIFEST, RunEpisode, check_new_run_dir,
+    house_episode_rows, read_house_manifest, recorded_agent, recorded_source, table_names, verify_house_run,
 };
 use super::source::HouseSource;
 use super::tables::{write_episode, write_steps};
@@ -205,7 +205,7 @@ fn close_run(dir: &Path, manifest: &mut HouseRunManifest, source: &HouseSource) 
     let tmp = path.with_extension("mcap.tmp");
     let file = std::fs::File::create(&tmp).map_err(|e| RecordError::io(&tmp, e))?;
     let written = super::log::write_house_log(std::io::BufWriter::new(file), manifest, source, &mut |e| {
-        episode_rows(dir, manifest, e)
+        house_episode_rows(dir, manifest, e)
     })?;
     written
         .into_inner()

@@ -240,8 +240,8 @@ pub fn recorded_house(source: &HouseSource, dir: &Path, e: &RunEpisode) -> Resul
     Ok(world)
 }
 
-/// The stored rows of committed episode `e`, checked to be its own.
-pub(super) fn episode_rows(
+/// The stored rows of committed episode `e` (with their images), checked to be its own.
+pub fn house_episode_rows(
     dir: &Path,
     manifest: &HouseRunManifest,
     e: &RunEpisode,
@@ -265,7 +265,7 @@ pub fn house_run_steps(
     manifest
         .episodes
         .iter()
-        .map(|e| Ok((e.episode, episode_rows(dir, manifest, e)?.into_iter().map(|r| r.step).collect())))
+        .map(|e| Ok((e.episode, house_episode_rows(dir, manifest, e)?.into_iter().map(|r| r.step).collect())))
         .collect()
 }
 
@@ -337,7 +337,7 @@ pub fn verify_house_run(dir: &Path) -> Result<Vec<String>, RecordError> {
     // The log rebuilt into a sum: the file's sum is the manifest's (checked above), so equal
     // sums are equal bytes.
     let rebuilt = super::log::write_house_log(GrowingSum::default(), &manifest, &source, &mut |e| {
-        episode_rows(dir, &manifest, e)
+        house_episode_rows(dir, &manifest, e)
     })?;
     if Some(&rebuilt.sum()) != manifest.files.get(LOG) {
         problems.push(format!("{LOG}: not the log of the run's tables (rebuilt from them, its bytes differ)"));
@@ -364,7 +364,7 @@ fn listed(dir: &Path) -> Vec<String> {
 /// Checks one committed episode's rows: they chain to its hash, the last ends the episode with
 /// its measures, and its episodes row is the manifest's.
 fn check_episode(dir: &Path, manifest: &HouseRunManifest, e: &RunEpisode) -> Result<(), String> {
-    let rows = episode_rows(dir, manifest, e).map_err(|err| err.to_string())?;
+    let rows = house_episode_rows(dir, manifest, e).map_err(|err| err.to_string())?;
     let k = e.episode;
     let Some(last) = rows.last().map(|r| &r.step) else {
         return Err(format!("episode {k}: no steps in {}", table_names(k)[0]));
@@ -434,7 +434,7 @@ pub fn replay_house_run(dir: &Path) -> Result<Option<String>, RecordError> {
             .map(|e| record::record_episode(&source, &manifest.run, &agent, e.episode))
             .collect::<Result<Vec<_>, _>>()?;
         for (e, again) in chunk.iter().zip(replayed) {
-            let rows = episode_rows(dir, &manifest, e)?;
+            let rows = house_episode_rows(dir, &manifest, e)?;
             let images = again.images.unwrap_or_default();
             for (n, s) in again.record.steps.iter().enumerate() {
                 match rows.get(n) {

@@ -352,7 +352,7 @@ impl Trainer {
                 .flatten()
                 .map(|s| TrainStep { update: u as i64, ..s })
                 .collect();
-            let episodes: Vec<TrainEpisode> = std::mem::take(&mut rollout.episode_rows)
+            let episodes: Vec<TrainEpisode> = std::mem::take(&mut rollout.house_episode_rows)
                 .into_iter()
                 .map(|e| TrainEpisode { update: u as i64, ..e })
                 .collect();

@@ -210,7 +210,7 @@ pub struct Rollout {
     /// Their steps as the run records them (`update` left 0 for the trainer to set).
     pub records: Vec<Vec<TrainStep>>,
     /// Their rows of the episodes table (`update` left 0 likewise).
-    pub episode_rows: Vec<TrainEpisode>,
+    pub house_episode_rows: Vec<TrainEpisode>,
     /// Steps taken.
     pub steps: usize,
     /// Steps whose action was exploratory (uniform).
@@ -304,7 +304,7 @@ pub fn collect(
         episodes: Vec::new(),
         results: Vec::new(),
         records: Vec::new(),
-        episode_rows: Vec::new(),
+        house_episode_rows: Vec::new(),
         steps: 0,
         exploratory: 0,
     };
@@ -364,7 +364,7 @@ pub fn collect(
                 pending_bootstrap.push((out.episodes.len(), flat(&run.stack)));
             }
             out.episodes.push(EpisodeSamples { samples: run.samples, bootstrap: None });
-            out.episode_rows.push(TrainEpisode {
+            out.house_episode_rows.push(TrainEpisode {
                 update: 0,
                 env: e as i64,
                 episode: te.episodes as i64 - 1,

@@ -92,6 +92,15 @@ pub fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
     }
 }
 
+/// Flips one bit of the byte in the middle of the file at `path` (damage a checksum catches).
+#[allow(dead_code)] // not every test binary damages files
+pub fn flip_middle_byte(path: &std::path::Path) {
+    let mut bytes = std::fs::read(path).unwrap();
+    let k = bytes.len() / 2;
+    bytes[k] ^= 0x01;
+    std::fs::write(path, bytes).unwrap();
+}
+
 /// Every file below `dir` (relative paths, in order) with its bytes.
 #[allow(dead_code)] // not every test binary compares runs
 pub fn tree(dir: &std::path::Path) -> Vec<(std::path::PathBuf, Vec<u8>)> {
