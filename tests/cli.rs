@@ -93,7 +93,7 @@ fn a_new_users_rough_edges_are_one_line_errors_that_say_what_was_expected() {
         &["--size", "top view", "--scale"],
     );
     // A checkpoint whose weights are not the ones its record lists is never acted with.
-    let copy = std::env::temp_dir().join(format!("vsn-cli-checkpoint-{}", std::process::id()));
+    let copy = common::scratch().join(format!("vsn-cli-checkpoint-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&copy);
     common::copy_dir(std::path::Path::new(golden), &copy);
     let weights = copy.join("checkpoints/update-000040.safetensors");
@@ -132,7 +132,7 @@ fn bad_names_and_values_are_one_line_errors() {
 
 #[test]
 fn malformed_action_files_are_one_line_errors() {
-    let dir = std::env::temp_dir().join(format!("vsn-cli-{}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("bad.txt");
     std::fs::write(&bad, "2 2\n0 3 1").unwrap();
@@ -163,7 +163,7 @@ fn usage_errors_exit_2() {
 
 #[test]
 fn render_writes_png_and_rejects_bad_sizes() {
-    let dir = std::env::temp_dir().join(format!("vsn-render-{}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-render-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let out = dir.join("x.png");
     let o = vsn(&["render", "--maze", "2", "--size", "64x48", "--out", out.to_str().unwrap()], None);

@@ -87,7 +87,7 @@ fn models_that_break_the_contract_or_are_damaged_are_refused() {
         text.contains("encoder_bad_shape.onnx") && text.contains("64") && text.contains("[N, 3, 224, 224]"),
         "{text}"
     );
-    let dir = std::env::temp_dir().join(format!("vsn-encoder-{}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-encoder-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let corrupt = dir.join("corrupt.onnx");
     let bytes = std::fs::read(fixture("encoder_tiny.onnx")).unwrap();
@@ -109,7 +109,7 @@ fn vsn_encode(args: &[&str], env: Option<(&str, &str)>) -> std::process::Output 
 
 #[test]
 fn vsn_encode_writes_embeddings_and_explains_failures() {
-    let dir = std::env::temp_dir().join(format!("vsn-encode-{}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-encode-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let out = dir.join("emb.parquet");
     let out_s = out.to_str().unwrap();
@@ -137,7 +137,7 @@ fn vsn_encode_writes_embeddings_and_explains_failures() {
 
 #[test]
 fn runs_store_embeddings_and_refuse_another_encoder_at_replay() {
-    let dir = std::env::temp_dir().join(format!("vsn-encoded-run-{}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-encoded-run-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let d = dir.to_str().unwrap();
     let vsn = |args: &[&str]| std::process::Command::new(env!("CARGO_BIN_EXE_vsn")).args(args).output().unwrap();

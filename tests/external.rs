@@ -2,6 +2,8 @@
 //! env, lockstep play evaluated and recorded through the usual episode loop, and the replay of
 //! such runs from their recorded actions.
 
+mod common;
+
 use std::sync::Arc;
 
 use vsn::agent::{AgentError, AgentKind, Choice, ExternalChoices};
@@ -197,7 +199,7 @@ fn an_external_run_needs_its_name_and_the_external_agent() {
 }
 
 fn tempdir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("vsn-test-{name}-{}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-test-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     dir
 }

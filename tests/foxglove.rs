@@ -3,31 +3,40 @@
 //! (npm `@foxglove/schemas`, checked with `ajv`; both installed into target/foxglove-check);
 //! the maze lies in a z-up world (`/tf`), with the scene and the trajectory on `/vsn/scene`.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
+/// `@foxglove/schemas` and `ajv`, installed by npm into target/foxglove-check once per process
+/// (the tests of this file share it, so the first to need it installs it while the others wait).
 fn node_modules() -> std::path::PathBuf {
-    let dir = Path::new(ROOT).join("target/foxglove-check");
-    let modules = dir.join("node_modules");
-    if !modules.join("@foxglove/schemas").is_dir() || !modules.join("ajv").is_dir() {
-        std::fs::create_dir_all(&dir).unwrap();
-        let ok = Command::new("npm")
-            .args(["install", "--silent", "--no-audit", "--no-fund", "--no-save", "--prefix"])
-            .arg(&dir)
-            .args(["@foxglove/schemas@1.13.0", "ajv@8.20.0"])
-            .status()
-            .is_ok_and(|s| s.success());
-        assert!(ok, "npm install of @foxglove/schemas and ajv into {} failed", dir.display());
-    }
-    modules
+    static MODULES: std::sync::OnceLock<std::path::PathBuf> = std::sync::OnceLock::new();
+    MODULES
+        .get_or_init(|| {
+            let dir = Path::new(ROOT).join("target/foxglove-check");
+            let modules = dir.join("node_modules");
+            if !modules.join("@foxglove/schemas").is_dir() || !modules.join("ajv").is_dir() {
+                std::fs::create_dir_all(&dir).unwrap();
+                let ok = Command::new("npm")
+                    .args(["install", "--silent", "--no-audit", "--no-fund", "--no-save", "--prefix"])
+                    .arg(&dir)
+                    .args(["@foxglove/schemas@1.13.0", "ajv@8.20.0"])
+                    .status()
+                    .is_ok_and(|s| s.success());
+                assert!(ok, "npm install of @foxglove/schemas and ajv into {} failed", dir.display());
+            }
+            modules
+        })
+        .clone()
 }
 
 #[test]
 fn foxglove_channels_validate_against_the_official_schemas() {
-    let run = std::env::temp_dir().join(format!("vsn-foxglove-{}", std::process::id()));
+    let run = common::scratch().join(format!("vsn-foxglove-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&run);
     let o = Command::new(env!("CARGO_BIN_EXE_vsn"))
         .args(["record", "--episodes", "2", "--max-steps", "20", "--observe", "24x18", "--images", "--out"])
@@ -104,7 +113,7 @@ fn check_with_foxglove_schemas(run: &Path, sample: &[serde_json::Value]) {
 
 #[test]
 fn a_house_run_log_validates_against_the_official_schemas() {
-    let dir = std::env::temp_dir().join(format!("vsn-foxglove-house-{}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-foxglove-house-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let run = dir.join("run");
     let o = Command::new(env!("CARGO_BIN_EXE_vsn"))

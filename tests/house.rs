@@ -383,7 +383,7 @@ fn the_cli_lists_evaluates_and_draws_houses() {
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(doc["fingerprint"], HOUSE_CHAIR);
     assert_eq!(doc["summary"]["episodes"], 100);
-    let dir = std::env::temp_dir().join(format!("vsn-house-cli-{}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-house-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     for view in ["ego", "instances", "top"] {
         let out = dir.join(format!("{view}.png"));
@@ -420,7 +420,7 @@ fn bad_house_input_is_a_one_line_error() {
         &vsn(&["render", "--testset", "house-chair", "--maze", "0", "--hash"]),
         &["vsn house"],
     );
-    let dir = std::env::temp_dir().join(format!("vsn-house-bad-{}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-house-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let actions = dir.join("actions.txt");
     std::fs::write(&actions, "0 1 7").unwrap();
@@ -445,7 +445,7 @@ fn the_shortest_path_follower_succeeds_everywhere_with_spl_near_one() {
 
 #[test]
 fn recorded_house_evaluations_verify_replay_and_name_their_damage() {
-    let dir = std::env::temp_dir().join(format!("vsn-house-run-{}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-house-run-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let run = |name: &str, threads: &str| {
         let out = dir.join(name);

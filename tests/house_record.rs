@@ -15,7 +15,7 @@ fn vsn(args: &[&str]) -> Output {
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("vsn-house-record-{name}-{}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-house-record-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir

@@ -274,7 +274,7 @@ fn a_synthetic_basis_glb_scene_runs_episodes_end_to_end() {
     assert_eq!(again.episodes(Category::Chair, 4, 0, (1.0, 30.0)), episodes);
     assert_eq!(play_follower(again, &episodes), played);
 
-    let dir = std::env::temp_dir().join(format!("vsn-import-{}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-import-{}", std::process::id()));
     let (glb, mesh, txt) = write_synthetic(&dir);
     let top = dir.join("top.png");
     let o = vsn(&[
@@ -361,7 +361,7 @@ fn habitat_stage_floor1_is_scaled_by_its_stage_config() {
 
 #[test]
 fn bad_scene_input_is_a_one_line_error() {
-    let dir = std::env::temp_dir().join(format!("vsn-import-bad-{}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-import-bad-{}", std::process::id()));
     let (glb, mesh, txt) = write_synthetic(&dir);
     let junk = dir.join("junk.glb");
     std::fs::write(&junk, b"this is not a glb").unwrap();
@@ -426,7 +426,7 @@ fn habitat_episode_datasets_play_with_their_starts_rotations_and_categories() {
     assert!((episodes[0].geodesic - straight).abs() < 0.12, "vsn {} against {straight}", episodes[0].geodesic);
     assert_eq!(episodes[1].yaw, parsed[2].yaw());
     // Through the CLI, with Habitat's figure beside vsn's.
-    let dir = std::env::temp_dir().join(format!("vsn-import-eps-{}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-import-eps-{}", std::process::id()));
     let (glb, mesh, txt) = write_synthetic(&dir);
     let eps = dir.join("room.json.gz");
     std::fs::write(&eps, &gz).unwrap();

@@ -25,7 +25,7 @@ fn check_with_pyarrow(out: &Path) -> serde_json::Value {
 
 #[test]
 fn lerobot_export_has_the_v3_layout_and_the_run_s_steps() {
-    let tmp = std::env::temp_dir().join(format!("vsn-lerobot-{}", std::process::id()));
+    let tmp = common::scratch().join(format!("vsn-lerobot-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
     let (run, out) = (tmp.join("run"), tmp.join("dataset"));
     let vsn = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_vsn")).args(args).output().unwrap();
@@ -70,7 +70,7 @@ fn lerobot_export_has_the_v3_layout_and_the_run_s_steps() {
 
 #[test]
 fn a_house_run_exports_with_its_pose_pitch_tasks_and_images() {
-    let tmp = std::env::temp_dir().join(format!("vsn-lerobot-house-{}", std::process::id()));
+    let tmp = common::scratch().join(format!("vsn-lerobot-house-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
     let (run, out) = (tmp.join("run"), tmp.join("dataset"));
     let vsn = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_vsn")).args(args).output().unwrap();

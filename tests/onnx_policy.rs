@@ -22,7 +22,7 @@ fn stdout(o: &Output) -> String {
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("vsn-onnx-policy-{}-{name}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-onnx-policy-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     dir
 }

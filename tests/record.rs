@@ -12,7 +12,7 @@ fn vsn(args: &[&str]) -> Output {
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("vsn-record-{}-{name}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-record-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     dir
 }
@@ -307,7 +307,7 @@ fn relative_model_paths_replay_from_anywhere() {
     let stored = manifest.config.encoder.unwrap();
     assert!(Path::new(&stored).is_absolute() && stored.ends_with("fixtures/encoder_tiny.onnx"), "{stored}");
     let o = Command::new(env!("CARGO_BIN_EXE_vsn"))
-        .current_dir(std::env::temp_dir())
+        .current_dir(common::scratch())
         .args(["replay", run.to_str().unwrap()])
         .output()
         .unwrap();

@@ -2,6 +2,8 @@
 //! with the release build, checked here with the test build), repeatability, and
 //! observations inside the env and the vectorised runner.
 
+mod common;
+
 use serde_json::Value;
 use vsn::env::{Action, MazeConfig, MazeEnv, VecEnv, parse_actions};
 use vsn::hash::hex;
@@ -115,7 +117,7 @@ fn observations_are_part_of_steps_and_thread_independent() {
 #[test]
 fn texture_folders_load_and_bad_ones_are_named() {
     use vsn::render::{Image, MINIWORLD_TEXTURES, MazeTextures};
-    let dir = std::env::temp_dir().join(format!("vsn-textures-{}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-textures-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     // Walls: green above half height, blue below (so the bottom row must map to the floor).
     let mut wall = Image::filled(512, 512, [0, 200, 0]);
@@ -156,7 +158,7 @@ fn texture_folders_load_and_bad_ones_are_named() {
 #[test]
 fn lighting_is_directional_as_the_reference_renders_it() {
     use vsn::render::{Image, MINIWORLD_TEXTURES, MazeTextures};
-    let dir = std::env::temp_dir().join(format!("vsn-white-{}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-white-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     for name in MINIWORLD_TEXTURES {
         Image::filled(16, 16, [200, 200, 200]).write_png(&dir.join(name)).unwrap();

@@ -17,7 +17,7 @@ fn vsn(args: &[&str]) -> std::process::Output {
 
 #[test]
 fn rerun_export_reads_back_with_every_entity_and_row() {
-    let tmp = std::env::temp_dir().join(format!("vsn-rerun-{}", std::process::id()));
+    let tmp = common::scratch().join(format!("vsn-rerun-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).unwrap();
     let run = tmp.join("run");
@@ -82,7 +82,7 @@ fn rerun_export_reads_back_with_every_entity_and_row() {
 
 #[test]
 fn a_house_run_exports_with_its_house_view_points_and_views() {
-    let tmp = std::env::temp_dir().join(format!("vsn-rerun-house-{}", std::process::id()));
+    let tmp = common::scratch().join(format!("vsn-rerun-house-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).unwrap();
     let run = tmp.join("run");

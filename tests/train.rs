@@ -18,7 +18,7 @@ fn vsn(args: &[&str]) -> Output {
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("vsn-train-{}-{name}", std::process::id()));
+    let dir = common::scratch().join(format!("vsn-train-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     dir
 }

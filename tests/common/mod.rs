@@ -37,7 +37,7 @@ pub fn onnx_runtime() {
 }
 
 /// A Python that imports `modules`: python3 itself if it can, else a virtual environment under
-/// target/python-venv with the pinned `packages` installed from PyPI.
+/// target/python-venv with the pinned `packages` installed from PyPI (by one test at a time).
 #[allow(dead_code)] // not every test binary needs Python
 pub fn python_with(modules: &[&str], packages: &[&str]) -> std::path::PathBuf {
     use std::path::{Path, PathBuf};
@@ -50,6 +50,9 @@ pub fn python_with(modules: &[&str], packages: &[&str]) -> std::path::PathBuf {
     }
     let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/python-venv");
     let py = venv.join("bin/python");
+    // One install at a time in a process (its tests run in parallel and share the venv).
+    static INSTALLING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _one_at_a_time = INSTALLING.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
     if !has(&py) {
         let ok = (py.is_file()
             || Command::new("python3").args(["-m", "venv"]).arg(&venv).status().is_ok_and(|s| s.success()))
@@ -90,6 +93,28 @@ pub fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
             std::fs::copy(entry.path(), target).unwrap();
         }
     }
+}
+
+/// This test process's scratch folder, `TMP/vsn-tests/PID` (created on first use). The first
+/// use also removes the scratch folders of test processes that are gone, so the suite leaves
+/// at most its last run's files behind (a test harness has no teardown to remove its own).
+#[allow(dead_code)] // not every test binary writes files
+pub fn scratch() -> std::path::PathBuf {
+    static ROOT: std::sync::OnceLock<std::path::PathBuf> = std::sync::OnceLock::new();
+    ROOT.get_or_init(|| {
+        let base = std::env::temp_dir().join("vsn-tests");
+        for entry in std::fs::read_dir(&base).into_iter().flatten().flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let gone = name.parse::<u32>().is_ok_and(|pid| !std::path::Path::new(&format!("/proc/{pid}")).exists());
+            if gone {
+                let _ = std::fs::remove_dir_all(entry.path());
+            }
+        }
+        let root = base.join(std::process::id().to_string());
+        std::fs::create_dir_all(&root).unwrap();
+        root
+    })
+    .clone()
 }
 
 /// Flips one bit of the byte in the middle of the file at `path` (damage a checksum catches).
