@@ -222,6 +222,9 @@ fn house_streams_record_fresh_houses_the_same_way_on_any_thread_count_and_in_sha
     common::assert_same_tree(&one, &merged);
     ok(&["verify", s(&one)]);
     ok(&["replay", s(&one)]);
+    let report = dir.join("report");
+    ok(&["report", s(&one), "--out", s(&report)]);
+    assert!(std::fs::read_to_string(report.join("index.html")).unwrap().contains("<td>house-chair stream</td>"));
     // Episode k is in the stream's house k: fresh houses, none of the test set's.
     use vsn::house::{HouseSet, HouseSetName};
     use vsn::objectnav::HouseSource;

@@ -155,7 +155,7 @@ fn summarise(what: &str, dir: &Path, manifest: &HouseRunManifest, json: bool) ->
         super::emit(&format!(
             "{what} {} episodes of {} to {}\ncontent hash {hash}\n",
             manifest.episodes.len(),
-            manifest.run.testset,
+            manifest.run.episodes_name(),
             dir.display()
         ))?;
     }

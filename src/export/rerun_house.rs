@@ -89,7 +89,7 @@ fn static_chunks(writer: &mut RrdWriter, m: &HouseRunManifest) -> Result<Vec<Chu
         "# vsn house run\n\n| | |\n|---|---|\n| test set | `{}` |\n| fingerprint | `{}` |\n| agent | `{}` |\n\
          | seed | {} |\n| stop rule | {} |\n| success distance | {} m |\n| episodes | {} |\n\
          | content hash | `{}` |\n| vsn | {} |\n",
-        m.run.testset,
+        m.run.episodes_name(),
         m.fingerprint,
         m.run.agent,
         m.run.seed,

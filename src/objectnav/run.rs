@@ -110,6 +110,11 @@ impl HouseRunConfig {
         Ok(HouseSource::new(name, self.stream, self.seed))
     }
 
+    /// Where the episodes come from, for people: the test set's name, or `NAME stream`.
+    pub fn episodes_name(&self) -> String {
+        if self.stream { format!("{} stream", self.testset) } else { self.testset.clone() }
+    }
+
     /// The episodes this run (or shard) records.
     pub fn episode_range(&self) -> Range<usize> {
         self.shard.map_or(0..self.episode_count, |s| s.range(self.episode_count, 1))

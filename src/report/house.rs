@@ -51,7 +51,7 @@ pub(super) fn house_section(
             html,
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             escape(&v.name),
-            escape(&m.run.testset),
+            escape(&m.run.episodes_name()),
             escape(&shown_agent(m)),
             m.run.config.stop.name(),
             m.run.seed,
