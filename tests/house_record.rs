@@ -231,8 +231,9 @@ fn house_streams_record_fresh_houses_the_same_way_on_any_thread_count_and_in_sha
     let manifest = read_house_manifest(&one).unwrap();
     assert!(manifest.run.stream);
     assert!(manifest.episodes.iter().enumerate().all(|(k, e)| e.house == k));
-    let tests: Vec<String> =
-        HouseSet::generate(HouseSetName::Chair).houses.iter().map(|w| HouseSet::house_hash(&w.house)).collect();
+    let set = HouseSet::generate(HouseSetName::Chair);
+    assert_eq!(HouseSource::capacity_of(false), set.episodes.len(), "a set's size, known without generating it");
+    let tests: Vec<String> = set.houses.iter().map(|w| HouseSet::house_hash(&w.house)).collect();
     let stream = HouseSource::new(HouseSetName::Chair, true, 4);
     for k in 0..10 {
         let (world, episode) = stream.episode(k).unwrap();

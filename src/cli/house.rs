@@ -774,21 +774,20 @@ pub(super) fn evaluate_houses(args: HouseEvaluation) -> anyhow::Result<ExitCode>
         vsn::objectnav::check_new_run_dir(dir).context("--out")?;
     }
     let pool = pool(args.threads)?;
-    let set = pool.install(|| HouseSet::generate(name));
-    let bar = progress::bar(set.episodes.len() as u64, "house eval", args.json);
+    // The test set is generated once: by the recording with --out, else here.
+    let episodes = vsn::objectnav::HouseSource::capacity_of(false);
+    let bar = progress::bar(episodes as u64, "house eval", args.json);
     let report = match &args.out {
         Some(dir) => {
-            let run = HouseRunConfig::new(name, agent, args.seed, config, set.episodes.len());
-            super::record::say_what_is_committed_on_interrupt(
-                dir,
-                set.episodes.len(),
-                &bar,
-                super::house_record::committed,
-            );
+            let run = HouseRunConfig::new(name, agent, args.seed, config, episodes);
+            super::record::say_what_is_committed_on_interrupt(dir, episodes, &bar, super::house_record::committed);
             let manifest = pool.install(|| vsn::objectnav::record_house(dir, run, agent, &|| bar.inc(1)))?;
             HouseEvalReport::of_run(&manifest)?
         }
-        None => pool.install(|| evaluate(&set, &config, agent, args.seed, &|| bar.inc(1)))?,
+        None => {
+            let set = pool.install(|| HouseSet::generate(name));
+            pool.install(|| evaluate(&set, &config, agent, args.seed, &|| bar.inc(1)))?
+        }
     };
     bar.finish_and_clear();
     let s = &report.summary;

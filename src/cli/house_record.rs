@@ -97,11 +97,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 pub(super) fn record(r: Recording, threads: usize, json: bool) -> anyhow::Result<ExitCode> {
     vsn::objectnav::check_new_run_dir(&r.out).context("--out")?;
     let pool = pool(threads)?;
-    let source = pool.install(|| HouseSource::new(r.name, r.stream, r.seed));
-    let count = r.episodes.unwrap_or(source.capacity());
-    if !(1..=source.capacity()).contains(&count) {
+    // The source is generated once, by the recording; its size is known without it.
+    let capacity = HouseSource::capacity_of(r.stream);
+    let count = r.episodes.unwrap_or(capacity);
+    if !(1..=capacity).contains(&count) {
         let what = if r.stream { "the most a house stream records" } else { "the test set's episodes" };
-        anyhow::bail!("--episodes: {count} is out of range (accepted: 1 to {}, {what})", source.capacity());
+        anyhow::bail!("--episodes: {count} is out of range (accepted: 1 to {capacity}, {what})");
     }
     if r.images && r.config.observation.is_none() {
         anyhow::bail!("--images: storing images needs observations (accepted: --observe WxH with it, e.g. 224x224)");

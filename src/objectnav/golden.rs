@@ -79,6 +79,9 @@ fn first_step_divergence(episode: usize, a: &[HouseStepRow], b: &[HouseStepRow])
         got,
     };
     for (n, (x, y)) in a.iter().zip(b).enumerate() {
+        if x == y {
+            continue; // the fields are only formatted where rows differ
+        }
         let (s, t) = (&x.step, &y.step);
         let fields: [(&str, String, String); 8] = [
             ("action", format!("{:?}", s.action), format!("{:?}", t.action)),

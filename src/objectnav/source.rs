@@ -6,7 +6,7 @@
 use std::sync::Arc;
 
 use crate::hash::{CanonicalHasher, hex};
-use crate::house::{Episode, HouseSet, HouseSetName, HouseWorld, streamed_episode};
+use crate::house::{EPISODES_PER_HOUSE, Episode, HOUSES_PER_SET, HouseSet, HouseSetName, HouseWorld, streamed_episode};
 use crate::record::RecordError;
 use crate::seed::SeedTree;
 
@@ -38,10 +38,13 @@ impl HouseSource {
 
     /// How many episodes it can hand out.
     pub fn capacity(&self) -> usize {
-        match self {
-            HouseSource::Set(set) => set.episodes.len(),
-            HouseSource::Stream { .. } => MAX_STREAM_EPISODES,
-        }
+        Self::capacity_of(matches!(self, HouseSource::Stream { .. }))
+    }
+
+    /// How many episodes a test set (or with `stream`, a stream) hands out, without generating
+    /// it: a set's houses times their episodes.
+    pub fn capacity_of(stream: bool) -> usize {
+        if stream { MAX_STREAM_EPISODES } else { HOUSES_PER_SET * EPISODES_PER_HOUSE }
     }
 
     /// Episode `k` and its house.
