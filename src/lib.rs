@@ -18,6 +18,7 @@ pub mod report;
 pub mod scene;
 pub mod seed;
 pub mod sim;
+pub mod task;
 #[cfg(feature = "train")]
 pub mod train;
 pub mod world;

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
 use vsn::record::{Manifest, read_episodes};
+use vsn::task::RunSettings;
 use vsn::world::{MazeSource, TestSet};
 
 const BIN: &str = env!("CARGO_BIN_EXE_vsn");
@@ -41,8 +42,8 @@ fn record(out: &Path, extra: &[&str]) -> Output {
     vsn(&[&["record", "--out", out.to_str().unwrap()], &FLAGS[..], extra].concat())
 }
 
-fn manifest(dir: &Path) -> Manifest {
-    Manifest::load(&dir.join("manifest.json")).unwrap()
+fn manifest(dir: &Path) -> Manifest<vsn::record::RunConfig> {
+    Manifest::<vsn::record::RunConfig>::load(&dir.join("manifest.json")).unwrap()
 }
 
 #[test]
@@ -147,7 +148,8 @@ fn a_killed_part_recording_resumes_to_the_same_hash() {
     assert!(Command::new(BIN).args(run(&whole)).output().unwrap().status.success());
     let cut = tmp("cut");
     let mut child = Command::new(BIN).args(run(&cut)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
-    let committed = || Manifest::load(&cut.join("manifest.json")).map_or(0, |m| m.completed_episodes);
+    let committed =
+        || Manifest::<vsn::record::RunConfig>::load(&cut.join("manifest.json")).map_or(0, |m| m.completed_episodes);
     let start = std::time::Instant::now();
     while committed() < 12 && start.elapsed() < std::time::Duration::from_secs(120) {
         std::thread::sleep(std::time::Duration::from_millis(5));

@@ -2,24 +2,25 @@
 
 use vsn::agent::AgentKind;
 use vsn::env::{Action, MazeConfig, MazeEnv, RewardKind, VecEnv};
-use vsn::eval::{EvalReport, EvalSpec, evaluate};
+use vsn::eval::{Evaluation, evaluate};
+use vsn::record::RunConfig;
 use vsn::seed::{Draws, SeedTree};
+use vsn::task::Maze;
 use vsn::world::{TestSet, TestSetName};
 
-fn eval_with_threads(testset: &str, seed: u64, threads: usize, reward: RewardKind) -> EvalReport {
-    let testset = TestSetName::parse(testset).unwrap();
-    let spec = EvalSpec {
-        testset,
-        config: MazeConfig { reward, ..MazeConfig::paper(testset.size) },
-        agent: AgentKind::Random,
-        seed,
-        mazes: None,
-    };
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-    pool.install(|| evaluate(&spec, &|| {})).unwrap()
+/// The run configuration of the random agent on every maze of `testset` under `maze`.
+fn random_run(testset: TestSetName, seed: u64, maze: &MazeConfig) -> RunConfig {
+    RunConfig::of(&AgentKind::Random, seed, testset, maze).unwrap()
 }
 
-fn hashes(r: &EvalReport) -> Vec<String> {
+fn eval_with_threads(testset: &str, seed: u64, threads: usize, reward: RewardKind) -> Evaluation<Maze> {
+    let testset = TestSetName::parse(testset).unwrap();
+    let config = random_run(testset, seed, &MazeConfig { reward, ..MazeConfig::paper(testset.size) });
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| evaluate::<Maze>(&config, None, &|| {})).unwrap()
+}
+
+fn hashes(r: &Evaluation<Maze>) -> Vec<String> {
     r.episodes.iter().map(|e| e.episode_hash.clone()).collect()
 }
 
@@ -28,7 +29,7 @@ fn same_seed_gives_identical_evaluations() {
     let a = eval_with_threads("paper-s3", 7, 2, RewardKind::Distance);
     let b = eval_with_threads("paper-s3", 7, 2, RewardKind::Distance);
     assert_eq!(hashes(&a), hashes(&b));
-    assert_eq!(a.summary, b.summary);
+    assert_eq!(a.summary(), b.summary());
     let c = eval_with_threads("paper-s3", 8, 2, RewardKind::Distance);
     assert_ne!(hashes(&a), hashes(&c), "another root seed gives other episodes");
 }
@@ -39,7 +40,7 @@ fn thread_count_does_not_change_evaluations() {
         let one = eval_with_threads(testset, 3, 1, reward);
         let four = eval_with_threads(testset, 3, 4, reward);
         assert_eq!(hashes(&one), hashes(&four), "{testset}");
-        assert_eq!(one.summary, four.summary, "{testset}");
+        assert_eq!(one.summary(), four.summary(), "{testset}");
     }
 }
 
@@ -91,18 +92,18 @@ fn vsn_test_sets_are_reproducible_and_differ_from_paper() {
 #[test]
 fn evaluation_shards_concatenate_to_the_whole() {
     let testset = TestSetName::parse("paper-s3").unwrap();
-    let spec = |mazes| EvalSpec { testset, config: MazeConfig::paper(3), agent: AgentKind::Random, seed: 9, mazes };
-    let whole = evaluate(&spec(None), &|| {}).unwrap();
+    let whole_run = random_run(testset, 9, &MazeConfig::paper(3));
+    let whole = evaluate::<Maze>(&whole_run, None, &|| {}).unwrap();
     let parts: Vec<String> = (0..4)
         .flat_map(|index| {
-            let shard = vsn::record::Shard { index, count: 4 };
-            evaluate(&spec(Some(shard.range(100, 1))), &|| {})
+            let shard = RunConfig { shard: Some(vsn::record::Shard { index, count: 4 }), ..whole_run.clone() };
+            evaluate::<Maze>(&shard, None, &|| {})
                 .unwrap()
                 .episodes
                 .into_iter()
-                .map(|e| format!("{} {}", e.maze, e.episode_hash))
+                .map(|e| format!("{} {}", e.maze_index, e.episode_hash))
         })
         .collect();
-    let all: Vec<String> = whole.episodes.iter().map(|e| format!("{} {}", e.maze, e.episode_hash)).collect();
+    let all: Vec<String> = whole.episodes.iter().map(|e| format!("{} {}", e.maze_index, e.episode_hash)).collect();
     assert_eq!(parts, all);
 }

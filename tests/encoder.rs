@@ -155,7 +155,7 @@ fn runs_store_embeddings_and_refuse_another_encoder_at_replay() {
         d,
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let manifest = vsn::record::Manifest::load(&dir.join("manifest.json")).unwrap();
+    let manifest = vsn::record::Manifest::<vsn::record::RunConfig>::load(&dir.join("manifest.json")).unwrap();
     assert_eq!(manifest.encoder_sha256.as_deref(), Some(file_sha256(&fixture("encoder_tiny.onnx")).unwrap().as_str()));
     let steps = vsn::record::read_steps(&vsn::record::episode_file(&dir, "steps", 1)).unwrap();
     assert!(steps.iter().all(|s| s.embedding.as_ref().is_some_and(|e| e.len() == 64)));

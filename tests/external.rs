@@ -8,10 +8,11 @@ use std::sync::Arc;
 
 use vsn::agent::{AgentError, AgentKind, Choice, ExternalChoices};
 use vsn::env::{Action, Autoreset, EnvError, GymEnv, GymVecEnv, MazeConfig};
-use vsn::eval::{EvalSpec, Lockstep, PolicyAnswer, evaluate};
+use vsn::eval::{Lockstep, PolicyAnswer, evaluate};
 use vsn::hash::hex;
-use vsn::record::{EXTERNAL_AGENT, ExternalRef, Manifest, RunConfig, read_committed, record_external};
+use vsn::record::{EXTERNAL_AGENT, ExternalRef, Manifest, Run, RunConfig, read_committed, record};
 use vsn::render::RenderSettings;
+use vsn::task::{Maze, RunSettings, Task};
 use vsn::world::{MazeSource, TestSetName};
 
 fn observed(size: usize, max_steps: usize) -> MazeConfig {
@@ -104,7 +105,7 @@ fn lockstep(source: MazeSource, config: &MazeConfig, episodes: usize, threads: u
     let mut t = 0;
     while !play.finished() {
         let choices: Vec<_> = (0..episodes)
-            .map(|i| PolicyAnswer { action: action(i, t), probs: Some([0.25, 0.25, 0.5]), value: Some(0.5) })
+            .map(|i| PolicyAnswer { action: action(i, t), probs: Some([0.25, 0.25, 0.5].into()), value: Some(0.5) })
             .collect();
         play.step(&choices).unwrap();
         t += 1;
@@ -120,24 +121,25 @@ fn lockstep_play_evaluates_to_the_episode_loops_hashes_on_any_thread_count() {
     let two = lockstep(MazeSource::TestSet(testset), &config, 100, 2);
     assert_eq!(one.hashes(), two.hashes());
     let report = one.evaluate(3, "fixed", "1").unwrap();
-    assert_eq!(report.agent, "external fixed 1");
+    assert_eq!(report.config.agent_label(), "external fixed 1");
     let hashes: Vec<String> = one.hashes().iter().map(|h| hex(h)).collect();
     assert_eq!(report.episodes.iter().map(|e| e.episode_hash.clone()).collect::<Vec<_>>(), hashes);
     // The same choices as an agent through `evaluate` directly.
     let agent = AgentKind::External(Arc::new(one.choices("fixed", "1")));
-    let direct = evaluate(&EvalSpec { testset, config, agent, seed: 3, mazes: None }, &|| {}).unwrap();
-    assert_eq!(direct.summary, report.summary);
+    let run = RunConfig::of(&agent, 3, testset, &config).unwrap();
+    let direct = evaluate::<Maze>(&run, Some(agent), &|| {}).unwrap();
+    assert_eq!(direct.summary(), report.summary());
 }
 
 #[test]
 fn an_external_agent_out_of_actions_is_an_error_not_a_short_episode() {
     let testset = TestSetName::parse("paper-s3").unwrap();
     let mut choices = ExternalChoices { name: "a".into(), version: "1".into(), ..Default::default() };
-    choices.episodes.insert(0, vec![Choice::plain(Action::TurnLeft); 3]);
+    choices.episodes.insert(0, vec![Choice::plain(Action::TurnLeft.id() as usize); 3]);
     let agent = AgentKind::External(Arc::new(choices));
-    let spec = EvalSpec { testset, config: observed(3, 10), agent, seed: 0, mazes: Some(0..1) };
-    let err = evaluate(&spec, &|| {}).unwrap_err().to_string();
-    assert_eq!(err, AgentError::OutOfChoices { episode: 0, given: 3, step: 4 }.to_string());
+    let run = RunConfig { episodes: 1, ..RunConfig::of(&agent, 0, testset, &observed(3, 10)).unwrap() };
+    let err = evaluate::<Maze>(&run, Some(agent), &|| {}).unwrap_err().to_string();
+    assert!(err.contains(&AgentError::OutOfChoices { episode: 0, given: 3, step: 4 }.to_string()), "{err}");
 }
 
 fn external_config(testset: &str, episodes: usize, maze_stream: bool) -> RunConfig {
@@ -166,20 +168,23 @@ fn an_external_run_replays_from_its_recorded_actions_and_passes_every_check() {
     let dir = tempdir("external-run");
     let config = observed(3, 25);
     let play = lockstep(MazeSource::new("vsn-s3", true, 9).unwrap(), &config, 4, 0);
-    let manifest =
-        record_external(&dir, external_config("vsn-s3", 4, true), play.choices("fixed", "1"), &|| {}).unwrap();
+    let agent = Maze::external_agent(play.choices("fixed", "1"));
+    let manifest = record::<Maze>(&dir, external_config("vsn-s3", 4, true), Some(agent), &|| {}).unwrap();
     let hashes: Vec<String> = play.hashes().iter().map(|h| hex(h)).collect();
     assert_eq!(manifest.content_hash, Some(vsn::record::content_hash(&hashes)));
-    assert!(vsn::record::verify_run(&dir).unwrap().ok());
-    let report = vsn::replay::verify(&dir, None, 0.0, &|| {}).unwrap();
+    let run = Run::<Maze>::open(&dir).unwrap();
+    assert!(vsn::record::verify_run(&run).ok());
+    let report = vsn::replay::replay(&run, None, 0.0, &|| {}).unwrap();
     assert!(report.actions_from_record && report.divergence.is_none());
     assert_eq!(report.recorded_content_hash, Some(report.replayed_content_hash.clone()));
     let recorded: Vec<_> =
-        read_committed(&dir, &Manifest::load(&dir.join("manifest.json")).unwrap()).map(|e| e.unwrap().0).collect();
+        read_committed(&dir, &Manifest::<vsn::record::RunConfig>::load(&dir.join("manifest.json")).unwrap())
+            .map(|e| e.unwrap().0)
+            .collect();
     assert!(recorded[0][1].policy.is_some_and(|p| p.probs[..] == [0.25, 0.25, 0.5] && p.value == 0.5));
     // The agent cannot be asked again: simulating an episode without its recorded actions
     // (what resuming an unfinished run would need) is refused.
-    let err = vsn::record::Simulation::new(&external_config("vsn-s3", 4, true)).unwrap().episode(0).err();
+    let err = vsn::task::maze::Simulation::new(&external_config("vsn-s3", 4, true), None).unwrap().episode(0).err();
     assert!(err.is_some_and(|e| e.to_string().contains("external agent fixed 1, which vsn cannot re-run")));
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -189,11 +194,13 @@ fn an_external_run_needs_its_name_and_the_external_agent() {
     let dir = tempdir("external-bad");
     let mut config = external_config("paper-s3", 2, false);
     config.external = None;
-    let err = record_external(&dir, config, ExternalChoices::default(), &|| {}).unwrap_err().to_string();
-    assert!(err.contains("without an external agent's name"), "{err}");
+    config.agent = "random".to_string();
+    let agent = Maze::external_agent(ExternalChoices::default());
+    let err = record::<Maze>(&dir, config, Some(agent), &|| {}).unwrap_err().to_string();
+    assert!(err.contains("the agent given is an external agent, the configuration names agent 'random'"), "{err}");
     let mut config = external_config("paper-s3", 2, false);
     config.agent = "random".to_string();
-    let err = vsn::record::record(&dir, config, false, &|| {}).unwrap_err().to_string();
+    let err = record::<Maze>(&dir, config, None, &|| {}).unwrap_err().to_string();
     assert!(err.contains("agent 'random' with an external agent's name"), "{err}");
     assert!(!dir.exists(), "nothing is left behind");
 }

@@ -117,7 +117,8 @@ fn a_house_run_log_validates_against_the_official_schemas() {
     let _ = std::fs::remove_dir_all(&dir);
     let run = dir.join("run");
     let o = Command::new(env!("CARGO_BIN_EXE_vsn"))
-        .args(["house", "record", "--episodes", "2", "--max-steps", "20", "--observe", "24x18", "--images", "--out"])
+        .args(["record", "--testset", "house-chair", "--episodes", "2", "--max-steps", "20", "--observe", "24x18"])
+        .args(["--images", "--out"])
         .arg(&run)
         .output()
         .unwrap();
@@ -130,7 +131,7 @@ fn a_house_run_log_validates_against_the_official_schemas() {
     let scenes = &per_topic["/vsn/scene"];
     assert_eq!(
         (scenes.len(), &scenes[0]["entities"][0]["id"], &scenes[1]["entities"][0]["id"]),
-        (4, &"house".into(), &"path".into())
+        (4, &"house".into(), &"trajectory".into())
     );
     // A level camera's orientation is a turn about y alone; every quaternion is a unit one.
     for p in &per_topic["/vsn/pose"] {

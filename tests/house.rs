@@ -7,11 +7,36 @@ mod common;
 use std::process::{Command, Output};
 use std::sync::Arc;
 
+use vsn::eval::{Evaluation, evaluate};
 use vsn::house::{
     AGENT_RADIUS, Category, EPISODES_PER_HOUSE, GEODESIC_BAND, GOAL_CATEGORIES, HOUSES_PER_SET, House, HouseSet,
     HouseSetName, HouseWorld, NavGrid, Obb, Room, RoomType, Wall, segment_hits_obb,
 };
-use vsn::objectnav::{HouseEnv, IndoorAction, IndoorAgent, ObjectNavConfig, StopRule, evaluate};
+use vsn::objectnav::{HouseEnv, IndoorAction, ObjectNavConfig, StopRule};
+use vsn::task::ObjectNav;
+use vsn::task::house::{HouseAgent, HouseRunConfig};
+
+/// The run configuration of `agent` on house-chair's episodes under `task`.
+fn house_run(agent: &HouseAgent, seed: u64, task: ObjectNavConfig) -> HouseRunConfig {
+    HouseRunConfig {
+        testset: "house-chair".into(),
+        agent: agent.name().into(),
+        seed,
+        task,
+        episodes: 100,
+        shard: None,
+        stream: false,
+        episodes_per_file: 1,
+        images: false,
+        policy: None,
+        external: None,
+    }
+}
+
+/// `agent` on every episode of house-chair.
+fn evaluated(agent: HouseAgent, seed: u64, task: ObjectNavConfig) -> Evaluation<ObjectNav> {
+    evaluate::<ObjectNav>(&house_run(&agent, seed, task), Some(agent), &|| {}).unwrap()
+}
 use vsn::render::{IndoorRenderer, Mesh, house_mesh, rasterize};
 use vsn::seed::Draws;
 use vsn::sim::{CONTACT_GAP, IndoorCollision};
@@ -330,17 +355,17 @@ fn view_points_see_their_object_in_the_instance_view() {
 
 #[test]
 fn the_random_agent_evaluates_the_same_on_any_thread_count() {
-    let set = HouseSet::generate(HouseSetName::Chair);
     let config = ObjectNavConfig { observation: Some([32, 32]), max_steps: 60, ..ObjectNavConfig::default() };
-    let one = pool(1).install(|| evaluate(&set, &config, &IndoorAgent::Random, 3, &|| {}).unwrap());
-    let two = pool(2).install(|| evaluate(&set, &config, &IndoorAgent::Random, 3, &|| {}).unwrap());
-    assert_eq!(one, two);
-    let other = pool(2).install(|| evaluate(&set, &config, &IndoorAgent::Random, 4, &|| {}).unwrap());
+    let random = || HouseAgent::parse("random").unwrap();
+    let one = pool(1).install(|| evaluated(random(), 3, config));
+    let two = pool(2).install(|| evaluated(random(), 3, config));
+    assert_eq!(one.episodes, two.episodes);
+    let other = pool(2).install(|| evaluated(random(), 4, config));
     assert_ne!(one.episodes[0].episode_hash, other.episodes[0].episode_hash);
     // Observations enter the hashes.
     let blind = ObjectNavConfig { observation: None, ..config };
-    let unseen = pool(2).install(|| evaluate(&set, &blind, &IndoorAgent::Random, 3, &|| {}).unwrap());
-    assert_eq!(one.summary, unseen.summary);
+    let unseen = pool(2).install(|| evaluated(random(), 3, blind));
+    assert_eq!(one.summary(), unseen.summary());
     assert_ne!(one.episodes[0].episode_hash, unseen.episodes[0].episode_hash);
 }
 
@@ -378,11 +403,11 @@ fn the_cli_lists_evaluates_and_draws_houses() {
     let o = vsn(&["testset", "house-chair"]);
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stdout).contains(HOUSE_CHAIR));
-    let o = vsn(&["house", "eval", "--max-steps", "20", "--json", "--threads", "1"]);
+    let o = vsn(&["eval", "--testset", "house-chair", "--max-steps", "20", "--json", "--threads", "1"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(doc["fingerprint"], HOUSE_CHAIR);
-    assert_eq!(doc["summary"]["episodes"], 100);
+    assert_eq!(doc["episodes"], 100);
     let dir = common::scratch().join(format!("vsn-house-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     for view in ["ego", "instances", "top"] {
@@ -408,14 +433,15 @@ fn the_cli_lists_evaluates_and_draws_houses() {
 #[test]
 fn bad_house_input_is_a_one_line_error() {
     common::assert_one_line_error(
-        &vsn(&["house", "testset", "house-sofa"]),
+        &vsn(&["testset", "house-sofa"]),
         &["unknown house test set 'house-sofa'", "house-chair"],
     );
     common::assert_one_line_error(&vsn(&["testset", "house-"]), &["unknown house test set"]);
     common::assert_one_line_error(&vsn(&["house", "render", "--episode", "100", "--hash"]), &["--episode", "0 to 99"]);
-    common::assert_one_line_error(&vsn(&["house", "eval", "--stop", "never"]), &["--stop", "oracle, action"]);
-    common::assert_one_line_error(&vsn(&["house", "eval", "--success-distance=-1"]), &["success distance"]);
-    common::assert_one_line_error(&vsn(&["house", "eval", "--agent", "ppo"]), &["--agent", "random, follower"]);
+    let eval = |extra: &[&str]| vsn(&[&["eval", "--testset", "house-chair"][..], extra].concat());
+    common::assert_one_line_error(&eval(&["--stop", "never"]), &["--stop", "oracle, action"]);
+    common::assert_one_line_error(&eval(&["--success-distance=-1"]), &["success distance"]);
+    common::assert_one_line_error(&eval(&["--agent", "ppo"]), &["--agent", "random, follower"]);
     common::assert_one_line_error(
         &vsn(&["render", "--testset", "house-chair", "--maze", "0", "--hash"]),
         &["vsn house"],
@@ -435,12 +461,12 @@ fn bad_house_input_is_a_one_line_error() {
 fn the_shortest_path_follower_succeeds_everywhere_with_spl_near_one() {
     // The follower walks the geodesic field with the agent's own motion: success on every
     // episode and an SPL near 1 say that d0, DTG and the dynamics agree.
-    let set = HouseSet::generate(HouseSetName::Chair);
     let config = ObjectNavConfig { stop: StopRule::Action, ..ObjectNavConfig::default() };
-    let report = evaluate(&set, &config, &IndoorAgent::Follower, 0, &|| {}).unwrap();
-    assert_eq!(report.summary.success.mean, 1.0);
-    assert!(report.summary.spl.mean > 0.97, "{:?}", report.summary.spl);
-    assert!(report.episodes.iter().all(|e| e.result.spl > 0.85), "every episode near the shortest path");
+    let report = evaluated(HouseAgent::Follower, 0, config);
+    let summary = report.summary();
+    assert_eq!(summary.get("success").unwrap().mean, 1.0);
+    assert!(summary.get("spl").unwrap().mean > 0.97, "{:?}", summary.get("spl"));
+    assert!(report.episodes.iter().all(|e| e.spl > 0.85), "every episode near the shortest path");
 }
 
 #[test]
@@ -450,8 +476,9 @@ fn recorded_house_evaluations_verify_replay_and_name_their_damage() {
     let run = |name: &str, threads: &str| {
         let out = dir.join(name);
         let o = vsn(&[
-            "house",
             "eval",
+            "--testset",
+            "house-chair",
             "--max-steps",
             "40",
             "--observe",
@@ -466,14 +493,9 @@ fn recorded_house_evaluations_verify_replay_and_name_their_damage() {
         out
     };
     let (one, two) = (run("one", "1"), run("two", "2"));
-    // Byte for byte the same on 1 and 2 threads.
-    common::assert_same_tree(&one, &two);
+    // The same run on 1 and 2 threads.
+    common::assert_same_run(&one, &two);
     let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
-    assert!(vsn(&["house", "verify", &s(&one)]).status.success());
-    let o = vsn(&["house", "replay", &s(&one), "--json"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["ok"], true);
-    // vsn verify and vsn replay take a house run as vsn house does.
     for cmd in ["verify", "replay"] {
         let o = vsn(&[cmd, &s(&one), "--json"]);
         assert!(o.status.success(), "{cmd}: {}", String::from_utf8_lossy(&o.stderr));
@@ -484,47 +506,20 @@ fn recorded_house_evaluations_verify_replay_and_name_their_damage() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["identical"], true);
     // A flipped byte in a table: verify and replay say which file, exit 1.
-    let table = two.join("steps/episode-000004.parquet");
-    let mut bytes = std::fs::read(&table).unwrap();
-    let k = bytes.len() / 2;
-    bytes[k] ^= 0x40;
-    std::fs::write(&table, &bytes).unwrap();
-    for cmd in [&["house", "verify"][..], &["house", "replay"], &["verify"], &["replay"]] {
-        let o = vsn(&[cmd, &[s(&two).as_str()]].concat());
-        assert_eq!(o.status.code(), Some(1), "{cmd:?}");
-        assert!(String::from_utf8_lossy(&o.stderr).contains("steps/episode-000004.parquet"), "{cmd:?}");
+    common::flip_middle_byte(&two.join("steps/episode-000004.parquet"));
+    for cmd in ["verify", "replay"] {
+        let o = vsn(&[cmd, &s(&two)]);
+        assert_eq!(o.status.code(), Some(1), "{cmd}");
+        assert!(String::from_utf8_lossy(&o.stdout).contains("steps/episode-000004.parquet"), "{cmd}");
     }
-    // A manifest whose episode hash was edited: the rows no longer chain to it.
-    let manifest = std::fs::read_to_string(one.join("house.json")).unwrap();
-    let mut doc: serde_json::Value = serde_json::from_str(&manifest).unwrap();
-    doc["episodes"][3]["episode_hash"] = serde_json::json!("00".repeat(32));
-    std::fs::write(one.join("house.json"), serde_json::to_string(&doc).unwrap()).unwrap();
-    let o = vsn(&["house", "verify", &s(&one)]);
-    assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("episode 3"));
-    // Another seed in the manifest of a complete run: its log (which names the seed) is no
-    // longer the tables' log.
-    doc["episodes"][3]["episode_hash"] =
-        serde_json::from_str::<serde_json::Value>(&manifest).unwrap()["episodes"][3]["episode_hash"].clone();
-    doc["seed"] = serde_json::json!(9);
-    std::fs::write(one.join("house.json"), serde_json::to_string(&doc).unwrap()).unwrap();
-    let o = vsn(&["house", "verify", &s(&one)]);
-    assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("run.mcap: not the log of the run's tables"));
-    // The same in a run still being recorded (no log yet): intact files, but the re-execution
-    // differs and says where.
-    doc.as_object_mut().unwrap().remove("content_hash");
-    doc["files"].as_object_mut().unwrap().remove("run.mcap");
-    std::fs::write(one.join("house.json"), serde_json::to_string(&doc).unwrap()).unwrap();
-    assert_eq!(vsn(&["house", "verify", &s(&one)]).status.code(), Some(3), "intact, incomplete");
-    let o = vsn(&["house", "replay", &s(&one)]);
-    assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("episode 0 step 1"), "{}", String::from_utf8_lossy(&o.stderr));
-    // Bad input: a manifest that is not JSON, another schema, an --out that is not empty.
-    std::fs::write(one.join("house.json"), "{").unwrap();
-    common::assert_one_line_error(&vsn(&["house", "verify", &s(&one)]), &["house.json", "not a house run manifest"]);
-    std::fs::write(one.join("house.json"), r#"{"schema": "vsn-house-run-v0"}"#).unwrap();
-    common::assert_one_line_error(&vsn(&["house", "replay", &s(&one)]), &["vsn-house-run-v0", "vsn-house-run-v2"]);
-    common::assert_one_line_error(&vsn(&["house", "eval", "--max-steps", "5", "--out", &s(&one)]), &["not empty"]);
+    // Bad input: a manifest that is not JSON, another schema, an --out that holds a run.
+    std::fs::write(one.join("manifest.json"), "{").unwrap();
+    common::assert_one_line_error(&vsn(&["verify", &s(&one)]), &["manifest.json", "not valid JSON"]);
+    std::fs::write(one.join("manifest.json"), r#"{"schema": "vsn.manifest/0"}"#).unwrap();
+    common::assert_one_line_error(&vsn(&["replay", &s(&one)]), &["vsn.manifest/0", "vsn.manifest/2"]);
+    common::assert_one_line_error(
+        &vsn(&["eval", "--testset", "house-chair", "--max-steps", "5", "--out", &s(&two)]),
+        &["already holds a run"],
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

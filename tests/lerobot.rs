@@ -75,26 +75,25 @@ fn a_house_run_exports_with_its_pose_pitch_tasks_and_images() {
     let (run, out) = (tmp.join("run"), tmp.join("dataset"));
     let vsn = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_vsn")).args(args).output().unwrap();
     // A stream of house-multi: several goal categories, so several tasks.
-    let args = ["house", "record", "--testset", "house-multi", "--stream", "--episodes", "6", "--max-steps", "15"];
+    let args = ["record", "--mazes", "house-multi", "--episodes", "6", "--max-steps", "15"];
     let o = vsn(&[&args[..], &["--observe", "32x24", "--images", "--out", run.to_str().unwrap()]].concat());
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let o = vsn(&["export", "lerobot", run.to_str().unwrap(), out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary = check_with_pyarrow(&out);
-    let manifest = vsn::objectnav::read_house_manifest(&run).unwrap();
-    let rows: Vec<_> =
-        manifest.episodes.iter().map(|e| vsn::objectnav::house_episode_rows(&run, &manifest, e).unwrap()).collect();
+    let manifest = vsn::record::Manifest::<vsn::task::house::HouseRunConfig>::load(&run.join("manifest.json")).unwrap();
+    let episodes: Vec<_> = vsn::record::read_committed(&run, &manifest).map(Result::unwrap).collect();
+    let rows: Vec<_> = episodes.iter().map(|(steps, _)| steps).collect();
     assert_eq!(summary["frames"], rows.iter().map(|r| r.len() - 1).sum::<usize>());
     assert_eq!(summary["episodes"], 6);
-    let actions: Vec<i64> =
-        rows[0][1..6].iter().map(|r| r.step.action.unwrap().id(manifest.run.config.stop) as i64).collect();
+    let actions: Vec<i64> = rows[0][1..6].iter().map(|r| r.action.unwrap()).collect();
     assert_eq!(summary["actions"], serde_json::json!(actions), "frame t holds the action taken at step t");
     let info: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("meta/info.json")).unwrap()).unwrap();
     assert_eq!(info["robot_type"], "vsn-house-agent");
     assert_eq!(info["features"]["observation.state"]["names"], serde_json::json!(["x", "z", "yaw", "pitch"]));
     assert_eq!(info["features"]["observation.images.ego"]["shape"], serde_json::json!([24, 32, 3]));
-    let mut categories: Vec<&str> = manifest.episodes.iter().map(|e| e.category.as_str()).collect();
+    let mut categories: Vec<&str> = episodes.iter().map(|(_, e)| e.category.as_str()).collect();
     categories.sort();
     categories.dedup();
     assert!(categories.len() > 1, "house-multi draws several categories: {categories:?}");
@@ -104,11 +103,11 @@ fn a_house_run_exports_with_its_pose_pitch_tasks_and_images() {
     assert!(vsn(&["export", "lerobot", run.to_str().unwrap(), again.to_str().unwrap()]).status.success());
     common::assert_same_tree(&out, &again);
     // A damaged house run is refused by name, and nothing is written.
-    common::flip_middle_byte(&run.join("steps/episode-000002.parquet"));
+    common::flip_middle_byte(&run.join("steps/part-000000.parquet"));
     let refused = tmp.join("refused");
     common::assert_one_line_error(
         &vsn(&["export", "lerobot", run.to_str().unwrap(), refused.to_str().unwrap()]),
-        &["damaged", "steps/episode-000002.parquet"],
+        &["damaged", "steps/part-000000.parquet"],
     );
     assert!(!refused.exists());
     let _ = std::fs::remove_dir_all(&tmp);

@@ -37,8 +37,8 @@ fn evaluation_does_not_depend_on_the_thread_count() {
     assert_eq!(one, run("2"));
     let doc: serde_json::Value = serde_json::from_str(&one).unwrap();
     assert!(
-        doc["agent"].as_str().unwrap().starts_with("onnx ")
-            && doc["agent"].as_str().unwrap().ends_with("(egreedy:0.2)")
+        doc["agent"].as_str().unwrap().starts_with("policy ")
+            && doc["agent"].as_str().unwrap().ends_with(".onnx (egreedy:0.2)")
     );
     assert_eq!(doc["per_episode"].as_array().unwrap().len(), 100);
 }
@@ -68,13 +68,16 @@ fn a_recorded_policy_run_replays_by_re_executing_the_model() {
     let text = std::fs::read_to_string(out.join("manifest.json")).unwrap();
     let recorded = manifest["config"]["policy"]["checkpoint"].as_str().unwrap();
     assert!(text.contains(recorded));
-    let sim = vsn::record::Simulation::new(&vsn::record::RunConfig {
-        policy: Some(vsn::record::PolicyRef {
-            checkpoint: model.display().to_string(),
-            ..serde_json::from_value(manifest["config"]["policy"].clone()).unwrap()
-        }),
-        ..serde_json::from_value(manifest["config"].clone()).unwrap()
-    });
+    let sim = vsn::task::maze::Simulation::new(
+        &vsn::record::RunConfig {
+            policy: Some(vsn::record::PolicyRef {
+                checkpoint: model.display().to_string(),
+                ..serde_json::from_value(manifest["config"]["policy"].clone()).unwrap()
+            }),
+            ..serde_json::from_value(manifest["config"].clone()).unwrap()
+        },
+        None,
+    );
     let err = sim.err().map(|e| e.to_string()).unwrap_or_default();
     assert!(err.contains("parameters hash") && err.contains("another model?"), "{err}");
     let _ = std::fs::remove_dir_all(&out);

@@ -5,7 +5,8 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
-use vsn::record::{Manifest, episode_file, read_episodes, read_mcap_steps, read_steps, write_episode};
+use vsn::record::{Manifest, episode_file, read_episodes, read_mcap_steps, read_steps};
+use vsn::task::{Maze, Task};
 
 fn vsn(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_vsn")).args(args).output().expect("vsn runs")
@@ -49,8 +50,8 @@ fn record_then_replay_verifies_and_threads_do_not_matter() {
     assert_eq!(episodes[0].length as usize + 1, steps.len());
     let (mcap_steps, ended) = read_mcap_steps(&a.join("run.mcap")).unwrap();
     assert_eq!(ended, vec![0, 1, 2]);
-    assert_eq!(mcap_steps.iter().filter(|s| s.episode_index == 1).count(), steps.len());
-    let manifest = Manifest::load(&a.join("manifest.json")).unwrap();
+    assert_eq!(mcap_steps.iter().filter(|s| s["episode_index"] == 1).count(), steps.len());
+    let manifest = Manifest::<vsn::record::RunConfig>::load(&a.join("manifest.json")).unwrap();
     assert_eq!(manifest.derived_seeds.len(), 3);
     assert_eq!(manifest.content_hash.as_deref(), Some(ha.as_str()));
 }
@@ -66,7 +67,8 @@ fn a_flipped_action_is_named_by_diff_and_replay() {
         (s, r)
     };
     steps[17].action = steps[17].action.map(|a| (a + 1) % 3);
-    write_episode(&copy, 1, &steps, &row).unwrap();
+    Maze::write_steps(&episode_file(&copy, "steps", 1), &steps).unwrap();
+    Maze::write_episodes(&episode_file(&copy, "episodes", 1), &[row]).unwrap();
     // The rewritten file no longer has its recorded checksum: verification stops both commands.
     for args in [
         vec!["replay", copy.to_str().unwrap()],
@@ -138,7 +140,7 @@ fn a_killed_recording_keeps_completed_episodes_and_resumes_to_the_same_hash() {
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     // The manifest counts an episode once both its Parquet files and its MCAP chunk are written.
-    let committed = Manifest::load(&cut.join("manifest.json")).unwrap().completed_episodes;
+    let committed = Manifest::<vsn::record::RunConfig>::load(&cut.join("manifest.json")).unwrap().completed_episodes;
     let completed = done(&cut);
     assert!(
         (2..8).contains(&completed) && committed + 1 >= completed,
@@ -195,7 +197,10 @@ fn damaged_runs_are_one_line_errors() {
     assert_input_error(&["replay", d], &["manifest.json", "vsn.manifest/0", "not supported"]);
     std::fs::write(&m, "{ not json").unwrap();
     assert_input_error(&["replay", d], &["manifest.json", "not valid JSON"]);
-    assert_input_error(&["replay", "/nonexistent/run"], &["manifest.json"]);
+    assert_input_error(&["replay", "/nonexistent/run"], &["not a run: /nonexistent/run does not exist"]);
+    let empty = tmp("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    assert_input_error(&["verify", empty.to_str().unwrap()], &["not a run", "holds no manifest.json"]);
     // Recording over an existing run, and a golden file that is not one.
     let again = tmp("again");
     record(&again, &["--episodes", "1", "--no-observe"]);
@@ -235,7 +240,10 @@ fn new_user_pitfalls_are_refused_with_one_line_errors() {
     let r = run.to_str().unwrap();
     let manifest = format!("{r}/manifest.json");
     assert_input_error(&["golden", r, "--out", &manifest], &["inside the run directory"]);
-    assert!(Manifest::load(&run.join("manifest.json")).is_ok(), "the run's manifest is untouched");
+    assert!(
+        Manifest::<vsn::record::RunConfig>::load(&run.join("manifest.json")).is_ok(),
+        "the run's manifest is untouched"
+    );
     let golden = tmp("pitfalls.json");
     let g = golden.to_str().unwrap();
     assert!(vsn(&["golden", r, "--out", g]).status.success());
@@ -303,7 +311,7 @@ fn relative_model_paths_replay_from_anywhere() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
-    let manifest = Manifest::load(&run.join("manifest.json")).unwrap();
+    let manifest = Manifest::<vsn::record::RunConfig>::load(&run.join("manifest.json")).unwrap();
     let stored = manifest.config.encoder.unwrap();
     assert!(Path::new(&stored).is_absolute() && stored.ends_with("fixtures/encoder_tiny.onnx"), "{stored}");
     let o = Command::new(env!("CARGO_BIN_EXE_vsn"))
@@ -326,7 +334,9 @@ fn interrupt_after_three_episodes(args: &[&str], run: &Path) {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    while Manifest::load(&run.join("manifest.json")).map_or(true, |m| m.completed_episodes < 3) {
+    while Manifest::<vsn::record::RunConfig>::load(&run.join("manifest.json"))
+        .map_or(true, |m| m.completed_episodes < 3)
+    {
         assert!(child.try_wait().unwrap().is_none(), "{args:?} ended before it could be interrupted");
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
@@ -335,7 +345,7 @@ fn interrupt_after_three_episodes(args: &[&str], run: &Path) {
     let o = child.wait_with_output().unwrap();
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(130), "{args:?}: {err}");
-    let committed = Manifest::load(&run.join("manifest.json")).unwrap().completed_episodes;
+    let committed = Manifest::<vsn::record::RunConfig>::load(&run.join("manifest.json")).unwrap().completed_episodes;
     assert!(committed < 100, "interrupted before the end");
     let said = format!("interrupted: {committed} of 100 episodes committed to {}", run.display());
     assert!(err.trim_end().ends_with(&format!("continue with vsn record --resume {}", run.display())), "{err}");

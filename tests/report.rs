@@ -52,7 +52,7 @@ fn the_report_shows_every_run_and_every_image_it_names() {
 
     // The table: each run's statistics, computed here from its episode rows.
     for dir in [&fixture, &stream] {
-        let m = Manifest::load(&dir.join("manifest.json")).unwrap();
+        let m = Manifest::<vsn::record::RunConfig>::load(&dir.join("manifest.json")).unwrap();
         let rows = read_committed_rows(dir, &m).unwrap();
         let stat = |v: Vec<f64>| Stat::of(&v).display();
         let cells = [
@@ -108,7 +108,10 @@ fn the_report_shows_every_run_and_every_image_it_names() {
     let o = vsn(&["report", f, s, "--out", fr]);
     common::assert_one_line_error(&o, &["damaged", "log/part-000001.mcap"]);
     assert!(!String::from_utf8_lossy(&o.stderr).contains("run configuration"), "not a configuration error");
-    common::assert_one_line_error(&vsn(&["report", "/nonexistent-run", "--out", fr]), &["manifest.json"]);
+    common::assert_one_line_error(
+        &vsn(&["report", "/nonexistent-run", "--out", fr]),
+        &["not a run", "/nonexistent-run"],
+    );
     assert!(!fresh.exists(), "a refused report writes nothing");
     assert_eq!(vsn(&["report", "--out", fr]).status.code(), Some(2));
 }
@@ -151,7 +154,7 @@ fn a_training_run_gets_learning_curves() {
         rec.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let policy = Manifest::load(&rec.join("manifest.json")).unwrap().config.policy.unwrap();
+    let policy = Manifest::<vsn::record::RunConfig>::load(&rec.join("manifest.json")).unwrap().config.policy.unwrap();
     assert!(Path::new(&policy.checkpoint).is_absolute());
     let page = dir.join("page");
     let o = vsn(&["report", rec.to_str().unwrap(), "--out", page.to_str().unwrap()]);
@@ -167,7 +170,8 @@ fn house_evaluations_get_their_measures_and_top_down_figures() {
     let dir = tmp("house");
     let (follower, random) = (dir.join("follower"), dir.join("random"));
     for (agent, run) in [("follower", &follower), ("random", &random)] {
-        let o = vsn(&["house", "eval", "--agent", agent, "--max-steps", "60", "--out", run.to_str().unwrap()]);
+        let args = ["eval", "--testset", "house-chair", "--agent", agent, "--max-steps", "60", "--out"];
+        let o = vsn(&[&args[..], &[run.to_str().unwrap()]].concat());
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
     let report = |out: &Path, runs: &[&Path]| {
@@ -183,17 +187,13 @@ fn house_evaluations_get_their_measures_and_top_down_figures() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
-    assert!(html.contains("House evaluations"));
-    // Each run's success as the manifest's episodes give it.
+    assert!(html.contains("house runs"));
+    assert!(html.contains("<th>SPL (oracle stop)</th>"), "an oracle-stop table shows the oracle's SPL");
+    // Each run's success as its episode rows give it.
     for run in [&follower, &random] {
-        let manifest: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(run.join("house.json")).unwrap()).unwrap();
-        let success: Vec<f64> = manifest["episodes"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|e| f64::from(u8::from(e["result"]["success"].as_bool().unwrap())))
-            .collect();
+        let manifest = Manifest::<vsn::task::house::HouseRunConfig>::load(&run.join("manifest.json")).unwrap();
+        let success: Vec<f64> =
+            read_committed_rows(run, &manifest).unwrap().iter().map(|e| f64::from(u8::from(e.success))).collect();
         assert!(html.contains(&format!("<td>{}</td>", Stat::of(&success).display())), "{}", run.display());
     }
     let sources = image_sources(&html);
@@ -201,7 +201,11 @@ fn house_evaluations_get_their_measures_and_top_down_figures() {
     for src in &sources {
         let bytes = std::fs::read(out.join(src)).unwrap();
         assert_eq!(bytes, std::fs::read(again.join(src)).unwrap(), "{src}: the same on a second report");
-        assert!(Image::from_png(&bytes).unwrap().width > 100, "{src}");
+        if src.ends_with(".png") {
+            assert!(Image::from_png(&bytes).unwrap().width > 100, "{src}");
+        } else {
+            assert!(String::from_utf8_lossy(&bytes).contains("per house"), "{src}: a per-house chart");
+        }
     }
     assert_eq!(html, std::fs::read_to_string(again.join("index.html")).unwrap());
     // A damaged house run is refused and nothing is written.

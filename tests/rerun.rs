@@ -26,7 +26,7 @@ fn rerun_export_reads_back_with_every_entity_and_row() {
     let o = vsn(&["export", "rerun", run.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary = read_rrd(&out).unwrap();
-    let manifest = Manifest::load(&run.join("manifest.json")).unwrap();
+    let manifest = Manifest::<vsn::record::RunConfig>::load(&run.join("manifest.json")).unwrap();
     let hash = manifest.content_hash.clone().unwrap();
     assert_eq!(summary.recording_id, hash);
     assert_eq!(summary.application_id, format!("vsn-{}", &hash[..12]));
@@ -39,7 +39,7 @@ fn rerun_export_reads_back_with_every_entity_and_row() {
     for entity in ["world/maze", "world/trajectory", "map"] {
         expected.insert(format!("/{entity}"), 3);
     }
-    for entity in ["episodes/success", "episodes/length", "episodes/spl", "episodes/return"] {
+    for entity in ["episodes/success", "episodes/length", "episodes/spl", "episodes/return", "episodes/dtg"] {
         expected.insert(format!("/{entity}"), 3);
     }
     for entity in ["world/agent", "ego", "metrics/reward", "metrics/return", "metrics/distance", "metrics/action"] {
@@ -86,16 +86,12 @@ fn a_house_run_exports_with_its_house_view_points_and_views() {
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).unwrap();
     let run = tmp.join("run");
-    let o = vsn(&["house", "eval", "--agent", "follower", "--max-steps", "30", "--out", run.to_str().unwrap()]);
+    let args = ["eval", "--testset", "house-chair", "--agent", "follower", "--max-steps", "30", "--out"];
+    let o = vsn(&[&args[..], &[run.to_str().unwrap()]].concat());
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("house.json")).unwrap()).unwrap();
-    let lengths: Vec<usize> = manifest["episodes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|e| e["result"]["steps"].as_u64().unwrap() as usize + 1)
-        .collect();
+    let manifest = Manifest::<vsn::task::house::HouseRunConfig>::load(&run.join("manifest.json")).unwrap();
+    let lengths: Vec<usize> =
+        vsn::record::read_committed_rows(&run, &manifest).unwrap().iter().map(|e| e.length as usize + 1).collect();
     let out = tmp.join("house.rrd");
     let export = |out: &Path| {
         vsn(&[
@@ -113,7 +109,7 @@ fn a_house_run_exports_with_its_house_view_points_and_views() {
     let o = export(&out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary = read_rrd(&out).unwrap();
-    assert_eq!(summary.recording_id, manifest["content_hash"].as_str().unwrap());
+    assert_eq!(Some(summary.recording_id.clone()), manifest.content_hash);
     assert_eq!(summary.timelines, ["episode", "frame", "step"]);
     let steps = lengths[3] + lengths[7];
     let mut expected = std::collections::BTreeMap::new();
@@ -123,8 +119,20 @@ fn a_house_run_exports_with_its_house_view_points_and_views() {
     for entity in ["world/house", "world/view_points", "world/trajectory", "map"] {
         expected.insert(format!("/{entity}"), 2);
     }
-    for entity in ["episodes/success", "episodes/length", "episodes/soft_spl", "episodes/spl_oracle"] {
-        expected.insert(format!("/{entity}"), 2);
+    for measure in [
+        "length",
+        "return",
+        "success",
+        "oracle_success",
+        "spl",
+        "soft_spl",
+        "spl_oracle",
+        "dtg",
+        "path_length",
+        "geodesic",
+        "collisions",
+    ] {
+        expected.insert(format!("/episodes/{measure}"), 2);
     }
     for entity in
         ["world/agent", "ego", "metrics/reward", "metrics/return", "metrics/dtg", "metrics/pitch", "metrics/action"]

@@ -73,7 +73,10 @@ fn four_shards_from_four_processes_merge_into_the_one_machine_run() {
     }
     assert_eq!(vsn(&["verify", merged.to_str().unwrap()]).status.code(), Some(0));
     assert_eq!(vsn(&["replay", merged.to_str().unwrap(), "--diff", full.to_str().unwrap()]).status.code(), Some(0));
-    let golden = |dir: &Path| serde_json::to_value(vsn::replay::golden_of(dir).unwrap()).unwrap();
+    let golden = |dir: &Path| {
+        let run = vsn::record::Run::<vsn::task::Maze>::open(dir).unwrap();
+        serde_json::to_value(vsn::record::golden_of(&run).unwrap()).unwrap()
+    };
     assert_eq!(golden(&merged), golden(&full));
 
     // Refused: a gap, a duplicate, a shard of another configuration, a run that is no shard.

@@ -355,7 +355,7 @@ fn every_training_step_is_recorded_checked_and_replayed_from_a_checkpoint() {
 
 /// Steps with an action in a recorded run (all its episodes).
 fn recorded_steps(run: &Path) -> usize {
-    let manifest = vsn::record::Manifest::load(&run.join("manifest.json")).unwrap();
+    let manifest = vsn::record::Manifest::<vsn::record::RunConfig>::load(&run.join("manifest.json")).unwrap();
     vsn::record::read_committed_rows(run, &manifest).unwrap().iter().map(|r| r.length as usize).sum()
 }
 
@@ -626,7 +626,6 @@ fn a_house_run_is_exact_on_any_thread_count_replays_and_evaluates() {
     let run = one.to_str().unwrap();
     let eval = |threads: &str, out: &Path| {
         let o = vsn(&[
-            "house",
             "eval",
             "--checkpoint",
             run,
@@ -649,17 +648,29 @@ fn a_house_run_is_exact_on_any_thread_count_replays_and_evaluates() {
     let (e1, e2) = (eval("1", &dir.join("eval-1")), eval("2", &dir.join("eval-2")));
     assert_eq!(e1["per_episode"], e2["per_episode"]);
     assert!(e1["agent"].as_str().unwrap().starts_with("policy "));
-    let o = vsn(&["house", "replay", dir.join("eval-1").to_str().unwrap()]);
+    let o = vsn(&["replay", dir.join("eval-1").to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // A house policy is refused where it cannot act, and a maze policy indoors.
     let maze = Path::new(env!("CARGO_MANIFEST_DIR")).join("goldens/s3-cpu");
     for (args, needles) in [
-        (vec!["eval", "--checkpoint", run, "--testset", "vsn-s2"], &["trained on houses", "vsn house eval"][..]),
+        (
+            vec!["eval", "--checkpoint", run, "--testset", "vsn-s2"],
+            &["trained on houses", "vsn eval --testset house-chair"][..],
+        ),
         (vec!["table", run], &["trained on houses"][..]),
-        (vec!["house", "eval", "--checkpoint", run, "--stop", "action"], &["oracle stop rule", "--stop oracle"][..]),
-        (vec!["house", "eval", "--checkpoint", run, "--observe", "32x32"], &["24x24", "--observe 24x24"][..]),
-        (vec!["house", "eval", "--checkpoint", maze.to_str().unwrap()], &["trained on mazes", "[house]"][..]),
-        (vec!["house", "eval", "--checkpoint", run, "--mode", "greedy"], &["--mode", "greedy"][..]),
+        (
+            vec!["eval", "--testset", "house-chair", "--checkpoint", run, "--stop", "action"],
+            &["oracle stop rule", "--stop oracle"][..],
+        ),
+        (
+            vec!["eval", "--testset", "house-chair", "--checkpoint", run, "--observe", "32x32"],
+            &["24x24", "--observe 24x24"][..],
+        ),
+        (
+            vec!["eval", "--testset", "house-chair", "--checkpoint", maze.to_str().unwrap()],
+            &["trained on mazes", "[house]"][..],
+        ),
+        (vec!["eval", "--testset", "house-chair", "--checkpoint", run, "--mode", "greedy"], &["--mode", "greedy"][..]),
     ] {
         common::assert_one_line_error(&vsn(&args), needles);
     }
@@ -699,16 +710,26 @@ fn the_golden_house_policy_reproduces_its_row_and_beats_the_random_agent() {
             .unwrap();
     let run = root.join("goldens/house-chair-cpu");
     let mode = "sample";
-    let o = vsn(&["house", "eval", "--checkpoint", run.to_str().unwrap(), "--mode", mode, "--json", "--per-episode"]);
+    let checkpoint = run.to_str().unwrap();
+    let o = vsn(&[
+        "eval",
+        "--testset",
+        "house-chair",
+        "--checkpoint",
+        checkpoint,
+        "--mode",
+        mode,
+        "--json",
+        "--per-episode",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let got: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    for key in ["summary", "per_episode", "fingerprint", "config"] {
+    for key in ["per_episode", "fingerprint", "config", "success", "spl_oracle", "soft_spl", "dtg", "spe", "reward"] {
         assert_eq!(got[key], golden[mode][key], "{mode}: {key}");
     }
-    let o = vsn(&["house", "eval", "--agent", "random", "--json"]);
+    let o = vsn(&["eval", "--testset", "house-chair", "--agent", "random", "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let random: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let (trained, chance) =
-        (got["summary"]["success"]["mean"].as_f64().unwrap(), random["summary"]["success"]["mean"].as_f64().unwrap());
+    let (trained, chance) = (got["success"]["mean"].as_f64().unwrap(), random["success"]["mean"].as_f64().unwrap());
     assert!(trained >= chance + 0.08 && trained >= 3.0 * chance, "trained {trained}, random {chance}");
 }

@@ -2,8 +2,8 @@
 # Refreshes a trained-policy golden: goldens/NAME (the run's train.json, updates table and one
 # checkpoint, without the step records) and
 # goldens/NAME-TESTSET.json (its evaluation on TESTSET under each reported mode, every episode's
-# hash included), which tests/train.rs requires `vsn eval --checkpoint goldens/NAME` (for a house
-# test set, `vsn house eval --checkpoint goldens/NAME`) to reproduce exactly. Run only on purpose,
+# hash included), which tests/train.rs requires `vsn eval --checkpoint goldens/NAME` (a maze or a
+# house test set) to reproduce exactly. Run only on purpose,
 # and say why in the commit.
 #   usage: tools/update_training_golden.sh NAME TESTSET RUN UPDATE [EVAL FLAGS...]
 #          tools/update_training_golden.sh NAME TESTSET --evals-only [EVAL FLAGS...]   (keep the checkpoint)
@@ -35,7 +35,6 @@ if [ "$source" != --evals-only ]; then
 fi
 modes=(egreedy:0.2 argmax sample)
 evaluate=("$vsn" eval)
-case "$testset" in house-*) evaluate=("$vsn" house eval) ;; esac
 {
   echo "{"
   for i in "${!modes[@]}"; do

@@ -13,6 +13,7 @@ use vsn::env::{Autoreset, EnvError, GymEnv, GymStep, GymVecEnv, MazeConfig, Rewa
 use vsn::eval::{Lockstep, PolicyAnswer};
 use vsn::hash::hex;
 use vsn::render::{Image, RenderSettings};
+use vsn::task::Maze;
 use vsn::world::{MazeSource, TestSetName};
 
 /// A library error as a one-line Python exception: `RuntimeError` for calls in the wrong state
@@ -422,7 +423,7 @@ impl Play {
         }
         let choices: Vec<PolicyAnswer> = (0..actions.len())
             .map(|i| {
-                let p = probs.as_ref().map(|p| [p[[i, 0]], p[[i, 1]], p[[i, 2]]]);
+                let p = probs.as_ref().map(|p| vsn::agent::ActionProbs::from([p[[i, 0]], p[[i, 1]], p[[i, 2]]]));
                 // A policy that gives probabilities without values records NaN values.
                 let v = values.as_ref().map(|v| v[i]).or(p.map(|_| f32::NAN));
                 PolicyAnswer { action: actions[i], probs: p, value: v }
@@ -437,9 +438,7 @@ impl Play {
     fn evaluate(&self, py: Python<'_>, seed: u64, name: &str, version: &str) -> PyResult<String> {
         let inner = &self.inner;
         let report = py.detach(|| inner.evaluate(seed, name, version)).map_err(value_error)?;
-        let mut row = report.table_row(inner.config());
-        row["per_episode"] = serde_json::to_value(&report.episodes).map_err(value_error)?;
-        Ok(row.to_string())
+        Ok(report.table_row(true).to_string())
     }
 
     /// Records what was played as a run in `out` (the layout `vsn record` writes), the agent
@@ -468,7 +467,9 @@ impl Play {
             ..vsn::record::RunConfig::of(&agent, seed, self.testset, self.inner.config()).map_err(value_error)?
         };
         let expected = vsn::record::content_hash(&self.inner.hashes().iter().map(|h| hex(h)).collect::<Vec<_>>());
-        let manifest = py.detach(|| vsn::record::record_external(&out, run, choices, &|| {})).map_err(value_error)?;
+        check_new_run(&out)?;
+        let manifest =
+            py.detach(|| vsn::record::record::<Maze>(&out, run, Some(agent), &|| {})).map_err(value_error)?;
         if manifest.content_hash.as_deref() != Some(expected.as_str()) {
             return Err(PyRuntimeError::new_err(format!(
                 "{}: the recorded content hash {} differs from the play's {expected}",
@@ -502,18 +503,19 @@ fn play_onnx(
     let selection = vsn::agent::Selection::parse(mode).map_err(|e| value_error(format!("mode: {e}")))?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(value_error)?;
     let sessions = pool.current_num_threads();
-    let policy = vsn::agent::OnnxPolicy::load(&model, Some(task.observe()), sessions).map_err(value_error)?;
+    let onnx = vsn::task::PolicyFor::Maze.onnx_task(Some(task.observe()));
+    let policy = vsn::agent::OnnxPolicy::load(&model, onnx, sessions).map_err(value_error)?;
     let agent = vsn::agent::AgentKind::Onnx(std::sync::Arc::new(policy), selection);
     match out {
         None => {
             if stream || episodes.is_some() || images {
                 return Err(value_error("episodes, stream and images are for recording (give out=PATH)"));
             }
-            let spec = vsn::eval::EvalSpec { testset: name, config: config.clone(), agent, seed, mazes: None };
-            let report = py.detach(|| pool.install(|| vsn::eval::evaluate(&spec, &|| {}))).map_err(value_error)?;
-            let mut row = report.table_row(&config);
-            row["per_episode"] = serde_json::to_value(&report.episodes).map_err(value_error)?;
-            Ok(row.to_string())
+            let run = vsn::record::RunConfig::of(&agent, seed, name, &config).map_err(value_error)?;
+            let report = py
+                .detach(|| pool.install(|| vsn::eval::evaluate::<Maze>(&run, Some(agent), &|| {})))
+                .map_err(value_error)?;
+            Ok(report.table_row(true).to_string())
         }
         Some(dir) => {
             let run = vsn::record::RunConfig {
@@ -523,11 +525,25 @@ fn play_onnx(
                 episodes_per_file: if stream { 100 } else { 1 },
                 ..vsn::record::RunConfig::of(&agent, seed, name, &config).map_err(value_error)?
             };
-            let manifest =
-                py.detach(|| pool.install(|| vsn::record::record(&dir, run, false, &|| {}))).map_err(value_error)?;
+            check_new_run(&dir)?;
+            let manifest = py
+                .detach(|| pool.install(|| vsn::record::record::<Maze>(&dir, run, Some(agent), &|| {})))
+                .map_err(value_error)?;
             serde_json::to_string(&manifest).map_err(value_error)
         }
     }
+}
+
+/// Refuses an output folder that already holds a run, the Python way.
+fn check_new_run(dir: &std::path::Path) -> PyResult<()> {
+    if dir.join("manifest.json").exists() {
+        return Err(value_error(format!(
+            "{}: already holds a run (accepted: a new folder as out=; `vsn record --resume {}` continues an interrupted one)",
+            dir.display(),
+            dir.display()
+        )));
+    }
+    Ok(())
 }
 
 /// A test set's fingerprint (as `vsn testset NAME` prints it).

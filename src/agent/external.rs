@@ -6,9 +6,7 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use super::{Agent, AgentError, Choice};
-use crate::env::StepOutcome;
-use crate::render::Image;
+use super::{Agent, AgentError, Choice, View};
 
 /// What an external agent chose, per episode, and who it is.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -36,12 +34,12 @@ impl ExternalAgent {
 }
 
 impl Agent for ExternalAgent {
-    fn reset(&mut self, _first: &StepOutcome, _observation: Option<&Image>) -> Result<(), AgentError> {
+    fn reset(&mut self, _first: &View) -> Result<(), AgentError> {
         self.next = 0;
         Ok(())
     }
 
-    fn act(&mut self, last: &StepOutcome, _observation: Option<&Image>) -> Result<Choice, AgentError> {
+    fn act(&mut self, last: &View) -> Result<Choice, AgentError> {
         let episode = self.choices.episodes.get(&self.episode).map_or(&[][..], Vec::as_slice);
         let choice = episode.get(self.next).copied().ok_or(AgentError::OutOfChoices {
             episode: self.episode,

@@ -1,6 +1,8 @@
-//! Agents: what chooses the actions. The seeded uniform-random baseline, frozen visual
-//! encoders (ONNX) and cheap exact features, and the paper's recurrent actor-critic network
-//! (trained by `crate::train`).
+//! Agents: what chooses the actions, in any task. The seeded uniform-random baseline, frozen
+//! visual encoders (ONNX) and cheap exact features, the paper's recurrent actor-critic network
+//! (trained by `crate::train`), ONNX policies and external agents. An agent sees a task-neutral
+//! [`View`] of each step (its index, the observation, the goal's one-hot where the task has one)
+//! and answers with an action id ([`Choice`]); each task maps ids to its own actions.
 
 mod batch;
 mod encoder;
@@ -22,7 +24,7 @@ pub use encoder::{
 };
 pub use external::{ExternalAgent, ExternalChoices};
 pub use features::{FEATURES_ACCEPTED, Features, PooledPixels};
-pub use onnx_policy::{OnnxAgent, OnnxPolicy, POLICY_CONTRACT};
+pub use onnx_policy::{OnnxAgent, OnnxPolicy, POLICY_CONTRACT, PolicyTask};
 #[cfg(feature = "train")]
 pub use policy::{ActorCritic, PolicyError, PolicyOutput, PolicyShape};
 pub use random::RandomAgent;
@@ -34,26 +36,99 @@ use std::sync::Arc;
 
 use thiserror::Error;
 
-use crate::env::{Action, StepOutcome};
 use crate::render::Image;
 use crate::seed::SeedTree;
 
-/// Something that picks an action from what the last step produced and, for agents that see,
-/// the observation after it.
-pub trait Agent: Send {
-    /// Called at the start of every episode with its step 0.
-    fn reset(&mut self, first: &StepOutcome, observation: Option<&Image>) -> Result<(), AgentError>;
-    /// The next action, and what a policy made of the step.
-    fn act(&mut self, last: &StepOutcome, observation: Option<&Image>) -> Result<Choice, AgentError>;
+/// What an agent sees of a step: the state after it, in any task.
+#[derive(Clone, Copy, Debug)]
+pub struct View<'a> {
+    /// Steps taken in the episode (0 after the reset).
+    pub step: usize,
+    /// The observation after the step, when the task renders them.
+    pub observation: Option<&'a Image>,
+    /// The goal's one-hot (a house's goal category; none in a maze).
+    pub goal: Option<&'a [f32]>,
 }
 
-/// An agent's action and, for a policy, what it was chosen from.
+/// Something that picks an action from what the last step left it to see.
+pub trait Agent: Send {
+    /// Called at the start of every episode with its step 0.
+    fn reset(&mut self, first: &View) -> Result<(), AgentError>;
+    /// The next action, and what a policy made of the step.
+    fn act(&mut self, last: &View) -> Result<Choice, AgentError>;
+}
+
+/// The most actions a task has (6: a house with the STOP action).
+pub const MAX_ACTIONS: usize = 6;
+
+/// A policy's probabilities of its actions, in action-id order: 3 in a maze, 5 or 6 in a
+/// house. Reads as a slice.
+#[derive(Clone, Copy, PartialEq)]
+pub struct ActionProbs {
+    values: [f32; MAX_ACTIONS],
+    len: u8,
+}
+
+impl ActionProbs {
+    /// The probabilities `p`, or `None` when there are more than [`MAX_ACTIONS`].
+    pub fn new(p: &[f32]) -> Option<Self> {
+        let mut values = [0.0; MAX_ACTIONS];
+        values.get_mut(..p.len())?.copy_from_slice(p);
+        Some(ActionProbs { values, len: p.len() as u8 })
+    }
+
+    /// Checks that they are a distribution: finite, non-negative, summing to 1 (within 1e-3),
+    /// or says what is wrong with them.
+    pub fn check(&self) -> Result<(), String> {
+        if self.iter().any(|p| !p.is_finite()) {
+            return Err(format!("the action probabilities {self:?} are not all finite numbers"));
+        }
+        if self.iter().any(|&p| p < 0.0) {
+            return Err(format!("the action probabilities {self:?} include a negative one"));
+        }
+        let total: f64 = self.iter().map(|&p| f64::from(p)).sum();
+        if (total - 1.0).abs() > 1e-3 {
+            return Err(format!("the action probabilities {self:?} sum to {total}, not 1"));
+        }
+        Ok(())
+    }
+}
+
+impl std::ops::Deref for ActionProbs {
+    type Target = [f32];
+    fn deref(&self) -> &[f32] {
+        &self.values[..usize::from(self.len)]
+    }
+}
+
+impl std::fmt::Debug for ActionProbs {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_list().entries(self.iter()).finish()
+    }
+}
+
+impl serde::Serialize for ActionProbs {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.iter())
+    }
+}
+
+impl From<[f32; 3]> for ActionProbs {
+    fn from(p: [f32; 3]) -> Self {
+        let mut values = [0.0; MAX_ACTIONS];
+        values[..3].copy_from_slice(&p);
+        ActionProbs { values, len: 3 }
+    }
+}
+
+/// An agent's action (its id in the task's action list) and, for a policy, what it was chosen
+/// from.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Choice {
-    /// The action.
-    pub action: Action,
-    /// The policy's probabilities of the three actions.
-    pub probs: Option<[f32; 3]>,
+    /// The action's id.
+    pub action: usize,
+    /// The policy's probabilities of the actions, in id order.
+    pub probs: Option<ActionProbs>,
     /// The critic's value of the state.
     pub value: Option<f32>,
     /// ε of the selection, when it has one.
@@ -64,7 +139,7 @@ pub struct Choice {
 
 impl Choice {
     /// An action with nothing behind it (the random agent's).
-    pub fn plain(action: Action) -> Self {
+    pub fn plain(action: usize) -> Self {
         Choice { action, probs: None, value: None, epsilon: None, exploratory: None }
     }
 }
@@ -109,6 +184,16 @@ pub enum AgentError {
     /// A policy that could not act.
     #[error("policy: {0}")]
     Policy(String),
+    /// A policy's answer at a step that is not a distribution over the task's actions.
+    #[error("episode {episode} step {step}: {message}")]
+    BadAnswer {
+        /// The episode.
+        episode: usize,
+        /// The step the answer was for.
+        step: usize,
+        /// What is wrong with it.
+        message: String,
+    },
     /// An external agent's episode needs more steps than it has choices for.
     #[error("episode {episode}: the external agent gave {given} actions, but the episode goes on at step {step}")]
     OutOfChoices {
@@ -141,10 +226,11 @@ impl AgentKind {
         }
     }
 
-    /// A fresh agent for episode `episode` whose randomness comes from `seeds`.
-    pub fn build(&self, seeds: &SeedTree, episode: usize) -> Box<dyn Agent> {
+    /// A fresh agent for episode `episode` of a task with `actions` actions, whose randomness
+    /// comes from `seeds`.
+    pub fn build(&self, seeds: &SeedTree, episode: usize, actions: usize) -> Box<dyn Agent> {
         match self {
-            AgentKind::Random => Box::new(RandomAgent::new(seeds)),
+            AgentKind::Random => Box::new(RandomAgent::new(seeds, actions)),
             #[cfg(feature = "train")]
             AgentKind::Policy(p, s) => Box::new(PolicyAgent::new(p.clone(), *s, seeds)),
             AgentKind::Onnx(p, s) => Box::new(OnnxAgent::new(p.clone(), *s, seeds)),

@@ -11,15 +11,26 @@ use ort::session::Session;
 use ort::value::{Tensor, TensorElementType, ValueType};
 
 use super::encoder::{EncoderError, ort_session};
-use super::{Agent, AgentError, Choice, Selection};
-use crate::env::{Action, StepOutcome};
+use super::{ActionProbs, Agent, AgentError, Choice, Selection, View};
 use crate::render::Image;
 use crate::seed::{ChaChaStream, SeedTree};
 
-/// The input/output contract an ONNX policy must meet.
-pub const POLICY_CONTRACT: &str = "inputs 'obs' uint8 [N, H, W, 3], optional 'first' bool or float32 [N], \
-float32 state pairs 'NAME_in'/'NAME_out'; outputs 'probs' or 'logits' float32 [N, 3], optional 'value' float32 [N] \
-or [N, 1]";
+/// The input/output contract an ONNX policy must meet (A: the task's actions, 3 in a maze, 5
+/// or 6 in a house; G: the goal one-hot's length, 6 in a house).
+pub const POLICY_CONTRACT: &str = "inputs 'obs' uint8 [N, H, W, 3], optional 'goal' float32 [N, G] (a house's \
+goal one-hot), optional 'first' bool or float32 [N], float32 state pairs 'NAME_in'/'NAME_out'; outputs 'probs' or \
+'logits' float32 [N, A], optional 'value' float32 [N] or [N, 1]";
+
+/// What an ONNX policy is loaded for: the task's observation size, its actions and its goal.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PolicyTask {
+    /// The observation size `[width, height]` (`None`: the size the model's `obs` fixes).
+    pub observe: Option<[usize; 2]>,
+    /// How many actions the task has.
+    pub actions: usize,
+    /// The length of the task's goal one-hot, when it has a goal.
+    pub goal: Option<usize>,
+}
 
 /// Where the action distribution comes from.
 #[derive(Clone, Debug)]
@@ -54,6 +65,8 @@ pub struct OnnxPolicy {
     /// SHA-256 of the model file.
     pub sha256: String,
     observe: [usize; 2],
+    actions: usize,
+    goal: bool,
     first: Option<FirstInput>,
     states: Vec<StatePair>,
     distribution: Distribution,
@@ -79,10 +92,10 @@ fn fits(dim: i64, n: usize) -> bool {
 }
 
 impl OnnxPolicy {
-    /// Loads `path` for observations of `observe` (`[width, height]`; `None`: the size the
-    /// model's `obs` input fixes) and checks it against [`POLICY_CONTRACT`]; `sessions` sessions
+    /// Loads `path` for `task` and checks it against [`POLICY_CONTRACT`]; `sessions` sessions
     /// let that many episodes run the model at once.
-    pub fn load(path: &Path, observe: Option<[usize; 2]>, sessions: usize) -> Result<Self, EncoderError> {
+    pub fn load(path: &Path, task: PolicyTask, sessions: usize) -> Result<Self, EncoderError> {
+        let PolicyTask { observe, actions, goal: task_goal } = task;
         let label = path.display().to_string();
         let bytes =
             std::fs::read(path).map_err(|e| EncoderError::Model { path: label.clone(), message: e.to_string() })?;
@@ -90,6 +103,7 @@ impl OnnxPolicy {
         let first_session = ort_session(&bytes, &label)?;
         let contract = |message: String| EncoderError::PolicyContract { path: label.clone(), message };
         let mut obs = None;
+        let mut goal = false;
         let mut first = None;
         let mut state_inputs = Vec::new();
         for input in first_session.inputs() {
@@ -98,6 +112,17 @@ impl OnnxPolicy {
                 tensor_dims(input.dtype()).ok_or_else(|| contract(format!("input '{name}' is not a tensor")))?;
             match name {
                 "obs" => obs = Some((ty, dims)),
+                "goal" => {
+                    let Some(g) = task_goal else {
+                        return Err(contract(
+                            "input 'goal' is for a task with a goal (a house); this task has none".into(),
+                        ));
+                    };
+                    if ty != TensorElementType::Float32 || dims.len() != 2 || !fits(dims[1], g) {
+                        return Err(contract(format!("input 'goal' is {ty:?} {dims:?} (accepted: float32 [N, {g}])")));
+                    }
+                    goal = true;
+                }
                 "first" => {
                     first = Some(match (ty, dims.as_slice()) {
                         (TensorElementType::Bool, [_]) => FirstInput::Bool,
@@ -137,8 +162,10 @@ impl OnnxPolicy {
         let output = |name: &str| outputs.iter().find(|(n, _, _)| n == name);
         let distribution = match (output("probs"), output("logits")) {
             (Some((n, t, d)), _) | (None, Some((n, t, d))) => {
-                if *t != TensorElementType::Float32 || d.len() != 2 || !fits(d[1], 3) {
-                    return Err(contract(format!("output '{n}' is {t:?} {d:?}")));
+                if *t != TensorElementType::Float32 || d.len() != 2 || !fits(d[1], actions) {
+                    return Err(contract(format!(
+                        "output '{n}' is {t:?} {d:?} (accepted: float32 [N, {actions}], the task's {actions} actions)"
+                    )));
                 }
                 if n == "probs" { Distribution::Probs(n.clone()) } else { Distribution::Logits(n.clone()) }
             }
@@ -168,7 +195,18 @@ impl OnnxPolicy {
         for _ in 1..sessions.max(1) {
             all.push(Mutex::new(ort_session(&bytes, &label)?));
         }
-        Ok(OnnxPolicy { sessions: all, path: path.to_path_buf(), sha256, observe, first, states, distribution, value })
+        Ok(OnnxPolicy {
+            sessions: all,
+            path: path.to_path_buf(),
+            sha256,
+            observe,
+            actions,
+            goal,
+            first,
+            states,
+            distribution,
+            value,
+        })
     }
 
     /// The observation size it takes (`[width, height]`).
@@ -176,8 +214,14 @@ impl OnnxPolicy {
         self.observe
     }
 
-    /// Runs the model on one observation with the given recurrent states.
-    fn run(&self, frame: &Image, first: bool, states: &[Vec<f32>]) -> Result<Step, String> {
+    /// How many actions it chooses among.
+    pub fn actions(&self) -> usize {
+        self.actions
+    }
+
+    /// Runs the model on one observation (and the goal's one-hot, when it takes one) with the
+    /// given recurrent states.
+    fn run(&self, frame: &Image, goal: Option<&[f32]>, first: bool, states: &[Vec<f32>]) -> Result<Step, String> {
         let [w, h] = self.observe;
         if (frame.width, frame.height) != (w, h) {
             return Err(format!(
@@ -191,6 +235,13 @@ impl OnnxPolicy {
             "obs".to_string(),
             Tensor::from_array(([1usize, h, w, 3], frame.rgb.clone())).map_err(err)?.into_dyn(),
         ));
+        if self.goal {
+            let goal = goal.ok_or("the policy takes the goal's one-hot, the task gives none")?;
+            inputs.push((
+                "goal".to_string(),
+                Tensor::from_array(([1usize, goal.len()], goal.to_vec())).map_err(err)?.into_dyn(),
+            ));
+        }
         match self.first {
             Some(FirstInput::Bool) => {
                 inputs.push(("first".to_string(), Tensor::from_array(([1usize], vec![first])).map_err(err)?.into_dyn()))
@@ -221,13 +272,11 @@ impl OnnxPolicy {
             Distribution::Probs(name) => floats(name)?,
             Distribution::Logits(name) => softmax(&floats(name)?),
         };
-        let probs: [f32; 3] =
-            probs.as_slice().try_into().map_err(|_| format!("'probs' has {} values, not 3", probs.len()))?;
-        if probs.iter().any(|p| !p.is_finite() || *p < 0.0)
-            || (probs.iter().map(|&p| f64::from(p)).sum::<f64>() - 1.0).abs() > 1e-3
-        {
-            return Err(format!("{}: the action probabilities {probs:?} are not a distribution", self.path.display()));
+        if probs.len() != self.actions {
+            return Err(format!("'probs' has {} values, not {}", probs.len(), self.actions));
         }
+        let probs = ActionProbs::new(&probs).ok_or_else(|| format!("'probs' has {} values", probs.len()))?;
+        probs.check().map_err(|e| format!("{}: {e}", self.path.display()))?;
         let value = self.value.as_deref().map(floats).transpose()?.and_then(|v| v.first().copied());
         let mut next = Vec::with_capacity(self.states.len());
         for (pair, before) in self.states.iter().zip(states) {
@@ -244,7 +293,7 @@ impl OnnxPolicy {
 /// What one run of the model gives: the action probabilities, the value (when the model has
 /// one) and the next recurrent states.
 struct Step {
-    probs: [f32; 3],
+    probs: ActionProbs,
     value: Option<f32>,
     states: Vec<Vec<f32>>,
 }
@@ -273,19 +322,19 @@ impl OnnxAgent {
 }
 
 impl Agent for OnnxAgent {
-    fn reset(&mut self, _first: &StepOutcome, _observation: Option<&Image>) -> Result<(), AgentError> {
+    fn reset(&mut self, _first: &View) -> Result<(), AgentError> {
         self.states = self.policy.states.iter().map(|s| vec![0.0; s.dims.iter().product::<i64>() as usize]).collect();
         Ok(())
     }
 
-    fn act(&mut self, last: &StepOutcome, observation: Option<&Image>) -> Result<Choice, AgentError> {
-        let frame = observation.ok_or(AgentError::NoObservation)?;
+    fn act(&mut self, last: &View) -> Result<Choice, AgentError> {
+        let frame = last.observation.ok_or(AgentError::NoObservation)?;
         let Step { probs, value, states } =
-            self.policy.run(frame, last.step == 0, &self.states).map_err(AgentError::Policy)?;
+            self.policy.run(frame, last.goal, last.step == 0, &self.states).map_err(AgentError::Policy)?;
         self.states = states;
         let (action, exploratory) = self.selection.pick(&probs, &mut self.rng);
         Ok(Choice {
-            action: Action::ALL[action],
+            action,
             probs: Some(probs),
             value: Some(value.unwrap_or(f32::NAN)),
             epsilon: self.selection.epsilon(),

@@ -1,7 +1,8 @@
 //! A trained policy as an agent: a training checkpoint loaded into the actor-critic
 //! ([`TrainedPolicy`]), and the agent that acts with it ([`PolicyAgent`]): the last `n_stack`
-//! observations' features (copies of the first at reset) → the network's probabilities → the
-//! action by the named [`Selection`], its draws from the agent's own stream.
+//! observations' features, each followed by the goal's one-hot in a house (copies of the first
+//! at reset) → the network's probabilities → the action by the named [`Selection`], its draws
+//! from the agent's own stream.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::path::{Path, PathBuf};
@@ -10,11 +11,9 @@ use std::sync::Arc;
 use candle_core::{Device, Tensor};
 use serde::Deserialize;
 
-use super::{ActorCritic, Agent, AgentError, Choice, Features, PolicyError, PolicyShape, Selection};
-use crate::env::{Action, StepOutcome};
+use super::{ActionProbs, ActorCritic, Agent, AgentError, Choice, Features, PolicyError, PolicyShape, Selection, View};
 use crate::house::GOAL_CATEGORIES;
 use crate::objectnav::StopRule;
-use crate::render::Image;
 use crate::seed::{ChaChaStream, SeedTree};
 
 /// What loading a policy needs from a training run's `train.json`.
@@ -70,8 +69,9 @@ impl TrainedPolicy {
         if policy.house.is_some() {
             return Err(PolicyError::Checkpoint {
                 path: path.display().to_string(),
-                message: "trained on houses (accepted here: a maze training run; evaluate it with vsn house eval --checkpoint)"
-                    .to_string(),
+                message:
+                    "trained on houses (accepted here: a maze training run; evaluate it on a house test set: vsn eval --testset house-chair --checkpoint RUN)"
+                        .to_string(),
             });
         }
         Ok(policy)
@@ -84,14 +84,16 @@ impl TrainedPolicy {
         if policy.house.is_none() {
             return Err(PolicyError::Checkpoint {
                 path: path.display().to_string(),
-                message: "trained on mazes (accepted here: a house training run, [house] in its config)".to_string(),
+                message: "trained on mazes (accepted here: a house training run, [house] in its config; evaluate it on a maze test set)"
+                    .to_string(),
             });
         }
         Ok(policy)
     }
 
-    /// Loads the policy of a maze or a house run.
-    fn open(path: &Path) -> Result<Self, PolicyError> {
+    /// The weights file `path` names: a training run's latest checkpoint, or the checkpoint
+    /// file itself; and the training run it belongs to.
+    pub fn checkpoint_file(path: &Path) -> Result<(PathBuf, PathBuf), PolicyError> {
         let bad = |p: &Path, message: String| PolicyError::Checkpoint { path: p.display().to_string(), message };
         if !path.exists() {
             return Err(bad(
@@ -105,12 +107,18 @@ impl TrainedPolicy {
                 if path.join("manifest.json").is_file() { "; it is a recorded run, not a training run" } else { "" };
             return Err(bad(path, format!("not a training run: no train.json{what}")));
         }
-        let (run, checkpoint) = if path.is_dir() {
-            (path.to_path_buf(), latest_weights(path).map_err(|m| bad(path, m))?)
+        if path.is_dir() {
+            Ok((path.to_path_buf(), latest_weights(path).map_err(|m| bad(path, m))?))
         } else {
             let run = path.parent().and_then(Path::parent).map(Path::to_path_buf).unwrap_or_default();
-            (run, path.to_path_buf())
-        };
+            Ok((run, path.to_path_buf()))
+        }
+    }
+
+    /// Loads the policy of a maze or a house run.
+    fn open(path: &Path) -> Result<Self, PolicyError> {
+        let bad = |p: &Path, message: String| PolicyError::Checkpoint { path: p.display().to_string(), message };
+        let (run, checkpoint) = Self::checkpoint_file(path)?;
         check_weights(&checkpoint).map_err(|m| bad(&checkpoint, m))?;
         let manifest_path = run.join("train.json");
         let text = std::fs::read_to_string(&manifest_path).map_err(|e| {
@@ -163,6 +171,11 @@ impl TrainedPolicy {
     /// Observations per network input.
     pub fn n_stack(&self) -> usize {
         self.n_stack
+    }
+
+    /// How many actions it chooses among (3 in a maze; 5 or 6 in a house).
+    pub fn actions(&self) -> usize {
+        self.net.shape().actions
     }
 
     /// Probabilities of the actions and the value after the observations `stack` (oldest
@@ -233,8 +246,10 @@ impl PolicyAgent {
         PolicyAgent { policy, selection, rng: seeds.stream(), stack: VecDeque::new() }
     }
 
-    fn features(&self, observation: Option<&Image>) -> Result<Vec<f32>, AgentError> {
-        let frame = observation.ok_or(AgentError::NoObservation)?;
+    /// The network's input for one step: the observation's features, then the goal's one-hot
+    /// for a house policy.
+    fn features(&self, view: &View) -> Result<Vec<f32>, AgentError> {
+        let frame = view.observation.ok_or(AgentError::NoObservation)?;
         let [w, h] = self.policy.observe;
         if (frame.width, frame.height) != (w, h) {
             return Err(AgentError::Policy(format!(
@@ -243,30 +258,35 @@ impl PolicyAgent {
             )));
         }
         let mut out = self.policy.features.encode_all(&[frame]).map_err(|e| AgentError::Policy(e.to_string()))?;
-        out.pop().ok_or_else(|| AgentError::Policy("the features gave no values".to_string()))
+        let mut input = out.pop().ok_or_else(|| AgentError::Policy("the features gave no values".to_string()))?;
+        match (self.policy.house, view.goal) {
+            (Some(_), Some(goal)) => input.extend_from_slice(goal),
+            (None, None) => {}
+            (Some(_), None) => return Err(AgentError::Policy("a house policy needs the goal's one-hot".to_string())),
+            (None, Some(_)) => return Err(AgentError::Policy("a maze policy takes no goal".to_string())),
+        }
+        Ok(input)
     }
 }
 
 impl Agent for PolicyAgent {
-    fn reset(&mut self, _first: &StepOutcome, observation: Option<&Image>) -> Result<(), AgentError> {
-        let first = self.features(observation)?;
+    fn reset(&mut self, first: &View) -> Result<(), AgentError> {
+        let first = self.features(first)?;
         self.stack = std::iter::repeat_n(first, self.policy.n_stack).collect();
         Ok(())
     }
 
-    fn act(&mut self, last: &StepOutcome, observation: Option<&Image>) -> Result<Choice, AgentError> {
+    fn act(&mut self, last: &View) -> Result<Choice, AgentError> {
         if last.step > 0 {
-            let next = self.features(observation)?;
+            let next = self.features(last)?;
             self.stack.pop_front();
             self.stack.push_back(next);
         }
         let (probs, value) = self.policy.decide(&self.stack).map_err(|e| AgentError::Policy(e.to_string()))?;
-        let probs = <[f32; 3]>::try_from(probs)
-            .map_err(|p| AgentError::Policy(format!("a maze policy gives 3 probabilities, this one {}", p.len())))?;
         let (action, exploratory) = self.selection.pick(&probs, &mut self.rng);
         Ok(Choice {
-            action: Action::ALL[action],
-            probs: Some(probs),
+            action,
+            probs: ActionProbs::new(&probs),
             value: Some(value),
             epsilon: self.selection.epsilon(),
             exploratory: Some(exploratory),

@@ -6,12 +6,14 @@ use std::time::Instant;
 
 use anyhow::Context;
 use serde_json::json;
-use vsn::agent::{Agent, RandomAgent};
+use vsn::agent::{Agent, RandomAgent, View};
 use vsn::agent::{Encoder, EncoderOptions};
 use vsn::env::{Action, Autoreset, GymVecEnv, MazeConfig, MazeEnv, VecEnv};
-use vsn::record::{RunConfig, Simulation, episode_file, read_steps, record};
+use vsn::record::{Run, RunConfig, episode_file, read_steps, record};
 use vsn::render::RenderSettings;
 use vsn::seed::{Draws, SeedTree};
+use vsn::task::Maze;
+use vsn::task::maze::Simulation;
 use vsn::world::TestSetName;
 
 /// Arguments of `vsn bench`.
@@ -86,7 +88,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let training = Some(training_throughput()?);
     #[cfg(not(feature = "train"))]
     let training: Option<[f64; 3]> = None;
-    let [house_steps, house_frames] = super::house::house_throughput(args.render_steps)?;
+    let [house_steps, house_frames] = super::throughput::house(args.render_steps)?;
     let preprocess = preprocess_throughput();
     let pipeline = if args.no_encoder { None } else { Some(pipeline_throughput(testset, args.render_steps)?) };
     let mut encoders = Vec::new();
@@ -261,7 +263,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 /// the vectorised runner does.
 fn single_thread(config: &MazeConfig, testset: TestSetName, steps: usize) -> anyhow::Result<f64> {
     let seeds = SeedTree::new(0).child("bench");
-    let mut agent = RandomAgent::new(&seeds);
+    let mut agent = RandomAgent::new(&seeds, 3);
     let mut env = MazeEnv::new(config.clone(), testset.stream(0))?;
     let start = Instant::now();
     let mut last = env.reset();
@@ -270,7 +272,9 @@ fn single_thread(config: &MazeConfig, testset: TestSetName, steps: usize) -> any
             env.episode_result();
             last = env.reset();
         }
-        if let Some(outcome) = env.step(agent.act(&last, None)?.action) {
+        if let Some(outcome) =
+            env.step(Action::ALL[agent.act(&View { step: last.step, observation: None, goal: None })?.action])
+        {
             last = outcome;
         }
     }
@@ -283,7 +287,7 @@ type Walk = Vec<(vsn::world::Scene, Vec<vsn::sim::AgentPose>)>;
 /// A random walk of `steps` steps through the test set's mazes, episode by episode.
 fn random_walk(config: &MazeConfig, testset: TestSetName, steps: usize) -> anyhow::Result<Walk> {
     let seeds = SeedTree::new(0).child("bench");
-    let mut agent = RandomAgent::new(&seeds);
+    let mut agent = RandomAgent::new(&seeds, 3);
     let mut env = MazeEnv::new(config.clone(), testset.stream(0))?;
     let mut episodes: Walk = Vec::new();
     let mut last = env.reset();
@@ -294,7 +298,9 @@ fn random_walk(config: &MazeConfig, testset: TestSetName, steps: usize) -> anyho
             }
             episodes.push((env.scene().context("no episode")?.clone(), vec![last.pose]));
         }
-        if let Some(outcome) = env.step(agent.act(&last, None)?.action) {
+        if let Some(outcome) =
+            env.step(Action::ALL[agent.act(&View { step: last.step, observation: None, goal: None })?.action])
+        {
             last = outcome;
             if let Some((_, poses)) = episodes.last_mut() {
                 poses.push(last.pose);
@@ -423,20 +429,20 @@ fn recording_overhead(testset: TestSetName, episodes: usize) -> anyhow::Result<[
         let start = Instant::now();
         let steps: usize = if write {
             let _ = std::fs::remove_dir_all(&scratch);
-            record(&scratch, cfg.clone(), false, &|| {})?;
+            record::<Maze>(&scratch, cfg.clone(), None, &|| {})?;
             (0..episodes)
                 .map(|k| read_steps(&episode_file(&scratch, "steps", k)).map(|s| s.len()))
                 .sum::<Result<_, _>>()?
         } else {
             use rayon::prelude::*;
-            let simulation = Simulation::new(&cfg)?;
-            (0..episodes).into_par_iter().map(|k| simulation.episode(k).map(|e| e.steps.len())).sum::<Result<_, _>>()?
+            let simulation = Simulation::new(&cfg, None)?;
+            (0..episodes).into_par_iter().map(|k| simulation.episode(k).map(|(s, _)| s.len())).sum::<Result<_, _>>()?
         };
         out[slot] = steps as f64 / start.elapsed().as_secs_f64();
     }
     // `vsn verify` on the last recording (80x60 with images): every byte hashed and decoded.
     let start = Instant::now();
-    let report = vsn::record::verify_run(&scratch)?;
+    let report = vsn::record::verify_run(&Run::<Maze>::open(&scratch)?);
     let seconds = start.elapsed().as_secs_f64();
     anyhow::ensure!(report.ok(), "the benchmark's own recording does not verify: {:?}", report.problems.first());
     out[5] = report.steps as f64 / seconds;
@@ -469,10 +475,10 @@ fn dataset_recording(episodes: usize) -> anyhow::Result<[f64; 4]> {
     let scratch = std::env::temp_dir().join(format!("vsn-bench-dataset-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&scratch);
     let start = Instant::now();
-    let manifest = record(&scratch, config, false, &|| {})?;
+    let manifest = record::<Maze>(&scratch, config, None, &|| {})?;
     let recording = start.elapsed().as_secs_f64();
     let start = Instant::now();
-    let report = vsn::record::verify_run(&scratch)?;
+    let report = vsn::record::verify_run(&Run::<Maze>::open(&scratch)?);
     let verifying = start.elapsed().as_secs_f64();
     anyhow::ensure!(report.ok(), "the benchmark's own dataset does not verify: {:?}", report.problems.first());
     let bytes: u64 = manifest.files.values().map(|f| f.size).sum::<u64>()

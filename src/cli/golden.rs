@@ -1,11 +1,13 @@
 //! `vsn golden RUN --out FILE`: a run's compact golden summary (per-episode hashes and
-//! metrics), for `vsn replay NEW --diff FILE` in CI.
+//! measures), for `vsn replay NEW --diff FILE` in CI.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use vsn::replay::golden_of;
+use vsn::record::{golden_of, open_run, verify_run};
+
+use super::common::integrity_summary;
 
 /// Arguments of `vsn golden`.
 #[derive(Debug, clap::Args)]
@@ -24,30 +26,6 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let house = vsn::objectnav::is_house_run(&args.run);
-    // A golden is what later runs are judged by: it is only made from a run that verifies.
-    if !args.no_verify {
-        let intact = if house {
-            let problems = vsn::objectnav::verify_house_run(&args.run)?;
-            problems.iter().for_each(|p| eprintln!("{}: {p}", args.run.display()));
-            problems.is_empty()
-        } else {
-            let report = vsn::record::verify_run(&args.run)?;
-            if !report.ok() {
-                super::emit(&super::verify::summary(&args.run, &report))?;
-            }
-            report.ok()
-        };
-        if !intact {
-            eprintln!("vsn: no golden written: {} does not verify (or give --no-verify)", args.run.display());
-            return Ok(ExitCode::from(1));
-        }
-    }
-    let text = if house {
-        serde_json::to_string_pretty(&vsn::objectnav::house_golden_of(&args.run)?)?
-    } else {
-        serde_json::to_string_pretty(&golden_of(&args.run)?)?
-    };
     if vsn::record::inside_run(&args.run, &args.out) {
         anyhow::bail!("--out '{}' is inside the run directory; write the golden file elsewhere", args.out.display());
     }
@@ -57,6 +35,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             args.out.display()
         );
     }
+    let (text, episodes) = vsn::on_run!(open_run(&args.run)?, run => {
+        // A golden is what later runs are judged by: it is only made from a run that verifies.
+        let report = verify_run(&run);
+        if !args.no_verify && !report.ok() {
+            super::emit(&integrity_summary(&args.run, &report))?;
+            eprintln!("vsn: no golden written: {} does not verify (or give --no-verify)", args.run.display());
+            return Ok(ExitCode::from(1));
+        }
+        let golden = golden_of(&run)?;
+        (serde_json::to_string_pretty(&golden)?, golden.episodes.len())
+    }, dir => anyhow::bail!("{} is a training run (accepted: a recorded run)", dir.display()));
     std::fs::write(&args.out, text + "\n").with_context(|| format!("writing '{}'", args.out.display()))?;
+    super::emit(&format!("wrote golden {} ({episodes} episodes of {})\n", args.out.display(), args.run.display()))?;
     Ok(ExitCode::SUCCESS)
 }

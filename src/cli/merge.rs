@@ -1,10 +1,12 @@
-//! `vsn merge SHARD... --out RUN`: combines shard runs (`vsn record --shard K/N`) into the run
-//! one machine would have recorded (same tables, content hash and goldens).
+//! `vsn merge SHARD... --out RUN`: combines shard runs (`vsn record --shard K/N`) of any task
+//! into the run one machine would have recorded (same tables, content hash and goldens).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use serde_json::json;
+use vsn::record::{Run, merge, open_run};
+use vsn::task::{RunSettings, Task};
 
 use super::progress;
 
@@ -22,17 +24,16 @@ pub struct Args {
     json: bool,
 }
 
-pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let shards: Vec<&std::path::Path> = args.shards.iter().map(PathBuf::as_path).collect();
-    if shards.first().is_some_and(|d| vsn::objectnav::is_house_run(d)) {
-        return super::house_record::merge(&shards, &args.out, args.json);
+/// Merges the shards of task `T` (the first one's, `first`; every other is opened as a run of
+/// `T`) into `args.out`.
+fn merge_runs<T: Task>(args: &Args, first: Run<T>) -> anyhow::Result<ExitCode> {
+    let mut shards = vec![first];
+    for dir in &args.shards[1..] {
+        shards.push(Run::<T>::open(dir)?);
     }
-    let total = shards
-        .first()
-        .and_then(|d| vsn::record::Manifest::load(&d.join("manifest.json")).ok())
-        .map_or(0, |m| m.config.episodes as u64);
+    let total = shards[0].manifest.config.episodes() as u64;
     let bar = progress::bar(total, "merge", args.json);
-    let manifest = vsn::record::merge(&shards, &args.out, &|| bar.inc(1))?;
+    let manifest = merge::<T>(&shards, &args.out, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let hash = manifest.content_hash.clone().unwrap_or_default();
     if args.json {
@@ -43,9 +44,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "merged {} shards, {} episodes of {}, into {}\ncontent hash {hash}\n",
             shards.len(),
             manifest.completed_episodes,
-            manifest.config.testset,
+            manifest.config.episodes_name(),
             args.out.display()
         ))?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    vsn::on_run!(open_run(&args.shards[0])?, first => merge_runs(&args, first), dir => anyhow::bail!(
+        "{} is a training run (accepted: shard runs of vsn record --shard K/N)",
+        dir.display()
+    ))
 }

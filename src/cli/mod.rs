@@ -2,12 +2,13 @@
 //! 3 an intact but incomplete run (`verify`, `replay`).
 
 mod bench;
+mod common;
 mod encode;
 mod eval;
 mod export;
 mod golden;
 mod house;
-mod house_record;
+mod interrupt;
 mod merge;
 mod progress;
 mod record;
@@ -17,8 +18,8 @@ mod report;
 mod rollout;
 #[cfg(feature = "train")]
 mod table;
-mod task;
 mod testset;
+mod throughput;
 #[cfg(feature = "train")]
 mod train;
 mod verify;
@@ -37,9 +38,9 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// List a test set's mazes and its fingerprint.
+    /// List a test set's mazes (or houses and episodes) and its fingerprint.
     Testset(testset::Args),
-    /// Run an agent on every maze of a test set and print the paper's metrics.
+    /// Run an agent on every episode of a test set (mazes or houses) and print its results.
     Eval(eval::Args),
     /// Play one test maze with given actions; print one JSON line per step.
     Rollout(rollout::Args),
@@ -69,7 +70,7 @@ enum Command {
     Render(render::Args),
     /// Measure environment throughput.
     Bench(bench::Args),
-    /// The indoor ObjectNav task on generated houses: test sets, evaluation, pictures.
+    /// What is particular to the indoor ObjectNav task: pictures, frame throughput, imported scenes.
     House(house::Args),
 }
 

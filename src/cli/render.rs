@@ -8,7 +8,7 @@ use vsn::env::{MazeEnv, parse_actions};
 use vsn::render::{MazeTextures, RenderSettings, Renderer, default_textures, parse_size, render_top_down};
 use vsn::sim::AgentPose;
 
-use super::task::TaskArgs;
+use super::common::TaskArgs;
 
 /// Which picture to draw.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -62,7 +62,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let (testset, config) = args.task.resolve()?;
+    let (testset, config) = args.task.maze(&args.task.testset, "--testset")?;
     testset.check_index(args.maze).context("--maze")?;
     if args.size.is_some() && matches!(args.view, View::Top) {
         anyhow::bail!(

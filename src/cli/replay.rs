@@ -1,12 +1,15 @@
-//! `vsn replay RUN [--diff OTHER]`: re-execute and verify a run, or compare two runs.
+//! `vsn replay RUN [--diff OTHER]`: re-execute and verify a run of any task (or a training
+//! run), or compare two runs (or a run and a golden file).
 
 use std::fmt::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use vsn::record::Manifest;
-use vsn::replay::{diff, verify};
+use vsn::record::{Run, Side, open_run, open_side, verify_run};
+use vsn::replay::{DiffReport, diff, replay};
+use vsn::task::{RunSettings, Task};
 
+use super::common::{exit_code, incomplete_line, integrity_summary};
 use super::progress;
 
 /// Arguments of `vsn replay`.
@@ -39,94 +42,69 @@ pub struct Args {
     json: bool,
 }
 
-/// Runs `vsn verify`'s checks on a run directory; `Some(exit)` when replay must stop there.
-fn integrity_first(args: &Args, run: &std::path::Path) -> anyhow::Result<Option<ExitCode>> {
-    if args.no_verify || !run.is_dir() {
+/// Runs `vsn verify`'s checks on a run; `Some(exit)` when the replay must stop there.
+fn integrity_first<T: Task>(args: &Args, run: &Run<T>) -> anyhow::Result<Option<ExitCode>> {
+    if args.no_verify {
         return Ok(None);
     }
-    let report = vsn::record::verify_run(run)?;
+    let report = verify_run(run);
     if report.ok() {
         return Ok(None);
     }
     if args.json {
         super::emit(&format!("{}\n", serde_json::json!({"ok": false, "integrity": report})))?;
     } else {
-        super::emit(&super::verify::summary(run, &report))?;
+        super::emit(&integrity_summary(&run.dir, &report))?;
     }
     Ok(Some(ExitCode::from(1)))
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let training = vsn::record::is_training_run(&args.run);
-    if !training && (args.from_update != 0 || args.updates.is_some()) {
-        anyhow::bail!(
-            "--from-update and --updates replay part of a training run; {} is not one (no train.json)",
-            args.run.display()
-        );
-    }
-    if training {
-        return run_training(&args);
-    }
-    let house = |p: &std::path::Path| vsn::objectnav::is_house_run(p) || vsn::objectnav::is_house_golden(p);
-    if let Some(other) = &args.diff
-        && house(&args.run) != house(other)
-    {
-        anyhow::bail!(
-            "--diff: {} and {} are not both house runs (or house goldens) or both maze ones",
-            args.run.display(),
-            other.display()
-        );
-    }
-    if vsn::objectnav::is_house_run(&args.run) {
-        if args.encoder.is_some() || args.tolerance != 0.0 {
-            anyhow::bail!(
-                "--encoder and --tolerance apply to recorded maze runs; {} is a house run (accepted: vsn replay RUN [--diff OTHER] [--no-verify] [--json])",
-                args.run.display()
-            );
-        }
-        return match &args.diff {
-            Some(other) => {
-                for side in [&args.run, other].into_iter().filter(|p| p.is_dir() && !args.no_verify) {
-                    if let Some(problem) = vsn::objectnav::verify_house_run(side)?.first() {
-                        eprintln!("{}: not intact: {problem}", side.display());
-                        return Ok(ExitCode::from(1));
-                    }
-                }
-                print_diff(args.json, &vsn::objectnav::diff_house(&args.run, other)?)
-            }
-            None if args.no_verify => {
-                anyhow::bail!("--no-verify: a house run's replay always verifies it first (accepted with --diff)")
-            }
-            None => super::house::replay_run(&args.run, args.json),
-        };
-    }
-    for side in std::iter::once(&args.run).chain(&args.diff) {
-        if let Some(code) = integrity_first(&args, side)? {
-            return Ok(code);
-        }
-    }
-    match &args.diff {
-        Some(other) => run_diff(&args, other),
-        None => run_verify(&args),
-    }
-}
-
-fn run_verify(args: &Args) -> anyhow::Result<ExitCode> {
-    let manifest = Manifest::load(&args.run.join("manifest.json"))?;
-    let bar = progress::bar(manifest.completed_episodes as u64, "replay", args.json);
     if !(args.tolerance.is_finite() && args.tolerance >= 0.0) {
         anyhow::bail!("--tolerance: {} is not a finite number of at least 0", args.tolerance);
     }
-    let report = verify(&args.run, args.encoder.as_deref(), args.tolerance, &|| bar.inc(1))?;
+    if let Some(other) = &args.diff {
+        return vsn::on_side!(open_side(&args.run)?, left => {
+            let right = Side::open(other)?;
+            for side in [&left, &right] {
+                if let Side::Run(run) = side
+                    && let Some(code) = integrity_first(&args, run)?
+                {
+                    return Ok(code);
+                }
+            }
+            print_diff(args.json, &diff(&left, &right)?)
+        });
+    }
+    vsn::on_run!(open_run(&args.run)?, run => {
+        if args.from_update != 0 || args.updates.is_some() {
+            anyhow::bail!(
+                "--from-update and --updates replay part of a training run; {} is not one (no train.json)",
+                args.run.display()
+            );
+        }
+        match integrity_first(&args, &run)? {
+            Some(code) => Ok(code),
+            None => replay_run(&args, &run),
+        }
+    }, dir => run_training(&args, &dir))
+}
+
+/// Re-executes `run` and prints the verdict.
+fn replay_run<T: Task>(args: &Args, run: &Run<T>) -> anyhow::Result<ExitCode> {
+    let manifest = &run.manifest;
+    let bar = progress::bar(manifest.completed_episodes as u64, "replay", args.json);
+    let report = replay(run, args.encoder.as_deref(), args.tolerance, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let hash_ok = report.recorded_content_hash.as_ref().is_none_or(|h| *h == report.replayed_content_hash);
     let ok = report.divergence.is_none() && hash_ok;
-    let incomplete = manifest.completed_episodes < manifest.config.episode_range().len();
+    let episodes = manifest.config.episode_range().len();
+    let complete = manifest.completed_episodes == episodes;
     if args.json {
-        super::emit(&format!("{}\n", serde_json::json!({"ok": ok, "complete": !incomplete, "report": report})))?;
+        super::emit(&format!("{}\n", serde_json::json!({"ok": ok, "complete": complete, "report": report})))?;
     } else {
         let mut out = String::new();
-        if let Some(external) = &manifest.config.external {
+        if let Some(external) = manifest.config.external() {
             writeln!(
                 out,
                 "actions from the record: the external agent {} {} is not re-run; the world is re-executed from its actions",
@@ -145,32 +123,16 @@ fn run_verify(args: &Args) -> anyhow::Result<ExitCode> {
                 report.replayed_content_hash
             )?;
         }
-        if incomplete {
-            writeln!(
-                out,
-                "incomplete: {} of {} episodes (finish it with vsn record --resume {})",
-                manifest.completed_episodes,
-                manifest.config.episode_range().len(),
-                args.run.display()
-            )?;
+        if !complete {
+            writeln!(out, "{}", incomplete_line(&args.run, manifest.completed_episodes, episodes))?;
         }
         super::emit(&out)?;
     }
-    Ok(if !ok {
-        ExitCode::from(1)
-    } else if incomplete {
-        ExitCode::from(super::verify::INCOMPLETE)
-    } else {
-        ExitCode::SUCCESS
-    })
-}
-
-fn run_diff(args: &Args, other: &std::path::Path) -> anyhow::Result<ExitCode> {
-    print_diff(args.json, &diff(&args.run, other)?)
+    Ok(exit_code(ok, complete))
 }
 
 /// Prints a diff's verdict (JSON with `json`); exit 0 when identical, else 1.
-fn print_diff(json: bool, report: &vsn::replay::DiffReport) -> anyhow::Result<ExitCode> {
+fn print_diff(json: bool, report: &DiffReport) -> anyhow::Result<ExitCode> {
     if json {
         super::emit(&format!("{}\n", serde_json::to_string(report)?))?;
     } else {
@@ -188,8 +150,12 @@ fn print_diff(json: bool, report: &vsn::replay::DiffReport) -> anyhow::Result<Ex
                     None => write!(out, ", {}: {} vs {}", d.field, d.expected, d.got)?,
                 }
             }
-            if let Some([r, l, s, spl, dtg]) = e.deltas {
-                write!(out, " (Δreturn {r:+.4}, Δsteps {l:+}, Δsuccess {s:+}, ΔSPL {spl:+.4}, ΔDTG {dtg:+.4})")?;
+            if let Some(deltas) = &e.deltas {
+                let shown: Vec<String> =
+                    deltas.iter().filter(|(_, d)| *d != 0.0).map(|(n, d)| format!("Δ{n} {d:+.4}")).collect();
+                if !shown.is_empty() {
+                    write!(out, " ({})", shown.join(", "))?;
+                }
             }
             writeln!(out)?;
         }
@@ -200,29 +166,29 @@ fn print_diff(json: bool, report: &vsn::replay::DiffReport) -> anyhow::Result<Ex
 
 /// Replays a training run: its integrity first, then updates re-executed from a checkpoint.
 #[cfg(feature = "train")]
-fn run_training(args: &Args) -> anyhow::Result<ExitCode> {
-    if args.diff.is_some() || args.encoder.is_some() {
-        anyhow::bail!("--diff and --encoder apply to recorded runs; {} is a training run", args.run.display());
+fn run_training(args: &Args, dir: &Path) -> anyhow::Result<ExitCode> {
+    if args.encoder.is_some() {
+        anyhow::bail!("--encoder applies to recorded runs; {} is a training run", dir.display());
     }
     if !args.no_verify {
-        let integrity = vsn::train::verify_training(&args.run)?;
+        let integrity = vsn::train::verify_training(dir)?;
         if !integrity.ok() {
             if args.json {
                 super::emit(&format!("{}\n", serde_json::json!({"ok": false, "integrity": integrity})))?;
             } else {
-                super::emit(&super::verify::training_summary(&args.run, &integrity))?;
+                super::emit(&super::common::training_summary(dir, &integrity))?;
             }
             return Ok(ExitCode::from(1));
         }
     }
-    let recorded = vsn::train::read_updates(&args.run.join("updates.parquet"))?.len();
+    let recorded = vsn::train::read_updates(&dir.join("updates.parquet"))?.len();
     let total = args.updates.unwrap_or(recorded.saturating_sub(args.from_update));
     let bar = progress::bar(total as u64, "replay", args.json);
-    let report = vsn::train::replay_training(&args.run, args.from_update, args.updates, &|| bar.inc(1))?;
+    let report = vsn::train::replay_training(dir, args.from_update, args.updates, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let ok = report.divergence.is_none();
-    let planned = vsn::train::read_manifest(&args.run)?.config.updates;
-    let committed = vsn::train::checkpoints(&args.run)?.last().copied().unwrap_or(0);
+    let planned = vsn::train::read_manifest(dir)?.config.updates;
+    let committed = vsn::train::checkpoints(dir)?.last().copied().unwrap_or(0);
     let complete = committed == planned;
     if args.json {
         super::emit(&format!("{}\n", serde_json::json!({"ok": ok, "complete": complete, "report": report})))?;
@@ -252,22 +218,16 @@ fn run_training(args: &Args) -> anyhow::Result<ExitCode> {
             writeln!(
                 out,
                 "incomplete: {committed} of {planned} updates (continue it with vsn train --resume {})",
-                args.run.display()
+                dir.display()
             )?;
         }
         super::emit(&out)?;
     }
-    Ok(if !ok {
-        ExitCode::from(1)
-    } else if !complete {
-        ExitCode::from(super::verify::INCOMPLETE)
-    } else {
-        ExitCode::SUCCESS
-    })
+    Ok(exit_code(ok, complete))
 }
 
 /// Replaying a training run needs the training feature.
 #[cfg(not(feature = "train"))]
-fn run_training(args: &Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("{} is a training run; this vsn was built without the 'train' feature", args.run.display())
+fn run_training(_args: &Args, dir: &Path) -> anyhow::Result<ExitCode> {
+    anyhow::bail!("{} is a training run; this vsn was built without the 'train' feature", dir.display())
 }

@@ -7,7 +7,7 @@ use serde_json::json;
 use vsn::env::{MazeEnv, StepChain, StepOutcome, parse_actions};
 use vsn::hash::hex;
 
-use super::task::TaskArgs;
+use super::common::TaskArgs;
 
 /// Arguments of `vsn rollout`.
 #[derive(Debug, clap::Args)]
@@ -24,7 +24,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let (testset, config) = args.task.resolve()?;
+    let (testset, config) = args.task.maze(&args.task.testset, "--testset")?;
     testset.check_index(args.maze).context("--maze")?;
     let text = super::read_input(&args.actions)?;
     let actions = parse_actions(&text).with_context(|| format!("actions file '{}'", args.actions))?;

@@ -11,7 +11,10 @@ use std::sync::Arc;
 use anyhow::Context;
 use serde_json::json;
 use vsn::agent::{AgentKind, Selection, TrainedPolicy};
-use vsn::eval::{EvalReport, EvalSpec, evaluate};
+use vsn::eval::{Evaluation, evaluate};
+use vsn::record::{Run, record};
+use vsn::task::maze::RunConfig;
+use vsn::task::{Maze, RunSettings, Summary};
 use vsn::train::{TrainConfig, read_manifest, read_updates};
 use vsn::world::TestSetName;
 
@@ -50,7 +53,8 @@ struct Row {
     name: String,
     config: TrainConfig,
     env_steps: Option<i64>,
-    report: EvalReport,
+    report: Evaluation<Maze>,
+    summary: Summary,
 }
 
 /// The exploration column: how the run chose actions while training.
@@ -67,8 +71,8 @@ fn exploration(config: &TrainConfig) -> String {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mode = Selection::parse(&args.mode).context("--mode")?;
-    if args.threads > super::task::MAX_THREADS {
-        anyhow::bail!("--threads: {} is out of range (accepted: 0 to {})", args.threads, super::task::MAX_THREADS);
+    if args.threads > super::common::MAX_THREADS {
+        anyhow::bail!("--threads: {} is out of range (accepted: 0 to {})", args.threads, super::common::MAX_THREADS);
     }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build()?;
     if let Some(out) = &args.out {
@@ -82,7 +86,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().to_string());
         let Some(task) = &config.task else {
             anyhow::bail!(
-                "{}: trained on houses; vsn table grids maze runs (accepted: maze training runs; evaluate this one with vsn house eval --checkpoint {})",
+                "{}: trained on houses; vsn table grids maze runs (accepted: maze training runs; evaluate this one with vsn eval --testset house-chair --checkpoint {})",
                 path.display(),
                 path.display()
             );
@@ -109,25 +113,20 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             let rows = read_updates(&dir.join("updates.parquet")).ok()?;
             Some(rows.get(u.checked_sub(1)?)?.env_steps)
         });
-        let spec = EvalSpec {
-            testset,
-            config: maze,
-            agent: AgentKind::Policy(Arc::new(policy), mode),
-            seed: args.seed,
-            mazes: None,
-        };
+        let agent = AgentKind::Policy(Arc::new(policy), mode);
+        let run = RunConfig::of(&agent, args.seed, testset, &maze)?;
         let bar = progress::bar(vsn::world::TESTSET_MAZES as u64, &name, args.json);
         let report = match &args.out {
             Some(out) => {
-                let run = super::task::run_config(args.seed, &spec.agent, testset, &spec.config)?;
                 let target = out.join(&name);
-                pool.install(|| vsn::record::record(&target, run, false, &|| bar.inc(1)))?;
-                super::eval::recorded_report(&target, &spec)?
+                pool.install(|| record::<Maze>(&target, run, Some(agent), &|| bar.inc(1)))?;
+                Evaluation::of_run(&Run::open(&target)?)?
             }
-            None => pool.install(|| evaluate(&spec, &|| bar.inc(1)))?,
+            None => pool.install(|| evaluate::<Maze>(&run, Some(agent), &|| bar.inc(1)))?,
         };
         bar.finish_and_clear();
-        rows.push(Row { name, config, env_steps, report });
+        let summary = report.summary();
+        rows.push(Row { name, config, env_steps, report, summary });
     }
     let table = markdown(&rows, &args.mode);
     if let Some(out) = &args.out {
@@ -136,13 +135,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if args.json {
         let mut text = String::new();
         for r in &rows {
-            let s = &r.report.summary;
+            let s = &r.summary;
+            let stat = |k: &str| json!(s.get(k));
             let doc = json!({
-                "run": r.name, "checkpoint": r.report.agent, "testset": r.report.testset,
+                "run": r.name, "checkpoint": r.report.config.agent_label(), "testset": r.report.config.testset,
                 "fingerprint": r.report.fingerprint, "mode": args.mode, "seed": args.seed,
                 "reward_function": reward_function(&r.config), "exploration": exploration(&r.config),
-                "env_steps": r.env_steps, "episodes": s.episodes, "success": s.success, "spe": s.spe,
-                "reward": s.reward, "spl": s.spl, "dtg": s.dtg,
+                "env_steps": r.env_steps, "episodes": s.episodes, "success": stat("success"), "spe": stat("spe"),
+                "reward": stat("reward"), "spl": stat("spl"), "dtg": stat("dtg"),
             });
             writeln!(text, "{doc}")?;
         }
@@ -167,27 +167,27 @@ fn markdown(rows: &[Row], mode: &str) -> String {
     );
     let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|");
     for r in rows {
-        let s = &r.report.summary;
+        let stat = |k: &str| r.summary.get(k).map_or_else(|| "-".to_string(), |s| s.display());
         let _ = writeln!(
             out,
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             r.name,
             reward_function(&r.config),
             exploration(&r.config),
-            s.success.display(),
-            s.spe.display(),
-            s.reward.display(),
-            s.spl.display(),
-            s.dtg.display(),
+            stat("success"),
+            stat("spe"),
+            stat("reward"),
+            stat("spl"),
+            stat("dtg"),
             r.env_steps.map_or_else(|| "-".to_string(), |n| n.to_string())
         );
     }
-    let testsets: Vec<&str> = rows.iter().map(|r| r.report.testset.as_str()).collect();
+    let testsets: Vec<&str> = rows.iter().map(|r| r.report.config.testset.as_str()).collect();
     let _ = writeln!(
         out,
         "\nEvaluated with {mode} on {} (100 test mazes each, seed {}).",
         testsets.join(", "),
-        rows.first().map_or(0, |r| r.report.seed)
+        rows.first().map_or(0, |r| r.report.config.seed)
     );
     out
 }

@@ -33,8 +33,8 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    if args.threads > super::task::MAX_THREADS {
-        anyhow::bail!("--threads: {} is out of range (accepted: 0 to {})", args.threads, super::task::MAX_THREADS);
+    if args.threads > super::common::MAX_THREADS {
+        anyhow::bail!("--threads: {} is out of range (accepted: 0 to {})", args.threads, super::common::MAX_THREADS);
     }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build()?;
     pool.install(|| {

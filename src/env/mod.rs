@@ -65,6 +65,16 @@ pub enum EnvError {
         /// The value given.
         value: i64,
     },
+    /// A policy's answer that is not a distribution over the actions.
+    #[error("episode {episode} step {step}: {message}")]
+    BadAnswer {
+        /// The episode (the env's index).
+        episode: usize,
+        /// The step the answer was for.
+        step: usize,
+        /// What is wrong with it.
+        message: String,
+    },
     /// An autoreset mode that is not known.
     #[error("unknown autoreset mode '{0}' (accepted: next_step, same_step, disabled)")]
     UnknownAutoreset(String),

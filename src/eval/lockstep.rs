@@ -1,25 +1,28 @@
 //! An external policy (a batched Python callable) on a test set or a maze stream: every
 //! episode in its own env, stepped in lockstep so the policy sees one batch of observations per
 //! round. What it chose is then played through the usual episode loop ([`super::evaluate`],
-//! [`crate::record::record_external`]), so the table row, the episode hashes and the recorded
-//! run are exactly what the CLI makes of the same actions; the lockstep hashes are checked
-//! against them.
+//! [`crate::record::record`] with the external agent), so the table row, the episode hashes and
+//! the recorded run are exactly what the CLI makes of the same actions; the lockstep hashes are
+//! checked against them.
 
 use rayon::prelude::*;
 
-use super::{EvalError, EvalReport, EvalSpec, evaluate};
-use crate::agent::{AgentKind, Choice, ExternalChoices};
+use super::{Evaluation, evaluate};
+use crate::agent::{ActionProbs, AgentKind, Choice, ExternalChoices};
 use crate::env::{Action, EnvError, MazeConfig, MazeEnv, StepChain, StepOutcome};
 use crate::hash::hex;
+use crate::record::RecordError;
+use crate::task::Maze;
+use crate::task::maze::RunConfig;
 use crate::world::MazeSource;
 
 /// What an external policy answered for one episode in one round.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PolicyAnswer {
-    /// The action id (0, 1, 2); checked when the episode steps.
+    /// The action id; checked when the episode steps.
     pub action: i64,
-    /// The action probabilities, when the policy gives them.
-    pub probs: Option<[f32; 3]>,
+    /// The action probabilities, when the policy gives them (checked to be a distribution).
+    pub probs: Option<ActionProbs>,
     /// The value of the state, when the policy gives one.
     pub value: Option<f32>,
 }
@@ -105,11 +108,18 @@ impl Lockstep {
             return Err(EnvError::BadParameter { name: "number of actions", value: choices.len() as f64 });
         }
         let mut parsed = Vec::with_capacity(choices.len());
-        for (last, &PolicyAnswer { action: id, probs, value }) in self.last.iter().zip(choices) {
+        for (episode, (last, &PolicyAnswer { action: id, probs, value })) in self.last.iter().zip(choices).enumerate() {
             let action = u8::try_from(id).ok().and_then(Action::from_id);
             match action {
                 _ if last.done => parsed.push(None),
-                Some(action) => parsed.push(Some(Choice { action, probs, value, epsilon: None, exploratory: None })),
+                Some(action) => {
+                    if let Some(p) = &probs {
+                        p.check().map_err(|message| EnvError::BadAnswer { episode, step: last.step, message })?;
+                    }
+                    let choice =
+                        Choice { action: action.id() as usize, probs, value, epsilon: None, exploratory: None };
+                    parsed.push(Some((action, choice)))
+                }
                 None => return Err(EnvError::ActionOutOfRange { value: id }),
             }
         }
@@ -121,8 +131,8 @@ impl Lockstep {
                 .zip(made.par_iter_mut())
                 .zip(parsed)
                 .for_each(|((((env, last), chain), made), choice)| {
-                    if let Some(choice) = choice
-                        && let Some(outcome) = env.step(choice.action)
+                    if let Some((action, choice)) = choice
+                        && let Some(outcome) = env.step(action)
                     {
                         *last = outcome;
                         chain.push(&outcome);
@@ -160,23 +170,23 @@ impl Lockstep {
     /// The evaluation of what the policy chose (every episode ended, the source a whole test
     /// set), played again through [`evaluate`] as the external agent `name` `version` from root
     /// seed `seed`; each episode's hash must be the lockstep one.
-    pub fn evaluate(&self, seed: u64, name: &str, version: &str) -> Result<EvalReport, EvalError> {
+    pub fn evaluate(&self, seed: u64, name: &str, version: &str) -> Result<Evaluation<Maze>, RecordError> {
         let MazeSource::TestSet(testset) = self.source else {
-            return Err(EvalError::External("an evaluation plays a test set, not a maze stream".to_string()));
+            return Err(RecordError::Input("an evaluation plays a test set, not a maze stream".to_string()));
         };
         if self.envs.len() != crate::world::TESTSET_MAZES || !self.finished() {
-            return Err(EvalError::External(format!(
+            return Err(RecordError::Input(format!(
                 "{} of the test set's {} episodes have ended",
                 self.last.iter().filter(|s| s.done).count(),
                 crate::world::TESTSET_MAZES
             )));
         }
         let agent = AgentKind::External(std::sync::Arc::new(self.choices(name, version)));
-        let spec = EvalSpec { testset, config: self.config.clone(), agent, seed, mazes: None };
-        let report = evaluate(&spec, &|| {})?;
+        let config = RunConfig::of(&agent, seed, testset, &self.config)?;
+        let report = evaluate::<Maze>(&config, Some(agent), &|| {})?;
         for (k, (episode, hash)) in report.episodes.iter().zip(self.hashes()).enumerate() {
             if episode.episode_hash != hex(&hash) {
-                return Err(EvalError::External(format!(
+                return Err(RecordError::Input(format!(
                     "episode {k}: the evaluation's hash {} differs from the lockstep play's {}",
                     episode.episode_hash,
                     hex(&hash)

@@ -21,9 +21,13 @@ use arrow_array::{ArrayRef, FixedSizeListArray, Float32Array, RecordBatch, Struc
 use arrow_schema::{DataType, Field, Fields, Schema};
 use serde_json::{Value, json};
 
-use crate::objectnav::{HouseRunManifest, HouseStepRow, StopRule, house_episode_rows, is_house_run};
-use crate::record::{RecordError, inside_run, read_intact_run, write_batch};
+use crate::objectnav::StopRule;
+use crate::on_run;
+use crate::record::{Episode, RecordError, Run, inside_run, open_run, read_intact};
 use crate::render::Image;
+use crate::task::house::{HouseEpisodeRow, HouseRunConfig, HouseStepRow};
+use crate::task::maze::{EpisodeRow, RunConfig, StepRow};
+use crate::task::{EpisodeRecord, Maze, ObjectNav, RunSettings, StepRecord, Task, write_batch};
 
 /// The LeRobot format version written.
 pub const LEROBOT_VERSION: &str = "v3.0";
@@ -31,8 +35,6 @@ pub const LEROBOT_VERSION: &str = "v3.0";
 const FPS: u32 = 10;
 /// LeRobot's default data file size cap.
 const DATA_FILE_MB: usize = 100;
-/// The one task of a maze run.
-const MAZE_TASK: &str = "navigate to the red box";
 
 /// One exported frame: the state and observation at step `t` of an episode, the action taken
 /// there and what it led to (step `t + 1`'s reward, done and success).
@@ -84,171 +86,129 @@ struct Span<'a> {
     to: i64,
 }
 
-/// Writes the LeRobot v3.0 dataset of the complete, intact run in `dir` (a maze run, or a
-/// recorded house run) into `out` (which must not exist yet). Returns the number of episodes
-/// and frames.
+/// A task as LeRobot sees it: its robot, its state and action names, an episode's task text.
+trait LeRobotTask: Task {
+    /// The dataset's `robot_type`.
+    const ROBOT: &'static str;
+    /// The names of `observation.state`'s values.
+    const STATE: &'static [&'static str];
+    /// The names of the action ids under `config`.
+    fn action_names(config: &Self::Config) -> &'static str;
+    /// An episode's task, as LeRobot's `tasks` name it.
+    fn task_text(row: &Self::Episode) -> String;
+    /// A step's state.
+    fn state(step: &Self::Step) -> Vec<f64>;
+}
+
+impl LeRobotTask for Maze {
+    const ROBOT: &'static str = "vsn-maze-agent";
+    const STATE: &'static [&'static str] = &["x", "z", "heading"];
+    fn action_names(_config: &RunConfig) -> &'static str {
+        "0 turn_left, 1 turn_right, 2 move_forward"
+    }
+    fn task_text(_row: &EpisodeRow) -> String {
+        "navigate to the red box".to_string()
+    }
+    fn state(step: &StepRow) -> Vec<f64> {
+        step.pose.to_vec()
+    }
+}
+
+impl LeRobotTask for ObjectNav {
+    const ROBOT: &'static str = "vsn-house-agent";
+    const STATE: &'static [&'static str] = &["x", "z", "yaw", "pitch"];
+    fn action_names(config: &HouseRunConfig) -> &'static str {
+        match config.task.stop {
+            StopRule::Oracle => "0 move_forward, 1 turn_left, 2 turn_right, 3 look_up, 4 look_down",
+            StopRule::Action => "0 stop, 1 move_forward, 2 turn_left, 3 turn_right, 4 look_up, 5 look_down",
+        }
+    }
+    fn task_text(row: &HouseEpisodeRow) -> String {
+        format!("find a {}", row.category)
+    }
+    fn state(step: &HouseStepRow) -> Vec<f64> {
+        vec![step.pose[0], step.pose[1], step.pose[2], step.pitch]
+    }
+}
+
+/// Writes the LeRobot v3.0 dataset of the complete, intact run in `dir` (of any task) into
+/// `out` (which must not exist yet). Returns the number of episodes and frames.
 pub fn export_lerobot(dir: &Path, out: &Path) -> Result<(usize, usize), RecordError> {
-    let house = is_house_run(dir);
-    let check = |out: &Path| {
-        if out.exists() {
-            return Err(RecordError::output(out, "already exists (accepted: a new folder)"));
-        }
-        if inside_run(dir, out) {
-            return Err(RecordError::output(out, "is inside the run (accepted: a folder outside it)"));
-        }
-        Ok(())
+    on_run!(open_run(dir)?, run => export_run(&run, out), dir => Err(RecordError::Input(format!(
+        "{} is a training run (accepted: a recorded run; record a policy's episodes with vsn record --checkpoint RUN)",
+        dir.display()
+    ))))
+}
+
+/// The dataset of `run`.
+fn export_run<T: LeRobotTask>(run: &Run<T>, out: &Path) -> Result<(usize, usize), RecordError> {
+    let episodes: Vec<Episode<T>> = read_intact(run)?.collect::<Result<_, _>>()?;
+    if out.exists() {
+        return Err(RecordError::output(out, "already exists (accepted: a new folder)"));
+    }
+    if inside_run(&run.dir, out) {
+        return Err(RecordError::output(out, "is inside the run (accepted: a folder outside it)"));
+    }
+    let config = &run.manifest.config;
+    // One task per distinct text, in name order.
+    let mut tasks: Vec<String> = episodes.iter().map(|(_, row)| T::task_text(row)).collect();
+    tasks.sort();
+    tasks.dedup();
+    let task_of = |row: &T::Episode| tasks.iter().position(|t| *t == T::task_text(row)).unwrap_or(0) as i64;
+    let dim = episodes.iter().flat_map(|(s, _)| s.iter()).find_map(|s| s.embedding().map(<[f32]>::len));
+    let frames: Vec<(EpisodeMeta, Vec<Frame>)> = episodes
+        .iter()
+        .map(|(steps, row)| {
+            let task = task_of(row);
+            let measures = row.measures();
+            let meta = EpisodeMeta {
+                index: row.episode_index(),
+                task,
+                place: T::place(row),
+                success: row.success(),
+                spl: measures.get("spl").map_or(f64::NAN, |m| m.as_f64()),
+                hash: row.episode_hash().to_string(),
+            };
+            let frames = steps
+                .windows(2)
+                .map(|pair| {
+                    let (now, next) = (&pair[0], &pair[1]);
+                    Frame {
+                        episode: now.episode_index(),
+                        frame: now.frame_index(),
+                        index: 0,
+                        state: T::state(now),
+                        action: next.action().unwrap_or(-1),
+                        reward: next.reward(),
+                        done: next.done(),
+                        success: next.success(),
+                        task,
+                        image: now.image_png(),
+                        embedding: now.embedding(),
+                    }
+                })
+                .collect();
+            (meta, frames)
+        })
+        .collect();
+    let description = Description {
+        robot_type: T::ROBOT,
+        state_names: T::STATE,
+        action_names: T::action_names(config),
+        place_column: if T::PLACE == "house" { "vsn/house" } else { "vsn/maze_index" },
+        image_size: config.images().then(|| config.observe()).flatten(),
+        embedding_dim: dim,
+        vsn: json!({
+            "task": T::NAME, "testset": config.testset(), "stream": config.stream(), "seed": config.seed(),
+            "content_hash": run.manifest.content_hash,
+        }),
+        tasks,
     };
-    let result = if house {
-        let (manifest, episodes) = read_house_run(dir)?;
-        check(out)?;
-        write_house_dataset(&manifest, &episodes, out)
-    } else {
-        let run = read_intact_run(dir)?;
-        check(out)?;
-        write_maze_dataset(&run.manifest, &run.episodes, out)
-    };
+    let result = write_dataset(&description, frames, out);
     if result.is_err() {
         let _ = std::fs::remove_dir_all(out);
     }
     result
-}
-
-fn write_maze_dataset(
-    manifest: &crate::record::Manifest,
-    episodes: &[(Vec<crate::record::StepRow>, crate::record::EpisodeRow)],
-    out: &Path,
-) -> Result<(usize, usize), RecordError> {
-    let dim = episodes.iter().flat_map(|(s, _)| s.iter()).find_map(|s| s.embedding.as_ref().map(Vec::len));
-    let description = Description {
-        robot_type: "vsn-maze-agent",
-        state_names: &["x", "z", "heading"],
-        action_names: "0 turn_left, 1 turn_right, 2 move_forward",
-        place_column: "vsn/maze_index",
-        tasks: vec![MAZE_TASK.to_string()],
-        image_size: manifest.config.images.then(|| manifest.config.observe.unwrap_or([80, 60])),
-        embedding_dim: dim,
-        vsn: json!({"testset": manifest.config.testset, "seed": manifest.config.seed, "content_hash": manifest.content_hash}),
-    };
-    let episodes: Vec<(EpisodeMeta, Vec<Frame>)> = episodes
-        .iter()
-        .map(|(steps, row)| {
-            let meta = EpisodeMeta {
-                index: row.episode_index,
-                task: 0,
-                place: row.maze_index,
-                success: row.success,
-                spl: row.spl,
-                hash: row.episode_hash.clone(),
-            };
-            let frames = steps
-                .windows(2)
-                .map(|pair| {
-                    let (now, next) = (&pair[0], &pair[1]);
-                    Frame {
-                        episode: now.episode_index,
-                        frame: now.frame_index,
-                        index: 0,
-                        state: now.pose.to_vec(),
-                        action: next.action.unwrap_or(-1),
-                        reward: next.reward,
-                        done: next.done,
-                        success: next.success,
-                        task: 0,
-                        image: now.image_png.as_deref(),
-                        embedding: now.embedding.as_deref(),
-                    }
-                })
-                .collect();
-            (meta, frames)
-        })
-        .collect();
-    write_dataset(&description, episodes, out)
-}
-
-/// A complete, intact house run: its manifest and each episode's rows.
-fn read_house_run(dir: &Path) -> Result<(HouseRunManifest, Vec<Vec<HouseStepRow>>), RecordError> {
-    if let Some(problem) = crate::objectnav::verify_house_run(dir)?.first() {
-        return Err(RecordError::Input(format!("{} is damaged: {problem}", dir.display())));
-    }
-    let manifest = crate::objectnav::read_house_manifest(dir)?;
-    if !manifest.complete() {
-        return Err(RecordError::Input(format!(
-            "{} is incomplete ({} of {} episodes); finish it with vsn record --resume {}",
-            dir.display(),
-            manifest.episodes.len(),
-            manifest.run.episode_range().len(),
-            dir.display()
-        )));
-    }
-    let rows = manifest.episodes.iter().map(|e| house_episode_rows(dir, &manifest, e)).collect::<Result<_, _>>()?;
-    Ok((manifest, rows))
-}
-
-fn write_house_dataset(
-    manifest: &HouseRunManifest,
-    rows: &[Vec<HouseStepRow>],
-    out: &Path,
-) -> Result<(usize, usize), RecordError> {
-    let rule = manifest.run.config.stop;
-    // One task per goal category, in name order.
-    let mut tasks: Vec<String> = manifest.episodes.iter().map(|e| format!("find a {}", e.category)).collect();
-    tasks.sort();
-    tasks.dedup();
-    let task_of = |category: &str| tasks.iter().position(|t| *t == format!("find a {category}")).unwrap_or(0) as i64;
-    let episodes: Vec<(EpisodeMeta, Vec<Frame>)> = manifest
-        .episodes
-        .iter()
-        .zip(rows)
-        .map(|(e, steps)| {
-            let task = task_of(&e.category);
-            let meta = EpisodeMeta {
-                index: e.episode as i64,
-                task,
-                place: e.house as i64,
-                success: e.result.success,
-                spl: e.result.spl,
-                hash: e.episode_hash.clone(),
-            };
-            let frames = steps
-                .windows(2)
-                .map(|pair| {
-                    let (now, next) = (&pair[0], &pair[1]);
-                    let s = &now.step;
-                    Frame {
-                        episode: now.episode as i64,
-                        frame: s.step as i64,
-                        index: 0,
-                        state: vec![s.position[0], s.position[1], s.yaw, s.pitch],
-                        action: next.step.action.map_or(-1, |a| a.id(rule) as i64),
-                        reward: next.step.reward,
-                        done: next.step.done,
-                        success: next.step.success,
-                        task,
-                        image: now.image_png.as_deref(),
-                        embedding: None,
-                    }
-                })
-                .collect();
-            (meta, frames)
-        })
-        .collect();
-    let description = Description {
-        robot_type: "vsn-house-agent",
-        state_names: &["x", "z", "yaw", "pitch"],
-        action_names: match rule {
-            StopRule::Oracle => "0 move_forward, 1 turn_left, 2 turn_right, 3 look_up, 4 look_down",
-            StopRule::Action => "0 stop, 1 move_forward, 2 turn_left, 3 turn_right, 4 look_up, 5 look_down",
-        },
-        place_column: "vsn/house",
-        image_size: manifest.run.images.then_some(manifest.run.config.observation).flatten(),
-        embedding_dim: None,
-        vsn: json!({
-            "testset": manifest.run.testset, "stream": manifest.run.stream, "seed": manifest.run.seed,
-            "stop": rule.name(), "content_hash": manifest.content_hash,
-        }),
-        tasks,
-    };
-    write_dataset(&description, episodes, out)
 }
 
 fn write_dataset(

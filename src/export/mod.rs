@@ -1,5 +1,5 @@
 //! Exports: runs and checkpoints written in other tools' formats. A LeRobot v3.0 dataset and a
-//! Rerun recording from a verified run, and (`onnx`) a training checkpoint's actor as an ONNX
+//! Rerun recording from a verified run of any task, and (`onnx`) a training checkpoint's actor as an ONNX
 //! policy that `vsn eval --policy` and any ONNX runtime run.
 
 mod lerobot;
@@ -7,8 +7,6 @@ mod lerobot;
 mod onnx;
 #[cfg(feature = "rerun")]
 mod rerun;
-#[cfg(feature = "rerun")]
-mod rerun_house;
 
 pub use lerobot::{LEROBOT_VERSION, export_lerobot};
 #[cfg(feature = "train")]

@@ -1,19 +1,22 @@
-//! A run as a Rerun recording (`vsn export rerun RUN --out run.rrd`), written with Rerun's own
-//! chunk and RRD encoder crates (the `rerun` feature).
+//! A run of any task as a Rerun recording (`vsn export rerun RUN --out run.rrd`), written with
+//! Rerun's own chunk and RRD encoder crates (the `rerun` feature).
 //!
 //! Entities, per exported episode:
 //!
 //! ```text
-//! world                 view coordinates (y up, right-handed: the maze frame), static
-//! world/maze            Boxes3D: floors, walls, the red box         (at the episode's first step)
-//! world/trajectory      LineStrips3D: the whole path                 (at the episode's first step)
-//! world/agent           Arrows3D: position and heading               (every step)
-//! ego                   EncodedImage (PNG): the egocentric view      (every step)
-//! map                   EncodedImage (PNG): top-down map and path    (at the episode's first step)
-//! metrics/reward, metrics/return, metrics/distance, metrics/action   Scalars (every step)
-//! policy/p_turn_left, policy/p_turn_right, policy/p_move_forward, policy/value,
-//! policy/exploratory    Scalars (every step with an action, in runs of a trained policy)
-//! episodes/success, episodes/length, episodes/spl, episodes/return   Scalars (at the episode's last step)
+//! world                 view coordinates (y up, right-handed: the task's frame), static
+//! world/maze            Boxes3D: floors, walls, the red box              (a maze, first step)
+//! world/house           Mesh3D: the house as the agent sees it, no ceilings (a house, first step)
+//! world/view_points     Points3D: the goal's view points                  (a house, first step)
+//! world/trajectory      LineStrips3D: the whole path                     (first step)
+//! world/agent           Arrows3D: position and heading                   (every step)
+//! ego                   EncodedImage (PNG): the agent's view             (every step)
+//! map                   EncodedImage (PNG): top-down map and path        (first step)
+//! metrics/reward, metrics/return, metrics/action, and the task's own (a maze's distance,
+//! a house's dtg and pitch)   Scalars (every step)
+//! policy/p_ACTION, policy/value, policy/exploratory   Scalars (every step with an action, when
+//!                       a policy acted)
+//! episodes/...          Scalars: the task's measures                     (last step)
 //! run/manifest          TextDocument (markdown), static
 //! ```
 //!
@@ -33,13 +36,19 @@ use re_log_encoding::{CrateVersion, DecoderApp, EncodingOptions};
 use re_log_types::{
     ApplicationId, LogMsg, SetStoreInfo, StoreId, StoreInfo, StoreKind, StoreSource, TimePoint, Timeline,
 };
-use re_sdk_types::archetypes::{Arrows3D, Boxes3D, EncodedImage, LineStrips3D, Scalars, TextDocument, ViewCoordinates};
+use re_sdk_types::archetypes::{
+    Arrows3D, Boxes3D, EncodedImage, LineStrips3D, Mesh3D, Points3D, Scalars, TextDocument, ViewCoordinates,
+};
 use re_sdk_types::components::{Color, FillMode, MediaType};
 use re_sdk_types::datatypes::Quaternion;
 
-use crate::record::{EpisodeRow, IntactRun, PolicyStep, RecordError, StepRow, read_intact_run, scene_of};
-use crate::render::{RenderSettings, Renderer, default_textures, render_top_down};
+use crate::on_run;
+use crate::record::{RecordError, Run, open_run, read_intact};
+use crate::render::{Image, IndoorRenderer, RenderSettings, Renderer, default_textures};
 use crate::sim::AgentPose;
+use crate::task::house::{HouseEpisodeRow, HouseRunConfig, HouseStepRow};
+use crate::task::maze::{EpisodeRow, RunConfig, StepRow, scene_of};
+use crate::task::{EpisodeRecord, Maze, ObjectNav, RunSettings, StepRecord, Task};
 
 /// The Rerun release whose crates write the file.
 pub const RERUN_VERSION: &str = "0.36";
@@ -68,27 +77,51 @@ pub struct RrdSummary {
     pub timelines: Vec<String>,
 }
 
-/// Exports the complete, intact run in `dir` (the episodes `only`, or all) to the new file `out`;
-/// a recorded house evaluation (`house.json`) is exported by [`super::rerun_house`].
+/// Exports the complete, intact run in `dir` (the episodes `only`, or all) to the new file `out`.
 pub fn export_rerun(dir: &Path, only: &[usize], out: &Path) -> Result<RerunExport, RecordError> {
-    if crate::objectnav::is_house_run(dir) {
-        return super::rerun_house::export_house_rerun(dir, only, out);
-    }
-    let run = read_intact_run(dir)?;
+    on_run!(open_run(dir)?, run => export_run(&run, only, out), dir => Err(RecordError::Input(format!(
+        "{} is a training run (accepted: a recorded run)",
+        dir.display()
+    ))))
+}
+
+/// Exports `run`: its episodes `only` (all when empty).
+fn export_run<T: RerunTask>(run: &Run<T>, only: &[usize], out: &Path) -> Result<RerunExport, RecordError> {
+    let episodes = read_intact(run)?;
     let range = run.manifest.config.episode_range();
     if let Some(k) = only.iter().find(|&&k| !range.contains(&k)) {
         return Err(RecordError::Input(format!(
             "episode {k} is not in {} (accepted: {}..{})",
-            dir.display(),
+            run.dir.display(),
             range.start,
             range.end
         )));
     }
-    write_new(out, |out| write_rrd(&run, only, out))
+    write_new(out, |out| {
+        let content_hash = run.manifest.content_hash.clone().unwrap_or_default();
+        let mut writer = RrdWriter::create(out, &content_hash)?;
+        let statics = static_chunks(&mut writer.ids, run)?;
+        writer.append(statics)?;
+        let source = T::source(&run.manifest.config)?;
+        let mut exported = RerunExport { episodes: 0, steps: 0, recording_id: content_hash };
+        // One part in memory at a time.
+        for episode in episodes {
+            let (steps, row) = episode?;
+            if !only.is_empty() && !only.contains(&(row.episode_index() as usize)) {
+                continue;
+            }
+            let chunks = episode_chunks::<T>(&mut writer.ids, run, &source, (&steps, &row))?;
+            writer.append(chunks)?;
+            exported.episodes += 1;
+            exported.steps += steps.len();
+        }
+        writer.finish()?;
+        Ok(exported)
+    })
 }
 
 /// Runs `write` into the new file `out`, removing what it left when it fails.
-pub(super) fn write_new(
+fn write_new(
     out: &Path,
     write: impl FnOnce(&Path) -> Result<RerunExport, RecordError>,
 ) -> Result<RerunExport, RecordError> {
@@ -104,17 +137,17 @@ pub(super) fn write_new(
 
 /// An open `.rrd` file: one recording whose ids derive from `content_hash`, chunks appended in
 /// order.
-pub(super) struct RrdWriter {
+struct RrdWriter {
     encoder: re_log_encoding::Encoder<BufWriter<File>>,
     store_id: StoreId,
     out: std::path::PathBuf,
     /// The ids of the rows and chunks to come.
-    pub ids: Ids,
+    ids: Ids,
 }
 
 impl RrdWriter {
     /// Creates `out` and writes the recording's store info.
-    pub fn create(out: &Path, content_hash: &str) -> Result<Self, RecordError> {
+    fn create(out: &Path, content_hash: &str) -> Result<Self, RecordError> {
         let application = ApplicationId::try_new(format!("vsn-{}", &content_hash[..content_hash.len().min(12)]))
             .map_err(|e| RecordError::failed("Rerun export", format!("application id: {e}")))?;
         let store_id = StoreId::new(StoreKind::Recording, application, content_hash.to_string());
@@ -137,7 +170,7 @@ impl RrdWriter {
     }
 
     /// Appends `chunks`, in order.
-    pub fn append(&mut self, chunks: Vec<Chunk>) -> Result<(), RecordError> {
+    fn append(&mut self, chunks: Vec<Chunk>) -> Result<(), RecordError> {
         for chunk in chunks {
             let msg = chunk.to_arrow_msg().map_err(|e| self.error(&e))?;
             self.encoder.append(&LogMsg::ArrowMsg(self.store_id.clone(), msg)).map_err(|e| self.error(&e))?;
@@ -146,211 +179,295 @@ impl RrdWriter {
     }
 
     /// Ends the file.
-    pub fn finish(mut self) -> Result<(), RecordError> {
+    fn finish(mut self) -> Result<(), RecordError> {
         self.encoder.finish().map_err(|e| self.error(&e))
     }
 }
 
-/// Builds the chunks of a run and encodes them.
-fn write_rrd(run: &IntactRun, only: &[usize], out: &Path) -> Result<RerunExport, RecordError> {
-    let content_hash = run.manifest.content_hash.clone().unwrap_or_default();
-    let mut writer = RrdWriter::create(out, &content_hash)?;
-    let mut chunks = static_chunks(&mut writer.ids, run)?;
-    let mut exported = RerunExport { episodes: 0, steps: 0, recording_id: content_hash };
-    for (steps, row) in &run.episodes {
-        if !only.is_empty() && !only.contains(&(row.episode_index as usize)) {
-            continue;
-        }
-        chunks.extend(episode_chunks(&mut writer.ids, run, steps, row)?);
-        exported.episodes += 1;
-        exported.steps += steps.len();
-        writer.append(std::mem::take(&mut chunks))?;
-    }
-    writer.append(chunks)?;
-    writer.finish()?;
-    Ok(exported)
-}
-
 /// Row and chunk ids counting up from fixed starting values (Rerun orders rows by id).
 #[derive(Default)]
-pub(super) struct Ids {
+struct Ids {
     rows: u64,
     chunks: u64,
 }
 
 impl Ids {
     /// The next row id.
-    pub fn row(&mut self) -> RowId {
+    fn row(&mut self) -> RowId {
         self.rows += 1;
         RowId::from_u128((1u128 << 64) | u128::from(self.rows))
     }
 
     /// The next chunk id.
-    pub fn chunk(&mut self) -> ChunkId {
+    fn chunk(&mut self) -> ChunkId {
         self.chunks += 1;
         ChunkId::from_u128((1u128 << 64) | u128::from(self.chunks))
     }
 }
 
 /// A chunk builder error as a record error.
-pub(super) fn chunk_error(e: impl std::fmt::Display) -> RecordError {
+fn chunk_error(e: impl std::fmt::Display) -> RecordError {
     RecordError::failed("Rerun export", format!("building a chunk: {e}"))
 }
 
+/// A task as the Rerun export draws it: its world at an episode's first step, the agent's view
+/// when a run stores none, and its own per-step series.
+trait RerunTask: Task {
+    /// The names of the action ids under `config` (the policy series' names).
+    fn actions(config: &Self::Config) -> Vec<&'static str>;
+    /// The chunks of an episode's world (in its frame) at `start`.
+    fn world(
+        ids: &mut Ids,
+        source: &Self::Source,
+        row: &Self::Episode,
+        start: &TimePoint,
+    ) -> Result<Vec<Chunk>, RecordError>;
+    /// Draws the agent's view at each step of an episode (for runs that store no frames).
+    fn views(
+        source: &Self::Source,
+        config: &Self::Config,
+        row: &Self::Episode,
+        steps: &[Self::Step],
+    ) -> Result<Vec<Image>, RecordError>;
+    /// The task's own series: name and the value at each step.
+    fn series(steps: &[Self::Step]) -> Vec<(&'static str, Vec<f64>)>;
+}
+
+impl RerunTask for Maze {
+    fn actions(_config: &RunConfig) -> Vec<&'static str> {
+        vec!["turn_left", "turn_right", "move_forward"]
+    }
+
+    fn world(
+        ids: &mut Ids,
+        source: &crate::world::MazeSource,
+        row: &EpisodeRow,
+        start: &TimePoint,
+    ) -> Result<Vec<Chunk>, RecordError> {
+        let scene = scene_of(source, row).ok_or_else(|| {
+            RecordError::Input(format!("episode {}: its maze is not in the run's test set", row.episode_index))
+        })?;
+        let solids = scene.solids();
+        let half_yaw = |yaw: f64| (core_math::sin(yaw / 2.0) as f32, core_math::cos(yaw / 2.0) as f32);
+        let maze = Boxes3D::from_centers_and_sizes(
+            solids.iter().map(|s| s.centre.map(|v| v as f32)),
+            solids.iter().map(|s| s.size.map(|v| v as f32)),
+        )
+        .with_quaternions(solids.iter().map(|s| {
+            let (sin, cos) = half_yaw(s.yaw);
+            Quaternion::from_xyzw([0.0, sin, 0.0, cos])
+        }))
+        .with_colors(solids.iter().map(|s| color(s.kind.display_rgb())))
+        .with_fill_mode(FillMode::Solid);
+        Ok(vec![one_row(ids, "world/maze", start, &maze)?])
+    }
+
+    /// Frames rendered at the run's observation size (80×60 when it has none) with the default
+    /// textures.
+    fn views(
+        source: &crate::world::MazeSource,
+        config: &RunConfig,
+        row: &EpisodeRow,
+        steps: &[StepRow],
+    ) -> Result<Vec<Image>, RecordError> {
+        let scene = scene_of(source, row).ok_or_else(|| {
+            RecordError::Input(format!("episode {}: its maze is not in the test set", row.episode_index))
+        })?;
+        let [w, h] = config.observe.unwrap_or([80, 60]);
+        let renderer = Renderer::new(&scene, default_textures(), RenderSettings::sized(w, h));
+        Ok(steps.iter().map(|s| renderer.render(&AgentPose { x: s.pose[0], z: s.pose[1], dir: s.pose[2] })).collect())
+    }
+
+    fn series(steps: &[StepRow]) -> Vec<(&'static str, Vec<f64>)> {
+        vec![("metrics/distance", steps.iter().map(|s| s.distance).collect())]
+    }
+}
+
+impl RerunTask for ObjectNav {
+    fn actions(config: &HouseRunConfig) -> Vec<&'static str> {
+        let moves = ["move_forward", "turn_left", "turn_right", "look_up", "look_down"];
+        match config.task.stop {
+            crate::objectnav::StopRule::Oracle => moves.to_vec(),
+            crate::objectnav::StopRule::Action => std::iter::once("stop").chain(moves).collect(),
+        }
+    }
+
+    /// The mesh the renderer draws, without the ceilings (which would hide the house from
+    /// above), and the goal's view points.
+    fn world(
+        ids: &mut Ids,
+        source: &std::sync::Arc<crate::task::house::HouseSource>,
+        row: &HouseEpisodeRow,
+        start: &TimePoint,
+    ) -> Result<Vec<Chunk>, RecordError> {
+        let (world, episode) = source.episode(row.episode_index as usize)?;
+        let renderer = IndoorRenderer::new(&world.house);
+        let triangles: Vec<_> = renderer.mesh().triangles.iter().filter(|t| t.normal[1] > -0.5).collect();
+        let positions = triangles.iter().flat_map(|t| t.v.map(|v| v.map(|c| c as f32)));
+        let colours = triangles.iter().flat_map(|t| [Color::from_rgb(t.rgb[0], t.rgb[1], t.rgb[2]); 3]);
+        let mesh = one_row(ids, "world/house", start, &Mesh3D::new(positions).with_vertex_colors(colours))?;
+        let view_points = world.goal(episode.category).map_or(&[][..], |g| &g.view_points[..]);
+        let points = Points3D::new(view_points.iter().map(|v| [v.position[0] as f32, 0.02, v.position[1] as f32]))
+            .with_colors([Color::from_rgb(40, 200, 80)])
+            .with_radii([0.03]);
+        Ok(vec![mesh, one_row(ids, "world/view_points", start, &points)?])
+    }
+
+    /// Frames at the run's observation size (224×224, the paper's, when it has none).
+    fn views(
+        source: &std::sync::Arc<crate::task::house::HouseSource>,
+        config: &HouseRunConfig,
+        row: &HouseEpisodeRow,
+        steps: &[HouseStepRow],
+    ) -> Result<Vec<Image>, RecordError> {
+        let (world, _) = source.episode(row.episode_index as usize)?;
+        let renderer = IndoorRenderer::new(&world.house);
+        let size = config.task.observation.unwrap_or([224, 224]);
+        Ok(steps.iter().map(|s| renderer.render([s.pose[0], s.pose[1]], s.pose[2], s.pitch, size).image).collect())
+    }
+
+    fn series(steps: &[HouseStepRow]) -> Vec<(&'static str, Vec<f64>)> {
+        vec![
+            ("metrics/dtg", steps.iter().map(|s| s.dtg).collect()),
+            ("metrics/pitch", steps.iter().map(|s| s.pitch.to_degrees()).collect()),
+        ]
+    }
+}
+
 /// The static entities: the world's axes and the manifest summary.
-fn static_chunks(ids: &mut Ids, run: &IntactRun) -> Result<Vec<Chunk>, RecordError> {
+fn static_chunks<T: Task>(ids: &mut Ids, run: &Run<T>) -> Result<Vec<Chunk>, RecordError> {
     let m = &run.manifest;
     let c = &m.config;
     let text = format!(
-        "# vsn run\n\n| | |\n|---|---|\n| test set | `{}` |\n| agent | `{}` |\n| seed | {} |\n| reward | `{}` |\n\
+        "# vsn {} run\n\n| | |\n|---|---|\n| test set | `{}` |\n| fingerprint | `{}` |\n| agent | `{}` |\n| seed | {} |\n\
          | episodes | {:?} |\n| content hash | `{}` |\n| manifest SHA-256 | `{}` |\n| vsn | {} ({}) |\n",
-        c.testset,
-        c.agent,
-        c.seed,
-        c.reward,
+        T::NAME,
+        c.episodes_name(),
+        m.testset_fingerprint,
+        c.agent_label(),
+        c.seed(),
         c.episode_range(),
         m.content_hash.as_deref().unwrap_or("-"),
         m.manifest_sha256.as_deref().unwrap_or("-"),
         m.vsn_version,
         m.git_revision,
     );
-    let world = Chunk::builder_with_id(ids.chunk(), "world")
-        .with_archetype(ids.row(), TimePoint::default(), &ViewCoordinates::RIGHT_HAND_Y_UP())
-        .build()
-        .map_err(chunk_error)?;
-    let manifest = Chunk::builder_with_id(ids.chunk(), "run/manifest")
-        .with_archetype(
-            ids.row(),
-            TimePoint::default(),
-            &TextDocument::new(text).with_media_type(MediaType::markdown()),
-        )
-        .build()
-        .map_err(chunk_error)?;
-    Ok(vec![world, manifest])
+    let world = one_row(ids, "world", &TimePoint::default(), &ViewCoordinates::RIGHT_HAND_Y_UP())?;
+    let doc = TextDocument::new(text).with_media_type(MediaType::markdown());
+    Ok(vec![world, one_row(ids, "run/manifest", &TimePoint::default(), &doc)?])
 }
 
 /// The time of a step on the three timelines.
-fn time_of(step: &StepRow) -> TimePoint {
+fn time_of(step: &impl StepRecord) -> TimePoint {
     TimePoint::default()
-        .with(Timeline::new_sequence("step"), step.index)
-        .with(Timeline::new_sequence("frame"), step.frame_index)
-        .with(Timeline::new_sequence("episode"), step.episode_index)
+        .with(Timeline::new_sequence("step"), step.index())
+        .with(Timeline::new_sequence("frame"), step.frame_index())
+        .with(Timeline::new_sequence("episode"), step.episode_index())
 }
 
 /// A colour from linear 0..1 RGB.
-pub(super) fn color(rgb: [f64; 3]) -> Color {
+fn color(rgb: [f64; 3]) -> Color {
     let byte = |v: f64| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
     Color::from_rgb(byte(rgb[0]), byte(rgb[1]), byte(rgb[2]))
 }
 
 /// The PNG of an image, as a Rerun encoded image.
-pub(super) fn png_image(png: Vec<u8>) -> EncodedImage {
+fn png_image(png: Vec<u8>) -> EncodedImage {
     EncodedImage::new(png).with_media_type(MediaType::png())
 }
 
-/// The chunks of one episode: its maze, path and map at its first step, per-step entities,
-/// and its results at its last step.
-fn episode_chunks(
+/// A scalar series as a chunk: one row per step.
+fn series_chunk<S: StepRecord>(ids: &mut Ids, name: &str, steps: &[S], values: &[f64]) -> Result<Chunk, RecordError> {
+    let mut b = Chunk::builder_with_id(ids.chunk(), name);
+    for (s, v) in steps.iter().zip(values) {
+        b = b.with_archetype(ids.row(), time_of(s), &Scalars::single(*v));
+    }
+    b.build().map_err(chunk_error)
+}
+
+/// The chunks of one episode: its world, path and map at its first step, per-step entities,
+/// and its measures at its last step.
+fn episode_chunks<T: RerunTask>(
     ids: &mut Ids,
-    run: &IntactRun,
-    steps: &[StepRow],
-    row: &EpisodeRow,
+    run: &Run<T>,
+    source: &T::Source,
+    (steps, row): (&[T::Step], &T::Episode),
 ) -> Result<Vec<Chunk>, RecordError> {
     let (Some(first), Some(last)) = (steps.first(), steps.last()) else {
         return Ok(Vec::new());
     };
-    let source = run.manifest.config.maze_source()?;
-    let scene = scene_of(&source, row).ok_or_else(|| {
-        RecordError::Input(format!("episode {}: its maze is not in the run's test set", row.episode_index))
-    })?;
+    let failed = |e: &dyn std::fmt::Display| RecordError::failed("Rerun export", e);
     let start = time_of(first);
-    let mut chunks = Vec::new();
-    let solids = scene.solids();
-    let half_yaw = |yaw: f64| (core_math::sin(yaw / 2.0) as f32, core_math::cos(yaw / 2.0) as f32);
-    let maze = Boxes3D::from_centers_and_sizes(
-        solids.iter().map(|s| s.centre.map(|v| v as f32)),
-        solids.iter().map(|s| s.size.map(|v| v as f32)),
-    )
-    .with_quaternions(solids.iter().map(|s| {
-        let (sin, cos) = half_yaw(s.yaw);
-        Quaternion::from_xyzw([0.0, sin, 0.0, cos])
-    }))
-    .with_colors(solids.iter().map(|s| color(s.kind.display_rgb())))
-    .with_fill_mode(FillMode::Solid);
-    chunks.push(one_row(ids, "world/maze", &start, &maze)?);
-    let path: Vec<[f32; 3]> = steps.iter().map(|s| [s.pose[0] as f32, 0.05, s.pose[1] as f32]).collect();
+    let mut chunks = T::world(ids, source, row, &start)?;
+    let path: Vec<[f32; 3]> = steps.iter().map(|s| [s.pose()[0] as f32, 0.05, s.pose()[1] as f32]).collect();
     let strip = LineStrips3D::new([path]).with_colors([Color::from_rgb(26, 102, 255)]).with_radii([0.03]);
     chunks.push(one_row(ids, "world/trajectory", &start, &strip)?);
-    let poses: Vec<AgentPose> =
-        steps.iter().map(|s| AgentPose { x: s.pose[0], z: s.pose[1], dir: s.pose[2] }).collect();
-    let map = render_top_down(&scene, &poses, 40.0).to_png().map_err(|e| RecordError::failed("Rerun export", e))?;
+    let map = T::top_down(source, row, steps)?.to_png().map_err(|e| failed(&e))?;
     chunks.push(one_row(ids, "map", &start, &png_image(map))?);
 
     let mut agent = Chunk::builder_with_id(ids.chunk(), "world/agent");
-    for (s, p) in steps.iter().zip(&poses) {
-        let (dx, dz) = (core_math::cos(p.dir) * 0.6, -core_math::sin(p.dir) * 0.6);
+    for s in steps {
+        let [x, z, yaw] = s.pose();
+        let (dx, dz) = (core_math::cos(yaw) * 0.6, -core_math::sin(yaw) * 0.6);
         let arrow = Arrows3D::from_vectors([[dx as f32, 0.0, dz as f32]])
-            .with_origins([[p.x as f32, 0.1, p.z as f32]])
+            .with_origins([[x as f32, 0.1, z as f32]])
             .with_colors([Color::from_rgb(20, 150, 60)]);
         agent = agent.with_archetype(ids.row(), time_of(s), &arrow);
     }
     chunks.push(agent.build().map_err(chunk_error)?);
-    chunks.push(ego_chunk(ids, run, &scene, steps, &poses)?);
+    let drawn = if steps.iter().all(|s| s.image_png().is_some()) {
+        Vec::new()
+    } else {
+        T::views(source, &run.manifest.config, row, steps)?
+    };
+    let mut ego = Chunk::builder_with_id(ids.chunk(), "ego");
+    for (k, s) in steps.iter().enumerate() {
+        let png = match (s.image_png(), drawn.get(k)) {
+            (Some(png), _) => png.to_vec(),
+            (None, Some(image)) => image.to_png().map_err(|e| failed(&e))?,
+            (None, None) => return Err(failed(&format!("episode {}: no frame of step {k}", row.episode_index()))),
+        };
+        ego = ego.with_archetype(ids.row(), time_of(s), &png_image(png));
+    }
+    chunks.push(ego.build().map_err(chunk_error)?);
 
-    let returns: Vec<f64> = steps
+    let rewards: Vec<f64> = steps.iter().map(StepRecord::reward).collect();
+    let returns: Vec<f64> = rewards
         .iter()
-        .scan(0.0, |total, s| {
-            *total += s.reward;
+        .scan(0.0, |total, r| {
+            *total += r;
             Some(*total)
         })
         .collect();
-    let series: [(&str, &dyn Fn(usize) -> f64); 4] = [
-        ("metrics/reward", &|i| steps[i].reward),
-        ("metrics/return", &|i| returns[i]),
-        ("metrics/distance", &|i| steps[i].distance),
-        ("metrics/action", &|i| steps[i].action.map_or(f64::NAN, |a| a as f64)),
-    ];
-    for (name, value) in series {
-        let mut b = Chunk::builder_with_id(ids.chunk(), name);
-        for (i, s) in steps.iter().enumerate() {
-            b = b.with_archetype(ids.row(), time_of(s), &Scalars::single(value(i)));
-        }
-        chunks.push(b.build().map_err(chunk_error)?);
+    let actions: Vec<f64> = steps.iter().map(|s| s.action().map_or(f64::NAN, |a| a as f64)).collect();
+    let mut series = vec![("metrics/reward", rewards), ("metrics/return", returns)];
+    series.extend(T::series(steps));
+    series.push(("metrics/action", actions));
+    for (name, values) in &series {
+        chunks.push(series_chunk(ids, name, steps, values)?);
     }
-    if steps.iter().any(|s| s.policy.is_some()) {
-        type Of = fn(&PolicyStep) -> f64;
-        let policy: [(&str, Of); 5] = [
-            ("policy/p_turn_left", |p| f64::from(p.probs[0])),
-            ("policy/p_turn_right", |p| f64::from(p.probs[1])),
-            ("policy/p_move_forward", |p| f64::from(p.probs[2])),
-            ("policy/value", |p| f64::from(p.value)),
-            ("policy/exploratory", |p| if p.exploratory { 1.0 } else { 0.0 }),
-        ];
-        for (name, value) in policy {
-            let mut b = Chunk::builder_with_id(ids.chunk(), name);
-            for s in steps {
-                if let Some(p) = &s.policy {
-                    b = b.with_archetype(ids.row(), time_of(s), &Scalars::single(value(p)));
-                }
-            }
-            chunks.push(b.build().map_err(chunk_error)?);
+    let with_policy: Vec<&T::Step> = steps.iter().filter(|s| s.policy().is_some()).collect();
+    if !with_policy.is_empty() {
+        let policy = |f: &dyn Fn(&crate::task::PolicyStep) -> f64| -> Vec<f64> {
+            with_policy.iter().filter_map(|s| s.policy().map(|p| f(&p))).collect()
+        };
+        let owned: Vec<T::Step> = with_policy.iter().map(|s| (*s).clone()).collect();
+        for (i, action) in T::actions(&run.manifest.config).into_iter().enumerate() {
+            let values = policy(&|p| p.probs.get(i).map_or(f64::NAN, |&v| f64::from(v)));
+            chunks.push(series_chunk(ids, &format!("policy/p_{action}"), &owned, &values)?);
         }
+        chunks.push(series_chunk(ids, "policy/value", &owned, &policy(&|p| f64::from(p.value)))?);
+        chunks.push(series_chunk(ids, "policy/exploratory", &owned, &policy(&|p| f64::from(u8::from(p.exploratory))))?);
     }
     let end = time_of(last);
-    let results = [
-        ("episodes/success", if row.success { 1.0 } else { 0.0 }),
-        ("episodes/length", row.length as f64),
-        ("episodes/spl", row.spl),
-        ("episodes/return", row.episode_return),
-    ];
-    for (name, value) in results {
-        chunks.push(one_row(ids, name, &end, &Scalars::single(value))?);
+    for (name, value) in row.measures().0 {
+        chunks.push(one_row(ids, &format!("episodes/{name}"), &end, &Scalars::single(value.as_f64()))?);
     }
     Ok(chunks)
 }
 
 /// A chunk of one row.
-pub(super) fn one_row(
+fn one_row(
     ids: &mut Ids,
     entity: &str,
     time: &TimePoint,
@@ -360,28 +477,6 @@ pub(super) fn one_row(
         .with_archetype(ids.row(), time.clone(), archetype)
         .build()
         .map_err(chunk_error)
-}
-
-/// The egocentric frames: the stored PNGs, or, for a run that stores none, frames rendered
-/// at the run's observation size (80×60 when it has none) with the default textures.
-fn ego_chunk(
-    ids: &mut Ids,
-    run: &IntactRun,
-    scene: &crate::world::Scene,
-    steps: &[StepRow],
-    poses: &[AgentPose],
-) -> Result<Chunk, RecordError> {
-    let [w, h] = run.manifest.config.observe.unwrap_or([80, 60]);
-    let renderer = Renderer::new(scene, default_textures(), RenderSettings::sized(w, h));
-    let mut ego = Chunk::builder_with_id(ids.chunk(), "ego");
-    for (s, p) in steps.iter().zip(poses) {
-        let png = match &s.image_png {
-            Some(png) => png.clone(),
-            None => renderer.render(p).to_png().map_err(|e| RecordError::failed("Rerun export", e))?,
-        };
-        ego = ego.with_archetype(ids.row(), time_of(s), &png_image(png));
-    }
-    ego.build().map_err(chunk_error)
 }
 
 /// Reads a `.rrd` file back with Rerun's decoder: its recording and the rows of every entity.

@@ -266,3 +266,32 @@ impl HouseEnv {
         })
     }
 }
+
+/// The follower's action: STOP once within the success distance (the STOP-action rule), else
+/// of the 12 headings a whole number of turns away, the one whose forward step leaves the
+/// least distance: forward when it is the current one, else a turn towards it (ties: fewer
+/// turns, then left).
+pub fn follower_action(env: &HouseEnv) -> IndoorAction {
+    let config = env.config();
+    let (yaw, dtg) = env.heading_and_distance();
+    if config.stop == StopRule::Action && dtg < config.success_distance {
+        return IndoorAction::Stop;
+    }
+    let turns = (360.0 / config.turn_deg).round() as i64;
+    let mut best = (f64::INFINITY, 0i64);
+    for k in 0..turns {
+        // Relative turn in (−half, half], as left (+) or right (−) turns.
+        let rel = if k <= turns / 2 { k } else { k - turns };
+        let d = env.look_ahead(yaw + rel as f64 * config.turn_deg.to_radians());
+        let better =
+            d < best.0 || (d == best.0 && (rel.abs() < best.1.abs() || (rel.abs() == best.1.abs() && rel > best.1)));
+        if better {
+            best = (d, rel);
+        }
+    }
+    match best.1 {
+        0 => IndoorAction::MoveForward,
+        r if r > 0 => IndoorAction::TurnLeft,
+        _ => IndoorAction::TurnRight,
+    }
+}

@@ -1,8 +1,6 @@
-//! Habitat's ObjectNav measures per episode (`ecosystem.md` §5, `objectnav.md` §4) and their
-//! summary over a test set.
+//! Habitat's ObjectNav measures per episode (`ecosystem.md` §5, `objectnav.md` §4).
 
 use super::StopRule;
-use crate::env::Stat;
 
 /// One episode's measures.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -77,50 +75,6 @@ impl HouseEpisodeResult {
             path_length: t.path_length,
             geodesic: t.d0,
             collisions: t.collisions,
-        }
-    }
-}
-
-/// Summaries over a set of episodes: mean ± sample std of each measure.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct HouseSummary {
-    /// Number of episodes.
-    pub episodes: usize,
-    /// Success rate.
-    pub success: Stat,
-    /// Oracle success rate.
-    pub oracle_success: Stat,
-    /// SPL (STOP-based).
-    pub spl: Stat,
-    /// SoftSPL.
-    pub soft_spl: Stat,
-    /// SPL with the oracle stop.
-    pub spl_oracle: Stat,
-    /// Distance to goal at the end.
-    pub dtg: Stat,
-    /// Steps per episode.
-    pub spe: Stat,
-    /// Episode reward.
-    pub reward: Stat,
-    /// Collisions per episode.
-    pub collisions: Stat,
-}
-
-impl HouseSummary {
-    /// Summarises results, in the given order.
-    pub fn of(results: &[HouseEpisodeResult]) -> Self {
-        let stat = |f: fn(&HouseEpisodeResult) -> f64| Stat::of(&results.iter().map(f).collect::<Vec<_>>());
-        HouseSummary {
-            episodes: results.len(),
-            success: stat(|r| f64::from(u8::from(r.success))),
-            oracle_success: stat(|r| f64::from(u8::from(r.oracle_success))),
-            spl: stat(|r| r.spl),
-            soft_spl: stat(|r| r.soft_spl),
-            spl_oracle: stat(|r| r.spl_oracle),
-            dtg: stat(|r| r.dtg),
-            spe: stat(|r| r.steps as f64),
-            reward: stat(|r| r.reward),
-            collisions: stat(|r| r.collisions as f64),
         }
     }
 }

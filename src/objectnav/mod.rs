@@ -1,38 +1,17 @@
-//! The indoor ObjectNav task on generated houses: Habitat's agent (0.25 m forward, 30° turns,
-//! 30° look up/down, 500 steps), the oracle-stop (5 actions) and STOP-action (6 actions)
-//! variants, pyRIL's reward, Habitat's metrics (Success, SPL, SoftSPL, DTG, SPE) plus
-//! `spl_oracle`, and the evaluation of an agent over a house test set.
+//! The indoor ObjectNav environment: Habitat's agent (0.25 m forward, 30° turns, 30° look
+//! up/down, 500 steps), the oracle-stop (5 actions) and STOP-action (6 actions) variants,
+//! pyRIL's reward, Habitat's metrics (Success, SPL, SoftSPL, DTG, SPE) plus `spl_oracle`, and
+//! the shortest-path follower, on any [`IndoorWorld`] (a generated house, an imported scene).
+//! Runs of it are the house task's (`crate::task::ObjectNav`).
 
 mod env;
-mod eval;
-mod golden;
 mod imported;
-mod log;
 mod metrics;
-mod record;
-mod run;
-mod source;
-mod tables;
 mod world;
 
-pub use env::{HouseEnv, IndoorStep, chain_step};
-#[cfg(feature = "train")]
-pub use eval::check_policy_task;
-pub use eval::{
-    HouseEpisodeRecord, HouseEvalReport, IndoorAgent, PolicyOrigin, evaluate, evaluate_episode, follower_action,
-    play_episode,
-};
-pub use golden::{HOUSE_GOLDEN_SCHEMA, HouseGolden, diff_house, house_golden_of, is_house_golden, load_house_golden};
+pub use env::{HouseEnv, IndoorStep, chain_step, follower_action};
 pub use imported::{ImportOptions, ImportedWorld, SceneInstance, category_of_name};
-pub use metrics::{EpisodeTrace, HouseEpisodeResult, HouseSummary};
-pub use record::{merge_house, record_house, resume_house};
-pub use run::{
-    HOUSE_RUN_SCHEMA, HouseRunConfig, HouseRunManifest, RunEpisode, check_new_run_dir, house_episode_rows,
-    house_run_steps, is_house_run, read_house_manifest, recorded_house, recorded_source, replay_house_run,
-    verify_house_run,
-};
-pub use source::{HouseSource, MAX_STREAM_EPISODES};
-pub use tables::{HOUSE_EPISODES_SCHEMA, HOUSE_STEPS_SCHEMA, HouseStepRow};
+pub use metrics::{EpisodeTrace, HouseEpisodeResult};
 pub use world::{Collider, GridCollider, IndoorWorld};
 
 use thiserror::Error;
@@ -217,15 +196,9 @@ pub enum ObjectNavError {
         /// The largest accepted value.
         max: f64,
     },
-    /// An agent name that is not known indoors.
-    #[error("unknown house agent '{0}' (accepted: random, follower)")]
-    UnknownAgent(String),
     /// An episode whose category has no goal in its world.
     #[error("the world has no reachable '{0}' to find (no instance of it has a view point)")]
     NoGoal(&'static str),
-    /// A trained policy that cannot act here (its task differs, its network failed).
-    #[error("house policy: {0}")]
-    Policy(String),
     /// A step after the episode ended.
     #[error("the episode ended at step {0}: reset before stepping again")]
     EpisodeOver(usize),

@@ -1,22 +1,22 @@
-//! A recorded run's integrity, checked without re-executing it: the manifest's own SHA-256 and
-//! its consistency (seeds, test-set fingerprint, content hash), the size and SHA-256 of every
-//! committed file, every Parquet file and the MCAP log decoded completely, the two compared
-//! step by step, every stored image decoded to the pixels its row's observation hash names, and
-//! every stored embedding of one dimension.
+//! A recorded run's integrity, checked without re-executing it, for any task: the manifest's
+//! own SHA-256 and its consistency (seeds, fingerprint, content hash), the size and SHA-256 of
+//! every committed file (a complete run's log to its last byte), every Parquet file and the MCAP
+//! log decoded completely, the two compared step by step, every stored image decoded to the
+//! pixels its row's observation hash names, every stored embedding of one dimension, and the
+//! task's own checks of each episode.
 
 use std::collections::BTreeSet;
 use std::path::Path;
 
 use serde::Serialize;
 
-use super::layout::{FileLayout, committed, read_committed};
+use super::layout::{Episode, FileLayout, committed, read_committed};
 use super::manifest::{FileSum, Manifest};
 use super::mcap_log::read_mcap;
-use super::run::{content_hash, resolve_task};
-use super::tables::{read_episodes, read_steps};
-use super::{EpisodeRow, RecordError, StepRow};
+use super::{RecordError, Run};
 use crate::hash::hex;
 use crate::render::Image;
+use crate::task::{EpisodeRecord, RunSettings, StepRecord, Task, agent_node, content_hash};
 
 /// One thing wrong with a run: the file, and where in it.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -101,7 +101,7 @@ impl IntegrityReport {
 }
 
 /// The files a run must list: its committed parts' tables and MCAP files (or `run.mcap`).
-fn expected_files(manifest: &Manifest) -> BTreeSet<String> {
+fn expected_files<C: RunSettings>(manifest: &Manifest<C>) -> BTreeSet<String> {
     let layout = FileLayout::of(&manifest.config);
     let mut names = BTreeSet::new();
     for p in layout.parts(committed(manifest)) {
@@ -113,9 +113,10 @@ fn expected_files(manifest: &Manifest) -> BTreeSet<String> {
 }
 
 /// Checks that the manifest lists exactly the files its committed episodes need, and that each
-/// is present with its recorded size and SHA-256 (the MCAP log: its first `size` bytes;
-/// skipped unless `with_log`, as a resumed run rebuilds it).
-pub fn check_committed(dir: &Path, manifest: &Manifest, with_log: bool) -> Vec<Problem> {
+/// is present with its recorded size and SHA-256 (the growing MCAP log of an incomplete run:
+/// its first `size` bytes, since it may hold an episode not yet committed; skipped unless
+/// `with_log`, as a resumed run rebuilds it).
+pub fn check_committed<C: RunSettings>(dir: &Path, manifest: &Manifest<C>, with_log: bool) -> Vec<Problem> {
     let mut problems = Vec::new();
     match manifest.own_sha256() {
         Ok(h) if manifest.manifest_sha256.as_deref() == Some(h.as_str()) => {}
@@ -130,6 +131,7 @@ pub fn check_committed(dir: &Path, manifest: &Manifest, with_log: bool) -> Vec<P
             problems.push(Problem::file(name, "committed but not listed in the manifest's files"));
         }
     }
+    let complete = manifest.content_hash.is_some();
     for (name, recorded) in &manifest.files {
         if !expected.contains(name) {
             problems.push(Problem::file(name, "listed in the manifest but not part of a committed episode"));
@@ -143,7 +145,7 @@ pub fn check_committed(dir: &Path, manifest: &Manifest, with_log: bool) -> Vec<P
             problems.push(Problem::file(name, "missing"));
             continue;
         }
-        let limit = (name == "run.mcap").then_some(recorded.size);
+        let limit = (name == "run.mcap" && !complete).then_some(recorded.size);
         let actual = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
         match FileSum::of(&path, limit) {
             Err(e) => problems.push(Problem::file(name, format!("unreadable ({e})"))),
@@ -166,70 +168,66 @@ pub fn check_committed(dir: &Path, manifest: &Manifest, with_log: bool) -> Vec<P
     problems
 }
 
-/// A complete run that verified intact, read into memory.
-#[derive(Clone, Debug)]
-pub struct IntactRun {
-    /// Its manifest.
-    pub manifest: Manifest,
-    /// Its episodes in order: the step rows and the episode row.
-    pub episodes: Vec<(Vec<StepRow>, EpisodeRow)>,
-}
-
-/// Reads the run in `dir` for export after [`verify_run`] finds it complete and undamaged;
-/// otherwise an error that says what is wrong.
-pub fn read_intact_run(dir: &Path) -> Result<IntactRun, RecordError> {
-    let report = verify_run(dir)?;
+/// The committed episodes of the run in `run` after [`verify_run`] finds it complete and
+/// undamaged (read one part at a time); otherwise an error that says what is wrong.
+pub fn read_intact<T: Task>(
+    run: &Run<T>,
+) -> Result<impl Iterator<Item = Result<Episode<T>, RecordError>> + use<T>, RecordError> {
+    let report = verify_run(run);
     if let Some(p) = report.problems.first() {
-        return Err(RecordError::Input(format!("{} is damaged: {p}", dir.display())));
+        return Err(RecordError::Input(format!("{} is damaged: {p}", run.dir.display())));
     }
     if !report.complete() {
-        return Err(RecordError::Input(format!("{} is incomplete; finish it first", dir.display())));
+        return Err(RecordError::Input(format!(
+            "{} is incomplete ({} of {} episodes); finish it with vsn record --resume {}",
+            run.dir.display(),
+            report.completed,
+            report.episodes,
+            run.dir.display()
+        )));
     }
-    let manifest = Manifest::load(&dir.join("manifest.json"))?;
-    let episodes = read_committed(dir, &manifest).collect::<Result<_, _>>()?;
-    Ok(IntactRun { manifest, episodes })
+    Ok(read_committed(&run.dir, &run.manifest))
 }
 
-/// Verifies the run in `dir` without re-executing it (see the module documentation). An
-/// unreadable manifest is an error; everything else wrong is a [`Problem`] in the report.
-pub fn verify_run(dir: &Path) -> Result<IntegrityReport, RecordError> {
-    let manifest = Manifest::load(&dir.join("manifest.json"))?;
+/// Verifies `run` without re-executing it (see the module documentation): everything wrong is
+/// a [`Problem`] in the report.
+pub fn verify_run<T: Task>(run: &Run<T>) -> IntegrityReport {
+    let (dir, manifest) = (&run.dir, &run.manifest);
     let config = &manifest.config;
     let mut report = IntegrityReport {
         episodes: config.episode_range().len(),
         completed: manifest.completed_episodes,
         ..Default::default()
     };
-    report.extra = extra_files(dir, &manifest);
-    report.problems = check_committed(dir, &manifest, true);
+    report.extra = extra_files(dir, manifest);
+    report.problems = check_committed(dir, manifest, true);
     report.files = manifest.files.len();
     report.bytes = manifest.files.values().map(|f| f.size).sum();
     if !report.problems.is_empty() {
-        return Ok(report);
+        return report;
     }
     let m = "manifest.json";
-    let source = match resolve_task(config) {
-        Ok((source, _)) => source,
+    let source = match T::source(config) {
+        Ok(source) => source,
         Err(e) => {
             report.problems.push(Problem::file(m, format!("its configuration does not run ({e})")));
-            return Ok(report);
+            return report;
         }
     };
-
-    if manifest.derived_seeds != config.derived_seeds() {
+    if manifest.derived_seeds != T::derived_seeds(config) {
         report.problems.push(Problem::file(m, "derived_seeds are not the seeds its root seed derives"));
     }
-    if manifest.testset_fingerprint != source.fingerprint(config.episodes) {
-        report.problems.push(Problem::file(m, format!("testset_fingerprint is not {}'s", config.testset)));
+    match T::fingerprint(&source, config) {
+        Ok(f) if f == manifest.testset_fingerprint => {}
+        _ => report.problems.push(Problem::file(m, format!("testset_fingerprint is not {}'s", config.episodes_name()))),
     }
     if manifest.completed_episodes > config.episode_range().len() {
         report.problems.push(Problem::file(m, "more episodes completed than configured"));
     }
-    if config.encoder.is_some() != manifest.encoder_sha256.is_some() {
+    if config.encoder().is_some() != manifest.encoder_sha256.is_some() {
         report.problems.push(Problem::file(m, "encoder and encoder_sha256 disagree"));
     }
-    let (hashes, steps) = check_tables(dir, &manifest, &mut report);
-    check_log(dir, &manifest, &steps, &mut report);
+    let hashes = check_tables_and_log::<T>(dir, manifest, &mut report);
     let complete = manifest.completed_episodes == config.episode_range().len();
     match (&manifest.content_hash, complete) {
         (Some(h), true) if *h != content_hash(&hashes) => report.problems.push(Problem::file(
@@ -240,11 +238,11 @@ pub fn verify_run(dir: &Path) -> Result<IntegrityReport, RecordError> {
         (Some(_), false) => report.problems.push(Problem::file(m, "an incomplete run with a content_hash")),
         _ => {}
     }
-    Ok(report)
+    report
 }
 
 /// Files under the run directory (two levels) that the manifest does not list.
-fn extra_files(dir: &Path, manifest: &Manifest) -> Vec<String> {
+fn extra_files<C: RunSettings>(dir: &Path, manifest: &Manifest<C>) -> Vec<String> {
     let mut extra = Vec::new();
     let mut visit = |rel: String, path: &Path| {
         if rel != "manifest.json" && !manifest.files.contains_key(&rel) {
@@ -271,23 +269,30 @@ fn extra_files(dir: &Path, manifest: &Manifest) -> Vec<String> {
     extra
 }
 
-/// Decodes every committed table and checks its rows; returns the episode hashes and all step
-/// rows, in order.
-fn check_tables(dir: &Path, manifest: &Manifest, report: &mut IntegrityReport) -> (Vec<String>, Vec<StepRow>) {
-    let layout = FileLayout::of(&manifest.config);
+/// Decodes every committed table part by part, checks its rows, and compares them with the
+/// MCAP log (each part's file, or `run.mcap` once all are read); returns the episode hashes in
+/// order. Memory holds one part's rows (and, for the one growing log, every step's log fields).
+fn check_tables_and_log<T: Task>(
+    dir: &Path,
+    manifest: &Manifest<T::Config>,
+    report: &mut IntegrityReport,
+) -> Vec<String> {
+    let config = &manifest.config;
+    let layout = FileLayout::of(config);
     let committed = committed(manifest);
-    let mut state = TableState::default();
+    let mut state = TableState { next_index: 0, dim: None, hashes: Vec::new() };
+    let mut growing: Vec<T::Step> = Vec::new();
     for p in layout.parts(committed.clone()) {
         let (sname, ename) = (layout.table_name("steps", p), layout.table_name("episodes", p));
         let episodes: Vec<usize> = layout.part_episodes(p).filter(|k| committed.contains(k)).collect();
-        let steps = match read_steps(&dir.join(&sname)) {
+        let steps = match T::read_steps(&dir.join(&sname), config) {
             Ok(s) => s,
             Err(e) => {
                 report.problems.push(Problem::file(&sname, format!("does not decode ({e})")));
                 continue;
             }
         };
-        let rows: Vec<Option<EpisodeRow>> = match read_episodes(&dir.join(&ename)) {
+        let rows: Vec<Option<T::Episode>> = match T::read_episodes(&dir.join(&ename)) {
             Ok(rows) if rows.len() == episodes.len() => rows.into_iter().map(Some).collect(),
             Ok(rows) => {
                 report
@@ -300,56 +305,66 @@ fn check_tables(dir: &Path, manifest: &Manifest, report: &mut IntegrityReport) -
                 vec![None; episodes.len()]
             }
         };
+        let mut part_steps = Vec::with_capacity(steps.len());
         // Each episode's rows are the next run of its index; the part's last takes the rest.
         let mut steps = steps.into_iter().peekable();
         for (i, (&k, row)) in episodes.iter().zip(rows).enumerate() {
-            let mine: Vec<StepRow> = if i + 1 == episodes.len() {
+            let mine: Vec<T::Step> = if i + 1 == episodes.len() {
                 steps.by_ref().collect()
             } else {
-                std::iter::from_fn(|| steps.next_if(|s| s.episode_index == k as i64)).collect()
+                std::iter::from_fn(|| steps.next_if(|s| s.episode_index() == k as i64)).collect()
             };
-            check_episode(manifest, k, (&sname, &ename), mine, row, &mut state, report);
+            check_episode::<T>(config, k, (&sname, &ename), &mine, row, &mut state, report);
+            part_steps.extend(mine);
+        }
+        if layout.rolling() {
+            let episodes = layout.part_episodes(p);
+            check_log_file::<T>(dir, &layout.log_name(p), (None, true), episodes, &part_steps, report);
+        } else {
+            growing.extend(part_steps);
         }
     }
-    (state.hashes, state.all)
+    if !layout.rolling() && !committed.is_empty() {
+        let complete = manifest.completed_episodes == config.episode_range().len();
+        let limit = manifest.files.get("run.mcap").map(|f| f.size);
+        check_log_file::<T>(dir, "run.mcap", (limit, complete), committed, &growing, report);
+    }
+    state.hashes
 }
 
 /// What checking the tables carries from episode to episode.
-#[derive(Default)]
 struct TableState {
     hashes: Vec<String>,
-    all: Vec<StepRow>,
     dim: Option<usize>,
     next_index: i64,
 }
 
 /// Checks episode `k`'s step rows and episode row (from the files `names`).
-fn check_episode(
-    manifest: &Manifest,
+fn check_episode<T: Task>(
+    config: &T::Config,
     k: usize,
     (sname, ename): (&str, &str),
-    steps: Vec<StepRow>,
-    row: Option<EpisodeRow>,
+    steps: &[T::Step],
+    row: Option<T::Episode>,
     state: &mut TableState,
     report: &mut IntegrityReport,
 ) {
-    let config = &manifest.config;
     let (dim, next_index) = (&mut state.dim, state.next_index);
     let ki = k as i64;
     for (n, s) in steps.iter().enumerate() {
         let at = |field: &str, message: String| Problem::at(sname, ki, Some(n as i64), field, message);
-        if s.episode_index != ki || s.frame_index != n as i64 || s.index != next_index + n as i64 {
+        if s.episode_index() != ki || s.frame_index() != n as i64 || s.index() != next_index + n as i64 {
             report.problems.push(at(
                 "index",
-                format!("episode {} frame {} index {} out of order", s.episode_index, s.frame_index, s.index),
+                format!("episode {} frame {} index {} out of order", s.episode_index(), s.frame_index(), s.index()),
             ));
         }
-        if config.observe.is_some() != s.observation_hash.is_some() {
+        if config.observe().is_some() != s.observation_hash().is_some() {
             report.problems.push(at("observation.hash", "present exactly when observations are on".into()));
         }
-        match (&s.image_png, config.images) {
+        match (s.image_png(), config.images()) {
             (Some(png), true) => match Image::from_png(png) {
-                Ok(img) if Some(img.sha256()) == s.observation_hash => report.images += 1,
+                Ok(img) if Some(img.sha256()) == s.observation_hash() => report.images += 1,
                 Ok(_) => report.problems.push(at(
                     "observation.image",
                     "decodes to pixels whose SHA-256 is not the row's observation.hash".into(),
@@ -360,7 +375,7 @@ fn check_episode(
             (Some(_), false) => report.problems.push(at("observation.image", "stored, but the run stores none".into())),
             (None, true) => report.problems.push(at("observation.image", "missing".into())),
         }
-        match (&s.embedding, config.encoder.is_some()) {
+        match (s.embedding(), config.encoder().is_some()) {
             (Some(e), true) => {
                 let d = *dim.get_or_insert(e.len());
                 if e.len() != d || d == 0 || e.iter().any(|v| !v.is_finite()) {
@@ -378,60 +393,46 @@ fn check_episode(
             (None, true) => report.problems.push(at("observation.embedding", "missing".into())),
         }
     }
-    let last_hash = steps.last().map(|s| hex(&s.state_hash)).unwrap_or_default();
+    let last_hash = steps.last().map(|s| hex(&s.state_hash())).unwrap_or_default();
     if let Some(r) = row {
         let at = |field: &str, message: String| Problem::at(ename, ki, None, field, message);
-        if r.episode_index != ki || r.maze_index != ki {
-            report.problems.push(at("episode_index", format!("{} (maze {})", r.episode_index, r.maze_index)));
+        if r.episode_index() != ki {
+            report.problems.push(at("episode_index", format!("{}, not {k}", r.episode_index())));
         }
-        if r.length + 1 != steps.len() as i64 {
-            report.problems.push(at("length", format!("{}, but {} steps are stored", r.length, steps.len())));
+        if r.length() + 1 != steps.len() as i64 {
+            report.problems.push(at("length", format!("{}, but {} steps are stored", r.length(), steps.len())));
         }
-        if r.episode_hash != last_hash {
+        if r.episode_hash() != last_hash {
             report.problems.push(at("episode_hash", "is not the last step's state_hash".into()));
         }
-        if manifest.derived_seeds.get(k).is_none_or(|s| s.sha256 != r.agent_seed) {
-            report.problems.push(at("agent_seed", "is not the manifest's derived seed".into()));
+        if r.agent_seed() != agent_node(config.seed(), k).seed_hex() {
+            report.problems.push(at("agent_seed", "is not the seed the run's root seed derives".into()));
         }
-        if r.testset != config.testset {
-            report.problems.push(at("testset", format!("'{}', not '{}'", r.testset, config.testset)));
+        for (field, message) in T::check_episode(config, k, steps, &r) {
+            report.problems.push(at(field, message));
         }
-        state.hashes.push(r.episode_hash);
+        state.hashes.push(r.episode_hash().to_string());
     }
     report.steps += steps.len();
     state.next_index += steps.len() as i64;
-    state.all.extend(steps);
 }
 
-/// Decodes the whole MCAP log and compares it with the tables' rows.
-fn check_log(dir: &Path, manifest: &Manifest, rows: &[StepRow], report: &mut IntegrityReport) {
-    let committed = committed(manifest);
-    if committed.is_empty() {
-        return;
-    }
-    let layout = FileLayout::of(&manifest.config);
-    if !layout.rolling() {
-        let complete = manifest.completed_episodes == manifest.config.episode_range().len();
-        let limit = manifest.files.get("run.mcap").map(|f| f.size);
-        check_log_file(dir, "run.mcap", (limit, complete), committed, rows, report);
-        return;
-    }
-    for p in layout.parts(committed) {
-        let episodes = layout.part_episodes(p);
-        let from = rows.partition_point(|r| r.episode_index < episodes.start as i64);
-        let to = rows.partition_point(|r| r.episode_index < episodes.end as i64);
-        check_log_file(dir, &layout.log_name(p), (None, true), episodes, &rows[from..to.max(from)], report);
-    }
+/// The first field in which two JSON objects differ (a missing one included), by name.
+fn first_json_difference(a: &serde_json::Value, b: &serde_json::Value) -> Option<String> {
+    let (Some(a), Some(b)) = (a.as_object(), b.as_object()) else {
+        return (a != b).then(|| "message".to_string());
+    };
+    a.keys().chain(b.keys()).find(|k| a.get(*k) != b.get(*k)).cloned()
 }
 
 /// Decodes one MCAP file (its first `limit` bytes; with its summary when `complete`) and
 /// compares its messages of `committed` episodes with their step rows `rows`.
-fn check_log_file(
+fn check_log_file<T: Task>(
     dir: &Path,
     name: &str,
     (limit, complete): (Option<u64>, bool),
     committed: std::ops::Range<usize>,
-    rows: &[StepRow],
+    rows: &[T::Step],
     report: &mut IntegrityReport,
 ) {
     let log = match read_mcap(&dir.join(name), limit, complete) {
@@ -442,7 +443,8 @@ fn check_log_file(
         }
     };
     let (first, end) = (committed.start as i64, committed.end as i64);
-    let logged: Vec<_> = log.steps.iter().filter(|s| (first..end).contains(&s.episode_index)).collect();
+    let in_range = |m: &serde_json::Value| m["episode_index"].as_i64().is_some_and(|e| (first..end).contains(&e));
+    let logged: Vec<_> = log.steps.iter().filter(|m| in_range(m)).collect();
     if logged.len() != rows.len() {
         report.problems.push(Problem::file(
             name,
@@ -451,26 +453,13 @@ fn check_log_file(
         return;
     }
     for (l, r) in logged.iter().zip(rows) {
-        let fields: [(&str, bool); 7] = [
-            ("index", l.episode_index == r.episode_index && l.frame_index == r.frame_index && l.index == r.index),
-            ("action", l.action == r.action),
-            (
-                "pose",
-                l.x.to_bits() == r.pose[0].to_bits()
-                    && l.z.to_bits() == r.pose[1].to_bits()
-                    && l.dir.to_bits() == r.pose[2].to_bits(),
-            ),
-            ("next.reward", l.reward.to_bits() == r.reward.to_bits()),
-            ("next.done", l.done == r.done && l.success == r.success && l.reached == r.reached),
-            ("state_hash", l.state_hash == hex(&r.state_hash)),
-            ("observation.hash", l.observation_hash == r.observation_hash.map(|h| hex(&h))),
-        ];
-        if let Some((field, _)) = fields.iter().find(|(_, same)| !same) {
+        let expected: serde_json::Value = serde_json::from_slice(&T::step_message(r)).unwrap_or_default();
+        if let Some(field) = first_json_difference(&expected, l) {
             report.problems.push(Problem::at(
                 name,
-                r.episode_index,
-                Some(r.frame_index),
-                field,
+                r.episode_index(),
+                Some(r.frame_index()),
+                &field,
                 "the log and the steps table disagree".to_string(),
             ));
             return;
@@ -482,12 +471,12 @@ fn check_log_file(
             .problems
             .push(Problem::file(name, format!("end markers for episodes {ended:?}, {first}..{end} expected")));
     }
-    let stored: Vec<(u64, &Vec<u8>)> =
-        rows.iter().filter_map(|r| r.image_png.as_ref().map(|p| (r.index.max(0) as u64, p))).collect();
+    let stored: Vec<(u64, &[u8])> =
+        rows.iter().filter_map(|r| r.image_png().map(|p| (r.index().max(0) as u64, p))).collect();
     // Images past the committed steps' global indices are uncommitted.
-    let last = rows.last().map_or(0, |r| r.index.max(0) as u64);
-    let logged_images: Vec<(u64, &Vec<u8>)> =
-        log.images.iter().filter(|(t, _)| *t <= last && !rows.is_empty()).map(|(t, p)| (*t, p)).collect();
+    let last = rows.last().map_or(0, |r| r.index().max(0) as u64);
+    let logged_images: Vec<(u64, &[u8])> =
+        log.images.iter().filter(|(t, _)| *t <= last && !rows.is_empty()).map(|(t, p)| (*t, p.as_slice())).collect();
     if stored != logged_images {
         report.problems.push(Problem::file(name, "its camera images are not the steps table's"));
     }

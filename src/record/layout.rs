@@ -1,15 +1,18 @@
-//! Where a run's episodes are stored: one Parquet file per episode per table and one growing
-//! `run.mcap` (`episodes_per_file` 1, the default for test sets), or parts of several episodes:
-//! `steps/part-NNNNNN.parquet`, `episodes/part-NNNNNN.parquet` and a complete MCAP file
-//! `log/part-NNNNNN.mcap` per part, so a large dataset stays a bounded number of bounded files.
-//! Part `p` holds episodes `p·E .. (p+1)·E`; a part is the unit a run commits.
+//! Where a run's episodes are stored, for any task: one Parquet file per episode per table and
+//! one growing `run.mcap` (`episodes_per_file` 1, the default for test sets), or parts of
+//! several episodes: `steps/part-NNNNNN.parquet`, `episodes/part-NNNNNN.parquet` and a complete
+//! MCAP file `log/part-NNNNNN.mcap` per part, so a large dataset stays a bounded number of
+//! bounded files. Part `p` holds episodes `p·E .. (p+1)·E`; a part is the unit a run commits.
 
 use std::ops::Range;
 use std::path::Path;
 
 use super::RecordError;
-use super::manifest::{Manifest, RunConfig};
-use super::tables::{EpisodeRow, StepRow, read_episodes, read_steps};
+use super::manifest::Manifest;
+use crate::task::{EpisodeRecord, RunSettings, StepRecord, Task};
+
+/// The most episodes one part file may hold.
+pub const MAX_EPISODES_PER_FILE: usize = 10_000;
 
 /// How a run groups its episodes into files.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -20,8 +23,8 @@ pub struct FileLayout {
 
 impl FileLayout {
     /// The layout of a run configuration.
-    pub fn of(config: &RunConfig) -> Self {
-        FileLayout { per_file: config.episodes_per_file.max(1), episodes: config.episodes }
+    pub fn of(config: &impl RunSettings) -> Self {
+        FileLayout { per_file: config.episodes_per_file().max(1), episodes: config.episodes() }
     }
 
     /// Whether every part has its own MCAP file (else one `run.mcap` grows episode by episode).
@@ -64,23 +67,23 @@ impl FileLayout {
         if self.rolling() { &["steps", "episodes", "log"] } else { &["steps", "episodes"] }
     }
 
-    /// Reads part `p` of the run in `dir`: each of its episodes' step rows and episode row, in
-    /// order, checked to be exactly the part's episodes.
-    pub fn read_part(&self, dir: &Path, p: usize) -> Result<Vec<(Vec<StepRow>, EpisodeRow)>, RecordError> {
+    /// Reads part `p` of the run of `config` in `dir`: each of its episodes' step rows and
+    /// episode row, in order, checked to be exactly the part's episodes.
+    pub fn read_part<T: Task>(&self, dir: &Path, config: &T::Config, p: usize) -> Result<Vec<Episode<T>>, RecordError> {
         let (steps_path, rows_path) = (dir.join(self.table_name("steps", p)), dir.join(self.table_name("episodes", p)));
-        let rows = read_episodes(&rows_path)?;
+        let rows = T::read_episodes(&rows_path)?;
         let expected: Vec<i64> = self.part_episodes(p).map(|k| k as i64).collect();
-        if rows.iter().map(|r| r.episode_index).collect::<Vec<_>>() != expected {
+        if rows.iter().map(EpisodeRecord::episode_index).collect::<Vec<_>>() != expected {
             return Err(RecordError::corrupt(
                 &rows_path,
                 format!("holds episodes other than {}..{}", self.part_episodes(p).start, self.part_episodes(p).end),
             ));
         }
-        let mut steps = read_steps(&steps_path)?.into_iter().peekable();
+        let mut steps = T::read_steps(&steps_path, config)?.into_iter().peekable();
         let mut out = Vec::with_capacity(rows.len());
         for row in rows {
             let mut mine = Vec::new();
-            while let Some(s) = steps.next_if(|s| s.episode_index == row.episode_index) {
+            while let Some(s) = steps.next_if(|s| s.episode_index() == row.episode_index()) {
                 mine.push(s);
             }
             out.push((mine, row));
@@ -90,7 +93,7 @@ impl FileLayout {
                 &steps_path,
                 format!(
                     "step rows of episode {} out of place (episodes {expected:?} in order expected)",
-                    s.episode_index
+                    s.episode_index()
                 ),
             ));
         }
@@ -98,32 +101,38 @@ impl FileLayout {
     }
 }
 
+/// One stored episode of task `T`: its step rows, step 0 first, and its episode row.
+pub type Episode<T> = (Vec<<T as Task>::Step>, <T as Task>::Episode);
+
 /// The episodes a manifest has committed.
-pub(crate) fn committed(manifest: &Manifest) -> Range<usize> {
+pub(crate) fn committed<C: RunSettings>(manifest: &Manifest<C>) -> Range<usize> {
     let start = manifest.config.episode_range().start;
     start..start + manifest.completed_episodes
 }
 
 /// A run's committed episodes in order, read one part at a time: each episode's step rows and
 /// its episode row.
-pub fn read_committed(
+pub fn read_committed<C: RunSettings>(
     dir: &Path,
-    manifest: &Manifest,
-) -> impl Iterator<Item = Result<(Vec<StepRow>, EpisodeRow), RecordError>> + use<> {
+    manifest: &Manifest<C>,
+) -> impl Iterator<Item = Result<Episode<C::Task>, RecordError>> + use<C> {
     let layout = FileLayout::of(&manifest.config);
-    let dir = dir.to_path_buf();
-    layout.parts(committed(manifest)).flat_map(move |p| match layout.read_part(&dir, p) {
+    let (dir, config) = (dir.to_path_buf(), manifest.config.clone());
+    layout.parts(committed(manifest)).flat_map(move |p| match layout.read_part::<C::Task>(&dir, &config, p) {
         Ok(episodes) => episodes.into_iter().map(Ok).collect::<Vec<_>>(),
         Err(e) => vec![Err(e)],
     })
 }
 
 /// The episode rows of a run's committed episodes, in order (the steps are not read).
-pub fn read_committed_rows(dir: &Path, manifest: &Manifest) -> Result<Vec<EpisodeRow>, RecordError> {
+pub fn read_committed_rows<C: RunSettings>(
+    dir: &Path,
+    manifest: &Manifest<C>,
+) -> Result<Vec<<C::Task as Task>::Episode>, RecordError> {
     let layout = FileLayout::of(&manifest.config);
     let mut rows = Vec::with_capacity(manifest.completed_episodes);
     for p in layout.parts(committed(manifest)) {
-        rows.extend(read_episodes(&dir.join(layout.table_name("episodes", p)))?);
+        rows.extend(C::Task::read_episodes(&dir.join(layout.table_name("episodes", p)))?);
     }
     Ok(rows)
 }
@@ -137,14 +146,4 @@ pub fn inside_run(run: &Path, path: &Path) -> bool {
         (Ok(a), Ok(b)) => a.starts_with(b),
         _ => false,
     }
-}
-
-/// Whether `dir` holds a training run (what `vsn train` writes: `train.json`, `updates.parquet`,
-/// `checkpoints/`; any of them, so a run that lost its `train.json` is still named as one) rather
-/// than a recorded run (a `manifest.json`).
-pub fn is_training_run(dir: &Path) -> bool {
-    !dir.join("manifest.json").exists()
-        && (dir.join("train.json").is_file()
-            || dir.join("updates.parquet").is_file()
-            || dir.join("checkpoints").is_dir())
 }

@@ -1,4 +1,7 @@
-//! `manifest.json`: everything needed to re-execute a run, and its identity.
+//! `manifest.json`: everything needed to re-execute a run of any task, and its identity. The
+//! task's section is `config` (its [`crate::task::RunSettings`]); a house run's manifest says
+//! `"task": "house"`, a maze run's says nothing (as before there was a second task). Every
+//! manifest is sealed by its own SHA-256.
 
 use std::collections::BTreeMap;
 use std::io::Read;
@@ -8,11 +11,8 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use super::RecordError;
-use crate::agent::AgentKind;
-use crate::env::MazeConfig;
 use crate::hash::hex;
-use crate::seed::SeedTree;
-use crate::world::{MazeSource, TestSetName};
+use crate::task::{DerivedSeed, Task};
 
 /// Schema of the manifest this build writes and reads (2: with file checksums).
 pub const MANIFEST_SCHEMA: &str = "vsn.manifest/2";
@@ -101,236 +101,30 @@ impl FileSum {
     }
 }
 
-/// The resolved configuration of a run.
+/// The run manifest of a run of a task whose configuration is `C`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RunConfig {
-    /// Test set name (`paper-s3`, ...).
-    pub testset: String,
-    /// Agent name.
-    pub agent: String,
-    /// Root seed.
-    pub seed: u64,
-    /// Reward name.
-    pub reward: String,
-    /// Forward step, metres.
-    pub forward_step: f64,
-    /// Turn step, degrees.
-    pub turn_step: f64,
-    /// Step limit.
-    pub max_steps: usize,
-    /// Observation size `[width, height]`, if observations are rendered.
-    pub observe: Option<[usize; 2]>,
-    /// Whether observation images are stored (Parquet and MCAP).
-    pub images: bool,
-    /// Number of episodes (test mazes 0..episodes).
-    pub episodes: usize,
-    /// Encoder whose embeddings are stored: a model file, or `builtin:tiny`.
-    #[serde(default)]
-    pub encoder: Option<String>,
-    /// The part of the episodes this run records, when it is one shard of a larger run.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub shard: Option<Shard>,
-    /// The mazes are the run's own seeded stream of `testset`'s size (`vsn record --mazes`),
-    /// not the test set's.
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-    pub maze_stream: bool,
-    /// Episodes per Parquet and MCAP file (1: a file per episode and one growing `run.mcap`).
-    #[serde(default = "one_per_file", skip_serializing_if = "is_one_per_file")]
-    pub episodes_per_file: usize,
-    /// The trained policy the agent acts with, when `agent` is `policy`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub policy: Option<PolicyRef>,
-    /// The external agent (a Python policy) whose recorded actions the run holds, when `agent`
-    /// is `external`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub external: Option<ExternalRef>,
-}
-
-/// An agent outside `vsn` that a run's actions came from: named by the user. Its policy cannot
-/// be re-run, so such a run replays the world from the recorded actions.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct ExternalRef {
-    /// The agent's name.
-    pub name: String,
-    /// The agent's version.
-    pub version: String,
-}
-
-/// A trained policy a run's agent acts with: which checkpoint, checked by its parameters' hash,
-/// and how it picks actions.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct PolicyRef {
-    /// The checkpoint file (absolute, so the run replays from any directory).
-    pub checkpoint: String,
-    /// SHA-256 of its parameters.
-    pub params_sha256: String,
-    /// The action selection, by name (`egreedy:0.2`, `argmax`, ...).
-    pub selection: String,
-}
-
-fn one_per_file() -> usize {
-    1
-}
-
-fn is_one_per_file(n: &usize) -> bool {
-    *n == 1
-}
-
-/// Shard `index` of `count`: a contiguous block of a run's episodes, so that shard runs made on
-/// several machines merge (`vsn merge`) into the run one machine makes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Shard {
-    /// Which shard, from 0.
-    pub index: usize,
-    /// How many shards.
-    pub count: usize,
-}
-
-impl Shard {
-    /// Parses `K/N` (0 ≤ K < N).
-    pub fn parse(text: &str) -> Result<Shard, RecordError> {
-        let bad = || RecordError::Config(format!("bad shard '{text}' (accepted: K/N with 0 <= K < N, e.g. 0/4)"));
-        let (k, n) = text.split_once('/').ok_or_else(bad)?;
-        let (index, count): (usize, usize) =
-            (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
-        if count == 0 || index >= count {
-            return Err(bad());
-        }
-        Ok(Shard { index, count })
-    }
-
-    /// This shard's episodes out of `episodes` stored `per_file` to a file: the files (parts)
-    /// `index·P/N .. (index+1)·P/N` of the `P` parts, so each part is written by one shard
-    /// (with one episode per file: episodes `index·E/N .. (index+1)·E/N`).
-    pub fn range(self, episodes: usize, per_file: usize) -> std::ops::Range<usize> {
-        let per_file = per_file.max(1);
-        let parts = episodes.div_ceil(per_file);
-        let edge = |i: usize| (i * parts / self.count * per_file).min(episodes);
-        edge(self.index)..edge(self.index + 1)
-    }
-}
-
-impl RunConfig {
-    /// The run configuration of `agent` from root seed `seed` on every maze of `testset` under
-    /// `maze`: no images or embeddings, one file per episode. A policy is named by its file's
-    /// absolute path (so the run replays from any directory) and its hash; an external agent by
-    /// the name and version its user gave.
-    pub fn of(agent: &AgentKind, seed: u64, testset: TestSetName, maze: &MazeConfig) -> Result<Self, RecordError> {
-        let absolute =
-            |path: &Path| path.canonicalize().map(|p| p.display().to_string()).map_err(|e| RecordError::io(path, e));
-        let (name, policy, external) = match agent {
-            AgentKind::Random => ("random", None, None),
-            #[cfg(feature = "train")]
-            AgentKind::Policy(p, mode) => {
-                let checkpoint = absolute(&p.checkpoint)?;
-                (
-                    "policy",
-                    Some(PolicyRef { checkpoint, params_sha256: p.params_sha256.clone(), selection: mode.name() }),
-                    None,
-                )
-            }
-            AgentKind::Onnx(p, mode) => {
-                let checkpoint = absolute(&p.path)?;
-                (
-                    "policy",
-                    Some(PolicyRef { checkpoint, params_sha256: p.sha256.clone(), selection: mode.name() }),
-                    None,
-                )
-            }
-            AgentKind::External(c) => (
-                super::run::EXTERNAL_AGENT,
-                None,
-                Some(ExternalRef { name: c.name.clone(), version: c.version.clone() }),
-            ),
-        };
-        Ok(RunConfig {
-            testset: testset.name(),
-            agent: name.to_string(),
-            seed,
-            reward: maze.reward.name().to_string(),
-            forward_step: maze.forward_step,
-            turn_step: maze.turn_step,
-            max_steps: maze.max_steps,
-            observe: maze.observation.map(|r| [r.width, r.height]),
-            images: false,
-            episodes: crate::world::TESTSET_MAZES,
-            encoder: None,
-            shard: None,
-            maze_stream: false,
-            episodes_per_file: 1,
-            policy,
-            external,
-        })
-    }
-
-    /// The agent seed of every episode of the run (all of them, shard or not), then, for a run
-    /// on its own maze stream, every episode's maze seed.
-    pub fn derived_seeds(&self) -> Vec<DerivedSeed> {
-        let agent = SeedTree::new(self.seed).child("agent");
-        let mut seeds: Vec<_> = (0..self.episodes).map(|k| DerivedSeed::of(&agent.index(k as u64))).collect();
-        if let Ok(source) = MazeSource::new(&self.testset, self.maze_stream, self.seed) {
-            seeds.extend((0..self.episodes).filter_map(|k| source.maze_seed(k)).map(|node| DerivedSeed::of(&node)));
-        }
-        seeds
-    }
-
-    /// Where the run's mazes come from.
-    pub fn maze_source(&self) -> Result<MazeSource, RecordError> {
-        MazeSource::new(&self.testset, self.maze_stream, self.seed).map_err(|e| RecordError::Config(e.to_string()))
-    }
-
-    /// The agent as people read it: `external NAME VERSION` for an external agent, `policy
-    /// (SELECTION)` for a policy, else its name.
-    pub fn agent_label(&self) -> String {
-        match (&self.external, &self.policy) {
-            (Some(e), _) => format!("{} {} {}", self.agent, e.name, e.version),
-            (None, Some(p)) => format!("{} ({})", self.agent, p.selection),
-            (None, None) => self.agent.clone(),
-        }
-    }
-
-    /// The episodes this run records: all of them, or its shard's.
-    pub fn episode_range(&self) -> std::ops::Range<usize> {
-        self.shard.map_or(0..self.episodes, |s| s.range(self.episodes, self.episodes_per_file))
-    }
-}
-
-/// A derived seed a run used: its `SeedTree` path and the SHA-256 it derives.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct DerivedSeed {
-    /// Path below the root, e.g. `/agent/3`.
-    pub path: String,
-    /// The derived seed, hex.
-    pub sha256: String,
-}
-
-impl DerivedSeed {
-    /// The record of a seed-tree node: its path and the seed it derives.
-    pub fn of(node: &SeedTree) -> DerivedSeed {
-        DerivedSeed { path: node.path().to_string(), sha256: node.seed_hex() }
-    }
-}
-
-/// The run manifest.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Manifest {
+#[serde(bound = "C: crate::task::RunSettings")]
+pub struct Manifest<C> {
     /// Manifest schema ([`MANIFEST_SCHEMA`]).
     pub schema: String,
+    /// The task's tag (none for a maze run: see [`Task::TAG`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task: Option<String>,
     /// Schemas of the Parquet tables and MCAP channels.
     pub table_schemas: Vec<String>,
     /// `vsn` version that wrote the run.
     pub vsn_version: String,
     /// Git revision of that build.
     pub git_revision: String,
-    /// The configuration.
-    pub config: RunConfig,
+    /// The configuration: the task's section.
+    pub config: C,
     /// Test-set fingerprint.
     pub testset_fingerprint: String,
     /// Derived seeds, in episode order.
     pub derived_seeds: Vec<DerivedSeed>,
     /// SHA-256 of the encoder file, when an encoder is used.
     pub encoder_sha256: Option<String>,
-    /// Episodes completed so far (the first of [`RunConfig::episode_range`]).
+    /// Episodes completed so far (the first of the configuration's episode range).
     pub completed_episodes: usize,
     /// The run's content hash (chained episode hashes), once complete.
     pub content_hash: Option<String>,
@@ -345,28 +139,46 @@ pub struct Manifest {
     pub manifest_sha256: Option<String>,
 }
 
-impl Manifest {
-    /// Reads and checks a manifest.
-    pub fn load(path: &Path) -> Result<Manifest, RecordError> {
-        let text = std::fs::read_to_string(path).map_err(|e| RecordError::io(path, e))?;
-        let value: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| RecordError::corrupt(path, format!("not valid JSON ({e})")))?;
-        let schema = value.get("schema").and_then(|s| s.as_str()).unwrap_or("(none)").to_string();
-        if schema != MANIFEST_SCHEMA {
-            return Err(RecordError::Version {
-                path: path.display().to_string(),
-                found: schema,
-                expected: MANIFEST_SCHEMA.to_string(),
-            });
+/// A manifest's JSON, read and checked for its schema: what it says before its task is known.
+pub(crate) fn read_manifest_json(path: &Path) -> Result<serde_json::Value, RecordError> {
+    let text = std::fs::read_to_string(path).map_err(|e| RecordError::io(path, e))?;
+    let value: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| RecordError::corrupt(path, format!("not valid JSON ({e})")))?;
+    let schema = value.get("schema").and_then(|s| s.as_str()).unwrap_or("(none)").to_string();
+    if schema != MANIFEST_SCHEMA {
+        return Err(RecordError::Version {
+            path: path.display().to_string(),
+            found: schema,
+            expected: MANIFEST_SCHEMA.to_string(),
+        });
+    }
+    Ok(value)
+}
+
+/// The task tag a manifest's JSON names (`None`: a maze run's).
+pub(crate) fn task_tag(value: &serde_json::Value) -> Option<&str> {
+    value.get("task").and_then(|t| t.as_str())
+}
+
+impl<C: crate::task::RunSettings> Manifest<C> {
+    /// Reads and checks the manifest of a run of `C`'s task.
+    pub fn load(path: &Path) -> Result<Self, RecordError> {
+        type T<C> = <C as crate::task::RunSettings>::Task;
+        let value = read_manifest_json(path)?;
+        if task_tag(&value) != T::<C>::TAG {
+            return Err(RecordError::corrupt(
+                path,
+                format!("a {} run's manifest, not a {} run's", task_tag(&value).unwrap_or("maze"), T::<C>::NAME),
+            ));
         }
         serde_json::from_value(value).map_err(|e| RecordError::corrupt(path, format!("not a vsn manifest ({e})")))
     }
 
-    /// Writes the manifest atomically (temporary file, then rename), with its own SHA-256.
-    pub fn save(&self, path: &Path) -> Result<(), RecordError> {
-        let mut sealed = self.clone();
-        sealed.manifest_sha256 = Some(self.own_sha256().map_err(|e| RecordError::io(path, e))?);
-        let text = serde_json::to_string_pretty(&sealed).map_err(|e| RecordError::io(path, e))?;
+    /// Seals the manifest with its own SHA-256 and writes it atomically (temporary file, then
+    /// rename).
+    pub fn save(&mut self, path: &Path) -> Result<(), RecordError> {
+        self.manifest_sha256 = Some(self.own_sha256().map_err(|e| RecordError::io(path, e))?);
+        let text = serde_json::to_string_pretty(self).map_err(|e| RecordError::io(path, e))?;
         let _writing = hold_manifest_writes();
         write_atomically(path, text.as_bytes())
     }
@@ -378,6 +190,9 @@ impl Manifest {
         Ok(hex(&Sha256::digest(serde_json::to_string_pretty(&bare)?.as_bytes())))
     }
 }
+
+/// The manifest of a run of task `T`.
+pub type ManifestOf<T> = Manifest<<T as Task>::Config>;
 
 /// Taken by every manifest write of this process.
 static MANIFEST_WRITES: std::sync::Mutex<()> = std::sync::Mutex::new(());

@@ -1,8 +1,9 @@
-//! `run.mcap`: the run as typed MCAP channels (`/vsn/step`, `/vsn/pose`, `/vsn/camera`,
-//! `/vsn/episode`, and for Foxglove's 3D panel `/tf`, the z-up world to the maze's y-up frame,
-//! and `/vsn/scene`, the maze and the trajectory), JSON-encoded with JSON schemas from
-//! `schemas/`, zstd chunks closed at every episode end so a killed run's file holds every
-//! completed episode in whole chunks.
+//! A run's MCAP log, for any task: typed channels `/vsn/step` (the task's step messages),
+//! `/vsn/pose`, `/vsn/camera`, `/vsn/episode`, `/vsn/policy` (when a policy acted), and for
+//! Foxglove's 3D panel `/tf` (the z-up world to the task's y-up frame) and `/vsn/scene` (the
+//! episode's world and its path); JSON-encoded with the JSON schemas of `schemas/`, one zstd
+//! chunk closed at every episode's end, so a killed run's file holds every completed episode in
+//! whole chunks.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -11,50 +12,16 @@ use std::path::Path;
 
 use base64::Engine;
 use mcap::records::{MessageHeader, Metadata};
-use serde::{Deserialize, Serialize};
-use serde_json::json;
+use serde_json::{Value, json};
 
 use super::RecordError;
-use super::tables::{EpisodeRow, StepRow};
-use crate::hash::hex;
-use crate::world::{MazeSource, Scene, Solid};
+use crate::task::{EpisodeRecord, StepRecord, Task};
 
 /// Simulation time between steps, nanoseconds (log_time = global index × tick).
 const TICK_NS: u64 = 100_000_000;
 
-/// A `/vsn/step` message.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct McapStep {
-    /// Episode index.
-    pub episode_index: i64,
-    /// Step within the episode.
-    pub frame_index: i64,
-    /// Global index.
-    pub index: i64,
-    /// Action id.
-    pub action: Option<i64>,
-    /// Reward.
-    pub reward: f64,
-    /// Episode ended.
-    pub done: bool,
-    /// Reference success flag.
-    pub success: bool,
-    /// Geometric success.
-    pub reached: bool,
-    /// Pose x.
-    pub x: f64,
-    /// Pose z.
-    pub z: f64,
-    /// Heading.
-    pub dir: f64,
-    /// Chained state hash, hex.
-    pub state_hash: String,
-    /// Observation hash, hex.
-    pub observation_hash: Option<String>,
-}
-
-/// The MCAP writer of a run.
-pub(crate) struct McapLog {
+/// The MCAP writer of a run of task `T`.
+pub(crate) struct McapLog<T> {
     writer: mcap::Writer<BufWriter<File>>,
     step: u16,
     pose: u16,
@@ -66,7 +33,7 @@ pub(crate) struct McapLog {
     /// the channels they always had).
     policy: Option<u16>,
     sequence: u32,
-    source: MazeSource,
+    task: std::marker::PhantomData<T>,
 }
 
 /// How vsn writes MCAP files: zstd chunks, compressed on the calling thread, the library named
@@ -85,9 +52,9 @@ pub(crate) fn create_writer(path: &Path) -> Result<mcap::Writer<BufWriter<File>>
     write_options().create(BufWriter::new(file)).map_err(|e| RecordError::io(path, e))
 }
 
-impl McapLog {
+impl<T: Task> McapLog<T> {
     /// Creates the file with its schemas and channels, and the run's manifest as metadata.
-    pub(crate) fn create(path: &Path, manifest_json: &str, source: MazeSource) -> Result<Self, RecordError> {
+    pub(crate) fn create(path: &Path, manifest_json: &str) -> Result<Self, RecordError> {
         let io = |e: mcap::McapError| RecordError::io(path, e);
         let mut writer = create_writer(path)?;
         let none = BTreeMap::new();
@@ -95,7 +62,7 @@ impl McapLog {
             let id = w.add_schema(name, "jsonschema", schema.as_bytes()).map_err(io)?;
             w.add_channel(id, topic, "json", &none).map_err(io)
         };
-        let step = channel(&mut writer, "vsn.Step", include_str!("../../schemas/vsn.Step.json"), "/vsn/step")?;
+        let step = channel(&mut writer, T::STEP_CHANNEL.schema_name, T::STEP_CHANNEL.schema, "/vsn/step")?;
         let pose = channel(
             &mut writer,
             "foxglove.PoseInFrame",
@@ -108,12 +75,7 @@ impl McapLog {
             include_str!("../../schemas/foxglove.CompressedImage.json"),
             "/vsn/camera",
         )?;
-        let episode = channel(
-            &mut writer,
-            "vsn.EpisodeEvent",
-            include_str!("../../schemas/vsn.EpisodeEvent.json"),
-            "/vsn/episode",
-        )?;
+        let episode = channel(&mut writer, T::EVENT_CHANNEL.schema_name, T::EVENT_CHANNEL.schema, "/vsn/episode")?;
         let transform = channel(
             &mut writer,
             "foxglove.FrameTransform",
@@ -131,7 +93,18 @@ impl McapLog {
             metadata: BTreeMap::from([("manifest".to_string(), manifest_json.to_string())]),
         };
         writer.write_metadata(&metadata).map_err(io)?;
-        Ok(McapLog { writer, step, pose, camera, episode, transform, scene, policy: None, sequence: 0, source })
+        Ok(McapLog {
+            writer,
+            step,
+            pose,
+            camera,
+            episode,
+            transform,
+            scene,
+            policy: None,
+            sequence: 0,
+            task: std::marker::PhantomData,
+        })
     }
 
     fn put(&mut self, channel: u16, index: i64, data: &[u8], path: &Path) -> Result<(), RecordError> {
@@ -141,98 +114,72 @@ impl McapLog {
         self.writer.write_to_known_channel(&header, data).map_err(|e| RecordError::io(path, e))
     }
 
-    /// Writes one completed episode and closes its chunk.
+    /// Writes one completed episode (its world from `source`) and closes its chunk.
     pub(crate) fn write_episode(
         &mut self,
-        steps: &[StepRow],
-        row: &EpisodeRow,
+        steps: &[T::Step],
+        row: &T::Episode,
+        source: &T::Source,
         path: &Path,
     ) -> Result<(), RecordError> {
-        let first = steps.first().map_or(0, |s| s.index);
-        let start = json!({"episode_index": row.episode_index, "event": "start", "maze_index": row.maze_index});
-        self.put(self.episode, first, start.to_string().as_bytes(), path)?;
-        // The z-up world Foxglove's 3D panel expects, and the maze in it (repeated per episode,
-        // so a seek anywhere finds them).
+        let first = steps.first().map_or(0, StepRecord::index);
+        self.put(self.episode, first, T::start_event(row).to_string().as_bytes(), path)?;
+        // The z-up world Foxglove's 3D panel expects, and the episode's world in it (repeated
+        // per episode, so a seek anywhere finds them).
         let t0 = time(first);
         let half = std::f64::consts::FRAC_PI_4;
         let tf = json!({
-            "timestamp": t0, "parent_frame_id": "world", "child_frame_id": "maze",
+            "timestamp": t0, "parent_frame_id": "world", "child_frame_id": T::FRAME,
             "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
             "rotation": {"x": core_math::sin(half), "y": 0.0, "z": 0.0, "w": core_math::cos(half)},
         });
         self.put(self.transform, first, tf.to_string().as_bytes(), path)?;
-        if let Some(scene) = scene_of(&self.source, row) {
-            let update = scene_update(t0, "maze", row, maze_cubes(&scene), Vec::new());
+        if let Some(cubes) = T::scene_cubes(source, row) {
+            let update = scene_update::<T>(t0, T::FRAME, row, cubes, Vec::new());
             self.put(self.scene, first, update.to_string().as_bytes(), path)?;
         }
         for s in steps {
-            let t = s.index.max(0) as u64 * TICK_NS;
+            let t = s.index().max(0) as u64 * TICK_NS;
             let stamp = json!({"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000});
-            let msg = McapStep {
-                episode_index: s.episode_index,
-                frame_index: s.frame_index,
-                index: s.index,
-                action: s.action,
-                reward: s.reward,
-                done: s.done,
-                success: s.success,
-                reached: s.reached,
-                x: s.pose[0],
-                z: s.pose[1],
-                dir: s.pose[2],
-                state_hash: hex(&s.state_hash),
-                observation_hash: s.observation_hash.map(|h| hex(&h)),
-            };
-            let data = serde_json::to_vec(&msg).map_err(|e| RecordError::io(path, e))?;
-            self.put(self.step, s.index, &data, path)?;
-            if let Some(p) = &s.policy {
+            self.put(self.step, s.index(), &T::step_message(s), path)?;
+            if let Some(p) = &s.policy() {
                 let channel = self.policy_channel(path)?;
                 let msg = json!({
-                    "episode_index": s.episode_index, "frame_index": s.frame_index, "index": s.index,
+                    "episode_index": s.episode_index(), "frame_index": s.frame_index(), "index": s.index(),
                     "probs": p.probs, "value": p.value, "epsilon": p.epsilon, "exploratory": p.exploratory,
                 });
-                self.put(channel, s.index, msg.to_string().as_bytes(), path)?;
+                self.put(channel, s.index(), msg.to_string().as_bytes(), path)?;
             }
-            let half = s.pose[2] / 2.0;
+            let [x, z, _] = s.pose();
+            let [qx, qy, qz, qw] = T::orientation(s);
             let pose = json!({
-                "timestamp": stamp, "frame_id": "maze",
-                "pose": {"position": {"x": s.pose[0], "y": 0.0, "z": s.pose[1]},
-                         "orientation": {"x": 0.0, "y": core_math::sin(half), "z": 0.0, "w": core_math::cos(half)}}
+                "timestamp": stamp, "frame_id": T::FRAME,
+                "pose": {"position": {"x": x, "y": 0.0, "z": z},
+                         "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}
             });
-            self.put(self.pose, s.index, pose.to_string().as_bytes(), path)?;
-            if let Some(png) = &s.image_png {
+            self.put(self.pose, s.index(), pose.to_string().as_bytes(), path)?;
+            if let Some(png) = s.image_png() {
                 let image = json!({
                     "timestamp": stamp, "frame_id": "camera", "format": "png",
                     "data": base64::engine::general_purpose::STANDARD.encode(png),
                 });
-                self.put(self.camera, s.index, image.to_string().as_bytes(), path)?;
+                self.put(self.camera, s.index(), image.to_string().as_bytes(), path)?;
             }
         }
-        let last = steps.last().map_or(first, |s| s.index);
-        let path_points: Vec<_> = steps.iter().map(|s| json!({"x": s.pose[0], "y": 0.05, "z": s.pose[1]})).collect();
+        let last = steps.last().map_or(first, StepRecord::index);
+        let path_points: Vec<_> =
+            steps.iter().map(|s| json!({"x": s.pose()[0], "y": 0.05, "z": s.pose()[1]})).collect();
         let line = json!({
             "type": 0, "pose": IDENTITY_POSE.clone(), "thickness": 0.05, "scale_invariant": false,
             "points": path_points, "color": {"r": 0.1, "g": 0.4, "b": 1.0, "a": 1.0}, "colors": [], "indices": [],
         });
-        let update = scene_update(time(last), "trajectory", row, Vec::new(), vec![line]);
+        let update = scene_update::<T>(time(last), "trajectory", row, Vec::new(), vec![line]);
         self.put(self.scene, last, update.to_string().as_bytes(), path)?;
-        let end = json!({
-            "episode_index": row.episode_index, "event": "end", "maze_index": row.maze_index,
-            "length": row.length, "return": row.episode_return, "success": row.success,
-            "spl": row.spl, "dtg": row.dtg, "episode_hash": row.episode_hash,
-        });
-        self.put(self.episode, last, end.to_string().as_bytes(), path)?;
-        let metrics = Metadata {
-            name: format!("episode-{:06}", row.episode_index),
-            metadata: BTreeMap::from([
-                ("length".to_string(), row.length.to_string()),
-                ("return".to_string(), row.episode_return.to_string()),
-                ("success".to_string(), row.success.to_string()),
-                ("spl".to_string(), row.spl.to_string()),
-                ("dtg".to_string(), row.dtg.to_string()),
-                ("episode_hash".to_string(), row.episode_hash.clone()),
-            ]),
-        };
+        self.put(self.episode, last, T::end_event(row).to_string().as_bytes(), path)?;
+        let mut metadata: BTreeMap<String, String> =
+            row.measures().0.iter().map(|(name, value)| (name.clone(), value.to_string())).collect();
+        metadata.insert("episode_hash".to_string(), row.episode_hash().to_string());
+        let metrics = Metadata { name: format!("episode-{:06}", row.episode_index()), metadata };
         self.writer.write_metadata(&metrics).map_err(|e| RecordError::io(path, e))?;
         self.writer.flush().map_err(|e| RecordError::io(path, e))
     }
@@ -258,60 +205,34 @@ impl McapLog {
 }
 
 /// A Foxglove time at global step `index`.
-fn time(index: i64) -> serde_json::Value {
+fn time(index: i64) -> Value {
     let t = index.max(0) as u64 * TICK_NS;
     json!({"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000})
 }
 
-static IDENTITY_POSE: std::sync::LazyLock<serde_json::Value> = std::sync::LazyLock::new(
+static IDENTITY_POSE: std::sync::LazyLock<Value> = std::sync::LazyLock::new(
     || json!({"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}),
 );
 
-/// The scene of an episode's maze, from the run's maze source and the maze index.
-pub(crate) fn scene_of(source: &MazeSource, row: &EpisodeRow) -> Option<Scene> {
-    let spec = source.stream(usize::try_from(row.maze_index).ok()?).next_maze();
-    Some(Scene::new(&spec.layout, spec.box_yaw))
-}
-
-/// The maze as Foxglove cubes in its own (y-up) frame: floors, walls, the box.
-fn maze_cubes(scene: &Scene) -> Vec<serde_json::Value> {
-    let cube = |solid: &Solid| {
-        let (s, c) = (core_math::sin(solid.yaw / 2.0), core_math::cos(solid.yaw / 2.0));
-        let ([x, y, z], [sx, sy, sz], [r, g, b]) = (solid.centre, solid.size, solid.kind.display_rgb());
-        json!({
-            "pose": {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": 0.0, "y": s, "z": 0.0, "w": c}},
-            "size": {"x": sx, "y": sy, "z": sz},
-            "color": {"r": r, "g": g, "b": b, "a": 1.0},
-        })
-    };
-    scene.solids().iter().map(cube).collect()
-}
-
-/// A `foxglove.SceneUpdate` with one entity in the maze frame.
-fn scene_update(
-    timestamp: serde_json::Value,
-    id: &str,
-    row: &EpisodeRow,
-    cubes: Vec<serde_json::Value>,
-    lines: Vec<serde_json::Value>,
-) -> serde_json::Value {
+/// A `foxglove.SceneUpdate` with one entity in the task's frame.
+fn scene_update<T: Task>(timestamp: Value, id: &str, row: &T::Episode, cubes: Vec<Value>, lines: Vec<Value>) -> Value {
     json!({
         "deletions": [],
         "entities": [{
-            "timestamp": timestamp, "frame_id": "maze", "id": id,
+            "timestamp": timestamp, "frame_id": T::FRAME, "id": id,
             "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true,
-            "metadata": [{"key": "episode_index", "value": row.episode_index.to_string()},
-                         {"key": "maze_index", "value": row.maze_index.to_string()}],
+            "metadata": [{"key": "episode_index", "value": row.episode_index().to_string()},
+                         {"key": T::PLACE, "value": T::place(row).to_string()}],
             "arrows": [], "cubes": cubes, "spheres": [], "cylinders": [], "lines": lines,
             "triangles": [], "texts": [], "models": [],
         }],
     })
 }
 
-/// Reads the `/vsn/step` messages of an MCAP file, in order, with the indices of episodes
-/// whose end marker was read. A file cut short (a killed run) yields what precedes the cut;
-/// a file with no readable MCAP data is an error.
-pub fn read_mcap_steps(path: &Path) -> Result<(Vec<McapStep>, Vec<i64>), RecordError> {
+/// Reads the `/vsn/step` messages of an MCAP file (as JSON), in order, with the indices of
+/// episodes whose end marker was read. A file cut short (a killed run) yields what precedes the
+/// cut; a file with no readable MCAP data is an error.
+pub fn read_mcap_steps(path: &Path) -> Result<(Vec<Value>, Vec<i64>), RecordError> {
     let bytes = std::fs::read(path).map_err(|e| RecordError::io(path, e))?;
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(RecordError::corrupt(path, "not an MCAP file (no MCAP magic at the start)"));
@@ -327,7 +248,7 @@ pub fn read_mcap_steps(path: &Path) -> Result<(Vec<McapStep>, Vec<i64>), RecordE
                     .map_err(|e| RecordError::corrupt(path, format!("bad /vsn/step message ({e})")))?,
             ),
             "/vsn/episode" => {
-                let event: serde_json::Value = serde_json::from_slice(&message.data)
+                let event: Value = serde_json::from_slice(&message.data)
                     .map_err(|e| RecordError::corrupt(path, format!("bad /vsn/episode message ({e})")))?;
                 if event["event"] == "end" {
                     ended.push(event["episode_index"].as_i64().unwrap_or(-1));
@@ -343,7 +264,7 @@ pub fn read_mcap_steps(path: &Path) -> Result<(Vec<McapStep>, Vec<i64>), RecordE
 #[derive(Clone, Debug, Default)]
 pub struct McapContents {
     /// `/vsn/step` messages, in order.
-    pub steps: Vec<McapStep>,
+    pub steps: Vec<Value>,
     /// Episodes whose end marker was read.
     pub ended: Vec<i64>,
     /// `/vsn/camera` images: (log time in ticks, PNG bytes).
@@ -379,22 +300,20 @@ pub fn read_mcap(path: &Path, limit: Option<u64>, complete: bool) -> Result<Mcap
         match message.channel.topic.as_str() {
             "/vsn/step" => out.steps.push(serde_json::from_slice(&message.data).map_err(|e| bad("/vsn/step", &e))?),
             "/vsn/episode" => {
-                let event: serde_json::Value =
-                    serde_json::from_slice(&message.data).map_err(|e| bad("/vsn/episode", &e))?;
+                let event: Value = serde_json::from_slice(&message.data).map_err(|e| bad("/vsn/episode", &e))?;
                 if event["event"] == "end" {
                     out.ended.push(event["episode_index"].as_i64().unwrap_or(-1));
                 }
             }
             "/vsn/camera" => {
-                let image: serde_json::Value =
-                    serde_json::from_slice(&message.data).map_err(|e| bad("/vsn/camera", &e))?;
+                let image: Value = serde_json::from_slice(&message.data).map_err(|e| bad("/vsn/camera", &e))?;
                 let data = base64::engine::general_purpose::STANDARD
                     .decode(image["data"].as_str().unwrap_or_default())
                     .map_err(|e| bad("/vsn/camera", &e))?;
                 out.images.push((message.log_time / TICK_NS, data));
             }
             topic @ ("/vsn/pose" | "/tf" | "/vsn/scene" | "/vsn/policy") => {
-                serde_json::from_slice::<serde_json::Value>(&message.data).map_err(|e| bad(topic, &e))?;
+                serde_json::from_slice::<Value>(&message.data).map_err(|e| bad(topic, &e))?;
             }
             other => return Err(RecordError::corrupt(path, format!("message {n} is on an unknown channel '{other}'"))),
         }

@@ -1,20 +1,25 @@
-//! Merging shard runs (`vsn record --shard K/N`) into the run one machine would have recorded:
-//! the same tables (global step indices renumbered), the same content hash and goldens, MCAP
-//! files rebuilt from the rows, and a manifest with every file's checksum; read and written
-//! one part at a time, so a large dataset merges in bounded memory.
+//! Merging shard runs (`vsn record --shard K/N`) of any task into the run one machine would have
+//! recorded: the same tables (global step indices renumbered), the same content hash and
+//! goldens, MCAP files rebuilt from the rows, and a manifest with every file's checksum; read and
+//! written one part at a time, so a large dataset merges in bounded memory.
 
 use std::path::Path;
 
-use super::RecordError;
 use super::integrity::verify_run;
 use super::layout::{FileLayout, read_committed};
-use super::manifest::{Manifest, RunConfig};
+use super::manifest::Manifest;
 use super::run::{RunWriter, utc_now};
+use super::{RecordError, Run};
+use crate::task::{RunSettings, Task};
 
 /// Merges complete, intact shard runs covering shards 0..N exactly once into a new run in
 /// `out`; refuses shards of different configurations, duplicates and gaps. `on_episode` is
 /// called as each episode is written. Returns the merged manifest.
-pub fn merge(shards: &[&Path], out: &Path, on_episode: &(dyn Fn() + Sync)) -> Result<Manifest, RecordError> {
+pub fn merge<T: Task>(
+    shards: &[Run<T>],
+    out: &Path,
+    on_episode: &(dyn Fn() + Sync),
+) -> Result<Manifest<T::Config>, RecordError> {
     let refuse = |m: String| Err(RecordError::Input(m));
     if shards.is_empty() {
         return refuse("no shard runs to merge".to_string());
@@ -22,36 +27,35 @@ pub fn merge(shards: &[&Path], out: &Path, on_episode: &(dyn Fn() + Sync)) -> Re
     if out.join("manifest.json").exists() {
         return refuse(format!("{} already holds a run; choose another --out", out.display()));
     }
-    let mut parts: Vec<(usize, &Path, Manifest)> = Vec::new();
-    for &dir in shards {
-        let report = verify_run(dir)?;
+    let mut parts: Vec<(usize, &Run<T>)> = Vec::new();
+    for run in shards {
+        let report = verify_run(run);
+        let dir = run.dir.display();
         if let Some(problem) = report.problems.first() {
-            return refuse(format!("{} is damaged: {problem}", dir.display()));
+            return refuse(format!("{dir} is damaged: {problem}"));
         }
-        let manifest = Manifest::load(&dir.join("manifest.json"))?;
-        let Some(shard) = manifest.config.shard else {
-            return refuse(format!("{} is not a shard run (record shards with --shard K/N)", dir.display()));
+        let Some(shard) = run.manifest.config.shard() else {
+            return refuse(format!("{dir} is not a shard run (record shards with --shard K/N)"));
         };
         if !report.complete() {
             return refuse(format!(
-                "{} is incomplete ({} of {} episodes); finish it with vsn record --resume",
-                dir.display(),
-                report.completed,
-                report.episodes
+                "{dir} is incomplete ({} of {} episodes); finish it with vsn record --resume {dir}",
+                report.completed, report.episodes
             ));
         }
-        parts.push((shard.index, dir, manifest));
+        parts.push((shard.index, run));
     }
-    parts.sort_by_key(|(i, _, _)| *i);
-    let first = &parts[0].2;
-    let base = unsharded(&first.config);
-    let count = first.config.shard.map_or(0, |s| s.count);
-    for (_, dir, m) in &parts {
-        if unsharded(&m.config) != base || m.config.shard.map(|s| s.count) != Some(count) {
+    parts.sort_by_key(|(i, _)| *i);
+    let first = &parts[0].1.manifest;
+    let base = first.config.with_shard(None);
+    let count = first.config.shard().map_or(0, |s| s.count);
+    for (_, run) in &parts {
+        let m = &run.manifest;
+        if m.config.with_shard(None) != base || m.config.shard().map(|s| s.count) != Some(count) {
             return refuse(format!(
                 "{} was recorded with another configuration than {} (shards of one run differ only in --shard)",
-                dir.display(),
-                parts[0].1.display()
+                run.dir.display(),
+                parts[0].1.dir.display()
             ));
         }
         if m.derived_seeds != first.derived_seeds
@@ -60,12 +64,12 @@ pub fn merge(shards: &[&Path], out: &Path, on_episode: &(dyn Fn() + Sync)) -> Re
         {
             return refuse(format!(
                 "{} disagrees with {} on seeds, test set or encoder",
-                dir.display(),
-                parts[0].1.display()
+                run.dir.display(),
+                parts[0].1.dir.display()
             ));
         }
     }
-    let indices: Vec<usize> = parts.iter().map(|(i, _, _)| *i).collect();
+    let indices: Vec<usize> = parts.iter().map(|(i, _)| *i).collect();
     if let Some(problem) = shard_cover_problem(&indices, count) {
         return refuse(problem);
     }
@@ -79,7 +83,7 @@ pub fn merge(shards: &[&Path], out: &Path, on_episode: &(dyn Fn() + Sync)) -> Re
 
 /// What keeps the sorted shard indices `indices` of `count` shards from covering them exactly
 /// once: a shard given twice or one missing.
-pub(crate) fn shard_cover_problem(indices: &[usize], count: usize) -> Option<String> {
+fn shard_cover_problem(indices: &[usize], count: usize) -> Option<String> {
     if let Some(w) = indices.windows(2).find(|w| w[0] == w[1]) {
         return Some(format!("shard {}/{count} is given twice", w[0]));
     }
@@ -87,20 +91,17 @@ pub(crate) fn shard_cover_problem(indices: &[usize], count: usize) -> Option<Str
     Some(format!("shard {missing}/{count} is missing (accepted: every shard 0..{count} once)"))
 }
 
-fn unsharded(config: &RunConfig) -> RunConfig {
-    RunConfig { shard: None, ..config.clone() }
-}
-
-fn write_merged(
-    parts: &[(usize, &Path, Manifest)],
-    config: RunConfig,
-    first: &Manifest,
+fn write_merged<T: Task>(
+    parts: &[(usize, &Run<T>)],
+    config: T::Config,
+    first: &Manifest<T::Config>,
     out: &Path,
     on_episode: &(dyn Fn() + Sync),
-) -> Result<Manifest, RecordError> {
+) -> Result<Manifest<T::Config>, RecordError> {
     for folder in FileLayout::of(&config).folders() {
         std::fs::create_dir_all(out.join(folder)).map_err(|e| RecordError::io(&out.join(folder), e))?;
     }
+    let source = T::source(&config)?;
     let manifest = Manifest {
         config,
         completed_episodes: 0,
@@ -113,9 +114,9 @@ fn write_merged(
         ..first.clone()
     };
     // The writer renumbers the global step index and commits part by part, as a recording does.
-    let mut writer = RunWriter::open(out, manifest, false, on_episode)?;
-    for (_, dir, m) in parts {
-        for episode in read_committed(dir, m) {
+    let mut writer = RunWriter::<T>::open(out, manifest, source, false, on_episode)?;
+    for (_, run) in parts {
+        for episode in read_committed(&run.dir, &run.manifest) {
             let (steps, row) = episode?;
             writer.push(steps, row)?;
         }

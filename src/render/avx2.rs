@@ -203,11 +203,12 @@ mod tests {
         for (name, maze) in [("paper-s3", 0), ("paper-s3", 7), ("paper-s5", 3)] {
             let testset = TestSetName::parse(name).unwrap();
             let mut env = MazeEnv::new(MazeConfig::paper(testset.size), testset.stream(maze)).unwrap();
-            let mut agent = RandomAgent::new(&SeedTree::new(5).child(name));
+            let mut agent = RandomAgent::new(&SeedTree::new(5).child(name), 3);
             let mut last = env.reset();
             let mut poses = vec![last.pose];
             while poses.len() < 60 && !last.done {
-                if let Some(outcome) = env.step(agent.act(&last, None).unwrap().action) {
+                let choice = agent.act(&crate::agent::View { step: last.step, observation: None, goal: None }).unwrap();
+                if let Some(outcome) = env.step(crate::env::Action::ALL[choice.action]) {
                     last = outcome;
                     poses.push(last.pose);
                 }

@@ -4,7 +4,18 @@
 use plotters::prelude::*;
 
 use super::ReportError;
-use crate::record::EpisodeRow;
+
+/// What the per-place charts show of one episode: its place (its maze, its house), whether it
+/// succeeded and its length.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Outcome {
+    /// The place's index.
+    pub place: i64,
+    /// Success.
+    pub success: bool,
+    /// Steps.
+    pub length: i64,
+}
 
 /// Chart size, pixels.
 const SIZE: (u32, u32) = (1000, 300);
@@ -22,18 +33,23 @@ fn chart_error(e: impl std::fmt::Display) -> ReportError {
     ReportError::Options(format!("drawing a chart: {e}"))
 }
 
-/// The largest maze index among the runs, plus one.
-fn maze_count(series: &[(String, Vec<&EpisodeRow>)]) -> u32 {
-    series.iter().flat_map(|(_, rows)| rows.iter().map(|r| r.maze_index as u32 + 1)).max().unwrap_or(1)
+/// The largest place index among the runs, plus one.
+fn place_count(series: &[(String, Vec<Outcome>)]) -> u32 {
+    series.iter().flat_map(|(_, rows)| rows.iter().map(|r| r.place.max(0) as u32 + 1)).max().unwrap_or(1)
 }
 
-/// Success rate per maze over the runs of one test set (bars; a single run shows 0 or 1).
-pub(super) fn success_per_maze(testset: &str, series: &[(String, Vec<&EpisodeRow>)]) -> Result<String, ReportError> {
-    let n = maze_count(series);
+/// Success rate per place (`place`: maze, house) over the runs of one test set (bars; a single
+/// run of one episode per place shows 0 or 1).
+pub(super) fn success_per_place(
+    testset: &str,
+    place: &str,
+    series: &[(String, Vec<Outcome>)],
+) -> Result<String, ReportError> {
+    let n = place_count(series);
     let mut hits = vec![(0u32, 0u32); n as usize];
     for (_, rows) in series {
         for r in rows {
-            let slot = &mut hits[r.maze_index as usize];
+            let slot = &mut hits[r.place.max(0) as usize];
             slot.0 += u32::from(r.success);
             slot.1 += 1;
         }
@@ -42,7 +58,7 @@ pub(super) fn success_per_maze(testset: &str, series: &[(String, Vec<&EpisodeRow
     {
         let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(chart_error)?;
-        let caption = format!("{testset}: success rate per maze ({} run(s))", series.len());
+        let caption = format!("{testset}: success rate per {place} ({} run(s))", series.len());
         let mut chart = ChartBuilder::on(&root)
             .caption(caption, ("sans-serif", 18))
             .margin(10)
@@ -52,14 +68,14 @@ pub(super) fn success_per_maze(testset: &str, series: &[(String, Vec<&EpisodeRow
             .map_err(chart_error)?;
         chart
             .configure_mesh()
-            .x_desc("maze")
+            .x_desc(place)
             .y_desc("success rate")
             .disable_x_mesh()
             .x_labels(11)
             .x_label_formatter(&|v| format!("{v:.0}"))
             .draw()
             .map_err(chart_error)?;
-        // Bars drawn in maze order (plotters' Histogram groups through a hash map, whose order
+        // Bars drawn in place order (plotters' Histogram groups through a hash map, whose order
         // would change the SVG's bytes from run to run).
         let bars = hits.iter().enumerate().filter(|(_, h)| h.1 > 0).map(|(k, h)| {
             let (x, rate) = (k as f64, f64::from(h.0) / f64::from(h.1));
@@ -71,16 +87,20 @@ pub(super) fn success_per_maze(testset: &str, series: &[(String, Vec<&EpisodeRow
     Ok(svg)
 }
 
-/// Steps per episode per maze, one colour per run; successes filled, failures hollow.
-pub(super) fn spe_per_maze(testset: &str, series: &[(String, Vec<&EpisodeRow>)]) -> Result<String, ReportError> {
-    let n = maze_count(series);
+/// Steps per episode per place, one colour per run; successes filled, failures hollow.
+pub(super) fn spe_per_place(
+    testset: &str,
+    place: &str,
+    series: &[(String, Vec<Outcome>)],
+) -> Result<String, ReportError> {
+    let n = place_count(series);
     let top = series.iter().flat_map(|(_, rows)| rows.iter().map(|r| r.length)).max().unwrap_or(1).max(1) as f64;
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(chart_error)?;
         let mut chart = ChartBuilder::on(&root)
-            .caption(format!("{testset}: steps per episode per maze (filled: success)"), ("sans-serif", 18))
+            .caption(format!("{testset}: steps per episode per {place} (filled: success)"), ("sans-serif", 18))
             .margin(10)
             .x_label_area_size(35)
             .y_label_area_size(45)
@@ -88,7 +108,7 @@ pub(super) fn spe_per_maze(testset: &str, series: &[(String, Vec<&EpisodeRow>)])
             .map_err(chart_error)?;
         chart
             .configure_mesh()
-            .x_desc("maze")
+            .x_desc(place)
             .y_desc("steps")
             .disable_x_mesh()
             .x_labels(11)
@@ -100,7 +120,7 @@ pub(super) fn spe_per_maze(testset: &str, series: &[(String, Vec<&EpisodeRow>)])
             let color = PALETTE[i % PALETTE.len()];
             let points = rows.iter().map(|r| {
                 let style = if r.success { color.filled() } else { color.stroke_width(1) };
-                Circle::new((r.maze_index as f64, r.length as f64), 3, style)
+                Circle::new((r.place as f64, r.length as f64), 3, style)
             });
             chart
                 .draw_series(points)

@@ -1,16 +1,14 @@
-//! `vsn report RUN... --out DIR`: a self-contained HTML page over verified runs, with the
-//! files it shows beside it: learning curves of training runs (success, return and steps per
-//! episode against env steps), the paper-style table per run (success, steps per episode and
-//! reward as mean ± std, SPL, DTG), success and steps per test maze (SVG charts drawn with
-//! `plotters`), top-down trajectory figures of chosen successes and failures (PNG, the
-//! renderer's top-down map), and each run's manifest summary with its hashes; recorded house
-//! evaluations get Habitat's measures and top-down figures of their episodes (`house`).
+//! `vsn report RUN... --out DIR`: a self-contained HTML page over verified runs of any task,
+//! with the files it shows beside it: learning curves of training runs (success, return and
+//! steps per episode against env steps), each run's results as its task tabulates them (mean ±
+//! std), success and steps per test maze or house (SVG charts drawn with `plotters`), top-down
+//! figures of chosen successes and failures (PNG, the task's top-down map), and each run's
+//! manifest summary with its hashes.
 //!
 //! The output is a pure function of the runs: no clock, no absolute paths, so two reports of
 //! the same runs are byte-identical.
 
 mod charts;
-mod house;
 
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -18,10 +16,10 @@ use std::path::Path;
 
 use thiserror::Error;
 
-use crate::env::Stat;
-use crate::record::{EpisodeRow, FileLayout, Manifest, RecordError, read_committed_rows, verify_run};
-use crate::render::render_top_down;
-use crate::sim::AgentPose;
+use crate::on_run;
+use crate::record::{RecordError, Run, open_run, read_intact};
+use crate::task::{EpisodeRecord, RunSettings, Summary, Task};
+use charts::Outcome;
 
 /// Errors of the report stage.
 #[derive(Debug, Error)]
@@ -70,12 +68,62 @@ pub struct ReportSummary {
     pub files: Vec<String>,
 }
 
-/// One run as the report sees it.
+/// One recorded run as the page shows it, whichever its task.
 struct RunView {
     name: String,
-    manifest: Manifest,
-    rows: Vec<EpisodeRow>,
-    bytes: u64,
+    task: &'static str,
+    /// The test set (or stream) it played.
+    testset: String,
+    agent: String,
+    seed: u64,
+    /// The results table's lines: label and `mean ± std`.
+    lines: Vec<(&'static str, String)>,
+    episodes: usize,
+    /// The chart's x axis: maze or house.
+    place: &'static str,
+    outcomes: Vec<Outcome>,
+    /// Chosen episodes' figures: file name, PNG, caption.
+    figures: Vec<(String, Vec<u8>, String)>,
+    manifest: String,
+}
+
+/// Reads the complete, intact run `run` as the report's run number `number`, with the figures
+/// of its first successes and failures.
+fn view_of<T: Task>(run: &Run<T>, number: usize, options: &ReportOptions) -> Result<RunView, ReportError> {
+    let config = &run.manifest.config;
+    let source = T::source(config)?;
+    let (n, mut rows, mut figures) = (options.trajectories, Vec::new(), Vec::new());
+    let (mut successes, mut failures) = (0, 0);
+    // One part in memory at a time; a chosen episode's steps are kept only for its figure.
+    for episode in read_intact(run)? {
+        let (steps, row) = episode?;
+        let chosen = if row.success() { &mut successes } else { &mut failures };
+        if *chosen < n {
+            *chosen += 1;
+            let png = T::top_down(&source, &row, &steps)?.to_png().map_err(|e| RecordError::failed("report", e))?;
+            figures.push((format!("trajectory-{number}-{:06}.png", row.episode_index()), png, T::caption(&row)));
+        }
+        rows.push(row);
+    }
+    let summary = Summary::of(&rows, &T::summary_lines(config));
+    let shown: Vec<&str> = T::summary_lines(config).iter().filter(|l| l.table).map(|l| l.key).collect();
+    let lines = summary.lines.iter().filter(|(k, _, _)| shown.contains(k)).map(|(_, l, s)| (*l, s.display())).collect();
+    let base = run.dir.file_name().map_or_else(|| format!("run {number}"), |n| n.to_string_lossy().to_string());
+    let outcomes =
+        rows.iter().map(|r| Outcome { place: T::place(r), success: r.success(), length: r.length() }).collect();
+    Ok(RunView {
+        name: format!("{number}. {base}"),
+        task: T::NAME,
+        testset: config.episodes_name(),
+        agent: config.agent_label(),
+        seed: config.seed(),
+        lines,
+        episodes: rows.len(),
+        place: if T::PLACE == "house" { "house" } else { "maze" },
+        outcomes,
+        figures,
+        manifest: manifest_summary(&format!("{number}. {base}"), run)?,
+    })
 }
 
 /// Writes the report of `runs` (complete, intact run directories) into the new folder `out`.
@@ -88,29 +136,13 @@ pub fn write_report(runs: &[&Path], out: &Path, options: &ReportOptions) -> Resu
     if out.exists() {
         return Err(ReportError::Options(format!("{} already exists; choose a new folder", out.display())));
     }
-    // Training runs (a train.json, no manifest.json) get learning curves, house evaluations (a
-    // house.json) their own section; the rest are runs.
-    let (training, runs): (Vec<&Path>, Vec<&Path>) = runs.iter().partition(|d| crate::record::is_training_run(d));
-    let (houses, runs): (Vec<&Path>, Vec<&Path>) = runs.into_iter().partition(|d| crate::objectnav::is_house_run(d));
-    let houses = houses.iter().enumerate().map(|(i, d)| house::house_view(d, i + 1)).collect::<Result<Vec<_>, _>>()?;
-    let runs = &runs[..];
-    let mut views = Vec::new();
-    for (i, dir) in runs.iter().enumerate() {
-        let report = verify_run(dir)?;
-        if let Some(p) = report.problems.first() {
-            return Err(RecordError::Input(format!("{} is damaged: {p}", dir.display())).into());
-        }
-        if !report.complete() {
-            return Err(RecordError::Input(format!("{} is incomplete; finish it first", dir.display())).into());
-        }
-        let manifest = Manifest::load(&dir.join("manifest.json"))?;
-        let rows = read_committed_rows(dir, &manifest)?;
-        let base = dir.file_name().map_or_else(|| format!("run {i}"), |n| n.to_string_lossy().to_string());
-        views.push(RunView { name: format!("{}. {base}", i + 1), manifest, rows, bytes: report.bytes });
+    let (mut views, mut curves) = (Vec::new(), Vec::new());
+    for dir in runs {
+        let number = views.len() + 1;
+        on_run!(open_run(dir)?, run => views.push(view_of(&run, number, options)?), dir => curves.push(learning_rows(&dir)?));
     }
-    let curves = training.iter().map(|d| learning_rows(d)).collect::<Result<Vec<_>, _>>()?;
     std::fs::create_dir_all(out).map_err(|e| ReportError::write(out, e))?;
-    let result = write_files(runs, (&views, &houses), &curves, out, options);
+    let result = write_files(&views, &curves, out);
     if result.is_err() {
         let _ = std::fs::remove_dir_all(out);
     }
@@ -118,18 +150,16 @@ pub fn write_report(runs: &[&Path], out: &Path, options: &ReportOptions) -> Resu
 }
 
 fn write_files(
-    runs: &[&Path],
-    (views, houses): (&[RunView], &[house::HouseView]),
+    views: &[RunView],
     curves: &[(String, Vec<CurvePoint>)],
     out: &Path,
-    options: &ReportOptions,
 ) -> Result<ReportSummary, ReportError> {
     let mut files = Vec::new();
     let mut html = String::new();
     let _ = write!(
         html,
         "{HEAD}<h1>vsn report</h1>\n<p>{} run(s) and {} training run(s), written by vsn {}.</p>\n",
-        views.len() + houses.len(),
+        views.len(),
         curves.len(),
         env!("CARGO_PKG_VERSION")
     );
@@ -153,77 +183,60 @@ fn write_files(
             files.push(file);
         }
     }
-    if !houses.is_empty() {
-        html.push_str(&house::house_section(houses, out, options, &mut files)?);
-    }
     if views.is_empty() {
         html.push_str(TAIL);
         write_file(&out.join("index.html"), html.as_bytes())?;
-        return Ok(ReportSummary { runs: curves.len() + houses.len(), files });
+        return Ok(ReportSummary { runs: curves.len(), files });
     }
-    html.push_str(&results_table(views));
+    html.push_str(&results_tables(views));
 
-    // Per test maze, over the runs of each test set.
-    let mut by_testset: BTreeMap<&str, Vec<&RunView>> = BTreeMap::new();
+    // Per test maze (or house), over the runs of each test set.
+    let mut by_testset: BTreeMap<(&str, &str), Vec<&RunView>> = BTreeMap::new();
     for v in views {
-        by_testset.entry(v.manifest.config.testset.as_str()).or_default().push(v);
+        by_testset.entry((v.task, v.testset.as_str())).or_default().push(v);
     }
-    html.push_str("<h2>Per maze</h2>\n");
-    for (testset, group) in &by_testset {
-        let series: Vec<(String, Vec<&EpisodeRow>)> =
-            group.iter().map(|v| (v.name.clone(), v.rows.iter().collect())).collect();
-        for (kind, svg) in
-            [("success", charts::success_per_maze(testset, &series)?), ("spe", charts::spe_per_maze(testset, &series)?)]
-        {
-            let file = format!("{kind}-{testset}.svg");
+    html.push_str("<h2>Per maze and per house</h2>\n");
+    for ((_, testset), group) in &by_testset {
+        let place = group[0].place;
+        let series: Vec<(String, Vec<Outcome>)> = group.iter().map(|v| (v.name.clone(), v.outcomes.clone())).collect();
+        let safe = testset.replace(' ', "-");
+        for (kind, svg) in [
+            ("success", charts::success_per_place(testset, place, &series)?),
+            ("spe", charts::spe_per_place(testset, place, &series)?),
+        ] {
+            let file = format!("{kind}-{safe}.svg");
             write_file(&out.join(&file), svg.as_bytes())?;
-            let _ = writeln!(html, "<figure><img src=\"{file}\" alt=\"{kind} per maze, {testset}\"></figure>");
+            let _ = writeln!(html, "<figure><img src=\"{file}\" alt=\"{kind} per {place}, {testset}\"></figure>");
             files.push(file);
         }
     }
 
-    html.push_str("<h2>Trajectories</h2>\n<p>Top-down maps (x right, z down): the path in blue, the last pose in green, the red box.</p>\n");
-    for (i, (dir, v)) in runs.iter().zip(views).enumerate() {
-        let chosen = choose(&v.rows, options.trajectories, |r| r.success, |r| r.episode_index);
-        if chosen.is_empty() {
-            continue;
-        }
+    html.push_str(
+        "<h2>Trajectories</h2>\n<p>Top-down maps (x right, z down): the path in blue; a maze's red box and the \
+         agent's last pose in green; a house's free space, its goals by colour and the goal's view points (green).</p>\n",
+    );
+    for v in views.iter().filter(|v| !v.figures.is_empty()) {
         let _ = writeln!(html, "<h3>{}</h3>\n<div class=\"grid\">", escape(&v.name));
-        let source = v.manifest.config.maze_source()?;
-        let layout = FileLayout::of(&v.manifest.config);
-        for row in chosen {
-            let k = row.episode_index as usize;
-            let steps = layout
-                .read_part(dir, layout.part_of(k))?
-                .into_iter()
-                .find(|(_, r)| r.episode_index == row.episode_index)
-                .map(|(s, _)| s)
-                .unwrap_or_default();
-            let poses: Vec<AgentPose> =
-                steps.iter().map(|s| AgentPose { x: s.pose[0], z: s.pose[1], dir: s.pose[2] }).collect();
-            let spec = source.stream(row.maze_index as usize).next_maze();
-            let scene = crate::world::Scene::new(&spec.layout, spec.box_yaw);
-            let png = render_top_down(&scene, &poses, 40.0).to_png().map_err(|e| ReportError::write(out, e))?;
-            let file = format!("trajectory-{}-{k:06}.png", i + 1);
-            write_file(&out.join(&file), &png)?;
-            let verdict = if row.success { "success" } else { "failure" };
+        for (file, png, caption) in &v.figures {
+            write_file(&out.join(file), png)?;
             let _ = writeln!(
                 html,
-                "<figure><img src=\"{file}\" alt=\"episode {k}\"><figcaption>episode {k} (maze {}): {verdict}, {} steps, return {:.2}, SPL {:.2}</figcaption></figure>",
-                row.maze_index, row.length, row.episode_return, row.spl
+                "<figure><img src=\"{file}\" alt=\"{}\"><figcaption>{}</figcaption></figure>",
+                escape(caption),
+                escape(caption)
             );
-            files.push(file);
+            files.push(file.clone());
         }
         html.push_str("</div>\n");
     }
 
     html.push_str("<h2>Runs</h2>\n");
     for v in views {
-        html.push_str(&manifest_summary(v));
+        html.push_str(&v.manifest);
     }
     html.push_str(TAIL);
     write_file(&out.join("index.html"), html.as_bytes())?;
-    Ok(ReportSummary { runs: views.len() + curves.len() + houses.len(), files })
+    Ok(ReportSummary { runs: views.len() + curves.len(), files })
 }
 
 /// A learning curve's file name, axis label and value.
@@ -262,48 +275,45 @@ fn learning_rows(dir: &Path) -> Result<(String, Vec<CurvePoint>), ReportError> {
     Err(ReportError::Options(format!("{name}: a training run, and this vsn was built without training")))
 }
 
-/// The first `n` successes and the first `n` failures of `rows`, in episode order (`success`
-/// and `episode` read a row's).
-fn choose<T, K: Ord>(rows: &[T], n: usize, success: fn(&T) -> bool, episode: fn(&T) -> K) -> Vec<&T> {
-    let successes = rows.iter().filter(|r| success(r)).take(n);
-    let failures = rows.iter().filter(|r| !success(r)).take(n);
-    let mut chosen: Vec<&T> = successes.chain(failures).collect();
-    chosen.sort_by_key(|r| episode(r));
-    chosen
-}
-
-/// The paper's table (Table I's columns, plus SPL and DTG), one row per run.
-fn results_table(views: &[RunView]) -> String {
-    let mut t = String::from(
-        "<h2>Results</h2>\n<table><tr><th>run</th><th>mazes</th><th>agent</th><th>seed</th><th>episodes</th>\
-         <th>success</th><th>steps per episode</th><th>reward</th><th>SPL</th><th>DTG (m)</th></tr>\n",
-    );
-    for v in views {
-        let stat = |f: fn(&EpisodeRow) -> f64| Stat::of(&v.rows.iter().map(f).collect::<Vec<_>>()).display();
-        let c = &v.manifest.config;
-        let mazes = if c.maze_stream { format!("{} stream", c.testset) } else { c.testset.clone() };
-        let _ = writeln!(
+/// The results, one table per task (its own columns), one row per run.
+fn results_tables(views: &[RunView]) -> String {
+    let mut t = String::from("<h2>Results</h2>\n");
+    let mut tasks: Vec<&str> = views.iter().map(|v| v.task).collect();
+    tasks.dedup();
+    for task in tasks {
+        let group: Vec<&RunView> = views.iter().filter(|v| v.task == task).collect();
+        let _ = write!(
             t,
-            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-            escape(&v.name),
-            escape(&mazes),
-            escape(&c.agent_label()),
-            c.seed,
-            v.rows.len(),
-            stat(|r| f64::from(u8::from(r.success))),
-            stat(|r| r.length as f64),
-            stat(|r| r.episode_return),
-            stat(|r| r.spl),
-            stat(|r| r.dtg),
+            "<h3>{task} runs</h3>\n<table><tr><th>run</th><th>test set</th><th>agent</th><th>seed</th><th>episodes</th>"
         );
+        for (label, _) in &group[0].lines {
+            let _ = write!(t, "<th>{}</th>", escape(label));
+        }
+        t.push_str("</tr>\n");
+        for v in group {
+            let _ = write!(
+                t,
+                "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>",
+                escape(&v.name),
+                escape(&v.testset),
+                escape(&v.agent),
+                v.seed,
+                v.episodes
+            );
+            for (_, cell) in &v.lines {
+                let _ = write!(t, "<td>{cell}</td>");
+            }
+            t.push_str("</tr>\n");
+        }
+        t.push_str("</table>\n");
     }
-    t.push_str("</table>\n<p>mean ± sample standard deviation (ddof 1), as the paper's tables.</p>\n");
+    t.push_str("<p>mean ± sample standard deviation (ddof 1), as the paper's tables.</p>\n");
     t
 }
 
 /// A run's manifest: configuration, identity and hashes.
-fn manifest_summary(v: &RunView) -> String {
-    let m = &v.manifest;
+fn manifest_summary<T: Task>(name: &str, run: &Run<T>) -> Result<String, ReportError> {
+    let m = &run.manifest;
     let mut config = serde_json::to_value(&m.config).unwrap_or_default();
     // The manifest keeps model files by absolute path (so runs replay from anywhere); the page
     // names them by their folder and file and by their hashes, never by this machine's paths.
@@ -318,7 +328,8 @@ fn manifest_summary(v: &RunView) -> String {
         let _ = write!(rows, "<tr><td>{}</td><td><code>{}</code></td></tr>", escape(key), escape(&value.to_string()));
     }
     let hash = |h: &Option<String>| h.clone().unwrap_or_else(|| "-".to_string());
-    format!(
+    let bytes: u64 = m.files.values().map(|f| f.size).sum();
+    Ok(format!(
         "<h3>{}</h3>\n<table class=\"kv\">{rows}\
          <tr><td>content hash</td><td><code>{}</code></td></tr>\
          <tr><td>manifest SHA-256</td><td><code>{}</code></td></tr>\
@@ -326,16 +337,16 @@ fn manifest_summary(v: &RunView) -> String {
          <tr><td>encoder SHA-256</td><td><code>{}</code></td></tr>\
          <tr><td>files</td><td>{} ({} bytes, every one verified)</td></tr>\
          <tr><td>written by</td><td>vsn {} ({})</td></tr></table>\n",
-        escape(&v.name),
+        escape(name),
         hash(&m.content_hash),
         hash(&m.manifest_sha256),
         m.testset_fingerprint,
         hash(&m.encoder_sha256),
         m.files.len(),
-        v.bytes,
+        bytes,
         escape(&m.vsn_version),
         escape(&m.git_revision),
-    )
+    ))
 }
 
 /// An absolute path as the report shows it: `…/` and its last `keep` components (a checkpoint:

@@ -169,3 +169,45 @@ pub fn tiny_training_config(dir: &std::path::Path, updates: usize, checkpoint_ev
     std::fs::write(&path, text).unwrap();
     path
 }
+
+/// Asserts that two run folders hold the same run: the same files, the same table bytes, the
+/// same manifest but for its wall-clock `created_at` (and the seal and log sums that cover it),
+/// and logs with the same messages.
+#[allow(dead_code)] // not every test binary compares runs
+pub fn assert_same_run(a: &std::path::Path, b: &std::path::Path) {
+    let (x, y) = (tree(a), tree(b));
+    let names = |t: &[(std::path::PathBuf, Vec<u8>)]| t.iter().map(|f| f.0.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&x), names(&y), "{} and {} hold other files", a.display(), b.display());
+    for ((name, p), (_, q)) in x.iter().zip(&y) {
+        let shown = name.display();
+        match name.extension().and_then(|e| e.to_str()) {
+            Some("mcap") => assert_eq!(mcap_messages(p), mcap_messages(q), "{shown}: other messages"),
+            Some("json") => {
+                let bare = |bytes: &[u8]| {
+                    let mut m: serde_json::Value = serde_json::from_slice(bytes).unwrap();
+                    for key in ["created_at", "manifest_sha256", "vsn_version", "git_revision"] {
+                        m.as_object_mut().unwrap().remove(key);
+                    }
+                    if let Some(files) = m["files"].as_object_mut() {
+                        files.retain(|f, _| !f.ends_with(".mcap"));
+                    }
+                    m
+                };
+                assert_eq!(bare(p), bare(q), "{shown}: another manifest");
+            }
+            _ => assert!(p == q, "{shown}: differs between {} and {}", a.display(), b.display()),
+        }
+    }
+}
+
+/// The messages of an MCAP file's bytes: topic, log time and data, in order.
+#[allow(dead_code)] // not every test binary reads logs
+pub fn mcap_messages(bytes: &[u8]) -> Vec<(String, u64, Vec<u8>)> {
+    mcap::MessageStream::new(bytes)
+        .unwrap()
+        .map(|m| {
+            let m = m.unwrap();
+            (m.channel.topic.clone(), m.log_time, m.data.to_vec())
+        })
+        .collect()
+}

@@ -1,17 +1,17 @@
 //! Where a house run's episodes come from: a named test set's (`house-chair`, `house-multi`), or
-//! a stream of fresh houses for datasets of any size (`vsn house record --stream`): episode `k`
-//! in house `SeedTree(seed)/houses/NAME/k`, drawn by the goal rule of `NAME` as training draws
-//! its houses (below another root, so a stream never holds a training or test house).
+//! a stream of fresh houses for datasets of any size (`vsn record --mazes house-chair`): episode
+//! `k` in house `SeedTree(seed)/houses/NAME/k`, drawn by the goal rule of `NAME` as training
+//! draws its houses (below another root, so a stream never holds a training or test house).
 
 use std::sync::Arc;
 
 use crate::hash::{CanonicalHasher, hex};
 use crate::house::{EPISODES_PER_HOUSE, Episode, HOUSES_PER_SET, HouseSet, HouseSetName, HouseWorld, streamed_episode};
-use crate::record::RecordError;
 use crate::seed::SeedTree;
+use crate::task::RecordError;
 
-/// The most episodes a stream run records.
-pub const MAX_STREAM_EPISODES: usize = 10_000;
+/// The most episodes a stream run records (as a maze stream).
+pub const MAX_STREAM_EPISODES: usize = crate::world::MAX_STREAM_MAZES;
 
 /// The episodes of a house run.
 pub enum HouseSource {
