@@ -1,8 +1,8 @@
 //! Criterion benchmarks of the environment's hot paths (no rendering).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use vsn::agent::{Agent, RandomAgent};
-use vsn::env::{MazeConfig, MazeEnv};
+use vsn::agent::{Agent, RandomAgent, View};
+use vsn::env::{Action, MazeConfig, MazeEnv};
 use vsn::render::{RenderSettings, Renderer, default_textures};
 use vsn::seed::SeedTree;
 use vsn::sim::AgentPose;
@@ -11,14 +11,16 @@ use vsn::world::{AGENT_RADIUS, GeodesicField, Scene, TestSet, TestSetName};
 fn env_steps(c: &mut Criterion) {
     let testset = TestSetName::parse("paper-s3").unwrap();
     let mut env = MazeEnv::new(MazeConfig::paper(3), testset.stream(0)).unwrap();
-    let mut agent = RandomAgent::new(&SeedTree::new(0).child("bench"));
+    let mut agent = RandomAgent::new(&SeedTree::new(0).child("bench"), Action::ALL.len());
     let mut last = env.reset();
     c.bench_function("env_step_random_paper_s3", |b| {
         b.iter(|| {
             if last.done {
                 last = env.reset();
             }
-            if let Some(outcome) = env.step(agent.act(&last, None).expect("the random agent always acts").action) {
+            let view = View { step: last.step, observation: None, goal: None };
+            let choice = agent.act(&view).expect("the random agent always acts");
+            if let Some(outcome) = env.step(Action::ALL[choice.action]) {
                 last = outcome;
             }
         })

@@ -7,13 +7,13 @@ mod common;
 use std::sync::Arc;
 
 use vsn::agent::{AgentError, AgentKind, Choice, ExternalChoices};
-use vsn::env::{Action, Autoreset, EnvError, GymEnv, GymVecEnv, MazeConfig};
+use vsn::env::{Action, Autoreset, EnvError, GymEnv, GymEnvironment, GymVecEnv, MazeConfig};
 use vsn::eval::{Lockstep, PolicyAnswer, evaluate};
 use vsn::hash::hex;
 use vsn::record::{EXTERNAL_AGENT, ExternalRef, Manifest, Run, RunConfig, read_committed, record};
 use vsn::render::RenderSettings;
 use vsn::task::{Maze, RunSettings, Task};
-use vsn::world::{MazeSource, TestSetName};
+use vsn::world::TestSetName;
 
 fn observed(size: usize, max_steps: usize) -> MazeConfig {
     MazeConfig { max_steps, observation: Some(RenderSettings::sized(16, 12)), ..MazeConfig::paper(size) }
@@ -63,7 +63,8 @@ fn gym_env_ends_with_terminated_or_truncated_and_refuses_more_steps() {
 /// Every env's state hash and observation after `rounds` steps of `mode` on `threads` threads.
 fn vector_run(mode: Autoreset, threads: usize, rounds: usize) -> Vec<(String, f64, bool, bool)> {
     let testset = TestSetName::parse("vsn-s3").unwrap();
-    let mut env = GymVecEnv::new(testset, observed(3, 9), 12, mode, threads).unwrap();
+    let envs = (0..12).map(|_| GymEnv::new(testset, observed(3, 9)).unwrap()).collect();
+    let mut env = GymVecEnv::new(envs, mode, threads).unwrap();
     let seeds: Vec<Option<u64>> = (0..12).map(|i| Some(100 + i)).collect();
     env.reset(&seeds, None, None).unwrap();
     let mut obs = vec![0u8; 12 * env.frame_len()];
@@ -90,7 +91,8 @@ fn vector_env_results_do_not_depend_on_the_thread_count() {
 #[test]
 fn vector_env_without_autoreset_refuses_an_ended_env_before_stepping_any() {
     let testset = TestSetName::parse("paper-s3").unwrap();
-    let mut env = GymVecEnv::new(testset, observed(3, 1), 2, Autoreset::Disabled, 1).unwrap();
+    let envs = (0..2).map(|_| GymEnv::new(testset, observed(3, 1)).unwrap()).collect();
+    let mut env = GymVecEnv::new(envs, Autoreset::Disabled, 1).unwrap();
     env.reset(&[Some(0), Some(1)], None, None).unwrap();
     let mut obs = vec![0u8; 2 * env.frame_len()];
     env.step(&[0, 0], &mut obs).unwrap();
@@ -99,9 +101,10 @@ fn vector_env_without_autoreset_refuses_an_ended_env_before_stepping_any() {
     assert_eq!(env.step(&[0, 0], &mut obs).unwrap_err(), EnvError::VectorEnded { env: 1, step: 1 });
 }
 
-/// Plays the test set's first `episodes` mazes in lockstep with the fixed actions.
-fn lockstep(source: MazeSource, config: &MazeConfig, episodes: usize, threads: usize) -> Lockstep {
-    let mut play = Lockstep::new(source, config.clone(), episodes, threads).unwrap();
+/// Plays the episodes of `config` in lockstep with the fixed actions.
+fn lockstep(config: RunConfig, threads: usize) -> Lockstep<Maze> {
+    let episodes = config.episodes;
+    let mut play = Lockstep::<Maze>::new(config, threads).unwrap();
     let mut t = 0;
     while !play.finished() {
         let choices: Vec<_> = (0..episodes)
@@ -115,20 +118,30 @@ fn lockstep(source: MazeSource, config: &MazeConfig, episodes: usize, threads: u
 
 #[test]
 fn lockstep_play_evaluates_to_the_episode_loops_hashes_on_any_thread_count() {
-    let testset = TestSetName::parse("paper-s3").unwrap();
-    let config = observed(3, 25);
-    let one = lockstep(MazeSource::TestSet(testset), &config, 100, 1);
-    let two = lockstep(MazeSource::TestSet(testset), &config, 100, 2);
+    let config = external_config("paper-s3", 100, false);
+    let one = lockstep(config.clone(), 1);
+    let two = lockstep(config.clone(), 2);
     assert_eq!(one.hashes(), two.hashes());
-    let report = one.evaluate(3, "fixed", "1").unwrap();
+    let report = one.evaluate().unwrap();
     assert_eq!(report.config.agent_label(), "external fixed 1");
     let hashes: Vec<String> = one.hashes().iter().map(|h| hex(h)).collect();
     assert_eq!(report.episodes.iter().map(|e| e.episode_hash.clone()).collect::<Vec<_>>(), hashes);
     // The same choices as an agent through `evaluate` directly.
     let agent = AgentKind::External(Arc::new(one.choices("fixed", "1")));
-    let run = RunConfig::of(&agent, 3, testset, &config).unwrap();
-    let direct = evaluate::<Maze>(&run, Some(agent), &|| {}).unwrap();
+    let direct = evaluate::<Maze>(&config, Some(agent), &|| {}).unwrap();
     assert_eq!(direct.summary(), report.summary());
+    // A lockstep play needs the external agent's name, and an answer per episode in range.
+    assert!(Lockstep::<Maze>::new(RunConfig { external: None, ..config.clone() }, 1).is_err());
+    let mut fresh = Lockstep::<Maze>::new(config, 1).unwrap();
+    let answer = |action| PolicyAnswer { action, probs: None, value: None };
+    let err = fresh.step(&vec![answer(3); 100]).unwrap_err().to_string();
+    assert!(err.contains("episode 0 step 0: action 3 is out of range (accepted: 0 to 2)"), "{err}");
+    let err = fresh.step(&[answer(0)]).unwrap_err().to_string();
+    assert!(err.contains("1 answers for 100 episodes"), "{err}");
+    let mut bad = vec![answer(0); 100];
+    bad[7].probs = Some([0.5, 0.6, 0.1].into());
+    assert!(fresh.step(&bad).unwrap_err().to_string().contains("episode 7 step 0"));
+    assert_eq!(fresh.state()[0], (0, false), "refused rounds step no episode");
 }
 
 #[test]
@@ -166,8 +179,7 @@ fn external_config(testset: &str, episodes: usize, maze_stream: bool) -> RunConf
 #[test]
 fn an_external_run_replays_from_its_recorded_actions_and_passes_every_check() {
     let dir = tempdir("external-run");
-    let config = observed(3, 25);
-    let play = lockstep(MazeSource::new("vsn-s3", true, 9).unwrap(), &config, 4, 0);
+    let play = lockstep(external_config("vsn-s3", 4, true), 0);
     let agent = Maze::external_agent(play.choices("fixed", "1"));
     let manifest = record::<Maze>(&dir, external_config("vsn-s3", 4, true), Some(agent), &|| {}).unwrap();
     let hashes: Vec<String> = play.hashes().iter().map(|h| hex(h)).collect();

@@ -1,22 +1,29 @@
-"""A policy on a test set: ``evaluate`` returns the paper's table row, ``record`` writes the
-episodes as a run (the layout ``vsn record`` writes) that ``vsn verify``, ``vsn replay`` and
-the rest of the CLI read unchanged.
+"""A policy on a test set of either task: ``evaluate`` returns the paper's table row,
+``record`` writes the episodes as a run (the layout ``vsn record`` writes) that ``vsn verify``,
+``vsn replay`` and the rest of the CLI read unchanged.
 
-The policy is any callable, batched over the episodes: ``policy(obs)`` or
-``policy(obs, first)`` with ``obs`` a ``uint8`` array (episodes, height, width, 3) and ``first``
-a bool array, True where an episode is at its first step (a recurrent policy resets its state
-there). Row i is always episode i; rows of episodes that have ended are ignored. It returns the
-actions (integers 0, 1, 2), or ``(actions, probs)`` / ``(actions, probs, values)``, or a dict
-with keys ``action``, ``probs``, ``value``: probabilities (episodes × 3) and values are then
-recorded in the run's policy columns.
+The policy is any callable, batched over the episodes: ``policy(obs)`` or ``policy(obs,
+first)`` with ``obs`` what the task's vector env observes (a maze: a ``uint8`` array (episodes,
+height, width, 3); a house: a dict of that array as ``rgb`` and the goal indices as
+``objectgoal``) and ``first`` a bool array, True where an episode is at its first step (a
+recurrent policy resets its state there). Row i is always episode i; rows of episodes that have
+ended are ignored. It returns the actions (integers from 0 to the task's actions - 1), or
+``(actions, probs)`` / ``(actions, probs, values)``, or a dict with keys ``action``, ``probs``,
+``value``: probabilities (episodes × actions) and values are then recorded in the run's policy
+columns.
 
 A path to an ONNX model (``str`` or ``os.PathLike``) is a policy too: it runs in Rust through
-ONNX Runtime exactly as ``vsn eval --policy MODEL --mode MODE`` (the contract is in the README,
-"Your own agent"), and a run recorded with it replays by re-executing the model.
+ONNX Runtime exactly as ``vsn eval --policy MODEL --mode MODE`` (the contract is in
+docs/policies.md), and a run recorded with it replays by re-executing the model.
 
-The episodes of a callable are played in lockstep, then played again through the Rust episode loop that
-``vsn eval`` and ``vsn record`` use, with the policy's actions: the numbers and episode hashes
-are exactly the CLI's for the same actions, and the two plays' hashes are checked equal.
+The episodes of a callable are played in lockstep, then played again through the Rust episode
+loop that ``vsn eval`` and ``vsn record`` use, with the policy's actions: the numbers and
+episode hashes are exactly the CLI's for the same actions, and the two plays' hashes are checked
+equal.
+
+The task's settings are keywords: a maze's ``reward``, ``forward_step``, ``turn_step``,
+``max_steps``; a house's ``stop``, ``success_distance``, ``max_steps``; both take ``size``
+(width, height).
 """
 
 from __future__ import annotations
@@ -28,7 +35,7 @@ import os
 import numpy as np
 
 from . import _core
-from .envs import _seed, _size, task_of
+from .envs import TaskSpec, _seed
 
 
 def _arity(policy) -> int:
@@ -43,8 +50,8 @@ def _arity(policy) -> int:
     return 1
 
 
-def _outputs(out, n: int):
-    """(actions int64 (n,), probs float32 (n, 3) or None, values float32 (n,) or None)."""
+def _outputs(out, n: int, actions_count: int):
+    """(actions int64 (n,), probs float32 (n, actions) or None, values float32 (n,) or None)."""
     probs = values = None
     if isinstance(out, dict):
         unknown = sorted(set(out) - {"action", "probs", "value"})
@@ -61,11 +68,13 @@ def _outputs(out, n: int):
     if actions.shape != (n,):
         raise ValueError(f"the policy returned actions of shape {actions.shape} (accepted: ({n},))")
     if not np.issubdtype(actions.dtype, np.integer):
-        raise ValueError(f"the policy returned actions of dtype {actions.dtype} (accepted: integers 0, 1, 2)")
+        raise ValueError(
+            f"the policy returned actions of dtype {actions.dtype} (accepted: integers 0 to {actions_count - 1})"
+        )
     if probs is not None:
         probs = np.ascontiguousarray(probs, dtype=np.float32)
-        if probs.shape != (n, 3):
-            raise ValueError(f"the policy returned probs of shape {probs.shape} (accepted: ({n}, 3))")
+        if probs.shape != (n, actions_count):
+            raise ValueError(f"the policy returned probs of shape {probs.shape} (accepted: ({n}, {actions_count}))")
     if values is not None:
         values = np.ascontiguousarray(values, dtype=np.float32).reshape(-1)
         if values.shape != (n,):
@@ -73,18 +82,20 @@ def _outputs(out, n: int):
     return np.ascontiguousarray(actions, dtype=np.int64), probs, values
 
 
-def _play(policy, play, width: int, height: int):
+def _play(policy, play, spec: TaskSpec):
     """Plays every episode of ``play`` to its end with ``policy``."""
     if not callable(policy):
         raise ValueError(f"policy {policy!r} is not callable")
     arity = _arity(policy)
     n = len(play)
-    obs = np.zeros((n, height, width, 3), dtype=np.uint8)
+    rgb = np.zeros((n, spec.height, spec.width, 3), dtype=np.uint8)
+    goals = play.goals()
     while not play.finished():
         steps, _done = play.state()
-        play.observations(obs)
+        play.observations(rgb)
+        obs = rgb if goals is None else {"rgb": rgb, "objectgoal": goals}
         out = policy(obs, steps == 0) if arity == 2 else policy(obs)
-        play.step(*_outputs(out, n))
+        play.step(*_outputs(out, n, spec.actions))
 
 
 def _onnx(policy) -> bool:
@@ -105,28 +116,27 @@ def evaluate(
     *,
     mode: str | None = None,
     seed: int = 0,
-    size=(80, 60),
-    reward: str = "distance",
-    forward_step: float = 0.7,
-    turn_step: float = 45.0,
-    max_steps: int | None = None,
+    size=None,
     threads: int = 0,
     name: str = "python",
     version: str = "0",
+    **settings,
 ) -> dict:
-    """Plays ``policy`` once on every maze of ``testset`` and returns the table row that
-    ``vsn eval --json --per-episode`` prints: success, steps per episode (``spe``), reward, SPL
-    and DTG as mean and std, the test set's fingerprint, and ``per_episode`` with every
-    episode's metrics and hash. ``mode`` is an ONNX policy's action selection (default
+    """Plays ``policy`` once on every episode of ``testset`` (a maze test set such as
+    ``paper-s3``, or a house one such as ``house-chair``) and returns the table row that ``vsn
+    eval --json --per-episode`` prints: the task's measures as mean and std (a maze: success,
+    steps per episode ``spe``, reward, ``spl``, ``dtg``; a house also Habitat's ``soft_spl``,
+    ``spl_oracle``, ``oracle_success`` and ``collisions``), the test set's fingerprint, and
+    ``per_episode`` with every episode's measures and hash. ``mode`` is an ONNX policy's action selection (default
     ``egreedy:0.2``, the paper's evaluator)."""
-    task = task_of(testset, size, reward, forward_step, turn_step, max_steps)
+    spec = TaskSpec(testset, size, **settings)
     seed = _seed(seed)
     mode = _mode(policy, mode)
     if mode is not None:
-        return json.loads(_core.play_onnx(task, os.fspath(policy), mode, seed, int(threads)))
-    play = _core.Play(task, episodes=None, stream=False, seed=seed, threads=int(threads))
-    _play(policy, play, *_size(size))
-    return json.loads(play.evaluate(seed, str(name), str(version)))
+        return json.loads(_core.play_onnx(spec.core, os.fspath(policy), mode, seed, int(threads)))
+    play = _core.Play(spec.core, str(name), str(version), seed=seed, threads=int(threads))
+    _play(policy, play, spec)
+    return json.loads(play.evaluate())
 
 
 def record(
@@ -141,31 +151,29 @@ def record(
     stream: bool = False,
     images: bool = False,
     seed: int = 0,
-    size=(80, 60),
-    reward: str = "distance",
-    forward_step: float = 0.7,
-    turn_step: float = 45.0,
-    max_steps: int | None = None,
+    size=None,
     threads: int = 0,
+    **settings,
 ) -> dict:
     """Plays ``policy`` and records the episodes as a run in ``out``: the test set's first
-    ``episodes`` mazes (all 100 by default), or with ``stream=True`` the first ``episodes`` of the
-    run's own maze stream of ``testset``'s size (``vsn-sN`` names only), ``images`` storing every
-    observation as PNG. The manifest names a Python policy's agent ``external`` with ``name`` and
-    ``version``, and ``vsn replay`` of the run re-executes the world from the recorded actions; an
-    ONNX policy's run names the model and ``mode`` and replays by re-executing it. Returns the
-    manifest."""
+    ``episodes`` episodes (all of them by default), or with ``stream=True`` the first
+    ``episodes`` of the run's own stream of ``testset`` (fresh mazes of a ``vsn-sN`` size, fresh
+    houses of a house set), ``images`` storing every observation as PNG. The manifest names a
+    Python policy's agent ``external`` with ``name`` and ``version``, and ``vsn replay`` of the
+    run re-executes the world from the recorded actions; an ONNX policy's run names the model and
+    ``mode`` and replays by re-executing it. Returns the manifest, sealed."""
     if stream and episodes is None:
-        raise ValueError("a maze stream has no end: give the number of episodes (episodes=N)")
-    task = task_of(testset, size, reward, forward_step, turn_step, max_steps)
+        raise ValueError("a stream has no end: give the number of episodes (episodes=N)")
+    spec = TaskSpec(testset, size, **settings)
     seed = _seed(seed)
     mode = _mode(policy, mode)
     if mode is not None:
-        manifest = _core.play_onnx(task, os.fspath(policy), mode, seed, int(threads), out=os.fspath(out),
+        manifest = _core.play_onnx(spec.core, os.fspath(policy), mode, seed, int(threads), out=os.fspath(out),
                                    episodes=episodes, stream=bool(stream), images=bool(images))
         return json.loads(manifest)
     if not name or not version:
         raise ValueError("recording a Python policy needs the agent's name and version (name=..., version=...)")
-    play = _core.Play(task, episodes=episodes, stream=bool(stream), seed=seed, threads=int(threads))
-    _play(policy, play, *_size(size))
-    return json.loads(play.record(os.fspath(out), seed, str(name), str(version), bool(images)))
+    play = _core.Play(spec.core, str(name), str(version), episodes=episodes, stream=bool(stream), seed=seed,
+                      threads=int(threads), images=bool(images))
+    _play(policy, play, spec)
+    return json.loads(play.record(os.fspath(out)))

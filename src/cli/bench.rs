@@ -8,7 +8,7 @@ use anyhow::Context;
 use serde_json::json;
 use vsn::agent::{Agent, RandomAgent, View};
 use vsn::agent::{Encoder, EncoderOptions};
-use vsn::env::{Action, Autoreset, GymVecEnv, MazeConfig, MazeEnv, VecEnv};
+use vsn::env::{Action, Autoreset, GymEnv, GymVecEnv, MazeConfig, MazeEnv, VecEnv};
 use vsn::record::{Run, RunConfig, episode_file, read_steps, record};
 use vsn::render::RenderSettings;
 use vsn::seed::{Draws, SeedTree};
@@ -379,7 +379,8 @@ fn lockstep(config: &MazeConfig, testset: TestSetName, steps: usize, threads: us
 fn vector_env(testset: TestSetName, steps: usize, threads: usize) -> anyhow::Result<f64> {
     let config = MazeConfig { observation: Some(RenderSettings::sized(80, 60)), ..MazeConfig::paper(testset.size) };
     let n = LOCKSTEP_ENVS_PER_THREAD * threads;
-    let mut vector = GymVecEnv::new(testset, config, n, Autoreset::NextStep, threads)?;
+    let envs = (0..n).map(|_| GymEnv::new(testset, config.clone())).collect::<Result<Vec<_>, _>>()?;
+    let mut vector = GymVecEnv::new(envs, Autoreset::NextStep, threads)?;
     let seeds: Vec<Option<u64>> = (0..n as u64).map(Some).collect();
     vector.reset(&seeds, None, None)?;
     let mut obs = vec![0u8; n * vector.frame_len()];

@@ -1,7 +1,8 @@
-//! Gymnasium's contract over the maze task, for the Python package: `reset(seed, maze)` and
-//! `step(action)` with `terminated`/`truncated`, a chained state hash per episode, and a vector
-//! of such envs stepped in parallel with Gymnasium 1.x's three autoreset modes. The Python
-//! layer only converts; every rule lives here.
+//! Gymnasium's contract, for the Python package: what any task's env gives a Gymnasium env
+//! ([`GymEnvironment`]: `reset(seed, index)` and `step(action)` with `terminated`/`truncated`,
+//! a chained state hash per episode, an info of named values), the maze task's env
+//! ([`GymEnv`]), and a vector of envs of any task stepped in parallel with Gymnasium 1.x's
+//! three autoreset modes ([`GymVecEnv`]). The Python layer only converts; every rule lives here.
 //!
 //! Where a reset without a chosen maze draws from: the `paper` profile continues one reference
 //! stream (`PyMaze(seed)`, so `reset(seed=K)` plays test maze K for K < 100, and later resets
@@ -15,6 +16,98 @@ use super::{Action, EnvError, EpisodeResult, MazeConfig, MazeEnv, StepChain, Ste
 use crate::render::{Image, render_top_down};
 use crate::sim::{AgentPose, reference_distance};
 use crate::world::{MazeSource, Profile, TestSetName};
+
+/// A value of an env's info dict.
+#[derive(Clone, Debug, PartialEq)]
+pub enum InfoValue {
+    /// An integer.
+    Int(i64),
+    /// A number.
+    Real(f64),
+    /// A flag.
+    Flag(bool),
+    /// A text (a hash, a category).
+    Text(String),
+}
+
+/// What a reset or step of any task's env gives back besides the observation.
+pub trait GymOutcome: Clone + Send {
+    /// The step's reward (0 at a reset).
+    fn reward(&self) -> f64;
+    /// The episode reached a terminal state.
+    fn terminated(&self) -> bool;
+    /// The episode hit the step limit first.
+    fn truncated(&self) -> bool;
+    /// Steps taken in the episode.
+    fn steps(&self) -> usize;
+    /// The info dict: named values, in order (an ended episode's metrics last).
+    fn info(&self) -> Vec<(&'static str, InfoValue)>;
+}
+
+/// An env of any task under Gymnasium's reset and step contract.
+pub trait GymEnvironment: Send {
+    /// What a reset or step gives back.
+    type Outcome: GymOutcome;
+    /// Starts an episode: the set's episode `index` when given, else the next of the stream
+    /// that `seed` (when given) restarts.
+    fn reset(&mut self, seed: Option<u64>, index: Option<usize>) -> Result<&Self::Outcome, EnvError>;
+    /// Applies the action with id `action`.
+    fn step(&mut self, action: i64) -> Result<&Self::Outcome, EnvError>;
+    /// What the latest reset or step gave back.
+    fn last(&self) -> Option<&Self::Outcome>;
+    /// The latest observation.
+    fn observation(&self) -> Option<&Image>;
+    /// The goal's index (a house's category), when the task has goals.
+    fn goal(&self) -> Option<usize>;
+    /// How many actions it takes.
+    fn actions(&self) -> usize;
+    /// Bytes of one observation.
+    fn frame_len(&self) -> usize;
+}
+
+impl GymOutcome for GymStep {
+    fn reward(&self) -> f64 {
+        self.outcome.reward
+    }
+
+    fn terminated(&self) -> bool {
+        self.terminated
+    }
+
+    fn truncated(&self) -> bool {
+        self.truncated
+    }
+
+    fn steps(&self) -> usize {
+        self.outcome.step
+    }
+
+    /// The names `vsn rollout` prints; the episode's metrics on the step that ends it.
+    fn info(&self) -> Vec<(&'static str, InfoValue)> {
+        let o = &self.outcome;
+        let mut info = vec![
+            ("step", InfoValue::Int(o.step as i64)),
+            ("x", InfoValue::Real(o.pose.x)),
+            ("z", InfoValue::Real(o.pose.z)),
+            ("dir", InfoValue::Real(o.pose.dir)),
+            ("distance", InfoValue::Real(self.distance)),
+            ("success", InfoValue::Flag(o.success)),
+            ("reached", InfoValue::Flag(o.reached)),
+            ("state_hash", InfoValue::Text(crate::hash::hex(&self.state_hash))),
+            ("maze", InfoValue::Int(self.maze.map_or(-1, |m| m as i64))),
+        ];
+        if let Some(r) = &self.result {
+            info.extend([
+                ("episode_reward", InfoValue::Real(r.reward)),
+                ("spl", InfoValue::Real(r.spl)),
+                ("dtg", InfoValue::Real(r.dtg)),
+                ("path_length", InfoValue::Real(r.path_length)),
+                ("shortest_path", InfoValue::Real(r.shortest_path)),
+            ]);
+        }
+        info
+    }
+}
 
 /// What a reset or step gives back besides the observation.
 #[derive(Clone, Debug, PartialEq)]
@@ -92,7 +185,7 @@ impl GymEnv {
 
     /// Starts an episode: test maze `maze` when given, else the next maze of the stream, which
     /// `seed` (when given) restarts.
-    pub fn reset(&mut self, seed: Option<u64>, maze: Option<usize>) -> Result<&GymStep, EnvError> {
+    pub fn reset_maze(&mut self, seed: Option<u64>, maze: Option<usize>) -> Result<&GymStep, EnvError> {
         if let Some(k) = maze {
             self.testset.check_index(k).map_err(|e| EnvError::BadMaze(e.to_string()))?;
         }
@@ -137,7 +230,7 @@ impl GymEnv {
     }
 
     /// Applies the action with id `action` (0, 1, 2).
-    pub fn step(&mut self, action: i64) -> Result<&GymStep, EnvError> {
+    pub fn step_maze(&mut self, action: i64) -> Result<&GymStep, EnvError> {
         let action =
             u8::try_from(action).ok().and_then(Action::from_id).ok_or(EnvError::ActionOutOfRange { value: action })?;
         let last = self.last.as_ref().ok_or(EnvError::NotStarted)?;
@@ -146,16 +239,6 @@ impl GymEnv {
         }
         let outcome = self.env_mut().and_then(|env| env.step(action)).ok_or(EnvError::NotStarted)?;
         Ok(self.record(outcome))
-    }
-
-    /// What the latest reset or step gave back.
-    pub fn last(&self) -> Option<&GymStep> {
-        self.last.as_ref()
-    }
-
-    /// The latest observation.
-    pub fn observation(&self) -> Option<&Image> {
-        self.env().and_then(MazeEnv::observation)
     }
 
     /// The top-down map of the episode's maze with its path so far, at `pixels_per_metre`.
@@ -200,6 +283,38 @@ impl GymEnv {
     }
 }
 
+impl GymEnvironment for GymEnv {
+    type Outcome = GymStep;
+
+    fn reset(&mut self, seed: Option<u64>, index: Option<usize>) -> Result<&GymStep, EnvError> {
+        self.reset_maze(seed, index)
+    }
+
+    fn step(&mut self, action: i64) -> Result<&GymStep, EnvError> {
+        self.step_maze(action)
+    }
+
+    fn last(&self) -> Option<&GymStep> {
+        self.last.as_ref()
+    }
+
+    fn observation(&self) -> Option<&Image> {
+        self.env().and_then(MazeEnv::observation)
+    }
+
+    fn goal(&self) -> Option<usize> {
+        None
+    }
+
+    fn actions(&self) -> usize {
+        Action::ALL.len()
+    }
+
+    fn frame_len(&self) -> usize {
+        self.config.observation.map_or(0, |r| r.width * r.height * 3)
+    }
+}
+
 /// Gymnasium 1.x's autoreset modes of a vector env.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Autoreset {
@@ -229,10 +344,10 @@ impl Autoreset {
 
 /// One env's part of a vector step.
 #[derive(Clone, Debug, PartialEq)]
-pub struct VecEnvStep {
+pub struct VecEnvStep<S> {
     /// What the env returns: the step, or (next-step mode, after an ended episode) the reset,
     /// or (same-step mode, at an end) the next episode's reset.
-    pub step: GymStep,
+    pub step: S,
     /// The reward returned (0 for a next-step reset).
     pub reward: f64,
     /// `terminated` as returned.
@@ -240,36 +355,30 @@ pub struct VecEnvStep {
     /// `truncated` as returned.
     pub truncated: bool,
     /// Same-step mode, at an episode's end: the final step and its observation.
-    pub last: Option<(GymStep, Image)>,
+    pub last: Option<(S, Image)>,
 }
 
-/// Many [`GymEnv`]s stepped together on a thread pool, with results in env order whatever the
-/// thread count (each env is independent).
-pub struct GymVecEnv {
-    envs: Vec<GymEnv>,
+/// Many envs of one task stepped together on a thread pool, with results in env order whatever
+/// the thread count (each env is independent).
+pub struct GymVecEnv<E> {
+    envs: Vec<E>,
     mode: Autoreset,
     pending_reset: Vec<bool>,
     pool: rayon::ThreadPool,
 }
 
-impl GymVecEnv {
-    /// `count` envs of `testset` under `config`, stepped on `threads` threads (0: all cores).
-    pub fn new(
-        testset: TestSetName,
-        config: MazeConfig,
-        count: usize,
-        mode: Autoreset,
-        threads: usize,
-    ) -> Result<Self, EnvError> {
-        if count == 0 {
+impl<E: GymEnvironment> GymVecEnv<E> {
+    /// The vector of `envs` (at least one), stepped on `threads` threads (0: all cores).
+    pub fn new(envs: Vec<E>, mode: Autoreset, threads: usize) -> Result<Self, EnvError> {
+        if envs.is_empty() {
             return Err(EnvError::BadParameter { name: "number of envs", value: 0.0 });
         }
-        let envs = (0..count).map(|_| GymEnv::new(testset, config.clone())).collect::<Result<Vec<_>, _>>()?;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .map_err(|e| EnvError::ThreadPool(e.to_string()))?;
-        Ok(GymVecEnv { envs, mode, pending_reset: vec![false; count], pool })
+        let pending_reset = vec![false; envs.len()];
+        Ok(GymVecEnv { envs, mode, pending_reset, pool })
     }
 
     /// Number of envs.
@@ -288,7 +397,7 @@ impl GymVecEnv {
     }
 
     /// Env `i`.
-    pub fn env(&self, i: usize) -> Option<&GymEnv> {
+    pub fn env(&self, i: usize) -> Option<&E> {
         self.envs.get(i)
     }
 
@@ -297,7 +406,7 @@ impl GymVecEnv {
     pub fn reset(
         &mut self,
         seeds: &[Option<u64>],
-        maze: Option<usize>,
+        index: Option<usize>,
         mask: Option<&[bool]>,
     ) -> Result<Vec<usize>, EnvError> {
         let n = self.envs.len();
@@ -316,7 +425,7 @@ impl GymVecEnv {
                 .zip(seeds.par_iter())
                 .enumerate()
                 .filter(|(i, _)| mask.is_none_or(|m| m[*i]))
-                .try_for_each(|(_, (env, &seed))| env.reset(seed, maze).map(drop))
+                .try_for_each(|(_, (env, &seed))| env.reset(seed, index).map(drop))
         })?;
         for &i in &chosen {
             self.pending_reset[i] = false;
@@ -327,7 +436,7 @@ impl GymVecEnv {
     /// Steps env i with `actions[i]` in parallel (autoresetting by the mode) and writes env i's
     /// observation into `obs[i · frame .. (i + 1) · frame]`. In disabled mode an ended env is
     /// refused before any env steps.
-    pub fn step(&mut self, actions: &[i64], obs: &mut [u8]) -> Result<Vec<VecEnvStep>, EnvError> {
+    pub fn step(&mut self, actions: &[i64], obs: &mut [u8]) -> Result<Vec<VecEnvStep<E::Outcome>>, EnvError> {
         let n = self.envs.len();
         if actions.len() != n {
             return Err(EnvError::BadParameter { name: "number of actions", value: actions.len() as f64 });
@@ -339,10 +448,10 @@ impl GymVecEnv {
         for (i, (env, &a)) in self.envs.iter().zip(actions).enumerate() {
             match env.last() {
                 None => return Err(EnvError::VectorNotReset { env: i }),
-                Some(s) if self.mode == Autoreset::Disabled && s.outcome.done => {
-                    return Err(EnvError::VectorEnded { env: i, step: s.outcome.step });
+                Some(s) if self.mode == Autoreset::Disabled && (s.terminated() || s.truncated()) => {
+                    return Err(EnvError::VectorEnded { env: i, step: s.steps() });
                 }
-                _ if !self.pending_reset[i] && !(0..3).contains(&a) => {
+                _ if !self.pending_reset[i] && !(0..env.actions() as i64).contains(&a) => {
                     return Err(EnvError::ActionOutOfRange { value: a });
                 }
                 _ => {}
@@ -351,7 +460,7 @@ impl GymVecEnv {
         let mode = self.mode;
         let envs = &mut self.envs;
         let pending = &mut self.pending_reset;
-        let out: Vec<Result<VecEnvStep, EnvError>> = self.pool.install(|| {
+        let out: Vec<Result<VecEnvStep<E::Outcome>, EnvError>> = self.pool.install(|| {
             envs.par_iter_mut()
                 .zip(pending.par_iter_mut())
                 .zip(actions.par_iter())
@@ -370,19 +479,24 @@ impl GymVecEnv {
 
     /// Bytes of one observation.
     pub fn frame_len(&self) -> usize {
-        self.envs.first().and_then(|e| e.config().observation).map_or(0, |r| r.width * r.height * 3)
+        self.envs.first().map_or(0, GymEnvironment::frame_len)
     }
 }
 
 /// One env's vector step under `mode`.
-fn step_one(env: &mut GymEnv, pending: &mut bool, mode: Autoreset, action: i64) -> Result<VecEnvStep, EnvError> {
+fn step_one<E: GymEnvironment>(
+    env: &mut E,
+    pending: &mut bool,
+    mode: Autoreset,
+    action: i64,
+) -> Result<VecEnvStep<E::Outcome>, EnvError> {
     if *pending {
         *pending = false;
         let step = env.reset(None, None)?.clone();
         return Ok(VecEnvStep { step, reward: 0.0, terminated: false, truncated: false, last: None });
     }
     let step = env.step(action)?.clone();
-    let (reward, terminated, truncated) = (step.outcome.reward, step.terminated, step.truncated);
+    let (reward, terminated, truncated) = (step.reward(), step.terminated(), step.truncated());
     if !(terminated || truncated) || mode == Autoreset::Disabled {
         return Ok(VecEnvStep { step, reward, terminated, truncated, last: None });
     }

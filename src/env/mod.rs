@@ -15,7 +15,7 @@ pub use action::{Action, parse_actions};
 pub use chain::StepChain;
 pub use config::{MazeConfig, default_max_steps};
 pub use frames::RECENT_FRAMES;
-pub use gym::{Autoreset, GymEnv, GymStep, GymVecEnv, VecEnvStep};
+pub use gym::{Autoreset, GymEnv, GymEnvironment, GymOutcome, GymStep, GymVecEnv, InfoValue, VecEnvStep};
 pub use maze_env::{EpisodeResult, MazeEnv, StepOutcome};
 pub use metrics::{Stat, Summary};
 pub use reward::RewardKind;

@@ -214,7 +214,7 @@ fn chunk_error(e: impl std::fmt::Display) -> RecordError {
 /// when a run stores none, and its own per-step series.
 trait RerunTask: Task {
     /// The names of the action ids under `config` (the policy series' names).
-    fn actions(config: &Self::Config) -> Vec<&'static str>;
+    fn action_names(config: &Self::Config) -> Vec<&'static str>;
     /// The chunks of an episode's world (in its frame) at `start`.
     fn world(
         ids: &mut Ids,
@@ -234,7 +234,7 @@ trait RerunTask: Task {
 }
 
 impl RerunTask for Maze {
-    fn actions(_config: &RunConfig) -> Vec<&'static str> {
+    fn action_names(_config: &RunConfig) -> Vec<&'static str> {
         vec!["turn_left", "turn_right", "move_forward"]
     }
 
@@ -284,7 +284,7 @@ impl RerunTask for Maze {
 }
 
 impl RerunTask for ObjectNav {
-    fn actions(config: &HouseRunConfig) -> Vec<&'static str> {
+    fn action_names(config: &HouseRunConfig) -> Vec<&'static str> {
         let moves = ["move_forward", "turn_left", "turn_right", "look_up", "look_down"];
         match config.task.stop {
             crate::objectnav::StopRule::Oracle => moves.to_vec(),
@@ -452,7 +452,7 @@ fn episode_chunks<T: RerunTask>(
             with_policy.iter().filter_map(|s| s.policy().map(|p| f(&p))).collect()
         };
         let owned: Vec<T::Step> = with_policy.iter().map(|s| (*s).clone()).collect();
-        for (i, action) in T::actions(&run.manifest.config).into_iter().enumerate() {
+        for (i, action) in T::action_names(&run.manifest.config).into_iter().enumerate() {
             let values = policy(&|p| p.probs.get(i).map_or(f64::NAN, |&v| f64::from(v)));
             chunks.push(series_chunk(ids, &format!("policy/p_{action}"), &owned, &values)?);
         }

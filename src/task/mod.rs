@@ -207,6 +207,22 @@ pub trait EpisodeRecord: Clone + std::fmt::Debug + PartialEq + Send + Sync {
     fn measures(&self) -> Measures;
 }
 
+/// One episode of a task stepped by an agent outside vsn, one action id at a time.
+pub trait TaskEnv: Send {
+    /// The observation after the latest step (or the reset).
+    fn observation(&self) -> Option<&Image>;
+    /// The goal's one-hot (a house's category; none in a maze).
+    fn goal(&self) -> Option<&[f32]>;
+    /// Applies the action with id `action` (checked by the caller against the task's actions).
+    fn step(&mut self, action: usize) -> Result<(), RecordError>;
+    /// Steps taken.
+    fn steps(&self) -> usize;
+    /// Whether the episode has ended.
+    fn done(&self) -> bool;
+    /// The chained state hash so far (the episode hash once it ends).
+    fn digest(&self) -> [u8; 32];
+}
+
 /// Where one field of two rows differs: its name and both values as text.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Difference {
@@ -270,6 +286,8 @@ pub trait Task: Sized + Send + Sync + 'static {
     type Agent: Clone + Send + Sync;
     /// A configuration resolved once (source, task, agent) to play its episodes.
     type Simulation: Send + Sync;
+    /// One episode stepped by an agent outside vsn (a Python policy played in lockstep).
+    type Env: TaskEnv;
 
     /// The source of `config`'s episodes (a test set generated, or a stream).
     fn source(config: &Self::Config) -> Result<Self::Source, RecordError>;
@@ -293,6 +311,10 @@ pub trait Task: Sized + Send + Sync + 'static {
     /// Plays episode `k` of a resolved configuration: its step rows (global indices from 0) and
     /// its episode row.
     fn play(simulation: &Self::Simulation, k: usize) -> Result<(Vec<Self::Step>, Self::Episode), RecordError>;
+    /// Episode `k` of a resolved configuration, reset, for an agent outside vsn to step.
+    fn env(simulation: &Self::Simulation, k: usize) -> Result<Self::Env, RecordError>;
+    /// How many actions the task has under `config`.
+    fn actions(config: &Self::Config) -> usize;
 
     /// Writes a steps table.
     fn write_steps(path: &Path, rows: &[Self::Step]) -> Result<(), RecordError>;

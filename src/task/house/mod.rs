@@ -4,12 +4,14 @@
 //! DTG, SPE) and its log messages.
 
 mod config;
+mod gym;
 mod play;
 mod rows;
 mod source;
 
 pub use config::HouseRunConfig;
-pub use play::{HouseAgent, HouseSimulation, episode_row, play_house_episode};
+pub use gym::{HouseGym, HouseGymStep};
+pub use play::{HouseAgent, HouseEpisode, HouseSimulation, episode_row, play_house_episode};
 pub use rows::{HOUSE_EPISODES_SCHEMA, HOUSE_STEPS_SCHEMA, HouseEpisodeRow, HouseStepRow};
 pub use source::{HouseSource, MAX_STREAM_EPISODES};
 
@@ -60,6 +62,7 @@ impl Task for ObjectNav {
     type Source = Arc<HouseSource>;
     type Agent = HouseAgent;
     type Simulation = HouseSimulation;
+    type Env = HouseEpisode;
 
     fn source(config: &HouseRunConfig) -> Result<Arc<HouseSource>, RecordError> {
         Ok(Arc::new(HouseSource::new(config.set_name()?, config.stream, config.seed)))
@@ -102,6 +105,14 @@ impl Task for ObjectNav {
 
     fn play(simulation: &HouseSimulation, k: usize) -> Result<(Vec<HouseStepRow>, HouseEpisodeRow), RecordError> {
         simulation.episode(k)
+    }
+
+    fn env(simulation: &HouseSimulation, k: usize) -> Result<HouseEpisode, RecordError> {
+        simulation.env(k)
+    }
+
+    fn actions(config: &HouseRunConfig) -> usize {
+        config.task.stop.action_count()
     }
 
     fn write_steps(path: &Path, rows: &[HouseStepRow]) -> Result<(), RecordError> {

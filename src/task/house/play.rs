@@ -145,6 +145,14 @@ impl HouseSimulation {
         self.agent = Some(agent);
     }
 
+    /// Episode `k`, reset, for an agent outside vsn to step.
+    pub fn env(&self, k: usize) -> Result<HouseEpisode, RecordError> {
+        let (world, episode) = self.source.episode(k)?;
+        let goal = episode.category.one_hot();
+        let env = HouseEnv::new(world, episode, self.config.task).map_err(|e| RecordError::Config(e.to_string()))?;
+        Ok(HouseEpisode { env, goal })
+    }
+
     /// Plays episode `k`: its step rows (global indices from 0) and its episode row.
     pub fn episode(&self, k: usize) -> Result<(Vec<HouseStepRow>, HouseEpisodeRow), RecordError> {
         let config = &self.config;
@@ -198,6 +206,43 @@ impl HouseSimulation {
             return Err(RecordError::failed("storing an observation", format!("episode {k}: {message}")));
         }
         Ok((steps, episode_row((config.seed, k), &episode, house_hash, &env)))
+    }
+}
+
+/// A house episode stepped by an agent outside vsn: the env and its goal's one-hot.
+pub struct HouseEpisode {
+    env: HouseEnv,
+    goal: [f32; crate::house::GOAL_CATEGORIES.len()],
+}
+
+impl crate::task::TaskEnv for HouseEpisode {
+    fn observation(&self) -> Option<&crate::render::Image> {
+        self.env.frame().map(|f| &f.image)
+    }
+
+    fn goal(&self) -> Option<&[f32]> {
+        Some(&self.goal)
+    }
+
+    fn step(&mut self, action: usize) -> Result<(), RecordError> {
+        if self.env.is_done() {
+            return Ok(());
+        }
+        let action =
+            IndoorAction::from_id(action, self.env.config().stop).map_err(|e| RecordError::Input(e.to_string()))?;
+        self.env.step(action).map(drop).map_err(|e| RecordError::Input(e.to_string()))
+    }
+
+    fn steps(&self) -> usize {
+        self.env.result().steps
+    }
+
+    fn done(&self) -> bool {
+        self.env.is_done()
+    }
+
+    fn digest(&self) -> [u8; 32] {
+        self.env.digest()
     }
 }
 

@@ -7,7 +7,7 @@ mod play;
 mod rows;
 
 pub use config::RunConfig;
-pub use play::{OnStep, Simulation, play_episode};
+pub use play::{MazeEpisode, OnStep, Simulation, play_episode};
 pub use rows::{EPISODES_SCHEMA, EpisodeRow, STEPS_SCHEMA, StepRow, read_episodes, read_steps};
 
 use std::path::Path;
@@ -67,6 +67,7 @@ impl Task for Maze {
     type Source = MazeSource;
     type Agent = AgentKind;
     type Simulation = Simulation;
+    type Env = play::MazeEpisode;
 
     fn source(config: &RunConfig) -> Result<MazeSource, RecordError> {
         config.maze_source()
@@ -108,6 +109,14 @@ impl Task for Maze {
 
     fn play(simulation: &Simulation, k: usize) -> Result<(Vec<StepRow>, EpisodeRow), RecordError> {
         simulation.episode(k)
+    }
+
+    fn env(simulation: &Simulation, k: usize) -> Result<play::MazeEpisode, RecordError> {
+        simulation.env(k)
+    }
+
+    fn actions(_config: &RunConfig) -> usize {
+        crate::env::Action::ALL.len()
     }
 
     fn write_steps(path: &Path, rows: &[StepRow]) -> Result<(), RecordError> {

@@ -129,6 +129,16 @@ impl Simulation {
         self.agent = Some(agent);
     }
 
+    /// Episode `index`, reset, for an agent outside vsn to step.
+    pub fn env(&self, index: usize) -> Result<MazeEpisode, RecordError> {
+        let mut env = MazeEnv::new(self.maze.clone(), self.source.stream(index))
+            .map_err(|e| RecordError::Config(e.to_string()))?;
+        let last = env.reset();
+        let mut chain = StepChain::default();
+        chain.push(&last);
+        Ok(MazeEpisode { env, chain, last })
+    }
+
     /// Plays episode `index`: its step rows (global indices from 0) and its episode row.
     pub fn episode(&self, index: usize) -> Result<(Vec<StepRow>, EpisodeRow), RecordError> {
         let config = &self.config;
@@ -212,6 +222,47 @@ impl Simulation {
             episode_hash: hex(&chain.digest()),
         };
         Ok((steps, row))
+    }
+}
+
+/// A maze episode stepped by an agent outside vsn: the env, its chained hash, its last step.
+pub struct MazeEpisode {
+    env: MazeEnv,
+    chain: StepChain,
+    last: StepOutcome,
+}
+
+impl crate::task::TaskEnv for MazeEpisode {
+    fn observation(&self) -> Option<&crate::render::Image> {
+        self.env.observation()
+    }
+
+    fn goal(&self) -> Option<&[f32]> {
+        None
+    }
+
+    fn step(&mut self, action: usize) -> Result<(), RecordError> {
+        let action = u8::try_from(action)
+            .ok()
+            .and_then(Action::from_id)
+            .ok_or_else(|| RecordError::Input(format!("action {action} is out of range (accepted: 0, 1, 2)")))?;
+        if let Some(outcome) = self.env.step(action) {
+            self.last = outcome;
+            self.chain.push(&outcome);
+        }
+        Ok(())
+    }
+
+    fn steps(&self) -> usize {
+        self.last.step
+    }
+
+    fn done(&self) -> bool {
+        self.last.done
+    }
+
+    fn digest(&self) -> [u8; 32] {
+        self.chain.digest()
     }
 }
 
