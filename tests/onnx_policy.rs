@@ -151,3 +151,35 @@ fn an_exported_checkpoint_plays_exactly_what_the_checkpoint_plays() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn an_exported_house_checkpoint_takes_the_goal_and_reproduces_the_golden_evaluation() {
+    let dir = tmp("export-house");
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("house.onnx");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let golden = format!("{root}/goldens/house-chair-cpu");
+    let said = stdout(&vsn(&["export", "onnx", &golden, "--out", model.to_str().unwrap()]));
+    assert!(
+        said.contains(
+            "obs uint8 [N, 64, 64, 3], goal float32 [N, 6], a stack of 3 frames of 198 features, probs [N, 5]"
+        ),
+        "{said}"
+    );
+    let model = model.to_str().unwrap();
+    // The checkpoint's evaluation rows, kept by tools/update_training_golden.sh: the model
+    // plays exactly those episodes.
+    let rows: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(format!("{golden}-house-chair.json")).unwrap()).unwrap();
+    let mut expected = rows["sample"].clone();
+    expected.as_object_mut().unwrap().remove("agent");
+    assert_eq!(eval_row(&["--policy", model, "--testset", "house-chair", "--mode", "sample"]), expected);
+    let short = ["--testset", "house-chair", "--mode", "argmax", "--max-steps", "40"];
+    assert_eq!(
+        eval_row(&[&["--policy", model][..], &short].concat()),
+        eval_row(&[&["--checkpoint", golden.as_str()][..], &short].concat())
+    );
+    // On a maze test set the model's goal input has no goal to take.
+    common::assert_one_line_error(&vsn(&["eval", "--policy", model, "--testset", "paper-s3"]), &["goal"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}

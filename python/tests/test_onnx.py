@@ -96,3 +96,32 @@ def test_an_exported_checkpoint_run_in_onnxruntime_plays_the_checkpoints_episode
     row = vsn.evaluate(OrtStackedArgmax(model), "paper-s3", name="s3-cpu", version="onnxruntime")
     assert [e["episode_hash"] for e in row["per_episode"]] == [e["episode_hash"] for e in cli["per_episode"]]
     assert row["success"] == cli["success"] and row["success"]["mean"] > 0.5
+
+
+class OrtHouseArgmax(OrtStackedArgmax):
+    """An exported house checkpoint in onnxruntime: the goal one-hot from ``objectgoal``."""
+
+    def __call__(self, obs, first):
+        rgb, goal = obs["rgb"], obs["objectgoal"]
+        if self.stack is None:
+            shape = self.session.get_inputs()[3].shape
+            self.stack = np.zeros((len(rgb), shape[1], shape[2]), np.float32)
+        one_hot = np.eye(len(vsn.GOAL_CATEGORIES), dtype=np.float32)[goal]
+        probs, value, self.stack = self.session.run(
+            None, {"obs": rgb, "goal": one_hot, "first": first, "stack_in": self.stack})
+        return np.argmax(probs, axis=1), probs, value
+
+
+def test_an_exported_house_checkpoint_plays_its_episodes_in_onnxruntime_and_from_python(vsn_bin, tmp_path):
+    model = tmp_path / "house.onnx"
+    golden = REPO / "goldens" / "house-chair-cpu"
+    run_cli(vsn_bin, "export", "onnx", golden, "--out", model)
+    short = ("--testset", "house-chair", "--mode", "argmax", "--max-steps", "40", "--json", "--per-episode")
+    cli = json.loads(run_cli(vsn_bin, "eval", "--checkpoint", golden, *short).stdout)
+    row = vsn.evaluate(OrtHouseArgmax(model), "house-chair", size=(64, 64), max_steps=40, name="h", version="ort")
+    assert [e["episode_hash"] for e in row["per_episode"]] == [e["episode_hash"] for e in cli["per_episode"]]
+    same = vsn.evaluate(str(model), "house-chair", mode="argmax", size=(64, 64), max_steps=40)
+    assert same["per_episode"] == cli["per_episode"]
+    with pytest.raises(ValueError, match="does not take 32x32 observations") as e:
+        vsn.evaluate(str(model), "house-chair", size=(32, 32))
+    assert "\n" not in str(e.value)

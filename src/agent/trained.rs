@@ -115,8 +115,9 @@ impl TrainedPolicy {
         }
     }
 
-    /// Loads the policy of a maze or a house run.
-    fn open(path: &Path) -> Result<Self, PolicyError> {
+    /// Loads the policy of a maze or a house run (either task; [`TrainedPolicy::house_stop_rule`]
+    /// tells which).
+    pub fn open(path: &Path) -> Result<Self, PolicyError> {
         let bad = |p: &Path, message: String| PolicyError::Checkpoint { path: p.display().to_string(), message };
         let (run, checkpoint) = Self::checkpoint_file(path)?;
         check_weights(&checkpoint).map_err(|m| bad(&checkpoint, m))?;

@@ -83,12 +83,14 @@ fn rerun(_: &std::path::Path, _: &[usize], _: &std::path::Path) -> anyhow::Resul
 fn onnx(checkpoint: &std::path::Path, out: &std::path::Path) -> anyhow::Result<ExitCode> {
     let done = vsn::export::export_onnx(checkpoint, out)?;
     let [w, h] = done.observe;
+    let goal = done.goal.map_or(String::new(), |g| format!(", goal float32 [N, {g}]"));
     super::emit(&format!(
-        "wrote ONNX policy {} ({} bytes): obs uint8 [N, {h}, {w}, 3], a stack of {} frames of {} features, probs and value\n",
+        "wrote ONNX policy {} ({} bytes): obs uint8 [N, {h}, {w}, 3]{goal}, a stack of {} frames of {} features, probs [N, {}] and value\n",
         out.display(),
         done.bytes,
         done.n_stack,
-        done.features
+        done.features,
+        done.actions
     ))?;
     Ok(ExitCode::SUCCESS)
 }

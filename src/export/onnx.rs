@@ -4,7 +4,8 @@
 //!
 //! The graph (opset 17, IR 8): `obs` uint8 `[N, H, W, 3]` → the `pool:COLSxROWS` features
 //! (integer sums in f64, one division, then f32: the same bits as `PooledPixels::encode`) → the
-//! frame stack, kept as the state pair `stack_in`/`stack_out` `[N, n_stack, F]` and filled with
+//! features, followed in a house policy by the `goal` one-hot float32 `[N, G]` (as the agent
+//! appends it) → the frame stack, kept as the state pair `stack_in`/`stack_out` `[N, n_stack, F]` and filled with
 //! copies of the first frame where `first` is true (as the agent does at reset) → each tower's
 //! LSTM over the stack (candle's gate order i, f, g, o reordered to ONNX's i, o, f, c), two tanh
 //! layers and its output: `probs` (softmax) and `value`.
@@ -28,8 +29,12 @@ pub struct OnnxExport {
     pub observe: [usize; 2],
     /// Frames in the stack.
     pub n_stack: usize,
-    /// Features per frame.
+    /// Features per frame (a house policy's include the goal one-hot).
     pub features: usize,
+    /// The length of the `goal` input (a house policy's; none for a maze policy).
+    pub goal: Option<usize>,
+    /// How many actions `probs` has.
+    pub actions: usize,
 }
 
 /// Writes the policy of `checkpoint` (a training run, or one of its checkpoint files) to `out`,
@@ -38,7 +43,7 @@ pub fn export_onnx(checkpoint: &Path, out: &Path) -> Result<OnnxExport, RecordEr
     if out.exists() {
         return Err(RecordError::output(out, "already exists (accepted: a new file)"));
     }
-    let policy = TrainedPolicy::load(checkpoint).map_err(|e| RecordError::Input(e.to_string()))?;
+    let policy = TrainedPolicy::open(checkpoint).map_err(|e| RecordError::Input(e.to_string()))?;
     let [width, height] = policy.observe();
     let pool = match policy.features() {
         Features::Pooled(p) if height % p.rows == 0 && width % p.cols == 0 => *p,
@@ -65,7 +70,17 @@ pub fn export_onnx(checkpoint: &Path, out: &Path) -> Result<OnnxExport, RecordEr
             t.flatten_all().and_then(|t| t.to_vec1::<f32>()).map_err(|e| RecordError::failed("ONNX export", e))?;
         Ok((t.dims().to_vec(), values))
     };
-    let features = pooled_features(&mut graph, pool, width, height);
+    let pixels = pooled_features(&mut graph, pool, width, height);
+    let goal = policy.house_stop_rule().map(|_| crate::house::GOAL_CATEGORIES.len());
+    let features = match goal {
+        Some(g) => {
+            let row = graph.init_i64("goal.row", &[3], &[-1, 1, g as i64]);
+            let goal = graph.op("Reshape", &["goal", &row], "goal.step", vec![]);
+            graph.op("Concat", &[&pixels, &goal], "features.goal", vec![attr_int("axis", 2)])
+        }
+        None => pixels,
+    };
+    let frame = shape.input;
     let stack = frame_stack(&mut graph, &features, shape.n_stack);
     for (tower, out_name) in [("actor", "logits"), ("critic", "value2d")] {
         let h = lstm_last(&mut graph, tower, &stack, shape.hidden, &param)?;
@@ -80,22 +95,34 @@ pub fn export_onnx(checkpoint: &Path, out: &Path) -> Result<OnnxExport, RecordEr
     graph.op_into("Softmax", &["logits"], "probs", vec![attr_int("axis", 1)]);
     let flat = graph.init_i64("value.shape", &[1], &[-1]);
     graph.op_into("Reshape", &["value2d", &flat], "value", vec![]);
+    let mut inputs =
+        vec![value_info("obs", DataType::Uint8, &[Dim::N, Dim::Fixed(height), Dim::Fixed(width), Dim::Fixed(3)])];
+    if let Some(g) = goal {
+        inputs.push(value_info("goal", DataType::Float, &[Dim::N, Dim::Fixed(g)]));
+    }
+    inputs.extend([
+        value_info("first", DataType::Bool, &[Dim::N]),
+        value_info("stack_in", DataType::Float, &[Dim::N, Dim::Fixed(shape.n_stack), Dim::Fixed(frame)]),
+    ]);
     let model = graph.model(
-        &[
-            value_info("obs", DataType::Uint8, &[Dim::N, Dim::Fixed(height), Dim::Fixed(width), Dim::Fixed(3)]),
-            value_info("first", DataType::Bool, &[Dim::N]),
-            value_info("stack_in", DataType::Float, &[Dim::N, Dim::Fixed(shape.n_stack), Dim::Fixed(pool.dim())]),
-        ],
+        &inputs,
         &[
             value_info("probs", DataType::Float, &[Dim::N, Dim::Fixed(shape.actions)]),
             value_info("value", DataType::Float, &[Dim::N]),
-            value_info("stack_out", DataType::Float, &[Dim::N, Dim::Fixed(shape.n_stack), Dim::Fixed(pool.dim())]),
+            value_info("stack_out", DataType::Float, &[Dim::N, Dim::Fixed(shape.n_stack), Dim::Fixed(frame)]),
         ],
         &format!("vsn policy {} ({})", policy.checkpoint.display(), policy.params_sha256),
     );
     let bytes = model.encode_to_vec();
     std::fs::write(out, &bytes).map_err(|e| RecordError::io(out, e))?;
-    Ok(OnnxExport { bytes: bytes.len(), observe: [width, height], n_stack: shape.n_stack, features: pool.dim() })
+    Ok(OnnxExport {
+        bytes: bytes.len(),
+        observe: [width, height],
+        n_stack: shape.n_stack,
+        features: frame,
+        goal,
+        actions: shape.actions,
+    })
 }
 
 /// `obs` → `[N, 1, F]`: each cell's RGB sums in f64 divided by (pixels · 255), then f32.
