@@ -3,15 +3,22 @@
 //! deletions, files swapped between episodes, manifest edits — and every time `vsn verify` and
 //! `vsn replay` exit 1 or 2 without panicking, naming the damaged file. The same holds for 160
 //! damages each of a maze-stream run stored in parts and of a training run (bit flips, zeroed
-//! blocks, truncations, deletions, swaps within a folder, appended bytes). Needs the ONNX
-//! Runtime library for the built-in encoder (`bash scripts/test.sh` installs it).
+//! blocks, truncations, deletions, swaps within a folder, appended bytes), and for 96 damages
+//! each of four house runs: a test-set run with images, a stream of fresh houses in parts, two
+//! shards merged, and an external agent's run (what the Python package records). Bytes
+//! appended to any file of any of these runs are named by `vsn verify`. Needs the ONNX Runtime
+//! library for the built-in encoder (`bash scripts/test.sh` installs it).
 
 mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use vsn::eval::{Lockstep, PolicyAnswer};
+use vsn::objectnav::ObjectNavConfig;
 use vsn::seed::{Draws, SeedTree};
+use vsn::task::ObjectNav;
+use vsn::task::house::HouseRunConfig;
 
 fn vsn(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_vsn")).args(args).output().unwrap()
@@ -256,5 +263,146 @@ fn no_damage_to_a_training_run_passes() {
     let mut rng = SeedTree::new(2026).child("integrity-fuzz").child("training").stream();
     let last_record_deleted = |what: &str| what == "checkpoints/update-000004.json deleted";
     no_damage_passes(&base, "training", 160, &mut rng, &damage_any_file, &last_record_deleted);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `vsn ARGS` that must succeed.
+fn ok(args: &[&str]) {
+    let o = vsn(args);
+    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// The house runs the fuzzer damages, recorded under `dir`: a test-set run with images, a
+/// stream of fresh houses in parts, two shards merged, and an external agent's run recorded
+/// through the lockstep play the Python package drives.
+fn house_runs(dir: &Path) -> Vec<(&'static str, PathBuf)> {
+    std::fs::create_dir_all(dir).unwrap();
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let task = ["--max-steps", "20", "--observe", "16x16"];
+    let images = dir.join("images");
+    ok(&[&["record", "--testset", "house-chair", "--episodes", "3", "--images"][..], &task, &["--out", &s(&images)]]
+        .concat());
+    let stream = dir.join("stream");
+    let parts = ["--mazes", "house-multi", "--episodes", "7", "--episodes-per-file", "3", "--seed", "3"];
+    ok(&[&["record"][..], &parts, &task, &["--out", &s(&stream)]].concat());
+    let shards: Vec<PathBuf> = (0..2).map(|k| dir.join(format!("shard{k}"))).collect();
+    for (k, shard) in shards.iter().enumerate() {
+        let part = format!("{k}/2");
+        ok(&[
+            &["record", "--testset", "house-chair", "--episodes", "4", "--shard", &part][..],
+            &task,
+            &["--out", &s(shard)],
+        ]
+        .concat());
+    }
+    let merged = dir.join("merged");
+    ok(&["merge", &s(&shards[0]), &s(&shards[1]), "--out", &s(&merged)]);
+    let external = dir.join("external");
+    let config = HouseRunConfig {
+        testset: "house-chair".to_string(),
+        agent: vsn::task::EXTERNAL_AGENT.to_string(),
+        seed: 1,
+        task: ObjectNavConfig { max_steps: 20, observation: Some([16, 16]), ..ObjectNavConfig::default() },
+        episodes: 3,
+        shard: None,
+        stream: false,
+        episodes_per_file: 1,
+        images: true,
+        policy: None,
+        external: Some(vsn::task::ExternalRef { name: "fixed".to_string(), version: "1".to_string() }),
+    };
+    let mut play = Lockstep::<ObjectNav>::new(config, 1).unwrap();
+    let mut t = 0;
+    while !play.finished() {
+        let answers: Vec<_> = (0..3)
+            .map(|i| PolicyAnswer {
+                action: ((i + t) % 5) as i64,
+                probs: vsn::agent::ActionProbs::new(&[0.2; 5]),
+                value: Some(0.1),
+            })
+            .collect();
+        play.step(&answers).unwrap();
+        t += 1;
+    }
+    play.record(&external).unwrap();
+    vec![("house-images", images), ("house-stream", stream), ("house-merged", merged), ("house-external", external)]
+}
+
+#[test]
+fn no_damage_to_a_house_run_passes() {
+    let dir = tmp("house");
+    for (name, base) in house_runs(&dir) {
+        let mut rng = SeedTree::new(2026).child("integrity-fuzz").child(name).stream();
+        no_damage_passes(&base, name, 96, &mut rng, &damage_any_file, &|_| false);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Every file of the run in `base`, in turn with bytes appended, fails `vsn verify` by name.
+fn appended_bytes_are_named(base: &Path, name: &str) {
+    let work = tmp(&format!("{name}-appended"));
+    for file in files(base) {
+        let _ = std::fs::remove_dir_all(&work);
+        common::copy_dir(base, &work);
+        let path = work.join(&file);
+        let mut bytes = std::fs::read(&path).unwrap();
+        bytes.extend_from_slice(b"\n{\"extra\": 1}\n");
+        std::fs::write(&path, bytes).unwrap();
+        let o = vsn(&["verify", work.to_str().unwrap()]);
+        let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        assert!(matches!(o.status.code(), Some(1 | 2)), "{name}: bytes appended to {file} pass verify: {text}");
+        assert!(text.contains(file.as_str()), "{name}: bytes appended to {file} are not named: {text}");
+    }
+    let _ = std::fs::remove_dir_all(&work);
+}
+
+#[test]
+fn bytes_appended_to_any_file_of_any_run_are_named() {
+    let dir = tmp("appended");
+    let maze = dir.join("maze");
+    common::record_small_run(&maze, "3", "20");
+    appended_bytes_are_named(&maze, "maze");
+    let stream = dir.join("maze-stream");
+    ok(&["record", "--mazes", "vsn-s3", "--episodes", "5", "--episodes-per-file", "2", "--max-steps", "20", "--out"]
+        .iter()
+        .copied()
+        .chain([stream.to_str().unwrap()])
+        .collect::<Vec<_>>());
+    appended_bytes_are_named(&stream, "maze-stream");
+    for (name, base) in house_runs(&dir.join("house")) {
+        appended_bytes_are_named(&base, name);
+    }
+    #[cfg(feature = "train")]
+    {
+        let cfg = common::tiny_training_config(&dir.join("training"), 2, 1);
+        let run = dir.join("training").join("run");
+        ok(&["train", "--config", cfg.to_str().unwrap(), "--out", run.to_str().unwrap()]);
+        appended_bytes_are_named(&run, "training");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_manifest_edit_that_reads_back_the_same_is_damage_too() {
+    let dir = tmp("same-reading");
+    let base = dir.join("run");
+    ok(&["record", "--testset", "house-chair", "--episodes", "1", "--max-steps", "5", "--out", base.to_str().unwrap()]);
+    let text = std::fs::read_to_string(base.join("manifest.json")).unwrap();
+    assert!(text.contains("\"encoder_sha256\": null"));
+    // A null field's key renamed (it reads back as the same missing value), spacing, a key added.
+    for edited in [
+        text.replace("\"encoder_sha256\": null", "\"encoder_sha257\": null"),
+        text.replace("\"completed_episodes\": 1", "\"completed_episodes\":  1"),
+        text.replacen('{', "{\n  \"note\": \"hello\",", 1),
+    ] {
+        let work = dir.join("work");
+        let _ = std::fs::remove_dir_all(&work);
+        common::copy_dir(&base, &work);
+        std::fs::write(work.join("manifest.json"), edited).unwrap();
+        let o = vsn(&["verify", work.to_str().unwrap()]);
+        let text = String::from_utf8_lossy(&o.stdout).into_owned() + &String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{text}");
+        assert!(text.contains("manifest.json") && text.contains("changed after vsn wrote it"), "{text}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

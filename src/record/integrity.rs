@@ -119,7 +119,18 @@ fn expected_files<C: RunSettings>(manifest: &Manifest<C>) -> BTreeSet<String> {
 pub fn check_committed<C: RunSettings>(dir: &Path, manifest: &Manifest<C>, with_log: bool) -> Vec<Problem> {
     let mut problems = Vec::new();
     match manifest.own_sha256() {
-        Ok(h) if manifest.manifest_sha256.as_deref() == Some(h.as_str()) => {}
+        Ok(h) if manifest.manifest_sha256.as_deref() == Some(h.as_str()) => {
+            // The seal covers what the manifest says; its bytes must also be the ones vsn
+            // wrote, so an edit that reads back the same (a renamed key whose value was null,
+            // spacing, a key added) is damage too.
+            let written = serde_json::to_string_pretty(manifest).ok();
+            if std::fs::read_to_string(dir.join("manifest.json")).ok() != written {
+                problems.push(Problem::file(
+                    "manifest.json",
+                    "changed after vsn wrote it (its bytes are not the ones its content is written as)",
+                ));
+            }
+        }
         _ => problems.push(Problem::file(
             "manifest.json",
             "changed after vsn wrote it (its manifest_sha256 does not match its content)",
