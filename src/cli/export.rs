@@ -1,4 +1,5 @@
-//! `vsn export lerobot RUN OUT`, `vsn export rerun RUN --out FILE`: a run in another tool's format;
+//! `vsn export lerobot RUN OUT`, `vsn export minari RUN OUT`, `vsn export rerun RUN --out FILE`: a
+//! run in another tool's format;
 //! `vsn export onnx CHECKPOINT --out FILE`: a trained policy as an ONNX model.
 
 use std::path::PathBuf;
@@ -18,6 +19,16 @@ enum Format {
         /// The run directory (complete and intact).
         run: PathBuf,
         /// The dataset folder to write (must not exist).
+        out: PathBuf,
+    },
+    /// A Minari dataset (data/metadata.json, data/K/part-0.parquet: observations from the
+    /// stored images, actions, rewards, terminations, truncations, infos; the env spec that
+    /// recover_environment() makes). The run must store images (vsn record --images).
+    Minari {
+        /// The run directory (complete and intact, recorded with --images).
+        run: PathBuf,
+        /// The dataset folder to write (must not exist), named by the dataset's id NAME-vN
+        /// (e.g. paper-s3-v0): load it with MINARI_DATASETS_PATH set to its parent.
         out: PathBuf,
     },
     /// A Rerun recording (.rrd): 3-D maze, agent and path, egocentric and top-down images,
@@ -52,6 +63,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 "wrote LeRobot {} dataset {}: {episodes} episodes, {frames} frames\n",
                 vsn::export::LEROBOT_VERSION,
                 out.display()
+            ))?;
+        }
+        Format::Minari { run, out } => {
+            let done = vsn::export::export_minari(&run, &out)?;
+            super::emit(&format!(
+                "wrote Minari dataset {} (id {}, {} data, minari_version {}): {} episodes, {} steps, {} bytes\n",
+                out.display(),
+                done.dataset_id,
+                vsn::export::MINARI_DATA_FORMAT,
+                vsn::export::MINARI_VERSION,
+                done.episodes,
+                done.steps,
+                done.bytes
             ))?;
         }
         Format::Rerun { run, episodes, out } => return rerun(&run, &episodes, &out),

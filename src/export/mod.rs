@@ -1,14 +1,16 @@
-//! Exports: runs and checkpoints written in other tools' formats. A LeRobot v3.0 dataset and a
-//! Rerun recording from a verified run of any task, and (`onnx`) a training checkpoint's actor as an ONNX
+//! Exports: runs and checkpoints written in other tools' formats. A LeRobot v3.0 dataset, a
+//! Minari dataset and a Rerun recording from a verified run of any task, and (`onnx`) a training checkpoint's actor as an ONNX
 //! policy that `vsn eval --policy` and any ONNX runtime run.
 
 mod lerobot;
+mod minari;
 #[cfg(feature = "train")]
 mod onnx;
 #[cfg(feature = "rerun")]
 mod rerun;
 
 pub use lerobot::{LEROBOT_VERSION, export_lerobot};
+pub use minari::{MINARI_DATA_FORMAT, MINARI_VERSION, MinariExport, export_minari};
 #[cfg(feature = "train")]
 pub use onnx::{OnnxExport, export_onnx};
 #[cfg(feature = "rerun")]
