@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The test suite: installs ONNX Runtime's library (scripts/install-ort.sh) unless ORT_DYLIB_PATH
-# already names one, and Node.js/npm from Debian's packages if missing, then runs `cargo test --release --features rerun` (reusing the README's first
+# already names one, and Node.js/npm from Debian's packages if missing, then runs `cargo test --release` (reusing the README's first
 # command's release build of the dependencies) with any extra arguments, then the Python package's
 # tests (scripts/test-python.sh: pinned PyPI packages in a venv, `pip install ./python`, pytest). .ci/run also runs the pixel goldens in the debug
 # profile, so results are checked across build profiles.
@@ -18,6 +18,6 @@ if ! command -v npm >/dev/null 2>&1; then
     echo "test.sh: tests/foxglove.rs needs Node.js and npm (install them, e.g. apt-get install nodejs npm)" >&2
   fi
 fi
-cargo test --release --features rerun "$@"
+cargo test --release "$@"
 # The Python package (python/): built by maturin into a virtual environment, then its pytest suite.
 bash scripts/test-python.sh

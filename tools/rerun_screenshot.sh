@@ -2,7 +2,7 @@
 # Screenshot of a vsn run in the Rerun viewer (docs/rerun-viewer.png), headless: Xvfb and Mesa's
 # software Vulkan (lavapipe) from Debian's packages, the viewer from PyPI's rerun-sdk (the same
 # 0.36.3 as the crates vsn writes with) in target/rerun-venv.
-#   usage: tools/rerun_screenshot.sh [OUT.png]   (needs a vsn built with --features rerun)
+#   usage: tools/rerun_screenshot.sh [OUT.png]   (builds vsn with its default features, which include the Rerun export)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-docs/rerun-viewer.png}
@@ -12,7 +12,7 @@ fi
 venv=target/rerun-venv
 [ -x $venv/bin/rerun ] || { python3 -m venv $venv && $venv/bin/pip install -q rerun-sdk==0.36.3; }
 $venv/bin/rerun analytics disable >/dev/null 2>&1 || true
-cargo build --release --features rerun
+cargo build --release
 work=$(mktemp -d)
 trap 'kill $xvfb 2>/dev/null || true; rm -rf "$work"' EXIT
 target/release/vsn record --testset paper-s3 --seed 3 --episodes 2 --observe 80x60 --images --out "$work/run" >/dev/null

@@ -13,6 +13,7 @@ use vsn::record::{Run, RunConfig, episode_file, read_steps, record};
 use vsn::render::RenderSettings;
 use vsn::seed::{Draws, SeedTree};
 use vsn::task::Maze;
+use vsn::task::house::HouseGym;
 use vsn::task::maze::Simulation;
 use vsn::world::TestSetName;
 
@@ -89,6 +90,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     #[cfg(not(feature = "train"))]
     let training: Option<[f64; 3]> = None;
     let [house_steps, house_frames] = super::throughput::house(args.render_steps)?;
+    let house_vector = house_vector_env(args.render_steps)?;
     let preprocess = preprocess_throughput();
     let pipeline = if args.no_encoder { None } else { Some(pipeline_throughput(testset, args.render_steps)?) };
     let mut encoders = Vec::new();
@@ -150,6 +152,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         doc["house_224x224_steps_per_s"] = json!(house_steps);
         doc["house_224x224_frames_per_s"] = json!(house_frames);
+        doc["house_vector_env_224x224_steps_per_s_1_thread"] = json!(house_vector);
         doc["render_simd"] = json!(simd);
         doc["render_80x60_simd_speedup"] = json!(speedup80);
         doc["render_224x224_simd_speedup"] = json!(speedup224);
@@ -198,7 +201,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         writeln!(
             out,
-            "houses (house-chair, 224x224, 1 thread): {house_steps:.0} env steps/s with a frame each, {house_frames:.0} frames/s for the triangle renderer alone"
+            "houses (house-chair, 224x224, 1 thread): {house_steps:.0} env steps/s with a frame each, {house_frames:.0} frames/s for the triangle renderer alone; the Python package's vector env of {HOUSE_VECTOR_ENVS} (streams of seeds 0 to {}) {house_vector:.0} steps/s",
+            HOUSE_VECTOR_ENVS - 1
         )?;
         writeln!(out, "recording ({} episodes, all threads), steps per second", args.record_episodes)?;
         for (label, v) in [
@@ -392,6 +396,32 @@ fn vector_env(testset: TestSetName, steps: usize, threads: usize) -> anyhow::Res
         std::hint::black_box(vector.step(round, &mut obs)?);
     }
     Ok((rounds * n) as f64 / start.elapsed().as_secs_f64())
+}
+
+/// Envs of the house vector env measurement (as `benches/python/bench.py` makes them).
+const HOUSE_VECTOR_ENVS: usize = 8;
+
+/// Steps per second of the Python package's house vector env ([`GymVecEnv`] of [`HouseGym`]:
+/// 224x224 frames and goals into buffers, next-step autoreset) on one thread: envs reset with
+/// seeds 0 to [`HOUSE_VECTOR_ENVS`] − 1 (each its stream of fresh houses), random actions.
+fn house_vector_env(steps: usize) -> anyhow::Result<f64> {
+    let name = vsn::house::HouseSetName::Chair;
+    let task = vsn::objectnav::ObjectNavConfig { observation: Some([224, 224]), ..Default::default() };
+    let set = std::sync::Arc::new(vsn::task::house::HouseSource::new(name, false, 0));
+    let envs = (0..HOUSE_VECTOR_ENVS).map(|_| HouseGym::new(name, set.clone(), task)).collect::<Result<Vec<_>, _>>()?;
+    let mut vector = GymVecEnv::new(envs, Autoreset::NextStep, 1)?;
+    let seeds: Vec<Option<u64>> = (0..HOUSE_VECTOR_ENVS as u64).map(Some).collect();
+    vector.reset(&seeds, None, None)?;
+    let mut obs = vec![0u8; HOUSE_VECTOR_ENVS * vector.frame_len()];
+    let rounds = steps.div_ceil(HOUSE_VECTOR_ENVS);
+    let mut rng = SeedTree::new(0).child("bench-house-vector-env").stream();
+    let actions: Vec<Vec<i64>> =
+        (0..rounds).map(|_| (0..HOUSE_VECTOR_ENVS).map(|_| rng.randint(5) as i64).collect()).collect();
+    let start = Instant::now();
+    for round in &actions {
+        std::hint::black_box(vector.step(round, &mut obs)?);
+    }
+    Ok((rounds * HOUSE_VECTOR_ENVS) as f64 / start.elapsed().as_secs_f64())
 }
 
 /// Steps per second of simulating episodes alone and of recording them (Parquet + MCAP), without
