@@ -1,6 +1,6 @@
 //! A run as a Minari dataset (`vsn export minari RUN OUT`), Farama's offline-RL format, which
-//! `minari.load_dataset` reads (Minari 0.5.3 or later, with `pyarrow` and `pillow`: its Parquet
-//! data format) and whose `recover_environment()` makes the run's `vsn` Gymnasium env:
+//! `minari.load_dataset` reads (Minari 0.5.4 or later, with `pyarrow` and `pillow`: its Parquet
+//! data format with `jpeg_encoding` false) and whose `recover_environment()` makes the run's `vsn` Gymnasium env:
 //!
 //! ```text
 //! OUT/data/metadata.json              the dataset: id, spaces, env spec, totals, vsn's run
@@ -46,9 +46,10 @@ use crate::task::house::{HouseEpisodeRow, HouseRunConfig, HouseStepRow};
 use crate::task::maze::{EpisodeRow, RunConfig, StepRow};
 use crate::task::{EpisodeRecord, Maze, ObjectNav, RunSettings, StepRecord, Task, write_batch};
 
-/// The Minari version the dataset declares (`minari_version`): the first that reads its
-/// Parquet data format; Minari 0.5.4 reads it too.
-pub const MINARI_VERSION: &str = "0.5.3";
+/// The Minari version the dataset declares (`minari_version`): the first that reads it. Minari
+/// 0.5.3 reads the Parquet format too, but takes every image observation of 32x32 or more as
+/// JPEG bytes; `jpeg_encoding: false` (raw pixels, lossless) came in 0.5.4.
+pub const MINARI_VERSION: &str = "0.5.4";
 /// Minari's name of the data format written.
 pub const MINARI_DATA_FORMAT: &str = "parquet";
 /// Episodes converted at a time (in parallel, each into its own files): bounds the memory
@@ -211,7 +212,7 @@ fn export_run<T: MinariTask>(run: &Run<T>, out: &Path) -> Result<MinariExport, R
     let (config, shown) = (&run.manifest.config, run.dir.display());
     let size = config.observe().ok_or_else(|| {
         RecordError::Input(format!(
-            "{shown} has no observations (recorded without --observe); a Minari dataset holds them: record it again with --observe WxH --images"
+            "{shown} renders no observations (recorded with --no-observe, or a house run without --observe); a Minari dataset holds them: record it again with --observe WxH --images"
         ))
     })?;
     if !config.images() {
