@@ -1,27 +1,42 @@
-//! The paper's recurrent actor-critic (`neuralnets.py`, `*_maze`), in candle on the CPU:
-//! the last `n_stack` observation features, oldest first → actor LSTM(128) → Dense 128 tanh →
-//! Dense 128 tanh → softmax over the 3 actions; a separate critic LSTM(128) → Dense 128 tanh
-//! ×2 → a linear value. Keras initialisation (Glorot-uniform kernels, orthogonal recurrent
-//! kernels, zero biases with the forget gate's at 1), drawn from the run's `SeedTree` (candle's
-//! own initialisers draw from an unseeded generator, so every parameter is overwritten).
-//! Parameters are kept and saved in name order, never in a hash map's.
+//! The paper's recurrent actor-critic (`neuralnets.py`, `*_maze`) on the CPU: the last
+//! `n_stack` observation features, oldest first → actor LSTM(128) → Dense 128 tanh → Dense 128
+//! tanh → softmax over the 3 actions; a separate critic LSTM(128) → Dense 128 tanh ×2 → a
+//! linear value. Keras initialisation (Glorot-uniform kernels, orthogonal recurrent kernels,
+//! zero biases with the forget gate's at 1), drawn from the run's `SeedTree`.
+//!
+//! Each tower's parameters are one flat vector in name order, in torch's (and candle's)
+//! layouts and gate order i, f, g, o, so checkpoints are safetensors with candle's names.
+//! The arithmetic (`kernel`) runs a block of input rows as a few matrix products per step;
+//! the rows of a batch are cut into blocks of a fixed size, whatever the thread count, and
+//! the blocks run in parallel. A row's outputs do not depend on the other rows of its batch,
+//! and gradients are summed block by block in block order, so every result is the same on
+//! any number of threads.
+
+mod kernel;
 
 use std::collections::BTreeMap;
 use std::path::Path;
+use std::sync::{Mutex, PoisonError, RwLock};
 
-use candle_core::{D, DType, Device, Tensor, Var};
-use candle_nn::rnn::{LSTM, LSTMConfig, RNN};
-use candle_nn::{Linear, Module, VarBuilder, VarMap};
+use candle_core::{DType, Device, Tensor};
+use rayon::prelude::*;
 use sha2::{Digest, Sha256};
 use thiserror::Error;
 
 use crate::hash::hex;
 use crate::seed::{Draws, SeedTree};
+use kernel::{Layout, Work};
+
+/// Rows per block of a training minibatch: the unit of parallel work, and of the order in
+/// which gradients are summed.
+const TRAIN_ROWS: usize = 64;
+/// Rows per block of a forward pass ([`ActorCritic::act`]).
+const ACT_ROWS: usize = 32;
 
 /// Errors of the policy network.
 #[derive(Debug, Error)]
 pub enum PolicyError {
-    /// A tensor operation failed (shapes, files).
+    /// A tensor operation failed (reading or writing checkpoint tensors).
     #[error("policy network: {0}")]
     Tensor(#[from] candle_core::Error),
     /// A checkpoint that does not fit the network.
@@ -32,6 +47,9 @@ pub enum PolicyError {
         /// What does not fit.
         message: String,
     },
+    /// Inputs that do not fit the network.
+    #[error("policy network: {0}")]
+    Input(String),
 }
 
 /// The network's dimensions.
@@ -47,65 +65,65 @@ pub struct PolicyShape {
     pub actions: usize,
 }
 
-/// One tower: LSTM → two tanh layers → an output layer.
-struct Tower {
-    lstm: LSTM,
-    d1: Linear,
-    d2: Linear,
-    out: Linear,
-}
-
-impl Tower {
-    fn new(shape: &PolicyShape, outputs: usize, vb: VarBuilder) -> Result<Self, PolicyError> {
-        let h = shape.hidden;
-        Ok(Tower {
-            lstm: candle_nn::rnn::lstm(shape.input, h, LSTMConfig::default(), vb.pp("lstm"))?,
-            d1: candle_nn::linear(h, h, vb.pp("d1"))?,
-            d2: candle_nn::linear(h, h, vb.pp("d2"))?,
-            out: candle_nn::linear(h, outputs, vb.pp("out"))?,
-        })
-    }
-
-    /// `[B, n, input]` → `[B, outputs]`: the last LSTM output through the dense layers.
-    fn forward(&self, x: &Tensor) -> Result<Tensor, PolicyError> {
-        let states = self.lstm.seq(x)?;
-        let last = states.last().ok_or_else(|| candle_core::Error::Msg("an empty input sequence".into()))?;
-        let y = self.d1.forward(last.h())?.tanh()?;
-        let y = self.d2.forward(&y)?.tanh()?;
-        Ok(self.out.forward(&y)?)
-    }
-}
-
 /// The actor and the critic, sharing no weights (each has its own optimiser).
 pub struct ActorCritic {
     shape: PolicyShape,
-    actor_vars: VarMap,
-    critic_vars: VarMap,
-    actor: Tower,
-    critic: Tower,
+    /// The actor's and the critic's parameters, each flat in name order (behind a lock so
+    /// that a loaded policy, shared between threads, can be set from a checkpoint).
+    towers: RwLock<[Vec<f32>; 2]>,
+    /// Forward workspaces for [`ActorCritic::act`], taken and returned by each block.
+    act_work: [Mutex<Vec<Work>>; 2],
+    /// Each training block's workspace, its gradient and its outputs' gradient, per tower.
+    train_work: [Vec<TrainBlock>; 2],
+}
+
+/// What one block of a training minibatch works in.
+struct TrainBlock {
+    work: Work,
+    grad: Vec<f32>,
+    g_out: Vec<f32>,
 }
 
 /// What the network says about a batch of input sequences.
+#[derive(Clone, Debug, PartialEq)]
 pub struct PolicyOutput {
-    /// Log-probabilities of the actions, `[B, actions]`.
-    pub log_probs: Tensor,
-    /// State values, `[B]`.
-    pub values: Tensor,
+    /// Log-probabilities of the actions, one row per sequence.
+    pub log_probs: Vec<Vec<f32>>,
+    /// State values.
+    pub values: Vec<f32>,
 }
+
+/// A loss over the rows of one block: `(first_row, outputs, g_out)` → the block's figures,
+/// writing the loss's gradient with respect to the block's outputs (`[rows, outputs]`) into
+/// `g_out`.
+pub type BlockLoss<'a, S> = dyn Fn(usize, &[f32], &mut [f32]) -> S + Sync + 'a;
 
 impl ActorCritic {
     /// A freshly initialised network; the parameters are drawn from `seeds` (one stream per
     /// parameter name).
     pub fn new(shape: PolicyShape, seeds: &SeedTree) -> Result<Self, PolicyError> {
-        let (actor_vars, critic_vars) = (VarMap::new(), VarMap::new());
-        let dev = Device::Cpu;
-        let actor = Tower::new(&shape, shape.actions, VarBuilder::from_varmap(&actor_vars, DType::F32, &dev))?;
-        let critic = Tower::new(&shape, 1, VarBuilder::from_varmap(&critic_vars, DType::F32, &dev))?;
-        let net = ActorCritic { shape, actor_vars, critic_vars, actor, critic };
-        for (name, var) in net.named_vars() {
-            var.set(&keras_init(&name, var.as_tensor().dims(), shape.hidden, &seeds.child(&name))?)?;
+        if shape.input == 0 || shape.n_stack == 0 || shape.hidden == 0 || shape.actions == 0 {
+            return Err(PolicyError::Input(format!(
+                "a network of shape {shape:?} (every dimension must be at least 1)"
+            )));
         }
-        Ok(net)
+        let mut towers = [vec![], vec![]];
+        for (t, prefix) in ["actor", "critic"].into_iter().enumerate() {
+            let layout = layout_of(shape, t);
+            let mut values = vec![0.0; layout.len()];
+            for p in layout.params() {
+                let name = format!("{prefix}.{}", p.name);
+                let n = p.dims.iter().product::<usize>();
+                values[p.offset..][..n].copy_from_slice(&keras_init(&name, &p.dims, shape.hidden, &seeds.child(&name)));
+            }
+            towers[t] = values;
+        }
+        Ok(ActorCritic {
+            shape,
+            towers: RwLock::new(towers),
+            act_work: [Mutex::new(Vec::new()), Mutex::new(Vec::new())],
+            train_work: [Vec::new(), Vec::new()],
+        })
     }
 
     /// The network's dimensions.
@@ -113,80 +131,235 @@ impl ActorCritic {
         self.shape
     }
 
-    /// Every parameter by name (`actor.lstm.weight_ih_l0`, ...), in name order.
-    pub fn named_vars(&self) -> Vec<(String, Var)> {
-        let mut all: Vec<(String, Var)> = Vec::new();
-        for (prefix, map) in [("actor", &self.actor_vars), ("critic", &self.critic_vars)] {
-            let data = map.data().lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-            all.extend(data.iter().map(|(k, v)| (format!("{prefix}.{k}"), v.clone())));
-        }
-        all.sort_by(|a, b| a.0.cmp(&b.0));
-        all
+    /// Tower `t`'s layout (0 the actor, 1 the critic).
+    fn layout(&self, t: usize) -> Layout {
+        layout_of(self.shape, t)
     }
 
-    /// The actor's (`true`) or the critic's parameters, in name order.
-    pub fn vars_of(&self, actor: bool) -> Vec<Var> {
-        let prefix = if actor { "actor." } else { "critic." };
-        self.named_vars().into_iter().filter(|(n, _)| n.starts_with(prefix)).map(|(_, v)| v).collect()
+    /// Both towers' parameters, to read.
+    fn read(&self) -> std::sync::RwLockReadGuard<'_, [Vec<f32>; 2]> {
+        self.towers.read().unwrap_or_else(PoisonError::into_inner)
     }
 
-    /// Log-probabilities and values of `x`, `[B, n_stack, input]`.
-    pub fn forward(&self, x: &Tensor) -> Result<PolicyOutput, PolicyError> {
-        let logits = self.actor.forward(x)?;
-        let log_probs = candle_nn::ops::log_softmax(&logits, D::Minus1)?;
-        let values = self.critic.forward(x)?.squeeze(1)?;
+    /// The actor's (`true`) or the critic's parameters: their names (without the tower's
+    /// prefix) and dimensions, in name order, as they lie in [`ActorCritic::params_mut`].
+    pub fn param_dims(&self, actor: bool) -> Vec<(String, Vec<usize>)> {
+        self.layout(usize::from(!actor)).params().into_iter().map(|p| (p.name.to_string(), p.dims)).collect()
+    }
+
+    /// The actor's (`true`) or the critic's parameters, flat in name order, to update in
+    /// place.
+    pub fn params_mut(&mut self, actor: bool) -> &mut [f32] {
+        &mut self.towers.get_mut().unwrap_or_else(PoisonError::into_inner)[usize::from(!actor)]
+    }
+
+    /// Floating-point operations per input sequence: `[forward, backward]` of both towers
+    /// (the backward pass: the gradients of every parameter and of the hidden states).
+    pub fn flops(&self) -> [f64; 2] {
+        let [a, c] = [self.layout(0).flops(), self.layout(1).flops()];
+        [a[0] + c[0], a[1] + c[1]]
+    }
+
+    /// Log-probabilities and values of `batch` sequences given as one flat slice (each
+    /// `n_stack × input` floats, oldest observation first).
+    pub fn forward(&self, flat: &[f32], batch: usize) -> Result<PolicyOutput, PolicyError> {
+        let (logits, values) = self.outputs(flat, batch)?;
+        let log_probs =
+            logits.chunks_exact(self.shape.actions).map(|z| log_softmax(z).map(|l| l as f32).collect()).collect();
         Ok(PolicyOutput { log_probs, values })
     }
 
     /// Action probabilities and values of `batch` sequences given as one flat slice (each
     /// `n_stack × input` floats, oldest observation first).
     pub fn act(&self, flat: &[f32], batch: usize) -> Result<(Vec<Vec<f32>>, Vec<f32>), PolicyError> {
-        let x = Tensor::from_slice(flat, (batch, self.shape.n_stack, self.shape.input), &Device::Cpu)?;
-        let out = self.forward(&x)?;
-        Ok((out.log_probs.exp()?.to_vec2::<f32>()?, out.values.to_vec1::<f32>()?))
+        let (logits, values) = self.outputs(flat, batch)?;
+        let probs = logits
+            .chunks_exact(self.shape.actions)
+            .map(|z| log_softmax(z).map(|l| core_math::exp(l) as f32).collect())
+            .collect();
+        Ok((probs, values))
+    }
+
+    /// The actor's logits (`[batch, actions]`) and the critic's values of `batch` sequences.
+    fn outputs(&self, flat: &[f32], batch: usize) -> Result<(Vec<f32>, Vec<f32>), PolicyError> {
+        let row = self.shape.n_stack * self.shape.input;
+        if flat.len() != batch * row {
+            return Err(PolicyError::Input(format!(
+                "{} input floats for {batch} sequences of {} × {}",
+                flat.len(),
+                self.shape.n_stack,
+                self.shape.input
+            )));
+        }
+        // Jobs: (tower, block), every block's outputs into its own slot.
+        let blocks = batch.div_ceil(ACT_ROWS);
+        let mut outputs: Vec<Vec<f32>> = vec![Vec::new(); 2 * blocks];
+        let towers = self.read();
+        let towers: &[Vec<f32>; 2] = &towers;
+        outputs.par_iter_mut().enumerate().for_each(|(j, out)| {
+            let (t, b) = (j / blocks, j % blocks);
+            let (first, rows) = (b * ACT_ROWS, ACT_ROWS.min(batch - b * ACT_ROWS));
+            let pool = &self.act_work[t];
+            let taken = pool.lock().unwrap_or_else(PoisonError::into_inner).pop();
+            let mut work = taken.unwrap_or_else(|| Work::new(self.layout(t), ACT_ROWS));
+            work.load(rows, |k| &flat[(first + k) * row..][..row]);
+            kernel::forward(&towers[t], &mut work);
+            out.extend_from_slice(work.outputs());
+            pool.lock().unwrap_or_else(PoisonError::into_inner).push(work);
+        });
+        Ok((outputs[..blocks].concat(), outputs[blocks..].concat()))
+    }
+
+    /// The gradients of an actor loss and a critic loss of the towers' outputs over `batch`
+    /// input sequences (`input(k)`: sequence k, `n_stack × input` floats, oldest first) into
+    /// `grads` (the actor's, the critic's; laid out as [`ActorCritic::params`]). The rows are
+    /// cut into blocks of a fixed size that run in parallel; each block's loss gets the
+    /// actor's logits or the critic's values of its rows and writes their gradient. Returns
+    /// the blocks' figures in block order.
+    pub fn gradients<'a, A: Send, C: Send>(
+        &mut self,
+        batch: usize,
+        input: &(dyn Fn(usize) -> &'a [f32] + Sync),
+        actor_loss: &BlockLoss<A>,
+        critic_loss: &BlockLoss<C>,
+        grads: [&mut [f32]; 2],
+    ) -> Result<(Vec<A>, Vec<C>), PolicyError> {
+        let blocks = batch.div_ceil(TRAIN_ROWS);
+        for (t, g) in grads.iter().enumerate() {
+            if g.len() != self.layout(t).len() {
+                return Err(PolicyError::Input(format!(
+                    "a gradient of {} floats for {} parameters",
+                    g.len(),
+                    self.layout(t).len()
+                )));
+            }
+        }
+        for t in 0..2 {
+            let layout = self.layout(t);
+            while self.train_work[t].len() < blocks {
+                self.train_work[t].push(TrainBlock {
+                    work: Work::new(layout, TRAIN_ROWS),
+                    grad: vec![0.0; layout.len()],
+                    g_out: vec![0.0; TRAIN_ROWS * layout.outputs],
+                });
+            }
+        }
+        let [actor_work, critic_work] = &mut self.train_work;
+        let [actor, critic] = self.towers.get_mut().unwrap_or_else(PoisonError::into_inner);
+        let (actor, critic) = (&*actor, &*critic);
+        let [actor_grad, critic_grad] = grads;
+        let (a, c) = rayon::join(
+            || tower_gradients(actor, &mut actor_work[..blocks], batch, input, actor_loss, actor_grad),
+            || tower_gradients(critic, &mut critic_work[..blocks], batch, input, critic_loss, critic_grad),
+        );
+        Ok((a, c))
     }
 
     /// The parameters as tensors by name.
     pub fn tensors(&self) -> BTreeMap<String, Tensor> {
-        self.named_vars().into_iter().map(|(n, v)| (n, v.as_tensor().clone())).collect()
+        let towers = self.read();
+        let mut out = BTreeMap::new();
+        for (t, prefix) in ["actor", "critic"].into_iter().enumerate() {
+            for p in self.layout(t).params() {
+                let n = p.dims.iter().product::<usize>();
+                let values = towers[t][p.offset..][..n].to_vec();
+                // A vector and dimensions of the same element count cannot fail to make a tensor.
+                if let Ok(tensor) = Tensor::from_vec(values, p.dims.as_slice(), &Device::Cpu) {
+                    out.insert(format!("{prefix}.{}", p.name), tensor);
+                }
+            }
+        }
+        out
     }
 
     /// Sets every parameter from `tensors` (names and shapes must match exactly).
     pub fn load_tensors(&self, tensors: &BTreeMap<String, Tensor>, path: &Path) -> Result<(), PolicyError> {
         let bad = |message: String| PolicyError::Checkpoint { path: path.display().to_string(), message };
-        for (name, var) in self.named_vars() {
-            let t = tensors.get(&name).ok_or_else(|| bad(format!("no tensor '{name}'")))?;
-            if t.dims() != var.as_tensor().dims() {
-                return Err(bad(format!(
-                    "'{name}' has shape {:?}, the network needs {:?}",
-                    t.dims(),
-                    var.as_tensor().dims()
-                )));
+        let mut towers = self.towers.write().unwrap_or_else(PoisonError::into_inner);
+        for (t, prefix) in ["actor", "critic"].into_iter().enumerate() {
+            for p in self.layout(t).params() {
+                let name = format!("{prefix}.{}", p.name);
+                let tensor = tensors.get(&name).ok_or_else(|| bad(format!("no tensor '{name}'")))?;
+                if tensor.dims() != p.dims.as_slice() {
+                    return Err(bad(format!("'{name}' has shape {:?}, the network needs {:?}", tensor.dims(), p.dims)));
+                }
+                let values = tensor.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?;
+                towers[t][p.offset..][..values.len()].copy_from_slice(&values);
             }
-            var.set(&t.to_dtype(DType::F32)?)?;
         }
         Ok(())
     }
 
     /// SHA-256 over every parameter in name order: the name, then the f32 values little-endian.
     pub fn params_sha256(&self) -> Result<String, PolicyError> {
+        let towers = self.read();
         let mut h = Sha256::new();
-        for (name, t) in self.tensors() {
-            h.update(name.as_bytes());
-            for v in t.flatten_all()?.to_vec1::<f32>()? {
-                h.update(v.to_le_bytes());
+        for (t, prefix) in ["actor", "critic"].into_iter().enumerate() {
+            for p in self.layout(t).params() {
+                let n = p.dims.iter().product::<usize>();
+                h.update(format!("{prefix}.{}", p.name).as_bytes());
+                for v in &towers[t][p.offset..][..n] {
+                    h.update(v.to_le_bytes());
+                }
             }
         }
         Ok(hex(&h.finalize()))
     }
 }
 
-/// Keras' initial value of the parameter `name` (candle's torch layout), drawn from `seeds`.
-fn keras_init(name: &str, dims: &[usize], hidden: usize, seeds: &SeedTree) -> Result<Tensor, PolicyError> {
+/// One tower's gradient over a minibatch: its blocks in parallel, then their gradients summed
+/// in block order into `grad`. Returns the blocks' loss figures in block order.
+fn tower_gradients<'a, S: Send>(
+    params: &[f32],
+    blocks: &mut [TrainBlock],
+    batch: usize,
+    input: &(dyn Fn(usize) -> &'a [f32] + Sync),
+    loss: &BlockLoss<S>,
+    grad: &mut [f32],
+) -> Vec<S> {
+    let figures = blocks
+        .par_iter_mut()
+        .enumerate()
+        .map(|(b, block)| {
+            let first = b * TRAIN_ROWS;
+            let rows = TRAIN_ROWS.min(batch - first);
+            block.work.load(rows, |k| input(first + k));
+            kernel::forward(params, &mut block.work);
+            let g_out = &mut block.g_out[..block.work.outputs().len()];
+            let figures = loss(first, block.work.outputs(), g_out);
+            kernel::backward(params, &mut block.work, g_out, &mut block.grad);
+            figures
+        })
+        .collect();
+    grad.fill(0.0);
+    for block in blocks.iter() {
+        for (g, p) in grad.iter_mut().zip(&block.grad) {
+            *g += p;
+        }
+    }
+    figures
+}
+
+/// Tower `t`'s layout in a network of `shape` (0 the actor, 1 the critic).
+fn layout_of(shape: PolicyShape, t: usize) -> Layout {
+    let outputs = if t == 0 { shape.actions } else { 1 };
+    Layout { input: shape.input, n_stack: shape.n_stack, hidden: shape.hidden, outputs }
+}
+
+/// Log-softmax of one row of logits, in f64 with correctly rounded `exp` and `log`.
+fn log_softmax(logits: &[f32]) -> impl Iterator<Item = f64> + '_ {
+    let max = logits.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(f64::from(v)));
+    let sum: f64 = logits.iter().map(|&v| core_math::exp(f64::from(v) - max)).sum();
+    let lse = max + core_math::log(sum);
+    logits.iter().map(move |&v| f64::from(v) - lse)
+}
+
+/// Keras' initial value of the parameter `name` (torch's layout), drawn from `seeds`.
+fn keras_init(name: &str, dims: &[usize], hidden: usize, seeds: &SeedTree) -> Vec<f32> {
     let mut rng = seeds.stream();
     let n: usize = dims.iter().product();
-    let values: Vec<f32> = if name.ends_with("weight_hh_l0") {
-        // Keras' recurrent kernel is (H, 4H), orthogonal; candle's is its transpose.
+    if name.ends_with("weight_hh_l0") {
+        // Keras' recurrent kernel is (H, 4H), orthogonal; torch's is its transpose.
         let (rows, cols) = (dims[1], dims[0]);
         let q = orthogonal(rows, cols, &mut rng);
         (0..n).map(|i| q[(i % rows) * cols + i / rows] as f32).collect()
@@ -199,8 +372,7 @@ fn keras_init(name: &str, dims: &[usize], hidden: usize, seeds: &SeedTree) -> Re
         (0..n).map(|i| if (hidden..2 * hidden).contains(&i) { 1.0 } else { 0.0 }).collect()
     } else {
         vec![0.0; n]
-    };
-    Ok(Tensor::from_vec(values, dims, &Device::Cpu)?)
+    }
 }
 
 /// A `rows × cols` matrix with orthonormal rows (or columns, whichever are fewer), row-major:
@@ -236,4 +408,109 @@ fn orthogonal(rows: usize, cols: usize, rng: &mut impl Draws) -> Vec<f64> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn random_net(shape: PolicyShape, seed: u64) -> ActorCritic {
+        let seeds = SeedTree::new(seed);
+        let mut net = ActorCritic::new(shape, &seeds.child("init")).unwrap();
+        let mut rng = seeds.child("perturb").stream();
+        for actor in [true, false] {
+            for p in net.params_mut(actor) {
+                *p += rng.uniform(-0.2, 0.2) as f32;
+            }
+        }
+        net
+    }
+
+    fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(f)
+    }
+
+    fn bits(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn a_rows_outputs_do_not_depend_on_its_batch_or_the_thread_count() {
+        let shape = PolicyShape { input: 20, n_stack: 4, hidden: 64, actions: 3 };
+        let net = random_net(shape, 1);
+        let mut rng = SeedTree::new(2).stream();
+        let rows = 2 * ACT_ROWS + 7;
+        let flat: Vec<f32> = (0..rows * 80).map(|_| rng.random_sample() as f32).collect();
+        let one = in_pool(1, || net.act(&flat, rows).unwrap());
+        let two = in_pool(2, || net.act(&flat, rows).unwrap());
+        assert_eq!(one, two);
+        for (k, (probs, value)) in one.0.iter().zip(&one.1).enumerate() {
+            let (alone_probs, alone_value) = net.act(&flat[k * 80..][..80], 1).unwrap();
+            assert_eq!(bits(&alone_probs[0]), bits(probs), "row {k}");
+            assert_eq!(alone_value[0].to_bits(), value.to_bits(), "row {k}");
+            assert!((probs.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        }
+        let out = net.forward(&flat, rows).unwrap();
+        assert!(
+            out.log_probs.iter().zip(&one.0).all(|(l, p)| l.iter().zip(p).all(|(l, p)| (l.exp() - p).abs() < 1e-6))
+        );
+        assert!(matches!(net.act(&flat[1..], rows), Err(PolicyError::Input(_))));
+    }
+
+    #[test]
+    fn gradients_are_the_same_bits_on_one_and_two_threads() {
+        let shape = PolicyShape { input: 30, n_stack: 3, hidden: 32, actions: 5 };
+        let mut rng = SeedTree::new(3).stream();
+        let batch = 3 * TRAIN_ROWS + 5;
+        let flat: Vec<f32> = (0..batch * 90).map(|_| rng.random_sample() as f32).collect();
+        let run = |threads: usize| {
+            let mut net = random_net(shape, 4);
+            let mut grads = [vec![0.0; net.params_mut(true).len()], vec![0.0; net.params_mut(false).len()]];
+            let input = |k: usize| &flat[k * 90..][..90];
+            // Any loss of the outputs: g = output + the row's index, figures the outputs' sum.
+            let loss = |first: usize, out: &[f32], g: &mut [f32]| {
+                let width = out.len() / g.len().max(1);
+                for (k, (g, o)) in g.iter_mut().zip(out).enumerate() {
+                    *g = o + ((first + k / width.max(1)) as f32) * 1e-3;
+                }
+                out.iter().map(|&o| f64::from(o)).sum::<f64>()
+            };
+            let [ga, gc] = &mut grads;
+            let figures = in_pool(threads, || net.gradients(batch, &input, &loss, &loss, [ga, gc]).unwrap());
+            (figures, grads)
+        };
+        let (one, two) = (run(1), run(2));
+        assert_eq!(one.0.0.len(), 4);
+        assert_eq!(one.0, two.0);
+        assert_eq!(bits(&one.1[0]), bits(&two.1[0]));
+        assert_eq!(bits(&one.1[1]), bits(&two.1[1]));
+        assert!(one.1[0].iter().any(|&g| g != 0.0) && one.1[1].iter().any(|&g| g != 0.0));
+    }
+
+    /// The shipped goldens' initial parameters and checkpoints hash as their records say, so
+    /// the parameters are drawn, laid out and loaded as before.
+    #[test]
+    fn the_goldens_parameters_hash_as_recorded() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("goldens");
+        for (name, update, input, actions) in
+            [("s3-cpu", 40, 144, 3), ("s5-cpu-geodesic", 120, 144, 3), ("house-chair-cpu", 400, 198, 5)]
+        {
+            let run = root.join(name);
+            let manifest: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(run.join("train.json")).unwrap()).unwrap();
+            let config = &manifest["config"];
+            let n = |k: &str| config[k].as_u64().unwrap() as usize;
+            let shape = PolicyShape { input, n_stack: n("n_stack"), hidden: n("hidden"), actions };
+            let net = ActorCritic::new(shape, &SeedTree::new(config["seed"].as_u64().unwrap()).child("init")).unwrap();
+            assert_eq!(net.params_sha256().unwrap(), manifest["initial_params_sha256"].as_str().unwrap(), "{name}");
+            let weights = run.join(format!("checkpoints/update-{update:06}.safetensors"));
+            let record: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(weights.with_extension("json")).unwrap()).unwrap();
+            let tensors = candle_core::safetensors::load(&weights, &Device::Cpu).unwrap().into_iter().collect();
+            net.load_tensors(&tensors, &weights).unwrap();
+            assert_eq!(net.params_sha256().unwrap(), record["params_sha256"].as_str().unwrap(), "{name}");
+            assert_eq!(net.tensors().len(), 20);
+            assert!(net.tensors().iter().all(|(k, t)| tensors[k].to_vec1::<f32>().ok() == t.to_vec1::<f32>().ok()));
+        }
+    }
 }

@@ -247,8 +247,10 @@ impl Trainer {
             .enumerate()
             .map(|(e, &n)| TrainEnv::new(&config, config.seed, e, n))
             .collect::<Result<Vec<_>, _>>()?;
-        let (actor_opt, critic_opt) =
-            (Adam::new(net.vars_of(true), config.ppo.actor_lr)?, Adam::new(net.vars_of(false), config.ppo.critic_lr)?);
+        let (actor_opt, critic_opt) = (
+            Adam::new(net.param_dims(true), config.ppo.actor_lr),
+            Adam::new(net.param_dims(false), config.ppo.critic_lr),
+        );
         let rows: Vec<UpdateRow> = rows.into_iter().take(at).collect();
         let env_steps = rows.last().map_or(0, |r| r.env_steps);
         if out != run {
@@ -326,7 +328,7 @@ impl Trainer {
             collect(&self.net, &mut self.envs, &self.features, rollout_of, self.config.steps_per_update, &seeds)?;
         let collected = clock.elapsed().as_secs_f64();
         let stats = ppo::update(
-            &self.net,
+            &mut self.net,
             (&mut self.actor_opt, &mut self.critic_opt),
             &rollout.episodes,
             &self.config.ppo,
@@ -379,8 +381,8 @@ impl Trainer {
         let u = self.rows.len();
         let path = self.dir.join(checkpoint_name(u, "safetensors"));
         let mut tensors: BTreeMap<String, Tensor> = self.net.tensors();
-        tensors.extend(self.actor_opt.state("adam.actor"));
-        tensors.extend(self.critic_opt.state("adam.critic"));
+        tensors.extend(self.actor_opt.state("adam.actor")?);
+        tensors.extend(self.critic_opt.state("adam.critic")?);
         let tmp = path.with_extension("safetensors.tmp");
         candle_core::safetensors::save(&tensors.into_iter().collect(), &tmp)?;
         std::fs::rename(&tmp, &path).map_err(|e| RecordError::io(&path, e))?;

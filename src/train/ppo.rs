@@ -6,7 +6,7 @@
 //! Minibatches are a permutation drawn from the update's `SeedTree` node, so the update does
 //! not depend on the thread count. (The reference's quirks are in `docs/training.md`.)
 
-use candle_core::{D, Device, Tensor, Var};
+use candle_core::{DType, Device, Tensor};
 use serde::{Deserialize, Serialize};
 
 use super::TrainError;
@@ -111,50 +111,71 @@ pub fn gae(ep: &EpisodeSamples, gamma: f64, lambda: f64) -> (Vec<f64>, Vec<f64>)
     (adv, ret)
 }
 
-/// Adam (TensorFlow's defaults β = 0.9, 0.999, ε = 1e-7), with its moments kept so that a
-/// checkpoint holds the whole optimiser state and a resumed run continues exactly.
+/// Adam (TensorFlow's defaults β = 0.9, 0.999, ε = 1e-7) over one tower's flat parameters,
+/// with its moments kept so that a checkpoint holds the whole optimiser state and a resumed
+/// run continues exactly. Each step does, element by element in f32, what the candle
+/// expressions `m·β1 + g·(1 − β1)`, `v·β2 + g²·(1 − β2)`, `(m / c1) / (sqrt(v / c2) + ε)` and
+/// `p − step·lr` did (candle's scalar operations are `x·mul + add` with the scalars rounded
+/// to f32, a division by c its multiplication by 1/c).
 pub struct Adam {
-    vars: Vec<Var>,
-    m: Vec<Tensor>,
-    v: Vec<Tensor>,
+    /// The parameters' names and dimensions, in the order of the flat vector.
+    params: Vec<(String, Vec<usize>)>,
+    m: Vec<f32>,
+    v: Vec<f32>,
     /// Steps taken.
     pub t: u64,
     lr: f64,
 }
 
 impl Adam {
-    /// Adam over `vars` (in a fixed order) with learning rate `lr`.
-    pub fn new(vars: Vec<Var>, lr: f64) -> Result<Self, TrainError> {
-        let zeros = |v: &Var| v.as_tensor().zeros_like();
-        let m = vars.iter().map(zeros).collect::<Result<Vec<_>, _>>()?;
-        let v = vars.iter().map(zeros).collect::<Result<Vec<_>, _>>()?;
-        Ok(Adam { vars, m, v, t: 0, lr })
+    /// Adam over parameters of these names and dimensions (in their flat order) with
+    /// learning rate `lr`.
+    pub fn new(params: Vec<(String, Vec<usize>)>, lr: f64) -> Self {
+        let n = params.iter().map(|(_, d)| d.iter().product::<usize>()).sum();
+        Adam { params, m: vec![0.0; n], v: vec![0.0; n], t: 0, lr }
     }
 
-    /// One step from the gradients of `loss`.
-    pub fn step(&mut self, loss: &Tensor) -> Result<(), TrainError> {
-        let grads = loss.backward()?;
+    /// One step of `params` down the gradient `grad` (both flat, in the same order).
+    pub fn step(&mut self, params: &mut [f32], grad: &[f32]) -> Result<(), TrainError> {
+        if params.len() != self.m.len() || grad.len() != self.m.len() {
+            return Err(TrainError::Config(format!(
+                "Adam over {} parameters given {} parameters and {} gradients",
+                self.m.len(),
+                params.len(),
+                grad.len()
+            )));
+        }
         self.t += 1;
         let (b1, b2, eps) = (0.9f64, 0.999f64, 1e-7f64);
         let (c1, c2) = (1.0 - b1.powi(self.t as i32), 1.0 - b2.powi(self.t as i32));
-        for (i, var) in self.vars.iter().enumerate() {
-            let Some(g) = grads.get(var) else { continue };
-            self.m[i] = ((&self.m[i] * b1)? + (g * (1.0 - b1))?)?;
-            self.v[i] = ((&self.v[i] * b2)? + (g.sqr()? * (1.0 - b2))?)?;
-            let step = ((&self.m[i] / c1)? / ((&self.v[i] / c2)?.sqrt()? + eps)?)?;
-            var.set(&(var.as_tensor() - (step * self.lr)?)?)?;
-        }
+        let f = |x: f64| x as f32;
+        let k = AdamScalars {
+            b1: f(b1),
+            b2: f(b2),
+            g1: f(1.0 - b1),
+            g2: f(1.0 - b2),
+            inv_c1: f(1.0 / c1),
+            inv_c2: f(1.0 / c2),
+            eps: f(eps),
+            lr: f(self.lr),
+        };
+        adam_step(params, grad, &mut self.m, &mut self.v, &k);
         Ok(())
     }
 
     /// The moments, named `PREFIX.m.K` and `PREFIX.v.K` by parameter index.
-    pub fn state(&self, prefix: &str) -> Vec<(String, Tensor)> {
+    pub fn state(&self, prefix: &str) -> Result<Vec<(String, Tensor)>, TrainError> {
         let mut out = Vec::new();
-        for (i, (m, v)) in self.m.iter().zip(&self.v).enumerate() {
-            out.push((format!("{prefix}.m.{i:03}"), m.clone()));
-            out.push((format!("{prefix}.v.{i:03}"), v.clone()));
+        let mut offset = 0;
+        for (i, (_, dims)) in self.params.iter().enumerate() {
+            let n = dims.iter().product::<usize>();
+            for (name, values) in [("m", &self.m), ("v", &self.v)] {
+                let t = Tensor::from_slice(&values[offset..][..n], dims.as_slice(), &Device::Cpu)?;
+                out.push((format!("{prefix}.{name}.{i:03}"), t));
+            }
+            offset += n;
         }
-        out
+        Ok(out)
     }
 
     /// Restores the moments saved by [`Adam::state`] and the step count.
@@ -164,15 +185,48 @@ impl Adam {
         tensors: &std::collections::BTreeMap<String, Tensor>,
         t: u64,
     ) -> Result<(), TrainError> {
-        for i in 0..self.vars.len() {
-            for (name, slot) in [("m", &mut self.m[i]), ("v", &mut self.v[i])] {
+        let mut offset = 0;
+        for (i, (param, dims)) in self.params.iter().enumerate() {
+            let n = dims.iter().product::<usize>();
+            for (name, slot) in [("m", &mut self.m), ("v", &mut self.v)] {
                 let key = format!("{prefix}.{name}.{i:03}");
                 let saved = tensors.get(&key).ok_or_else(|| TrainError::Config(format!("checkpoint lacks '{key}'")))?;
-                *slot = saved.clone();
+                if saved.dims() != dims.as_slice() {
+                    return Err(TrainError::Config(format!(
+                        "checkpoint's '{key}' has shape {:?}, the moments of '{param}' need {dims:?}",
+                        saved.dims()
+                    )));
+                }
+                let values = saved.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?;
+                slot[offset..][..n].copy_from_slice(&values);
             }
+            offset += n;
         }
         self.t = t;
         Ok(())
+    }
+}
+
+/// One Adam step's scalars, rounded to f32.
+struct AdamScalars {
+    b1: f32,
+    b2: f32,
+    g1: f32,
+    g2: f32,
+    inv_c1: f32,
+    inv_c2: f32,
+    eps: f32,
+    lr: f32,
+}
+
+/// Adam's element-wise update (every element on its own, so any split gives the same bits).
+fn adam_step(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: &AdamScalars) {
+    // `+ 0.0` where candle's affine map adds its 0: it only turns −0 into +0, kept for the bits.
+    for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+        *m = (*m * k.b1 + 0.0) + (g * k.g1 + 0.0);
+        *v = (*v * k.b2 + 0.0) + ((g * g) * k.g2 + 0.0);
+        let step = (*m * k.inv_c1 + 0.0) / ((*v * k.inv_c2 + 0.0).sqrt() * 1.0 + k.eps);
+        *p -= step * k.lr + 0.0;
     }
 }
 
@@ -195,7 +249,7 @@ pub struct UpdateStats {
 
 /// One PPO update of `net` on `episodes`; minibatch order from `seeds`.
 pub fn update(
-    net: &ActorCritic,
+    net: &mut ActorCritic,
     opt: (&mut Adam, &mut Adam),
     episodes: &[EpisodeSamples],
     config: &PpoConfig,
@@ -212,53 +266,38 @@ pub fn update(
     if n == 0 {
         return Err(TrainError::Config("an update without samples".to_string()));
     }
+    let shape = net.shape();
+    let (width, actions) = (shape.n_stack * shape.input, shape.actions);
+    if let Some(s) = samples.iter().find(|s| s.stack.len() != width || s.action >= actions) {
+        return Err(TrainError::Config(format!(
+            "a sample of {} input floats and action {} for a network of {width} and {actions} actions",
+            s.stack.len(),
+            s.action
+        )));
+    }
     let mean = adv.iter().sum::<f64>() / n as f64;
     let std = (adv.iter().map(|a| (a - mean) * (a - mean)).sum::<f64>() / n as f64).sqrt();
     let adv: Vec<f32> = adv.iter().map(|a| ((a - mean) / (std + 1e-8)) as f32).collect();
     let values: Vec<f64> = samples.iter().map(|s| f64::from(s.value)).collect();
-    let shape = net.shape();
     let (mut stats, mut batches) =
         (UpdateStats { explained_variance: explained_variance(&values, &ret), ..Default::default() }, 0.0);
+    let ret: Vec<f32> = ret.iter().map(|&r| r as f32).collect();
     let (actor_opt, critic_opt) = opt;
+    let mut grads = [vec![0.0f32; net.params_mut(true).len()], vec![0.0f32; net.params_mut(false).len()]];
     for epoch in 0..config.epochs {
         let order = permutation(n, &mut seeds.child("shuffle").index(epoch as u64).stream());
         for chunk in order.chunks(config.minibatch) {
-            let b = chunk.len();
-            let mut x = Vec::with_capacity(b * shape.n_stack * shape.input);
-            for &i in chunk {
-                x.extend_from_slice(&samples[i].stack);
-            }
-            let dev = Device::Cpu;
-            let x = Tensor::from_vec(x, (b, shape.n_stack, shape.input), &dev)?;
-            let actions = Tensor::from_vec(chunk.iter().map(|&i| samples[i].action as u32).collect(), (b, 1), &dev)?;
-            let old = Tensor::from_vec(chunk.iter().map(|&i| samples[i].log_prob).collect(), b, &dev)?;
-            let a = Tensor::from_vec(chunk.iter().map(|&i| adv[i]).collect(), b, &dev)?;
-            let r = Tensor::from_vec(chunk.iter().map(|&i| ret[i] as f32).collect(), b, &dev)?;
-
-            let out = net.forward(&x)?;
-            let mut new = out.log_probs.gather(&actions, 1)?.squeeze(1)?;
-            if config.ratio == RatioOf::Behaviour {
-                // log(ε/n + (1 − ε)·π(a)) over n actions, the log-probability of the policy that acted.
-                let m = Tensor::from_vec(chunk.iter().map(|&i| samples[i].mix).collect(), b, &dev)?;
-                new = ((new.exp()? * (1.0 - &m)?)? + (&m / shape.actions as f64)?)?.log()?;
-            }
-            let ratio = (&new - &old)?.exp()?;
-            let clipped = ratio.clamp(1.0 - config.clip, 1.0 + config.clip)?;
-            let surrogate = (&ratio * &a)?.minimum(&(&clipped * &a)?)?;
-            let entropy = (out.log_probs.exp()? * &out.log_probs)?.sum(D::Minus1)?.neg()?.mean_all()?;
-            let actor_loss = (surrogate.mean_all()?.neg()? - (&entropy * config.entropy)?)?;
-            let critic_loss = (&out.values - &r)?.sqr()?.mean_all()?;
-
-            let ratios = ratio.to_vec1::<f32>()?;
-            stats.clip_fraction +=
-                ratios.iter().filter(|&&q| (f64::from(q) - 1.0).abs() > config.clip).count() as f64 / b as f64;
-            stats.approx_kl += (&old - &new)?.mean_all()?.to_scalar::<f32>()? as f64;
-            stats.entropy += entropy.to_scalar::<f32>()? as f64;
-            stats.actor_loss += actor_loss.to_scalar::<f32>()? as f64;
-            stats.critic_loss += critic_loss.to_scalar::<f32>()? as f64;
+            let rows = Minibatch { chunk, samples: &samples, adv: &adv, ret: &ret };
+            let (sums, critic_sum) = minibatch_gradients(net, &rows, config, &mut grads)?;
+            let b = chunk.len() as f64;
+            stats.actor_loss += -(sums.surrogate / b) - config.entropy * (sums.entropy / b);
+            stats.entropy += sums.entropy / b;
+            stats.approx_kl += sums.kl / b;
+            stats.clip_fraction += sums.clipped as f64 / b;
+            stats.critic_loss += critic_sum / b;
             batches += 1.0;
-            actor_opt.step(&actor_loss)?;
-            critic_opt.step(&critic_loss)?;
+            actor_opt.step(net.params_mut(true), &grads[0])?;
+            critic_opt.step(net.params_mut(false), &grads[1])?;
         }
     }
     for v in [
@@ -271,6 +310,131 @@ pub fn update(
         *v /= batches;
     }
     Ok(stats)
+}
+
+/// A minibatch: its samples' indices, and every sample with its normalised advantage and its
+/// return.
+struct Minibatch<'a> {
+    chunk: &'a [usize],
+    samples: &'a [&'a Sample],
+    adv: &'a [f32],
+    ret: &'a [f32],
+}
+
+/// The gradients of the actor's and the critic's losses over a minibatch into `grads`, and
+/// the actor's sums and the critic's sum of squared errors.
+fn minibatch_gradients(
+    net: &mut ActorCritic,
+    rows: &Minibatch,
+    config: &PpoConfig,
+    grads: &mut [Vec<f32>; 2],
+) -> Result<(ActorSums, f64), TrainError> {
+    let Minibatch { chunk, samples, adv, ret } = *rows;
+    let (b, actions) = (chunk.len(), net.shape().actions);
+    let behaviour = config.ratio == RatioOf::Behaviour;
+    let input = |k: usize| samples[chunk[k]].stack.as_slice();
+    let actor_loss = |first: usize, logits: &[f32], g: &mut [f32]| {
+        let rows = chunk[first..].iter().take(logits.len() / actions);
+        actor_block(rows.map(|&i| (samples[i], adv[i])), logits, actions, b, config, behaviour, g)
+    };
+    let critic_loss = |first: usize, values: &[f32], g: &mut [f32]| {
+        let mut sum = 0.0;
+        for ((g, &v), &i) in g.iter_mut().zip(values).zip(&chunk[first..]) {
+            let d = f64::from(v) - f64::from(ret[i]);
+            *g = (2.0 * d / b as f64) as f32;
+            sum += d * d;
+        }
+        sum
+    };
+    let [ga, gc] = grads;
+    let (actor_blocks, critic_blocks) = net.gradients(b, &input, &actor_loss, &critic_loss, [ga, gc])?;
+    let mut sums = ActorSums::default();
+    for f in &actor_blocks {
+        sums = ActorSums {
+            surrogate: sums.surrogate + f.surrogate,
+            entropy: sums.entropy + f.entropy,
+            kl: sums.kl + f.kl,
+            clipped: sums.clipped + f.clipped,
+        };
+    }
+    Ok((sums, critic_blocks.iter().sum()))
+}
+
+/// The actor's figures over some rows of a minibatch, summed in row order.
+#[derive(Clone, Copy, Debug, Default)]
+struct ActorSums {
+    /// Σ min(r·A, clip(r)·A).
+    surrogate: f64,
+    /// Σ H(π).
+    entropy: f64,
+    /// Σ (log π_old − log π_new).
+    kl: f64,
+    /// Rows whose ratio lies outside the clip range.
+    clipped: usize,
+}
+
+/// The partial derivatives of min(a, b) (or max) with respect to a and b, given the result,
+/// as candle's autograd took them: the operand equal to the result gets the gradient, shared
+/// equally on a tie.
+fn pick(result: f64, a: f64, b: f64) -> (f64, f64) {
+    let (ea, eb) = (f64::from(u8::from(a == result)), f64::from(u8::from(b == result)));
+    (ea / (1.0 + eb), eb / (1.0 + ea))
+}
+
+/// The actor's loss −mean(min(r·A, clip(r)·A)) − c·mean(H(π)) over a minibatch of `batch`
+/// rows, for some of its rows (each sample with its normalised advantage; `logits`
+/// `[rows, actions]`): writes the loss's gradient with respect to the logits into `g` and
+/// returns the rows' sums. In f64: log-softmax, the ratio on π(a) or on the behaviour
+/// mixture ε/n + (1 − ε)·π(a), and the clipped surrogate.
+fn actor_block<'a>(
+    rows: impl Iterator<Item = (&'a Sample, f32)>,
+    logits: &[f32],
+    actions: usize,
+    batch: usize,
+    config: &PpoConfig,
+    behaviour: bool,
+    g: &mut [f32],
+) -> ActorSums {
+    let mut sums = ActorSums::default();
+    let (b, n) = (batch as f64, actions as f64);
+    let (lo, hi) = (1.0 - config.clip, 1.0 + config.clip);
+    let mut logp = vec![0.0f64; actions];
+    for ((sample, adv), (z, g)) in rows.zip(logits.chunks_exact(actions).zip(g.chunks_exact_mut(actions))) {
+        let max = z.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(f64::from(v)));
+        let lse = max + z.iter().map(|&v| (f64::from(v) - max).exp()).sum::<f64>().ln();
+        for (l, &v) in logp.iter_mut().zip(z) {
+            *l = f64::from(v) - lse;
+        }
+        let h = -logp.iter().map(|&l| l.exp() * l).sum::<f64>();
+        let p_a = logp[sample.action].exp();
+        // The log-probability the ratio compares, and its derivative by log π(a).
+        let (new, dnew) = if behaviour {
+            let m = f64::from(sample.mix);
+            let q = p_a * (1.0 - m) + m / n;
+            (q.ln(), p_a * (1.0 - m) / q)
+        } else {
+            (logp[sample.action], 1.0)
+        };
+        let ratio = (new - f64::from(sample.log_prob)).exp();
+        let adv = f64::from(adv);
+        let floor = ratio.max(lo);
+        let clipped = floor.min(hi);
+        let dclip = pick(floor, ratio, lo).0 * pick(clipped, floor, hi).0;
+        let (plain, bounded) = (ratio * adv, clipped * adv);
+        let surrogate = plain.min(bounded);
+        let (wp, wb) = pick(surrogate, plain, bounded);
+        let g_lp = -(adv * (wp + wb * dclip)) * ratio * dnew / b;
+        for (j, (g, &l)) in g.iter_mut().zip(&logp).enumerate() {
+            let p = l.exp();
+            let hot = if j == sample.action { 1.0 } else { 0.0 };
+            *g = (g_lp * (hot - p) + config.entropy / b * p * (l + h)) as f32;
+        }
+        sums.surrogate += surrogate;
+        sums.entropy += h;
+        sums.kl += f64::from(sample.log_prob) - new;
+        sums.clipped += usize::from((ratio - 1.0).abs() > config.clip);
+    }
+    sums
 }
 
 /// 1 − Var(returns − values) / Var(returns) (NaN when the returns do not vary).
@@ -295,6 +459,247 @@ fn permutation(n: usize, rng: &mut impl Draws) -> Vec<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::agent::PolicyShape;
+    use candle_core::{D, Var};
+    use candle_nn::rnn::{LSTMConfig, RNN};
+    use candle_nn::{Module, VarBuilder, VarMap};
+
+    /// A network of `shape` with every parameter drawn uniformly (biases too, so that no
+    /// gradient is trivially zero), from `seed`.
+    fn random_net(shape: PolicyShape, seed: u64) -> ActorCritic {
+        let seeds = SeedTree::new(seed);
+        let mut net = ActorCritic::new(shape, &seeds.child("init")).unwrap();
+        let mut rng = seeds.child("perturb").stream();
+        for actor in [true, false] {
+            for p in net.params_mut(actor) {
+                *p += rng.uniform(-0.15, 0.15) as f32;
+            }
+        }
+        net
+    }
+
+    /// One tower as vsn computed it before its own kernels: candle_nn's LSTM and linear layers,
+    /// here in f64, with the network's parameters.
+    fn candle_tower(net: &ActorCritic, actor: bool) -> (VarMap, impl Fn(&Tensor) -> Tensor) {
+        let (shape, map) = (net.shape(), VarMap::new());
+        let vb = VarBuilder::from_varmap(&map, DType::F64, &Device::Cpu);
+        let (h, outputs) = (shape.hidden, if actor { shape.actions } else { 1 });
+        let lstm = candle_nn::rnn::lstm(shape.input, h, LSTMConfig::default(), vb.pp("lstm")).unwrap();
+        let d1 = candle_nn::linear(h, h, vb.pp("d1")).unwrap();
+        let d2 = candle_nn::linear(h, h, vb.pp("d2")).unwrap();
+        let out = candle_nn::linear(h, outputs, vb.pp("out")).unwrap();
+        let prefix = if actor { "actor." } else { "critic." };
+        for (name, t) in net.tensors() {
+            if let Some(local) = name.strip_prefix(prefix) {
+                map.data().lock().unwrap()[local].set(&t.to_dtype(DType::F64).unwrap()).unwrap();
+            }
+        }
+        let forward = move |x: &Tensor| {
+            let states = lstm.seq(x).unwrap();
+            let y = d1.forward(states.last().unwrap().h()).unwrap().tanh().unwrap();
+            let y = d2.forward(&y).unwrap().tanh().unwrap();
+            out.forward(&y).unwrap()
+        };
+        (map, forward)
+    }
+
+    /// The gradient of `loss` by every parameter of the tower in `map`, in `net`'s flat order.
+    fn flat_gradient(net: &ActorCritic, actor: bool, map: &VarMap, loss: &Tensor) -> Vec<f64> {
+        let grads = loss.backward().unwrap();
+        let data = map.data().lock().unwrap();
+        let mut flat = Vec::new();
+        for (name, dims) in net.param_dims(actor) {
+            match grads.get(&data[&name]) {
+                Some(g) => flat.extend(g.flatten_all().unwrap().to_vec1::<f64>().unwrap()),
+                None => flat.extend(std::iter::repeat_n(0.0, dims.iter().product())),
+            }
+        }
+        flat
+    }
+
+    /// Checks every parameter's gradient against candle's in f64: the largest difference
+    /// within 1e-5 of the largest reference value, per parameter. Returns the worst ratio.
+    fn compare(net: &ActorCritic, actor: bool, mine: &[f32], reference: &[f64], what: &str) -> f64 {
+        let (mut offset, mut worst) = (0, 0.0f64);
+        for (name, dims) in net.param_dims(actor) {
+            let n: usize = dims.iter().product();
+            let (m, r) = (&mine[offset..][..n], &reference[offset..][..n]);
+            offset += n;
+            let scale = r.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
+            let err = m.iter().zip(r).fold(0.0f64, |a, (&x, &y)| a.max((f64::from(x) - y).abs()));
+            let recurrent = name.contains("weight_hh") && net.shape().n_stack == 1;
+            assert!(scale > 0.0 || recurrent, "{what} {name}: a zero gradient");
+            let rel = if scale > 0.0 { err / scale } else { err };
+            assert!(rel < 1e-5, "{what} {name}: relative error {rel:e} (largest {scale:e})");
+            worst = worst.max(rel);
+        }
+        worst
+    }
+
+    /// The kernels' gradients of both losses over one minibatch against candle's autograd on
+    /// candle's own LSTM, in f64, for a network of these dimensions with `goal` one-hot
+    /// inputs after `features` frame features.
+    fn check_gradients(
+        n_stack: usize,
+        hidden: usize,
+        actions: usize,
+        (features, goal): (usize, usize),
+        batch: usize,
+        ratio: RatioOf,
+    ) {
+        let shape = PolicyShape { input: features + goal, n_stack, hidden, actions };
+        let seed = (n_stack * 1000 + hidden * 10 + actions) as u64;
+        let mut net = random_net(shape, seed);
+        let mut rng = SeedTree::new(seed).child("samples").stream();
+        let samples: Vec<Sample> = (0..batch)
+            .map(|_| {
+                let hot = rng.randint(goal.max(1) as u32) as usize;
+                let frame: Vec<f32> = (0..features).map(|_| rng.random_sample() as f32).collect();
+                let stack = (0..n_stack)
+                    .flat_map(|_| {
+                        frame
+                            .iter()
+                            .map(|&v| (v + rng.uniform(-0.1, 0.1) as f32).clamp(0.0, 1.0))
+                            .collect::<Vec<_>>()
+                            .into_iter()
+                            .chain((0..goal).map(move |j| if j == hot { 1.0 } else { 0.0 }))
+                    })
+                    .collect();
+                let mix = if ratio == RatioOf::Behaviour { rng.uniform(0.05, 0.9) as f32 } else { 0.0 };
+                let log_prob = ((1.0 / actions as f64).ln() + rng.uniform(-0.4, 0.4)) as f32;
+                let action = rng.randint(actions as u32) as usize;
+                Sample { stack, action, log_prob, mix, value: 0.0, reward: 0.0 }
+            })
+            .collect();
+        let adv: Vec<f32> = (0..batch).map(|_| rng.uniform(-2.0, 2.0) as f32).collect();
+        let ret: Vec<f32> = (0..batch).map(|_| rng.uniform(-3.0, 3.0) as f32).collect();
+        let config = PpoConfig { entropy: 0.01, ratio, ..PpoConfig::default() };
+        let refs: Vec<&Sample> = samples.iter().collect();
+        let chunk: Vec<usize> = (0..batch).rev().collect();
+        let mut grads = [vec![0.0; net.params_mut(true).len()], vec![0.0; net.params_mut(false).len()]];
+        let rows = Minibatch { chunk: &chunk, samples: &refs, adv: &adv, ret: &ret };
+        let (sums, critic_sum) = minibatch_gradients(&mut net, &rows, &config, &mut grads).unwrap();
+
+        // candle, in f64, on the minibatch in the chunk's order.
+        let dev = Device::Cpu;
+        let x: Vec<f64> = chunk.iter().flat_map(|&i| samples[i].stack.iter().map(|&v| f64::from(v))).collect();
+        let x = Tensor::from_vec(x, (batch, n_stack, shape.input), &dev).unwrap();
+        let column = |f: &dyn Fn(usize) -> f64| {
+            Tensor::from_vec(chunk.iter().map(|&i| f(i)).collect::<Vec<f64>>(), batch, &dev).unwrap()
+        };
+        let (actor_map, actor) = candle_tower(&net, true);
+        let (critic_map, critic) = candle_tower(&net, false);
+        let log_probs = candle_nn::ops::log_softmax(&actor(&x), D::Minus1).unwrap();
+        let taken =
+            Tensor::from_vec(chunk.iter().map(|&i| samples[i].action as u32).collect::<Vec<_>>(), (batch, 1), &dev)
+                .unwrap();
+        let mut new = log_probs.gather(&taken, 1).unwrap().squeeze(1).unwrap();
+        if ratio == RatioOf::Behaviour {
+            let m = column(&|i| f64::from(samples[i].mix));
+            new = ((new.exp().unwrap() * (1.0 - &m).unwrap()).unwrap() + (&m / actions as f64).unwrap())
+                .unwrap()
+                .log()
+                .unwrap();
+        }
+        let old = column(&|i| f64::from(samples[i].log_prob));
+        let a = column(&|i| f64::from(adv[i]));
+        let r = (&new - &old).unwrap().exp().unwrap();
+        let clipped = r.clamp(1.0 - config.clip, 1.0 + config.clip).unwrap();
+        let surrogate = (&r * &a).unwrap().minimum(&(&clipped * &a).unwrap()).unwrap();
+        let entropy =
+            (log_probs.exp().unwrap() * &log_probs).unwrap().sum(D::Minus1).unwrap().neg().unwrap().mean_all().unwrap();
+        let actor_loss = (surrogate.mean_all().unwrap().neg().unwrap() - (&entropy * config.entropy).unwrap()).unwrap();
+        let values = critic(&x).squeeze(1).unwrap();
+        let critic_loss = (&values - &column(&|i| f64::from(ret[i]))).unwrap().sqr().unwrap().mean_all().unwrap();
+
+        let b = batch as f64;
+        let loss = -(sums.surrogate / b) - config.entropy * (sums.entropy / b);
+        assert!((loss - actor_loss.to_scalar::<f64>().unwrap()).abs() < 1e-5, "actor loss {loss}");
+        assert!((critic_sum / b - critic_loss.to_scalar::<f64>().unwrap()).abs() < 1e-5, "critic loss");
+        let what =
+            format!("n_stack {n_stack}, hidden {hidden}, {actions} actions, input {features}+{goal}, batch {batch}");
+        let ea = compare(
+            &net,
+            true,
+            &grads[0],
+            &flat_gradient(&net, true, &actor_map, &actor_loss),
+            &format!("{what}: actor"),
+        );
+        let ec = compare(
+            &net,
+            false,
+            &grads[1],
+            &flat_gradient(&net, false, &critic_map, &critic_loss),
+            &format!("{what}: critic"),
+        );
+        eprintln!("{what}: worst relative error actor {ea:.1e}, critic {ec:.1e}");
+    }
+
+    #[test]
+    fn the_kernels_gradients_are_candle_autograds() {
+        check_gradients(1, 32, 3, (144, 0), 100, RatioOf::Policy);
+        check_gradients(4, 64, 3, (144, 0), 256, RatioOf::Behaviour);
+        check_gradients(4, 64, 5, (64, 6), 130, RatioOf::Behaviour);
+        check_gradients(10, 128, 6, (144, 6), 128, RatioOf::Policy);
+        check_gradients(10, 32, 3, (144, 0), 77, RatioOf::Behaviour);
+        check_gradients(4, 128, 5, (100, 6), 64, RatioOf::Policy);
+    }
+
+    #[test]
+    fn adam_takes_the_steps_candles_expressions_took_bit_for_bit() {
+        let dims = vec![("w".to_string(), vec![7, 5]), ("b".to_string(), vec![7])];
+        let mut rng = SeedTree::new(9).stream();
+        let mut draw = |n: usize, s: f64| (0..n).map(|_| rng.uniform(-s, s) as f32).collect::<Vec<f32>>();
+        let lr = 3e-4;
+        let mut params = draw(42, 1.0);
+        let vars: Vec<Var> = [(0, vec![7, 5]), (35, vec![7])]
+            .iter()
+            .map(|(o, d)| {
+                Var::from_tensor(
+                    &Tensor::from_slice(&params[*o..][..d.iter().product::<usize>()], d.as_slice(), &Device::Cpu)
+                        .unwrap(),
+                )
+                .unwrap()
+            })
+            .collect();
+        let mut mine = Adam::new(dims, lr);
+        let (mut m, mut v): (Vec<Tensor>, Vec<Tensor>) = (
+            vars.iter().map(|x| x.zeros_like().unwrap()).collect(),
+            vars.iter().map(|x| x.zeros_like().unwrap()).collect(),
+        );
+        for t in 1..=6 {
+            let grad = draw(42, 10f64.powi(t - 4));
+            mine.step(&mut params, &grad).unwrap();
+            // vsn's Adam before its kernels, verbatim.
+            let (b1, b2, eps) = (0.9f64, 0.999f64, 1e-7f64);
+            let (c1, c2) = (1.0 - b1.powi(t), 1.0 - b2.powi(t));
+            for (i, (var, (o, d))) in vars.iter().zip([(0usize, vec![7usize, 5]), (35, vec![7])]).enumerate() {
+                let g =
+                    Tensor::from_slice(&grad[o..][..d.iter().product::<usize>()], d.as_slice(), &Device::Cpu).unwrap();
+                m[i] = ((&m[i] * b1).unwrap() + (&g * (1.0 - b1)).unwrap()).unwrap();
+                v[i] = ((&v[i] * b2).unwrap() + (g.sqr().unwrap() * (1.0 - b2)).unwrap()).unwrap();
+                let step = ((&m[i] / c1).unwrap() / ((&v[i] / c2).unwrap().sqrt().unwrap() + eps).unwrap()).unwrap();
+                var.set(&(var.as_tensor() - (step * lr).unwrap()).unwrap()).unwrap();
+            }
+        }
+        let theirs: Vec<f32> =
+            vars.iter().flat_map(|v| v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap()).collect();
+        assert_eq!(
+            params.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            theirs.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+        );
+        let state: Vec<f32> = mine
+            .state("a")
+            .unwrap()
+            .iter()
+            .flat_map(|(_, t)| t.flatten_all().unwrap().to_vec1::<f32>().unwrap())
+            .collect();
+        let candle_state: Vec<f32> = (0..2)
+            .flat_map(|i| [&m[i], &v[i]])
+            .flat_map(|t| t.flatten_all().unwrap().to_vec1::<f32>().unwrap())
+            .collect();
+        assert_eq!(state, candle_state, "moments");
+    }
 
     #[test]
     fn gae_handles_terminal_and_bootstrapped_ends() {
