@@ -1,5 +1,8 @@
 //! `vsn bench`: environment throughput (wall-clock timing; nothing timed here is hashed).
 
+#[cfg(feature = "train")]
+mod training;
+
 use std::fmt::Write;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -40,6 +43,9 @@ pub struct Args {
     /// Test set whose mazes the environments cycle through.
     #[arg(long, default_value = "paper-s3")]
     testset: String,
+    /// Measure training alone (the FMA peak and the training figures).
+    #[arg(long)]
+    only_training: bool,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -62,9 +68,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             vsn::world::TESTSET_MAZES
         );
     }
+    let threads = rayon::current_num_threads();
+    if args.only_training {
+        return only_training(threads, args.json);
+    }
     let config = MazeConfig::paper(testset.size);
     let single = single_thread(&config, testset, args.steps)?;
-    let threads = rayon::current_num_threads();
     let observed = |w, h| MazeConfig { observation: Some(RenderSettings::sized(w, h)), ..config.clone() };
     let r80 = single_thread(&observed(80, 60), testset, args.render_steps)?;
     let r224 = single_thread(&observed(224, 224), testset, args.render_steps)?;
@@ -83,9 +92,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let recording = recording_overhead(testset, args.record_episodes)?;
     let dataset = dataset_recording(args.dataset_episodes)?;
     #[cfg(feature = "train")]
-    let training = Some(training_throughput()?);
-    #[cfg(not(feature = "train"))]
-    let training: Option<[f64; 3]> = None;
+    let training = training::measure(threads)?;
     let [house_steps, house_frames] = super::house::house_throughput(args.render_steps)?;
     let preprocess = preprocess_throughput();
     let pipeline = if args.no_encoder { None } else { Some(pipeline_throughput(testset, args.render_steps)?) };
@@ -151,8 +158,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         doc["render_simd"] = json!(simd);
         doc["render_80x60_simd_speedup"] = json!(speedup80);
         doc["render_224x224_simd_speedup"] = json!(speedup224);
-        doc["train_env_steps_per_s"] = json!(training.map(|t| t[0]));
-        doc["train_shares"] = json!(training.map(|t| json!({"rollout": t[1], "ppo": t[2]})));
+        #[cfg(feature = "train")]
+        training.add_to(&mut doc);
         super::emit(&format!("{doc}\n"))?;
     } else {
         let mut out = String::new();
@@ -219,14 +226,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             dataset[2] / 1e3,
             dataset[3]
         )?;
-        if let Some([rate, rollout, ppo]) = training {
-            writeln!(
-                out,
-                "training (configs/tiny-s2.toml's settings, 3 updates, all threads): {rate:.0} env steps/s including PPO; time: rollout {:.0}%, PPO {:.0}%",
-                100.0 * rollout,
-                100.0 * ppo
-            )?;
-        }
+        #[cfg(feature = "train")]
+        training.write(&mut out)?;
         writeln!(out, "CLIP preprocessing 80x60 -> 224x224 (1 thread): {preprocess:.0} frames/s")?;
         if let Some(p) = &pipeline {
             writeln!(
@@ -482,25 +483,27 @@ fn dataset_recording(episodes: usize) -> anyhow::Result<[f64; 4]> {
     Ok([n / recording, report.steps as f64 / recording, bytes as f64 / n, n / verifying])
 }
 
-/// Training throughput with `configs/tiny-s2.toml`'s settings over 3 updates: env steps per
-/// second including the updates, and the shares of the rollouts and of PPO.
-#[cfg(feature = "train")]
-fn training_throughput() -> anyhow::Result<[f64; 3]> {
-    let text = include_str!("../../configs/tiny-s2.toml");
-    let mut config = vsn::train::TrainConfig::from_toml(text, "configs/tiny-s2.toml")?;
-    config.updates = 3;
-    let scratch = std::env::temp_dir().join(format!("vsn-bench-train-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&scratch);
-    let mut trainer = vsn::train::Trainer::create(&scratch, config)?;
-    let (mut times, mut steps) = ([0.0; 2], 0);
-    for _ in 0..3 {
-        steps = trainer.step()?.env_steps;
-        let [r, p] = trainer.last_seconds();
-        times = [times[0] + r, times[1] + p];
+/// `vsn bench --only-training`: the training section alone.
+fn only_training(threads: usize, as_json: bool) -> anyhow::Result<ExitCode> {
+    #[cfg(feature = "train")]
+    {
+        let training = training::measure(threads)?;
+        if as_json {
+            let mut doc = json!({ "threads": threads });
+            training.add_to(&mut doc);
+            super::emit(&format!("{doc}\n"))?;
+        } else {
+            let mut out = String::new();
+            training.write(&mut out)?;
+            super::emit(&out)?;
+        }
+        Ok(ExitCode::SUCCESS)
     }
-    let _ = std::fs::remove_dir_all(&scratch);
-    let total = times[0] + times[1];
-    Ok([steps as f64 / total, times[0] / total, times[1] / total])
+    #[cfg(not(feature = "train"))]
+    {
+        let _ = (threads, as_json);
+        anyhow::bail!("--only-training: this vsn was built without training (the `train` feature)")
+    }
 }
 
 /// Frames per second of the planned CLIP preprocessing of 80x60 frames on one thread.

@@ -173,7 +173,7 @@ pub struct Trainer {
     /// `train.json` as written (the MCAP logs carry it).
     train_json: String,
     env_steps: i64,
-    seconds: [f64; 2],
+    seconds: [f64; 3],
 }
 
 impl Trainer {
@@ -270,7 +270,7 @@ impl Trainer {
             features,
             train_json,
             env_steps,
-            seconds: [0.0; 2],
+            seconds: [0.0; 3],
         };
         if let Some(state) = &state {
             let path = run.join(checkpoint_name(at, "safetensors"));
@@ -304,9 +304,10 @@ impl Trainer {
         &self.config
     }
 
-    /// Wall-clock seconds of the last update's rollout and of its PPO optimisation (for
-    /// progress and benchmarks only).
-    pub fn last_seconds(&self) -> [f64; 2] {
+    /// Wall-clock seconds of the last update's rollout, of its PPO optimisation and of
+    /// writing its records (steps, log, updates table, checkpoint), for progress and
+    /// benchmarks only.
+    pub fn last_seconds(&self) -> [f64; 3] {
         self.seconds
     }
 
@@ -334,7 +335,7 @@ impl Trainer {
             &self.config.ppo,
             &seeds,
         )?;
-        self.seconds = [collected, clock.elapsed().as_secs_f64() - collected];
+        let trained = clock.elapsed().as_secs_f64();
         self.env_steps += rollout.steps as i64;
         let n = rollout.results.len().max(1) as f64;
         self.rows.push(UpdateRow {
@@ -373,6 +374,7 @@ impl Trainer {
         if done.is_multiple_of(self.config.checkpoint_every) || done == self.config.updates {
             self.checkpoint()?;
         }
+        self.seconds = [collected, trained - collected, clock.elapsed().as_secs_f64() - trained];
         Ok(&self.rows[done - 1])
     }
 
