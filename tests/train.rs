@@ -494,6 +494,19 @@ fn training_shows_progress_on_a_terminal_only() {
     assert!(o.status.success(), "{shown}");
     assert!(shown.contains("train: update 1 of 2 running") && shown.contains("ETA"), "{shown}");
     assert!(shown.contains("trained 2 of 2 updates"), "{shown}");
+    assert!(shown.contains("env steps/s, PPO") && shown.contains("% of the time"), "{shown}");
+    // --json rows carry what each update cost (wall clock: shown, never written to the run).
+    let o = vsn(&["train", "--config", cfg.to_str().unwrap(), "--out", dir.join("json").to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows: Vec<serde_json::Value> =
+        String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(rows.len(), 2);
+    for row in &rows {
+        assert!(row["env_steps_per_s"].as_f64().unwrap() > 0.0, "{row}");
+        let share = row["ppo_share"].as_f64().unwrap();
+        assert!(share > 0.0 && share < 1.0, "{row}");
+        assert!(row["success"].is_number() && row["approx_kl"].is_number(), "{row}");
+    }
     let piped = Command::new(env!("CARGO_BIN_EXE_vsn"))
         .args(["train", "--config", cfg.to_str().unwrap(), "--out", dir.join("piped").to_str().unwrap()])
         .env_remove("CI")

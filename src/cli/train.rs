@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use vsn::train::{TrainConfig, Trainer};
+use vsn::train::{TrainConfig, Trainer, UpdateRow};
 
 use super::progress;
 
@@ -30,6 +30,17 @@ pub struct Args {
     /// Print one JSON line per update.
     #[arg(long)]
     json: bool,
+}
+
+/// A `--json` line: the update's row, then what it cost.
+#[derive(serde::Serialize)]
+struct ProgressRow<'a> {
+    #[serde(flatten)]
+    row: &'a UpdateRow,
+    /// The update's env steps per wall-clock second (rollout, PPO and records).
+    env_steps_per_s: f64,
+    /// PPO's share of the update's wall clock.
+    ppo_share: f64,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -63,22 +74,29 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let bar = progress::bar(total as u64, "train", args.json);
         bar.set_position(trainer.updates_done() as u64);
         bar.set_message(format!("train: update {} of {total} running", trainer.updates_done() + 1));
-        let started = std::time::Instant::now();
+        let mut before = trainer.env_steps();
         while trainer.updates_done() < end {
             let row = trainer.step()?.clone();
-            let rate = row.env_steps as f64 / started.elapsed().as_secs_f64().max(1e-9);
+            // This update's wall clock (rollout, PPO, records): shown, never written to the run.
+            let seconds = trainer.last_seconds();
+            let wall = seconds.iter().sum::<f64>().max(1e-9);
+            let rate = (row.env_steps - before) as f64 / wall;
+            let ppo_share = seconds[1] / wall;
+            before = row.env_steps;
             if args.json {
-                super::emit(&format!("{}\n", serde_json::to_string(&row)?))?;
+                let line = ProgressRow { row: &row, env_steps_per_s: rate, ppo_share };
+                super::emit(&format!("{}\n", serde_json::to_string(&line)?))?;
             } else {
                 bar.set_message(format!(
-                    "train: {} of {total} updates · {} env steps · success {:.2} · SPE {:.0} · return {:.2} · ε {:.2} · {:.0} steps/s",
+                    "train: {} of {total} updates · {} env steps · success {:.2} · SPE {:.0} · return {:.2} · ε {:.2} · {:.0} env steps/s, PPO {:.0}% of the time",
                     row.update + 1,
                     row.env_steps,
                     row.success,
                     row.steps_per_episode,
                     row.episode_return,
                     row.epsilon,
-                    rate
+                    rate,
+                    100.0 * ppo_share
                 ));
             }
             bar.inc(1);

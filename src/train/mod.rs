@@ -299,6 +299,11 @@ impl Trainer {
         self.rows.len()
     }
 
+    /// Env steps taken so far.
+    pub fn env_steps(&self) -> i64 {
+        self.env_steps
+    }
+
     /// The configuration.
     pub fn config(&self) -> &TrainConfig {
         &self.config
