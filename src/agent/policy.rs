@@ -68,13 +68,14 @@ pub struct PolicyShape {
 /// The actor and the critic, sharing no weights (each has its own optimiser).
 pub struct ActorCritic {
     shape: PolicyShape,
-    /// The actor's and the critic's parameters, each flat in name order (behind a lock so
-    /// that a loaded policy, shared between threads, can be set from a checkpoint).
-    towers: RwLock<[Vec<f32>; 2]>,
+    /// The actor's and the critic's parameters, each flat in name order, each behind its own
+    /// lock: a policy shared between threads can be set from a checkpoint, and the two towers
+    /// can be trained at once.
+    towers: [RwLock<Vec<f32>>; 2],
     /// Forward workspaces for [`ActorCritic::act`], taken and returned by each block.
     act_work: [Mutex<Vec<Work>>; 2],
     /// Each training block's workspace, its gradient and its outputs' gradient, per tower.
-    train_work: [Vec<TrainBlock>; 2],
+    train_work: [Mutex<Vec<TrainBlock>>; 2],
 }
 
 /// What one block of a training minibatch works in.
@@ -107,7 +108,7 @@ impl ActorCritic {
                 "a network of shape {shape:?} (every dimension must be at least 1)"
             )));
         }
-        let mut towers = [vec![], vec![]];
+        let mut towers: [Vec<f32>; 2] = [vec![], vec![]];
         for (t, prefix) in ["actor", "critic"].into_iter().enumerate() {
             let layout = layout_of(shape, t);
             let mut values = vec![0.0; layout.len()];
@@ -120,9 +121,9 @@ impl ActorCritic {
         }
         Ok(ActorCritic {
             shape,
-            towers: RwLock::new(towers),
+            towers: towers.map(RwLock::new),
             act_work: [Mutex::new(Vec::new()), Mutex::new(Vec::new())],
-            train_work: [Vec::new(), Vec::new()],
+            train_work: [Mutex::new(Vec::new()), Mutex::new(Vec::new())],
         })
     }
 
@@ -136,9 +137,9 @@ impl ActorCritic {
         layout_of(self.shape, t)
     }
 
-    /// Both towers' parameters, to read.
-    fn read(&self) -> std::sync::RwLockReadGuard<'_, [Vec<f32>; 2]> {
-        self.towers.read().unwrap_or_else(PoisonError::into_inner)
+    /// Tower `t`'s parameters, to read.
+    fn read(&self, t: usize) -> std::sync::RwLockReadGuard<'_, Vec<f32>> {
+        self.towers[t].read().unwrap_or_else(PoisonError::into_inner)
     }
 
     /// The actor's (`true`) or the critic's parameters: their names (without the tower's
@@ -150,7 +151,18 @@ impl ActorCritic {
     /// The actor's (`true`) or the critic's parameters, flat in name order, to update in
     /// place.
     pub fn params_mut(&mut self, actor: bool) -> &mut [f32] {
-        &mut self.towers.get_mut().unwrap_or_else(PoisonError::into_inner)[usize::from(!actor)]
+        self.towers[usize::from(!actor)].get_mut().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// Calls `f` with the actor's (`true`) or the critic's parameters to update in place, while
+    /// the other tower may be read or trained on another thread.
+    pub fn update_params<R>(&self, actor: bool, f: impl FnOnce(&mut [f32]) -> R) -> R {
+        f(&mut self.towers[usize::from(!actor)].write().unwrap_or_else(PoisonError::into_inner))
+    }
+
+    /// How many parameters the actor (`true`) or the critic has.
+    pub fn param_len(&self, actor: bool) -> usize {
+        self.layout(usize::from(!actor)).len()
     }
 
     /// Floating-point operations per input sequence: `[forward, backward]` of both towers
@@ -194,8 +206,8 @@ impl ActorCritic {
         // Jobs: (tower, block), every block's outputs into its own slot.
         let blocks = batch.div_ceil(ACT_ROWS);
         let mut outputs: Vec<Vec<f32>> = vec![Vec::new(); 2 * blocks];
-        let towers = self.read();
-        let towers: &[Vec<f32>; 2] = &towers;
+        let (actor, critic) = (self.read(0), self.read(1));
+        let towers: [&[f32]; 2] = [&actor, &critic];
         outputs.par_iter_mut().enumerate().for_each(|(j, out)| {
             let (t, b) = (j / blocks, j % blocks);
             let (first, rows) = (b * ACT_ROWS, ACT_ROWS.min(batch - b * ACT_ROWS));
@@ -203,61 +215,52 @@ impl ActorCritic {
             let taken = pool.lock().unwrap_or_else(PoisonError::into_inner).pop();
             let mut work = taken.unwrap_or_else(|| Work::new(self.layout(t), ACT_ROWS));
             work.load(rows, |k| &flat[(first + k) * row..][..row]);
-            kernel::forward(&towers[t], &mut work);
+            kernel::forward(towers[t], &mut work);
             out.extend_from_slice(work.outputs());
             pool.lock().unwrap_or_else(PoisonError::into_inner).push(work);
         });
         Ok((outputs[..blocks].concat(), outputs[blocks..].concat()))
     }
 
-    /// The gradients of an actor loss and a critic loss of the towers' outputs over `batch`
+    /// The gradient of a loss of the actor's (`true`) or the critic's outputs over `batch`
     /// input sequences (`input(k)`: sequence k, `n_stack × input` floats, oldest first) into
-    /// `grads` (the actor's, the critic's; laid out as [`ActorCritic::params`]). The rows are
-    /// cut into blocks of a fixed size that run in parallel; each block's loss gets the
-    /// actor's logits or the critic's values of its rows and writes their gradient. Returns
-    /// the blocks' figures in block order.
-    pub fn gradients<'a, A: Send, C: Send>(
-        &mut self,
+    /// `grad` (laid out as the tower's parameters). The rows are cut into blocks of a fixed
+    /// size that run in parallel; each block's loss gets the block's first row and the
+    /// actor's logits or the critic's values of its rows, and writes their gradient. Returns
+    /// the blocks' figures in block order. The two towers can be trained at once from two
+    /// threads.
+    pub fn gradient<'a, S: Send>(
+        &self,
+        actor: bool,
         batch: usize,
         input: &(dyn Fn(usize) -> &'a [f32] + Sync),
-        actor_loss: &BlockLoss<A>,
-        critic_loss: &BlockLoss<C>,
-        grads: [&mut [f32]; 2],
-    ) -> Result<(Vec<A>, Vec<C>), PolicyError> {
+        loss: &BlockLoss<S>,
+        grad: &mut [f32],
+    ) -> Result<Vec<S>, PolicyError> {
+        let t = usize::from(!actor);
+        let layout = self.layout(t);
+        if grad.len() != layout.len() {
+            return Err(PolicyError::Input(format!(
+                "a gradient of {} floats for {} parameters",
+                grad.len(),
+                layout.len()
+            )));
+        }
         let blocks = batch.div_ceil(TRAIN_ROWS);
-        for (t, g) in grads.iter().enumerate() {
-            if g.len() != self.layout(t).len() {
-                return Err(PolicyError::Input(format!(
-                    "a gradient of {} floats for {} parameters",
-                    g.len(),
-                    self.layout(t).len()
-                )));
-            }
+        let mut work = self.train_work[t].lock().unwrap_or_else(PoisonError::into_inner);
+        while work.len() < blocks {
+            work.push(TrainBlock {
+                work: Work::new(layout, TRAIN_ROWS),
+                grad: vec![0.0; layout.len()],
+                g_out: vec![0.0; TRAIN_ROWS * layout.outputs],
+            });
         }
-        for t in 0..2 {
-            let layout = self.layout(t);
-            while self.train_work[t].len() < blocks {
-                self.train_work[t].push(TrainBlock {
-                    work: Work::new(layout, TRAIN_ROWS),
-                    grad: vec![0.0; layout.len()],
-                    g_out: vec![0.0; TRAIN_ROWS * layout.outputs],
-                });
-            }
-        }
-        let [actor_work, critic_work] = &mut self.train_work;
-        let [actor, critic] = self.towers.get_mut().unwrap_or_else(PoisonError::into_inner);
-        let (actor, critic) = (&*actor, &*critic);
-        let [actor_grad, critic_grad] = grads;
-        let (a, c) = rayon::join(
-            || tower_gradients(actor, &mut actor_work[..blocks], batch, input, actor_loss, actor_grad),
-            || tower_gradients(critic, &mut critic_work[..blocks], batch, input, critic_loss, critic_grad),
-        );
-        Ok((a, c))
+        Ok(tower_gradient(&self.read(t), &mut work[..blocks], batch, input, loss, grad))
     }
 
     /// The parameters as tensors by name.
     pub fn tensors(&self) -> BTreeMap<String, Tensor> {
-        let towers = self.read();
+        let towers = [self.read(0), self.read(1)];
         let mut out = BTreeMap::new();
         for (t, prefix) in ["actor", "critic"].into_iter().enumerate() {
             for p in self.layout(t).params() {
@@ -275,8 +278,8 @@ impl ActorCritic {
     /// Sets every parameter from `tensors` (names and shapes must match exactly).
     pub fn load_tensors(&self, tensors: &BTreeMap<String, Tensor>, path: &Path) -> Result<(), PolicyError> {
         let bad = |message: String| PolicyError::Checkpoint { path: path.display().to_string(), message };
-        let mut towers = self.towers.write().unwrap_or_else(PoisonError::into_inner);
         for (t, prefix) in ["actor", "critic"].into_iter().enumerate() {
+            let mut tower = self.towers[t].write().unwrap_or_else(PoisonError::into_inner);
             for p in self.layout(t).params() {
                 let name = format!("{prefix}.{}", p.name);
                 let tensor = tensors.get(&name).ok_or_else(|| bad(format!("no tensor '{name}'")))?;
@@ -284,7 +287,7 @@ impl ActorCritic {
                     return Err(bad(format!("'{name}' has shape {:?}, the network needs {:?}", tensor.dims(), p.dims)));
                 }
                 let values = tensor.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?;
-                towers[t][p.offset..][..values.len()].copy_from_slice(&values);
+                tower[p.offset..][..values.len()].copy_from_slice(&values);
             }
         }
         Ok(())
@@ -292,7 +295,7 @@ impl ActorCritic {
 
     /// SHA-256 over every parameter in name order: the name, then the f32 values little-endian.
     pub fn params_sha256(&self) -> Result<String, PolicyError> {
-        let towers = self.read();
+        let towers = [self.read(0), self.read(1)];
         let mut h = Sha256::new();
         for (t, prefix) in ["actor", "critic"].into_iter().enumerate() {
             for p in self.layout(t).params() {
@@ -309,7 +312,7 @@ impl ActorCritic {
 
 /// One tower's gradient over a minibatch: its blocks in parallel, then their gradients summed
 /// in block order into `grad`. Returns the blocks' loss figures in block order.
-fn tower_gradients<'a, S: Send>(
+fn tower_gradient<'a, S: Send>(
     params: &[f32],
     blocks: &mut [TrainBlock],
     batch: usize,
@@ -464,8 +467,8 @@ mod tests {
         let batch = 3 * TRAIN_ROWS + 5;
         let flat: Vec<f32> = (0..batch * 90).map(|_| rng.random_sample() as f32).collect();
         let run = |threads: usize| {
-            let mut net = random_net(shape, 4);
-            let mut grads = [vec![0.0; net.params_mut(true).len()], vec![0.0; net.params_mut(false).len()]];
+            let net = random_net(shape, 4);
+            let mut grads = [vec![0.0; net.param_len(true)], vec![0.0; net.param_len(false)]];
             let input = |k: usize| &flat[k * 90..][..90];
             // Any loss of the outputs: g = output + the row's index, figures the outputs' sum.
             let loss = |first: usize, out: &[f32], g: &mut [f32]| {
@@ -476,7 +479,12 @@ mod tests {
                 out.iter().map(|&o| f64::from(o)).sum::<f64>()
             };
             let [ga, gc] = &mut grads;
-            let figures = in_pool(threads, || net.gradients(batch, &input, &loss, &loss, [ga, gc]).unwrap());
+            let figures = in_pool(threads, || {
+                rayon::join(
+                    || net.gradient(true, batch, &input, &loss, ga).unwrap(),
+                    || net.gradient(false, batch, &input, &loss, gc).unwrap(),
+                )
+            });
             (figures, grads)
         };
         let (one, two) = (run(1), run(2));

@@ -334,7 +334,7 @@ impl Trainer {
             collect(&self.net, &mut self.envs, &self.features, rollout_of, self.config.steps_per_update, &seeds)?;
         let collected = clock.elapsed().as_secs_f64();
         let stats = ppo::update(
-            &mut self.net,
+            &self.net,
             (&mut self.actor_opt, &mut self.critic_opt),
             &rollout.episodes,
             &self.config.ppo,

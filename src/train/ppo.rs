@@ -247,9 +247,10 @@ pub struct UpdateStats {
     pub explained_variance: f64,
 }
 
-/// One PPO update of `net` on `episodes`; minibatch order from `seeds`.
+/// One PPO update of `net` (its parameters updated in place) on `episodes`; minibatch order
+/// from `seeds`.
 pub fn update(
-    net: &mut ActorCritic,
+    net: &ActorCritic,
     opt: (&mut Adam, &mut Adam),
     episodes: &[EpisodeSamples],
     config: &PpoConfig,
@@ -279,36 +280,45 @@ pub fn update(
     let std = (adv.iter().map(|a| (a - mean) * (a - mean)).sum::<f64>() / n as f64).sqrt();
     let adv: Vec<f32> = adv.iter().map(|a| ((a - mean) / (std + 1e-8)) as f32).collect();
     let values: Vec<f64> = samples.iter().map(|s| f64::from(s.value)).collect();
-    let (mut stats, mut batches) =
-        (UpdateStats { explained_variance: explained_variance(&values, &ret), ..Default::default() }, 0.0);
+    let mut stats = UpdateStats { explained_variance: explained_variance(&values, &ret), ..Default::default() };
     let ret: Vec<f32> = ret.iter().map(|&r| r as f32).collect();
     let (actor_opt, critic_opt) = opt;
-    let mut grads = [vec![0.0f32; net.params_mut(true).len()], vec![0.0f32; net.params_mut(false).len()]];
-    for epoch in 0..config.epochs {
-        let order = permutation(n, &mut seeds.child("shuffle").index(epoch as u64).stream());
-        for chunk in order.chunks(config.minibatch) {
-            let rows = Minibatch { chunk, samples: &samples, adv: &adv, ret: &ret };
-            let (sums, critic_sum) = minibatch_gradients(net, &rows, config, &mut grads)?;
-            let b = chunk.len() as f64;
-            stats.actor_loss += -(sums.surrogate / b) - config.entropy * (sums.entropy / b);
-            stats.entropy += sums.entropy / b;
-            stats.approx_kl += sums.kl / b;
-            stats.clip_fraction += sums.clipped as f64 / b;
-            stats.critic_loss += critic_sum / b;
-            batches += 1.0;
-            actor_opt.step(net.params_mut(true), &grads[0])?;
-            critic_opt.step(net.params_mut(false), &grads[1])?;
-        }
-    }
-    for v in [
-        &mut stats.actor_loss,
-        &mut stats.critic_loss,
-        &mut stats.entropy,
-        &mut stats.approx_kl,
-        &mut stats.clip_fraction,
-    ] {
-        *v /= batches;
-    }
+    // Every epoch's minibatches, in order; the actor and the critic share no parameters, so
+    // each tower walks through them on its own, the two at once.
+    let orders: Vec<Vec<usize>> =
+        (0..config.epochs).map(|e| permutation(n, &mut seeds.child("shuffle").index(e as u64).stream())).collect();
+    let chunks: Vec<&[usize]> = orders.iter().flat_map(|o| o.chunks(config.minibatch)).collect();
+    let rows = |chunk| Minibatch { chunk, samples: &samples, adv: &adv, ret: &ret };
+    let (actor, critic) = rayon::join(
+        || -> Result<[f64; 4], TrainError> {
+            let (mut grad, mut sums) = (vec![0.0f32; net.param_len(true)], [0.0; 4]);
+            for &chunk in &chunks {
+                let s = actor_gradient(net, &rows(chunk), config, &mut grad)?;
+                let b = chunk.len() as f64;
+                sums[0] += -(s.surrogate / b) - config.entropy * (s.entropy / b);
+                sums[1] += s.entropy / b;
+                sums[2] += s.kl / b;
+                sums[3] += s.clipped as f64 / b;
+                net.update_params(true, |p| actor_opt.step(p, &grad))?;
+            }
+            Ok(sums)
+        },
+        || -> Result<f64, TrainError> {
+            let (mut grad, mut sum) = (vec![0.0f32; net.param_len(false)], 0.0);
+            for &chunk in &chunks {
+                sum += critic_gradient(net, &rows(chunk), &mut grad)? / chunk.len() as f64;
+                net.update_params(false, |p| critic_opt.step(p, &grad))?;
+            }
+            Ok(sum)
+        },
+    );
+    let ([actor_loss, entropy, approx_kl, clip_fraction], critic_loss) = (actor?, critic?);
+    let batches = chunks.len() as f64;
+    stats.actor_loss = actor_loss / batches;
+    stats.critic_loss = critic_loss / batches;
+    stats.entropy = entropy / batches;
+    stats.approx_kl = approx_kl / batches;
+    stats.clip_fraction = clip_fraction / batches;
     Ok(stats)
 }
 
@@ -321,23 +331,40 @@ struct Minibatch<'a> {
     ret: &'a [f32],
 }
 
-/// The gradients of the actor's and the critic's losses over a minibatch into `grads`, and
-/// the actor's sums and the critic's sum of squared errors.
-fn minibatch_gradients(
-    net: &mut ActorCritic,
+/// The gradient of the actor's loss over a minibatch into `grad`, and the actor's sums.
+fn actor_gradient(
+    net: &ActorCritic,
     rows: &Minibatch,
     config: &PpoConfig,
-    grads: &mut [Vec<f32>; 2],
-) -> Result<(ActorSums, f64), TrainError> {
-    let Minibatch { chunk, samples, adv, ret } = *rows;
+    grad: &mut [f32],
+) -> Result<ActorSums, TrainError> {
+    let Minibatch { chunk, samples, adv, .. } = *rows;
     let (b, actions) = (chunk.len(), net.shape().actions);
     let behaviour = config.ratio == RatioOf::Behaviour;
     let input = |k: usize| samples[chunk[k]].stack.as_slice();
-    let actor_loss = |first: usize, logits: &[f32], g: &mut [f32]| {
+    let loss = |first: usize, logits: &[f32], g: &mut [f32]| {
         let rows = chunk[first..].iter().take(logits.len() / actions);
         actor_block(rows.map(|&i| (samples[i], adv[i])), logits, actions, b, config, behaviour, g)
     };
-    let critic_loss = |first: usize, values: &[f32], g: &mut [f32]| {
+    let mut sums = ActorSums::default();
+    for f in net.gradient(true, b, &input, &loss, grad)? {
+        sums = ActorSums {
+            surrogate: sums.surrogate + f.surrogate,
+            entropy: sums.entropy + f.entropy,
+            kl: sums.kl + f.kl,
+            clipped: sums.clipped + f.clipped,
+        };
+    }
+    Ok(sums)
+}
+
+/// The gradient of the critic's loss mean((v − R)²) over a minibatch into `grad`, and the sum
+/// of the squared errors.
+fn critic_gradient(net: &ActorCritic, rows: &Minibatch, grad: &mut [f32]) -> Result<f64, TrainError> {
+    let Minibatch { chunk, samples, ret, .. } = *rows;
+    let b = chunk.len();
+    let input = |k: usize| samples[chunk[k]].stack.as_slice();
+    let loss = |first: usize, values: &[f32], g: &mut [f32]| {
         let mut sum = 0.0;
         for ((g, &v), &i) in g.iter_mut().zip(values).zip(&chunk[first..]) {
             let d = f64::from(v) - f64::from(ret[i]);
@@ -346,18 +373,7 @@ fn minibatch_gradients(
         }
         sum
     };
-    let [ga, gc] = grads;
-    let (actor_blocks, critic_blocks) = net.gradients(b, &input, &actor_loss, &critic_loss, [ga, gc])?;
-    let mut sums = ActorSums::default();
-    for f in &actor_blocks {
-        sums = ActorSums {
-            surrogate: sums.surrogate + f.surrogate,
-            entropy: sums.entropy + f.entropy,
-            kl: sums.kl + f.kl,
-            clipped: sums.clipped + f.clipped,
-        };
-    }
-    Ok((sums, critic_blocks.iter().sum()))
+    Ok(net.gradient(false, b, &input, &loss, grad)?.iter().sum())
 }
 
 /// The actor's figures over some rows of a minibatch, summed in row order.
@@ -549,7 +565,7 @@ mod tests {
     ) {
         let shape = PolicyShape { input: features + goal, n_stack, hidden, actions };
         let seed = (n_stack * 1000 + hidden * 10 + actions) as u64;
-        let mut net = random_net(shape, seed);
+        let net = random_net(shape, seed);
         let mut rng = SeedTree::new(seed).child("samples").stream();
         let samples: Vec<Sample> = (0..batch)
             .map(|_| {
@@ -576,9 +592,10 @@ mod tests {
         let config = PpoConfig { entropy: 0.01, ratio, ..PpoConfig::default() };
         let refs: Vec<&Sample> = samples.iter().collect();
         let chunk: Vec<usize> = (0..batch).rev().collect();
-        let mut grads = [vec![0.0; net.params_mut(true).len()], vec![0.0; net.params_mut(false).len()]];
+        let mut grads = [vec![0.0; net.param_len(true)], vec![0.0; net.param_len(false)]];
         let rows = Minibatch { chunk: &chunk, samples: &refs, adv: &adv, ret: &ret };
-        let (sums, critic_sum) = minibatch_gradients(&mut net, &rows, &config, &mut grads).unwrap();
+        let sums = actor_gradient(&net, &rows, &config, &mut grads[0]).unwrap();
+        let critic_sum = critic_gradient(&net, &rows, &mut grads[1]).unwrap();
 
         // candle, in f64, on the minibatch in the chunk's order.
         let dev = Device::Cpu;
