@@ -1,8 +1,10 @@
-//! Rollouts: several environments step in lockstep, one batched policy pass per step over the
-//! envs still running, until at least the update's step target is collected in whole episodes
-//! (an env starts another episode only while the target is not reached). Each env has its own
-//! maze or house stream and, per update, its own exploration stream; envs are visited in index
-//! order, so the batch does not depend on the thread count.
+//! Rollouts: the envs in fixed groups of [`GROUP_ENVS`], each group stepping its envs in
+//! lockstep with one batched policy pass per step over those still running, until it has at
+//! least its share of the update's step target in whole episodes (an env starts another
+//! episode only while its group's share is not reached). Groups run in parallel and never wait
+//! for each other. Each env has its own maze or house stream and, per update, its own
+//! exploration stream; envs are visited in index order within a group and groups in index
+//! order, so the rollout does not depend on the thread count.
 
 use std::collections::VecDeque;
 
@@ -202,6 +204,7 @@ impl TrainEnv {
 }
 
 /// What one rollout collected.
+#[derive(Default)]
 pub struct Rollout {
     /// Whole episodes, in the order they finished (env order within a step).
     pub episodes: Vec<EpisodeSamples>,
@@ -262,11 +265,53 @@ fn flat(stack: &VecDeque<Vec<f32>>) -> Vec<f32> {
     stack.iter().flatten().copied().collect()
 }
 
-/// Collects at least `target` steps in whole episodes from `envs`; each sample's log-probability
-/// is that of the policy `ratio` names.
+/// Envs per group: the rollout's unit of parallel work. Each group steps its envs in
+/// lockstep on its own, with one batched policy pass per step, and collects its share of the
+/// step target; groups never wait for each other, so a thread the machine takes away holds up
+/// only its own group. Fixed, so the rollout does not depend on the thread count.
+pub const GROUP_ENVS: usize = 8;
+
+/// Collects at least `target` steps in whole episodes from `envs`: the envs in groups of
+/// [`GROUP_ENVS`] (in index order), each group at least its share of `target` (in proportion
+/// to its envs), the groups in parallel and their episodes in group order. Each sample's
+/// log-probability is that of the policy `ratio` names.
 pub fn collect(
     net: &ActorCritic,
     envs: &mut [TrainEnv],
+    features: &Features,
+    of: (Selection, RatioOf),
+    target: usize,
+    seeds: &SeedTree,
+) -> Result<Rollout, TrainError> {
+    let total = envs.len().max(1);
+    let groups: Vec<(usize, &mut [TrainEnv])> =
+        envs.chunks_mut(GROUP_ENVS).enumerate().map(|(g, group)| (g * GROUP_ENVS, group)).collect();
+    let parts = groups
+        .into_par_iter()
+        .map(|(first, group)| {
+            let share = (target * group.len()).div_ceil(total);
+            collect_group(net, group, first, features, of, share, seeds)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut out = Rollout::default();
+    for part in parts {
+        out.episodes.extend(part.episodes);
+        out.results.extend(part.results);
+        out.records.extend(part.records);
+        out.house_episode_rows.extend(part.house_episode_rows);
+        out.steps += part.steps;
+        out.exploratory += part.exploratory;
+    }
+    Ok(out)
+}
+
+/// One group's rollout: `envs` (the run's envs `first..`) in lockstep, one batched policy pass
+/// per step over those still running, until at least `target` steps are collected in whole
+/// episodes (an env starts another episode only while the target is not reached).
+fn collect_group(
+    net: &ActorCritic,
+    envs: &mut [TrainEnv],
+    first: usize,
     features: &Features,
     (selection, ratio): (Selection, RatioOf),
     target: usize,
@@ -298,16 +343,9 @@ pub fn collect(
     };
     let mut running: Vec<Option<Running>> = Vec::with_capacity(envs.len());
     for (e, te) in envs.iter_mut().enumerate() {
-        running.push(Some(start(te, e)?));
+        running.push(Some(start(te, first + e)?));
     }
-    let mut out = Rollout {
-        episodes: Vec::new(),
-        results: Vec::new(),
-        records: Vec::new(),
-        house_episode_rows: Vec::new(),
-        steps: 0,
-        exploratory: 0,
-    };
+    let mut out = Rollout::default();
     let epsilon = selection.epsilon();
     // Time-outs whose bootstrap value is computed at the end: (episode slot, final stack).
     let mut pending_bootstrap: Vec<(usize, Vec<f32>)> = Vec::new();
@@ -342,7 +380,7 @@ pub fn collect(
                     value: values[slot],
                     reward: outcome.reward as f32,
                 });
-                run.record(e, te.episodes - 1, &outcome, Some((&probs[slot], values[slot], epsilon, explored)));
+                run.record(first + e, te.episodes - 1, &outcome, Some((&probs[slot], values[slot], epsilon, explored)));
                 Ok((e, run, outcome.done, explored))
             })
             .collect::<Result<_, TrainError>>()?;
@@ -366,7 +404,7 @@ pub fn collect(
             out.episodes.push(EpisodeSamples { samples: run.samples, bootstrap: None });
             out.house_episode_rows.push(TrainEpisode {
                 update: 0,
-                env: e as i64,
+                env: (first + e) as i64,
                 episode: te.episodes as i64 - 1,
                 layout_hash: run.layout_hash,
                 result: result.clone(),
@@ -377,7 +415,7 @@ pub fn collect(
             // Whole episodes: start another only while the target is not reached (the steps
             // counted include those of episodes still running).
             if out.steps < target {
-                running[e] = Some(start(te, e)?);
+                running[e] = Some(start(te, first + e)?);
             }
         }
     }
