@@ -364,7 +364,8 @@ pub mod simd {
         let x = x.clamp(-87.0, 88.0);
         // n = round(x / ln 2) by the 1.5·2²³ trick (pure adds; exact for |n| < 2²²).
         let shift = 12_582_912.0f32;
-        let n = (x * std::f32::consts::LOG2_E + shift) - shift;
+        let t = x * std::f32::consts::LOG2_E + shift;
+        let n = t - shift;
         let r = (x - n * 0.693_359_4) - n * -2.121_944_4e-4;
         let z = r * r;
         let y = ((((((1.987_569_1e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
@@ -374,7 +375,9 @@ pub mod simd {
             * z
             + r)
             + 1.0;
-        y * f32::from_bits(((n as i32 + 127) as u32) << 23)
+        // 2ⁿ from t's low mantissa bits, which hold n (integer operations only, so the pass
+        // stays vectorised).
+        y * f32::from_bits(t.to_bits().wrapping_sub(shift.to_bits()).wrapping_add(127) << 23)
     }
 
     /// The logistic function 1 / (1 + e^−x) (within 3 ulp).
