@@ -41,6 +41,7 @@ use std::sync::Arc;
 
 use arrow_array::{ArrayRef, Float64Array, Int64Array, RecordBatch};
 use candle_core::{Device, Tensor};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sha2::Digest;
 use thiserror::Error;
@@ -364,15 +365,20 @@ impl Trainer {
                 .into_iter()
                 .map(|e| TrainEpisode { update: u as i64, ..e })
                 .collect();
+            // The three files at once, each written and then summed.
             let names = update_files(u);
-            journal::write_steps(&self.dir.join(&names[0]), &steps, self.net.shape().actions)?;
-            journal::write_log(&self.dir.join(&names[1]), &self.train_json, &steps, &self.rows[u])?;
-            journal::write_episodes(&self.dir.join(&names[2]), &episodes)?;
-            for name in names {
-                let sum = FileSum::of(&self.dir.join(&name), None)?
-                    .ok_or_else(|| RecordError::io(&self.dir.join(&name), "vanished after writing"))?;
-                self.files.insert(name, sum);
-            }
+            let (dir, actions, row) = (&self.dir, self.net.shape().actions, &self.rows[u]);
+            let write = |k: usize| -> Result<FileSum, TrainError> {
+                let path = dir.join(&names[k]);
+                match k {
+                    0 => journal::write_steps(&path, &steps, actions)?,
+                    1 => journal::write_log(&path, &self.train_json, &steps, row)?,
+                    _ => journal::write_episodes(&path, &episodes)?,
+                }
+                Ok(FileSum::of(&path, None)?.ok_or_else(|| RecordError::io(&path, "vanished after writing"))?)
+            };
+            let sums = (0..names.len()).into_par_iter().map(write).collect::<Result<Vec<_>, _>>()?;
+            self.files.extend(names.into_iter().zip(sums));
         }
         write_updates(&self.dir.join("updates.parquet"), &self.rows)?;
         let done = self.rows.len();

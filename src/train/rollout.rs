@@ -357,16 +357,18 @@ fn collect_group(
             .enumerate()
             .filter_map(|(e, (te, slot))| slot.take().map(|run| (e, te, run)))
             .collect();
-        let input: Vec<f32> = work.iter().flat_map(|(_, _, run)| flat(&run.stack)).collect();
+        // Each running env's input sequence, flattened once: the batch's input, then its sample.
+        let stacks: Vec<Vec<f32>> = work.iter().map(|(_, _, run)| flat(&run.stack)).collect();
+        let input = stacks.concat();
         let (probs, values) = net.act(&input, work.len())?;
         // Each running env picks and takes its action, in parallel; results in env order.
         let stepped: Vec<(usize, Running, bool, bool)> = work
             .into_par_iter()
+            .zip(stacks)
             .enumerate()
-            .map(|(slot, (e, te, mut run))| {
+            .map(|(slot, ((e, te, mut run), stack))| {
                 let (action, explored) = selection.pick(&probs[slot], &mut run.rng);
                 let outcome = te.step(action)?;
-                let stack = flat(&run.stack);
                 run.samples.push(Sample {
                     stack,
                     action,
