@@ -246,6 +246,15 @@ impl ActorCritic {
                 layout.len()
             )));
         }
+        let row = self.shape.n_stack * self.shape.input;
+        if let Some(k) = (0..batch).find(|&k| input(k).len() != row) {
+            return Err(PolicyError::Input(format!(
+                "input sequence {k} has {} floats, the network takes {} × {}",
+                input(k).len(),
+                self.shape.n_stack,
+                self.shape.input
+            )));
+        }
         let blocks = batch.div_ceil(TRAIN_ROWS);
         let mut work = self.train_work[t].lock().unwrap_or_else(PoisonError::into_inner);
         while work.len() < blocks {
@@ -493,6 +502,12 @@ mod tests {
         assert_eq!(bits(&one.1[0]), bits(&two.1[0]));
         assert_eq!(bits(&one.1[1]), bits(&two.1[1]));
         assert!(one.1[0].iter().any(|&g| g != 0.0) && one.1[1].iter().any(|&g| g != 0.0));
+        // Sequences or gradients of another length are refused, not read past.
+        let net = random_net(shape, 4);
+        let mut grad = vec![0.0; net.param_len(true)];
+        let none = |_: usize, _: &[f32], _: &mut [f32]| ();
+        assert!(matches!(net.gradient(true, 2, &|_| &flat[..89], &none, &mut grad), Err(PolicyError::Input(_))));
+        assert!(matches!(net.gradient(false, 2, &|_| &flat[..90], &none, &mut grad), Err(PolicyError::Input(_))));
     }
 
     /// The shipped goldens' initial parameters and checkpoints hash as their records say, so
