@@ -2,8 +2,9 @@
 //! policy's probabilities, the critic's value, ε and whether the action was exploratory, as a
 //! Parquet table (`steps/update-NNNNNN.parquet`) and an MCAP log (`log/update-NNNNNN.mcap`,
 //! JSON channels `/train/step` and `/train/update`), and each episode's maze and results
-//! (`episodes/update-NNNNNN.parquet`). Rows are in the order the rollout finished its episodes;
-//! an episode's steps start with its step 0 (the state after reset, no action).
+//! (`episodes/update-NNNNNN.parquet`). Rows are in the order the rollout gives its episodes
+//! (group by group, each in the order it finished them); an episode's steps start with its
+//! step 0 (the state after reset, no action).
 
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -206,7 +206,8 @@ impl TrainEnv {
 /// What one rollout collected.
 #[derive(Default)]
 pub struct Rollout {
-    /// Whole episodes, in the order they finished (env order within a step).
+    /// Whole episodes, group by group ([`GROUP_ENVS`]), each group's in the order they
+    /// finished (env order within a step).
     pub episodes: Vec<EpisodeSamples>,
     /// Their results.
     pub results: Vec<EpisodeResult>,
