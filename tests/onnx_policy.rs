@@ -37,8 +37,8 @@ fn evaluation_does_not_depend_on_the_thread_count() {
     assert_eq!(one, run("2"));
     let doc: serde_json::Value = serde_json::from_str(&one).unwrap();
     assert!(
-        doc["agent"].as_str().unwrap().starts_with("onnx ")
-            && doc["agent"].as_str().unwrap().ends_with("(egreedy:0.2)")
+        doc["agent"].as_str().unwrap().starts_with("policy ")
+            && doc["agent"].as_str().unwrap().ends_with(".onnx (egreedy:0.2)")
     );
     assert_eq!(doc["per_episode"].as_array().unwrap().len(), 100);
 }
@@ -68,13 +68,16 @@ fn a_recorded_policy_run_replays_by_re_executing_the_model() {
     let text = std::fs::read_to_string(out.join("manifest.json")).unwrap();
     let recorded = manifest["config"]["policy"]["checkpoint"].as_str().unwrap();
     assert!(text.contains(recorded));
-    let sim = vsn::record::Simulation::new(&vsn::record::RunConfig {
-        policy: Some(vsn::record::PolicyRef {
-            checkpoint: model.display().to_string(),
-            ..serde_json::from_value(manifest["config"]["policy"].clone()).unwrap()
-        }),
-        ..serde_json::from_value(manifest["config"].clone()).unwrap()
-    });
+    let sim = vsn::task::maze::Simulation::new(
+        &vsn::record::RunConfig {
+            policy: Some(vsn::record::PolicyRef {
+                checkpoint: model.display().to_string(),
+                ..serde_json::from_value(manifest["config"]["policy"].clone()).unwrap()
+            }),
+            ..serde_json::from_value(manifest["config"].clone()).unwrap()
+        },
+        None,
+    );
     let err = sim.err().map(|e| e.to_string()).unwrap_or_default();
     assert!(err.contains("parameters hash") && err.contains("another model?"), "{err}");
     let _ = std::fs::remove_dir_all(&out);
@@ -146,5 +149,37 @@ fn an_exported_checkpoint_plays_exactly_what_the_checkpoint_plays() {
         &vsn(&["export", "onnx", dir.to_str().unwrap(), "--out", dir.join("x.onnx").to_str().unwrap()]),
         &["not a training run", "no train.json"],
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_exported_house_checkpoint_takes_the_goal_and_reproduces_the_golden_evaluation() {
+    let dir = tmp("export-house");
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("house.onnx");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let golden = format!("{root}/goldens/house-chair-cpu");
+    let said = stdout(&vsn(&["export", "onnx", &golden, "--out", model.to_str().unwrap()]));
+    assert!(
+        said.contains(
+            "obs uint8 [N, 64, 64, 3], goal float32 [N, 6], a stack of 3 frames of 198 features, probs [N, 5]"
+        ),
+        "{said}"
+    );
+    let model = model.to_str().unwrap();
+    // The checkpoint's evaluation rows, kept by tools/update_training_golden.sh: the model
+    // plays exactly those episodes.
+    let rows: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(format!("{golden}-house-chair.json")).unwrap()).unwrap();
+    let mut expected = rows["sample"].clone();
+    expected.as_object_mut().unwrap().remove("agent");
+    assert_eq!(eval_row(&["--policy", model, "--testset", "house-chair", "--mode", "sample"]), expected);
+    let short = ["--testset", "house-chair", "--mode", "argmax", "--max-steps", "40"];
+    assert_eq!(
+        eval_row(&[&["--policy", model][..], &short].concat()),
+        eval_row(&[&["--checkpoint", golden.as_str()][..], &short].concat())
+    );
+    // On a maze test set the model's goal input has no goal to take.
+    common::assert_one_line_error(&vsn(&["eval", "--policy", model, "--testset", "paper-s3"]), &["goal"]);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -9,12 +9,15 @@ use std::time::Instant;
 
 use anyhow::Context;
 use serde_json::json;
-use vsn::agent::{Agent, RandomAgent};
+use vsn::agent::{Agent, RandomAgent, View};
 use vsn::agent::{Encoder, EncoderOptions};
-use vsn::env::{Action, Autoreset, GymVecEnv, MazeConfig, MazeEnv, VecEnv};
-use vsn::record::{RunConfig, Simulation, episode_file, read_steps, record};
+use vsn::env::{Action, Autoreset, GymEnv, GymVecEnv, MazeConfig, MazeEnv, VecEnv};
+use vsn::record::{Run, RunConfig, episode_file, read_steps, record};
 use vsn::render::RenderSettings;
 use vsn::seed::{Draws, SeedTree};
+use vsn::task::Maze;
+use vsn::task::house::HouseGym;
+use vsn::task::maze::Simulation;
 use vsn::world::TestSetName;
 
 /// Arguments of `vsn bench`.
@@ -93,7 +96,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let dataset = dataset_recording(args.dataset_episodes)?;
     #[cfg(feature = "train")]
     let training = training::measure(threads)?;
-    let [house_steps, house_frames] = super::house::house_throughput(args.render_steps)?;
+    let [house_steps, house_frames] = super::throughput::house(args.render_steps)?;
+    let house_vector = house_vector_env(args.render_steps)?;
     let preprocess = preprocess_throughput();
     let pipeline = if args.no_encoder { None } else { Some(pipeline_throughput(testset, args.render_steps)?) };
     let mut encoders = Vec::new();
@@ -155,6 +159,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         doc["house_224x224_steps_per_s"] = json!(house_steps);
         doc["house_224x224_frames_per_s"] = json!(house_frames);
+        doc["house_vector_env_224x224_steps_per_s_1_thread"] = json!(house_vector);
         doc["render_simd"] = json!(simd);
         doc["render_80x60_simd_speedup"] = json!(speedup80);
         doc["render_224x224_simd_speedup"] = json!(speedup224);
@@ -203,7 +208,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         writeln!(
             out,
-            "houses (house-chair, 224x224, 1 thread): {house_steps:.0} env steps/s with a frame each, {house_frames:.0} frames/s for the triangle renderer alone"
+            "houses (house-chair, 224x224, 1 thread): {house_steps:.0} env steps/s with a frame each, {house_frames:.0} frames/s for the triangle renderer alone; the Python package's vector env of {HOUSE_VECTOR_ENVS} (streams of seeds 0 to {}) {house_vector:.0} steps/s",
+            HOUSE_VECTOR_ENVS - 1
         )?;
         writeln!(out, "recording ({} episodes, all threads), steps per second", args.record_episodes)?;
         for (label, v) in [
@@ -262,7 +268,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 /// the vectorised runner does.
 fn single_thread(config: &MazeConfig, testset: TestSetName, steps: usize) -> anyhow::Result<f64> {
     let seeds = SeedTree::new(0).child("bench");
-    let mut agent = RandomAgent::new(&seeds);
+    let mut agent = RandomAgent::new(&seeds, 3);
     let mut env = MazeEnv::new(config.clone(), testset.stream(0))?;
     let start = Instant::now();
     let mut last = env.reset();
@@ -271,7 +277,9 @@ fn single_thread(config: &MazeConfig, testset: TestSetName, steps: usize) -> any
             env.episode_result();
             last = env.reset();
         }
-        if let Some(outcome) = env.step(agent.act(&last, None)?.action) {
+        if let Some(outcome) =
+            env.step(Action::ALL[agent.act(&View { step: last.step, observation: None, goal: None })?.action])
+        {
             last = outcome;
         }
     }
@@ -284,7 +292,7 @@ type Walk = Vec<(vsn::world::Scene, Vec<vsn::sim::AgentPose>)>;
 /// A random walk of `steps` steps through the test set's mazes, episode by episode.
 fn random_walk(config: &MazeConfig, testset: TestSetName, steps: usize) -> anyhow::Result<Walk> {
     let seeds = SeedTree::new(0).child("bench");
-    let mut agent = RandomAgent::new(&seeds);
+    let mut agent = RandomAgent::new(&seeds, 3);
     let mut env = MazeEnv::new(config.clone(), testset.stream(0))?;
     let mut episodes: Walk = Vec::new();
     let mut last = env.reset();
@@ -295,7 +303,9 @@ fn random_walk(config: &MazeConfig, testset: TestSetName, steps: usize) -> anyho
             }
             episodes.push((env.scene().context("no episode")?.clone(), vec![last.pose]));
         }
-        if let Some(outcome) = env.step(agent.act(&last, None)?.action) {
+        if let Some(outcome) =
+            env.step(Action::ALL[agent.act(&View { step: last.step, observation: None, goal: None })?.action])
+        {
             last = outcome;
             if let Some((_, poses)) = episodes.last_mut() {
                 poses.push(last.pose);
@@ -374,7 +384,8 @@ fn lockstep(config: &MazeConfig, testset: TestSetName, steps: usize, threads: us
 fn vector_env(testset: TestSetName, steps: usize, threads: usize) -> anyhow::Result<f64> {
     let config = MazeConfig { observation: Some(RenderSettings::sized(80, 60)), ..MazeConfig::paper(testset.size) };
     let n = LOCKSTEP_ENVS_PER_THREAD * threads;
-    let mut vector = GymVecEnv::new(testset, config, n, Autoreset::NextStep, threads)?;
+    let envs = (0..n).map(|_| GymEnv::new(testset, config.clone())).collect::<Result<Vec<_>, _>>()?;
+    let mut vector = GymVecEnv::new(envs, Autoreset::NextStep, threads)?;
     let seeds: Vec<Option<u64>> = (0..n as u64).map(Some).collect();
     vector.reset(&seeds, None, None)?;
     let mut obs = vec![0u8; n * vector.frame_len()];
@@ -386,6 +397,32 @@ fn vector_env(testset: TestSetName, steps: usize, threads: usize) -> anyhow::Res
         std::hint::black_box(vector.step(round, &mut obs)?);
     }
     Ok((rounds * n) as f64 / start.elapsed().as_secs_f64())
+}
+
+/// Envs of the house vector env measurement (as `benches/python/bench.py` makes them).
+const HOUSE_VECTOR_ENVS: usize = 8;
+
+/// Steps per second of the Python package's house vector env ([`GymVecEnv`] of [`HouseGym`]:
+/// 224x224 frames and goals into buffers, next-step autoreset) on one thread: envs reset with
+/// seeds 0 to [`HOUSE_VECTOR_ENVS`] − 1 (each its stream of fresh houses), random actions.
+fn house_vector_env(steps: usize) -> anyhow::Result<f64> {
+    let name = vsn::house::HouseSetName::Chair;
+    let task = vsn::objectnav::ObjectNavConfig { observation: Some([224, 224]), ..Default::default() };
+    let set = std::sync::Arc::new(vsn::task::house::HouseSource::new(name, false, 0));
+    let envs = (0..HOUSE_VECTOR_ENVS).map(|_| HouseGym::new(name, set.clone(), task)).collect::<Result<Vec<_>, _>>()?;
+    let mut vector = GymVecEnv::new(envs, Autoreset::NextStep, 1)?;
+    let seeds: Vec<Option<u64>> = (0..HOUSE_VECTOR_ENVS as u64).map(Some).collect();
+    vector.reset(&seeds, None, None)?;
+    let mut obs = vec![0u8; HOUSE_VECTOR_ENVS * vector.frame_len()];
+    let rounds = steps.div_ceil(HOUSE_VECTOR_ENVS);
+    let mut rng = SeedTree::new(0).child("bench-house-vector-env").stream();
+    let actions: Vec<Vec<i64>> =
+        (0..rounds).map(|_| (0..HOUSE_VECTOR_ENVS).map(|_| rng.randint(5) as i64).collect()).collect();
+    let start = Instant::now();
+    for round in &actions {
+        std::hint::black_box(vector.step(round, &mut obs)?);
+    }
+    Ok((rounds * HOUSE_VECTOR_ENVS) as f64 / start.elapsed().as_secs_f64())
 }
 
 /// Steps per second of simulating episodes alone and of recording them (Parquet + MCAP), without
@@ -424,20 +461,20 @@ fn recording_overhead(testset: TestSetName, episodes: usize) -> anyhow::Result<[
         let start = Instant::now();
         let steps: usize = if write {
             let _ = std::fs::remove_dir_all(&scratch);
-            record(&scratch, cfg.clone(), false, &|| {})?;
+            record::<Maze>(&scratch, cfg.clone(), None, &|| {})?;
             (0..episodes)
                 .map(|k| read_steps(&episode_file(&scratch, "steps", k)).map(|s| s.len()))
                 .sum::<Result<_, _>>()?
         } else {
             use rayon::prelude::*;
-            let simulation = Simulation::new(&cfg)?;
-            (0..episodes).into_par_iter().map(|k| simulation.episode(k).map(|e| e.steps.len())).sum::<Result<_, _>>()?
+            let simulation = Simulation::new(&cfg, None)?;
+            (0..episodes).into_par_iter().map(|k| simulation.episode(k).map(|(s, _)| s.len())).sum::<Result<_, _>>()?
         };
         out[slot] = steps as f64 / start.elapsed().as_secs_f64();
     }
     // `vsn verify` on the last recording (80x60 with images): every byte hashed and decoded.
     let start = Instant::now();
-    let report = vsn::record::verify_run(&scratch)?;
+    let report = vsn::record::verify_run(&Run::<Maze>::open(&scratch)?);
     let seconds = start.elapsed().as_secs_f64();
     anyhow::ensure!(report.ok(), "the benchmark's own recording does not verify: {:?}", report.problems.first());
     out[5] = report.steps as f64 / seconds;
@@ -470,10 +507,10 @@ fn dataset_recording(episodes: usize) -> anyhow::Result<[f64; 4]> {
     let scratch = std::env::temp_dir().join(format!("vsn-bench-dataset-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&scratch);
     let start = Instant::now();
-    let manifest = record(&scratch, config, false, &|| {})?;
+    let manifest = record::<Maze>(&scratch, config, None, &|| {})?;
     let recording = start.elapsed().as_secs_f64();
     let start = Instant::now();
-    let report = vsn::record::verify_run(&scratch)?;
+    let report = vsn::record::verify_run(&Run::<Maze>::open(&scratch)?);
     let verifying = start.elapsed().as_secs_f64();
     anyhow::ensure!(report.ok(), "the benchmark's own dataset does not verify: {:?}", report.problems.first());
     let bytes: u64 = manifest.files.values().map(|f| f.size).sum::<u64>()

@@ -76,19 +76,21 @@ fn rerun(run: &std::path::Path, episodes: &[usize], out: &std::path::Path) -> an
 
 #[cfg(not(feature = "rerun"))]
 fn rerun(_: &std::path::Path, _: &[usize], _: &std::path::Path) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("this vsn was built without Rerun export; rebuild it with `cargo build --release --features rerun`")
+    anyhow::bail!("this vsn was built without Rerun export; rebuild it with its default features (`cargo build --release`)")
 }
 
 #[cfg(feature = "train")]
 fn onnx(checkpoint: &std::path::Path, out: &std::path::Path) -> anyhow::Result<ExitCode> {
     let done = vsn::export::export_onnx(checkpoint, out)?;
     let [w, h] = done.observe;
+    let goal = done.goal.map_or(String::new(), |g| format!(", goal float32 [N, {g}]"));
     super::emit(&format!(
-        "wrote ONNX policy {} ({} bytes): obs uint8 [N, {h}, {w}, 3], a stack of {} frames of {} features, probs and value\n",
+        "wrote ONNX policy {} ({} bytes): obs uint8 [N, {h}, {w}, 3]{goal}, a stack of {} frames of {} features, probs [N, {}] and value\n",
         out.display(),
         done.bytes,
         done.n_stack,
-        done.features
+        done.features,
+        done.actions
     ))?;
     Ok(ExitCode::SUCCESS)
 }

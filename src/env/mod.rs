@@ -15,7 +15,7 @@ pub use action::{Action, parse_actions};
 pub use chain::StepChain;
 pub use config::{MazeConfig, default_max_steps};
 pub use frames::RECENT_FRAMES;
-pub use gym::{Autoreset, GymEnv, GymStep, GymVecEnv, VecEnvStep};
+pub use gym::{Autoreset, GymEnv, GymEnvironment, GymOutcome, GymStep, GymVecEnv, InfoValue, VecEnvStep};
 pub use maze_env::{EpisodeResult, MazeEnv, StepOutcome};
 pub use metrics::{Stat, Summary};
 pub use reward::RewardKind;
@@ -64,6 +64,16 @@ pub enum EnvError {
     ActionOutOfRange {
         /// The value given.
         value: i64,
+    },
+    /// A policy's answer that is not a distribution over the actions.
+    #[error("episode {episode} step {step}: {message}")]
+    BadAnswer {
+        /// The episode (the env's index).
+        episode: usize,
+        /// The step the answer was for.
+        step: usize,
+        /// What is wrong with it.
+        message: String,
     },
     /// An autoreset mode that is not known.
     #[error("unknown autoreset mode '{0}' (accepted: next_step, same_step, disabled)")]
