@@ -41,7 +41,7 @@ use vsn::render::{IndoorRenderer, Mesh, house_mesh, rasterize};
 use vsn::seed::Draws;
 use vsn::sim::{CONTACT_GAP, IndoorCollision};
 
-/// The fingerprints the README lists; they change only on purpose.
+/// The fingerprints docs/objectnav.md lists; they change only on purpose.
 const HOUSE_CHAIR: &str = "d2cd50df6cf8dea3b1ff14e5e9847c41c9e5ae000e4e34a5bb2a88396f7a7462";
 const HOUSE_MULTI: &str = "976d314bd5ff9e9f75c4680de76ee48228ba63e456f6e614cfd0501a4d29501b";
 /// Golden pixels (`vsn house render --episode 15 --hash`, then with `--actions` "3 3 1": look
@@ -62,7 +62,7 @@ fn house_test_sets_regenerate_bit_identically_on_any_thread_count() {
         assert_eq!(
             one.fingerprint(),
             pinned,
-            "{} changed: regenerate the README's fingerprint on purpose",
+            "{} changed: update docs/objectnav.md's fingerprint on purpose",
             name.name()
         );
         assert_eq!(one.episodes.len(), HOUSES_PER_SET * EPISODES_PER_HOUSE);

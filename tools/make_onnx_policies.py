@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Makes the small ONNX policies in fixtures/policies/ (needs onnx and numpy, no PyTorch; seeded,
 so the bytes are stable). They stand for what `torch.onnx.export` writes for a user's policy and
-meet vsn's ONNX policy contract (README, "Your own agent"):
+meet vsn's ONNX policy contract (README, "ONNX policies"):
 
   python3 tools/make_onnx_policies.py
 

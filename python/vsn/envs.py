@@ -228,7 +228,7 @@ class ObjectNavEnv(_SingleEnv):
     down; with ``stop="action"`` (``Discrete(6)``) STOP is action 0 and the others follow.
     ``reset(options={"episode": K})`` plays test episode K; without it a reset takes the next
     episode of the stream of fresh houses of the seed (``reset(seed=N)`` restarts it; episode e is
-    episode e of ``vsn record --testset NAME --stream --seed N``). Before any seed the stream is
+    episode e of ``vsn record --mazes NAME --seed N``). Before any seed the stream is
     seed 0.
 
     ``terminated`` is True when the episode ends before the step limit (the goal reached, or STOP

@@ -14,7 +14,7 @@ columns.
 
 A path to an ONNX model (``str`` or ``os.PathLike``) is a policy too: it runs in Rust through
 ONNX Runtime exactly as ``vsn eval --policy MODEL --mode MODE`` (the contract is in
-docs/policies.md), and a run recorded with it replays by re-executing the model.
+docs/python.md), and a run recorded with it replays by re-executing the model.
 
 The episodes of a callable are played in lockstep, then played again through the Rust episode
 loop that ``vsn eval`` and ``vsn record`` use, with the policy's actions: the numbers and

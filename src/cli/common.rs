@@ -135,7 +135,7 @@ pub struct AgentArgs {
     /// checkpoints/update-NNNNNN.safetensors, instead of --agent.
     #[arg(long, value_name = "CKPT", conflicts_with_all = ["agent", "policy"])]
     pub checkpoint: Option<std::path::PathBuf>,
-    /// Act with an ONNX policy (see "Your own agent" in the README for its input/output
+    /// Act with an ONNX policy (see "ONNX policies" in the README for its input/output
     /// contract), instead of --agent.
     #[arg(long, value_name = "MODEL.onnx", conflicts_with = "agent")]
     pub policy: Option<std::path::PathBuf>,

@@ -76,7 +76,9 @@ fn rerun(run: &std::path::Path, episodes: &[usize], out: &std::path::Path) -> an
 
 #[cfg(not(feature = "rerun"))]
 fn rerun(_: &std::path::Path, _: &[usize], _: &std::path::Path) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("this vsn was built without Rerun export; rebuild it with its default features (`cargo build --release`)")
+    anyhow::bail!(
+        "this vsn was built without Rerun export; rebuild it with its default features (`cargo build --release`)"
+    )
 }
 
 #[cfg(feature = "train")]
