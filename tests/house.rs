@@ -10,7 +10,7 @@ use std::sync::Arc;
 use vsn::eval::{Evaluation, evaluate};
 use vsn::house::{
     AGENT_RADIUS, Category, EPISODES_PER_HOUSE, GEODESIC_BAND, GOAL_CATEGORIES, HOUSES_PER_SET, House, HouseSet,
-    HouseSetName, HouseWorld, NavGrid, Obb, Room, RoomType, Wall, segment_hits_obb,
+    HouseSetName, HouseWorld, NavGrid, Obb, Room, RoomType, Wall, segment_hits_obb, streamed_episode,
 };
 use vsn::objectnav::{HouseEnv, IndoorAction, ObjectNavConfig, StopRule};
 use vsn::task::ObjectNav;
@@ -38,7 +38,7 @@ fn evaluated(agent: HouseAgent, seed: u64, task: ObjectNavConfig) -> Evaluation<
     evaluate::<ObjectNav>(&house_run(&agent, seed, task), Some(agent), &|| {}).unwrap()
 }
 use vsn::render::{IndoorRenderer, Mesh, house_mesh, rasterize};
-use vsn::seed::Draws;
+use vsn::seed::{Draws, SeedTree};
 use vsn::sim::{CONTACT_GAP, IndoorCollision};
 
 /// The fingerprints docs/objectnav.md lists; they change only on purpose.
@@ -105,6 +105,24 @@ fn every_house_and_episode_keeps_the_validity_rules() {
         assert_eq!(world.goal(e.category).unwrap().distance(&world.grid, e.start), e.geodesic);
     }
     assert!(categories.len() >= 5, "house-multi asks for {categories:?}");
+}
+
+/// A valid house can still have no start that the band and Habitat's acceptance test let
+/// through: episode 7,357 of the `house-chair` stream of seed 0 is one (its first valid house),
+/// and the draw searched forever. It is now played in the next valid house below its node.
+#[test]
+fn a_stream_episode_whose_house_has_no_start_moves_to_the_next_house() {
+    let node = SeedTree::new(0).child("houses").child("house-chair");
+    let first = HouseWorld::generate(&node.index(7357));
+    let (world, episode) = streamed_episode(&node, 7357, HouseSetName::Chair);
+    assert!(world.attempt > first.attempt, "episode 7357 is drawn in its first valid house");
+    assert!((GEODESIC_BAND.0..=GEODESIC_BAND.1).contains(&episode.geodesic), "{episode:?}");
+    assert_eq!(world.goal(Category::Chair).unwrap().distance(&world.grid, episode.start), episode.geodesic);
+    // Its neighbours keep their first valid house.
+    for k in [7356, 7358] {
+        let (world, _) = streamed_episode(&node, k, HouseSetName::Chair);
+        assert_eq!(world.attempt, HouseWorld::generate(&node.index(k)).attempt);
+    }
 }
 
 /// A small hand-made house: two rooms side by side (4 m × 3 m each), a wall between them with

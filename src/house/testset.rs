@@ -31,6 +31,11 @@ const MIN_MAIN_SHARE: f64 = 0.9;
 const MIN_CHAIRS: usize = 2;
 /// Start draws per episode before its category is given up.
 const START_TRIES: usize = 20_000;
+/// Categories drawn for an episode (each with [`START_TRIES`] start draws) before its house is
+/// given up for the next valid one: a house can pass the validity rules and still have no start
+/// that the band and Habitat's acceptance test let through (episode 7,357 of the `house-chair`
+/// stream of seed 0 had none and searched forever).
+const EPISODE_ROUNDS: usize = 16;
 
 /// A named house test set.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -85,7 +90,12 @@ pub struct HouseWorld {
 impl HouseWorld {
     /// The first valid house below `node` (see the module's rules).
     pub fn generate(node: &SeedTree) -> HouseWorld {
-        (0u64..)
+        HouseWorld::generate_from(node, 0)
+    }
+
+    /// The first valid house below `node` from attempt `first` on.
+    fn generate_from(node: &SeedTree, first: u64) -> HouseWorld {
+        (first..)
             .find_map(|attempt| {
                 let n = node.child("attempt").index(attempt);
                 let mut house = generate_plan(&n)?;
@@ -162,10 +172,13 @@ pub struct HouseSet {
 impl HouseSet {
     /// Generates the named set (houses in parallel; the result does not depend on threads).
     pub fn generate(name: HouseSetName) -> HouseSet {
-        let houses: Vec<Arc<HouseWorld>> =
-            (0..HOUSES_PER_SET).into_par_iter().map(|k| Arc::new(HouseWorld::generate(&house_node(k)))).collect();
-        let episodes: Vec<Vec<Episode>> =
-            houses.par_iter().enumerate().map(|(k, world)| sample_episodes(name, k, world)).collect();
+        let (houses, episodes): (Vec<Arc<HouseWorld>>, Vec<Vec<Episode>>) = (0..HOUSES_PER_SET)
+            .into_par_iter()
+            .map(|k| {
+                let (world, episodes) = house_with_episodes(&house_node(k), |world| sample_episodes(name, k, world));
+                (Arc::new(world), episodes)
+            })
+            .unzip();
         HouseSet { name, houses, episodes: episodes.into_iter().flatten().collect() }
     }
 
@@ -236,21 +249,35 @@ fn encode_house(h: &mut CanonicalHasher, house: &House) {
 /// goal categories), then start cells drawn uniformly from the main component until the
 /// geodesic distance is in the band and, for near-straight paths (geodesic / Euclidean < 1.05),
 /// Habitat's acceptance test `p = 20·(ratio − 0.98)²` passes; yaw ~ U[0, 2π).
-fn sample_episodes(name: HouseSetName, k: usize, world: &HouseWorld) -> Vec<Episode> {
+/// `None` when one of them finds no start (see [`draw_episode`]).
+fn sample_episodes(name: HouseSetName, k: usize, world: &HouseWorld) -> Option<Vec<Episode>> {
     let mut rng = SeedTree::new(0).child("episodes").child(name.name()).index(k as u64).stream();
     let cells = world.grid.main_cells();
     (0..EPISODES_PER_HOUSE).map(|_| draw_episode(&mut rng, name, world, &cells, k)).collect()
 }
 
+/// The first valid house below `node` whose episodes `draw` finds, with them: the next valid
+/// house (the next attempt below `node`) each time `draw` finds none in one.
+fn house_with_episodes<E>(node: &SeedTree, draw: impl Fn(&HouseWorld) -> Option<E>) -> (HouseWorld, E) {
+    let mut world = HouseWorld::generate(node);
+    loop {
+        if let Some(episodes) = draw(&world) {
+            return (world, episodes);
+        }
+        world = HouseWorld::generate_from(node, world.attempt + 1);
+    }
+}
+
 /// One episode of house `k` by the goal rule of `name` (see [`sample_episodes`]): a category,
-/// then a start drawn from `cells` (the main component's), again until one is accepted.
+/// then a start drawn from `cells` (the main component's), again until one is accepted; `None`
+/// after [`EPISODE_ROUNDS`] categories without one.
 fn draw_episode(
     rng: &mut impl Draws,
     name: HouseSetName,
     world: &HouseWorld,
     cells: &[[usize; 2]],
     k: usize,
-) -> Episode {
+) -> Option<Episode> {
     let present: Vec<Category> = match name {
         HouseSetName::Chair => vec![Category::Chair],
         HouseSetName::Multi => {
@@ -258,23 +285,26 @@ fn draw_episode(
         }
     };
     let centre_of = |i: u32| world.house.objects[i as usize - 1].footprint.center;
-    loop {
-        let category = present[rng.randint(present.len() as u32) as usize];
-        let goal = world.goal(category).expect("present categories have goals");
-        if let Some(e) = sample_start(rng, &world.grid, cells, goal, &centre_of, GEODESIC_BAND, k) {
-            return e;
-        }
+    if present.is_empty() {
+        return None;
     }
+    (0..EPISODE_ROUNDS).find_map(|_| {
+        let category = present[rng.randint(present.len() as u32) as usize];
+        let goal = world.goal(category)?;
+        sample_start(rng, &world.grid, cells, goal, &centre_of, GEODESIC_BAND, k)
+    })
 }
 
 /// Episode `index` of a stream of fresh houses below `node` (a training env's): house
 /// `node/index`, the first valid draw below it as a test set's house is, and one episode in it
-/// by the goal rule of `name`, drawn from `node/index/episode`. Its `house` field is `index`.
+/// by the goal rule of `name`, drawn from `node/index/episode` (in the next valid house when
+/// that one has no start to draw). Its `house` field is `index`.
 pub fn streamed_episode(node: &SeedTree, index: u64, name: HouseSetName) -> (Arc<HouseWorld>, Episode) {
     let at = node.index(index);
-    let world = HouseWorld::generate(&at);
-    let cells = world.grid.main_cells();
-    let episode = draw_episode(&mut at.child("episode").stream(), name, &world, &cells, index as usize);
+    let (world, episode) = house_with_episodes(&at, |world| {
+        let cells = world.grid.main_cells();
+        draw_episode(&mut at.child("episode").stream(), name, world, &cells, index as usize)
+    });
     (Arc::new(world), episode)
 }
 
