@@ -41,6 +41,7 @@ use std::sync::Arc;
 
 use arrow_array::{ArrayRef, Float64Array, Int64Array, RecordBatch};
 use candle_core::{Device, Tensor};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sha2::Digest;
 use thiserror::Error;
@@ -173,7 +174,7 @@ pub struct Trainer {
     /// `train.json` as written (the MCAP logs carry it).
     train_json: String,
     env_steps: i64,
-    seconds: [f64; 2],
+    seconds: [f64; 3],
 }
 
 impl Trainer {
@@ -247,8 +248,10 @@ impl Trainer {
             .enumerate()
             .map(|(e, &n)| TrainEnv::new(&config, config.seed, e, n))
             .collect::<Result<Vec<_>, _>>()?;
-        let (actor_opt, critic_opt) =
-            (Adam::new(net.vars_of(true), config.ppo.actor_lr)?, Adam::new(net.vars_of(false), config.ppo.critic_lr)?);
+        let (actor_opt, critic_opt) = (
+            Adam::new(net.param_dims(true), config.ppo.actor_lr),
+            Adam::new(net.param_dims(false), config.ppo.critic_lr),
+        );
         let rows: Vec<UpdateRow> = rows.into_iter().take(at).collect();
         let env_steps = rows.last().map_or(0, |r| r.env_steps);
         if out != run {
@@ -268,7 +271,7 @@ impl Trainer {
             features,
             train_json,
             env_steps,
-            seconds: [0.0; 2],
+            seconds: [0.0; 3],
         };
         if let Some(state) = &state {
             let path = run.join(checkpoint_name(at, "safetensors"));
@@ -297,14 +300,20 @@ impl Trainer {
         self.rows.len()
     }
 
+    /// Env steps taken so far.
+    pub fn env_steps(&self) -> i64 {
+        self.env_steps
+    }
+
     /// The configuration.
     pub fn config(&self) -> &TrainConfig {
         &self.config
     }
 
-    /// Wall-clock seconds of the last update's rollout and of its PPO optimisation (for
-    /// progress and benchmarks only).
-    pub fn last_seconds(&self) -> [f64; 2] {
+    /// Wall-clock seconds of the last update's rollout, of its PPO optimisation and of
+    /// writing its records (steps, log, updates table, checkpoint), for progress and
+    /// benchmarks only.
+    pub fn last_seconds(&self) -> [f64; 3] {
         self.seconds
     }
 
@@ -332,7 +341,7 @@ impl Trainer {
             &self.config.ppo,
             &seeds,
         )?;
-        self.seconds = [collected, clock.elapsed().as_secs_f64() - collected];
+        let trained = clock.elapsed().as_secs_f64();
         self.env_steps += rollout.steps as i64;
         let n = rollout.results.len().max(1) as f64;
         self.rows.push(UpdateRow {
@@ -356,21 +365,27 @@ impl Trainer {
                 .into_iter()
                 .map(|e| TrainEpisode { update: u as i64, ..e })
                 .collect();
+            // The three files at once, each written and then summed.
             let names = update_files(u);
-            journal::write_steps(&self.dir.join(&names[0]), &steps, self.net.shape().actions)?;
-            journal::write_log(&self.dir.join(&names[1]), &self.train_json, &steps, &self.rows[u])?;
-            journal::write_episodes(&self.dir.join(&names[2]), &episodes)?;
-            for name in names {
-                let sum = FileSum::of(&self.dir.join(&name), None)?
-                    .ok_or_else(|| RecordError::io(&self.dir.join(&name), "vanished after writing"))?;
-                self.files.insert(name, sum);
-            }
+            let (dir, actions, row) = (&self.dir, self.net.shape().actions, &self.rows[u]);
+            let write = |k: usize| -> Result<FileSum, TrainError> {
+                let path = dir.join(&names[k]);
+                match k {
+                    0 => journal::write_steps(&path, &steps, actions)?,
+                    1 => journal::write_log(&path, &self.train_json, &steps, row)?,
+                    _ => journal::write_episodes(&path, &episodes)?,
+                }
+                Ok(FileSum::of(&path, None)?.ok_or_else(|| RecordError::io(&path, "vanished after writing"))?)
+            };
+            let sums = (0..names.len()).into_par_iter().map(write).collect::<Result<Vec<_>, _>>()?;
+            self.files.extend(names.into_iter().zip(sums));
         }
         write_updates(&self.dir.join("updates.parquet"), &self.rows)?;
         let done = self.rows.len();
         if done.is_multiple_of(self.config.checkpoint_every) || done == self.config.updates {
             self.checkpoint()?;
         }
+        self.seconds = [collected, trained - collected, clock.elapsed().as_secs_f64() - trained];
         Ok(&self.rows[done - 1])
     }
 
@@ -379,8 +394,8 @@ impl Trainer {
         let u = self.rows.len();
         let path = self.dir.join(checkpoint_name(u, "safetensors"));
         let mut tensors: BTreeMap<String, Tensor> = self.net.tensors();
-        tensors.extend(self.actor_opt.state("adam.actor"));
-        tensors.extend(self.critic_opt.state("adam.critic"));
+        tensors.extend(self.actor_opt.state("adam.actor")?);
+        tensors.extend(self.critic_opt.state("adam.critic")?);
         let tmp = path.with_extension("safetensors.tmp");
         candle_core::safetensors::save(&tensors.into_iter().collect(), &tmp)?;
         std::fs::rename(&tmp, &path).map_err(|e| RecordError::io(&path, e))?;
