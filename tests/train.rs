@@ -535,13 +535,15 @@ fn every_shipped_config_parses() {
 fn the_golden_policies_reproduce_their_table_rows() {
     // goldens/s3-cpu: configs/s3-cpu.toml after 40 updates; goldens/s5-cpu-geodesic:
     // configs/s5-cpu-geodesic.toml after 120 (tools/update_training_golden.sh). S5 checks the
-    // paper's evaluator only, to keep the suite short.
+    // paper's evaluator only, to keep the suite short; goldens/table2-navigation-egreedy is Table
+    // II's navigation-reward, ε-greedy cell (configs/s5-cpu-navigation.toml after 120 updates).
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     /// A golden: its name, test set, eval flags, the modes checked, the paper's success.
     type Case<'a> = (&'a str, &'a str, &'a [&'a str], &'a [&'a str], f64);
-    let cases: [Case; 2] = [
+    let cases: [Case; 3] = [
         ("s3-cpu", "paper-s3", &[], &["egreedy:0.2", "argmax", "sample"], 0.75),
         ("s5-cpu-geodesic", "paper-s5", &["--reward", "geodesic"], &["egreedy:0.2"], 0.18),
+        ("table2-navigation-egreedy", "paper-s5", &["--reward", "navigation"], &["egreedy:0.2"], 0.09),
     ];
     for (name, testset, flags, modes, paper) in cases {
         let golden: serde_json::Value = serde_json::from_str(
