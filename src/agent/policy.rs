@@ -423,19 +423,28 @@ fn orthogonal(rows: usize, cols: usize, rng: &mut impl Draws) -> Vec<f64> {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn random_net(shape: PolicyShape, seed: u64) -> ActorCritic {
+impl ActorCritic {
+    /// A network of `shape` initialised from `seed`, every parameter (biases too, so that no
+    /// gradient is trivially zero) then moved by a uniform draw in ±`spread`: for tests.
+    pub(crate) fn perturbed(shape: PolicyShape, seed: u64, spread: f64) -> ActorCritic {
         let seeds = SeedTree::new(seed);
         let mut net = ActorCritic::new(shape, &seeds.child("init")).unwrap();
         let mut rng = seeds.child("perturb").stream();
         for actor in [true, false] {
             for p in net.params_mut(actor) {
-                *p += rng.uniform(-0.2, 0.2) as f32;
+                *p += rng.uniform(-spread, spread) as f32;
             }
         }
         net
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn random_net(shape: PolicyShape, seed: u64) -> ActorCritic {
+        ActorCritic::perturbed(shape, seed, 0.2)
     }
 
     fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {

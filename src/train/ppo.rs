@@ -483,15 +483,7 @@ mod tests {
     /// A network of `shape` with every parameter drawn uniformly (biases too, so that no
     /// gradient is trivially zero), from `seed`.
     fn random_net(shape: PolicyShape, seed: u64) -> ActorCritic {
-        let seeds = SeedTree::new(seed);
-        let mut net = ActorCritic::new(shape, &seeds.child("init")).unwrap();
-        let mut rng = seeds.child("perturb").stream();
-        for actor in [true, false] {
-            for p in net.params_mut(actor) {
-                *p += rng.uniform(-0.15, 0.15) as f32;
-            }
-        }
-        net
+        ActorCritic::perturbed(shape, seed, 0.15)
     }
 
     /// One tower as vsn computed it before its own kernels: candle_nn's LSTM and linear layers,
