@@ -10,11 +10,12 @@ use std::sync::Arc;
 use vsn::eval::{Evaluation, evaluate};
 use vsn::house::{
     AGENT_RADIUS, Category, EPISODES_PER_HOUSE, GEODESIC_BAND, GOAL_CATEGORIES, HOUSES_PER_SET, House, HouseSet,
-    HouseSetName, HouseWorld, NavGrid, Obb, Room, RoomType, Wall, segment_hits_obb, streamed_episode,
+    HouseSetName, HouseWorld, NavGrid, ONE_HOUSE_EPISODES, Obb, Room, RoomType, Wall, segment_hits_obb,
+    streamed_episode,
 };
 use vsn::objectnav::{HouseEnv, IndoorAction, ObjectNavConfig, StopRule};
 use vsn::task::ObjectNav;
-use vsn::task::house::{HouseAgent, HouseRunConfig};
+use vsn::task::house::{HouseAgent, HouseRunConfig, HouseSource};
 
 /// The run configuration of `agent` on house-chair's episodes under `task`.
 fn house_run(agent: &HouseAgent, seed: u64, task: ObjectNavConfig) -> HouseRunConfig {
@@ -44,6 +45,7 @@ use vsn::sim::{CONTACT_GAP, IndoorCollision};
 /// The fingerprints docs/objectnav.md lists; they change only on purpose.
 const HOUSE_CHAIR: &str = "d2cd50df6cf8dea3b1ff14e5e9847c41c9e5ae000e4e34a5bb2a88396f7a7462";
 const HOUSE_MULTI: &str = "976d314bd5ff9e9f75c4680de76ee48228ba63e456f6e614cfd0501a4d29501b";
+const HOUSE_ONE: &str = "775de255b78b7e6b507f87c2bc6f3a21f74ee26efbdf02e591162ce357795973";
 /// Golden pixels (`vsn house render --episode 15 --hash`, then with `--actions` "3 3 1": look
 /// up twice, turn left), made in release; .ci/run checks them in the debug profile too.
 const EPISODE_15_START: &str = "c7d5f8e9b9d48b6292ef344f1a437a587de3ac98d82be883d4995be31c2743d0";
@@ -55,7 +57,9 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 
 #[test]
 fn house_test_sets_regenerate_bit_identically_on_any_thread_count() {
-    for (name, pinned) in [(HouseSetName::Chair, HOUSE_CHAIR), (HouseSetName::Multi, HOUSE_MULTI)] {
+    for (name, pinned) in
+        [(HouseSetName::Chair, HOUSE_CHAIR), (HouseSetName::Multi, HOUSE_MULTI), (HouseSetName::One, HOUSE_ONE)]
+    {
         let one = pool(1).install(|| HouseSet::generate(name));
         let two = pool(2).install(|| HouseSet::generate(name));
         assert_eq!(one.fingerprint(), two.fingerprint());
@@ -65,8 +69,48 @@ fn house_test_sets_regenerate_bit_identically_on_any_thread_count() {
             "{} changed: update docs/objectnav.md's fingerprint on purpose",
             name.name()
         );
-        assert_eq!(one.episodes.len(), HOUSES_PER_SET * EPISODES_PER_HOUSE);
+        assert_eq!(one.episodes.len(), name.episodes());
+        assert_eq!(HouseSource::capacity_of(name, false), name.episodes(), "a set's size, known without generating it");
     }
+    assert_eq!(HouseSetName::Chair.episodes(), HOUSES_PER_SET * EPISODES_PER_HOUSE);
+    assert_eq!(HouseSetName::One.episodes(), ONE_HOUSE_EPISODES);
+}
+
+/// `house-one` (Table III's protocol): 100 chair episodes from random starts in one house,
+/// house 0 of the other sets; its stream (training's and `vsn record --mazes house-one`'s) draws
+/// more starts in that house, none of them a test episode.
+#[test]
+fn house_one_is_one_house_with_random_starts_and_its_stream_stays_in_it() {
+    let one = HouseSet::generate(HouseSetName::One);
+    let chair = HouseSet::generate(HouseSetName::Chair);
+    assert_eq!(one.houses.len(), 1);
+    let hash = HouseSet::house_hash(&one.houses[0].house);
+    assert_eq!(hash, HouseSet::house_hash(&chair.houses[0].house), "house 0 of house-chair");
+    let world = &one.houses[0];
+    let chairs = world.goal(Category::Chair).unwrap();
+    for e in &one.episodes {
+        assert_eq!((e.house, e.category), (0, Category::Chair));
+        assert!((GEODESIC_BAND.0..=GEODESIC_BAND.1).contains(&e.geodesic), "{e:?}");
+        assert_eq!(chairs.distance(&world.grid, e.start), e.geodesic);
+    }
+    let starts: std::collections::BTreeSet<_> =
+        one.episodes.iter().map(|e| (e.start.map(f64::to_bits), e.yaw.to_bits())).collect();
+    assert_eq!(starts.len(), one.episodes.len(), "every test episode starts somewhere else");
+    let node = SeedTree::new(3).child("train").child("houses").index(1);
+    let mut streamed = std::collections::BTreeSet::new();
+    for k in 0..40 {
+        let (w, e) = streamed_episode(&node, k, HouseSetName::One);
+        assert!(Arc::ptr_eq(&w, &streamed_episode(&node, k, HouseSetName::One).0), "the house is built once");
+        assert_eq!(HouseSet::house_hash(&w.house), hash);
+        assert_eq!(streamed_episode(&node, k, HouseSetName::One).1, e, "a stream episode is a function of its seed");
+        assert!((GEODESIC_BAND.0..=GEODESIC_BAND.1).contains(&e.geodesic) && e.category == Category::Chair);
+        assert!(
+            !starts.contains(&(e.start.map(f64::to_bits), e.yaw.to_bits())),
+            "stream episode {k} is a test episode"
+        );
+        streamed.insert(e.start.map(f64::to_bits));
+    }
+    assert!(streamed.len() > 30, "random starts: {} of 40 distinct", streamed.len());
 }
 
 #[test]

@@ -202,7 +202,11 @@ fn house_streams_record_fresh_houses_in_parts_the_same_way_on_any_thread_count_a
     let m = manifest(&one);
     assert!(m.config.stream);
     let set = HouseSet::generate(HouseSetName::Chair);
-    assert_eq!(HouseSource::capacity_of(false), set.episodes.len(), "a set's size, known without generating it");
+    assert_eq!(
+        HouseSource::capacity_of(HouseSetName::Chair, false),
+        set.episodes.len(),
+        "a set's size, known without generating it"
+    );
     let tests: Vec<String> = set.houses.iter().map(|w| HouseSet::house_hash(&w.house)).collect();
     let stream = HouseSource::new(HouseSetName::Chair, true, 4);
     let rows = vsn::record::read_committed_rows(&one, &m).unwrap();

@@ -691,6 +691,48 @@ fn a_house_run_is_exact_on_any_thread_count_replays_and_evaluates() {
     }
 }
 
+/// Table III's protocol in small: every training episode from a random start in `house-one`'s
+/// house, exact on any thread count, and the policy evaluates on `house-one`.
+#[test]
+fn a_house_one_run_trains_in_the_test_house_exactly_on_any_thread_count() {
+    let dir = tmp("house-one");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("house-one.toml");
+    let text = HOUSE_CONFIG.replace("goals = \"multi\"", "goals = \"chair\"\nhouses = \"one\"");
+    std::fs::write(&cfg, text).unwrap();
+    let (one, two) = (dir.join("one"), dir.join("two"));
+    train(&cfg, &one, &["--threads", "1"]);
+    train(&cfg, &two, &["--threads", "2"]);
+    for name in ["updates.parquet", "checkpoints/update-000004.safetensors", "steps/update-000003.parquet"] {
+        assert_eq!(std::fs::read(one.join(name)).unwrap(), std::fs::read(two.join(name)).unwrap(), "{name}");
+    }
+    let house = vsn::house::HouseSet::generate(vsn::house::HouseSetName::One);
+    let hash = vsn::house::HouseSet::house_hash(&house.houses[0].house);
+    let (mut episodes, mut starts) = (0, std::collections::BTreeSet::new());
+    for u in 0..4 {
+        let file = std::fs::File::open(one.join(format!("episodes/update-{u:06}.parquet"))).unwrap();
+        for b in parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file).unwrap().build().unwrap()
+        {
+            let b = b.unwrap();
+            let layout = b.column_by_name("layout_hash").unwrap();
+            let layout = layout.as_any().downcast_ref::<arrow_array::StringArray>().unwrap();
+            assert!(layout.iter().all(|h| h == Some(hash.as_str())), "update {u}: every episode in house-one's house");
+            episodes += b.num_rows();
+        }
+        let steps = read_steps(&one.join(format!("steps/update-{u:06}.parquet"))).unwrap();
+        starts.extend(steps.iter().filter(|s| s.action.is_none()).map(|s| s.pose.map(f64::to_bits)));
+    }
+    assert!(episodes > 6 && starts.len() == episodes, "{episodes} episodes from {} starts", starts.len());
+    let o = vsn(&["replay", one.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o =
+        vsn(&["eval", "--checkpoint", one.to_str().unwrap(), "--testset", "house-one", "--max-steps", "30", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let row: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(row["episodes"], 100);
+    assert_eq!(row["fingerprint"].as_str(), Some(house.fingerprint().as_str()));
+}
+
 #[test]
 fn bad_house_training_configurations_are_one_line_errors() {
     let dir = tmp("house-bad");
@@ -699,6 +741,11 @@ fn bad_house_training_configurations_are_one_line_errors() {
     let base = "seed = 1\nupdates = 1\n";
     for (text, needles) in [
         (format!("{base}[house]\ngoals = \"sofa\"\n"), &["house.goals = 'sofa'", "chair, multi"][..]),
+        (format!("{base}[house]\nhouses = \"two\"\n"), &["house.houses = 'two'", "fresh, one"][..]),
+        (
+            format!("{base}[house]\nhouses = \"one\"\ngoals = \"multi\"\n"),
+            &["goals = 'multi' with houses = 'one'", "goals = 'chair'"][..],
+        ),
         (format!("{base}[house]\nstop = \"never\"\n"), &["house.stop", "oracle, action"][..]),
         (format!("{base}[house]\nmax_steps = 0\n"), &["house.max_steps = 0", "1 to 100000"][..]),
         (format!("{base}[house]\nobserve = [0, 8]\n"), &["house.observe = [0, 8]", "each 1 to 4096"][..]),

@@ -20,7 +20,7 @@ SMALL = dict(size=(16, 16), max_steps=12)
 
 def test_ids_are_registered_with_vector_entry_points():
     for env_id, testset in [("vsn/ObjectNav-v0", "house-chair"), ("vsn/ObjectNav-Chair-v0", "house-chair"),
-                            ("vsn/ObjectNav-Multi-v0", "house-multi")]:
+                            ("vsn/ObjectNav-Multi-v0", "house-multi"), ("vsn/ObjectNav-One-v0", "house-one")]:
         spec = gym.spec(env_id)
         assert spec.entry_point == "vsn.envs:ObjectNavEnv"
         assert spec.vector_entry_point == "vsn.envs:ObjectNavVectorEnv"

@@ -5,7 +5,8 @@ Gymnasium environments.
 Importing the package registers ``vsn/Maze-v0`` (any maze test set: ``testset="vsn-s4"``),
 ``vsn/Maze-S3-v0`` and ``vsn/Maze-S5-v0`` (the paper's two), and ``vsn/ObjectNav-v0`` (any
 house test set), ``vsn/ObjectNav-Chair-v0`` (find a chair: the paper's indoor task) and
-``vsn/ObjectNav-Multi-v0`` (one of ``GOAL_CATEGORIES``), each with a Rust-stepped vector env as
+``vsn/ObjectNav-Multi-v0`` (one of ``GOAL_CATEGORIES``) and ``vsn/ObjectNav-One-v0`` (a chair
+from random starts in one house: the paper's one-scene protocol), each with a Rust-stepped vector env as
 its ``vector_entry_point``. ``vsn.evaluate`` plays a policy on a test set of either task and
 returns the paper's table row; ``vsn.record`` records its episodes as a run that ``vsn verify``
 and ``vsn replay`` check.
@@ -37,6 +38,7 @@ ENV_IDS = {
     "vsn/ObjectNav-v0": ("ObjectNav", "house-chair"),
     "vsn/ObjectNav-Chair-v0": ("ObjectNav", "house-chair"),
     "vsn/ObjectNav-Multi-v0": ("ObjectNav", "house-multi"),
+    "vsn/ObjectNav-One-v0": ("ObjectNav", "house-one"),
 }
 
 for _id, (_kind, _testset) in ENV_IDS.items():

@@ -221,13 +221,14 @@ class MazeEnv(_SingleEnv):
 
 class ObjectNavEnv(_SingleEnv):
     """An episode of a house test set (``house-chair``: find a chair; ``house-multi``: one of
-    ``vsn.GOAL_CATEGORIES``), observed as a dict: ``rgb`` (``uint8``, height × width × 3) and
+    ``vsn.GOAL_CATEGORIES``; ``house-one``: a chair from random starts in one house), observed as a dict: ``rgb`` (``uint8``, height × width × 3) and
     ``objectgoal`` (the goal category's index), as Habitat's ObjectNav gives them.
 
     Actions (``Discrete(5)``): move forward 0.25 m, turn left 30°, turn right 30°, look up, look
     down; with ``stop="action"`` (``Discrete(6)``) STOP is action 0 and the others follow.
     ``reset(options={"episode": K})`` plays test episode K; without it a reset takes the next
-    episode of the stream of fresh houses of the seed (``reset(seed=N)`` restarts it; episode e is
+    episode of the seed's stream (fresh houses; for ``house-one`` random starts in its house;
+    ``reset(seed=N)`` restarts it; episode e is
     episode e of ``vsn record --mazes NAME --seed N``). Before any seed the stream is
     seed 0.
 

@@ -28,7 +28,7 @@ pub const MAX_THREADS: usize = 512;
 #[derive(Debug, clap::Args)]
 pub struct TaskArgs {
     /// Test set: PROFILE-sSIZE (paper-s3, paper-s5, vsn-s3, ...) or a house test set
-    /// (house-chair, house-multi).
+    /// (house-chair, house-multi, house-one).
     #[arg(long, default_value = "paper-s3")]
     pub testset: String,
     /// Maze reward: distance (the reference code's), geodesic (the paper text's) or navigation (sparse).
@@ -357,7 +357,7 @@ fn resolve_house(
         None => HouseAgent::parse(&who.agent).map_err(|e| anyhow::anyhow!("--agent: {e}"))?,
     };
     let stream = s.stream.is_some();
-    let capacity = vsn::task::house::HouseSource::capacity_of(stream);
+    let capacity = vsn::task::house::HouseSource::capacity_of(set, stream);
     let episodes = s.episodes.unwrap_or(if stream { 100 } else { capacity });
     if !(1..=capacity).contains(&episodes) {
         let what = if stream { "the most a house stream records" } else { "the test set's episodes" };

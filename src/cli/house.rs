@@ -101,7 +101,7 @@ pub struct BenchArgs {
 /// The episode's task; the defaults are the paper's Habitat run.
 #[derive(Debug, clap::Args)]
 pub struct RenderTask {
-    /// House test set: house-chair or house-multi.
+    /// House test set: house-chair, house-multi or house-one.
     #[arg(long, default_value = "house-chair")]
     testset: String,
     /// oracle (5 actions) or action (6 actions: STOP first).

@@ -24,8 +24,9 @@ pub struct Args {
     #[arg(long)]
     episodes: Option<usize>,
     /// Record a dataset on a seeded stream instead of a test set: mazes of a size (vsn-sSIZE,
-    /// maze k from SeedTree(seed)/mazes/sSIZE/k) or fresh houses by a house set's goal rule
-    /// (house-chair, house-multi: episode k in SeedTree(seed)/houses/NAME/k); any number.
+    /// maze k from SeedTree(seed)/mazes/sSIZE/k) or house episodes by a house set's goal rule
+    /// (house-chair, house-multi: a fresh house each; house-one: random starts in its house;
+    /// episode k from SeedTree(seed)/houses/NAME/k); any number.
     #[arg(long, value_name = "NAME", conflicts_with = "testset")]
     mazes: Option<String>,
     /// Episodes per Parquet and MCAP file [default: 1 for a test set, 100 for a stream]; above

@@ -12,7 +12,7 @@ use vsn::world::{TestSet, TestSetName};
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Test set: PROFILE-sSIZE (paper-s3, paper-s5, vsn-s3, ...), or a house test set
-    /// (house-chair, house-multi).
+    /// (house-chair, house-multi, house-one).
     name: String,
     /// Print JSON: {"testset", "fingerprint", "mazes": [{"index", "edges", "box_yaw"}]}.
     #[arg(long)]

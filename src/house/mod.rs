@@ -18,8 +18,8 @@ pub use geometry::{Obb, segment_hits_obb};
 pub use nav::{GRID_CELL, NavGrid};
 pub use plan::{Door, House, Room, RoomType, Wall, generate_plan};
 pub use testset::{
-    EPISODES_PER_HOUSE, Episode, GEODESIC_BAND, HOUSES_PER_SET, HouseSet, HouseSetName, HouseWorld, house_node,
-    nearest_instance, sample_start, streamed_episode,
+    EPISODES_PER_HOUSE, Episode, GEODESIC_BAND, HOUSES_PER_SET, HouseSet, HouseSetName, HouseWorld, ONE_HOUSE_EPISODES,
+    house_node, nearest_instance, sample_start, streamed_episode,
 };
 pub use viewpoints::{GoalSet, MAX_VIEW_DISTANCE, ViewPoint};
 
@@ -34,7 +34,7 @@ pub const CAMERA_HEIGHT: f64 = 0.88;
 #[derive(Debug, Error, PartialEq, Eq)]
 pub enum HouseError {
     /// A house test-set name that is not known.
-    #[error("unknown house test set '{0}' (accepted: house-chair, house-multi)")]
+    #[error("unknown house test set '{0}' (accepted: house-chair, house-multi, house-one)")]
     UnknownTestSet(String),
     /// An episode index past the end of a test set.
     #[error("episode {index} is out of range for test set '{testset}' (accepted: 0 to {last})")]

@@ -1,10 +1,11 @@
-//! Named house test sets: [`HOUSES_PER_SET`] valid houses and [`EPISODES_PER_HOUSE`] episodes
-//! in each (start pose, goal category, the geodesic start distance in the paper's band),
-//! fingerprinted like the maze test sets.
+//! Named house test sets of episodes (start pose, goal category, the geodesic start distance in
+//! the paper's band), fingerprinted like the maze test sets: `house-chair` and `house-multi`
+//! ([`HOUSES_PER_SET`] houses, [`EPISODES_PER_HOUSE`] episodes in each), and `house-one` (the
+//! paper's one-scene protocol: [`ONE_HOUSE_EPISODES`] episodes from random starts in one house).
 //!
 //! House `k` of every set is the first valid draw below `houses/k/attempt/A` (A = 0, 1, ...)
 //! of the seed tree with root 0; the episodes of a set are drawn below `episodes/NAME/k`, so
-//! `house-chair` and `house-multi` share their houses.
+//! the sets share their houses (`house-one`'s house is house 0 of the others).
 
 use std::sync::{Arc, OnceLock};
 
@@ -22,6 +23,8 @@ use crate::seed::{Draws, SeedTree};
 pub const HOUSES_PER_SET: usize = 20;
 /// Episodes per house.
 pub const EPISODES_PER_HOUSE: usize = 5;
+/// Episodes of `house-one`, all in its one house (the paper's 100 test episodes).
+pub const ONE_HOUSE_EPISODES: usize = 100;
 /// Geodesic start distances of episodes, in metres: the range of pyRIL's one-scene chair set
 /// (3.00–6.84 m, `paper-benchmark.md` B8).
 pub const GEODESIC_BAND: (f64, f64) = (3.0, 6.84);
@@ -44,14 +47,18 @@ pub enum HouseSetName {
     Chair,
     /// Find one of the six goal categories present in the house (pyRIL's `one_scene_full`).
     Multi,
+    /// Find a chair in one house from random starts, where training plays too (the paper's
+    /// Table III protocol in one HM3D scene).
+    One,
 }
 
 impl HouseSetName {
-    /// Parses `house-chair` or `house-multi`.
+    /// Parses `house-chair`, `house-multi` or `house-one`.
     pub fn parse(name: &str) -> Result<Self, HouseError> {
         match name {
             "house-chair" => Ok(HouseSetName::Chair),
             "house-multi" => Ok(HouseSetName::Multi),
+            "house-one" => Ok(HouseSetName::One),
             _ => Err(HouseError::UnknownTestSet(name.to_string())),
         }
     }
@@ -66,7 +73,22 @@ impl HouseSetName {
         match self {
             HouseSetName::Chair => "house-chair",
             HouseSetName::Multi => "house-multi",
+            HouseSetName::One => "house-one",
         }
+    }
+
+    /// Its houses and the episodes in each.
+    pub fn shape(self) -> (usize, usize) {
+        match self {
+            HouseSetName::Chair | HouseSetName::Multi => (HOUSES_PER_SET, EPISODES_PER_HOUSE),
+            HouseSetName::One => (1, ONE_HOUSE_EPISODES),
+        }
+    }
+
+    /// Its episodes, known without generating it.
+    pub fn episodes(self) -> usize {
+        let (houses, per_house) = self.shape();
+        houses * per_house
     }
 }
 
@@ -172,7 +194,7 @@ pub struct HouseSet {
 impl HouseSet {
     /// Generates the named set (houses in parallel; the result does not depend on threads).
     pub fn generate(name: HouseSetName) -> HouseSet {
-        let (houses, episodes): (Vec<Arc<HouseWorld>>, Vec<Vec<Episode>>) = (0..HOUSES_PER_SET)
+        let (houses, episodes): (Vec<Arc<HouseWorld>>, Vec<Vec<Episode>>) = (0..name.shape().0)
             .into_par_iter()
             .map(|k| {
                 let (world, episodes) = house_with_episodes(&house_node(k), |world| sample_episodes(name, k, world));
@@ -253,7 +275,7 @@ fn encode_house(h: &mut CanonicalHasher, house: &House) {
 fn sample_episodes(name: HouseSetName, k: usize, world: &HouseWorld) -> Option<Vec<Episode>> {
     let mut rng = SeedTree::new(0).child("episodes").child(name.name()).index(k as u64).stream();
     let cells = world.grid.main_cells();
-    (0..EPISODES_PER_HOUSE).map(|_| draw_episode(&mut rng, name, world, &cells, k)).collect()
+    (0..name.shape().1).map(|_| draw_episode(&mut rng, name, world, &cells, k)).collect()
 }
 
 /// The first valid house below `node` whose episodes `draw` finds, with them: the next valid
@@ -279,7 +301,7 @@ fn draw_episode(
     k: usize,
 ) -> Option<Episode> {
     let present: Vec<Category> = match name {
-        HouseSetName::Chair => vec![Category::Chair],
+        HouseSetName::Chair | HouseSetName::One => vec![Category::Chair],
         HouseSetName::Multi => {
             GOAL_CATEGORIES.into_iter().filter(|&c| world.goal(c).is_some_and(|g| world.reaches_band(g))).collect()
         }
@@ -295,17 +317,35 @@ fn draw_episode(
     })
 }
 
-/// Episode `index` of a stream of fresh houses below `node` (a training env's): house
-/// `node/index`, the first valid draw below it as a test set's house is, and one episode in it
-/// by the goal rule of `name`, drawn from `node/index/episode` (in the next valid house when
-/// that one has no start to draw). Its `house` field is `index`.
+/// Episode `index` of a stream below `node` (a training env's, or a recorded stream's) by the
+/// goal rule of `name`, drawn from `node/index/episode`. For `house-one`, a random start in its
+/// one house (its `house` field is 0). Otherwise in a fresh house: house `node/index`, the first
+/// valid draw below it as a test set's house is (or the next valid one when that has no start
+/// to draw), and its `house` field is `index`.
 pub fn streamed_episode(node: &SeedTree, index: u64, name: HouseSetName) -> (Arc<HouseWorld>, Episode) {
     let at = node.index(index);
+    if name == HouseSetName::One {
+        let world = one_house();
+        let cells = world.grid.main_cells();
+        let mut rng = at.child("episode").stream();
+        // The house's 100 test episodes were drawn from these rules, so accepted starts exist
+        // and each round of draws finds one unless all of its 320,000 draws miss them.
+        let episode = std::iter::repeat_with(|| draw_episode(&mut rng, name, &world, &cells, 0))
+            .find_map(|e| e)
+            .expect("house-one has accepted starts");
+        return (world, episode);
+    }
     let (world, episode) = house_with_episodes(&at, |world| {
         let cells = world.grid.main_cells();
         draw_episode(&mut at.child("episode").stream(), name, world, &cells, index as usize)
     });
     (Arc::new(world), episode)
+}
+
+/// `house-one`'s house, generated once per process.
+fn one_house() -> Arc<HouseWorld> {
+    static HOUSE: OnceLock<Arc<HouseWorld>> = OnceLock::new();
+    HOUSE.get_or_init(|| HouseSet::generate(HouseSetName::One).houses[0].clone()).clone()
 }
 
 /// The Euclidean distance from `p` to the nearest goal instance's centre, and that instance

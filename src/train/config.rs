@@ -34,8 +34,9 @@ pub struct TaskConfig {
     pub observe: [usize; 2],
 }
 
-/// The house task trained on (`[house]`): ObjectNav in a new generated house every episode,
-/// with Habitat's dynamics and pyRIL's reward ([`ObjectNavConfig`]'s defaults for the rest).
+/// The house task trained on (`[house]`): ObjectNav in a new generated house every episode, or
+/// from random starts in `house-one`'s house, with Habitat's dynamics and pyRIL's reward
+/// ([`ObjectNavConfig`]'s defaults for the rest).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HouseTaskConfig {
@@ -43,6 +44,10 @@ pub struct HouseTaskConfig {
     /// goal categories present, as `house-multi`).
     #[serde(default = "default_goals")]
     pub goals: String,
+    /// Where episodes play: `fresh` (a new generated house every episode, never a test house)
+    /// or `one` (`house-one`'s house from random starts, the paper's one-scene protocol).
+    #[serde(default = "default_houses", skip_serializing_if = "is_fresh")]
+    pub houses: String,
     /// How success is decided: `oracle` (5 actions, success within the success distance) or
     /// `action` (6 actions with STOP).
     #[serde(default = "default_stop")]
@@ -61,6 +66,12 @@ pub struct HouseTaskConfig {
 fn default_goals() -> String {
     "chair".to_string()
 }
+fn default_houses() -> String {
+    "fresh".to_string()
+}
+fn is_fresh(houses: &str) -> bool {
+    houses == "fresh"
+}
 fn default_stop() -> String {
     "oracle".to_string()
 }
@@ -75,12 +86,20 @@ fn default_house_observe() -> [usize; 2] {
 }
 
 impl HouseTaskConfig {
-    /// The episodes' goal rule, as the test set of the same rule draws them.
+    /// The episodes' goal rule, as the test set of the same rule draws them (`house-one`'s for
+    /// `houses = "one"`).
     pub fn goal_rule(&self) -> Result<HouseSetName, TrainError> {
-        match self.goals.as_str() {
-            "chair" => Ok(HouseSetName::Chair),
-            "multi" => Ok(HouseSetName::Multi),
-            other => Err(TrainError::Config(format!("house.goals = '{other}' (accepted: chair, multi)"))),
+        match (self.goals.as_str(), self.houses.as_str()) {
+            ("chair", "fresh") => Ok(HouseSetName::Chair),
+            ("multi", "fresh") => Ok(HouseSetName::Multi),
+            ("chair", "one") => Ok(HouseSetName::One),
+            ("multi", "one") => Err(TrainError::Config(
+                "house.goals = 'multi' with houses = 'one' (accepted: goals = 'chair', house-one's task)".into(),
+            )),
+            (_, "fresh" | "one") => {
+                Err(TrainError::Config(format!("house.goals = '{}' (accepted: chair, multi)", self.goals)))
+            }
+            (_, other) => Err(TrainError::Config(format!("house.houses = '{other}' (accepted: fresh, one)"))),
         }
     }
 

@@ -33,7 +33,8 @@ pub struct TrainEnv {
 enum TrainWorld {
     /// A maze stream, and the chained hash of the running episode.
     Maze { env: Box<MazeEnv>, chain: StepChain },
-    /// A stream of fresh houses below `node`, one episode each, by the goal rule `rule`.
+    /// A stream of episodes below `node` by the goal rule `rule` (a fresh house each, or
+    /// random starts in `house-one`'s house).
     House { node: SeedTree, rule: HouseSetName, config: ObjectNavConfig, env: Option<Box<HouseEnv>>, layout: String },
 }
 
@@ -88,7 +89,8 @@ impl EnvStep {
 impl TrainEnv {
     /// Env `index` of a run with root seed `root`, past `episodes` episodes already played: a
     /// maze run's maze stream `SeedTree(root)/train/mazes/index`, or a house run's house
-    /// stream `SeedTree(root)/train/houses/index` (episode j in house `…/index/j`).
+    /// stream `SeedTree(root)/train/houses/index` (episode j drawn below `…/index/j`: in a
+    /// fresh house there, or from a random start in `house-one`'s house).
     pub fn new(config: &TrainConfig, root: u64, index: usize, episodes: u64) -> Result<Self, TrainError> {
         let train = SeedTree::new(root).child("train");
         let world = match &config.house {

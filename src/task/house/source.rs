@@ -1,12 +1,13 @@
-//! Where a house run's episodes come from: a named test set's (`house-chair`, `house-multi`), or
-//! a stream of fresh houses for datasets of any size (`vsn record --mazes house-chair`): episode
-//! `k` in house `SeedTree(seed)/houses/NAME/k`, drawn by the goal rule of `NAME` as training
-//! draws its houses (below another root, so a stream never holds a training or test house).
+//! Where a house run's episodes come from: a named test set's (`house-chair`, `house-multi`,
+//! `house-one`), or a stream for datasets of any size (`vsn record --mazes house-chair`):
+//! episode `k` drawn below `SeedTree(seed)/houses/NAME/k` by the goal rule of `NAME` as training
+//! draws its episodes (below another root, so a stream never holds a training or test
+//! episode): in a fresh house each, or for `house-one` from a random start in its house.
 
 use std::sync::Arc;
 
 use crate::hash::{CanonicalHasher, hex};
-use crate::house::{EPISODES_PER_HOUSE, Episode, HOUSES_PER_SET, HouseSet, HouseSetName, HouseWorld, streamed_episode};
+use crate::house::{Episode, HouseSet, HouseSetName, HouseWorld, streamed_episode};
 use crate::seed::SeedTree;
 use crate::task::RecordError;
 
@@ -17,7 +18,7 @@ pub const MAX_STREAM_EPISODES: usize = crate::world::MAX_STREAM_MAZES;
 pub enum HouseSource {
     /// A named test set.
     Set(HouseSet),
-    /// Fresh houses below a seed-tree node, drawn by a set's goal rule.
+    /// Episodes below a seed-tree node, drawn by a set's goal rule.
     Stream {
         /// The goal rule's set.
         name: HouseSetName,
@@ -38,13 +39,16 @@ impl HouseSource {
 
     /// How many episodes it can hand out.
     pub fn capacity(&self) -> usize {
-        Self::capacity_of(matches!(self, HouseSource::Stream { .. }))
+        match self {
+            HouseSource::Set(set) => Self::capacity_of(set.name, false),
+            HouseSource::Stream { name, .. } => Self::capacity_of(*name, true),
+        }
     }
 
-    /// How many episodes a test set (or with `stream`, a stream) hands out, without generating
-    /// it: a set's houses times their episodes.
-    pub fn capacity_of(stream: bool) -> usize {
-        if stream { MAX_STREAM_EPISODES } else { HOUSES_PER_SET * EPISODES_PER_HOUSE }
+    /// How many episodes the test set `name` (or with `stream`, a stream) hands out, without
+    /// generating it.
+    pub fn capacity_of(name: HouseSetName, stream: bool) -> usize {
+        if stream { MAX_STREAM_EPISODES } else { name.episodes() }
     }
 
     /// Episode `k` and its house.
