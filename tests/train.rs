@@ -339,7 +339,9 @@ fn every_training_step_is_recorded_checked_and_replayed_from_a_checkpoint() {
         assert!(vsn(&["verify", grid.join(name).to_str().unwrap()]).status.success());
     }
     let table = std::fs::read_to_string(grid.join("table.md")).unwrap();
-    assert!(table.starts_with("| run | reward function | exploration | success |") && table.contains("| other |"));
+    assert!(
+        table.starts_with("| run | reward function | exploration | mode | success |") && table.contains("| other |")
+    );
     common::assert_one_line_error(
         &vsn(&["table", run.to_str().unwrap(), "--testset", "paper-s3"]),
         &["2x2", "paper-s3"],
@@ -672,7 +674,7 @@ fn a_house_run_is_exact_on_any_thread_count_replays_and_evaluates() {
             vec!["eval", "--checkpoint", run, "--testset", "vsn-s2"],
             &["trained on houses", "vsn eval --testset house-chair"][..],
         ),
-        (vec!["table", run], &["trained on houses"][..]),
+        (vec!["table", run, maze.to_str().unwrap()], &["is a maze run", "a house run", "runs of one task"][..]),
         (
             vec!["eval", "--testset", "house-chair", "--checkpoint", run, "--stop", "action"],
             &["oracle stop rule", "--stop oracle"][..],
@@ -725,12 +727,29 @@ fn a_house_one_run_trains_in_the_test_house_exactly_on_any_thread_count() {
     assert!(episodes > 6 && starts.len() == episodes, "{episodes} episodes from {} starts", starts.len());
     let o = vsn(&["replay", one.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o =
-        vsn(&["eval", "--checkpoint", one.to_str().unwrap(), "--testset", "house-one", "--max-steps", "30", "--json"]);
+    // Table III's rows: the policy under two modes on house-one (the run's default test set)
+    // and the random agent, each the row `vsn eval` gives; the SPL shown is the oracle stop's.
+    let o = vsn(&["table", one.to_str().unwrap(), "--mode", "egreedy:0.2", "--mode", "sample", "--random", "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let row: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(row["episodes"], 100);
-    assert_eq!(row["fingerprint"].as_str(), Some(house.fingerprint().as_str()));
+    let rows: Vec<serde_json::Value> =
+        String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(rows.len(), 3);
+    let run = one.to_str().unwrap();
+    let agents = [
+        &["--checkpoint", run, "--mode", "egreedy:0.2"][..],
+        &["--checkpoint", run, "--mode", "sample"],
+        &["--agent", "random"],
+    ];
+    for (row, who) in rows.iter().zip(agents) {
+        let o = vsn(&[&["eval", "--testset", "house-one", "--max-steps", "60", "--json"][..], who].concat());
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let eval: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        for key in ["success", "spe", "reward", "spl_oracle", "dtg", "fingerprint", "episodes"] {
+            assert_eq!(row[key], eval[key], "{who:?}: {key}");
+        }
+        assert_eq!((row["testset"].as_str(), row["spl_shown"].as_str()), (Some("house-one"), Some("spl_oracle")));
+        assert_eq!(row["fingerprint"].as_str(), Some(house.fingerprint().as_str()));
+    }
 }
 
 #[test]

@@ -1,46 +1,53 @@
-//! `vsn table RUN...`: the paper's Table II grid from training runs: each run's latest
-//! checkpoint (or a given checkpoint) evaluated on the 100 test mazes under its own task (its
-//! reward function, steps and step limit), one row per run with its reward function and
-//! exploration strategy.
+//! `vsn table RUN...`: the paper's tables from training runs. Each run's latest checkpoint (or
+//! a given checkpoint) is evaluated on a test set under its own task (a maze run's reward
+//! function, steps and step limit; a house run's stop rule, success distance and step limit),
+//! once per `--mode`: Table II's grid (maze runs, one mode) or Table III's rows (a house run
+//! under several modes, with `--random` for the random agent's row). One row per run and mode,
+//! with its reward function and exploration strategy; the SPL column is the stop rule's.
 
 use std::fmt::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Arc;
 
 use anyhow::Context;
 use serde_json::json;
-use vsn::agent::{AgentKind, Selection, TrainedPolicy};
+use vsn::agent::{Selection, TrainedPolicy};
 use vsn::eval::{Evaluation, evaluate};
 use vsn::record::{Run, record};
-use vsn::task::maze::RunConfig;
-use vsn::task::{Maze, RunSettings, Summary};
+use vsn::task::{RunSettings, Summary, Task};
 use vsn::train::{TrainConfig, read_manifest, read_updates};
-use vsn::world::TestSetName;
 
+use super::common::{AgentArgs, Storage, TaskArgs, resolve, with_resolved};
 use super::progress;
 
 /// Arguments of `vsn table`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Training runs (each evaluated at its latest checkpoint) or checkpoints
-    /// (RUN/checkpoints/update-NNNNNN.safetensors).
+    /// (RUN/checkpoints/update-NNNNNN.safetensors), all of one task (mazes or houses).
     #[arg(required = true, value_name = "RUN")]
     runs: Vec<PathBuf>,
-    /// Test set [default: paper-sN for a run trained on N×N mazes (N = 3 or 5), else vsn-sN].
+    /// Test set [default: paper-sN for a run trained on N×N mazes (N = 3 or 5), else vsn-sN;
+    /// house-one for a house run trained in house-one's house, else house-chair or house-multi
+    /// by its goals].
     #[arg(long)]
     testset: Option<String>,
-    /// How the policies pick actions (the paper's evaluator: egreedy:0.2).
-    #[arg(long, default_value = "egreedy:0.2")]
-    mode: String,
+    /// How the policies pick actions (the paper's evaluator: egreedy:0.2); repeat it for a row
+    /// per mode (Table III: --mode egreedy:0.2 --mode sample).
+    #[arg(long, default_values_t = ["egreedy:0.2".to_string()])]
+    mode: Vec<String>,
+    /// Add the random agent's row on each test set of the table (Table III's last row).
+    #[arg(long)]
+    random: bool,
     /// Root seed of the evaluations.
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Worker threads (0: all cores); results do not depend on it.
     #[arg(long, default_value_t = 0)]
     threads: usize,
-    /// Also record each evaluation as a run, OUT/NAME (NAME: the training run's folder name),
-    /// and write the table to OUT/table.md.
+    /// Also record each evaluation as a run, OUT/NAME (NAME: the training run's folder name,
+    /// with `-MODE` when several modes are given; `random-TESTSET` for a random row), and write
+    /// the table to OUT/table.md.
     #[arg(long, value_name = "OUT")]
     out: Option<PathBuf>,
     /// Print JSON (one object per row).
@@ -48,13 +55,24 @@ pub struct Args {
     json: bool,
 }
 
-/// One row of the grid.
+/// One row of the table.
 struct Row {
+    /// The run's folder name (`random` for the random agent).
     name: String,
-    config: TrainConfig,
+    /// Its training configuration (none for the random agent).
+    config: Option<TrainConfig>,
+    /// The selection it acted by.
+    mode: String,
+    /// Env steps trained up to the checkpoint.
     env_steps: Option<i64>,
-    report: Evaluation<Maze>,
+    testset: String,
+    seed: u64,
+    episodes: usize,
+    agent: String,
+    fingerprint: String,
     summary: Summary,
+    /// The summary key the SPL column shows (the stop rule's SPL) and its label.
+    spl: (&'static str, &'static str),
 }
 
 /// The exploration column: how the run chose actions while training.
@@ -69,66 +87,197 @@ fn exploration(config: &TrainConfig) -> String {
     }
 }
 
-pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let mode = Selection::parse(&args.mode).context("--mode")?;
-    if args.threads > super::common::MAX_THREADS {
-        anyhow::bail!("--threads: {} is out of range (accepted: 0 to {})", args.threads, super::common::MAX_THREADS);
+/// The reward function a run trained with (a house run's is pyRIL's distance reward).
+fn reward_function(config: &TrainConfig) -> &str {
+    match (&config.task, &config.house) {
+        (Some(t), _) => t.reward.as_str(),
+        (None, Some(_)) => "distance to view points (pyRIL)",
+        (None, None) => "-",
     }
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build()?;
+}
+
+/// The task options a run's evaluation takes from its training configuration, on `testset`
+/// (the run's default test set when none is given).
+fn task_of(config: &TrainConfig, testset: Option<&str>) -> anyhow::Result<TaskArgs> {
+    let mut args = TaskArgs {
+        testset: String::new(),
+        reward: None,
+        forward_step: None,
+        turn_step: None,
+        stop: None,
+        success_distance: None,
+        max_steps: None,
+        observe: None,
+    };
+    match (&config.task, &config.house) {
+        (Some(t), _) => {
+            let n = t.size;
+            args.testset = if n == 3 || n == 5 { format!("paper-s{n}") } else { format!("vsn-s{n}") };
+            let maze = config.maze()?;
+            (args.reward, args.forward_step, args.turn_step) =
+                (Some(t.reward.clone()), Some(maze.forward_step), Some(maze.turn_step));
+            args.max_steps = Some(maze.max_steps);
+        }
+        (None, Some(h)) => {
+            args.testset = vsn::house::HouseSetName::name(h.goal_rule()?).to_string();
+            (args.stop, args.success_distance, args.max_steps) =
+                (Some(h.stop.clone()), Some(h.success_distance), Some(h.max_steps));
+        }
+        (None, None) => anyhow::bail!("the run's configuration names no task"),
+    }
+    if let Some(name) = testset {
+        args.testset = name.to_string();
+    }
+    if let Some(t) = &config.task
+        && let Ok(set) = vsn::world::TestSetName::parse(&args.testset)
+        && set.size != t.size
+    {
+        anyhow::bail!("trained on {0}x{0} mazes, {1} has {2}x{2}", t.size, args.testset, set.size);
+    }
+    Ok(args)
+}
+
+/// Whether a configuration trains on houses.
+fn is_house(config: &TrainConfig) -> bool {
+    config.house.is_some()
+}
+
+/// Evaluates one agent (`who`) on `task` and makes its row; `target` records it as a run.
+fn evaluate_row(
+    name: &str,
+    task: &TaskArgs,
+    who: &AgentArgs,
+    target: Option<&Path>,
+    quiet: bool,
+) -> anyhow::Result<(Summary, String, String, u64, usize, String, (&'static str, &'static str))> {
+    let resolved = resolve(task, who, &Storage::default()).with_context(|| name.to_string())?;
+    let pool = who.pool()?;
+    with_resolved!(resolved, T, (config, agent) => {
+        let spl = spl_column::<T>(&config);
+        let bar = progress::bar(config.episode_range().len() as u64, name, quiet);
+        let report: Evaluation<T> = match target {
+            Some(dir) => {
+                pool.install(|| record::<T>(dir, config, Some(agent), &|| bar.inc(1)))?;
+                Evaluation::of_run(&Run::<T>::open(dir)?)?
+            }
+            None => pool.install(|| evaluate::<T>(&config, Some(agent), &|| bar.inc(1)))?,
+        };
+        bar.finish_and_clear();
+        let c = &report.config;
+        Ok((
+            report.summary(),
+            report.fingerprint.clone(),
+            c.testset().to_string(),
+            c.seed(),
+            c.episode_range().len(),
+            c.agent_label(),
+            spl,
+        ))
+    })
+}
+
+/// The SPL a task's results table shows for this configuration (the stop rule's) and its label.
+fn spl_column<T: Task>(config: &T::Config) -> (&'static str, &'static str) {
+    T::summary_lines(config)
+        .iter()
+        .find(|l| l.table && l.key.starts_with("spl"))
+        .map_or(("spl", "SPL"), |l| (l.key, l.label))
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    for m in &args.mode {
+        Selection::parse(m).context("--mode")?;
+    }
+    super::common::pool(args.threads)?;
     if let Some(out) = &args.out {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     }
-    let mut rows = Vec::new();
+    let mut runs = Vec::new();
     for path in &args.runs {
-        let policy = TrainedPolicy::load(path)?;
-        let dir = policy.run.clone();
+        let (dir, checkpoint) = TrainedPolicy::checkpoint_file(path)?;
         let config = read_manifest(&dir).with_context(|| format!("{} is not a training run", path.display()))?.config;
-        let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().to_string());
-        let Some(task) = &config.task else {
+        if let Some((first, other)) = runs.first().map(|(p, c, _): &(PathBuf, TrainConfig, _)| (p, c))
+            && is_house(other) != is_house(&config)
+        {
+            let kind = |c: &TrainConfig| if is_house(c) { "a house run" } else { "a maze run" };
             anyhow::bail!(
-                "{}: trained on houses; vsn table grids maze runs (accepted: maze training runs; evaluate this one with vsn eval --testset house-chair --checkpoint {})",
+                "{} is {} and {} {}; vsn table takes runs of one task (accepted: maze runs, or house runs)",
                 path.display(),
-                path.display()
-            );
-        };
-        let testset_name = args.testset.clone().unwrap_or_else(|| {
-            let n = task.size;
-            if n == 3 || n == 5 { format!("paper-s{n}") } else { format!("vsn-s{n}") }
-        });
-        let testset = TestSetName::parse(&testset_name).context("--testset")?;
-        let maze = config.maze()?;
-        if testset.size != maze.size {
-            anyhow::bail!(
-                "{}: trained on {}x{} mazes, {testset_name} has {}x{}",
-                name,
-                maze.size,
-                maze.size,
-                testset.size,
-                testset.size
+                kind(&config),
+                first.display(),
+                kind(other)
             );
         }
-        let updates =
-            policy.checkpoint.file_stem().and_then(|s| s.to_str()?.strip_prefix("update-")?.parse::<usize>().ok());
+        let updates = checkpoint.file_stem().and_then(|s| s.to_str()?.strip_prefix("update-")?.parse::<usize>().ok());
         let env_steps = updates.and_then(|u| {
             let rows = read_updates(&dir.join("updates.parquet")).ok()?;
             Some(rows.get(u.checked_sub(1)?)?.env_steps)
         });
-        let agent = AgentKind::Policy(Arc::new(policy), mode);
-        let run = RunConfig::of(&agent, args.seed, testset, &maze)?;
-        let bar = progress::bar(vsn::world::TESTSET_MAZES as u64, &name, args.json);
-        let report = match &args.out {
-            Some(out) => {
-                let target = out.join(&name);
-                pool.install(|| record::<Maze>(&target, run, Some(agent), &|| bar.inc(1)))?;
-                Evaluation::of_run(&Run::open(&target)?)?
-            }
-            None => pool.install(|| evaluate::<Maze>(&run, Some(agent), &|| bar.inc(1)))?,
-        };
-        bar.finish_and_clear();
-        let summary = report.summary();
-        rows.push(Row { name, config, env_steps, report, summary });
+        let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().to_string());
+        runs.push((path.clone(), config, (name, env_steps, checkpoint)));
     }
-    let table = markdown(&rows, &args.mode);
+    let mut rows = Vec::new();
+    let mut random_on: Vec<TaskArgs> = Vec::new();
+    for (_, config, (name, env_steps, checkpoint)) in &runs {
+        let task = task_of(config, args.testset.as_deref()).with_context(|| name.clone())?;
+        for mode in &args.mode {
+            let who = AgentArgs {
+                agent: "random".to_string(),
+                checkpoint: Some(checkpoint.clone()),
+                policy: None,
+                mode: Some(mode.clone()),
+                seed: args.seed,
+                threads: args.threads,
+            };
+            let folder = if args.mode.len() > 1 { format!("{name}-{}", mode.replace(':', "-")) } else { name.clone() };
+            let target = args.out.as_ref().map(|o| o.join(&folder));
+            let (summary, fingerprint, testset, seed, episodes, agent, spl) =
+                evaluate_row(name, &task, &who, target.as_deref(), args.json)?;
+            rows.push(Row {
+                name: name.clone(),
+                config: Some(config.clone()),
+                mode: mode.clone(),
+                env_steps: *env_steps,
+                testset,
+                seed,
+                episodes,
+                agent,
+                fingerprint,
+                summary,
+                spl,
+            });
+        }
+        if args.random && !random_on.iter().any(|t| t.testset == task.testset) {
+            random_on.push(task);
+        }
+    }
+    for task in &random_on {
+        let who = AgentArgs {
+            agent: "random".to_string(),
+            checkpoint: None,
+            policy: None,
+            mode: None,
+            seed: args.seed,
+            threads: args.threads,
+        };
+        let target = args.out.as_ref().map(|o| o.join(format!("random-{}", task.testset)));
+        let (summary, fingerprint, testset, seed, episodes, agent, spl) =
+            evaluate_row("random", task, &who, target.as_deref(), args.json)?;
+        rows.push(Row {
+            name: "random".to_string(),
+            config: None,
+            mode: "random".to_string(),
+            env_steps: None,
+            testset,
+            seed,
+            episodes,
+            agent,
+            fingerprint,
+            summary,
+            spl,
+        });
+    }
+    let table = markdown(&rows);
     if let Some(out) = &args.out {
         std::fs::write(out.join("table.md"), &table).with_context(|| format!("writing {}", out.display()))?;
     }
@@ -137,13 +286,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         for r in &rows {
             let s = &r.summary;
             let stat = |k: &str| json!(s.get(k));
-            let doc = json!({
-                "run": r.name, "checkpoint": r.report.config.agent_label(), "testset": r.report.config.testset,
-                "fingerprint": r.report.fingerprint, "mode": args.mode, "seed": args.seed,
-                "reward_function": reward_function(&r.config), "exploration": exploration(&r.config),
+            let mut doc = json!({
+                "run": r.name, "checkpoint": r.agent, "testset": r.testset,
+                "fingerprint": r.fingerprint, "mode": r.mode, "seed": r.seed,
+                "reward_function": r.config.as_ref().map_or("-", reward_function),
+                "exploration": r.config.as_ref().map_or_else(|| "-".to_string(), exploration),
                 "env_steps": r.env_steps, "episodes": s.episodes, "success": stat("success"), "spe": stat("spe"),
-                "reward": stat("reward"), "spl": stat("spl"), "dtg": stat("dtg"),
+                "reward": stat("reward"), "spl": stat("spl"), "dtg": stat("dtg"), "spl_shown": r.spl.0,
             });
+            if s.get("spl_oracle").is_some() {
+                doc["spl_oracle"] = stat("spl_oracle");
+            }
             writeln!(text, "{doc}")?;
         }
         super::emit(&text)?;
@@ -153,41 +306,51 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The reward function a maze run trained with.
-fn reward_function(config: &TrainConfig) -> &str {
-    config.task.as_ref().map_or("-", |t| t.reward.as_str())
-}
-
-/// The grid as a Markdown table, Table II's columns first.
-fn markdown(rows: &[Row], mode: &str) -> String {
+/// The table as Markdown, the paper's columns first.
+fn markdown(rows: &[Row]) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "| run | reward function | exploration | success | SPE | reward | SPL | DTG | trained env steps |"
+        "| run | reward function | exploration | mode | success | SPE | reward | SPL | DTG | trained env steps |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|");
     for r in rows {
         let stat = |k: &str| r.summary.get(k).map_or_else(|| "-".to_string(), |s| s.display());
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             r.name,
-            reward_function(&r.config),
-            exploration(&r.config),
+            r.config.as_ref().map_or("-", reward_function),
+            r.config.as_ref().map_or_else(|| "-".to_string(), exploration),
+            r.mode,
             stat("success"),
             stat("spe"),
             stat("reward"),
-            stat("spl"),
+            stat(r.spl.0),
             stat("dtg"),
             r.env_steps.map_or_else(|| "-".to_string(), |n| n.to_string())
         );
     }
-    let testsets: Vec<&str> = rows.iter().map(|r| r.report.config.testset.as_str()).collect();
+    let mut testsets: Vec<String> = Vec::new();
+    for r in rows {
+        let t = format!("{} ({} episodes)", r.testset, r.episodes);
+        if !testsets.contains(&t) {
+            testsets.push(t);
+        }
+    }
+    let mut spls: Vec<String> = Vec::new();
+    for r in rows {
+        let s = format!("{} (`{}`)", r.spl.1, r.spl.0);
+        if !spls.contains(&s) {
+            spls.push(s);
+        }
+    }
     let _ = writeln!(
         out,
-        "\nEvaluated with {mode} on {} (100 test mazes each, seed {}).",
+        "\nEvaluated on {}, seed {}. SPL: {}.",
         testsets.join(", "),
-        rows.first().map_or(0, |r| r.report.config.seed)
+        rows.first().map_or(0, |r| r.seed),
+        spls.join(", ")
     );
     out
 }
