@@ -65,6 +65,12 @@ struct Row {
     mode: String,
     /// Env steps trained up to the checkpoint.
     env_steps: Option<i64>,
+    /// Its evaluation.
+    result: Evaluated,
+}
+
+/// What one evaluation of a row gives.
+struct Evaluated {
     testset: String,
     seed: u64,
     episodes: usize,
@@ -149,7 +155,7 @@ fn evaluate_row(
     who: &AgentArgs,
     target: Option<&Path>,
     quiet: bool,
-) -> anyhow::Result<(Summary, String, String, u64, usize, String, (&'static str, &'static str))> {
+) -> anyhow::Result<Evaluated> {
     let resolved = resolve(task, who, &Storage::default()).with_context(|| name.to_string())?;
     let pool = who.pool()?;
     with_resolved!(resolved, T, (config, agent) => {
@@ -164,15 +170,15 @@ fn evaluate_row(
         };
         bar.finish_and_clear();
         let c = &report.config;
-        Ok((
-            report.summary(),
-            report.fingerprint.clone(),
-            c.testset().to_string(),
-            c.seed(),
-            c.episode_range().len(),
-            c.agent_label(),
+        Ok(Evaluated {
+            summary: report.summary(),
+            fingerprint: report.fingerprint.clone(),
+            testset: c.testset().to_string(),
+            seed: c.seed(),
+            episodes: c.episode_range().len(),
+            agent: c.agent_label(),
             spl,
-        ))
+        })
     })
 }
 
@@ -231,20 +237,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             };
             let folder = if args.mode.len() > 1 { format!("{name}-{}", mode.replace(':', "-")) } else { name.clone() };
             let target = args.out.as_ref().map(|o| o.join(&folder));
-            let (summary, fingerprint, testset, seed, episodes, agent, spl) =
-                evaluate_row(name, &task, &who, target.as_deref(), args.json)?;
+            let result = evaluate_row(name, &task, &who, target.as_deref(), args.json)?;
             rows.push(Row {
                 name: name.clone(),
                 config: Some(config.clone()),
                 mode: mode.clone(),
                 env_steps: *env_steps,
-                testset,
-                seed,
-                episodes,
-                agent,
-                fingerprint,
-                summary,
-                spl,
+                result,
             });
         }
         if args.random && !random_on.iter().any(|t| t.testset == task.testset) {
@@ -261,20 +260,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             threads: args.threads,
         };
         let target = args.out.as_ref().map(|o| o.join(format!("random-{}", task.testset)));
-        let (summary, fingerprint, testset, seed, episodes, agent, spl) =
-            evaluate_row("random", task, &who, target.as_deref(), args.json)?;
+        let result = evaluate_row("random", task, &who, target.as_deref(), args.json)?;
         rows.push(Row {
             name: "random".to_string(),
             config: None,
             mode: "random".to_string(),
             env_steps: None,
-            testset,
-            seed,
-            episodes,
-            agent,
-            fingerprint,
-            summary,
-            spl,
+            result,
         });
     }
     let table = markdown(&rows);
@@ -284,15 +276,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if args.json {
         let mut text = String::new();
         for r in &rows {
-            let s = &r.summary;
+            let (e, s) = (&r.result, &r.result.summary);
             let stat = |k: &str| json!(s.get(k));
             let mut doc = json!({
-                "run": r.name, "checkpoint": r.agent, "testset": r.testset,
-                "fingerprint": r.fingerprint, "mode": r.mode, "seed": r.seed,
+                "run": r.name, "checkpoint": e.agent, "testset": e.testset,
+                "fingerprint": e.fingerprint, "mode": r.mode, "seed": e.seed,
                 "reward_function": r.config.as_ref().map_or("-", reward_function),
                 "exploration": r.config.as_ref().map_or_else(|| "-".to_string(), exploration),
                 "env_steps": r.env_steps, "episodes": s.episodes, "success": stat("success"), "spe": stat("spe"),
-                "reward": stat("reward"), "spl": stat("spl"), "dtg": stat("dtg"), "spl_shown": r.spl.0,
+                "reward": stat("reward"), "spl": stat("spl"), "dtg": stat("dtg"), "spl_shown": e.spl.0,
             });
             if s.get("spl_oracle").is_some() {
                 doc["spl_oracle"] = stat("spl_oracle");
@@ -315,7 +307,7 @@ fn markdown(rows: &[Row]) -> String {
     );
     let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|");
     for r in rows {
-        let stat = |k: &str| r.summary.get(k).map_or_else(|| "-".to_string(), |s| s.display());
+        let stat = |k: &str| r.result.summary.get(k).map_or_else(|| "-".to_string(), |s| s.display());
         let _ = writeln!(
             out,
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
@@ -326,21 +318,21 @@ fn markdown(rows: &[Row]) -> String {
             stat("success"),
             stat("spe"),
             stat("reward"),
-            stat(r.spl.0),
+            stat(r.result.spl.0),
             stat("dtg"),
             r.env_steps.map_or_else(|| "-".to_string(), |n| n.to_string())
         );
     }
     let mut testsets: Vec<String> = Vec::new();
     for r in rows {
-        let t = format!("{} ({} episodes)", r.testset, r.episodes);
+        let t = format!("{} ({} episodes)", r.result.testset, r.result.episodes);
         if !testsets.contains(&t) {
             testsets.push(t);
         }
     }
     let mut spls: Vec<String> = Vec::new();
     for r in rows {
-        let s = format!("{} (`{}`)", r.spl.1, r.spl.0);
+        let s = format!("{} (`{}`)", r.result.spl.1, r.result.spl.0);
         if !spls.contains(&s) {
             spls.push(s);
         }
@@ -349,7 +341,7 @@ fn markdown(rows: &[Row]) -> String {
         out,
         "\nEvaluated on {}, seed {}. SPL: {}.",
         testsets.join(", "),
-        rows.first().map_or(0, |r| r.seed),
+        rows.first().map_or(0, |r| r.result.seed),
         spls.join(", ")
     );
     out
