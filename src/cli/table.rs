@@ -55,6 +55,18 @@ pub struct Args {
     json: bool,
 }
 
+/// A training run of the table, at the checkpoint it is evaluated at.
+struct Trained {
+    /// The path given for it.
+    path: PathBuf,
+    /// Its folder's name.
+    name: String,
+    config: TrainConfig,
+    checkpoint: PathBuf,
+    /// Env steps trained up to the checkpoint.
+    env_steps: Option<i64>,
+}
+
 /// One row of the table.
 struct Row {
     /// The run's folder name (`random` for the random agent).
@@ -198,11 +210,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if let Some(out) = &args.out {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     }
-    let mut runs = Vec::new();
+    let mut runs: Vec<Trained> = Vec::new();
     for path in &args.runs {
         let (dir, checkpoint) = TrainedPolicy::checkpoint_file(path)?;
         let config = read_manifest(&dir).with_context(|| format!("{} is not a training run", path.display()))?.config;
-        if let Some((first, other)) = runs.first().map(|(p, c, _): &(PathBuf, TrainConfig, _)| (p, c))
+        if let Some(Trained { path: first, config: other, .. }) = runs.first()
             && is_house(other) != is_house(&config)
         {
             let kind = |c: &TrainConfig| if is_house(c) { "a house run" } else { "a maze run" };
@@ -220,11 +232,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             Some(rows.get(u.checked_sub(1)?)?.env_steps)
         });
         let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().to_string());
-        runs.push((path.clone(), config, (name, env_steps, checkpoint)));
+        runs.push(Trained { path: path.clone(), name, config, checkpoint, env_steps });
     }
     let mut rows = Vec::new();
     let mut random_on: Vec<TaskArgs> = Vec::new();
-    for (_, config, (name, env_steps, checkpoint)) in &runs {
+    for Trained { name, config, checkpoint, env_steps, .. } in &runs {
         let task = task_of(config, args.testset.as_deref()).with_context(|| name.clone())?;
         for mode in &args.mode {
             let who = AgentArgs {

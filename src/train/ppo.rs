@@ -45,8 +45,8 @@ pub enum RatioOf {
     /// is unbounded).
     #[default]
     Policy,
-    /// The policy that acted: with `egreedy-sample:ε`, ε/3 + (1 − ε)·π(a), so every ratio is
-    /// bounded by 3/ε.
+    /// The policy that acted: with `egreedy-sample:ε` over n actions, ε/n + (1 − ε)·π(a), so
+    /// every ratio is bounded by n/ε (3/ε in a maze, 5/ε in a house under the oracle stop).
     Behaviour,
 }
 
