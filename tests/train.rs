@@ -447,6 +447,11 @@ fn bad_training_configurations_are_one_line_errors() {
             &["ppo.ratio", "egreedy-sample"][..],
         ),
         ("seed = 1\nupdates = 1\n[task]\nsize = 2\n[ppo]\nratio = \"greedy\"\n", &["ratio", "behaviour"][..]),
+        (
+            "seed = 1\nupdates = 1\n[task]\nsize = 2\n[ppo]\ntarget_kl = -0.5\n",
+            &["ppo.target_kl = -0.5", "greater than 0"][..],
+        ),
+        ("seed = 1\nupdates = 1\n[task]\nsize = 2\n[ppo]\nanneal_lr = 1\n", &["anneal_lr", "bool"][..]),
     ] {
         refused(text, needles);
     }
@@ -700,13 +705,34 @@ fn a_house_one_run_trains_in_the_test_house_exactly_on_any_thread_count() {
     let dir = tmp("house-one");
     std::fs::create_dir_all(&dir).unwrap();
     let cfg = dir.join("house-one.toml");
-    let text = HOUSE_CONFIG.replace("goals = \"multi\"", "goals = \"chair\"\nhouses = \"one\"");
-    std::fs::write(&cfg, text).unwrap();
-    let (one, two) = (dir.join("one"), dir.join("two"));
+    // With house-one-cpu.toml's stabilisers: the KL early stop and the annealed learning rates,
+    // whose rate at update u follows from u, so a resumed run equals one that ran through.
+    let text = HOUSE_CONFIG
+        .replace("goals = \"multi\"", "goals = \"chair\"\nhouses = \"one\"")
+        .replace("minibatch = 64", "minibatch = 64\nactor_lr = 0.01\ntarget_kl = 0.001\nanneal_lr = true");
+    std::fs::write(&cfg, &text).unwrap();
+    let (one, two, cut) = (dir.join("one"), dir.join("two"), dir.join("cut"));
     train(&cfg, &one, &["--threads", "1"]);
     train(&cfg, &two, &["--threads", "2"]);
+    train(&cfg, &cut, &["--threads", "2", "--stop-after", "2"]);
+    let o = vsn(&["train", "--resume", cut.to_str().unwrap(), "--threads", "1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     for name in ["updates.parquet", "checkpoints/update-000004.safetensors", "steps/update-000003.parquet"] {
-        assert_eq!(std::fs::read(one.join(name)).unwrap(), std::fs::read(two.join(name)).unwrap(), "{name}");
+        let bytes = std::fs::read(one.join(name)).unwrap();
+        assert_eq!(bytes, std::fs::read(two.join(name)).unwrap(), "{name}: 1 vs 2 threads");
+        assert_eq!(bytes, std::fs::read(cut.join(name)).unwrap(), "{name}: resumed vs straight");
+    }
+    // Each stabiliser changes the run (neither is a no-op).
+    for (option, off) in [("target_kl = 0.001", ""), ("anneal_lr = true", "anneal_lr = false")] {
+        let plain = dir.join(format!("without-{}", &option[..6]));
+        let cfg = dir.join(format!("without-{}.toml", &option[..6]));
+        std::fs::write(&cfg, text.replace(option, off)).unwrap();
+        train(&cfg, &plain, &[]);
+        let name = "checkpoints/update-000004.safetensors";
+        assert!(
+            std::fs::read(one.join(name)).unwrap() != std::fs::read(plain.join(name)).unwrap(),
+            "{option} is a no-op"
+        );
     }
     let house = vsn::house::HouseSet::generate(vsn::house::HouseSetName::One);
     let hash = vsn::house::HouseSet::house_hash(&house.houses[0].house);
@@ -779,6 +805,9 @@ fn bad_house_training_configurations_are_one_line_errors() {
         assert!(!out.exists(), "a refused configuration writes nothing");
     }
 }
+
+/// The success `goldens/house-one-cpu` must reach under `egreedy:0.2` on `house-one`.
+const HOUSE_ONE_FLOOR: f64 = 0.9;
 
 #[test]
 fn the_golden_house_policies_reproduce_their_rows_and_beat_the_random_agent() {
@@ -811,286 +840,4 @@ fn the_golden_house_policies_reproduce_their_rows_and_beat_the_random_agent() {
         let (trained, chance) = (got["success"]["mean"].as_f64().unwrap(), random["success"]["mean"].as_f64().unwrap());
         assert!(trained >= floor && trained >= 3.0 * chance, "{name}: trained {trained}, random {chance}");
     }
-}
-
-#[test]
-fn the_golden_policies_reproduce_their_table_rows() {
-    // goldens/s3-cpu: configs/s3-cpu.toml after 40 updates; goldens/s5-cpu-geodesic:
-    // configs/s5-cpu-geodesic.toml after 120 (tools/update_training_golden.sh). S5 checks the
-    // paper's evaluator only, to keep the suite short; goldens/table2-navigation-egreedy is Table
-    // II's navigation-reward, ε-greedy cell (configs/s5-cpu-navigation.toml after 120 updates).
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    /// A golden: its name, test set, eval flags, the modes checked, the paper's success.
-    type Case<'a> = (&'a str, &'a str, &'a [&'a str], &'a [&'a str], f64);
-    let cases: [Case; 3] = [
-        ("s3-cpu", "paper-s3", &[], &["egreedy:0.2", "argmax", "sample"], 0.75),
-        ("s5-cpu-geodesic", "paper-s5", &["--reward", "geodesic"], &["egreedy:0.2"], 0.18),
-        ("table2-navigation-egreedy", "paper-s5", &["--reward", "navigation"], &["egreedy:0.2"], 0.09),
-    ];
-    for (name, testset, flags, modes, paper) in cases {
-        let golden: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(root.join(format!("goldens/{name}-{testset}.json"))).unwrap(),
-        )
-        .unwrap();
-        let run = root.join("goldens").join(name);
-        for mode in modes {
-            let args = [&["eval", "--checkpoint", run.to_str().unwrap(), "--testset", testset, "--mode", mode], flags]
-                .concat();
-            let o = vsn(&[&args[..], &["--json", "--per-episode"]].concat());
-            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-            let got: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-            for key in ["success", "spe", "reward", "spl", "dtg", "per_episode", "fingerprint"] {
-                assert_eq!(got[key], golden[mode][key], "{name} {mode}: {key}");
-            }
-        }
-        let success = golden["egreedy:0.2"]["success"]["mean"].as_f64().unwrap();
-        assert!(success >= paper, "{name}: {success} under the paper's {paper} on {testset}");
-    }
-}
-
-/// A small house run: every episode in a fresh generated house, goals of several categories.
-const HOUSE_CONFIG: &str = r#"
-seed = 5
-features = "pool:4x4"
-n_stack = 2
-hidden = 16
-selection = "egreedy-sample"
-envs = 3
-steps_per_update = 120
-updates = 4
-checkpoint_every = 2
-
-[house]
-goals = "multi"
-max_steps = 60
-observe = [24, 24]
-
-[ppo]
-epochs = 2
-minibatch = 64
-"#;
-
-#[test]
-fn a_house_run_is_exact_on_any_thread_count_replays_and_evaluates() {
-    let dir = tmp("house");
-    std::fs::create_dir_all(&dir).unwrap();
-    let cfg = dir.join("house.toml");
-    std::fs::write(&cfg, HOUSE_CONFIG).unwrap();
-    let (one, two, cut) = (dir.join("one"), dir.join("two"), dir.join("cut"));
-    train(&cfg, &one, &["--threads", "1"]);
-    train(&cfg, &two, &["--threads", "2"]);
-    train(&cfg, &cut, &["--threads", "2", "--stop-after", "2"]);
-    let o = vsn(&["train", "--resume", cut.to_str().unwrap(), "--threads", "1"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    // candle's own thread count (RAYON_NUM_THREADS, which vsn sets when it is unset) changes
-    // nothing either.
-    let three = dir.join("three");
-    let o = Command::new(env!("CARGO_BIN_EXE_vsn"))
-        .env("RAYON_NUM_THREADS", "3")
-        .args(["train", "--config", cfg.to_str().unwrap(), "--out", three.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for name in ["checkpoints/update-000004.safetensors", "steps/update-000003.parquet"] {
-        assert_eq!(std::fs::read(one.join(name)).unwrap(), std::fs::read(three.join(name)).unwrap(), "{name}");
-    }
-    for name in [
-        "updates.parquet",
-        "checkpoints/update-000004.safetensors",
-        "checkpoints/update-000004.json",
-        "steps/update-000001.parquet",
-        "steps/update-000003.parquet",
-        "log/update-000003.mcap",
-        "episodes/update-000002.parquet",
-    ] {
-        let bytes = std::fs::read(one.join(name)).unwrap();
-        assert_eq!(bytes, std::fs::read(two.join(name)).unwrap(), "{name}: 1 vs 2 threads");
-        assert_eq!(bytes, std::fs::read(cut.join(name)).unwrap(), "{name}: resumed vs straight");
-    }
-    // The steps carry the 5 actions' probabilities and the camera's pitch; every episode is
-    // in a house of its own.
-    let steps = read_steps(&one.join("steps/update-000000.parquet")).unwrap();
-    let acted: Vec<_> = steps.iter().filter(|s| s.action.is_some()).collect();
-    assert!(acted.iter().all(|s| s.policy.unwrap().probs.len() == 5 && s.action.unwrap() < 5));
-    assert!(steps.iter().all(|s| s.pitch.is_some_and(|p| p.abs() <= 60f64.to_radians() + 1e-12)));
-    assert!(acted.iter().any(|s| s.action == Some(3)), "look up is played");
-    let o = vsn(&["verify", one.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = vsn(&["replay", one.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("matches"));
-    // The policy on the house test set, recorded and replayed; thread count does not matter.
-    let run = one.to_str().unwrap();
-    let eval = |threads: &str, out: &Path| {
-        let o = vsn(&[
-            "eval",
-            "--checkpoint",
-            run,
-            "--testset",
-            "house-multi",
-            "--max-steps",
-            "40",
-            "--mode",
-            "sample",
-            "--threads",
-            threads,
-            "--json",
-            "--per-episode",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
-    };
-    let (e1, e2) = (eval("1", &dir.join("eval-1")), eval("2", &dir.join("eval-2")));
-    assert_eq!(e1["per_episode"], e2["per_episode"]);
-    assert!(e1["agent"].as_str().unwrap().starts_with("policy "));
-    let o = vsn(&["replay", dir.join("eval-1").to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    // A house policy is refused where it cannot act, and a maze policy indoors.
-    let maze = Path::new(env!("CARGO_MANIFEST_DIR")).join("goldens/s3-cpu");
-    for (args, needles) in [
-        (
-            vec!["eval", "--checkpoint", run, "--testset", "vsn-s2"],
-            &["trained on houses", "vsn eval --testset house-chair"][..],
-        ),
-        (vec!["table", run, maze.to_str().unwrap()], &["is a maze run", "a house run", "runs of one task"][..]),
-        (
-            vec!["eval", "--testset", "house-chair", "--checkpoint", run, "--stop", "action"],
-            &["oracle stop rule", "--stop oracle"][..],
-        ),
-        (
-            vec!["eval", "--testset", "house-chair", "--checkpoint", run, "--observe", "32x32"],
-            &["24x24", "--observe 24x24"][..],
-        ),
-        (
-            vec!["eval", "--testset", "house-chair", "--checkpoint", maze.to_str().unwrap()],
-            &["trained on mazes", "[house]"][..],
-        ),
-        (vec!["eval", "--testset", "house-chair", "--checkpoint", run, "--mode", "greedy"], &["--mode", "greedy"][..]),
-    ] {
-        common::assert_one_line_error(&vsn(&args), needles);
-    }
-}
-
-/// Table III's protocol in small: every training episode from a random start in `house-one`'s
-/// house, exact on any thread count, and the policy evaluates on `house-one`.
-#[test]
-fn a_house_one_run_trains_in_the_test_house_exactly_on_any_thread_count() {
-    let dir = tmp("house-one");
-    std::fs::create_dir_all(&dir).unwrap();
-    let cfg = dir.join("house-one.toml");
-    let text = HOUSE_CONFIG.replace("goals = \"multi\"", "goals = \"chair\"\nhouses = \"one\"");
-    std::fs::write(&cfg, text).unwrap();
-    let (one, two) = (dir.join("one"), dir.join("two"));
-    train(&cfg, &one, &["--threads", "1"]);
-    train(&cfg, &two, &["--threads", "2"]);
-    for name in ["updates.parquet", "checkpoints/update-000004.safetensors", "steps/update-000003.parquet"] {
-        assert_eq!(std::fs::read(one.join(name)).unwrap(), std::fs::read(two.join(name)).unwrap(), "{name}");
-    }
-    let house = vsn::house::HouseSet::generate(vsn::house::HouseSetName::One);
-    let hash = vsn::house::HouseSet::house_hash(&house.houses[0].house);
-    let (mut episodes, mut starts) = (0, std::collections::BTreeSet::new());
-    for u in 0..4 {
-        let file = std::fs::File::open(one.join(format!("episodes/update-{u:06}.parquet"))).unwrap();
-        for b in parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file).unwrap().build().unwrap()
-        {
-            let b = b.unwrap();
-            let layout = b.column_by_name("layout_hash").unwrap();
-            let layout = layout.as_any().downcast_ref::<arrow_array::StringArray>().unwrap();
-            assert!(layout.iter().all(|h| h == Some(hash.as_str())), "update {u}: every episode in house-one's house");
-            episodes += b.num_rows();
-        }
-        let steps = read_steps(&one.join(format!("steps/update-{u:06}.parquet"))).unwrap();
-        starts.extend(steps.iter().filter(|s| s.action.is_none()).map(|s| s.pose.map(f64::to_bits)));
-    }
-    assert!(episodes > 6 && starts.len() == episodes, "{episodes} episodes from {} starts", starts.len());
-    let o = vsn(&["replay", one.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    // Table III's rows: the policy under two modes on house-one (the run's default test set)
-    // and the random agent, each the row `vsn eval` gives; the SPL shown is the oracle stop's.
-    let o = vsn(&["table", one.to_str().unwrap(), "--mode", "egreedy:0.2", "--mode", "sample", "--random", "--json"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let rows: Vec<serde_json::Value> =
-        String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    assert_eq!(rows.len(), 3);
-    let run = one.to_str().unwrap();
-    let agents = [
-        &["--checkpoint", run, "--mode", "egreedy:0.2"][..],
-        &["--checkpoint", run, "--mode", "sample"],
-        &["--agent", "random"],
-    ];
-    for (row, who) in rows.iter().zip(agents) {
-        let o = vsn(&[&["eval", "--testset", "house-one", "--max-steps", "60", "--json"][..], who].concat());
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let eval: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        for key in ["success", "spe", "reward", "spl_oracle", "dtg", "fingerprint", "episodes"] {
-            assert_eq!(row[key], eval[key], "{who:?}: {key}");
-        }
-        assert_eq!((row["testset"].as_str(), row["spl_shown"].as_str()), (Some("house-one"), Some("spl_oracle")));
-        assert_eq!(row["fingerprint"].as_str(), Some(house.fingerprint().as_str()));
-    }
-}
-
-#[test]
-fn bad_house_training_configurations_are_one_line_errors() {
-    let dir = tmp("house-bad");
-    std::fs::create_dir_all(&dir).unwrap();
-    let out = dir.join("run");
-    let base = "seed = 1\nupdates = 1\n";
-    for (text, needles) in [
-        (format!("{base}[house]\ngoals = \"sofa\"\n"), &["house.goals = 'sofa'", "chair, multi"][..]),
-        (format!("{base}[house]\nhouses = \"two\"\n"), &["house.houses = 'two'", "fresh, one"][..]),
-        (
-            format!("{base}[house]\nhouses = \"one\"\ngoals = \"multi\"\n"),
-            &["goals = 'multi' with houses = 'one'", "goals = 'chair'"][..],
-        ),
-        (format!("{base}[house]\nstop = \"never\"\n"), &["house.stop", "oracle, action"][..]),
-        (format!("{base}[house]\nmax_steps = 0\n"), &["house.max_steps = 0", "1 to 100000"][..]),
-        (format!("{base}[house]\nobserve = [0, 8]\n"), &["house.observe = [0, 8]", "each 1 to 4096"][..]),
-        (format!("{base}[house]\nsuccess_distance = -1.0\n"), &["house.success_distance = -1"][..]),
-        (format!("{base}[house]\n[task]\nsize = 2\n"), &["both [task]", "one of them"][..]),
-        (base.to_string(), &["no task", "[house]"][..]),
-    ] {
-        let cfg = dir.join("config.toml");
-        std::fs::write(&cfg, &text).unwrap();
-        let o = vsn(&["train", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-        common::assert_one_line_error(&o, needles);
-        assert!(!out.exists(), "a refused configuration writes nothing");
-    }
-}
-
-#[test]
-fn the_golden_house_policy_reproduces_its_row_and_beats_the_random_agent() {
-    // goldens/house-chair-cpu: configs/house-chair-cpu.toml after its last update
-    // (tools/update_training_golden.sh house-chair-cpu house-chair RUN UPDATE); one mode is
-    // checked, to keep the suite short.
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let golden: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(root.join("goldens/house-chair-cpu-house-chair.json")).unwrap())
-            .unwrap();
-    let run = root.join("goldens/house-chair-cpu");
-    let mode = "sample";
-    let checkpoint = run.to_str().unwrap();
-    let o = vsn(&[
-        "eval",
-        "--testset",
-        "house-chair",
-        "--checkpoint",
-        checkpoint,
-        "--mode",
-        mode,
-        "--json",
-        "--per-episode",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let got: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    for key in ["per_episode", "fingerprint", "config", "success", "spl_oracle", "soft_spl", "dtg", "spe", "reward"] {
-        assert_eq!(got[key], golden[mode][key], "{mode}: {key}");
-    }
-    let o = vsn(&["eval", "--testset", "house-chair", "--agent", "random", "--json"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let random: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let (trained, chance) = (got["success"]["mean"].as_f64().unwrap(), random["success"]["mean"].as_f64().unwrap());
-    assert!(trained >= chance + 0.08 && trained >= 3.0 * chance, "trained {trained}, random {chance}");
 }

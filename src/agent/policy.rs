@@ -524,9 +524,12 @@ mod tests {
     #[test]
     fn the_goldens_parameters_hash_as_recorded() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("goldens");
-        for (name, update, input, actions) in
-            [("s3-cpu", 40, 144, 3), ("s5-cpu-geodesic", 120, 144, 3), ("house-chair-cpu", 400, 198, 5)]
-        {
+        for (name, update, input, actions) in [
+            ("s3-cpu", 40, 144, 3),
+            ("s5-cpu-geodesic", 120, 144, 3),
+            ("house-chair-cpu", 400, 198, 5),
+            ("house-one-cpu", 800, 198, 5),
+        ] {
             let run = root.join(name);
             let manifest: serde_json::Value =
                 serde_json::from_str(&std::fs::read_to_string(run.join("train.json")).unwrap()).unwrap();

@@ -295,6 +295,9 @@ impl TrainConfig {
             ("epsilon.decay", e.decay, &unit, "0 to 1"),
             ("epsilon.floor", e.floor, &unit, "0 to 1"),
         ] as [RealRange; 9]);
+        if let Some(t) = p.target_kl {
+            reals.push(("ppo.target_kl", t, &|v| v > 0.0 && v <= 10.0, "greater than 0, at most 10"));
+        }
         let observe_field = if self.house.is_some() { "house.observe" } else { "task.observe" };
         counts.extend([
             (observe_field, observe[0].min(observe[1]), 1..=4096),

@@ -334,6 +334,11 @@ impl Trainer {
         let mut rollout =
             collect(&self.net, &mut self.envs, &self.features, rollout_of, self.config.steps_per_update, &seeds)?;
         let collected = clock.elapsed().as_secs_f64();
+        if self.config.ppo.anneal_lr {
+            let left = 1.0 - u as f64 / self.config.updates as f64;
+            self.actor_opt.set_lr(self.config.ppo.actor_lr * left);
+            self.critic_opt.set_lr(self.config.ppo.critic_lr * left);
+        }
         let stats = ppo::update(
             &self.net,
             (&mut self.actor_opt, &mut self.critic_opt),

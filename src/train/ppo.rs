@@ -35,6 +35,16 @@ pub struct PpoConfig {
     pub entropy: f64,
     /// Which policy's probability the ratio is taken on.
     pub ratio: RatioOf,
+    /// Stops the actor's epochs of an update early (Stable-Baselines3's `target_kl`): once a
+    /// minibatch's approximate KL from the behaviour policy, measured before its step, exceeds
+    /// 1.5 × this, the actor takes no more steps in the update (the critic finishes its
+    /// epochs). None: every step is taken (the paper's PPO).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target_kl: Option<f64>,
+    /// Anneals both learning rates linearly to 0 over the run (CleanRL's `anneal_lr`): update
+    /// u of N steps with lr·(1 − u/N). False: constant rates (the paper's PPO).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub anneal_lr: bool,
 }
 
 /// What PPO's probability ratio compares.
@@ -62,6 +72,8 @@ impl Default for PpoConfig {
             minibatch: 128,
             entropy: 0.0,
             ratio: RatioOf::Policy,
+            target_kl: None,
+            anneal_lr: false,
         }
     }
 }
@@ -133,6 +145,11 @@ impl Adam {
     pub fn new(params: Vec<(String, Vec<usize>)>, lr: f64) -> Self {
         let n = params.iter().map(|(_, d)| d.iter().product::<usize>()).sum();
         Adam { params, m: vec![0.0; n], v: vec![0.0; n], t: 0, lr }
+    }
+
+    /// Sets the learning rate of the steps to come.
+    pub fn set_lr(&mut self, lr: f64) {
+        self.lr = lr;
     }
 
     /// One step of `params` down the gradient `grad` (both flat, in the same order).
@@ -289,19 +306,23 @@ pub fn update(
         (0..config.epochs).map(|e| permutation(n, &mut seeds.child("shuffle").index(e as u64).stream())).collect();
     let chunks: Vec<&[usize]> = orders.iter().flat_map(|o| o.chunks(config.minibatch)).collect();
     let rows = |chunk| Minibatch { chunk, samples: &samples, adv: &adv, ret: &ret };
+    let stop_above = config.target_kl.map_or(f64::INFINITY, |t| 1.5 * t);
     let (actor, critic) = rayon::join(
-        || -> Result<[f64; 4], TrainError> {
+        || -> Result<([f64; 4], usize), TrainError> {
             let (mut grad, mut sums) = (vec![0.0f32; net.param_len(true)], [0.0; 4]);
-            for &chunk in &chunks {
+            for (k, &chunk) in chunks.iter().enumerate() {
                 let s = actor_gradient(net, &rows(chunk), config, &mut grad)?;
                 let b = chunk.len() as f64;
                 sums[0] += -(s.surrogate / b) - config.entropy * (s.entropy / b);
                 sums[1] += s.entropy / b;
                 sums[2] += s.kl / b;
                 sums[3] += s.clipped as f64 / b;
+                if s.kl / b > stop_above {
+                    return Ok((sums, k + 1));
+                }
                 net.update_params(true, |p| actor_opt.step(p, &grad))?;
             }
-            Ok(sums)
+            Ok((sums, chunks.len()))
         },
         || -> Result<f64, TrainError> {
             let (mut grad, mut sum) = (vec![0.0f32; net.param_len(false)], 0.0);
@@ -312,13 +333,15 @@ pub fn update(
             Ok(sum)
         },
     );
-    let ([actor_loss, entropy, approx_kl, clip_fraction], critic_loss) = (actor?, critic?);
-    let batches = chunks.len() as f64;
-    stats.actor_loss = actor_loss / batches;
-    stats.critic_loss = critic_loss / batches;
-    stats.entropy = entropy / batches;
-    stats.approx_kl = approx_kl / batches;
-    stats.clip_fraction = clip_fraction / batches;
+    let (([actor_loss, entropy, approx_kl, clip_fraction], measured), critic_loss) = (actor?, critic?);
+    // The actor's figures are means over the minibatches it measured (all, unless target_kl
+    // stopped it), the critic's over all.
+    let measured = measured as f64;
+    stats.actor_loss = actor_loss / measured;
+    stats.critic_loss = critic_loss / chunks.len() as f64;
+    stats.entropy = entropy / measured;
+    stats.approx_kl = approx_kl / measured;
+    stats.clip_fraction = clip_fraction / measured;
     Ok(stats)
 }
 
@@ -642,6 +665,50 @@ mod tests {
             &format!("{what}: critic"),
         );
         eprintln!("{what}: worst relative error actor {ea:.1e}, critic {ec:.1e}");
+    }
+
+    /// `target_kl` stops the actor, never the critic: a huge target changes nothing, and one
+    /// below the first minibatch's KL (old log-probabilities 0.4 above a near-uniform policy's)
+    /// leaves the actor as it was while the critic trains as without it.
+    #[test]
+    fn target_kl_stops_only_the_actors_steps() {
+        let shape = PolicyShape { input: 6, n_stack: 2, hidden: 8, actions: 3 };
+        let mut rng = SeedTree::new(4).child("samples").stream();
+        let samples: Vec<Sample> = (0..40)
+            .map(|k| Sample {
+                stack: (0..12).map(|_| rng.random_sample() as f32).collect(),
+                action: k % 3,
+                log_prob: ((1.0f64 / 3.0).ln() + 0.4) as f32,
+                mix: 0.0,
+                value: rng.uniform(-1.0, 1.0) as f32,
+                reward: rng.uniform(-1.0, 1.0) as f32,
+            })
+            .collect();
+        let episodes = [EpisodeSamples { samples, bootstrap: None }];
+        let run = |target_kl: Option<f64>| {
+            let net = random_net(shape, 8);
+            let before = net.tensors();
+            let mut opt = (Adam::new(net.param_dims(true), 1e-3), Adam::new(net.param_dims(false), 1e-3));
+            let config = PpoConfig { epochs: 3, minibatch: 16, target_kl, ..PpoConfig::default() };
+            let stats = update(&net, (&mut opt.0, &mut opt.1), &episodes, &config, &SeedTree::new(2)).unwrap();
+            let bits = |m: &std::collections::BTreeMap<String, Tensor>, tower: &str| -> Vec<u32> {
+                m.iter()
+                    .filter(|(k, _)| k.starts_with(tower))
+                    .flat_map(|(_, t)| t.flatten_all().unwrap().to_vec1::<f32>().unwrap())
+                    .map(f32::to_bits)
+                    .collect()
+            };
+            let after = net.tensors();
+            (bits(&before, "actor"), bits(&after, "actor"), bits(&after, "critic"), stats)
+        };
+        let (start, free, free_critic, free_stats) = run(None);
+        let (_, loose, loose_critic, loose_stats) = run(Some(10.0));
+        assert_eq!((&free, &free_critic, &free_stats), (&loose, &loose_critic, &loose_stats));
+        assert_ne!(free, start, "without a target the actor steps");
+        let (_, stopped, stopped_critic, stats) = run(Some(1e-6));
+        assert_eq!(stopped, start, "the first minibatch's KL is above 1.5e-6: no actor step");
+        assert_eq!(stopped_critic, free_critic);
+        assert!(stats.approx_kl > 1.5e-6 && stats.critic_loss == free_stats.critic_loss, "{stats:?}");
     }
 
     #[test]
