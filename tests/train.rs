@@ -806,8 +806,8 @@ fn bad_house_training_configurations_are_one_line_errors() {
     }
 }
 
-/// The success `goldens/house-one-cpu` must reach under `egreedy:0.2` on `house-one`.
-const HOUSE_ONE_FLOOR: f64 = 0.9;
+/// The success `goldens/house-one-cpu` must reach under `egreedy:0.2` on `house-one`: the paper's.
+const HOUSE_ONE_FLOOR: f64 = 0.96;
 
 #[test]
 fn the_golden_house_policies_reproduce_their_rows_and_beat_the_random_agent() {
