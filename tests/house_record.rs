@@ -233,6 +233,33 @@ fn house_streams_record_fresh_houses_in_parts_the_same_way_on_any_thread_count_a
 
 /// The house goldens (`tools/update_goldens.sh house`) are reproduced by fresh recordings, and
 /// a recording that differs is named episode by episode and step by step.
+/// A `house-one` stream: random starts in its one house, recorded the same on any thread count,
+/// verified and replayed; every episode in that house, none a test episode.
+#[test]
+fn a_house_one_stream_records_random_starts_in_its_house() {
+    let dir = tmp("stream-one");
+    let task = ["--mazes", "house-one", "--max-steps", "30", "--episodes", "6", "--seed", "2"];
+    let (one, two) = (dir.join("one"), dir.join("two"));
+    ok(&[&["record", "--threads", "1"][..], &task, &["--out", s(&one)]].concat());
+    ok(&[&["record", "--threads", "2"][..], &task, &["--out", s(&two)]].concat());
+    common::assert_same_run(&one, &two);
+    ok(&["verify", s(&one)]);
+    ok(&["replay", s(&one)]);
+    use vsn::house::{HouseSet, HouseSetName};
+    let set = HouseSet::generate(HouseSetName::One);
+    let hash = HouseSet::house_hash(&set.houses[0].house);
+    let m = manifest(&one);
+    let rows = vsn::record::read_committed_rows(&one, &m).unwrap();
+    assert_eq!(rows.len(), 6);
+    let stream = vsn::task::house::HouseSource::new(HouseSetName::One, true, 2);
+    for (k, row) in rows.iter().enumerate() {
+        assert_eq!((row.house, row.house_hash.as_str()), (0, hash.as_str()), "episode {k}");
+        let (_, episode) = stream.episode(k).unwrap();
+        let is_test = set.episodes.iter().any(|e| e.start == episode.start && e.yaw == episode.yaw);
+        assert!(!is_test, "stream episode {k} is a test episode");
+    }
+}
+
 #[test]
 fn fresh_house_recordings_reproduce_their_goldens() {
     let dir = tmp("goldens");

@@ -68,6 +68,18 @@ fn train(cfg: &Path, out: &Path, extra: &[&str]) {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
+/// `cfg` trained into `dir/one` on 1 thread, `dir/two` on 2, and `dir/cut` stopped after 2
+/// updates on 2 threads and resumed on 1: three runs that must be the same bytes.
+fn train_three_ways(cfg: &Path, dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
+    let (one, two, cut) = (dir.join("one"), dir.join("two"), dir.join("cut"));
+    train(cfg, &one, &["--threads", "1"]);
+    train(cfg, &two, &["--threads", "2"]);
+    train(cfg, &cut, &["--threads", "2", "--stop-after", "2"]);
+    let o = vsn(&["train", "--resume", cut.to_str().unwrap(), "--threads", "1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    (one, two, cut)
+}
+
 #[test]
 fn a_short_run_learns_the_2x2_task() {
     let dir = tmp("learn");
@@ -601,12 +613,7 @@ fn a_house_run_is_exact_on_any_thread_count_replays_and_evaluates() {
     std::fs::create_dir_all(&dir).unwrap();
     let cfg = dir.join("house.toml");
     std::fs::write(&cfg, HOUSE_CONFIG).unwrap();
-    let (one, two, cut) = (dir.join("one"), dir.join("two"), dir.join("cut"));
-    train(&cfg, &one, &["--threads", "1"]);
-    train(&cfg, &two, &["--threads", "2"]);
-    train(&cfg, &cut, &["--threads", "2", "--stop-after", "2"]);
-    let o = vsn(&["train", "--resume", cut.to_str().unwrap(), "--threads", "1"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (one, two, cut) = train_three_ways(&cfg, &dir);
     // candle's own thread count (RAYON_NUM_THREADS, which vsn sets when it is unset) changes
     // nothing either.
     let three = dir.join("three");
@@ -711,12 +718,7 @@ fn a_house_one_run_trains_in_the_test_house_exactly_on_any_thread_count() {
         .replace("goals = \"multi\"", "goals = \"chair\"\nhouses = \"one\"")
         .replace("minibatch = 64", "minibatch = 64\nactor_lr = 0.01\ntarget_kl = 0.001\nanneal_lr = true");
     std::fs::write(&cfg, &text).unwrap();
-    let (one, two, cut) = (dir.join("one"), dir.join("two"), dir.join("cut"));
-    train(&cfg, &one, &["--threads", "1"]);
-    train(&cfg, &two, &["--threads", "2"]);
-    train(&cfg, &cut, &["--threads", "2", "--stop-after", "2"]);
-    let o = vsn(&["train", "--resume", cut.to_str().unwrap(), "--threads", "1"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (one, two, cut) = train_three_ways(&cfg, &dir);
     for name in ["updates.parquet", "checkpoints/update-000004.safetensors", "steps/update-000003.parquet"] {
         let bytes = std::fs::read(one.join(name)).unwrap();
         assert_eq!(bytes, std::fs::read(two.join(name)).unwrap(), "{name}: 1 vs 2 threads");
