@@ -529,6 +529,7 @@ mod tests {
             ("s5-cpu-geodesic", 120, 144, 3),
             ("house-chair-cpu", 400, 198, 5),
             ("house-one-cpu", 800, 198, 5),
+            ("house-chair-stable", 800, 198, 5),
         ] {
             let run = root.join(name);
             let manifest: serde_json::Value =
