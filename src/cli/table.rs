@@ -160,16 +160,16 @@ fn is_house(config: &TrainConfig) -> bool {
     config.house.is_some()
 }
 
-/// Evaluates one agent (`who`) on `task` and makes its row; `target` records it as a run.
+/// Evaluates one agent (`who`) on `task` in `pool` and makes its row; `target` records it as a
+/// run.
 fn evaluate_row(
     name: &str,
-    task: &TaskArgs,
-    who: &AgentArgs,
+    (task, who): (&TaskArgs, &AgentArgs),
+    pool: &rayon::ThreadPool,
     target: Option<&Path>,
     quiet: bool,
 ) -> anyhow::Result<Evaluated> {
     let resolved = resolve(task, who, &Storage::default()).with_context(|| name.to_string())?;
-    let pool = who.pool()?;
     with_resolved!(resolved, T, (config, agent) => {
         let spl = spl_column::<T>(&config);
         let bar = progress::bar(config.episode_range().len() as u64, name, quiet);
@@ -206,7 +206,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     for m in &args.mode {
         Selection::parse(m).context("--mode")?;
     }
-    super::common::pool(args.threads)?;
+    let pool = super::common::pool(args.threads)?;
     if let Some(out) = &args.out {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     }
@@ -249,7 +249,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             };
             let folder = if args.mode.len() > 1 { format!("{name}-{}", mode.replace(':', "-")) } else { name.clone() };
             let target = args.out.as_ref().map(|o| o.join(&folder));
-            let result = evaluate_row(name, &task, &who, target.as_deref(), args.json)?;
+            let result = evaluate_row(name, (&task, &who), &pool, target.as_deref(), args.json)?;
             rows.push(Row {
                 name: name.clone(),
                 config: Some(config.clone()),
@@ -272,7 +272,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             threads: args.threads,
         };
         let target = args.out.as_ref().map(|o| o.join(format!("random-{}", task.testset)));
-        let result = evaluate_row("random", task, &who, target.as_deref(), args.json)?;
+        let result = evaluate_row("random", (task, &who), &pool, target.as_deref(), args.json)?;
         rows.push(Row {
             name: "random".to_string(),
             config: None,
