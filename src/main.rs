@@ -9,13 +9,14 @@ use clap::Parser;
 fn main() -> ExitCode {
     name_rayon_threads();
     let args = cli::Cli::parse();
+    cli::interrupt::install();
     match cli::run(args) {
         Ok(code) => code,
         Err(err) if cli::is_broken_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
             // One line: the error and its context chain, joined.
             eprintln!("vsn: error: {err:#}");
-            ExitCode::from(2)
+            ExitCode::from(cli::failure_status(&err))
         }
     }
 }

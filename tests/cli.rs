@@ -126,7 +126,7 @@ fn bad_names_and_values_are_one_line_errors() {
     assert_input_error(&["eval", "--agent", "ppo"], None, &["unknown agent 'ppo'", "random"]);
     assert_input_error(&["eval", "--reward", "dense"], None, &["unknown reward 'dense'", "geodesic"]);
     assert_input_error(&["eval", "--forward-step=-1"], None, &["forward step"]);
-    assert_input_error(&["eval", "--max-steps", "0"], None, &["max steps"]);
+    assert_input_error(&["eval", "--max-steps", "0"], None, &["--max-steps: 0 is out of range (accepted: 1 to"]);
     assert_input_error(&["rollout", "--maze", "100", "--actions", "-"], Some(""), &["maze 100", "0 to 99"]);
 }
 

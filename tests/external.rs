@@ -51,7 +51,7 @@ fn gym_env_ends_with_terminated_or_truncated_and_refuses_more_steps() {
     let mut env = GymEnv::new(TestSetName::parse("paper-s3").unwrap(), observed(3, 4)).unwrap();
     assert_eq!(env.step(0).unwrap_err(), EnvError::NotStarted);
     env.reset(None, Some(1)).unwrap();
-    assert_eq!(env.step(3).unwrap_err(), EnvError::ActionOutOfRange { value: 3 });
+    assert_eq!(env.step(3).unwrap_err(), EnvError::ActionOutOfRange { value: 3, names: &vsn::env::Action::NAMES });
     for _ in 0..4 {
         env.step(0).unwrap();
     }

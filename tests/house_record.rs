@@ -109,7 +109,10 @@ fn an_interrupted_house_recording_says_exactly_what_it_committed_and_resumes() {
     }
     ok(&["record", "--resume", s(&cut), "--threads", "2"]);
     common::assert_same_run(&whole, &cut);
-    common::assert_one_line_error(&vsn(&["record", "--resume", s(&cut)]), &["complete", "nothing to resume"]);
+    // Resuming a complete run is no error (as `vsn train --resume` of a finished one).
+    let o = vsn(&["record", "--resume", s(&cut)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("is complete (16 of 16 episodes); nothing to resume"));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -443,7 +446,7 @@ fn damaged_house_runs_and_bad_house_recordings_are_named() {
     ]);
     flip(&shard.join("steps/episode-000001.parquet"));
     let out = dir.join("merged");
-    common::assert_one_line_error(&vsn(&["merge", s(&shard), "--out", s(&out)]), &["damaged", "episode-000001"]);
+    common::assert_damaged_run_error(&vsn(&["merge", s(&shard), "--out", s(&out)]), &["damaged", "episode-000001"]);
     assert!(!out.exists(), "nothing is left behind");
     common::assert_one_line_error(&vsn(&["merge", s(&run), "--out", s(&out)]), &["not a shard run"]);
     let half = dir.join("half");

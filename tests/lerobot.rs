@@ -63,7 +63,7 @@ fn lerobot_export_has_the_v3_layout_and_the_run_s_steps() {
     assert!(!inside.exists());
     std::fs::remove_file(episode_file(&run, "steps", 1)).unwrap();
     let o = vsn(&["export", "lerobot", run.to_str().unwrap(), tmp.join("again").to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(o.status.code(), Some(1), "a damaged run");
     assert!(String::from_utf8_lossy(&o.stderr).contains("steps/episode-000001.parquet"));
     let _ = std::fs::remove_dir_all(&tmp);
 }
@@ -105,7 +105,7 @@ fn a_house_run_exports_with_its_pose_pitch_tasks_and_images() {
     // A damaged house run is refused by name, and nothing is written.
     common::flip_middle_byte(&run.join("steps/part-000000.parquet"));
     let refused = tmp.join("refused");
-    common::assert_one_line_error(
+    common::assert_damaged_run_error(
         &vsn(&["export", "lerobot", run.to_str().unwrap(), refused.to_str().unwrap()]),
         &["damaged", "steps/part-000000.parquet"],
     );

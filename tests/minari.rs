@@ -286,7 +286,10 @@ fn bad_inputs_are_refused_in_one_line_and_nothing_is_written() {
     let good = tmp.join("good-v0");
     refused(&cut, &good, &["is incomplete (1 of 2 episodes)", "--resume"]);
     common::flip_middle_byte(&run.join("steps/episode-000001.parquet"));
-    refused(&run, &good, &["is damaged", "steps/episode-000001.parquet"]);
+    common::assert_damaged_run_error(
+        &vsn(&["export", "minari", s(&run), s(&good)], "2"),
+        &["is damaged", "steps/episode-000001.parquet"],
+    );
     assert!(!good.exists());
     let _ = std::fs::remove_dir_all(&tmp);
 }

@@ -106,7 +106,7 @@ fn the_report_shows_every_run_and_every_image_it_names() {
     let fr = fresh.to_str().unwrap();
     std::fs::remove_file(stream.join("log/part-000001.mcap")).unwrap();
     let o = vsn(&["report", f, s, "--out", fr]);
-    common::assert_one_line_error(&o, &["damaged", "log/part-000001.mcap"]);
+    common::assert_damaged_run_error(&o, &["damaged", "log/part-000001.mcap"]);
     assert!(!String::from_utf8_lossy(&o.stderr).contains("run configuration"), "not a configuration error");
     common::assert_one_line_error(
         &vsn(&["report", "/nonexistent-run", "--out", fr]),
@@ -217,6 +217,6 @@ fn house_evaluations_get_their_measures_and_top_down_figures() {
     bytes[at] ^= 0x40;
     std::fs::write(&table, bytes).unwrap();
     let refused = dir.join("refused");
-    common::assert_one_line_error(&report(&refused, &[&damaged]), &["damaged"]);
+    common::assert_damaged_run_error(&report(&refused, &[&damaged]), &["damaged"]);
     assert!(!refused.exists());
 }

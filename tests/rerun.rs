@@ -75,7 +75,7 @@ fn rerun_export_reads_back_with_every_entity_and_row() {
     assert!(read_rrd(&again).is_err());
     std::fs::remove_file(episode_file(&run, "steps", 2)).unwrap();
     let o = vsn(&["export", "rerun", run.to_str().unwrap(), "--out", tmp.join("x.rrd").to_str().unwrap()]);
-    common::assert_one_line_error(&o, &["damaged", "steps/episode-000002.parquet"]);
+    common::assert_damaged_run_error(&o, &["damaged", "steps/episode-000002.parquet"]);
     assert!(!Path::new(&tmp.join("x.rrd")).exists(), "nothing is left behind");
     let _ = std::fs::remove_dir_all(&tmp);
 }
@@ -151,7 +151,7 @@ fn a_house_run_exports_with_its_house_view_points_and_views() {
     bytes[at] ^= 0x40;
     std::fs::write(&table, bytes).unwrap();
     let refused = tmp.join("refused.rrd");
-    common::assert_one_line_error(&export(&refused), &["damaged"]);
+    common::assert_damaged_run_error(&export(&refused), &["damaged"]);
     assert!(!refused.exists(), "nothing is left behind");
     let _ = std::fs::remove_dir_all(&tmp);
 }

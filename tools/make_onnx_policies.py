@@ -14,6 +14,12 @@ fixtures/policies/probs-any.onnx   a stateless policy that takes any image size 
                                    mean colour -> Gemm 3->3 -> Softmax 'probs', no value.
 fixtures/policies/bad-obs.onnx     the encoder layout (float32 [N, 3, 224, 224]), for the
                                    contract error.
+fixtures/policies/swapped-60x80.onnx  probs-any's policy on obs [N, 80, 60, 3]: the maze's 80x60
+                                   frames with H and W swapped, which `vsn eval` refuses unless
+                                   --observe 60x80 asks for that size.
+fixtures/policies/nan-probs.onnx   probs-any's policy whose probabilities are NaN (the square
+                                   root of a negative number added to its logits), for the error
+                                   that names the first failing episode and step.
 """
 import sys
 from pathlib import Path
@@ -85,7 +91,7 @@ def gru_policy(seed=0):
     return graph
 
 
-def probs_policy(seed=1):
+def probs_policy(seed=1, shape=("N", "H", "W", 3), nan=False):
     rng = np.random.default_rng(seed)
     w = (rng.standard_normal((3, 3)) * 4).astype(np.float32)
     b = np.array([0.0, 0.0, 0.5], np.float32)
@@ -94,17 +100,27 @@ def probs_policy(seed=1):
         helper.make_node("ReduceMean", ["f"], ["mean"], axes=[1, 2], keepdims=0),
         helper.make_node("Mul", ["mean", "scale"], ["x"]),
         helper.make_node("Gemm", ["x", "w", "b"], ["z"]),
-        helper.make_node("Softmax", ["z"], ["probs"], axis=1),
     ]
     inits = [
         numpy_helper.from_array(w, "w"),
         numpy_helper.from_array(b, "b"),
         numpy_helper.from_array(np.array([1.0 / 255], np.float32), "scale"),
     ]
+    if nan:
+        # sqrt(x - 2) is NaN for every colour in 0..1, and so is every probability.
+        nodes += [
+            helper.make_node("Sub", ["x", "two"], ["below"]),
+            helper.make_node("Sqrt", ["below"], ["nans"]),
+            helper.make_node("Add", ["z", "nans"], ["logits"]),
+            helper.make_node("Softmax", ["logits"], ["probs"], axis=1),
+        ]
+        inits.append(numpy_helper.from_array(np.array([2.0], np.float32), "two"))
+    else:
+        nodes.append(helper.make_node("Softmax", ["z"], ["probs"], axis=1))
     return helper.make_graph(
         nodes,
         "probs_policy",
-        [helper.make_tensor_value_info("obs", TensorProto.UINT8, ["N", "H", "W", 3])],
+        [helper.make_tensor_value_info("obs", TensorProto.UINT8, list(shape))],
         [helper.make_tensor_value_info("probs", TensorProto.FLOAT, ["N", 3])],
         inits,
     )
@@ -130,6 +146,8 @@ def main():
     save(gru_policy(), "gru-80x60.onnx")
     save(probs_policy(), "probs-any.onnx")
     save(bad_obs_policy(), "bad-obs.onnx")
+    save(probs_policy(shape=("N", 80, 60, 3)), "swapped-60x80.onnx")
+    save(probs_policy(nan=True), "nan-probs.onnx")
     for p in sorted(OUT.glob("*.onnx")):
         print(f"{p.relative_to(OUT.parent.parent)}  {p.stat().st_size} bytes")
     return 0

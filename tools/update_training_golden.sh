@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Refreshes a trained-policy golden: goldens/NAME (the run's train.json, updates table and one
-# checkpoint, without the step records) and
+# Refreshes a trained-policy golden: goldens/NAME (`vsn golden RUN --checkpoint UPDATE`: the run's
+# train.json, updates table and one checkpoint, without the step records, sealed as a golden) and
 # goldens/NAME-TESTSET.json (its evaluation on TESTSET under each reported mode, every episode's
 # hash included), which tests/train.rs requires `vsn eval --checkpoint goldens/NAME` (a maze or a
 # house test set) to reproduce exactly. Run only on purpose,
@@ -21,17 +21,12 @@ cargo build --release
 vsn="${CARGO_TARGET_DIR:-target}/release/vsn"
 out=goldens/$name
 if [ "$source" != --evals-only ]; then
-  update=$(printf '%06d' "${1:?$usage}")
+  update=${1:?$usage}
   shift
-  rm -rf "$out" && mkdir -p "$out/checkpoints"
-  cp "$source/train.json" "$out/"
-  [ -f "$source/updates.parquet" ] && cp "$source/updates.parquet" "$out/"
-  cp "$source/checkpoints/update-$update.safetensors" "$out/checkpoints/"
-  # A checkpoint-only copy: the step records stay behind, so their list goes too (vsn verify then
-  # checks the weights and the updates rows, and says the copy has no step records).
-  python3 -c 'import json, sys; s = json.load(open(sys.argv[1])); s["files"] = {}; print(json.dumps(s, indent=2))' \
-    "$source/checkpoints/update-$update.json" > "$out/checkpoints/update-$update.json"
-  chmod 644 "$out"/checkpoints/* "$out"/*.*
+  # A golden copy (vsn golden): the checkpoint, train.json and the updates table, sealed as a
+  # golden so that vsn verify checks what it keeps and not the step records it leaves behind.
+  rm -rf "$out"
+  "$vsn" golden "$source" --checkpoint "$update" --out "$out"
 fi
 modes=(egreedy:0.2 argmax sample)
 evaluate=("$vsn" eval)

@@ -63,9 +63,10 @@ impl Task {
         reward: &str,
         forward_step: f64,
         turn_step: f64,
-        max_steps: Option<usize>,
+        max_steps: Option<i64>,
     ) -> PyResult<Self> {
         let name = TestSetName::parse(testset).map_err(|e| value_error(format!("testset: {e}")))?;
+        let max_steps = max_steps.map(|n| vsn::limits::max_steps("max_steps", n)).transpose().map_err(value_error)?;
         let config = MazeConfig {
             size: name.size,
             forward_step,
@@ -112,9 +113,10 @@ impl HouseTask {
         height: usize,
         stop: &str,
         success_distance: f64,
-        max_steps: Option<usize>,
+        max_steps: Option<i64>,
     ) -> PyResult<Self> {
         let name = HouseSetName::parse(testset).map_err(|e| value_error(format!("testset: {e}")))?;
+        let max_steps = max_steps.map(|n| vsn::limits::max_steps("max_steps", n)).transpose().map_err(value_error)?;
         let config = ObjectNavConfig {
             stop: StopRule::parse(stop).map_err(|e| value_error(format!("stop: {e}")))?,
             success_distance,
@@ -219,6 +221,22 @@ fn answer<'py, E: GymEnvironment>(
 ) -> PyResult<(Bound<'py, PyArray3<u8>>, f64, bool, bool, Bound<'py, PyDict>)> {
     let s = env.last().ok_or_else(|| env_error(EnvError::NotStarted))?;
     Ok((observation(py, env)?, s.reward(), s.terminated(), s.truncated(), info(py, s)?))
+}
+
+/// The test episode `options[key]` names for `env`, checked against the episodes it has.
+fn test_index(env: &impl GymEnvironment, key: &str, index: Option<i64>) -> PyResult<Option<usize>> {
+    index
+        .map(|k| vsn::limits::index(&format!("options['{key}']"), k, env.test_episodes()))
+        .transpose()
+        .map_err(value_error)
+}
+
+/// [`test_index`] for a vector's envs (which all play the same test set).
+fn vec_test_index<E: GymEnvironment>(envs: &GymVecEnv<E>, key: &str, index: Option<i64>) -> PyResult<Option<usize>> {
+    match envs.env(0) {
+        Some(env) => test_index(env, key, index),
+        None => Ok(None),
+    }
 }
 
 /// Resets the envs of a vector that `mask` selects (all without one), env i with `seeds[i]`;
@@ -341,8 +359,9 @@ impl Env {
         &mut self,
         py: Python<'py>,
         seed: Option<u64>,
-        maze: Option<usize>,
+        maze: Option<i64>,
     ) -> PyResult<(Bound<'py, PyArray3<u8>>, Bound<'py, PyDict>)> {
+        let maze = test_index(&self.inner, "maze", maze)?;
         let inner = &mut self.inner;
         py.detach(|| inner.reset(seed, maze).map(drop)).map_err(env_error)?;
         answer(py, &self.inner).map(|(obs, _, _, _, info)| (obs, info))
@@ -398,8 +417,9 @@ impl HouseEnv {
         &mut self,
         py: Python<'py>,
         seed: Option<u64>,
-        episode: Option<usize>,
+        episode: Option<i64>,
     ) -> PyResult<(Bound<'py, PyArray3<u8>>, Bound<'py, PyDict>)> {
+        let episode = test_index(&self.inner, "episode", episode)?;
         let inner = &mut self.inner;
         py.detach(|| inner.reset(seed, episode).map(drop)).map_err(env_error)?;
         answer(py, &self.inner).map(|(obs, _, _, _, info)| (obs, info))
@@ -438,7 +458,8 @@ struct VecEnv {
 impl VecEnv {
     #[new]
     #[pyo3(signature = (task, num_envs, autoreset="next_step", threads=0))]
-    fn new(task: &Task, num_envs: usize, autoreset: &str, threads: usize) -> PyResult<Self> {
+    fn new(task: &Task, num_envs: usize, autoreset: &str, threads: i64) -> PyResult<Self> {
+        let threads = vsn::limits::threads("threads", threads).map_err(value_error)?;
         let mode = Autoreset::parse(autoreset).map_err(env_error)?;
         let envs = (0..num_envs).map(|_| GymEnv::new(task.testset, task.config.clone())).collect::<Result<Vec<_>, _>>();
         Ok(VecEnv { inner: GymVecEnv::new(envs.map_err(env_error)?, mode, threads).map_err(env_error)? })
@@ -452,9 +473,10 @@ impl VecEnv {
         py: Python<'py>,
         obs: PyReadwriteArray4<'py, u8>,
         seeds: Vec<Option<u64>>,
-        maze: Option<usize>,
+        maze: Option<i64>,
         mask: Option<PyReadonlyArray1<'py, bool>>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let maze = vec_test_index(&self.inner, "maze", maze)?;
         vec_reset(py, &mut self.inner, (obs, None), seeds, maze, mask)
     }
 
@@ -496,7 +518,8 @@ struct HouseVecEnv {
 impl HouseVecEnv {
     #[new]
     #[pyo3(signature = (task, num_envs, autoreset="next_step", threads=0))]
-    fn new(task: &HouseTask, num_envs: usize, autoreset: &str, threads: usize) -> PyResult<Self> {
+    fn new(task: &HouseTask, num_envs: usize, autoreset: &str, threads: i64) -> PyResult<Self> {
+        let threads = vsn::limits::threads("threads", threads).map_err(value_error)?;
         let mode = Autoreset::parse(autoreset).map_err(env_error)?;
         let envs = (0..num_envs)
             .map(|_| HouseGym::new(task.name, task.set.clone(), task.config))
@@ -513,9 +536,10 @@ impl HouseVecEnv {
         obs: PyReadwriteArray4<'py, u8>,
         goals: PyReadwriteArray1<'py, i64>,
         seeds: Vec<Option<u64>>,
-        episode: Option<usize>,
+        episode: Option<i64>,
         mask: Option<PyReadonlyArray1<'py, bool>>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let episode = vec_test_index(&self.inner, "episode", episode)?;
         vec_reset(py, &mut self.inner, (obs, Some(goals)), seeds, episode, mask)
     }
 
@@ -615,9 +639,10 @@ impl Play {
         episodes: Option<usize>,
         stream: bool,
         seed: u64,
-        threads: usize,
+        threads: i64,
         images: bool,
     ) -> PyResult<Self> {
+        let threads = vsn::limits::threads("threads", threads).map_err(value_error)?;
         let external = ExternalRef { name: name.to_string(), version: version.to_string() };
         let run = PlayRun { external: external.clone(), seed, episodes, stream, images };
         let inner = if let Ok(task) = task.cast::<Task>() {
@@ -708,9 +733,11 @@ impl Play {
 
     /// The evaluation of what was played (the whole test set, every episode ended) as JSON:
     /// the table row `vsn eval --json --per-episode` prints.
-    fn evaluate(&self, py: Python<'_>) -> PyResult<String> {
+    #[pyo3(signature = (per_episode=false))]
+    fn evaluate(&self, py: Python<'_>, per_episode: bool) -> PyResult<String> {
         let inner = &self.inner;
-        py.detach(|| on_play!(inner, p => p.evaluate().map(|r| r.table_row(true).to_string()))).map_err(value_error)
+        py.detach(|| on_play!(inner, p => p.evaluate().map(|r| r.table_row(per_episode).to_string())))
+            .map_err(value_error)
     }
 
     /// Records what was played as a run in `out` (the layout `vsn record` writes), the agent
@@ -729,7 +756,7 @@ impl Play {
 /// `out` the evaluation's table row as JSON (with every episode), with `out` the run recorded
 /// there (its manifest as JSON), its first `episodes` episodes (of the stream, with `stream`).
 #[pyfunction]
-#[pyo3(signature = (task, model, mode, seed, threads, out=None, episodes=None, stream=false, images=false))]
+#[pyo3(signature = (task, model, mode, seed, threads, out=None, episodes=None, stream=false, images=false, per_episode=false))]
 #[allow(clippy::too_many_arguments)]
 fn play_onnx(
     py: Python<'_>,
@@ -737,14 +764,15 @@ fn play_onnx(
     model: PathBuf,
     mode: &str,
     seed: u64,
-    threads: usize,
+    threads: i64,
     out: Option<PathBuf>,
     episodes: Option<usize>,
     stream: bool,
     images: bool,
+    per_episode: bool,
 ) -> PyResult<String> {
     let selection = vsn::agent::Selection::parse(mode).map_err(|e| value_error(format!("mode: {e}")))?;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(value_error)?;
+    let pool = vsn::limits::thread_pool("threads", threads).map_err(value_error)?;
     let sessions = pool.current_num_threads();
     if out.is_none() && (stream || episodes.is_some() || images) {
         return Err(value_error("episodes, stream and images are for recording (give out=PATH)"));
@@ -770,7 +798,7 @@ fn play_onnx(
         let observe = task.config.observation.map_or([0, 0], |r| [r.width, r.height]);
         let agent = load(PolicyFor::Maze, observe)?;
         let config = maze_run(task, &agent, &run).map_err(value_error)?;
-        json(py.detach(|| pool.install(|| run_onnx::<Maze>(config, agent, out.as_deref()))))
+        json(py.detach(|| pool.install(|| run_onnx::<Maze>(config, agent, (out.as_deref(), per_episode)))))
     } else {
         let task = task.cast::<HouseTask>()?;
         let task = task.get();
@@ -783,7 +811,7 @@ fn play_onnx(
                 Some(vsn::task::PolicyRef { checkpoint, params_sha256: p.sha256.clone(), selection: s.name() });
         }
         let agent = vsn::task::house::HouseAgent::Agent(agent);
-        json(py.detach(|| pool.install(|| run_onnx::<ObjectNav>(config, agent, out.as_deref()))))
+        json(py.detach(|| pool.install(|| run_onnx::<ObjectNav>(config, agent, (out.as_deref(), per_episode)))))
     }
 }
 
@@ -792,11 +820,11 @@ fn play_onnx(
 fn run_onnx<T: vsn::task::Task>(
     config: T::Config,
     agent: T::Agent,
-    out: Option<&std::path::Path>,
+    (out, per_episode): (Option<&std::path::Path>, bool),
 ) -> Result<String, RecordError> {
     let text = |e: serde_json::Error| RecordError::Input(e.to_string());
     match out {
-        None => Ok(vsn::eval::evaluate::<T>(&config, Some(agent), &|| {})?.table_row(true).to_string()),
+        None => Ok(vsn::eval::evaluate::<T>(&config, Some(agent), &|| {})?.table_row(per_episode).to_string()),
         Some(dir) => serde_json::to_string(&vsn::record::record::<T>(dir, config, Some(agent), &|| {})?).map_err(text),
     }
 }

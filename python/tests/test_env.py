@@ -143,7 +143,7 @@ def test_bad_actions_and_calls_are_one_line_errors():
         assert "\n" not in str(e.value)
     env.step(np.int64(2))
     env.step(np.array(1))
-    with pytest.raises(ValueError, match="maze 100 is out of range"):
+    with pytest.raises(ValueError, match=r"options\[.maze.\]: 100 is out of range \(accepted: 0 to 99\)"):
         env.reset(options={"maze": 100})
     with pytest.raises(ValueError, match="unknown reset option 'level'"):
         env.reset(options={"level": 1})

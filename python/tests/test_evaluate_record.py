@@ -47,7 +47,8 @@ def cli_random_run(vsn_bin, tmp_path_factory):
 
 def test_evaluate_with_the_cli_agents_actions_gives_the_cli_row_and_hashes(cli_random_run):
     run, cli = cli_random_run
-    row = vsn.evaluate(Replayer(_recorded_actions(run)), "paper-s3", seed=5, name="replayer", version="1")
+    row = vsn.evaluate(Replayer(_recorded_actions(run)), "paper-s3", seed=5, name="replayer", version="1",
+                       per_episode=True)
     for key in ("success", "spe", "reward", "spl", "dtg", "fingerprint", "episodes", "max_steps"):
         assert row[key] == cli[key], key
     assert [e["episode_hash"] for e in row["per_episode"]] == [e["episode_hash"] for e in cli["per_episode"]]

@@ -169,7 +169,8 @@ def test_evaluate_with_the_cli_agents_actions_gives_the_cli_row_and_hashes(cli_h
         assert set(obs) == {"rgb", "objectgoal"} and obs["rgb"].shape[1:] == (16, 16, 3)
         return np.array([actions[i][min(t, len(actions[i]) - 1)] for i, t in enumerate(replayer.t)])
 
-    row = vsn.evaluate(replayer, "house-chair", seed=5, size=(16, 16), max_steps=25, name="replayer", version="1")
+    row = vsn.evaluate(replayer, "house-chair", seed=5, size=(16, 16), max_steps=25, name="replayer", version="1",
+                       per_episode=True)
     assert row["agent"] == "external replayer 1"
     assert row["fingerprint"] == cli["fingerprint"] == vsn.testset_fingerprint("house-chair")
     for key in ("success", "spe", "reward", "spl", "soft_spl", "spl_oracle", "dtg", "collisions", "episodes"):

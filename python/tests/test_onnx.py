@@ -39,12 +39,12 @@ class OrtArgmax:
 def test_the_model_in_python_plays_the_episodes_the_cli_plays(vsn_bin):
     cli = json.loads(run_cli(vsn_bin, "eval", "--policy", GRU, "--mode", "argmax", "--max-steps", "80",
                              "--json", "--per-episode").stdout)
-    row = vsn.evaluate(OrtArgmax(GRU), "paper-s3", max_steps=80, name="gru", version="fixture")
+    row = vsn.evaluate(OrtArgmax(GRU), "paper-s3", max_steps=80, name="gru", version="fixture", per_episode=True)
     assert [e["episode_hash"] for e in row["per_episode"]] == [e["episode_hash"] for e in cli["per_episode"]]
     for key in ("success", "spe", "reward", "spl", "dtg"):
         assert row[key] == cli[key], key
     # The same model path evaluated from Python runs the Rust path: the CLI's numbers exactly.
-    same = vsn.evaluate(str(GRU), "paper-s3", mode="argmax", max_steps=80)
+    same = vsn.evaluate(str(GRU), "paper-s3", mode="argmax", max_steps=80, per_episode=True)
     assert same["per_episode"] == cli["per_episode"] and same["agent"] == cli["agent"]
 
 
@@ -93,7 +93,7 @@ def test_an_exported_checkpoint_run_in_onnxruntime_plays_the_checkpoints_episode
     run_cli(vsn_bin, "export", "onnx", golden, "--out", model)
     cli = json.loads(run_cli(vsn_bin, "eval", "--checkpoint", golden, "--mode", "argmax", "--json",
                              "--per-episode").stdout)
-    row = vsn.evaluate(OrtStackedArgmax(model), "paper-s3", name="s3-cpu", version="onnxruntime")
+    row = vsn.evaluate(OrtStackedArgmax(model), "paper-s3", name="s3-cpu", version="onnxruntime", per_episode=True)
     assert [e["episode_hash"] for e in row["per_episode"]] == [e["episode_hash"] for e in cli["per_episode"]]
     assert row["success"] == cli["success"] and row["success"]["mean"] > 0.5
 
@@ -118,9 +118,10 @@ def test_an_exported_house_checkpoint_plays_its_episodes_in_onnxruntime_and_from
     run_cli(vsn_bin, "export", "onnx", golden, "--out", model)
     short = ("--testset", "house-chair", "--mode", "argmax", "--max-steps", "40", "--json", "--per-episode")
     cli = json.loads(run_cli(vsn_bin, "eval", "--checkpoint", golden, *short).stdout)
-    row = vsn.evaluate(OrtHouseArgmax(model), "house-chair", size=(64, 64), max_steps=40, name="h", version="ort")
+    row = vsn.evaluate(OrtHouseArgmax(model), "house-chair", size=(64, 64), max_steps=40, name="h", version="ort",
+                       per_episode=True)
     assert [e["episode_hash"] for e in row["per_episode"]] == [e["episode_hash"] for e in cli["per_episode"]]
-    same = vsn.evaluate(str(model), "house-chair", mode="argmax", size=(64, 64), max_steps=40)
+    same = vsn.evaluate(str(model), "house-chair", mode="argmax", size=(64, 64), max_steps=40, per_episode=True)
     assert same["per_episode"] == cli["per_episode"]
     with pytest.raises(ValueError, match="does not take 32x32 observations") as e:
         vsn.evaluate(str(model), "house-chair", size=(32, 32))

@@ -54,6 +54,8 @@ class TaskSpec:
             names = ", ".join(["size", *accepted])
             raise ValueError(f"{unknown[0]!r} is not a setting of the {kind} task (accepted: {names})")
         values = {k: options.get(k, d) if options.get(k) is not None else d for k, d in accepted.items()}
+        if values["max_steps"] is not None:
+            values["max_steps"] = _int("max_steps", values["max_steps"])
         self.width, self.height = _size(size if size is not None else ((224, 224) if self.house else (80, 60)))
         if self.house:
             self.core = _core.HouseTask(
@@ -81,6 +83,20 @@ def _check_render_mode(render_mode):
         raise ValueError(f"render_mode {render_mode!r} is not supported (accepted: None, 'rgb_array')")
 
 
+def _either(max_steps, max_episode_steps):
+    """The step limit given as ``max_steps`` or as Gymnasium's ``max_episode_steps`` (0 is a
+    value, refused by the core, not a request for the default)."""
+    return max_steps if max_steps is not None else max_episode_steps
+
+
+def _int(keyword: str, value) -> int:
+    """An integer keyword's value (its range is checked by the Rust core, which names it)."""
+    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)):
+        raise ValueError(f"{keyword}: {value!r} is not an integer")
+    # Out of int64's range is out of every range: the core says which values it accepts.
+    return max(min(int(value), 2**63 - 1), -(2**63))
+
+
 def _seed(seed) -> int | None:
     if seed is None:
         return None
@@ -101,8 +117,9 @@ def _options(options, index_key: str, vector: bool) -> dict:
     if unknown:
         raise ValueError(f"unknown reset option {unknown[0]!r} (accepted: {', '.join(accepted)})")
     index = options.get(index_key)
-    if index is not None and (isinstance(index, bool) or not isinstance(index, numbers.Integral) or index < 0):
-        raise ValueError(f"options[{index_key!r}] {index!r} is not an index of the test set's episodes")
+    if index is not None:
+        # The core checks the range and names the test set's episodes.
+        options = {**options, index_key: _int(f"options[{index_key!r}]", index)}
     return options
 
 
@@ -203,7 +220,7 @@ class MazeEnv(_SingleEnv):
         max_episode_steps: int | None = None,
     ):
         spec = TaskSpec(testset, size, "maze", reward=reward, forward_step=forward_step, turn_step=turn_step,
-                        max_steps=max_steps or max_episode_steps)
+                        max_steps=_either(max_steps, max_episode_steps))
         if render_view not in _RENDER_VIEWS:
             raise ValueError(f"render_view {render_view!r} is not known (accepted: {', '.join(_RENDER_VIEWS)})")
         self._setup(spec, _core.Env(spec.core), render_mode)
@@ -253,7 +270,7 @@ class ObjectNavEnv(_SingleEnv):
         max_episode_steps: int | None = None,
     ):
         spec = TaskSpec(testset, size, "house", stop=stop, success_distance=success_distance,
-                        max_steps=max_steps or max_episode_steps)
+                        max_steps=_either(max_steps, max_episode_steps))
         self._setup(spec, _core.HouseEnv(spec.core), render_mode)
 
     def _observation(self, rgb):
@@ -270,7 +287,7 @@ class _VectorEnv(VectorEnv):
         if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
             raise ValueError(f"num_envs {num_envs!r} is not a positive integer")
         _check_render_mode(render_mode)
-        self._env = make(spec.core, int(num_envs), _AUTORESET_NAMES[mode], int(threads))
+        self._env = make(spec.core, int(num_envs), _AUTORESET_NAMES[mode], _int("threads", threads))
         self.num_envs = int(num_envs)
         self.testset = spec.testset
         self.max_steps = spec.max_steps
@@ -354,7 +371,7 @@ class MazeVectorEnv(_VectorEnv):
         max_episode_steps: int | None = None,
     ):
         spec = TaskSpec(testset, size, "maze", reward=reward, forward_step=forward_step, turn_step=turn_step,
-                        max_steps=max_steps or max_episode_steps)
+                        max_steps=_either(max_steps, max_episode_steps))
         self._setup(spec, _core.VecEnv, num_envs, autoreset_mode, threads, copy, render_mode)
 
     def top_down(self, index: int, pixels_per_metre: float = 20.0) -> np.ndarray:
@@ -386,7 +403,7 @@ class ObjectNavVectorEnv(_VectorEnv):
         max_episode_steps: int | None = None,
     ):
         spec = TaskSpec(testset, size, "house", stop=stop, success_distance=success_distance,
-                        max_steps=max_steps or max_episode_steps)
+                        max_steps=_either(max_steps, max_episode_steps))
         self._setup(spec, _core.HouseVecEnv, num_envs, autoreset_mode, threads, copy, render_mode)
         self._goals = np.zeros(self.num_envs, dtype=np.int64)
         self._extra = (self._goals,)

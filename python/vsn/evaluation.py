@@ -35,7 +35,7 @@ import os
 import numpy as np
 
 from . import _core
-from .envs import TaskSpec, _seed
+from .envs import TaskSpec, _int, _seed
 
 
 def _arity(policy) -> int:
@@ -120,23 +120,27 @@ def evaluate(
     threads: int = 0,
     name: str = "python",
     version: str = "0",
+    per_episode: bool = False,
     **settings,
 ) -> dict:
     """Plays ``policy`` once on every episode of ``testset`` (a maze test set such as
     ``paper-s3``, or a house one such as ``house-chair``) and returns the table row that ``vsn
     eval --json --per-episode`` prints: the task's measures as mean and std (a maze: success,
     steps per episode ``spe``, reward, ``spl``, ``dtg``; a house also Habitat's ``soft_spl``,
-    ``spl_oracle``, ``oracle_success`` and ``collisions``), the test set's fingerprint, and
-    ``per_episode`` with every episode's measures and hash. ``mode`` is an ONNX policy's action selection (default
-    ``egreedy:0.2``, the paper's evaluator)."""
+    ``spl_oracle``, ``oracle_success`` and ``collisions``), ``spl_shown`` (the SPL measure the
+    CLI's table shows: ``spl_oracle`` under a house's oracle stop, where Habitat's STOP-based
+    ``spl`` is 0), and the test set's fingerprint; with ``per_episode=True`` also every episode's
+    measures and hash (``vsn eval --json --per-episode``). ``mode`` is an ONNX policy's action
+    selection (default ``egreedy:0.2``, the paper's evaluator)."""
     spec = TaskSpec(testset, size, **settings)
     seed = _seed(seed)
     mode = _mode(policy, mode)
     if mode is not None:
-        return json.loads(_core.play_onnx(spec.core, os.fspath(policy), mode, seed, int(threads)))
-    play = _core.Play(spec.core, str(name), str(version), seed=seed, threads=int(threads))
+        return json.loads(_core.play_onnx(spec.core, os.fspath(policy), mode, seed, _int("threads", threads),
+                                          per_episode=bool(per_episode)))
+    play = _core.Play(spec.core, str(name), str(version), seed=seed, threads=_int("threads", threads))
     _play(policy, play, spec)
-    return json.loads(play.evaluate())
+    return json.loads(play.evaluate(bool(per_episode)))
 
 
 def record(
@@ -168,12 +172,12 @@ def record(
     seed = _seed(seed)
     mode = _mode(policy, mode)
     if mode is not None:
-        manifest = _core.play_onnx(spec.core, os.fspath(policy), mode, seed, int(threads), out=os.fspath(out),
+        manifest = _core.play_onnx(spec.core, os.fspath(policy), mode, seed, _int("threads", threads), out=os.fspath(out),
                                    episodes=episodes, stream=bool(stream), images=bool(images))
         return json.loads(manifest)
     if not name or not version:
         raise ValueError("recording a Python policy needs the agent's name and version (name=..., version=...)")
     play = _core.Play(spec.core, str(name), str(version), episodes=episodes, stream=bool(stream), seed=seed,
-                      threads=int(threads), images=bool(images))
+                      threads=_int("threads", threads), images=bool(images))
     _play(policy, play, spec)
     return json.loads(play.record(os.fspath(out)))

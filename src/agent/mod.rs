@@ -206,6 +206,17 @@ pub enum AgentError {
     },
 }
 
+impl AgentError {
+    /// The error as it happened at `step` of `episode`: a policy's failure to act is then named
+    /// by both, as a bad answer is.
+    pub fn at(self, episode: usize, step: usize) -> AgentError {
+        match self {
+            AgentError::Policy(message) => AgentError::BadAnswer { episode, step, message },
+            other => other,
+        }
+    }
+}
+
 impl AgentKind {
     /// Parses an agent name (trained policies are made by [`AgentKind::Policy`]).
     pub fn parse(name: &str) -> Result<Self, AgentError> {

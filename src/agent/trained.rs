@@ -109,6 +109,15 @@ impl TrainedPolicy {
         }
         if path.is_dir() {
             Ok((path.to_path_buf(), latest_weights(path).map_err(|m| bad(path, m))?))
+        } else if path.extension().is_none_or(|e| e != "safetensors") {
+            let onnx = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("onnx"));
+            Err(bad(
+                path,
+                format!(
+                    "not a checkpoint (accepted: a training run's folder, or one of its checkpoints/update-NNNNNN.safetensors){}",
+                    if onnx { "; an ONNX model plays with --policy" } else { "" }
+                ),
+            ))
         } else {
             let run = path.parent().and_then(Path::parent).map(Path::to_path_buf).unwrap_or_default();
             Ok((run, path.to_path_buf()))

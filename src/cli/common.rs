@@ -18,11 +18,11 @@ use vsn::task::maze::RunConfig;
 use vsn::task::{PolicyFor, PolicyRef, RunSettings, Summary, Task};
 use vsn::world::TestSetName;
 
+/// A maze's frame as the paper renders it, `[width, height]`.
+const MAZE_FRAME: [usize; 2] = [80, 60];
+
 /// Exit status of an intact but incomplete run.
 pub const INCOMPLETE: u8 = 3;
-
-/// The most worker threads a command accepts.
-pub const MAX_THREADS: usize = 512;
 
 /// How the task is set up; defaults are the paper's settings (a maze's or Habitat's).
 #[derive(Debug, clap::Args)]
@@ -58,6 +58,12 @@ pub struct TaskArgs {
 }
 
 impl TaskArgs {
+    /// The `--max-steps` limit, when given, checked against the accepted range.
+    fn max_steps(&self) -> anyhow::Result<Option<usize>> {
+        let given = self.max_steps.map(|n| i64::try_from(n).unwrap_or(i64::MAX));
+        Ok(given.map(|n| vsn::limits::max_steps("--max-steps", n)).transpose()?)
+    }
+
     /// The `--observe` size as `[width, height]`, when given.
     pub fn observe_size(&self) -> anyhow::Result<Option<[usize; 2]>> {
         self.observe.as_deref().map(|s| parse_size(s).map(|(w, h)| [w, h]).context("--observe")).transpose()
@@ -100,7 +106,7 @@ impl TaskArgs {
             size: testset.size,
             forward_step: self.forward_step.unwrap_or(0.7),
             turn_step: self.turn_step.unwrap_or(45.0),
-            max_steps: self.max_steps.unwrap_or_else(|| default_max_steps(testset.size)),
+            max_steps: self.max_steps()?.unwrap_or_else(|| default_max_steps(testset.size)),
             reward: RewardKind::parse(self.reward.as_deref().unwrap_or("distance")).context("--reward")?,
             observation: self.observe_size()?.map(|[w, h]| RenderSettings::sized(w, h)),
         };
@@ -115,7 +121,7 @@ impl TaskArgs {
         let config = ObjectNavConfig {
             stop: StopRule::parse(self.stop.as_deref().unwrap_or("oracle")).context("--stop")?,
             success_distance: self.success_distance.unwrap_or(0.2),
-            max_steps: self.max_steps.unwrap_or(500),
+            max_steps: self.max_steps()?.unwrap_or(500),
             observation: self.observe_size()?,
             ..ObjectNavConfig::default()
         };
@@ -169,6 +175,13 @@ impl AgentArgs {
             }
         };
         let flag = if self.checkpoint.is_some() { "--checkpoint" } else { "--policy" };
+        let is_onnx = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("onnx"));
+        if self.policy.is_some() && !is_onnx {
+            anyhow::bail!(
+                "--policy '{}': not an ONNX model (accepted: a .onnx file; a training run or its .safetensors checkpoint goes to --checkpoint)",
+                path.display()
+            );
+        }
         let selection = self.mode.clone().unwrap_or_else(|| default.to_string());
         vsn::agent::Selection::parse(&selection).context("--mode")?;
         let checkpoint = if self.checkpoint.is_some() { checkpoint_file(path).context(flag)? } else { path.clone() };
@@ -198,10 +211,7 @@ fn checkpoint_file(path: &Path) -> anyhow::Result<std::path::PathBuf> {
 
 /// A thread pool of `threads` workers (0: all cores).
 pub fn pool(threads: usize) -> anyhow::Result<rayon::ThreadPool> {
-    if threads > MAX_THREADS {
-        anyhow::bail!("--threads: {threads} is out of range (accepted: 0 for all cores, or 1 to {MAX_THREADS})");
-    }
-    rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("thread pool")
+    Ok(vsn::limits::thread_pool("--threads", i64::try_from(threads).unwrap_or(i64::MAX))?)
 }
 
 /// What a run records beyond its task and agent: how many episodes of which source, what is
@@ -283,7 +293,21 @@ fn resolve_maze(task: &TaskArgs, who: &AgentArgs, s: &Storage, (name, flag): (&s
                     takes[0],
                     takes[1]
                 ),
-                _ => maze.observation = Some(RenderSettings::sized(takes[0], takes[1])),
+                Some(_) => {}
+                None if takes == [MAZE_FRAME[1], MAZE_FRAME[0]] => anyhow::bail!(
+                    "--policy: the model takes {}x{} frames (obs [N, {}, {}, 3]), the maze's {}x{} with H and W swapped (accepted: a model of obs [N, {}, {}, 3], N×H×W×3; or --observe {}x{} to play it at that size)",
+                    takes[0],
+                    takes[1],
+                    takes[1],
+                    takes[0],
+                    MAZE_FRAME[0],
+                    MAZE_FRAME[1],
+                    MAZE_FRAME[1],
+                    MAZE_FRAME[0],
+                    takes[0],
+                    takes[1]
+                ),
+                None => maze.observation = Some(RenderSettings::sized(takes[0], takes[1])),
             }
             agent
         }
@@ -299,7 +323,7 @@ fn resolve_maze(task: &TaskArgs, who: &AgentArgs, s: &Storage, (name, flag): (&s
     let observe = match (s.no_observe, maze.observation) {
         (true, _) => None,
         (false, Some(r)) => Some([r.width, r.height]),
-        (false, None) => s.observe_by_default.then_some([80, 60]),
+        (false, None) => s.observe_by_default.then_some(MAZE_FRAME),
     };
     let encoder = match s.encoder.as_deref() {
         Some(name) if name != vsn::agent::BUILTIN_NAME => Some(
@@ -404,9 +428,10 @@ fn load(p: &mut PolicyRef, observe: Option<[usize; 2]>, task: PolicyFor) -> anyh
 /// `mean ± std`, then the fingerprint.
 pub fn results<T: Task>(config: &T::Config, summary: &Summary, fingerprint: &str) -> String {
     let mut out = String::new();
+    let frames = config.observe().map_or(String::new(), |[w, h]| format!(" · {w}x{h} frames"));
     let _ = writeln!(
         out,
-        "{} · agent {} · seed {} · {} episodes · {}",
+        "{} · agent {} · seed {} · {} episodes · {}{frames}",
         config.episodes_name(),
         config.agent_label(),
         config.seed(),
@@ -478,6 +503,13 @@ pub fn training_summary(run: &Path, report: &vsn::train::TrainIntegrity) -> Stri
     let mut out = String::new();
     let _ = match damaged(run, &report.problems) {
         Some(line) => writeln!(out, "{line}"),
+        None if report.golden.is_some() => writeln!(
+            out,
+            "verified training run {}: a golden: checkpoint {} only ({} update rows; its step records and other checkpoints left behind on purpose)",
+            run.display(),
+            report.updates_committed,
+            report.updates_recorded
+        ),
         None => writeln!(
             out,
             "verified training run {}: {} updates recorded, {} checkpointed ({} checkpoints), {} update files ({} bytes){}",
@@ -510,4 +542,14 @@ pub fn training_summary(run: &Path, report: &vsn::train::TrainIntegrity) -> Stri
         );
     }
     out
+}
+
+/// What a render command prints: with `hash`, the SHA-256 of `image`'s pixels alone; else the
+/// line naming the PNG written to `out` (nothing when there is none).
+pub fn written(image: &vsn::render::Image, out: Option<&std::path::Path>, hash: bool) -> String {
+    match (hash, out) {
+        (true, _) => format!("{}\n", vsn::hash::hex(&image.sha256())),
+        (false, Some(out)) => format!("wrote {} ({}x{} PNG)\n", out.display(), image.width, image.height),
+        (false, None) => String::new(),
+    }
 }

@@ -47,11 +47,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let bar = progress::bar(vsn::task::RunSettings::episode_range(&config).len() as u64, "eval", args.json);
         let report: Evaluation<T> = match &args.out {
             Some(dir) => {
-                interrupt::say_what_is_committed(dir, vsn::task::RunSettings::episode_range(&config).len(), &bar);
+                let episodes = vsn::task::RunSettings::episode_range(&config).len();
+                interrupt::on_interrupt(interrupt::Kept::Episodes { dir: dir.clone(), episodes }, Some(&bar));
                 pool.install(|| record::<T>(dir, config, Some(agent), &|| bar.inc(1)))?;
                 Evaluation::of_run(&Run::<T>::open(dir)?)?
             }
-            None => pool.install(|| evaluate::<T>(&config, Some(agent), &|| bar.inc(1)))?,
+            None => {
+                interrupt::on_interrupt(interrupt::Kept::Nothing, Some(&bar));
+                pool.install(|| evaluate::<T>(&config, Some(agent), &|| bar.inc(1)))?
+            }
         };
         bar.finish_and_clear();
         if args.json {

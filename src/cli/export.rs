@@ -5,6 +5,8 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use super::interrupt;
+
 /// Arguments of `vsn export`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -56,6 +58,11 @@ enum Format {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let out = match &args.format {
+        Format::Lerobot { out, .. } | Format::Minari { out, .. } => out,
+        Format::Rerun { out, .. } | Format::Onnx { out, .. } => out,
+    };
+    interrupt::on_interrupt(interrupt::Kept::Output(out.clone()), None);
     match args.format {
         Format::Lerobot { run, out } => {
             let (episodes, frames) = vsn::export::export_lerobot(&run, &out)?;

@@ -1,5 +1,7 @@
 //! `vsn golden RUN --out FILE`: a run's compact golden summary (per-episode hashes and
-//! measures), for `vsn replay NEW --diff FILE` in CI.
+//! measures), for `vsn replay NEW --diff FILE` in CI; `vsn golden TRAINING_RUN --out DIR`: a
+//! golden copy of a training run (one checkpoint, its train.json and updates table), which
+//! `vsn verify` passes as such.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -14,9 +16,13 @@ use super::common::integrity_summary;
 pub struct Args {
     /// The run directory.
     run: PathBuf,
-    /// Golden file to write (a new file, outside the run directory).
+    /// Golden file to write (a new file, outside the run directory); for a training run, the
+    /// golden copy's folder (a new one).
     #[arg(long)]
     out: PathBuf,
+    /// For a training run: the checkpoint to keep, by its update count [default: the latest].
+    #[arg(long, value_name = "N")]
+    checkpoint: Option<usize>,
     /// Overwrite `--out` if it exists (never a file of the run itself).
     #[arg(long)]
     force: bool,
@@ -35,6 +41,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             args.out.display()
         );
     }
+    if args.checkpoint.is_some() && !vsn::record::is_training_run(&args.run) {
+        anyhow::bail!("--checkpoint picks a training run's checkpoint; {} is a recorded run", args.run.display());
+    }
     let (text, episodes) = vsn::on_run!(open_run(&args.run)?, run => {
         // A golden is what later runs are judged by: it is only made from a run that verifies.
         let report = verify_run(&run);
@@ -45,8 +54,34 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         let golden = golden_of(&run)?;
         (serde_json::to_string_pretty(&golden)?, golden.episodes.len())
-    }, dir => anyhow::bail!("{} is a training run (accepted: a recorded run)", dir.display()));
+    }, dir => return training_copy(&args, &dir));
     std::fs::write(&args.out, text + "\n").with_context(|| format!("writing '{}'", args.out.display()))?;
     super::emit(&format!("wrote golden {} ({episodes} episodes of {})\n", args.out.display(), args.run.display()))?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// The golden copy of a training run.
+#[cfg(feature = "train")]
+fn training_copy(args: &Args, dir: &std::path::Path) -> anyhow::Result<ExitCode> {
+    if args.force || args.no_verify {
+        anyhow::bail!(
+            "--force and --no-verify are for recorded runs' golden files; a golden copy is always a new, checked folder"
+        );
+    }
+    super::interrupt::on_interrupt(super::interrupt::Kept::Output(args.out.clone()), None);
+    let state = vsn::train::write_golden_copy(dir, args.checkpoint, &args.out)?;
+    super::emit(&format!(
+        "wrote golden copy {} of {}: checkpoint {} (parameters {})\n",
+        args.out.display(),
+        dir.display(),
+        state.updates_done,
+        state.params_sha256
+    ))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Golden copies of training runs need the training feature.
+#[cfg(not(feature = "train"))]
+fn training_copy(_args: &Args, dir: &std::path::Path) -> anyhow::Result<ExitCode> {
+    anyhow::bail!("{} is a training run; this vsn was built without the 'train' feature", dir.display())
 }

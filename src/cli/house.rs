@@ -155,7 +155,8 @@ pub struct RenderArgs {
     /// Output PNG.
     #[arg(long, required_unless_present = "hash")]
     out: Option<PathBuf>,
-    /// Print the SHA-256 of the picture's pixels.
+    /// Print the SHA-256 of the picture's pixels, as the only output (instead of the line naming
+    /// the PNG written).
     #[arg(long)]
     hash: bool,
 }
@@ -506,8 +507,6 @@ fn render(args: RenderArgs) -> anyhow::Result<ExitCode> {
     if let Some(out) = &args.out {
         image.write_png(out)?;
     }
-    if args.hash {
-        super::emit(&format!("{}\n", vsn::hash::hex(&image.sha256())))?;
-    }
+    super::emit(&super::common::written(&image, args.out.as_deref(), args.hash))?;
     Ok(ExitCode::SUCCESS)
 }

@@ -1,35 +1,110 @@
-//! Ctrl-C (SIGINT) during a command that records: say how many episodes of the run are
-//! committed and how to continue it, then exit 130 as an interrupted command does. What was
-//! committed stays: a run is committed part by part, the manifest last, and the handler holds
-//! off any further manifest write while it reads the manifest, so the count it says is exactly
-//! what stays committed.
+//! Ctrl-C (SIGINT) in any command: one handler for the process ([`install`], first thing in
+//! `main`), told by each command what it keeps ([`on_interrupt`]). It clears the progress bar,
+//! says in one line what was kept and how to go on (or that nothing was written), removes any
+//! partial output, and exits 130 as an interrupted command does.
+//!
+//! What was committed stays: a run is committed part by part, the manifest last, and the
+//! handler holds off any further manifest write while it reads the manifest, so the count it
+//! says is exactly what stays committed; a training run keeps its checkpoints; an export or a
+//! report is written under a temporary name ([`vsn::output`]) that the handler removes.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use indicatif::ProgressBar;
 
-/// Installs the handler for the run being recorded in `dir` (`episodes` of them), clearing
-/// `bar` before it speaks.
-pub fn say_what_is_committed(dir: &Path, episodes: usize, bar: &ProgressBar) {
-    let (dir, bar) = (dir.to_path_buf(), bar.clone());
-    // Only one handler per process; a second call (none in vsn) would leave the first in place.
-    let _ = ctrlc::set_handler(move || {
+/// What an interrupted command keeps.
+#[derive(Clone, Debug)]
+pub enum Kept {
+    /// Nothing: the command only reads (eval, verify, replay, table, bench).
+    Nothing,
+    /// The run being recorded in `dir`, of `episodes` episodes: every committed one.
+    Episodes { dir: PathBuf, episodes: usize },
+    /// The training run in `dir`, of `updates` updates: every checkpointed one.
+    Updates { dir: PathBuf, updates: usize },
+    /// An output written whole or not at all: nothing, once its partial file is removed.
+    Output(PathBuf),
+}
+
+struct State {
+    kept: Kept,
+    bar: Option<ProgressBar>,
+}
+
+static STATE: Mutex<Option<State>> = Mutex::new(None);
+
+/// Installs the process's one handler; until a command says otherwise, an interrupted command
+/// says it stopped and that it wrote nothing.
+pub fn install() {
+    // A failure (a handler already set by an embedding process) leaves the default signal.
+    let _ = ctrlc::set_handler(|| {
         let _no_more_commits = vsn::record::hold_manifest_writes();
-        bar.finish_and_clear();
-        let committed = committed(&dir);
-        eprintln!(
-            "interrupted: {committed} of {episodes} episodes committed to {}; continue with vsn record --resume {}",
-            dir.display(),
-            dir.display()
-        );
+        let state = STATE.lock().unwrap_or_else(std::sync::PoisonError::into_inner).take();
+        let kept = match state {
+            Some(State { kept, bar }) => {
+                if let Some(bar) = bar {
+                    bar.finish_and_clear();
+                }
+                kept
+            }
+            None => Kept::Nothing,
+        };
+        eprintln!("{}", said(&kept));
         std::process::exit(130);
     });
 }
 
+/// Tells the handler what the command now running keeps, and the progress bar to clear.
+pub fn on_interrupt(kept: Kept, bar: Option<&ProgressBar>) {
+    *STATE.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = Some(State { kept, bar: bar.cloned() });
+}
+
+/// The line an interrupted command prints, after removing what must not stay.
+fn said(kept: &Kept) -> String {
+    match kept {
+        Kept::Nothing => "interrupted: nothing was written".to_string(),
+        Kept::Episodes { dir, episodes } => format!(
+            "interrupted: {} of {episodes} episodes committed to {}; continue with vsn record --resume {}",
+            committed_episodes(dir),
+            dir.display(),
+            dir.display()
+        ),
+        Kept::Updates { dir, updates } => match checkpointed_updates(dir) {
+            Some(0) | None => format!(
+                "interrupted: no update of {} is checkpointed yet; continue with vsn train --resume {} (it starts from update 0)",
+                dir.display(),
+                dir.display()
+            ),
+            Some(done) => format!(
+                "interrupted: {done} of {updates} updates checkpointed in {}; continue with vsn train --resume {}",
+                dir.display(),
+                dir.display()
+            ),
+        },
+        Kept::Output(out) => {
+            vsn::output::remove_partial(out);
+            format!("interrupted: nothing was written to {}", out.display())
+        }
+    }
+}
+
 /// How many episodes the run in `dir` has committed (0 when it has no readable manifest yet).
-fn committed(dir: &Path) -> usize {
+fn committed_episodes(dir: &Path) -> usize {
     match vsn::record::open_run(dir) {
         Ok(run) => vsn::on_run!(run, r => r.manifest.completed_episodes, _d => 0),
         Err(_) => 0,
+    }
+}
+
+/// The updates of the training run in `dir`'s latest checkpoint (none when it has none).
+fn checkpointed_updates(dir: &Path) -> Option<usize> {
+    #[cfg(feature = "train")]
+    {
+        vsn::train::checkpoints(dir).ok()?.last().copied()
+    }
+    #[cfg(not(feature = "train"))]
+    {
+        let _ = dir;
+        None
     }
 }

@@ -8,7 +8,7 @@ use serde_json::json;
 use vsn::record::{Run, merge, open_run};
 use vsn::task::{RunSettings, Task};
 
-use super::progress;
+use super::{interrupt, progress};
 
 /// Arguments of `vsn merge`.
 #[derive(Debug, clap::Args)]
@@ -33,6 +33,8 @@ fn merge_runs<T: Task>(args: &Args, first: Run<T>) -> anyhow::Result<ExitCode> {
     }
     let total = shards[0].manifest.config.episodes() as u64;
     let bar = progress::bar(total, "merge", args.json);
+    // An interrupted merge keeps its committed parts; recording the rest gives the merged run.
+    interrupt::on_interrupt(interrupt::Kept::Episodes { dir: args.out.clone(), episodes: total as usize }, Some(&bar));
     let manifest = merge::<T>(&shards, &args.out, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let hash = manifest.content_hash.clone().unwrap_or_default();

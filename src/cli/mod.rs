@@ -8,7 +8,7 @@ mod eval;
 mod export;
 mod golden;
 mod house;
-mod interrupt;
+pub mod interrupt;
 mod merge;
 mod progress;
 mod record;
@@ -59,12 +59,14 @@ enum Command {
     /// Train the paper's actor-critic with PPO (a TOML config; see configs/).
     #[cfg(feature = "train")]
     Train(train::Args),
-    /// The paper's Table II grid: training runs' checkpoints evaluated on a test set.
+    /// The paper's tables (Table II's grid, Table III's rows): training runs' checkpoints
+    /// evaluated on a test set, a row per run and mode.
     #[cfg(feature = "train")]
     Table(table::Args),
     /// An HTML report over runs: the paper's table, per-maze charts, trajectories, manifests.
     Report(report::Args),
-    /// Export a run in another tool's format (LeRobot v3.0, Rerun).
+    /// Export a run in another tool's format (LeRobot v3.0, Minari, Rerun), or a trained policy
+    /// as an ONNX model.
     Export(export::Args),
     /// Write PNGs of the agent's view or the top-down map.
     Render(render::Args),
@@ -87,6 +89,27 @@ pub fn emit(text: &str) -> anyhow::Result<()> {
 /// the command normally.
 pub fn is_broken_pipe(err: &anyhow::Error) -> bool {
     err.downcast_ref::<std::io::Error>().is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+}
+
+/// The exit status of a command that failed with `err`: 1 when it found a damaged run (as
+/// `vsn verify` does), 2 for every other bad input.
+pub fn failure_status(err: &anyhow::Error) -> u8 {
+    use vsn::record::RecordError;
+    let damaged = |e: &RecordError| matches!(e, RecordError::Damaged { .. });
+    let found = err.chain().any(|e| {
+        if let Some(e) = e.downcast_ref::<RecordError>() {
+            return damaged(e);
+        }
+        if let Some(vsn::report::ReportError::Run(e)) = e.downcast_ref() {
+            return damaged(e);
+        }
+        #[cfg(feature = "train")]
+        if let Some(vsn::train::TrainError::Record(e)) = e.downcast_ref() {
+            return damaged(e);
+        }
+        false
+    });
+    if found { 1 } else { 2 }
 }
 
 /// The text of a file, or of standard input for `-`.

@@ -108,7 +108,7 @@ fn resume_run<T: Task>(args: &Args, run: vsn::record::Run<T>) -> anyhow::Result<
     refuse_conflicting_flags(args, &serde_json::to_value(&run.manifest.config)?)?;
     let range = run.manifest.config.episode_range();
     let bar = progress::bar(range.len() as u64, "record", args.json);
-    interrupt::say_what_is_committed(&run.dir, range.len(), &bar);
+    interrupt::on_interrupt(interrupt::Kept::Episodes { dir: run.dir.clone(), episodes: range.len() }, Some(&bar));
     let manifest = args.who.pool()?.install(|| resume::<T>(&run.dir, &|| bar.inc(1)))?;
     bar.finish_and_clear();
     Ok(manifest)
@@ -122,7 +122,8 @@ fn record_run<T: Task>(
     agent: T::Agent,
 ) -> anyhow::Result<Manifest<T::Config>> {
     let bar = progress::bar(config.episode_range().len() as u64, "record", args.json);
-    interrupt::say_what_is_committed(dir, config.episode_range().len(), &bar);
+    let kept = interrupt::Kept::Episodes { dir: dir.to_path_buf(), episodes: config.episode_range().len() };
+    interrupt::on_interrupt(kept, Some(&bar));
     let manifest = args.who.pool()?.install(|| record::<T>(dir, config, Some(agent), &|| bar.inc(1)))?;
     bar.finish_and_clear();
     Ok(manifest)
@@ -148,6 +149,20 @@ fn summarise<C: RunSettings>(args: &Args, dir: &Path, manifest: &Manifest<C>) ->
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     match &args.resume {
         Some(dir) => vsn::on_run!(open_run(dir)?, run => {
+            if run.manifest.content_hash.is_some() {
+                // As `vsn train --resume` of a finished run: nothing to do, once it verifies.
+                refuse_conflicting_flags(&args, &serde_json::to_value(&run.manifest.config)?)?;
+                if let Some(problem) = vsn::record::verify_run(&run).problems.first() {
+                    return Err(vsn::record::RecordError::damaged(dir, problem).into());
+                }
+                let done = run.manifest.completed_episodes;
+                if args.json {
+                    summarise(&args, dir, &run.manifest)?;
+                } else {
+                    super::emit(&format!("{} is complete ({done} of {done} episodes); nothing to resume\n", dir.display()))?;
+                }
+                return Ok(ExitCode::SUCCESS);
+            }
             let manifest = resume_run(&args, run)?;
             summarise(&args, dir, &manifest)?;
         }, training => anyhow::bail!(

@@ -53,7 +53,8 @@ pub struct Args {
     /// Output PNG.
     #[arg(long, required_unless_present_any = ["every_step", "hash"])]
     out: Option<PathBuf>,
-    /// Print the SHA-256 of the final picture's pixels (as step hashes use it).
+    /// Print the SHA-256 of the final picture's pixels (as step hashes use it), as the only
+    /// output (instead of the lines naming what was written).
     #[arg(long)]
     hash: bool,
     /// Write one PNG per step (step_0000.png, ...) into this folder instead.
@@ -118,15 +119,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         for i in 0..poses.len() {
             draw(i).write_png(&dir.join(format!("step_{i:04}.png")))?;
         }
+        if !args.hash {
+            super::emit(&format!("wrote {} pictures to {}\n", poses.len(), dir.display()))?;
+        }
     }
     if args.out.is_some() || args.hash {
         let image = draw(poses.len() - 1);
         if let Some(out) = &args.out {
             image.write_png(out)?;
         }
-        if args.hash {
-            super::emit(&format!("{}\n", vsn::hash::hex(&image.sha256())))?;
-        }
+        super::emit(&super::common::written(&image, args.out.as_deref(), args.hash))?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -10,7 +10,7 @@ use vsn::replay::{DiffReport, diff, replay};
 use vsn::task::{RunSettings, Task};
 
 use super::common::{exit_code, incomplete_line, integrity_summary};
-use super::progress;
+use super::{interrupt, progress};
 
 /// Arguments of `vsn replay`.
 #[derive(Debug, clap::Args)]
@@ -94,6 +94,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 fn replay_run<T: Task>(args: &Args, run: &Run<T>) -> anyhow::Result<ExitCode> {
     let manifest = &run.manifest;
     let bar = progress::bar(manifest.completed_episodes as u64, "replay", args.json);
+    interrupt::on_interrupt(interrupt::Kept::Nothing, Some(&bar));
     let report = replay(run, args.encoder.as_deref(), args.tolerance, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let hash_ok = report.recorded_content_hash.as_ref().is_none_or(|h| *h == report.replayed_content_hash);
@@ -170,26 +171,37 @@ fn run_training(args: &Args, dir: &Path) -> anyhow::Result<ExitCode> {
     if args.encoder.is_some() {
         anyhow::bail!("--encoder applies to recorded runs; {} is a training run", dir.display());
     }
-    if !args.no_verify {
-        let integrity = vsn::train::verify_training(dir)?;
-        if !integrity.ok() {
-            if args.json {
-                super::emit(&format!("{}\n", serde_json::json!({"ok": false, "integrity": integrity})))?;
-            } else {
-                super::emit(&super::common::training_summary(dir, &integrity))?;
-            }
-            return Ok(ExitCode::from(1));
+    let integrity = vsn::train::verify_training(dir)?;
+    if !args.no_verify && !integrity.ok() {
+        if args.json {
+            super::emit(&format!("{}\n", serde_json::json!({"ok": false, "integrity": integrity})))?;
+        } else {
+            super::emit(&super::common::training_summary(dir, &integrity))?;
         }
+        return Ok(ExitCode::from(1));
     }
     let recorded = vsn::train::read_updates(&dir.join("updates.parquet"))?.len();
+    if let (Some(u), 0) = (integrity.golden, recorded) {
+        // A golden copy made without its run's updates table: its files verify, and there is no
+        // row to re-execute against.
+        if args.json {
+            super::emit(&format!("{}\n", serde_json::json!({"ok": true, "complete": true, "integrity": integrity})))?;
+        } else {
+            super::emit(&format!(
+                "{}: a golden: checkpoint {u} only, without its updates table; its files verify and there is nothing to re-execute\n",
+                dir.display()
+            ))?;
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     let total = args.updates.unwrap_or(recorded.saturating_sub(args.from_update));
     let bar = progress::bar(total as u64, "replay", args.json);
+    interrupt::on_interrupt(interrupt::Kept::Nothing, Some(&bar));
     let report = vsn::train::replay_training(dir, args.from_update, args.updates, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let ok = report.divergence.is_none();
-    let planned = vsn::train::read_manifest(dir)?.config.updates;
-    let committed = vsn::train::checkpoints(dir)?.last().copied().unwrap_or(0);
-    let complete = committed == planned;
+    let (planned, committed) = (integrity.updates_planned, integrity.updates_committed);
+    let complete = integrity.complete();
     if args.json {
         super::emit(&format!("{}\n", serde_json::json!({"ok": ok, "complete": complete, "report": report})))?;
     } else {

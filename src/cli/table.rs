@@ -14,11 +14,11 @@ use serde_json::json;
 use vsn::agent::{Selection, TrainedPolicy};
 use vsn::eval::{Evaluation, evaluate};
 use vsn::record::{Run, record};
-use vsn::task::{RunSettings, Summary, Task};
+use vsn::task::{RunSettings, Summary};
 use vsn::train::{TrainConfig, read_manifest, read_updates};
 
 use super::common::{AgentArgs, Storage, TaskArgs, resolve, with_resolved};
-use super::progress;
+use super::{interrupt, progress};
 
 /// Arguments of `vsn table`.
 #[derive(Debug, clap::Args)]
@@ -171,8 +171,13 @@ fn evaluate_row(
 ) -> anyhow::Result<Evaluated> {
     let resolved = resolve(task, who, &Storage::default()).with_context(|| name.to_string())?;
     with_resolved!(resolved, T, (config, agent) => {
-        let spl = spl_column::<T>(&config);
+        let spl = vsn::eval::spl_shown::<T>(&config);
         let bar = progress::bar(config.episode_range().len() as u64, name, quiet);
+        let kept = target.map_or(interrupt::Kept::Nothing, |dir| interrupt::Kept::Episodes {
+            dir: dir.to_path_buf(),
+            episodes: config.episode_range().len(),
+        });
+        interrupt::on_interrupt(kept, Some(&bar));
         let report: Evaluation<T> = match target {
             Some(dir) => {
                 pool.install(|| record::<T>(dir, config, Some(agent), &|| bar.inc(1)))?;
@@ -195,13 +200,6 @@ fn evaluate_row(
 }
 
 /// The SPL a task's results table shows for this configuration (the stop rule's) and its label.
-fn spl_column<T: Task>(config: &T::Config) -> (&'static str, &'static str) {
-    T::summary_lines(config)
-        .iter()
-        .find(|l| l.table && l.key.starts_with("spl"))
-        .map_or(("spl", "SPL"), |l| (l.key, l.label))
-}
-
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     for m in &args.mode {
         Selection::parse(m).context("--mode")?;

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use vsn::train::{TrainConfig, Trainer, UpdateRow};
 
-use super::progress;
+use super::{interrupt, progress};
 
 /// Arguments of `vsn train`.
 #[derive(Debug, clap::Args)]
@@ -44,10 +44,7 @@ struct ProgressRow<'a> {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    if args.threads > super::common::MAX_THREADS {
-        anyhow::bail!("--threads: {} is out of range (accepted: 0 to {})", args.threads, super::common::MAX_THREADS);
-    }
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build()?;
+    let pool = super::common::pool(args.threads)?;
     pool.install(|| {
         let mut trainer = match (&args.resume, &args.config, &args.out) {
             (Some(dir), _, _) => Trainer::resume(dir)?,
@@ -69,12 +66,25 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             }
             _ => anyhow::bail!("give --config FILE and --out RUN, or --resume RUN"),
         };
+        let dir = args.resume.as_ref().or(args.out.as_ref()).context("--out")?.clone();
         let total = trainer.config().updates;
+        if args.resume.is_some() && trainer.updates_done() == total {
+            // As `vsn record --resume` of a complete run: nothing to do, and that is no error.
+            if !args.json {
+                super::emit(&format!(
+                    "{} is complete ({total} of {total} updates); nothing to resume\n",
+                    dir.display()
+                ))?;
+            }
+            return Ok(ExitCode::SUCCESS);
+        }
         let end = args.stop_after.map_or(total, |n| (trainer.updates_done() + n).min(total));
         let bar = progress::bar(total as u64, "train", args.json);
+        interrupt::on_interrupt(interrupt::Kept::Updates { dir: dir.clone(), updates: total }, Some(&bar));
         bar.set_position(trainer.updates_done() as u64);
         bar.set_message(format!("train: update {} of {total} running", trainer.updates_done() + 1));
         let mut before = trainer.env_steps();
+        let started = trainer.updates_done();
         while trainer.updates_done() < end {
             let row = trainer.step()?.clone();
             // This update's wall clock (rollout, PPO, records): shown, never written to the run.
@@ -87,13 +97,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 let line = ProgressRow { row: &row, env_steps_per_s: rate, ppo_share };
                 super::emit(&format!("{}\n", serde_json::to_string(&line)?))?;
             } else {
+                let recent = Learning::of(trainer.updates(), RECENT);
                 bar.set_message(format!(
-                    "train: {} of {total} updates · {} env steps · success {:.2} · SPE {:.0} · return {:.2} · ε {:.2} · {:.0} env steps/s, PPO {:.0}% of the time",
+                    "train: {} of {total} updates · {} env steps · success {:.2} · return {:.2} (last {} updates) · SPE {:.0} · ε {:.2} · {:.0} env steps/s, PPO {:.0}% of the time",
                     row.update + 1,
                     row.env_steps,
-                    row.success,
+                    recent.last_success,
+                    recent.last_return,
+                    recent.window,
                     row.steps_per_episode,
-                    row.episode_return,
                     row.epsilon,
                     rate,
                     100.0 * ppo_share
@@ -103,13 +115,55 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         bar.finish_and_clear();
         if !args.json {
+            let learning = Learning::of(&trainer.updates()[started..], RECENT);
             super::emit(&format!(
-                "trained {} of {} updates; parameters {}\n",
+                "trained {} of {total} updates in {}: training success {:.2} -> {:.2}, return {:.2} -> {:.2} (the first and last {} updates of this call); parameters {}\n",
                 trainer.updates_done(),
-                total,
+                dir.display(),
+                learning.first_success,
+                learning.last_success,
+                learning.first_return,
+                learning.last_return,
+                learning.window,
                 trainer.net().params_sha256()?
             ))?;
+            if trainer.updates_done() < total {
+                super::emit(&format!("continue with vsn train --resume {}\n", dir.display()))?;
+            }
         }
         Ok(ExitCode::SUCCESS)
     })
+}
+
+/// How many updates the progress line and the summary average over.
+const RECENT: usize = 10;
+
+/// Training's success rate and return at the start and end of some updates: the means over
+/// the first and the last `window` of them.
+#[derive(Debug, PartialEq)]
+struct Learning {
+    window: usize,
+    first_success: f64,
+    last_success: f64,
+    first_return: f64,
+    last_return: f64,
+}
+
+impl Learning {
+    /// Over `rows`, each end averaging `most` updates at most (fewer when there are fewer; 0
+    /// rows give NaN).
+    fn of(rows: &[UpdateRow], most: usize) -> Learning {
+        let window = most.min(rows.len()).max(1);
+        let mean = |part: &[UpdateRow], f: fn(&UpdateRow) -> f64| {
+            if part.is_empty() { f64::NAN } else { part.iter().map(f).sum::<f64>() / part.len() as f64 }
+        };
+        let (first, last) = (&rows[..window.min(rows.len())], &rows[rows.len().saturating_sub(window)..]);
+        Learning {
+            window,
+            first_success: mean(first, |r| r.success),
+            last_success: mean(last, |r| r.success),
+            first_return: mean(first, |r| r.episode_return),
+            last_return: mean(last, |r| r.episode_return),
+        }
+    }
 }

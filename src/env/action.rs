@@ -17,6 +17,9 @@ impl Action {
     /// All actions by id.
     pub const ALL: [Action; 3] = [Action::TurnLeft, Action::TurnRight, Action::MoveForward];
 
+    /// The actions' names by id.
+    pub const NAMES: [&'static str; 3] = ["turn_left", "turn_right", "move_forward"];
+
     /// The action's id (0, 1, 2).
     pub fn id(self) -> u8 {
         self as u8

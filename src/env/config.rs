@@ -55,9 +55,7 @@ impl MazeConfig {
         {
             return Err(EnvError::BadParameter { name: "observation size", value: 0.0 });
         }
-        if self.max_steps == 0 {
-            return Err(EnvError::BadParameter { name: "max steps", value: 0.0 });
-        }
+        crate::limits::max_steps("max_steps", i64::try_from(self.max_steps).unwrap_or(i64::MAX))?;
         Ok(())
     }
 

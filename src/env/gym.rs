@@ -59,8 +59,14 @@ pub trait GymEnvironment: Send {
     fn observation(&self) -> Option<&Image>;
     /// The goal's index (a house's category), when the task has goals.
     fn goal(&self) -> Option<usize>;
+    /// How many test episodes `reset` can be asked for by index.
+    fn test_episodes(&self) -> usize;
+    /// Its actions' names, by id.
+    fn action_names(&self) -> &'static [&'static str];
     /// How many actions it takes.
-    fn actions(&self) -> usize;
+    fn actions(&self) -> usize {
+        self.action_names().len()
+    }
     /// Bytes of one observation.
     fn frame_len(&self) -> usize;
 }
@@ -231,8 +237,10 @@ impl GymEnv {
 
     /// Applies the action with id `action` (0, 1, 2).
     pub fn step_maze(&mut self, action: i64) -> Result<&GymStep, EnvError> {
-        let action =
-            u8::try_from(action).ok().and_then(Action::from_id).ok_or(EnvError::ActionOutOfRange { value: action })?;
+        let action = u8::try_from(action)
+            .ok()
+            .and_then(Action::from_id)
+            .ok_or(EnvError::ActionOutOfRange { value: action, names: &Action::NAMES })?;
         let last = self.last.as_ref().ok_or(EnvError::NotStarted)?;
         if last.outcome.done {
             return Err(EnvError::EpisodeOver { step: last.outcome.step });
@@ -306,8 +314,12 @@ impl GymEnvironment for GymEnv {
         None
     }
 
-    fn actions(&self) -> usize {
-        Action::ALL.len()
+    fn test_episodes(&self) -> usize {
+        crate::world::TESTSET_MAZES
+    }
+
+    fn action_names(&self) -> &'static [&'static str] {
+        &Action::NAMES
     }
 
     fn frame_len(&self) -> usize {
@@ -373,10 +385,7 @@ impl<E: GymEnvironment> GymVecEnv<E> {
         if envs.is_empty() {
             return Err(EnvError::BadParameter { name: "number of envs", value: 0.0 });
         }
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| EnvError::ThreadPool(e.to_string()))?;
+        let pool = crate::limits::thread_pool("threads", i64::try_from(threads).unwrap_or(i64::MAX))?;
         let pending_reset = vec![false; envs.len()];
         Ok(GymVecEnv { envs, mode, pending_reset, pool })
     }
@@ -452,7 +461,7 @@ impl<E: GymEnvironment> GymVecEnv<E> {
                     return Err(EnvError::VectorEnded { env: i, step: s.steps() });
                 }
                 _ if !self.pending_reset[i] && !(0..env.actions() as i64).contains(&a) => {
-                    return Err(EnvError::ActionOutOfRange { value: a });
+                    return Err(EnvError::ActionOutOfRange { value: a, names: env.action_names() });
                 }
                 _ => {}
             }

@@ -26,6 +26,9 @@ use thiserror::Error;
 /// Errors of the env stage: bad names and values a user can give.
 #[derive(Debug, Error, PartialEq)]
 pub enum EnvError {
+    /// A count or limit out of its range.
+    #[error(transparent)]
+    OutOfRange(#[from] crate::limits::OutOfRange),
     /// A reward name that is not known.
     #[error("unknown reward '{0}' (accepted: distance, geodesic, navigation)")]
     UnknownReward(String),
@@ -59,11 +62,13 @@ pub enum EnvError {
         /// The step it ended at.
         step: usize,
     },
-    /// An action id that is not 0, 1 or 2.
-    #[error("action {value} is out of range (accepted: 0 = turn_left, 1 = turn_right, 2 = move_forward)")]
+    /// An action id that is not one of the task's.
+    #[error("action {value} is out of range (accepted: {})", numbered(names))]
     ActionOutOfRange {
         /// The value given.
         value: i64,
+        /// The task's actions' names, by id.
+        names: &'static [&'static str],
     },
     /// A policy's answer that is not a distribution over the actions.
     #[error("episode {episode} step {step}: {message}")]
@@ -78,9 +83,6 @@ pub enum EnvError {
     /// An autoreset mode that is not known.
     #[error("unknown autoreset mode '{0}' (accepted: next_step, same_step, disabled)")]
     UnknownAutoreset(String),
-    /// The worker threads could not be started.
-    #[error("thread pool: {0}")]
-    ThreadPool(String),
     /// A vector env stepped before its first reset.
     #[error("env {env} of the vector has no episode: call reset() first")]
     VectorNotReset {
@@ -97,4 +99,9 @@ pub enum EnvError {
         /// The step it ended at.
         step: usize,
     },
+}
+
+/// Action names as an error lists them: `0 = turn_left, 1 = turn_right, ...`.
+fn numbered(names: &[&str]) -> String {
+    names.iter().enumerate().map(|(id, name)| format!("{id} = {name}")).collect::<Vec<_>>().join(", ")
 }

@@ -36,10 +36,8 @@ impl<T: Task> Lockstep<T> {
     /// The episodes of `config` (whose agent is the external one to come), reset and ready,
     /// stepped on `threads` threads (0: all cores).
     pub fn new(config: T::Config, threads: usize) -> Result<Self, RecordError> {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| RecordError::Config(format!("thread pool: {e}")))?;
+        let pool = crate::limits::thread_pool("threads", i64::try_from(threads).unwrap_or(i64::MAX))
+            .map_err(|e| RecordError::Config(e.to_string()))?;
         if config.external().is_none() {
             return Err(RecordError::Config("a lockstep play's agent is an external one (name it)".to_string()));
         }

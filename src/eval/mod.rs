@@ -42,6 +42,7 @@ impl<T: Task> Evaluation<T> {
         let summary = self.summary();
         row.insert("episodes".into(), summary.episodes.into());
         row.extend(summary.to_json());
+        row.insert("spl_shown".into(), spl_shown::<T>(c).0.into());
         if per_episode {
             row.insert("per_episode".into(), self.episodes.iter().map(T::episode_json).collect());
         }
@@ -58,6 +59,16 @@ impl<T: Task> Evaluation<T> {
     }
 }
 
+/// The SPL measure a results table shows for `config`, as (key, label): the stop rule's (a
+/// house under the oracle stop shows `spl_oracle`, as the paper's pyRIL computes it; Habitat's
+/// `spl` needs the STOP action), else `spl`. Table rows name it as `spl_shown`.
+pub fn spl_shown<T: Task>(config: &T::Config) -> (&'static str, &'static str) {
+    T::summary_lines(config)
+        .iter()
+        .find(|l| l.table && l.key.starts_with("spl"))
+        .map_or(("spl", "SPL"), |l| (l.key, l.label))
+}
+
 /// Plays every episode of `config` (its shard's, when it is one) with `agent` (or the agent it
 /// names); `on_episode` is called (from any thread) as each episode finishes.
 pub fn evaluate<T: Task>(
@@ -68,7 +79,9 @@ pub fn evaluate<T: Task>(
     let source = T::source(config)?;
     let fingerprint = T::fingerprint(&source, config)?;
     let simulation = T::simulation(config, &source, agent)?;
-    let episodes = config
+    // Every episode is played before an error is reported, so the error is the first failing
+    // episode's in episode order, whatever the thread count.
+    let played: Vec<Result<T::Episode, RecordError>> = config
         .episode_range()
         .into_par_iter()
         .map(|k| {
@@ -76,6 +89,7 @@ pub fn evaluate<T: Task>(
             on_episode();
             Ok(row)
         })
-        .collect::<Result<Vec<_>, RecordError>>()?;
+        .collect();
+    let episodes = played.into_iter().collect::<Result<Vec<_>, RecordError>>()?;
     Ok(Evaluation { config: config.clone(), fingerprint, episodes })
 }

@@ -204,11 +204,7 @@ fn export_run<T: LeRobotTask>(run: &Run<T>, out: &Path) -> Result<(usize, usize)
         }),
         tasks,
     };
-    let result = write_dataset(&description, frames, out);
-    if result.is_err() {
-        let _ = std::fs::remove_dir_all(out);
-    }
-    result
+    crate::output::write_whole(out, |partial| write_dataset(&description, frames, partial), RecordError::io)
 }
 
 fn write_dataset(

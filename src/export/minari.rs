@@ -237,11 +237,7 @@ fn export_run<T: MinariTask>(run: &Run<T>, out: &Path) -> Result<MinariExport, R
         },
     )?;
     let plan = Plan { run, size, dataset_id, env_spec: env_spec::<T>(config, size, kwargs) };
-    let result = write_dataset(&plan, episodes, out);
-    if result.is_err() {
-        let _ = std::fs::remove_dir_all(out);
-    }
-    result
+    crate::output::write_whole(out, |partial| write_dataset(&plan, episodes, partial), RecordError::io)
 }
 
 /// Whether `name` is a Minari dataset name with its version, `NAME-vN` (no namespace).

@@ -114,7 +114,8 @@ pub fn export_onnx(checkpoint: &Path, out: &Path) -> Result<OnnxExport, RecordEr
         &format!("vsn policy {} ({})", policy.checkpoint.display(), policy.params_sha256),
     );
     let bytes = model.encode_to_vec();
-    std::fs::write(out, &bytes).map_err(|e| RecordError::io(out, e))?;
+    crate::output::write_whole(out, |partial| std::fs::write(partial, &bytes), |_, e| e)
+        .map_err(|e| RecordError::io(out, e))?;
     Ok(OnnxExport {
         bytes: bytes.len(),
         observe: [width, height],

@@ -120,7 +120,7 @@ fn export_run<T: RerunTask>(run: &Run<T>, only: &[usize], out: &Path) -> Result<
     })
 }
 
-/// Runs `write` into the new file `out`, removing what it left when it fails.
+/// Runs `write` into the new file `out`, which appears only once it is whole ([`crate::output`]).
 fn write_new(
     out: &Path,
     write: impl FnOnce(&Path) -> Result<RerunExport, RecordError>,
@@ -128,11 +128,7 @@ fn write_new(
     if out.exists() {
         return Err(RecordError::output(out, "already exists (accepted: a new file)"));
     }
-    let result = write(out);
-    if result.is_err() {
-        let _ = std::fs::remove_file(out);
-    }
-    result
+    crate::output::write_whole(out, write, RecordError::io)
 }
 
 /// An open `.rrd` file: one recording whose ids derive from `content_hash`, chunks appended in

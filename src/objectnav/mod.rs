@@ -48,9 +48,15 @@ impl StopRule {
 
     /// How many actions the agent has.
     pub fn action_count(self) -> usize {
+        self.action_names().len()
+    }
+
+    /// The agent's actions' names by id (pyRIL's order, after `stop` under the STOP action).
+    pub fn action_names(self) -> &'static [&'static str] {
+        const MOVES: [&str; 6] = ["stop", "move_forward", "turn_left", "turn_right", "look_up", "look_down"];
         match self {
-            StopRule::Oracle => 5,
-            StopRule::Action => 6,
+            StopRule::Oracle => &MOVES[1..],
+            StopRule::Action => &MOVES,
         }
     }
 }
@@ -159,13 +165,7 @@ impl ObjectNavConfig {
         positive("tilt angle", self.tilt_deg, 90.0)?;
         positive("pitch limit", self.pitch_limit_deg, 90.0)?;
         positive("success distance", self.success_distance, 5.0)?;
-        if !(1..=100_000).contains(&self.max_steps) {
-            return Err(ObjectNavError::BadParameter {
-                name: "step limit",
-                value: self.max_steps as f64,
-                max: 100_000.0,
-            });
-        }
+        crate::limits::max_steps("max_steps", i64::try_from(self.max_steps).unwrap_or(i64::MAX))?;
         Ok(())
     }
 }
@@ -196,6 +196,9 @@ pub enum ObjectNavError {
         /// The largest accepted value.
         max: f64,
     },
+    /// A count or limit out of its range.
+    #[error(transparent)]
+    OutOfRange(#[from] crate::limits::OutOfRange),
     /// An episode whose category has no goal in its world.
     #[error("the world has no reachable '{0}' to find (no instance of it has a view point)")]
     NoGoal(&'static str),

@@ -186,7 +186,7 @@ pub fn read_intact<T: Task>(
 ) -> Result<impl Iterator<Item = Result<Episode<T>, RecordError>> + use<T>, RecordError> {
     let report = verify_run(run);
     if let Some(p) = report.problems.first() {
-        return Err(RecordError::Input(format!("{} is damaged: {p}", run.dir.display())));
+        return Err(RecordError::damaged(&run.dir, p));
     }
     if !report.complete() {
         return Err(RecordError::Input(format!(

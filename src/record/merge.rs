@@ -32,7 +32,7 @@ pub fn merge<T: Task>(
         let report = verify_run(run);
         let dir = run.dir.display();
         if let Some(problem) = report.problems.first() {
-            return refuse(format!("{dir} is damaged: {problem}"));
+            return Err(RecordError::damaged(&run.dir, problem));
         }
         let Some(shard) = run.manifest.config.shard() else {
             return refuse(format!("{dir} is not a shard run (record shards with --shard K/N)"));

@@ -141,12 +141,14 @@ pub fn write_report(runs: &[&Path], out: &Path, options: &ReportOptions) -> Resu
         let number = views.len() + 1;
         on_run!(open_run(dir)?, run => views.push(view_of(&run, number, options)?), dir => curves.push(learning_rows(&dir)?));
     }
-    std::fs::create_dir_all(out).map_err(|e| ReportError::write(out, e))?;
-    let result = write_files(&views, &curves, out);
-    if result.is_err() {
-        let _ = std::fs::remove_dir_all(out);
-    }
-    result
+    crate::output::write_whole(
+        out,
+        |partial| {
+            std::fs::create_dir_all(partial).map_err(|e| ReportError::write(partial, e))?;
+            write_files(&views, &curves, partial)
+        },
+        ReportError::write,
+    )
 }
 
 fn write_files(

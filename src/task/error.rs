@@ -60,6 +60,14 @@ pub enum RecordError {
         /// What went wrong.
         message: String,
     },
+    /// A run whose files fail `vsn verify`'s checks: never read as complete or resumable.
+    #[error("{run} is damaged: {problem} (run `vsn verify {run}` for every problem)")]
+    Damaged {
+        /// The run folder.
+        run: String,
+        /// The first problem found.
+        problem: String,
+    },
     /// A place to write to that is refused (it exists, or lies inside a run).
     #[error("{path}: {message}")]
     Output {
@@ -71,6 +79,11 @@ pub enum RecordError {
 }
 
 impl RecordError {
+    /// The run in `dir` is damaged: `problem` is the first thing wrong.
+    pub fn damaged(dir: &std::path::Path, problem: impl std::fmt::Display) -> Self {
+        RecordError::Damaged { run: dir.display().to_string(), problem: problem.to_string() }
+    }
+
     /// A failure while `stage` was being done.
     pub(crate) fn failed(stage: &'static str, e: impl std::fmt::Display) -> Self {
         RecordError::Failed { stage, message: e.to_string() }

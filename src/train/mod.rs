@@ -22,6 +22,7 @@
 //! checkpoints on 1 or 2 threads, and a resumed run continues exactly.
 
 mod config;
+mod golden;
 mod journal;
 mod ppo;
 mod replay;
@@ -29,6 +30,7 @@ mod rollout;
 mod schedule;
 
 pub use config::{TaskConfig, TrainConfig};
+pub use golden::{GoldenCopy, write_golden_copy};
 pub use journal::{TRAIN_EPISODES_SCHEMA, TRAIN_STEPS_SCHEMA, TrainEpisode, TrainStep, read_steps};
 pub use ppo::{Adam, EpisodeSamples, PpoConfig, RatioOf, Sample, UpdateStats, gae};
 pub use replay::{TrainIntegrity, TrainReplay, replay_training, verify_training};
@@ -129,6 +131,10 @@ pub struct CheckpointState {
     /// `updates.parquet`'s size and SHA-256 as this checkpoint left it (later updates rewrite it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub updates_file: Option<FileSum>,
+    /// Set in a golden copy of the run ([`write_golden_copy`]): this checkpoint only, its step
+    /// records left behind.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub golden: Option<GoldenCopy>,
     /// SHA-256 of this state written without this field: the checkpoint file's own seal.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub state_sha256: Option<String>,
@@ -300,6 +306,11 @@ impl Trainer {
         self.rows.len()
     }
 
+    /// The rows of the updates done so far, in order.
+    pub fn updates(&self) -> &[UpdateRow] {
+        &self.rows
+    }
+
     /// Env steps taken so far.
     pub fn env_steps(&self) -> i64 {
         self.env_steps
@@ -416,6 +427,7 @@ impl Trainer {
             // The run's own train.json (a replay's scratch folder has none; the text is the file's).
             train_json: Some(FileSum::of_bytes(self.train_json.as_bytes())),
             updates_file: Some(sum(&self.dir.join("updates.parquet"))?),
+            golden: None,
             state_sha256: None,
         };
         state.state_sha256 = Some(state.own_sha256().map_err(|e| RecordError::io(&path, e))?);
@@ -508,9 +520,13 @@ pub fn latest_checkpoint(dir: &Path) -> Result<Option<CheckpointState>, TrainErr
     checkpoints(dir)?.last().map(|&u| checkpoint_state(dir, u)).transpose()
 }
 
+/// Writes `value` as pretty JSON through a temporary file and a rename, so a kill never leaves
+/// half a checkpoint's state (or train.json) behind.
 fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError> {
     let text = serde_json::to_string_pretty(value).map_err(|e| RecordError::io(path, e))?;
-    std::fs::write(path, text + "\n").map_err(|e| RecordError::io(path, e).into())
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, text + "\n").map_err(|e| RecordError::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| RecordError::io(path, e).into())
 }
 
 /// Writes the updates table.

@@ -41,6 +41,8 @@ pub struct TrainIntegrity {
     pub extra: Vec<String>,
     /// What is wrong, first problem first.
     pub problems: Vec<String>,
+    /// For a golden copy (`goldens/NAME`): the one checkpoint it keeps.
+    pub golden: Option<usize>,
 }
 
 impl TrainIntegrity {
@@ -49,9 +51,10 @@ impl TrainIntegrity {
         self.problems.is_empty()
     }
 
-    /// Every planned update is done and checkpointed.
+    /// Every planned update is done and checkpointed, or the run is a golden copy (which is
+    /// whole as the checkpoint it keeps).
     pub fn complete(&self) -> bool {
-        self.updates_committed == self.updates_planned
+        self.golden.is_some() || self.updates_committed == self.updates_planned
     }
 }
 
@@ -70,6 +73,7 @@ pub fn verify_training(dir: &Path) -> Result<TrainIntegrity, TrainError> {
     let found = checkpoints(dir)?;
     let mut listed: BTreeMap<String, FileSum> = BTreeMap::new();
     let mut any_lists_files = false;
+    let mut golden = None;
     for &u in &found {
         let state = match checkpoint_state(dir, u) {
             Ok(s) => s,
@@ -78,6 +82,26 @@ pub fn verify_training(dir: &Path) -> Result<TrainIntegrity, TrainError> {
                 continue;
             }
         };
+        if let Some(copy) = &state.golden {
+            golden = Some(u);
+            let updates = dir.join("updates.parquet");
+            if copy.updates_table && !updates.exists() {
+                problems.push(format!("{}: missing (the golden copy keeps its updates table)", updates.display()));
+            }
+            if found.len() > 1 {
+                problems.push(format!(
+                    "{}: a golden copy keeps one checkpoint, this folder has {}",
+                    dir.display(),
+                    found.len()
+                ));
+            }
+            if state.state_sha256.is_none() {
+                problems.push(format!(
+                    "{}: a golden copy's state has no seal (edited)",
+                    dir.join(super::checkpoint_name(u, "json")).display()
+                ));
+            }
+        }
         problems.extend(check_checkpoint(dir, u, &state, &rows, found.last() == Some(&u)));
         for (name, sum) in &state.files {
             if listed.get(name).is_some_and(|s| s != sum) {
@@ -118,7 +142,8 @@ pub fn verify_training(dir: &Path) -> Result<TrainIntegrity, TrainError> {
     let committed = found.last().copied().unwrap_or(0);
     // A checkpoint is written every `checkpoint_every` updates (and after the last).
     let every = config.checkpoint_every.max(1);
-    for u in (every..committed).step_by(every).filter(|u| !found.contains(u)) {
+    // A golden copy keeps its one checkpoint only, on purpose.
+    for u in (every..committed).step_by(every).filter(|u| golden.is_none() && !found.contains(u)) {
         let json = dir.join(super::checkpoint_name(u, "json"));
         problems.push(format!("{}: missing (a checkpoint every {every} updates)", json.display()));
     }
@@ -157,6 +182,7 @@ pub fn verify_training(dir: &Path) -> Result<TrainIntegrity, TrainError> {
         provisional,
         extra,
         problems,
+        golden,
     })
 }
 

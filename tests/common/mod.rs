@@ -211,3 +211,16 @@ pub fn mcap_messages(bytes: &[u8]) -> Vec<(String, u64, Vec<u8>)> {
         })
         .collect()
 }
+
+/// Asserts that a `vsn` run refused a damaged run as every command does: exit code 1, one
+/// stderr line that contains every `needle`, and no panic.
+#[allow(dead_code)] // not every test binary reads damaged runs
+pub fn assert_damaged_run_error(o: &Output, needles: &[&str]) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line, got {err}");
+    for n in needles {
+        assert!(err.contains(n), "'{n}' not in {err}");
+    }
+}

@@ -155,7 +155,7 @@ impl GymEnvironment for HouseGym {
         let action = usize::try_from(action)
             .ok()
             .and_then(|id| IndoorAction::from_id(id, rule).ok())
-            .ok_or(EnvError::ActionOutOfRange { value: action })?;
+            .ok_or(EnvError::ActionOutOfRange { value: action, names: rule.action_names() })?;
         let last = self.last.as_ref().ok_or(EnvError::NotStarted)?;
         if last.step.done {
             return Err(EnvError::EpisodeOver { step: last.step.step });
@@ -179,8 +179,12 @@ impl GymEnvironment for HouseGym {
         GOAL_CATEGORIES.iter().position(|&c| c == category)
     }
 
-    fn actions(&self) -> usize {
-        self.task.stop.action_count()
+    fn test_episodes(&self) -> usize {
+        self.set.capacity()
+    }
+
+    fn action_names(&self) -> &'static [&'static str] {
+        self.task.stop.action_names()
     }
 
     fn frame_len(&self) -> usize {

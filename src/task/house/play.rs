@@ -77,11 +77,13 @@ pub fn play_house_episode(
         let (action, choice) = match built.as_mut() {
             None => (follower_action(&env), None),
             Some(agent) => {
-                let choice = agent.act(&view(&env, &goal, last.step)).map_err(|e| failed(&e))?;
+                // A bad answer names its episode and step itself.
+                let bad = |e: AgentError| RecordError::failed("playing", e.at(k, last.step));
+                let choice = agent.act(&view(&env, &goal, last.step)).map_err(bad)?;
                 if let Some(probs) = &choice.probs {
                     probs
                         .check()
-                        .map_err(|message| failed(&AgentError::BadAnswer { episode: k, step: last.step, message }))?;
+                        .map_err(|message| bad(AgentError::BadAnswer { episode: k, step: last.step, message }))?;
                 }
                 (IndoorAction::from_id(choice.action, rule).map_err(|e| failed(&e))?, Some(choice))
             }

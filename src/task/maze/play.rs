@@ -36,7 +36,9 @@ pub fn play_episode(
     chain.push(&last);
     on_step(&last, None, &env, &chain);
     while !last.done {
-        let choice = agent.act(&View { step: last.step, observation: env.observation(), goal: None })?;
+        let choice = agent
+            .act(&View { step: last.step, observation: env.observation(), goal: None })
+            .map_err(|e| e.at(episode, last.step))?;
         if let Some(probs) = &choice.probs {
             probs.check().map_err(|message| AgentError::BadAnswer { episode, step: last.step, message })?;
         }
@@ -201,7 +203,11 @@ impl Simulation {
                 policy: policy_step(choice),
             });
         });
-        let (r, chain) = played.map_err(|e| RecordError::failed("playing", format!("episode {index}: {e}")))?;
+        let (r, chain) = played.map_err(|e| match e {
+            // It names its episode and step itself.
+            AgentError::BadAnswer { .. } => RecordError::failed("playing", e),
+            e => RecordError::failed("playing", format!("episode {index}: {e}")),
+        })?;
         if let Some(message) = failure {
             return Err(RecordError::failed("encoding an observation", message));
         }

@@ -1,0 +1,88 @@
+//! Golden copies of training runs (`goldens/NAME`): one checkpoint of a run with its
+//! `train.json` and updates table, without the step records or the other checkpoints, so that
+//! tests re-evaluate a trained policy from a few megabytes. The copy says what it is in its
+//! checkpoint's own sealed state ([`GoldenCopy`]): `vsn verify` then checks every file it keeps
+//! and does not ask for what it left behind.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::{CheckpointState, TrainError, checkpoint_name, checkpoint_state, latest_checkpoint, read_manifest};
+use super::{read_updates, updates_sha256};
+use crate::record::{FileSum, RecordError};
+
+/// What a golden copy keeps of its run, recorded in its checkpoint's state.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct GoldenCopy {
+    /// The seal (`state_sha256`) of the run's own checkpoint, whose list of step records the
+    /// copy leaves behind (none for runs made before checkpoints were sealed).
+    pub run_state_sha256: Option<String>,
+    /// Whether the copy keeps the run's updates table (`updates.parquet`).
+    pub updates_table: bool,
+}
+
+/// Writes the golden copy of the training run `run` at its checkpoint after `update` updates
+/// (its latest when none) into the new folder `out`; `run` may itself be a copy, which is then
+/// sealed again. Refuses a checkpoint whose weights, `train.json` or update rows differ from
+/// what it recorded. Returns the copy's checkpoint state.
+pub fn write_golden_copy(run: &Path, update: Option<usize>, out: &Path) -> Result<CheckpointState, TrainError> {
+    read_manifest(run)?;
+    if out.exists() {
+        return Err(RecordError::output(out, "already exists (accepted: a new folder)").into());
+    }
+    let state = match update {
+        Some(u) => checkpoint_state(run, u)?,
+        None => latest_checkpoint(run)?
+            .ok_or_else(|| TrainError::Config(format!("{} has no checkpoint to copy", run.display())))?,
+    };
+    let u = state.updates_done;
+    let weights = run.join(checkpoint_name(u, "safetensors"));
+    let damaged =
+        |what: &Path| RecordError::damaged(run, format!("{}: differs from checkpoint {u}'s record", what.display()));
+    if FileSum::of(&weights, None)?.as_ref() != Some(&state.weights) {
+        return Err(damaged(&weights).into());
+    }
+    let train_json = run.join("train.json");
+    if let Some(sum) = &state.train_json
+        && FileSum::of(&train_json, None)?.as_ref() != Some(sum)
+    {
+        return Err(damaged(&train_json).into());
+    }
+    let updates = run.join("updates.parquet");
+    let rows = if updates.exists() { Some(read_updates(&updates)?) } else { None };
+    if let (Some(rows), Some(hash)) = (&rows, &state.updates_sha256)
+        && (rows.len() < u || updates_sha256(&rows[..u]) != *hash)
+    {
+        return Err(damaged(&updates).into());
+    }
+    let mut copy = CheckpointState {
+        files: Default::default(),
+        golden: Some(GoldenCopy {
+            run_state_sha256: state.golden.as_ref().map_or(state.state_sha256.clone(), |g| g.run_state_sha256.clone()),
+            updates_table: rows.is_some(),
+        }),
+        state_sha256: None,
+        ..state
+    };
+    copy.state_sha256 = Some(copy.own_sha256().map_err(|e| RecordError::io(out, e))?);
+    let write = |dir: &Path| -> Result<(), TrainError> {
+        let io = |p: &Path, e: std::io::Error| TrainError::from(RecordError::io(p, e));
+        std::fs::create_dir_all(dir.join("checkpoints")).map_err(|e| io(dir, e))?;
+        for (name, from) in [("train.json".to_string(), &train_json), (checkpoint_name(u, "safetensors"), &weights)] {
+            std::fs::copy(from, dir.join(&name)).map_err(|e| io(from, e))?;
+        }
+        match &rows {
+            // The table as the checkpoint left it: the run's own when no update followed, else
+            // its first `u` rows written again.
+            Some(rows) if rows.len() == u => {
+                std::fs::copy(&updates, dir.join("updates.parquet")).map_err(|e| io(&updates, e))?;
+            }
+            Some(rows) => super::write_updates(&dir.join("updates.parquet"), &rows[..u])?,
+            None => {}
+        }
+        super::write_json(&dir.join(checkpoint_name(u, "json")), &copy)
+    };
+    crate::output::write_whole(out, write, |p, e| RecordError::io(p, e).into())?;
+    Ok(copy)
+}
