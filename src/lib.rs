@@ -20,6 +20,7 @@ pub mod report;
 pub mod scene;
 pub mod seed;
 pub mod sim;
+pub mod stats;
 pub mod task;
 #[cfg(feature = "train")]
 pub mod train;

@@ -854,6 +854,58 @@ fn testset_fingerprint(py: Python<'_>, name: &str) -> PyResult<String> {
     Ok(vsn::world::TestSet::generate(name).fingerprint())
 }
 
+/// The interquartile mean of the scores of `strata` (each the runs of one task or test set)
+/// with its stratified bootstrap percentile interval: (value, low, high), as `vsn::stats` and
+/// rliable compute them.
+#[pyfunction]
+#[pyo3(signature = (strata, resamples, confidence, seed))]
+fn iqm_interval(strata: Vec<Vec<f64>>, resamples: usize, confidence: f64, seed: u64) -> PyResult<(f64, f64, f64)> {
+    check_stats(resamples, confidence)?;
+    let e = vsn::stats::stratified_bootstrap(
+        &strata,
+        vsn::stats::iqm,
+        resamples,
+        confidence,
+        &vsn::seed::SeedTree::new(seed),
+    );
+    Ok((e.value, e.low, e.high))
+}
+
+/// The probability that a run of `x` scores higher than one of `y`, with its bootstrap
+/// percentile interval: (value, low, high).
+#[pyfunction]
+#[pyo3(signature = (x, y, resamples, confidence, seed))]
+fn probability_of_improvement(
+    x: Vec<f64>,
+    y: Vec<f64>,
+    resamples: usize,
+    confidence: f64,
+    seed: u64,
+) -> PyResult<(f64, f64, f64)> {
+    check_stats(resamples, confidence)?;
+    let seeds = vsn::seed::SeedTree::new(seed);
+    let e = vsn::stats::probability_of_improvement_interval(&x, &y, resamples, confidence, &seeds);
+    Ok((e.value, e.low, e.high))
+}
+
+/// The exact McNemar test's two-sided p-value for `only_a` and `only_b` discordant pairs.
+#[pyfunction]
+fn mcnemar_exact(only_a: u64, only_b: u64) -> f64 {
+    vsn::stats::mcnemar_exact(only_a, only_b)
+}
+
+fn check_stats(resamples: usize, confidence: f64) -> PyResult<()> {
+    if !(1..=1_000_000).contains(&resamples) {
+        return Err(value_error(format!("resamples: {resamples} is out of range (accepted: 1 to 1000000)")));
+    }
+    if !(confidence > 0.0 && confidence < 1.0) {
+        return Err(value_error(format!(
+            "confidence: {confidence} is out of range (accepted: more than 0, less than 1)"
+        )));
+    }
+    Ok(())
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Task>()?;
@@ -866,6 +918,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(testset_fingerprint, m)?)?;
     m.add_function(wrap_pyfunction!(is_house_testset, m)?)?;
     m.add_function(wrap_pyfunction!(play_onnx, m)?)?;
+    m.add_function(wrap_pyfunction!(iqm_interval, m)?)?;
+    m.add_function(wrap_pyfunction!(probability_of_improvement, m)?)?;
+    m.add_function(wrap_pyfunction!(mcnemar_exact, m)?)?;
     let categories: Vec<&str> = vsn::house::GOAL_CATEGORIES.iter().map(|c| c.name()).collect();
     m.add("GOAL_CATEGORIES", categories)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -3,6 +3,7 @@
 
 mod bench;
 mod common;
+mod compare;
 mod encode;
 mod eval;
 mod export;
@@ -63,6 +64,9 @@ enum Command {
     /// evaluated on a test set, a row per run and mode.
     #[cfg(feature = "train")]
     Table(table::Args),
+    /// Compare two evaluations (or groups of training seeds) on the same test episodes: paired
+    /// tests and intervals, and a verdict.
+    Compare(compare::Args),
     /// An HTML report over runs: the paper's table, per-maze charts, trajectories, manifests.
     Report(report::Args),
     /// Export a run in another tool's format (LeRobot v3.0, Minari, Rerun), or a trained policy
@@ -141,6 +145,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Train(args) => train::run(args),
         #[cfg(feature = "train")]
         Command::Table(args) => table::run(args),
+        Command::Compare(args) => compare::run(args),
         Command::Report(args) => report::run(args),
         Command::Export(args) => export::run(args),
         Command::Render(args) => render::run(args),

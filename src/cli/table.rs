@@ -14,6 +14,8 @@ use serde_json::json;
 use vsn::agent::{Selection, TrainedPolicy};
 use vsn::eval::{Evaluation, evaluate};
 use vsn::record::{Run, record};
+use vsn::seed::SeedTree;
+use vsn::stats::{DEFAULT_RESAMPLES, Estimate, iqm, mean, stratified_bootstrap};
 use vsn::task::{RunSettings, Summary};
 use vsn::train::{TrainConfig, read_manifest, read_updates};
 
@@ -71,6 +73,8 @@ struct Trained {
 struct Row {
     /// The run's folder name (`random` for the random agent).
     name: String,
+    /// What its seed group is called: a sweep's folder for its `seed-K` runs, else the name.
+    group: String,
     /// Its training configuration (none for the random agent).
     config: Option<TrainConfig>,
     /// The selection it acted by.
@@ -234,7 +238,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let mut rows = Vec::new();
     let mut random_on: Vec<TaskArgs> = Vec::new();
-    for Trained { name, config, checkpoint, env_steps, .. } in &runs {
+    for Trained { path, name, config, checkpoint, env_steps } in &runs {
+        let group = group_name(path, name);
         let task = task_of(config, args.testset.as_deref()).with_context(|| name.clone())?;
         for mode in &args.mode {
             let who = AgentArgs {
@@ -250,6 +255,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             let result = evaluate_row(name, (&task, &who), &pool, target.as_deref(), args.json)?;
             rows.push(Row {
                 name: name.clone(),
+                group: group.clone(),
                 config: Some(config.clone()),
                 mode: mode.clone(),
                 env_steps: *env_steps,
@@ -273,13 +279,20 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let result = evaluate_row("random", (task, &who), &pool, target.as_deref(), args.json)?;
         rows.push(Row {
             name: "random".to_string(),
+            group: "random".to_string(),
             config: None,
             mode: "random".to_string(),
             env_steps: None,
             result,
         });
     }
-    let table = markdown(&rows);
+    let groups = seed_groups(&rows);
+    let seeds = SeedTree::new(args.seed).child("table");
+    let over_seeds: Vec<GroupRow> = groups.iter().map(|g| GroupRow::of(g, &rows, &seeds)).collect();
+    let mut table = markdown(&rows);
+    if !over_seeds.is_empty() {
+        table.push_str(&seeds_markdown(&over_seeds));
+    }
     if let Some(out) = &args.out {
         std::fs::write(out.join("table.md"), &table).with_context(|| format!("writing {}", out.display()))?;
     }
@@ -300,6 +313,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 doc["spl_oracle"] = stat("spl_oracle");
             }
             writeln!(text, "{doc}")?;
+        }
+        for g in &over_seeds {
+            writeln!(text, "{}", serde_json::to_string(g)?)?;
         }
         super::emit(&text)?;
     } else {
@@ -354,5 +370,117 @@ fn markdown(rows: &[Row]) -> String {
         rows.first().map_or(0, |r| r.result.seed),
         spls.join(", ")
     );
+    out
+}
+
+/// The seed group of the run at `path` named `name`: a sweep's folder (`DIR` of `DIR/seed-K`),
+/// else the run's own name.
+fn group_name(path: &Path, name: &str) -> String {
+    let in_sweep = name.strip_prefix("seed-").is_some_and(|k| k.parse::<u64>().is_ok());
+    let parent = path.parent().and_then(Path::file_name).map(|n| n.to_string_lossy().to_string());
+    match (in_sweep, parent) {
+        (true, Some(parent)) if !parent.is_empty() => parent,
+        _ => name.to_string(),
+    }
+}
+
+/// Rows (by index) of runs whose configurations differ only by their seed, evaluated the same
+/// way: two or more to a group, in the order they first appear.
+fn seed_groups(rows: &[Row]) -> Vec<Vec<usize>> {
+    let key = |r: &Row| {
+        let mut config = serde_json::to_value(r.config.as_ref()?).ok()?;
+        config.as_object_mut()?.remove("seed");
+        Some((config, r.mode.clone(), r.result.fingerprint.clone(), r.result.seed))
+    };
+    let mut groups: Vec<(serde_json::Value, Vec<usize>)> = Vec::new();
+    for (i, r) in rows.iter().enumerate() {
+        let Some(k) = key(r) else { continue };
+        let k = json!([k.0, k.1, k.2, k.3]);
+        match groups.iter_mut().find(|(g, _)| *g == k) {
+            Some((_, members)) => members.push(i),
+            None => groups.push((k, vec![i])),
+        }
+    }
+    groups.into_iter().map(|(_, m)| m).filter(|m| m.len() >= 2).collect()
+}
+
+/// A measure over a seed group: each seed's score, their mean, and their interquartile mean with
+/// its 95 % stratified bootstrap interval.
+#[derive(serde::Serialize)]
+struct OverSeeds {
+    per_seed: Vec<f64>,
+    mean: f64,
+    iqm: f64,
+    low: f64,
+    high: f64,
+}
+
+/// One row of the table over training seeds.
+#[derive(serde::Serialize)]
+struct GroupRow {
+    group: String,
+    mode: String,
+    testset: String,
+    /// The runs' training seeds, in the order of the measures' `per_seed`.
+    seeds: Vec<u64>,
+    /// Test episodes each seed was evaluated on.
+    episodes: usize,
+    resamples: usize,
+    success: OverSeeds,
+    /// The SPL the stop rule reports (`spl_shown`).
+    spl: OverSeeds,
+    spl_shown: &'static str,
+    spe: OverSeeds,
+}
+
+impl GroupRow {
+    /// The group of `rows` at `members`, its intervals drawn from `seeds`.
+    fn of(members: &[usize], rows: &[Row], seeds: &SeedTree) -> GroupRow {
+        let first = &rows[members[0]];
+        let measure = |key: &str| {
+            let per_seed: Vec<f64> =
+                members.iter().map(|&i| rows[i].result.summary.get(key).map_or(f64::NAN, |s| s.mean)).collect();
+            let Estimate { value, low, high } =
+                stratified_bootstrap(std::slice::from_ref(&per_seed), iqm, DEFAULT_RESAMPLES, 0.95, &seeds.child(key));
+            OverSeeds { mean: mean(&per_seed), iqm: value, low, high, per_seed }
+        };
+        GroupRow {
+            group: first.group.clone(),
+            mode: first.mode.clone(),
+            testset: first.result.testset.clone(),
+            seeds: members.iter().map(|&i| rows[i].config.as_ref().map_or(0, |c| c.seed)).collect(),
+            episodes: first.result.episodes,
+            resamples: DEFAULT_RESAMPLES,
+            success: measure("success"),
+            spl: measure(first.result.spl.0),
+            spl_shown: first.result.spl.0,
+            spe: measure("spe"),
+        }
+    }
+}
+
+/// The table over training seeds as Markdown.
+fn seeds_markdown(groups: &[GroupRow]) -> String {
+    let mut out = String::from(
+        "\nOver training seeds: the interquartile mean of the seeds' scores [95 % stratified bootstrap interval], their mean, and each seed's score.\n\n| runs | mode | seeds × episodes | success IQM [interval] | mean | per seed | SPL IQM [interval] | SPE IQM [interval] |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for g in groups {
+        let interval =
+            |m: &OverSeeds, digits: usize| format!("{:.digits$} [{:.digits$}, {:.digits$}]", m.iqm, m.low, m.high);
+        let per_seed: Vec<String> = g.success.per_seed.iter().map(|v| format!("{v:.2}")).collect();
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} × {} | {} | {:.2} | {} | {} | {} |",
+            g.group,
+            g.mode,
+            g.seeds.len(),
+            g.episodes,
+            interval(&g.success, 2),
+            g.success.mean,
+            per_seed.join(", "),
+            interval(&g.spl, 2),
+            interval(&g.spe, 0)
+        );
+    }
     out
 }

@@ -6,8 +6,15 @@ use std::process::Output;
 /// contains every `needle`, and no panic.
 #[allow(dead_code)] // not every test binary checks errors
 pub fn assert_one_line_error(o: &Output, needles: &[&str]) {
+    assert_one_line_failure(o, 2, needles);
+}
+
+/// Asserts that a `vsn` run exited `code` with one stderr line that contains every `needle`,
+/// and no panic.
+#[allow(dead_code)] // not every test binary checks errors
+fn assert_one_line_failure(o: &Output, code: i32, needles: &[&str]) {
     let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(o.status.code(), Some(code), "{err}");
     assert!(!err.contains("panicked"), "{err}");
     assert_eq!(err.trim_end().lines().count(), 1, "one line, got {err}");
     for n in needles {
@@ -216,11 +223,5 @@ pub fn mcap_messages(bytes: &[u8]) -> Vec<(String, u64, Vec<u8>)> {
 /// stderr line that contains every `needle`, and no panic.
 #[allow(dead_code)] // not every test binary reads damaged runs
 pub fn assert_damaged_run_error(o: &Output, needles: &[&str]) {
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(!err.contains("panicked"), "{err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "one line, got {err}");
-    for n in needles {
-        assert!(err.contains(n), "'{n}' not in {err}");
-    }
+    assert_one_line_failure(o, 1, needles);
 }
