@@ -252,6 +252,19 @@ fn golden_copies_of_training_runs_are_made_the_same_every_time() {
         serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["per_episode"].clone()
     };
     assert_eq!(eval(s(&a)), eval(s(&run.join("checkpoints/update-000025.safetensors"))));
+    // The parameters alone: a third of the weights, the same play, and a replay of every update
+    // against the table that ends at the same parameters.
+    let lean = tmp("golden-lean");
+    let o = vsn(&["golden", s(&run), "--parameters-only", "--out", s(&lean)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let size = |d: &Path| std::fs::metadata(d.join("checkpoints/update-000030.safetensors")).unwrap().len();
+    assert!(size(&lean) * 2 < size(&run), "{} of {} bytes", size(&lean), size(&run));
+    assert_eq!(vsn(&["verify", s(&lean)]).status.code(), Some(0));
+    assert_eq!(eval(s(&lean)), eval(s(&run)));
+    let o = vsn(&["replay", s(&lean)]);
+    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+    assert!(stdout(&o).contains("replayed updates 0..30") && stdout(&o).contains("checkpoints [30]"), "{}", stdout(&o));
+    let _ = std::fs::remove_dir_all(&lean);
     // A copy is a new folder, of a checkpoint the run has.
     common::assert_one_line_error(&vsn(&["golden", s(&run), "--out", s(&a)]), &["already exists"]);
     common::assert_one_line_error(

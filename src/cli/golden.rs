@@ -23,6 +23,10 @@ pub struct Args {
     /// For a training run: the checkpoint to keep, by its update count [default: the latest].
     #[arg(long, value_name = "N")]
     checkpoint: Option<usize>,
+    /// For a training run: keep the parameters alone, without Adam's moments (a third of the
+    /// weights file; evaluation and replay from update 0 need no more).
+    #[arg(long)]
+    parameters_only: bool,
     /// Overwrite `--out` if it exists (never a file of the run itself).
     #[arg(long)]
     force: bool,
@@ -41,8 +45,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             args.out.display()
         );
     }
-    if args.checkpoint.is_some() && !vsn::record::is_training_run(&args.run) {
-        anyhow::bail!("--checkpoint picks a training run's checkpoint; {} is a recorded run", args.run.display());
+    if (args.checkpoint.is_some() || args.parameters_only) && !vsn::record::is_training_run(&args.run) {
+        anyhow::bail!(
+            "--checkpoint and --parameters-only are for a training run's golden copy; {} is a recorded run",
+            args.run.display()
+        );
     }
     let (text, episodes) = vsn::on_run!(open_run(&args.run)?, run => {
         // A golden is what later runs are judged by: it is only made from a run that verifies.
@@ -69,7 +76,7 @@ fn training_copy(args: &Args, dir: &std::path::Path) -> anyhow::Result<ExitCode>
         );
     }
     super::interrupt::on_interrupt(super::interrupt::Kept::Output(args.out.clone()), None);
-    let state = vsn::train::write_golden_copy(dir, args.checkpoint, &args.out)?;
+    let state = vsn::train::write_golden_copy(dir, args.checkpoint, &args.out, args.parameters_only)?;
     super::emit(&format!(
         "wrote golden copy {} of {}: checkpoint {} (parameters {})\n",
         args.out.display(),

@@ -20,13 +20,31 @@ pub struct GoldenCopy {
     pub run_state_sha256: Option<String>,
     /// Whether the copy keeps the run's updates table (`updates.parquet`).
     pub updates_table: bool,
+    /// Whether its weights file keeps Adam's moments (the run's file as it is); without them it
+    /// holds the parameters alone, a third of the size, which is all an evaluation reads.
+    #[serde(default = "yes", skip_serializing_if = "is_yes")]
+    pub moments: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn is_yes(b: &bool) -> bool {
+    *b
 }
 
 /// Writes the golden copy of the training run `run` at its checkpoint after `update` updates
-/// (its latest when none) into the new folder `out`; `run` may itself be a copy, which is then
+/// (its latest when none) into the new folder `out`, with the parameters alone when
+/// `parameters_only` (Adam's moments left behind); `run` may itself be a copy, which is then
 /// sealed again. Refuses a checkpoint whose weights, `train.json` or update rows differ from
 /// what it recorded. Returns the copy's checkpoint state.
-pub fn write_golden_copy(run: &Path, update: Option<usize>, out: &Path) -> Result<CheckpointState, TrainError> {
+pub fn write_golden_copy(
+    run: &Path,
+    update: Option<usize>,
+    out: &Path,
+    parameters_only: bool,
+) -> Result<CheckpointState, TrainError> {
     read_manifest(run)?;
     if out.exists() {
         return Err(RecordError::output(out, "already exists (accepted: a new folder)").into());
@@ -56,21 +74,28 @@ pub fn write_golden_copy(run: &Path, update: Option<usize>, out: &Path) -> Resul
     {
         return Err(damaged(&updates).into());
     }
-    let mut copy = CheckpointState {
-        files: Default::default(),
-        golden: Some(GoldenCopy {
-            run_state_sha256: state.golden.as_ref().map_or(state.state_sha256.clone(), |g| g.run_state_sha256.clone()),
-            updates_table: rows.is_some(),
-        }),
-        state_sha256: None,
-        ..state
+    let moments = state.golden.as_ref().is_none_or(|g| g.moments) && !parameters_only;
+    let golden = GoldenCopy {
+        run_state_sha256: state.golden.as_ref().map_or(state.state_sha256.clone(), |g| g.run_state_sha256.clone()),
+        updates_table: rows.is_some(),
+        moments,
     };
-    copy.state_sha256 = Some(copy.own_sha256().map_err(|e| RecordError::io(out, e))?);
-    let write = |dir: &Path| -> Result<(), TrainError> {
+    let write = |dir: &Path| -> Result<CheckpointState, TrainError> {
         let io = |p: &Path, e: std::io::Error| TrainError::from(RecordError::io(p, e));
         std::fs::create_dir_all(dir.join("checkpoints")).map_err(|e| io(dir, e))?;
-        for (name, from) in [("train.json".to_string(), &train_json), (checkpoint_name(u, "safetensors"), &weights)] {
-            std::fs::copy(from, dir.join(&name)).map_err(|e| io(from, e))?;
+        std::fs::copy(&train_json, dir.join("train.json")).map_err(|e| io(&train_json, e))?;
+        let copied = dir.join(checkpoint_name(u, "safetensors"));
+        if moments {
+            std::fs::copy(&weights, &copied).map_err(|e| io(&weights, e))?;
+        } else {
+            // The parameters alone: the weights file without Adam's tensors, written as a
+            // checkpoint is (safetensors orders tensors by name, so the bytes are stable).
+            let tensors: std::collections::HashMap<String, candle_core::Tensor> =
+                candle_core::safetensors::load(&weights, &candle_core::Device::Cpu)?
+                    .into_iter()
+                    .filter(|(name, _)| !name.starts_with("adam."))
+                    .collect();
+            candle_core::safetensors::save(&tensors, &copied)?;
         }
         match &rows {
             // The table as the checkpoint left it: the run's own when no update followed, else
@@ -81,8 +106,17 @@ pub fn write_golden_copy(run: &Path, update: Option<usize>, out: &Path) -> Resul
             Some(rows) => super::write_updates(&dir.join("updates.parquet"), &rows[..u])?,
             None => {}
         }
-        super::write_json(&dir.join(checkpoint_name(u, "json")), &copy)
+        let weights = FileSum::of(&copied, None)?.ok_or_else(|| RecordError::io(&copied, "vanished after writing"))?;
+        let mut copy = CheckpointState {
+            files: Default::default(),
+            weights,
+            golden: Some(golden.clone()),
+            state_sha256: None,
+            ..state.clone()
+        };
+        copy.state_sha256 = Some(copy.own_sha256().map_err(|e| RecordError::io(&copied, e))?);
+        super::write_json(&dir.join(checkpoint_name(u, "json")), &copy)?;
+        Ok(copy)
     };
-    crate::output::write_whole(out, write, |p, e| RecordError::io(p, e).into())?;
-    Ok(copy)
+    crate::output::write_whole(out, write, |p, e| RecordError::io(p, e).into())
 }

@@ -388,11 +388,14 @@ fn steps_difference(
     Ok(found)
 }
 
-/// What differs between a recorded and a replayed checkpoint after `u` updates.
+/// What differs between a recorded and a replayed checkpoint after `u` updates (a golden copy
+/// that keeps the parameters alone has another weights file: its parameters are compared).
 fn checkpoint_difference(u: usize, recorded: &CheckpointState, replayed: &CheckpointState) -> Option<String> {
+    let same_file = recorded.golden.as_ref().is_none_or(|g| g.moments);
+    let weights = |s: &CheckpointState| if same_file { s.weights.sha256.clone() } else { "(not kept)".to_string() };
     let fields = [
         ("parameters' SHA-256", recorded.params_sha256.clone(), replayed.params_sha256.clone()),
-        ("weights file SHA-256", recorded.weights.sha256.clone(), replayed.weights.sha256.clone()),
+        ("weights file SHA-256", weights(recorded), weights(replayed)),
         ("env positions", format!("{:?}", recorded.env_episodes), format!("{:?}", replayed.env_episodes)),
         ("Adam steps", format!("{:?}", recorded.adam_steps), format!("{:?}", replayed.adam_steps)),
     ];
