@@ -124,11 +124,14 @@ fn an_interrupted_export_leaves_no_partial_file() {
     let _ = std::fs::remove_file(&out);
 }
 
-/// The training goldens shipped in goldens/.
+/// The training goldens shipped in goldens/: goldens/NAME, and the seeds of goldens/SWEEP/seed-K.
 fn training_goldens() -> Vec<PathBuf> {
-    let mut found: Vec<PathBuf> = std::fs::read_dir(Path::new(ROOT).join("goldens"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
+    let below = |dir: &Path| -> Vec<PathBuf> {
+        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.is_dir()).collect()
+    };
+    let mut found: Vec<PathBuf> = below(&Path::new(ROOT).join("goldens"))
+        .into_iter()
+        .flat_map(|p| if p.join("train.json").is_file() { vec![p] } else { below(&p) })
         .filter(|p| p.join("train.json").is_file())
         .collect();
     found.sort();
