@@ -166,6 +166,7 @@ fn external_config(testset: &str, episodes: usize, maze_stream: bool) -> RunConf
         max_steps: 25,
         observe: Some([16, 12]),
         images: true,
+        image_compression: None,
         episodes,
         encoder: None,
         shard: None,

@@ -29,6 +29,7 @@ fn house_run(agent: &HouseAgent, seed: u64, task: ObjectNavConfig) -> HouseRunCo
         stream: false,
         episodes_per_file: 1,
         images: false,
+        image_compression: None,
         policy: None,
         external: None,
     }

@@ -308,6 +308,7 @@ fn house_runs(dir: &Path) -> Vec<(&'static str, PathBuf)> {
         stream: false,
         episodes_per_file: 1,
         images: true,
+        image_compression: None,
         policy: None,
         external: Some(vsn::task::ExternalRef { name: "fixed".to_string(), version: "1".to_string() }),
     };

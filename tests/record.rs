@@ -56,6 +56,63 @@ fn record_then_replay_verifies_and_threads_do_not_matter() {
     assert_eq!(manifest.content_hash.as_deref(), Some(ha.as_str()));
 }
 
+/// Recording on 1 and 2 threads writes the same files: every table byte for byte, the same
+/// manifest but for its wall-clock `created_at` (and the sums that cover it), logs with the same
+/// messages; in parts with images and in the one-file-per-episode layout.
+#[test]
+fn recordings_on_one_and_two_threads_hold_the_same_bytes() {
+    let layouts: [(&str, &[&str]); 2] = [
+        ("parts", &["--mazes", "vsn-s3", "--episodes-per-file", "3"]),
+        ("files", &["--testset", "paper-s3", "--agent", "random", "--seed", "3"]),
+    ];
+    for (name, layout) in layouts {
+        let dirs = [tmp(&format!("{name}-1")), tmp(&format!("{name}-2"))];
+        for (dir, threads) in dirs.iter().zip(["1", "2"]) {
+            let mut args = vec!["record", "--episodes", "7", "--observe", "48x36", "--images", "--threads", threads];
+            args.extend_from_slice(layout);
+            args.extend(["--out", dir.to_str().unwrap()]);
+            let o = vsn(&args);
+            assert!(o.status.success(), "{}", stderr(&o));
+        }
+        common::assert_same_run(&dirs[0], &dirs[1]);
+        let o = vsn(&["verify", dirs[1].to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stdout));
+    }
+}
+
+/// Every PNG level stores lossless frames that verify and replay, names itself in the manifest,
+/// and a manifest without a level (a run recorded before it was a setting) means `balanced`.
+#[test]
+fn image_compression_levels_are_recorded_and_replayed() {
+    let mut sizes = Vec::new();
+    for level in ["fast", "balanced", "small"] {
+        let dir = tmp(&format!("level-{level}"));
+        record(&dir, &["--episodes", "2", "--observe", "64x48", "--images", "--image-compression", level]);
+        let manifest = Manifest::<vsn::record::RunConfig>::load(&dir.join("manifest.json")).unwrap();
+        assert_eq!(manifest.config.image_compression.map(|c| c.name()), Some(level));
+        for cmd in ["verify", "replay"] {
+            let o = vsn(&[cmd, dir.to_str().unwrap()]);
+            assert_eq!(o.status.code(), Some(0), "{level} {cmd}: {}", String::from_utf8_lossy(&o.stdout));
+        }
+        let steps = read_steps(&episode_file(&dir, "steps", 0)).unwrap();
+        sizes.push(steps.iter().map(|s| s.image_png.as_ref().unwrap().len()).sum::<usize>());
+    }
+    assert!(sizes[0] > sizes[1] && sizes[1] >= sizes[2], "PNG bytes by level: {sizes:?}");
+    let no_images = tmp("level-none");
+    record(&no_images, &["--episodes", "1", "--observe", "64x48"]);
+    let text = std::fs::read_to_string(no_images.join("manifest.json")).unwrap();
+    assert!(!text.contains("image_compression"), "a run without images names no level");
+    let mut old: serde_json::Value = serde_json::to_value(
+        Manifest::<vsn::record::RunConfig>::load(&no_images.join("manifest.json")).unwrap().config,
+    )
+    .unwrap();
+    old["images"] = true.into();
+    let old: vsn::record::RunConfig = serde_json::from_value(old).unwrap();
+    assert_eq!(vsn::task::RunSettings::png_compression(&old), vsn::render::ImageCompression::Balanced);
+    let o = vsn(&["record", "--episodes", "1", "--images", "--image-compression", "huge", "--out", "/tmp/x"]);
+    common::assert_one_line_error(&o, &["--image-compression", "'huge'", "fast, balanced, small"]);
+}
+
 #[test]
 fn a_flipped_action_is_named_by_diff_and_replay() {
     let (orig, copy) = (tmp("orig"), tmp("copy"));
@@ -211,6 +268,23 @@ fn damaged_runs_are_one_line_errors() {
     std::fs::write(&bad, "[1, 2]").unwrap();
     assert_input_error(&["replay", again.to_str().unwrap(), "--diff", bad.to_str().unwrap()], &["bad.json", "golden"]);
     assert_input_error(&["record", "--episodes", "0", "--out", "/tmp/x"], &["--episodes", "1 to 100"]);
+}
+
+#[test]
+fn resuming_a_damaged_complete_run_reports_the_damage() {
+    let dir = tmp("resume-damaged");
+    record(&dir, &["--episodes", "2", "--no-observe"]);
+    let d = dir.to_str().unwrap();
+    assert_input_error(&["record", "--resume", d], &["complete (2 episodes)", "nothing to resume"]);
+    let f = episode_file(&dir, "steps", 1);
+    let bytes = std::fs::read(&f).unwrap();
+    std::fs::write(&f, &bytes[..bytes.len() / 2]).unwrap();
+    let o = vsn(&["record", "--resume", d]);
+    common::assert_one_line_error(
+        &o,
+        &["is damaged, so it is not resumed", "steps/episode-000001.parquet: truncated", "vsn verify"],
+    );
+    assert!(!stderr(&o).contains("nothing to resume"), "{}", stderr(&o));
 }
 
 #[test]

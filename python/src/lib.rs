@@ -597,6 +597,7 @@ fn house_run(task: &HouseTask, agent: &str, run: &PlayRun) -> HouseRunConfig {
         stream: run.stream,
         episodes_per_file: if run.stream { 100 } else { 1 },
         images: run.images,
+        image_compression: None,
         policy: None,
         external: None,
     }

@@ -216,6 +216,8 @@ pub struct Storage {
     pub per_file: Option<usize>,
     /// Store images.
     pub images: bool,
+    /// Their PNG compression (none: the default level).
+    pub image_compression: Option<vsn::render::ImageCompression>,
     /// Render no observations (mazes only).
     pub no_observe: bool,
     /// Observations a maze recording renders when none are asked (`vsn record`'s 80x60).
@@ -314,6 +316,7 @@ fn resolve_maze(task: &TaskArgs, who: &AgentArgs, s: &Storage, (name, flag): (&s
     let config = RunConfig {
         observe,
         images: s.images,
+        image_compression: s.images.then(|| s.image_compression.unwrap_or_default()),
         episodes,
         encoder,
         shard: s.shard,
@@ -376,6 +379,7 @@ fn resolve_house(
         stream,
         episodes_per_file: per_file(s, stream)?,
         images: s.images,
+        image_compression: s.images.then(|| s.image_compression.unwrap_or_default()),
         policy,
         external: None,
     };

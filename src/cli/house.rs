@@ -315,6 +315,7 @@ fn import(args: ImportArgs) -> anyhow::Result<ExitCode> {
         stream: false,
         episodes_per_file: 1,
         images: false,
+        image_compression: None,
         policy: None,
         external: None,
     });

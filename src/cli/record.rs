@@ -36,6 +36,11 @@ pub struct Args {
     /// Store the observation images (PNG) in the steps table and the MCAP file.
     #[arg(long)]
     images: bool,
+    /// How the stored images are PNG-compressed, all lossless: fast (fdeflate, the default:
+    /// several times faster to write than zlib), balanced (zlib level 6, as runs before this
+    /// setting) or small (zlib level 9: the smallest files, the slowest to write).
+    #[arg(long, value_name = "LEVEL", requires = "images")]
+    image_compression: Option<String>,
     /// Store every observation's embedding by this ONNX encoder (a model file, or
     /// `builtin:tiny`); its SHA-256 goes into the manifest (mazes).
     #[arg(long, value_name = "MODEL")]
@@ -67,6 +72,13 @@ impl Args {
             episodes: self.episodes,
             per_file: self.episodes_per_file,
             images: self.images,
+            image_compression: self
+                .image_compression
+                .as_deref()
+                .map(vsn::render::ImageCompression::parse)
+                .transpose()
+                .map_err(anyhow::Error::msg)
+                .context("--image-compression")?,
             no_observe: self.no_observe,
             observe_by_default: true,
             encoder: self.encoder.clone(),

@@ -8,11 +8,13 @@
 use std::collections::BTreeSet;
 use std::path::Path;
 
+use rayon::prelude::*;
 use serde::Serialize;
+use sha2::{Digest, Sha256};
 
 use super::layout::{Episode, FileLayout, committed, read_committed};
 use super::manifest::{FileSum, Manifest};
-use super::mcap_log::read_mcap;
+use super::mcap_log::{camera_message, read_mcap};
 use super::{RecordError, Run};
 use crate::hash::hex;
 use crate::render::Image;
@@ -143,40 +145,47 @@ pub fn check_committed<C: RunSettings>(dir: &Path, manifest: &Manifest<C>, with_
         }
     }
     let complete = manifest.content_hash.is_some();
-    for (name, recorded) in &manifest.files {
-        if !expected.contains(name) {
-            problems.push(Problem::file(name, "listed in the manifest but not part of a committed episode"));
-            continue;
-        }
-        if name == "run.mcap" && !with_log {
-            continue;
-        }
-        let path = dir.join(name);
-        if !path.is_file() {
-            problems.push(Problem::file(name, "missing"));
-            continue;
-        }
-        let limit = (name == "run.mcap" && !complete).then_some(recorded.size);
-        let actual = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
-        match FileSum::of(&path, limit) {
-            Err(e) => problems.push(Problem::file(name, format!("unreadable ({e})"))),
-            Ok(None) => {
-                problems.push(Problem::file(name, format!("truncated: {actual} bytes, {} recorded", recorded.size)))
+    // Every file is hashed on the thread pool; the problems keep the manifest's order.
+    let files: Vec<(&String, &FileSum)> = manifest.files.iter().collect();
+    let found: Vec<Option<Problem>> = files
+        .into_par_iter()
+        .map(|(name, recorded)| {
+            if !expected.contains(name) {
+                return Some(Problem::file(name, "listed in the manifest but not part of a committed episode"));
             }
-            Ok(Some(found)) if found.size < recorded.size => problems
-                .push(Problem::file(name, format!("truncated: {} bytes, {} recorded", found.size, recorded.size))),
-            Ok(Some(found)) if found.size > recorded.size => problems.push(Problem::file(
-                name,
-                format!("{} bytes, {} recorded (written to after it was committed)", found.size, recorded.size),
-            )),
-            Ok(Some(found)) if found.sha256 != recorded.sha256 => problems.push(Problem::file(
-                name,
-                format!("content changed: SHA-256 {}, {} recorded", found.sha256, recorded.sha256),
-            )),
-            Ok(Some(_)) => {}
-        }
-    }
+            if name == "run.mcap" && !with_log {
+                return None;
+            }
+            let limit = (name == "run.mcap" && !complete).then_some(recorded.size);
+            file_problem(&dir.join(name), name, recorded, limit)
+        })
+        .collect();
+    problems.extend(found.into_iter().flatten());
     problems
+}
+
+/// What is wrong with the committed file `name` at `path` (its first `limit` bytes), recorded
+/// as `recorded`.
+fn file_problem(path: &Path, name: &str, recorded: &FileSum, limit: Option<u64>) -> Option<Problem> {
+    if !path.is_file() {
+        return Some(Problem::file(name, "missing"));
+    }
+    let actual = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    let message = match FileSum::of(path, limit) {
+        Err(e) => format!("unreadable ({e})"),
+        Ok(None) => format!("truncated: {actual} bytes, {} recorded", recorded.size),
+        Ok(Some(found)) if found.size < recorded.size => {
+            format!("truncated: {} bytes, {} recorded", found.size, recorded.size)
+        }
+        Ok(Some(found)) if found.size > recorded.size => {
+            format!("{} bytes, {} recorded (written to after it was committed)", found.size, recorded.size)
+        }
+        Ok(Some(found)) if found.sha256 != recorded.sha256 => {
+            format!("content changed: SHA-256 {}, {} recorded", found.sha256, recorded.sha256)
+        }
+        Ok(Some(_)) => return None,
+    };
+    Some(Problem::file(name, message))
 }
 
 /// The committed episodes of the run in `run` after [`verify_run`] finds it complete and
@@ -362,7 +371,12 @@ fn check_episode<T: Task>(
 ) {
     let (dim, next_index) = (&mut state.dim, state.next_index);
     let ki = k as i64;
-    for (n, s) in steps.iter().enumerate() {
+    // Decoding the frames is most of the work: it runs on the thread pool.
+    let decoded: Vec<Option<Result<bool, String>>> = steps
+        .par_iter()
+        .map(|s| s.image_png().map(|png| Image::from_png(png).map(|img| Some(img.sha256()) == s.observation_hash())))
+        .collect();
+    for ((n, s), decoded) in steps.iter().enumerate().zip(decoded) {
         let at = |field: &str, message: String| Problem::at(sname, ki, Some(n as i64), field, message);
         if s.episode_index() != ki || s.frame_index() != n as i64 || s.index() != next_index + n as i64 {
             report.problems.push(at(
@@ -373,15 +387,13 @@ fn check_episode<T: Task>(
         if config.observe().is_some() != s.observation_hash().is_some() {
             report.problems.push(at("observation.hash", "present exactly when observations are on".into()));
         }
-        match (s.image_png(), config.images()) {
-            (Some(png), true) => match Image::from_png(png) {
-                Ok(img) if Some(img.sha256()) == s.observation_hash() => report.images += 1,
-                Ok(_) => report.problems.push(at(
-                    "observation.image",
-                    "decodes to pixels whose SHA-256 is not the row's observation.hash".into(),
-                )),
-                Err(e) => report.problems.push(at("observation.image", e)),
-            },
+        match (decoded, config.images()) {
+            (Some(Ok(true)), true) => report.images += 1,
+            (Some(Ok(false)), true) => report.problems.push(at(
+                "observation.image",
+                "decodes to pixels whose SHA-256 is not the row's observation.hash".into(),
+            )),
+            (Some(Err(e)), true) => report.problems.push(at("observation.image", e)),
             (None, false) => {}
             (Some(_), false) => report.problems.push(at("observation.image", "stored, but the run stores none".into())),
             (None, true) => report.problems.push(at("observation.image", "missing".into())),
@@ -454,8 +466,8 @@ fn check_log_file<T: Task>(
         }
     };
     let (first, end) = (committed.start as i64, committed.end as i64);
-    let in_range = |m: &serde_json::Value| m["episode_index"].as_i64().is_some_and(|e| (first..end).contains(&e));
-    let logged: Vec<_> = log.steps.iter().filter(|m| in_range(m)).collect();
+    let logged: Vec<&[u8]> =
+        log.steps.iter().filter(|(e, _)| (first..end).contains(e)).map(|(_, m)| m.as_slice()).collect();
     if logged.len() != rows.len() {
         report.problems.push(Problem::file(
             name,
@@ -463,18 +475,21 @@ fn check_log_file<T: Task>(
         ));
         return;
     }
-    for (l, r) in logged.iter().zip(rows) {
+    // Each message must be, byte for byte, the one its row is written as; only a mismatch is
+    // decoded, to name the field.
+    let mismatch = rows.par_iter().zip(logged).find_first(|(r, l)| T::step_message(r) != *l);
+    if let Some((r, l)) = mismatch {
         let expected: serde_json::Value = serde_json::from_slice(&T::step_message(r)).unwrap_or_default();
-        if let Some(field) = first_json_difference(&expected, l) {
-            report.problems.push(Problem::at(
-                name,
-                r.episode_index(),
-                Some(r.frame_index()),
-                &field,
-                "the log and the steps table disagree".to_string(),
-            ));
-            return;
-        }
+        let found: serde_json::Value = serde_json::from_slice(l).unwrap_or_default();
+        let field = first_json_difference(&expected, &found).unwrap_or_else(|| "message".to_string());
+        report.problems.push(Problem::at(
+            name,
+            r.episode_index(),
+            Some(r.frame_index()),
+            &field,
+            "the log and the steps table disagree".to_string(),
+        ));
+        return;
     }
     let ended: Vec<i64> = log.ended.iter().copied().filter(|e| (first..end).contains(e)).collect();
     if ended != (first..end).collect::<Vec<_>>() {
@@ -482,12 +497,18 @@ fn check_log_file<T: Task>(
             .problems
             .push(Problem::file(name, format!("end markers for episodes {ended:?}, {first}..{end} expected")));
     }
-    let stored: Vec<(u64, &[u8])> =
-        rows.iter().filter_map(|r| r.image_png().map(|p| (r.index().max(0) as u64, p))).collect();
+    // The camera messages the rows' frames are written as, by their hashes.
+    let stored: Vec<(u64, [u8; 32])> = rows
+        .par_iter()
+        .filter_map(|r| {
+            let png = r.image_png()?;
+            Some((r.index().max(0) as u64, Sha256::digest(camera_message(r.index(), png)).into()))
+        })
+        .collect();
     // Images past the committed steps' global indices are uncommitted.
     let last = rows.last().map_or(0, |r| r.index().max(0) as u64);
-    let logged_images: Vec<(u64, &[u8])> =
-        log.images.iter().filter(|(t, _)| *t <= last && !rows.is_empty()).map(|(t, p)| (*t, p.as_slice())).collect();
+    let logged_images: Vec<(u64, [u8; 32])> =
+        log.images.iter().filter(|(t, _)| *t <= last && !rows.is_empty()).copied().collect();
     if stored != logged_images {
         report.problems.push(Problem::file(name, "its camera images are not the steps table's"));
     }

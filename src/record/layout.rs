@@ -4,12 +4,13 @@
 //! MCAP file `log/part-NNNNNN.mcap` per part, so a large dataset stays a bounded number of
 //! bounded files. Part `p` holds episodes `p·E .. (p+1)·E`; a part is the unit a run commits.
 
+use std::collections::VecDeque;
 use std::ops::Range;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::RecordError;
 use super::manifest::Manifest;
-use crate::task::{EpisodeRecord, RunSettings, StepRecord, Task};
+use crate::task::{EpisodeRecord, RunSettings, StepReader, StepRecord, Task};
 
 /// The most episodes one part file may hold.
 pub const MAX_EPISODES_PER_FILE: usize = 10_000;
@@ -67,9 +68,10 @@ impl FileLayout {
         if self.rolling() { &["steps", "episodes", "log"] } else { &["steps", "episodes"] }
     }
 
-    /// Reads part `p` of the run of `config` in `dir`: each of its episodes' step rows and
-    /// episode row, in order, checked to be exactly the part's episodes.
-    pub fn read_part<T: Task>(&self, dir: &Path, config: &T::Config, p: usize) -> Result<Vec<Episode<T>>, RecordError> {
+    /// Reads part `p` of the run in `dir`, an episode at a time: each of its episodes' step rows
+    /// and episode row, in order, checked to be exactly the part's episodes. Its steps table is
+    /// read a batch of rows at a time, so memory holds about one episode, not the part.
+    pub fn read_part<T: Task>(&self, dir: &Path, p: usize) -> Result<PartReader<T>, RecordError> {
         let (steps_path, rows_path) = (dir.join(self.table_name("steps", p)), dir.join(self.table_name("episodes", p)));
         let rows = T::read_episodes(&rows_path)?;
         let expected: Vec<i64> = self.part_episodes(p).map(|k| k as i64).collect();
@@ -79,25 +81,77 @@ impl FileLayout {
                 format!("holds episodes other than {}..{}", self.part_episodes(p).start, self.part_episodes(p).end),
             ));
         }
-        let mut steps = T::read_steps(&steps_path, config)?.into_iter().peekable();
-        let mut out = Vec::with_capacity(rows.len());
-        for row in rows {
-            let mut mine = Vec::new();
-            while let Some(s) = steps.next_if(|s| s.episode_index() == row.episode_index()) {
+        let steps = StepReader::<T>::open(&steps_path)?;
+        Ok(PartReader { steps_path, steps, pending: VecDeque::new(), rows: rows.into_iter(), expected, failed: false })
+    }
+}
+
+/// The episodes of one part, read as they are needed ([`FileLayout::read_part`]); after the
+/// first error it yields nothing more.
+pub struct PartReader<T: Task> {
+    steps_path: PathBuf,
+    steps: StepReader<T>,
+    /// Rows read from the steps table and not yet handed out.
+    pending: VecDeque<T::Step>,
+    rows: std::vec::IntoIter<T::Episode>,
+    expected: Vec<i64>,
+    failed: bool,
+}
+
+impl<T: Task> PartReader<T> {
+    /// Moves the next batch of the steps table into `pending`; false at its end.
+    fn fill(&mut self) -> Result<bool, RecordError> {
+        match self.steps.next() {
+            Some(batch) => {
+                self.pending.extend(batch?);
+                Ok(true)
+            }
+            None => Ok(false),
+        }
+    }
+
+    fn next_episode(&mut self) -> Result<Option<Episode<T>>, RecordError> {
+        let Some(row) = self.rows.next() else {
+            // Past the last episode, a step row is out of place.
+            while self.pending.is_empty() && self.fill()? {}
+            return match self.pending.front() {
+                None => Ok(None),
+                Some(s) => Err(RecordError::corrupt(
+                    &self.steps_path,
+                    format!(
+                        "step rows of episode {} out of place (episodes {:?} in order expected)",
+                        s.episode_index(),
+                        self.expected
+                    ),
+                )),
+            };
+        };
+        let mut mine = Vec::new();
+        loop {
+            while let Some(s) = self.pending.pop_front() {
+                if s.episode_index() != row.episode_index() {
+                    self.pending.push_front(s);
+                    return Ok(Some((mine, row)));
+                }
                 mine.push(s);
             }
-            out.push((mine, row));
+            if !self.fill()? {
+                return Ok(Some((mine, row)));
+            }
         }
-        if let Some(s) = steps.next() {
-            return Err(RecordError::corrupt(
-                &steps_path,
-                format!(
-                    "step rows of episode {} out of place (episodes {expected:?} in order expected)",
-                    s.episode_index()
-                ),
-            ));
+    }
+}
+
+impl<T: Task> Iterator for PartReader<T> {
+    type Item = Result<Episode<T>, RecordError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.failed {
+            return None;
         }
-        Ok(out)
+        let next = self.next_episode();
+        self.failed = next.is_err();
+        next.transpose()
     }
 }
 
@@ -110,17 +164,20 @@ pub(crate) fn committed<C: RunSettings>(manifest: &Manifest<C>) -> Range<usize> 
     start..start + manifest.completed_episodes
 }
 
-/// A run's committed episodes in order, read one part at a time: each episode's step rows and
-/// its episode row.
+/// A run's committed episodes in order, read one part at a time and each part an episode at a
+/// time: each episode's step rows and its episode row.
 pub fn read_committed<C: RunSettings>(
     dir: &Path,
     manifest: &Manifest<C>,
 ) -> impl Iterator<Item = Result<Episode<C::Task>, RecordError>> + use<C> {
     let layout = FileLayout::of(&manifest.config);
-    let (dir, config) = (dir.to_path_buf(), manifest.config.clone());
-    layout.parts(committed(manifest)).flat_map(move |p| match layout.read_part::<C::Task>(&dir, &config, p) {
-        Ok(episodes) => episodes.into_iter().map(Ok).collect::<Vec<_>>(),
-        Err(e) => vec![Err(e)],
+    let dir = dir.to_path_buf();
+    layout.parts(committed(manifest)).flat_map(move |p| {
+        let (reader, failure) = match layout.read_part::<C::Task>(&dir, p) {
+            Ok(reader) => (Some(reader), None),
+            Err(e) => (None, Some(Err(e))),
+        };
+        reader.into_iter().flatten().chain(failure)
     })
 }
 

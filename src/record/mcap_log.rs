@@ -13,6 +13,7 @@ use std::path::Path;
 use base64::Engine;
 use mcap::records::{MessageHeader, Metadata};
 use serde_json::{Value, json};
+use sha2::{Digest, Sha256};
 
 use super::RecordError;
 use crate::task::{EpisodeRecord, StepRecord, Task};
@@ -159,11 +160,7 @@ impl<T: Task> McapLog<T> {
             });
             self.put(self.pose, s.index(), pose.to_string().as_bytes(), path)?;
             if let Some(png) = s.image_png() {
-                let image = json!({
-                    "timestamp": stamp, "frame_id": "camera", "format": "png",
-                    "data": base64::engine::general_purpose::STANDARD.encode(png),
-                });
-                self.put(self.camera, s.index(), image.to_string().as_bytes(), path)?;
+                self.put(self.camera, s.index(), &camera_message(s.index(), png), path)?;
             }
         }
         let last = steps.last().map_or(first, StepRecord::index);
@@ -202,6 +199,16 @@ impl<T: Task> McapLog<T> {
         self.writer.finish().map_err(|e| RecordError::io(path, e))?;
         Ok(())
     }
+}
+
+/// The `/vsn/camera` message (a `foxglove.CompressedImage`) of the PNG frame `png` at global
+/// step `index`: what the log holds and what `vsn verify` expects there.
+pub(crate) fn camera_message(index: i64, png: &[u8]) -> Vec<u8> {
+    let image = json!({
+        "timestamp": time(index), "frame_id": "camera", "format": "png",
+        "data": base64::engine::general_purpose::STANDARD.encode(png),
+    });
+    image.to_string().into_bytes()
 }
 
 /// A Foxglove time at global step `index`.
@@ -263,57 +270,77 @@ pub fn read_mcap_steps(path: &Path) -> Result<(Vec<Value>, Vec<i64>), RecordErro
 /// Everything `vsn verify` compares in an MCAP log.
 #[derive(Clone, Debug, Default)]
 pub struct McapContents {
-    /// `/vsn/step` messages, in order.
-    pub steps: Vec<Value>,
+    /// `/vsn/step` messages, in order: the episode each names, and its bytes.
+    pub steps: Vec<(i64, Vec<u8>)>,
     /// Episodes whose end marker was read.
     pub ended: Vec<i64>,
-    /// `/vsn/camera` images: (log time in ticks, PNG bytes).
-    pub images: Vec<(u64, Vec<u8>)>,
+    /// `/vsn/camera` messages: (log time in ticks, the SHA-256 of the message's bytes).
+    pub images: Vec<(u64, [u8; 32])>,
 }
 
-/// Reads an MCAP log (its first `limit` bytes: what was committed), failing on the first record
-/// that does not decode; `complete` also requires its summary and closing magic (a finished
-/// run's log).
+/// The one field of a step message or episode event that reading a log needs.
+#[derive(serde::Deserialize)]
+struct Head {
+    episode_index: i64,
+    #[serde(default)]
+    event: Option<String>,
+}
+
+/// Reads an MCAP log (its first `limit` bytes: what was committed) as a stream, failing on the
+/// first record that does not decode; `complete` also requires its summary and closing magic
+/// (a finished run's log). Memory holds one chunk of the file at a time, and of its messages
+/// only the step messages and each frame's hash.
 pub fn read_mcap(path: &Path, limit: Option<u64>, complete: bool) -> Result<McapContents, RecordError> {
-    let mut bytes = std::fs::read(path).map_err(|e| RecordError::io(path, e))?;
-    if let Some(limit) = limit {
-        bytes.truncate(limit.min(bytes.len() as u64) as usize);
-    }
-    if !bytes.starts_with(mcap::MAGIC) {
+    use std::io::{Read, Seek, SeekFrom};
+    let io = |e: std::io::Error| RecordError::io(path, e);
+    let mut file = File::open(path).map_err(io)?;
+    let size = file.metadata().map_err(io)?.len();
+    let end = limit.map_or(size, |l| l.min(size));
+    let magic = mcap::MAGIC.len() as u64;
+    let mut read_magic = |at: u64| -> Result<bool, RecordError> {
+        let mut found = vec![0u8; mcap::MAGIC.len()];
+        if end < magic {
+            return Ok(false);
+        }
+        file.seek(SeekFrom::Start(at)).map_err(io)?;
+        file.read_exact(&mut found).map_err(io)?;
+        Ok(found == mcap::MAGIC)
+    };
+    if !read_magic(0)? {
         return Err(RecordError::corrupt(path, "not an MCAP file (no MCAP magic at the start)"));
     }
-    if complete && !bytes.ends_with(mcap::MAGIC) {
+    if complete && !read_magic(end - magic)? {
         return Err(RecordError::corrupt(path, "the log of a finished run has no closing MCAP magic (cut short?)"));
     }
-    use mcap::read::Options;
+    file.seek(SeekFrom::Start(0)).map_err(io)?;
     let options =
-        if complete { Options::ValidateChunkCrcs.into() } else { Options::IgnoreEndMagic | Options::ValidateChunkCrcs };
-    let stream = mcap::MessageStream::new_with_options(&bytes, options)
-        .map_err(|e| RecordError::corrupt(path, format!("not an MCAP file ({e})")))?;
+        mcap::sans_io::LinearReaderOptions::default().with_validate_chunk_crcs(true).with_skip_end_magic(!complete);
+    let source = std::io::BufReader::with_capacity(1 << 20, file).take(end);
     let mut out = McapContents::default();
-    for (n, message) in stream.enumerate() {
+    for (n, message) in mcap::io::MessageReader::new_with_options(source, options).enumerate() {
         let message =
             message.map_err(|e| RecordError::corrupt(path, format!("record after message {n} is damaged ({e})")))?;
         let bad = |what: &str, e: &dyn std::fmt::Display| {
             RecordError::corrupt(path, format!("message {n} on {what} does not decode ({e})"))
         };
+        let data = &message.data[..];
         match message.channel.topic.as_str() {
-            "/vsn/step" => out.steps.push(serde_json::from_slice(&message.data).map_err(|e| bad("/vsn/step", &e))?),
+            "/vsn/step" => {
+                let head: Head = serde_json::from_slice(data).map_err(|e| bad("/vsn/step", &e))?;
+                out.steps.push((head.episode_index, data.to_vec()));
+            }
             "/vsn/episode" => {
-                let event: Value = serde_json::from_slice(&message.data).map_err(|e| bad("/vsn/episode", &e))?;
-                if event["event"] == "end" {
-                    out.ended.push(event["episode_index"].as_i64().unwrap_or(-1));
+                let head: Head = serde_json::from_slice(data).map_err(|e| bad("/vsn/episode", &e))?;
+                if head.event.as_deref() == Some("end") {
+                    out.ended.push(head.episode_index);
                 }
             }
             "/vsn/camera" => {
-                let image: Value = serde_json::from_slice(&message.data).map_err(|e| bad("/vsn/camera", &e))?;
-                let data = base64::engine::general_purpose::STANDARD
-                    .decode(image["data"].as_str().unwrap_or_default())
-                    .map_err(|e| bad("/vsn/camera", &e))?;
-                out.images.push((message.log_time / TICK_NS, data));
+                serde_json::from_slice::<serde::de::IgnoredAny>(data).map_err(|e| bad("/vsn/camera", &e))?;
+                out.images.push((message.log_time / TICK_NS, Sha256::digest(data).into()));
             }
             topic @ ("/vsn/pose" | "/tf" | "/vsn/scene" | "/vsn/policy") => {
-                serde_json::from_slice::<Value>(&message.data).map_err(|e| bad(topic, &e))?;
+                serde_json::from_slice::<serde::de::IgnoredAny>(data).map_err(|e| bad(topic, &e))?;
             }
             other => return Err(RecordError::corrupt(path, format!("message {n} is on an unknown channel '{other}'"))),
         }

@@ -16,7 +16,9 @@ mod tables;
 
 pub use golden::{GOLDEN_SCHEMA, Golden, GoldenEpisode, golden_of};
 pub use integrity::{IntegrityReport, Problem, check_committed, read_intact, verify_run};
-pub use layout::{Episode, FileLayout, MAX_EPISODES_PER_FILE, inside_run, read_committed, read_committed_rows};
+pub use layout::{
+    Episode, FileLayout, MAX_EPISODES_PER_FILE, PartReader, inside_run, read_committed, read_committed_rows,
+};
 pub use manifest::{FileSum, MANIFEST_SCHEMA, Manifest, ManifestOf, hold_manifest_writes};
 #[cfg(feature = "train")]
 pub(crate) use mcap_log::create_writer as create_mcap_writer;

@@ -1,17 +1,17 @@
-//! Recording a run of any task: episodes played in parallel batches, written in episode order,
-//! committed part by part (a part's tables, its MCAP, then the manifest with every file's sum),
+//! Recording a run of any task: episodes played on the thread pool, written in episode order by
+//! one writer as they come, committed part by part (a part's tables, its MCAP, then the manifest with every file's sum),
 //! so an interrupted run keeps every committed episode and resumes.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Condvar, Mutex, PoisonError, mpsc};
 
 use super::RecordError;
-use super::layout::{FileLayout, MAX_EPISODES_PER_FILE, read_committed};
+use super::layout::{Episode, FileLayout, MAX_EPISODES_PER_FILE, read_committed};
 use super::manifest::{FileSum, GrowingSum, MANIFEST_SCHEMA, Manifest};
 use super::mcap_log::McapLog;
-use crate::task::{EpisodeRecord, RunSettings, StepRecord, Task, content_hash};
+use crate::task::{EpisodeRecord, RunSettings, StepRecord, StepsTable, Task, content_hash};
 
 /// The SHA-256 of a run's encoder model (hashed, not loaded).
 pub fn encoder_sha256(name: &str) -> Result<String, RecordError> {
@@ -109,18 +109,20 @@ pub fn record<T: Task>(
 /// after checking every committed file; a complete run is refused.
 pub fn resume<T: Task>(dir: &Path, on_episode: &(dyn Fn() + Sync)) -> Result<Manifest<T::Config>, RecordError> {
     let manifest = Manifest::<T::Config>::load(&dir.join("manifest.json"))?;
-    if manifest.content_hash.is_some() {
-        return Err(RecordError::Input(format!(
-            "{} is complete ({} episodes); nothing to resume",
-            dir.display(),
-            manifest.completed_episodes
-        )));
-    }
-    if let Some(problem) = super::integrity::check_committed(dir, &manifest, false).into_iter().next() {
+    let complete = manifest.content_hash.is_some();
+    // A complete run's log is checked too: damage is reported before "nothing to resume".
+    if let Some(problem) = super::integrity::check_committed(dir, &manifest, complete).into_iter().next() {
         return Err(RecordError::Input(format!(
             "{} is damaged, so it is not resumed: {problem} (run `vsn verify {}`)",
             dir.display(),
             dir.display()
+        )));
+    }
+    if complete {
+        return Err(RecordError::Input(format!(
+            "{} is complete ({} episodes); nothing to resume",
+            dir.display(),
+            manifest.completed_episodes
         )));
     }
     let source = T::source(&manifest.config)?;
@@ -133,28 +135,107 @@ pub fn resume<T: Task>(dir: &Path, on_episode: &(dyn Fn() + Sync)) -> Result<Man
     play_rest(writer, &simulation)
 }
 
-/// Plays the episodes a writer still lacks, in parallel batches, and commits them in order.
-fn play_rest<T: Task>(
+/// Plays the episodes a writer still lacks on the thread pool and commits them in order.
+///
+/// Every pool thread plays the next unclaimed episode (its frames encoded and hashed there);
+/// one writer thread takes them in episode order, so the files are the same on any number of
+/// threads. The writer never waits on a frame's encoding, only on the next episode; a player
+/// waits only when it is [`EPISODES_IN_FLIGHT_PER_THREAD`] × threads episodes ahead of the
+/// writer, which bounds memory.
+fn play_rest<T: Task>(writer: RunWriter<T>, simulation: &T::Simulation) -> Result<Manifest<T::Config>, RecordError> {
+    let end = writer.manifest.config.episode_range().end;
+    let first = writer.next_episode();
+    let threads = rayon::current_num_threads().max(1);
+    let window = EPISODES_IN_FLIGHT_PER_THREAD * threads;
+    let claimed = AtomicUsize::new(first);
+    // The next episode the writer needs, and whether it has stopped (done or failed).
+    let progress = &(Mutex::new((first, false)), Condvar::new());
+    let (played, arrivals) = mpsc::channel::<(usize, Result<Episode<T>, RecordError>)>();
+    std::thread::scope(|scope| {
+        let writing = scope.spawn(move || {
+            let result = write_in_order(writer, first..end, &arrivals, progress);
+            let (lock, wake) = progress;
+            lock.lock().unwrap_or_else(PoisonError::into_inner).1 = true;
+            wake.notify_all();
+            result
+        });
+        rayon::scope(|s| {
+            for _ in 0..threads {
+                let played = played.clone();
+                let claimed = &claimed;
+                s.spawn(move |_| {
+                    loop {
+                        let k = claimed.fetch_add(1, Ordering::Relaxed);
+                        if k >= end {
+                            return;
+                        }
+                        let (lock, wake) = progress;
+                        let mut state = lock.lock().unwrap_or_else(PoisonError::into_inner);
+                        while k >= state.0 + window && !state.1 {
+                            state = wake.wait(state).unwrap_or_else(PoisonError::into_inner);
+                        }
+                        if state.1 {
+                            return;
+                        }
+                        drop(state);
+                        if played.send((k, T::play(simulation, k))).is_err() {
+                            return;
+                        }
+                    }
+                });
+            }
+        });
+        drop(played);
+        writing.join().unwrap_or_else(|_| Err(RecordError::failed("recording", "the writer thread panicked")))
+    })
+}
+
+/// Episodes a recording plays ahead of its writer, per thread.
+const EPISODES_IN_FLIGHT_PER_THREAD: usize = 2;
+
+/// The writer's side of [`play_rest`]: takes played episodes as they arrive, in any order, and
+/// pushes them in episode order, telling the players how far it has come.
+fn write_in_order<T: Task>(
     mut writer: RunWriter<T>,
-    simulation: &T::Simulation,
+    episodes: std::ops::Range<usize>,
+    arrivals: &mpsc::Receiver<(usize, Result<Episode<T>, RecordError>)>,
+    (lock, wake): &(Mutex<(usize, bool)>, Condvar),
 ) -> Result<Manifest<T::Config>, RecordError> {
-    let range = writer.manifest.config.episode_range();
-    let batch = 2 * rayon::current_num_threads().max(1);
-    let mut k = writer.next_episode();
-    while k < range.end {
-        let upto = (k + batch).min(range.end);
-        let episodes = (k..upto).into_par_iter().map(|i| T::play(simulation, i)).collect::<Result<Vec<_>, _>>()?;
-        for (steps, row) in episodes {
-            writer.push(steps, row)?;
-        }
-        k = upto;
+    let mut waiting = BTreeMap::new();
+    for k in episodes {
+        let episode = loop {
+            if let Some(episode) = waiting.remove(&k) {
+                break episode;
+            }
+            let (i, episode) = arrivals
+                .recv()
+                .map_err(|_| RecordError::failed("recording", format!("episode {k} was never played")))?;
+            waiting.insert(i, episode);
+        };
+        let (steps, row) = episode?;
+        writer.push(steps, row)?;
+        lock.lock().unwrap_or_else(PoisonError::into_inner).0 = k + 1;
+        wake.notify_all();
     }
     writer.finish()
 }
 
+/// The part a [`RunWriter`] is writing: its steps table and MCAP file as they grow, and its
+/// episode rows so far.
+struct OpenPart<T: Task> {
+    part: usize,
+    steps: StepsTable<T>,
+    rows: Vec<T::Episode>,
+    /// The part's own MCAP file and its temporary path (parts of several episodes); the
+    /// one-file-per-episode layout appends to the growing `run.mcap` instead.
+    log: Option<(McapLog<T>, PathBuf)>,
+}
+
 /// Writes a run's episodes in order, committing part by part: a part's tables, its MCAP (its
 /// own file, or its episodes appended to the growing `run.mcap`), then the manifest with every
-/// file's sum. Recording, resuming and merging all write through it.
+/// file's sum. Each episode goes to the part's files as it comes (a steps table streams its
+/// rows, the log closes a chunk per episode), so memory holds a few rows, never a part.
+/// Recording, resuming and merging all write through it.
 pub(crate) struct RunWriter<'a, T: Task> {
     dir: PathBuf,
     manifest: Manifest<T::Config>,
@@ -166,7 +247,7 @@ pub(crate) struct RunWriter<'a, T: Task> {
     /// the path written (`run.mcap.resume` while a resumed run rebuilds it).
     growing: Option<(McapLog<T>, GrowingSum, PathBuf)>,
     resume: bool,
-    pending: Vec<(Vec<T::Step>, T::Episode)>,
+    open: Option<OpenPart<T>>,
     next_index: i64,
     hashes: Vec<String>,
     on_episode: &'a (dyn Fn() + Sync),
@@ -203,7 +284,7 @@ impl<'a, T: Task> RunWriter<'a, T> {
             manifest_text,
             growing,
             resume,
-            pending: Vec::new(),
+            open: None,
             next_index: 0,
             hashes,
             on_episode,
@@ -212,7 +293,7 @@ impl<'a, T: Task> RunWriter<'a, T> {
 
     /// The next episode the run needs.
     pub(crate) fn next_episode(&self) -> usize {
-        self.manifest.config.episode_range().start + self.hashes.len() + self.pending.len()
+        self.manifest.config.episode_range().start + self.hashes.len() + self.open.as_ref().map_or(0, |o| o.rows.len())
     }
 
     /// Takes in an episode a resumed run has committed: its hash and length, and in the
@@ -227,8 +308,22 @@ impl<'a, T: Task> RunWriter<'a, T> {
         Ok(())
     }
 
-    /// Adds the next episode (its steps get the run's next global indices); commits its part
-    /// once the part is whole.
+    /// Starts part `part`'s files.
+    fn open_part(&self, part: usize) -> Result<OpenPart<T>, RecordError> {
+        let config = &self.manifest.config;
+        let images = config.images().then(|| config.png_compression());
+        let steps = StepsTable::create(&self.dir.join(self.layout.table_name("steps", part)), images);
+        let log = if self.layout.rolling() {
+            let tmp = self.dir.join(self.layout.log_name(part)).with_extension("mcap.tmp");
+            Some((McapLog::create(&tmp, &self.manifest_text)?, tmp))
+        } else {
+            None
+        };
+        Ok(OpenPart { part, steps, rows: Vec::new(), log })
+    }
+
+    /// Adds the next episode (its steps get the run's next global indices) to its part's files;
+    /// commits the part once it is whole.
     pub(crate) fn push(&mut self, mut steps: Vec<T::Step>, row: T::Episode) -> Result<(), RecordError> {
         let k = self.next_episode();
         if row.episode_index() != k as i64 {
@@ -241,47 +336,46 @@ impl<'a, T: Task> RunWriter<'a, T> {
             s.set_index(self.next_index + n as i64);
         }
         self.next_index += steps.len() as i64;
-        self.pending.push((steps, row));
         let part = self.layout.part_of(k);
-        if k + 1 == self.layout.part_episodes(part).end {
-            self.commit_part(part)?;
+        let mut open = match self.open.take() {
+            Some(open) => open,
+            None => self.open_part(part)?,
+        };
+        match (&mut open.log, &mut self.growing) {
+            (Some((log, tmp)), _) => log.write_episode(&steps, &row, &self.source, tmp)?,
+            (None, Some((log, _, writing))) => log.write_episode(&steps, &row, &self.source, writing)?,
+            (None, None) => {}
         }
-        Ok(())
+        open.steps.push(steps)?;
+        open.rows.push(row);
+        if k + 1 == self.layout.part_episodes(part).end {
+            self.commit_part(open)
+        } else {
+            self.open = Some(open);
+            Ok(())
+        }
     }
 
-    /// Writes the pending episodes (part `part`, whole) and commits them in the manifest.
-    fn commit_part(&mut self, part: usize) -> Result<(), RecordError> {
-        let pending = std::mem::take(&mut self.pending);
+    /// Closes a whole part's files and commits its episodes in the manifest.
+    fn commit_part(&mut self, open: OpenPart<T>) -> Result<(), RecordError> {
+        let OpenPart { part, steps, rows, log } = open;
         let dir = &self.dir;
-        let names = [self.layout.table_name("steps", part), self.layout.table_name("episodes", part)];
-        let steps: Vec<T::Step> = pending.iter().flat_map(|(s, _)| s.iter().cloned()).collect();
-        let rows: Vec<T::Episode> = pending.iter().map(|(_, r)| r.clone()).collect();
-        T::write_steps(&dir.join(&names[0]), &steps)?;
-        T::write_episodes(&dir.join(&names[1]), &rows)?;
-        for name in names {
-            self.manifest.files.insert(name.clone(), sum(&dir.join(&name))?);
-        }
-        match &mut self.growing {
-            Some((log, log_sum, writing)) => {
-                for (steps, row) in &pending {
-                    log.write_episode(steps, row, &self.source, writing)?;
-                }
-                if !self.resume {
-                    self.manifest.files.insert("run.mcap".to_string(), log_sum.update(writing)?);
-                }
-            }
-            None => {
+        self.manifest.files.insert(self.layout.table_name("steps", part), steps.finish()?);
+        let episodes = self.layout.table_name("episodes", part);
+        T::write_episodes(&dir.join(&episodes), &rows)?;
+        self.manifest.files.insert(episodes.clone(), sum(&dir.join(&episodes))?);
+        match (log, &mut self.growing) {
+            (Some((log, tmp)), _) => {
                 let name = self.layout.log_name(part);
                 let path = dir.join(&name);
-                let tmp = path.with_extension("mcap.tmp");
-                let mut log = McapLog::<T>::create(&tmp, &self.manifest_text)?;
-                for (steps, row) in &pending {
-                    log.write_episode(steps, row, &self.source, &tmp)?;
-                }
                 log.finish(&tmp)?;
                 std::fs::rename(&tmp, &path).map_err(|e| RecordError::io(&path, e))?;
                 self.manifest.files.insert(name, sum(&path)?);
             }
+            (None, Some((_, log_sum, writing))) if !self.resume => {
+                self.manifest.files.insert("run.mcap".to_string(), log_sum.update(writing)?);
+            }
+            (None, _) => {}
         }
         self.hashes.extend(rows.iter().map(|r| r.episode_hash().to_string()));
         self.manifest.completed_episodes = self.hashes.len();
@@ -295,10 +389,10 @@ impl<'a, T: Task> RunWriter<'a, T> {
     /// Closes the run once every episode is in: the MCAP summary, the content hash.
     pub(crate) fn finish(mut self) -> Result<Manifest<T::Config>, RecordError> {
         let range = self.manifest.config.episode_range();
-        if self.hashes.len() != range.len() || !self.pending.is_empty() {
+        if self.hashes.len() != range.len() || self.open.is_some() {
             return Err(RecordError::Input(format!(
                 "the run ends after {} of its {} episodes",
-                self.hashes.len() + self.pending.len(),
+                self.next_episode() - range.start,
                 range.len()
             )));
         }

@@ -3,9 +3,69 @@
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
+use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use super::RenderError;
+
+/// How a run's stored frames are PNG-compressed (`vsn record --image-compression`): every level
+/// is lossless PNG, decoding to the same pixels; the levels trade encoding time for bytes
+/// (docs/recording.md measures them). A run records its level, so replay re-encodes its frames
+/// to the same bytes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ImageCompression {
+    /// fdeflate with adaptive row filters: the fastest encoding that still compresses well (the
+    /// default of new runs).
+    #[default]
+    Fast,
+    /// zlib level 6 with adaptive row filters (the `png` crate's default): what runs recorded
+    /// before the level was a setting used, and what a manifest without one means.
+    Balanced,
+    /// zlib level 9 with adaptive row filters: the smallest files, slowest to write.
+    Small,
+}
+
+impl ImageCompression {
+    /// Every level, in the order the CLI lists them.
+    pub const ALL: [ImageCompression; 3] =
+        [ImageCompression::Fast, ImageCompression::Balanced, ImageCompression::Small];
+
+    /// Its name, as the CLI and manifests spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            ImageCompression::Fast => "fast",
+            ImageCompression::Balanced => "balanced",
+            ImageCompression::Small => "small",
+        }
+    }
+
+    /// Parses a name ([`ImageCompression::name`]); the error says what is accepted.
+    pub fn parse(text: &str) -> Result<ImageCompression, String> {
+        ImageCompression::ALL.into_iter().find(|c| c.name() == text).ok_or_else(|| {
+            format!(
+                "image compression '{text}' (accepted: {})",
+                ImageCompression::ALL.map(ImageCompression::name).join(", ")
+            )
+        })
+    }
+
+    /// Whether a steps table compresses its column of these PNGs again (zstd): not at `fast`,
+    /// whose column is written as it is (the fastest), at the others (zstd finds the views an
+    /// episode repeats: about half the bytes, as docs/recording.md measures).
+    pub fn column_zstd(self) -> bool {
+        self != ImageCompression::Fast
+    }
+
+    /// The `png` crate's DEFLATE setting and row filter of this level.
+    pub fn settings(self) -> (png::DeflateCompression, png::Filter) {
+        match self {
+            ImageCompression::Fast => (png::DeflateCompression::FdeflateUltraFast, png::Filter::Adaptive),
+            ImageCompression::Balanced => (png::DeflateCompression::Level(6), png::Filter::Adaptive),
+            ImageCompression::Small => (png::DeflateCompression::Level(9), png::Filter::Adaptive),
+        }
+    }
+}
 
 /// A row-major RGB8 image, row 0 at the top.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -39,13 +99,22 @@ impl Image {
         [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]
     }
 
-    /// Encodes the image as an 8-bit RGB PNG.
+    /// Encodes the image as an 8-bit RGB PNG at the `png` crate's default level
+    /// ([`ImageCompression::Balanced`]).
     pub fn to_png(&self) -> Result<Vec<u8>, RenderError> {
-        let mut out = Vec::new();
+        self.to_png_with(ImageCompression::Balanced)
+    }
+
+    /// Encodes the image as an 8-bit RGB PNG at `compression` (lossless at every level).
+    pub fn to_png_with(&self, compression: ImageCompression) -> Result<Vec<u8>, RenderError> {
+        let mut out = Vec::with_capacity(self.rgb.len() / 2 + 64);
         let err = |e: png::EncodingError| RenderError::Io { path: "(memory)".to_string(), message: e.to_string() };
         let mut encoder = png::Encoder::new(&mut out, self.width as u32, self.height as u32);
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);
+        let (deflate, filter) = compression.settings();
+        encoder.set_deflate_compression(deflate);
+        encoder.set_filter(filter);
         let mut writer = encoder.write_header().map_err(err)?;
         writer.write_image_data(&self.rgb).map_err(err)?;
         writer.finish().map_err(err)?;

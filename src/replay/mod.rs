@@ -2,6 +2,7 @@
 //! check every step ([`replay`]); diff two runs, or a run and a golden file, record by record
 //! without re-executing ([`diff`]). Rows are compared first and only what differs is formatted.
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::record::{Golden, GoldenEpisode, RecordError, Run, Side, golden_of, read_committed};
@@ -144,22 +145,39 @@ pub fn replay<T: Task>(
     let external = manifest.config.external().cloned();
     let mut simulation = T::simulation(&manifest.config, &T::source(&manifest.config)?, None)?;
     let (mut steps_checked, mut hashes, mut divergence) = (0, Vec::new(), None);
-    for episode in read_committed(&run.dir, &manifest) {
-        let (recorded, row) = episode?;
-        let k = row.episode_index() as usize;
+    // Episodes are read a window at a time and replayed on the thread pool; what is found is
+    // taken in episode order, so the report does not depend on the thread count.
+    let window = 2 * rayon::current_num_threads().max(1);
+    let mut episodes = read_committed(&run.dir, &manifest);
+    loop {
+        let recorded: Vec<_> = episodes.by_ref().take(window).collect::<Result<_, _>>()?;
+        if recorded.is_empty() {
+            break;
+        }
         if let Some(external) = &external {
-            T::set_agent(&mut simulation, T::external_agent(external_choices(external, &[(k, &recorded)])));
+            let played: Vec<(usize, &[T::Step])> =
+                recorded.iter().map(|(steps, row)| (row.episode_index() as usize, steps.as_slice())).collect();
+            T::set_agent(&mut simulation, T::external_agent(external_choices(external, &played)));
         }
-        let (mut replayed, again) = T::play(&simulation, k)?;
-        let first = recorded.first().map_or(0, StepRecord::index);
-        for (n, s) in replayed.iter_mut().enumerate() {
-            s.set_index(first + n as i64);
-        }
-        steps_checked += recorded.len().min(replayed.len());
-        hashes.push(again.episode_hash().to_string());
-        on_episode();
-        if divergence.is_none() {
-            divergence = first_step_divergence::<T>(k as i64, &recorded, &replayed, tolerance);
+        let simulation = &simulation;
+        let checked = recorded
+            .par_iter()
+            .map(|(recorded, row)| {
+                let k = row.episode_index() as usize;
+                let (mut replayed, again) = T::play(simulation, k)?;
+                let first = recorded.first().map_or(0, StepRecord::index);
+                for (n, s) in replayed.iter_mut().enumerate() {
+                    s.set_index(first + n as i64);
+                }
+                on_episode();
+                let found = first_step_divergence::<T>(k as i64, recorded, &replayed, tolerance);
+                Ok((recorded.len().min(replayed.len()), again.episode_hash().to_string(), found))
+            })
+            .collect::<Result<Vec<_>, RecordError>>()?;
+        for (steps, hash, found) in checked {
+            steps_checked += steps;
+            hashes.push(hash);
+            divergence = divergence.or(found);
         }
     }
     Ok(VerifyReport {

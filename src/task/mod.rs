@@ -25,13 +25,16 @@ pub use maze::Maze;
 pub use measures::{Measure, Measures, Summary};
 pub(crate) use policy::load_policy;
 pub use policy::{PolicyFor, load_policy_fresh};
-pub use table::{PolicyStep, episode_file};
-pub(crate) use table::{column, hash32, policy_columns, policy_fields, read_batches, read_policy, write_batch};
+pub use table::{PolicyStep, episode_file, read_all_steps};
+pub(crate) use table::{
+    StepReader, StepsTable, column, hash32, policy_columns, policy_fields, read_batches, read_policy, write_batch,
+};
 
+use arrow_array::RecordBatch;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{Choice, ExternalChoices};
-use crate::render::Image;
+use crate::render::{Image, ImageCompression};
 use crate::seed::SeedTree;
 
 /// Shard `index` of `count`: a contiguous block of a run's episodes, so that shard runs made on
@@ -138,6 +141,8 @@ pub trait RunSettings:
     fn observe(&self) -> Option<[usize; 2]>;
     /// Whether every observation is stored as PNG.
     fn images(&self) -> bool;
+    /// The PNG compression the configuration names for its stored images.
+    fn image_compression(&self) -> Option<ImageCompression>;
     /// The encoder whose embeddings the run stores (a model file, or `builtin:tiny`).
     fn encoder(&self) -> Option<&str>;
     /// The external agent whose recorded actions the run holds.
@@ -151,6 +156,12 @@ pub trait RunSettings:
     /// The episodes this run records: all of them, or its shard's.
     fn episode_range(&self) -> Range<usize> {
         self.shard().map_or(0..self.episodes(), |s| s.range(self.episodes(), self.episodes_per_file()))
+    }
+
+    /// The PNG compression the stored images are encoded at: the one named, else (a manifest
+    /// written before the level was a setting) [`ImageCompression::Balanced`].
+    fn png_compression(&self) -> ImageCompression {
+        self.image_compression().unwrap_or(ImageCompression::Balanced)
     }
 
     /// Where the episodes come from, for people: the test set's name, or `NAME stream`.
@@ -316,10 +327,23 @@ pub trait Task: Sized + Send + Sync + 'static {
     /// How many actions the task has under `config`.
     fn actions(config: &Self::Config) -> usize;
 
-    /// Writes a steps table.
-    fn write_steps(path: &Path, rows: &[Self::Step]) -> Result<(), RecordError>;
+    /// The steps table's columns of `rows`, with the policy columns over `policy` actions when
+    /// it names them (a row without policy outputs holds nulls there).
+    fn steps_batch(rows: &[Self::Step], policy: Option<usize>) -> Result<RecordBatch, RecordError>;
+    /// Writes a steps table (a chunk of rows at a time, as a recording streams it; frames as
+    /// a run at the default level stores them).
+    fn write_steps(path: &Path, rows: &[Self::Step]) -> Result<(), RecordError> {
+        let images = rows.iter().any(|r| r.image_png().is_some()).then(ImageCompression::default);
+        let mut table = table::StepsTable::<Self>::create(path, images);
+        table.push(rows.iter().cloned())?;
+        table.finish().map(drop)
+    }
+    /// The step rows of one batch of its steps table (read from `path`).
+    fn steps_of_batch(batch: &RecordBatch, path: &Path) -> Result<Vec<Self::Step>, RecordError>;
     /// Reads a steps table of a run of `config`.
-    fn read_steps(path: &Path, config: &Self::Config) -> Result<Vec<Self::Step>, RecordError>;
+    fn read_steps(path: &Path, _config: &Self::Config) -> Result<Vec<Self::Step>, RecordError> {
+        read_all_steps::<Self>(path)
+    }
     /// Writes an episodes table.
     fn write_episodes(path: &Path, rows: &[Self::Episode]) -> Result<(), RecordError>;
     /// Reads an episodes table.

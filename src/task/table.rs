@@ -1,6 +1,7 @@
-//! What every task's Parquet tables share: one batch per file written under a temporary name
-//! and renamed when complete (so a glob over `*.parquet` never meets a partial file), zstd, the
-//! schema's name and version in the file's metadata (`vsn.schema`), typed column access that
+//! What every task's Parquet tables share: files written under a temporary name and renamed
+//! when complete (so a glob over `*.parquet` never meets a partial file), zstd (but for the
+//! frames column, already compressed), the schema's name and version in the file's metadata
+//! (`vsn.schema`), steps tables streamed a chunk of rows at a time, typed column access that
 //! names what is wrong, and a policy's four columns.
 
 use std::fs::File;
@@ -14,10 +15,14 @@ use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
-use parquet::file::properties::WriterProperties;
+use parquet::file::properties::{EnabledStatistics, WriterProperties};
+use parquet::schema::types::ColumnPath;
+use sha2::{Digest, Sha256};
 
-use super::RecordError;
+use super::{RecordError, StepRecord, Task};
 use crate::agent::{ActionProbs, MAX_ACTIONS};
+use crate::record::FileSum;
+use crate::render::ImageCompression;
 
 /// A policy's view of a step: the columns `policy.probs`, `policy.value`, `policy.epsilon` and
 /// `policy.exploratory`, present in the steps tables of runs whose agent is a policy.
@@ -99,25 +104,230 @@ pub(crate) fn read_policy<'a>(b: &'a RecordBatch, path: &Path) -> Result<Option<
     })))
 }
 
-/// Writes one batch to `path` (zstd, schema name in the metadata) through a temporary file.
+/// The column that holds PNG frames: no dictionary or statistics over image bytes, and zstd only
+/// where the PNG level asks for it ([`ImageCompression::column_zstd`]).
+const IMAGE_COLUMN: &str = "observation.image";
+
+/// A table that holds frames closes a row group once it holds this many bytes, so a writer
+/// holds at most one row group's frames however large the part.
+const IMAGE_ROW_GROUP_BYTES: usize = 32 << 20;
+
+/// A Parquet file as vsn writes it: zstd, the schema's name in the metadata (`vsn.schema`),
+/// written under a temporary name and renamed when complete (so a glob over `*.parquet` never
+/// meets a partial file), hashed as it is written.
+pub(crate) struct ParquetFile {
+    path: PathBuf,
+    tmp: PathBuf,
+    writer: ArrowWriter<HashingFile>,
+}
+
+impl ParquetFile {
+    /// Starts `path` with `schema`, tagged `schema_name`; with `images` (PNGs of that level),
+    /// its row groups are closed as they fill and its frames column is stored without a
+    /// dictionary or statistics, and uncompressed unless the level says otherwise.
+    pub(crate) fn create(
+        path: &Path,
+        schema: arrow_schema::SchemaRef,
+        schema_name: &str,
+        images: Option<ImageCompression>,
+    ) -> Result<Self, RecordError> {
+        let tmp = path.with_extension("parquet.tmp");
+        let file = File::create(&tmp).map_err(|e| RecordError::io(&tmp, e))?;
+        let mut props = WriterProperties::builder()
+            .set_compression(Compression::ZSTD(ZstdLevel::default()))
+            .set_created_by(format!("vsn {}", env!("CARGO_PKG_VERSION")))
+            .set_key_value_metadata(Some(vec![KeyValue::new("vsn.schema".to_string(), schema_name.to_string())]));
+        if let Some(level) = images {
+            let column = ColumnPath::from(IMAGE_COLUMN);
+            if !level.column_zstd() {
+                props = props.set_column_compression(column.clone(), Compression::UNCOMPRESSED);
+            }
+            props = props
+                .set_column_dictionary_enabled(column.clone(), false)
+                .set_column_statistics_enabled(column, EnabledStatistics::None)
+                .set_max_row_group_bytes(Some(IMAGE_ROW_GROUP_BYTES));
+        }
+        let hashing = HashingFile { file, sha: Sha256::new(), size: 0 };
+        let writer =
+            ArrowWriter::try_new(hashing, schema, Some(props.build())).map_err(|e| RecordError::io(&tmp, e))?;
+        Ok(ParquetFile { path: path.to_path_buf(), tmp, writer })
+    }
+
+    /// Appends `batch` (the row group it fills is written out once full).
+    pub(crate) fn write(&mut self, batch: &RecordBatch) -> Result<(), RecordError> {
+        self.writer.write(batch).map_err(|e| RecordError::io(&self.tmp, e))
+    }
+
+    /// Closes the file, syncs it, gives it its name, and returns its size and SHA-256.
+    pub(crate) fn finish(self) -> Result<FileSum, RecordError> {
+        let pq = |e: parquet::errors::ParquetError| RecordError::io(&self.tmp, e);
+        let hashing = self.writer.into_inner().map_err(pq)?;
+        hashing.file.sync_all().map_err(|e| RecordError::io(&self.tmp, e))?;
+        std::fs::rename(&self.tmp, &self.path).map_err(|e| RecordError::io(&self.path, e))?;
+        Ok(FileSum { size: hashing.size, sha256: crate::hash::hex(&hashing.sha.finalize()) })
+    }
+}
+
+/// A file that hashes what is written to it, so a table's sum needs no second read.
+struct HashingFile {
+    file: File,
+    sha: Sha256,
+    size: u64,
+}
+
+impl std::io::Write for HashingFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.file.write(buf)?;
+        self.sha.update(&buf[..n]);
+        self.size += n as u64;
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
+}
+
+/// Writes one batch to `path` as vsn writes tables ([`ParquetFile`]).
 pub(crate) fn write_batch(path: &Path, batch: &RecordBatch, schema_name: &str) -> Result<(), RecordError> {
-    let tmp = path.with_extension("parquet.tmp");
-    let file = File::create(&tmp).map_err(|e| RecordError::io(&tmp, e))?;
-    let props = WriterProperties::builder()
-        .set_compression(Compression::ZSTD(ZstdLevel::default()))
-        .set_created_by(format!("vsn {}", env!("CARGO_PKG_VERSION")))
-        .set_key_value_metadata(Some(vec![KeyValue::new("vsn.schema".to_string(), schema_name.to_string())]))
-        .build();
-    let pq = |e: parquet::errors::ParquetError| RecordError::io(&tmp, e);
-    let mut writer = ArrowWriter::try_new(file, batch.schema(), Some(props)).map_err(pq)?;
-    writer.write(batch).map_err(pq)?;
-    let file = writer.into_inner().map_err(pq)?;
-    file.sync_all().map_err(|e| RecordError::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| RecordError::io(path, e))
+    let mut file = ParquetFile::create(path, batch.schema(), schema_name, None)?;
+    file.write(batch)?;
+    file.finish().map(drop)
+}
+
+/// Rows a steps table is built from at a time: the Parquet writer's own mini-batch size, so a
+/// table streamed chunk by chunk is encoded as one written in a single batch would be.
+const STEP_CHUNK: usize = 1024;
+/// Rows a steps table holding frames is built from at a time: few, so the writer holds few
+/// frames and the image column's pages stay small.
+const IMAGE_STEP_CHUNK: usize = 16;
+
+/// A task's steps table written as its rows come ([`StepsTable::push`]), a chunk at a time, so
+/// a part's rows are never all held. Its policy columns (and their width) are those of the
+/// first chunk's policy outputs, as a table written at once takes them from its rows.
+pub(crate) struct StepsTable<T: Task> {
+    path: PathBuf,
+    images: Option<ImageCompression>,
+    rows: Vec<T::Step>,
+    file: Option<ParquetFile>,
+    policy: Option<usize>,
+}
+
+impl<T: Task> StepsTable<T> {
+    /// A steps table to be written at `path` (created at its first chunk); `images`: its rows
+    /// hold frames, PNGs of that level.
+    pub(crate) fn create(path: &Path, images: Option<ImageCompression>) -> Self {
+        StepsTable { path: path.to_path_buf(), images, rows: Vec::new(), file: None, policy: None }
+    }
+
+    fn chunk(&self) -> usize {
+        if self.images.is_some() { IMAGE_STEP_CHUNK } else { STEP_CHUNK }
+    }
+
+    /// Adds rows, writing every whole chunk.
+    pub(crate) fn push(&mut self, rows: impl IntoIterator<Item = T::Step>) -> Result<(), RecordError> {
+        let chunk = self.chunk();
+        for row in rows {
+            self.rows.push(row);
+            if self.rows.len() == chunk {
+                let rows = std::mem::replace(&mut self.rows, Vec::with_capacity(chunk));
+                self.write(&rows)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn write(&mut self, rows: &[T::Step]) -> Result<(), RecordError> {
+        let width = rows.iter().find_map(|r| r.policy().map(|p| p.probs.len()));
+        if self.file.is_none() {
+            self.policy = width;
+        } else if width.is_some() && width != self.policy {
+            return Err(RecordError::failed(
+                "writing the steps table",
+                format!(
+                    "{}: policy outputs of {} actions after rows with {}",
+                    self.path.display(),
+                    width.unwrap_or(0),
+                    self.policy.map_or("none".to_string(), |n| format!("{n} actions"))
+                ),
+            ));
+        }
+        let batch = T::steps_batch(rows, self.policy)?;
+        let file = match &mut self.file {
+            Some(file) => file,
+            None => self.file.insert(ParquetFile::create(&self.path, batch.schema(), T::TABLES[0], self.images)?),
+        };
+        file.write(&batch)
+    }
+
+    /// Writes what is left and closes the table: its size and SHA-256.
+    pub(crate) fn finish(mut self) -> Result<FileSum, RecordError> {
+        let rows = std::mem::take(&mut self.rows);
+        if !rows.is_empty() || self.file.is_none() {
+            self.write(&rows)?;
+        }
+        match self.file {
+            Some(file) => file.finish(),
+            None => {
+                Err(RecordError::failed("writing the steps table", format!("{}: not created", self.path.display())))
+            }
+        }
+    }
 }
 
 /// Reads all record batches of a file, checking its schema tag.
 pub(crate) fn read_batches(path: &Path, schema_name: &str) -> Result<Vec<RecordBatch>, RecordError> {
+    let reader = batch_reader(path, schema_name, parquet::arrow::arrow_reader::DEFAULT_BATCH_SIZE)?;
+    reader.collect::<Result<Vec<_>, _>>().map_err(|e| RecordError::corrupt(path, format!("unreadable rows ({e})")))
+}
+
+/// Rows a steps table is read in at a time.
+const READ_ROWS: usize = 256;
+
+/// A task's steps table read [`READ_ROWS`] rows at a time, so a reader holds a few frames at a
+/// time, not the file's.
+pub(crate) struct StepReader<T: Task> {
+    path: PathBuf,
+    batches: parquet::arrow::arrow_reader::ParquetRecordBatchReader,
+    task: std::marker::PhantomData<T>,
+}
+
+impl<T: Task> StepReader<T> {
+    /// Opens the steps table at `path`, checking its schema tag.
+    pub(crate) fn open(path: &Path) -> Result<Self, RecordError> {
+        let batches = batch_reader(path, T::TABLES[0], READ_ROWS)?;
+        Ok(StepReader { path: path.to_path_buf(), batches, task: std::marker::PhantomData })
+    }
+}
+
+impl<T: Task> Iterator for StepReader<T> {
+    type Item = Result<Vec<T::Step>, RecordError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let batch = self.batches.next()?;
+        Some(
+            batch
+                .map_err(|e| RecordError::corrupt(&self.path, format!("unreadable rows ({e})")))
+                .and_then(|b| T::steps_of_batch(&b, &self.path)),
+        )
+    }
+}
+
+/// Every row of task `T`'s steps table at `path`.
+pub fn read_all_steps<T: Task>(path: &Path) -> Result<Vec<T::Step>, RecordError> {
+    let mut rows = Vec::new();
+    for batch in StepReader::<T>::open(path)? {
+        rows.extend(batch?);
+    }
+    Ok(rows)
+}
+
+/// A reader of `path`'s record batches of `rows` rows, its schema tag checked.
+fn batch_reader(
+    path: &Path,
+    schema_name: &str,
+    rows: usize,
+) -> Result<parquet::arrow::arrow_reader::ParquetRecordBatchReader, RecordError> {
     let file = File::open(path).map_err(|e| RecordError::io(path, e))?;
     let corrupt =
         |e: parquet::errors::ParquetError| RecordError::corrupt(path, format!("not a readable Parquet file ({e})"));
@@ -133,8 +343,7 @@ pub(crate) fn read_batches(path: &Path, schema_name: &str) -> Result<Vec<RecordB
             format!("table schema {} is not supported (accepted: {schema_name})", tag.as_deref().unwrap_or("(none)")),
         ));
     }
-    let reader = builder.build().map_err(corrupt)?;
-    reader.collect::<Result<Vec<_>, _>>().map_err(|e| RecordError::corrupt(path, format!("unreadable rows ({e})")))
+    builder.with_batch_size(rows).build().map_err(corrupt)
 }
 
 /// Column `name` of `batch` as array type `T`, or an error naming it.
@@ -153,4 +362,75 @@ pub(crate) fn hash32(bytes: &[u8], path: &Path) -> Result<[u8; 32], RecordError>
 /// The file of episode `episode` in a table folder.
 pub fn episode_file(dir: &Path, table: &str, episode: usize) -> PathBuf {
     dir.join(table).join(format!("episode-{episode:06}.parquet"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::Maze;
+    use crate::task::maze::{STEPS_SCHEMA, StepRow};
+
+    /// Rows of a few episodes of varied lengths, values and (every other one) policy outputs.
+    fn rows(n: usize) -> Vec<StepRow> {
+        (0..n)
+            .map(|i| {
+                let x = (i as f64 * 0.37).sin();
+                StepRow {
+                    episode_index: (i / 290) as i64,
+                    frame_index: (i % 290) as i64,
+                    index: i as i64,
+                    timestamp: (i % 290) as f64 * 0.1,
+                    action: (i % 290 != 0).then_some((i % 3) as i64),
+                    reward: x,
+                    done: i % 290 == 289,
+                    success: false,
+                    reached: i % 7 == 0,
+                    pose: [x, 2.0 * x, (i % 8) as f64],
+                    distance: x.abs(),
+                    state_hash: {
+                        let mut h = crate::hash::CanonicalHasher::new("t");
+                        h.u64(i as u64);
+                        h.finish()
+                    },
+                    observation_hash: None,
+                    image_png: None,
+                    embedding: None,
+                    policy: (i % 290 != 0).then(|| PolicyStep {
+                        probs: ActionProbs::from([0.25, 0.25, 0.5]),
+                        value: x as f32,
+                        epsilon: Some(0.2),
+                        exploratory: i % 5 == 0,
+                    }),
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_streamed_steps_table_holds_the_rows_and_flat_bytes_of_one_written_at_once() {
+        let dir = std::env::temp_dir().join(format!("vsn-table-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for (n, policy) in [(30_000, None), (2_500, None), (30_000, Some(3))] {
+            let mut all = rows(n);
+            if policy.is_none() {
+                all.iter_mut().for_each(|r| r.policy = None);
+            }
+            let (once, streamed) = (dir.join("once.parquet"), dir.join("streamed.parquet"));
+            write_batch(&once, &Maze::steps_batch(&all, policy).unwrap(), STEPS_SCHEMA).unwrap();
+            let mut table = StepsTable::<Maze>::create(&streamed, None);
+            for episode in all.chunks(290) {
+                table.push(episode.iter().cloned()).unwrap();
+            }
+            let sum = table.finish().unwrap();
+            let bytes = std::fs::read(&streamed).unwrap();
+            // A table without nested columns is encoded as one written at once; a policy's
+            // probabilities (nested) may be paged elsewhere, and hold the same rows.
+            if policy.is_none() {
+                assert!(std::fs::read(&once).unwrap() == bytes, "{n} rows: the streamed table's bytes differ");
+            }
+            assert_eq!(sum, FileSum::of_bytes(&bytes), "the sum taken while writing is the file's");
+            assert_eq!(crate::task::read_all_steps::<Maze>(&streamed).unwrap(), all);
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::objectnav::ObjectNavConfig;
+use crate::render::ImageCompression;
 use crate::task::{ExternalRef, PolicyRef, RunSettings, Shard};
 
 /// The resolved configuration of a house run.
@@ -33,6 +34,11 @@ pub struct HouseRunConfig {
     /// Whether every observation is stored as PNG (steps tables and the log's `/vsn/camera`).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub images: bool,
+    /// How the stored images are PNG-compressed; none when no images are stored (a manifest of
+    /// an image run without it means [`ImageCompression::Balanced`], what vsn wrote before the
+    /// level was a setting).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub image_compression: Option<ImageCompression>,
     /// The trained or ONNX policy that acts, when `agent` is `policy`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub policy: Option<PolicyRef>,
@@ -86,6 +92,10 @@ impl RunSettings for HouseRunConfig {
 
     fn images(&self) -> bool {
         self.images
+    }
+
+    fn image_compression(&self) -> Option<ImageCompression> {
+        self.image_compression
     }
 
     fn encoder(&self) -> Option<&str> {

@@ -115,12 +115,12 @@ impl Task for ObjectNav {
         config.task.stop.action_count()
     }
 
-    fn write_steps(path: &Path, rows: &[HouseStepRow]) -> Result<(), RecordError> {
-        rows::write_steps(path, rows)
+    fn steps_batch(rows: &[HouseStepRow], policy: Option<usize>) -> Result<arrow_array::RecordBatch, RecordError> {
+        rows::steps_batch(rows, policy)
     }
 
-    fn read_steps(path: &Path, _config: &HouseRunConfig) -> Result<Vec<HouseStepRow>, RecordError> {
-        rows::read_steps(path)
+    fn steps_of_batch(batch: &arrow_array::RecordBatch, path: &Path) -> Result<Vec<HouseStepRow>, RecordError> {
+        rows::steps_of_batch(batch, path)
     }
 
     fn write_episodes(path: &Path, rows: &[HouseEpisodeRow]) -> Result<(), RecordError> {

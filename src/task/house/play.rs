@@ -11,7 +11,7 @@ use crate::agent::{AgentError, AgentKind, Choice, View};
 use crate::hash::hex;
 use crate::house::{Episode, HouseSet};
 use crate::objectnav::{HouseEnv, IndoorAction, IndoorStep, IndoorWorld, ObjectNavConfig, follower_action};
-use crate::task::{EXTERNAL_AGENT, PolicyFor, RecordError, agent_node, load_policy, policy_step};
+use crate::task::{EXTERNAL_AGENT, PolicyFor, RecordError, RunSettings, agent_node, load_policy, policy_step};
 
 /// Who acts in a house.
 #[derive(Clone, Debug)]
@@ -168,9 +168,10 @@ impl HouseSimulation {
         let mut steps = Vec::new();
         let mut failure = None;
         let played = episode.clone();
+        let compression = config.png_compression();
         let env = play_house_episode(world, played, &config.task, agent, (config.seed, k), &mut |s, choice, env| {
             let image_png = if config.images {
-                match env.frame().map(|f| f.image.to_png()) {
+                match env.frame().map(|f| f.image.to_png_with(compression)) {
                     Some(Ok(png)) => Some(png),
                     Some(Err(e)) => {
                         failure = Some(e.to_string());

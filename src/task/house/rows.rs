@@ -285,8 +285,9 @@ fn batch(path: &Path, schema: Schema, columns: Vec<ArrayRef>) -> Result<RecordBa
         .map_err(|e| RecordError::corrupt(path, format!("building the table: {e}")))
 }
 
-/// Writes a steps table.
-pub(super) fn write_steps(path: &Path, rows: &[HouseStepRow]) -> Result<(), RecordError> {
+/// The steps table's batch of `rows` (with the policy columns over `policy` actions).
+pub(super) fn steps_batch(rows: &[HouseStepRow], policy: Option<usize>) -> Result<RecordBatch, RecordError> {
+    let path = Path::new("(steps table)");
     let arrow = |e: arrow_schema::ArrowError| RecordError::io(path, e);
     let mut action = Int64Builder::with_capacity(rows.len());
     let mut state = FixedSizeBinaryBuilder::with_capacity(rows.len(), 32);
@@ -321,47 +322,44 @@ pub(super) fn write_steps(path: &Path, rows: &[HouseStepRow]) -> Result<(), Reco
         Arc::new(image.finish()),
     ];
     // The policy columns, as wide as the policy's actions, when a policy acted.
-    let actions = rows.iter().find_map(|r| r.policy.map(|p| p.probs.len()));
-    if let Some(n) = actions {
+    if let Some(n) = policy {
         columns.extend(policy_columns(&rows.iter().map(|r| r.policy).collect::<Vec<_>>(), n));
     }
-    write_batch(path, &batch(path, steps_schema(actions), columns)?, HOUSE_STEPS_SCHEMA)
+    batch(path, steps_schema(policy), columns)
 }
 
-/// Reads a steps table.
-pub(super) fn read_steps(path: &Path) -> Result<Vec<HouseStepRow>, RecordError> {
-    let mut rows = Vec::new();
-    for b in read_batches(path, HOUSE_STEPS_SCHEMA)? {
-        let i = |n| column::<Int64Array>(&b, n, path);
-        let f = |n| column::<Float64Array>(&b, n, path);
-        let t = |n| column::<BooleanArray>(&b, n, path);
-        let (ep, fr, ix, ac) = (i("episode_index")?, i("frame_index")?, i("index")?, i("action")?);
-        let (rw, x, z, yaw, pitch, dtg) =
-            (f("next.reward")?, f("pose.x")?, f("pose.z")?, f("pose.yaw")?, f("pose.pitch")?, f("distance.geodesic")?);
-        let (done, success, collided) = (t("next.done")?, t("next.success")?, t("next.collided")?);
-        let sh = column::<FixedSizeBinaryArray>(&b, "state_hash", path)?;
-        let oh = column::<FixedSizeBinaryArray>(&b, "observation.hash", path)?;
-        let im = column::<BinaryArray>(&b, "observation.image", path)?;
-        let policy = read_policy(&b, path)?;
-        for r in 0..b.num_rows() {
-            rows.push(HouseStepRow {
-                episode_index: ep.value(r),
-                frame_index: fr.value(r),
-                index: ix.value(r),
-                action: ac.is_valid(r).then(|| ac.value(r)),
-                reward: rw.value(r),
-                done: done.value(r),
-                success: success.value(r),
-                collided: collided.value(r),
-                pose: [x.value(r), z.value(r), yaw.value(r)],
-                pitch: pitch.value(r),
-                dtg: dtg.value(r),
-                state_hash: hash32(sh.value(r), path)?,
-                observation_hash: if oh.is_valid(r) { Some(hash32(oh.value(r), path)?) } else { None },
-                image_png: im.is_valid(r).then(|| im.value(r).to_vec()),
-                policy: policy.as_ref().and_then(|p| p(r)),
-            });
-        }
+/// The step rows of one batch of a steps table (read from `path`).
+pub(super) fn steps_of_batch(b: &RecordBatch, path: &Path) -> Result<Vec<HouseStepRow>, RecordError> {
+    let mut rows = Vec::with_capacity(b.num_rows());
+    let i = |n| column::<Int64Array>(b, n, path);
+    let f = |n| column::<Float64Array>(b, n, path);
+    let t = |n| column::<BooleanArray>(b, n, path);
+    let (ep, fr, ix, ac) = (i("episode_index")?, i("frame_index")?, i("index")?, i("action")?);
+    let (rw, x, z, yaw, pitch, dtg) =
+        (f("next.reward")?, f("pose.x")?, f("pose.z")?, f("pose.yaw")?, f("pose.pitch")?, f("distance.geodesic")?);
+    let (done, success, collided) = (t("next.done")?, t("next.success")?, t("next.collided")?);
+    let sh = column::<FixedSizeBinaryArray>(b, "state_hash", path)?;
+    let oh = column::<FixedSizeBinaryArray>(b, "observation.hash", path)?;
+    let im = column::<BinaryArray>(b, "observation.image", path)?;
+    let policy = read_policy(b, path)?;
+    for r in 0..b.num_rows() {
+        rows.push(HouseStepRow {
+            episode_index: ep.value(r),
+            frame_index: fr.value(r),
+            index: ix.value(r),
+            action: ac.is_valid(r).then(|| ac.value(r)),
+            reward: rw.value(r),
+            done: done.value(r),
+            success: success.value(r),
+            collided: collided.value(r),
+            pose: [x.value(r), z.value(r), yaw.value(r)],
+            pitch: pitch.value(r),
+            dtg: dtg.value(r),
+            state_hash: hash32(sh.value(r), path)?,
+            observation_hash: if oh.is_valid(r) { Some(hash32(oh.value(r), path)?) } else { None },
+            image_png: im.is_valid(r).then(|| im.value(r).to_vec()),
+            policy: policy.as_ref().and_then(|p| p(r)),
+        });
     }
     Ok(rows)
 }

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent::AgentKind;
 use crate::env::{MazeConfig, RewardKind};
-use crate::render::RenderSettings;
+use crate::render::{ImageCompression, RenderSettings};
 use crate::task::{EXTERNAL_AGENT, ExternalRef, PolicyRef, RecordError, RunSettings, Shard};
 use crate::world::{MazeSource, TestSetName};
 
@@ -32,6 +32,11 @@ pub struct RunConfig {
     pub observe: Option<[usize; 2]>,
     /// Whether observation images are stored (Parquet and MCAP).
     pub images: bool,
+    /// How the stored images are PNG-compressed; none when no images are stored (a manifest of
+    /// an image run without it means [`ImageCompression::Balanced`], what vsn wrote before the
+    /// level was a setting).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub image_compression: Option<ImageCompression>,
     /// Number of episodes (test mazes 0..episodes).
     pub episodes: usize,
     /// Encoder whose embeddings are stored: a model file, or `builtin:tiny`.
@@ -111,6 +116,7 @@ impl RunConfig {
             max_steps: maze.max_steps,
             observe: maze.observation.map(|r| [r.width, r.height]),
             images: false,
+            image_compression: None,
             episodes: crate::world::TESTSET_MAZES,
             encoder: None,
             shard: None,
@@ -179,6 +185,10 @@ impl RunSettings for RunConfig {
 
     fn images(&self) -> bool {
         self.images
+    }
+
+    fn image_compression(&self) -> Option<ImageCompression> {
+        self.image_compression
     }
 
     fn encoder(&self) -> Option<&str> {

@@ -119,12 +119,12 @@ impl Task for Maze {
         crate::env::Action::ALL.len()
     }
 
-    fn write_steps(path: &Path, rows: &[StepRow]) -> Result<(), RecordError> {
-        rows::write_steps(path, rows)
+    fn steps_batch(rows: &[StepRow], policy: Option<usize>) -> Result<arrow_array::RecordBatch, RecordError> {
+        rows::steps_batch(rows, policy)
     }
 
-    fn read_steps(path: &Path, _config: &RunConfig) -> Result<Vec<StepRow>, RecordError> {
-        rows::read_steps(path)
+    fn steps_of_batch(batch: &arrow_array::RecordBatch, path: &Path) -> Result<Vec<StepRow>, RecordError> {
+        rows::steps_of_batch(batch, path)
     }
 
     fn write_episodes(path: &Path, rows: &[EpisodeRow]) -> Result<(), RecordError> {

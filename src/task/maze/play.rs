@@ -12,7 +12,7 @@ use crate::env::{Action, EpisodeResult, MazeConfig, MazeEnv, StepChain, StepOutc
 use crate::hash::hex;
 use crate::seed::SeedTree;
 use crate::sim::reference_distance;
-use crate::task::{EXTERNAL_AGENT, RecordError, agent_node, policy_step};
+use crate::task::{EXTERNAL_AGENT, RecordError, RunSettings, agent_node, policy_step};
 use crate::world::{MazeSource, TestSet};
 
 /// What [`play_episode`] calls with every step: the step, the agent's choice that led to it,
@@ -157,12 +157,13 @@ impl Simulation {
         let mut cache = EmbeddingCache::default();
         let mut steps = Vec::new();
         let mut failure = None;
+        let compression = config.png_compression();
         let played = play_episode(env, agent, &seeds, index, &mut |outcome, choice, env, chain| {
             let scene = env.scene();
             let distance =
                 scene.map_or(f64::NAN, |s| reference_distance(s.goal.x - outcome.pose.x, s.goal.z - outcome.pose.z));
             let image_png = if config.images {
-                env.observation().and_then(|img| match img.to_png() {
+                env.observation().and_then(|img| match img.to_png_with(compression) {
                     Ok(png) => Some(png),
                     Err(e) => {
                         failure = Some(e.to_string());

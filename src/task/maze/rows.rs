@@ -205,7 +205,7 @@ pub(super) fn first_difference(a: &StepRow, b: &StepRow) -> Option<Difference> {
     Some(Difference { field: field.to_string(), expected: show(a), got: show(b) })
 }
 
-fn steps_schema(with_policy: bool) -> Schema {
+fn steps_schema(policy: Option<usize>) -> Schema {
     let mut fields = vec![
         Field::new("episode_index", DataType::Int64, false),
         Field::new("frame_index", DataType::Int64, false),
@@ -229,8 +229,8 @@ fn steps_schema(with_policy: bool) -> Schema {
             true,
         ),
     ];
-    if with_policy {
-        fields.extend(policy_fields(3));
+    if let Some(n) = policy {
+        fields.extend(policy_fields(n));
     }
     Schema::new(fields)
 }
@@ -258,8 +258,9 @@ fn arrow_err(path: &Path) -> impl Fn(arrow_schema::ArrowError) -> RecordError + 
     move |e| RecordError::io(path, e)
 }
 
-/// Writes a steps table.
-pub(super) fn write_steps(path: &Path, rows: &[StepRow]) -> Result<(), RecordError> {
+/// The steps table's batch of `rows` (with the policy columns over `policy` actions).
+pub(super) fn steps_batch(rows: &[StepRow], policy: Option<usize>) -> Result<RecordBatch, RecordError> {
+    let path = Path::new("(steps table)");
     let i64s = |f: fn(&StepRow) -> i64| Arc::new(rows.iter().map(f).collect::<Int64Array>()) as ArrayRef;
     let f64s = |f: fn(&StepRow) -> f64| {
         let mut b = Float64Builder::with_capacity(rows.len());
@@ -313,12 +314,10 @@ pub(super) fn write_steps(path: &Path, rows: &[StepRow]) -> Result<(), RecordErr
         Arc::new(embedding.finish()),
     ];
     // Runs of agents without a policy keep the table they always had.
-    let with_policy = rows.iter().any(|r| r.policy.is_some());
-    if with_policy {
-        columns.extend(policy_columns(&rows.iter().map(|r| r.policy).collect::<Vec<_>>(), 3));
+    if let Some(n) = policy {
+        columns.extend(policy_columns(&rows.iter().map(|r| r.policy).collect::<Vec<_>>(), n));
     }
-    let batch = RecordBatch::try_new(Arc::new(steps_schema(with_policy)), columns).map_err(arrow_err(path))?;
-    write_batch(path, &batch, STEPS_SCHEMA)
+    RecordBatch::try_new(Arc::new(steps_schema(policy)), columns).map_err(arrow_err(path))
 }
 
 /// Writes an episodes table.
@@ -354,49 +353,52 @@ pub(super) fn write_episodes(path: &Path, rows: &[EpisodeRow]) -> Result<(), Rec
 
 /// Reads a steps table.
 pub fn read_steps(path: &Path) -> Result<Vec<StepRow>, RecordError> {
-    let mut rows = Vec::new();
-    for b in read_batches(path, STEPS_SCHEMA)? {
-        let i = |n| column::<Int64Array>(&b, n, path);
-        let f = |n| column::<Float64Array>(&b, n, path);
-        let t = |n| column::<BooleanArray>(&b, n, path);
-        let (ep, fr, ix, act) = (i("episode_index")?, i("frame_index")?, i("index")?, i("action")?);
-        let (ts, rw, px, pz, pd, dist) =
-            (f("timestamp")?, f("next.reward")?, f("pose.x")?, f("pose.z")?, f("pose.dir")?, f("distance.euclidean")?);
-        let (dn, sc, rc) = (t("next.done")?, t("next.success")?, t("next.reached")?);
-        let sh = column::<FixedSizeBinaryArray>(&b, "state_hash", path)?;
-        let oh = column::<FixedSizeBinaryArray>(&b, "observation.hash", path)?;
-        let im = column::<BinaryArray>(&b, "observation.image", path)?;
-        let em = column::<arrow_array::ListArray>(&b, "observation.embedding", path)?;
-        let policy = read_policy(&b, path)?;
-        for k in 0..b.num_rows() {
-            rows.push(StepRow {
-                episode_index: ep.value(k),
-                frame_index: fr.value(k),
-                index: ix.value(k),
-                timestamp: ts.value(k),
-                action: act.is_valid(k).then(|| act.value(k)),
-                reward: rw.value(k),
-                done: dn.value(k),
-                success: sc.value(k),
-                reached: rc.value(k),
-                pose: [px.value(k), pz.value(k), pd.value(k)],
-                distance: dist.value(k),
-                state_hash: hash32(sh.value(k), path)?,
-                observation_hash: if oh.is_valid(k) { Some(hash32(oh.value(k), path)?) } else { None },
-                image_png: im.is_valid(k).then(|| im.value(k).to_vec()),
-                embedding: if em.is_valid(k) {
-                    let v = em.value(k);
-                    let f = v
-                        .as_any()
-                        .downcast_ref::<arrow_array::Float32Array>()
-                        .ok_or_else(|| RecordError::corrupt(path, "observation.embedding is not float32"))?;
-                    Some(f.values().to_vec())
-                } else {
-                    None
-                },
-                policy: policy.as_ref().and_then(|p| p(k)),
-            });
-        }
+    crate::task::read_all_steps::<super::Maze>(path)
+}
+
+/// The step rows of one batch of a steps table (read from `path`).
+pub(super) fn steps_of_batch(b: &RecordBatch, path: &Path) -> Result<Vec<StepRow>, RecordError> {
+    let mut rows = Vec::with_capacity(b.num_rows());
+    let i = |n| column::<Int64Array>(b, n, path);
+    let f = |n| column::<Float64Array>(b, n, path);
+    let t = |n| column::<BooleanArray>(b, n, path);
+    let (ep, fr, ix, act) = (i("episode_index")?, i("frame_index")?, i("index")?, i("action")?);
+    let (ts, rw, px, pz, pd, dist) =
+        (f("timestamp")?, f("next.reward")?, f("pose.x")?, f("pose.z")?, f("pose.dir")?, f("distance.euclidean")?);
+    let (dn, sc, rc) = (t("next.done")?, t("next.success")?, t("next.reached")?);
+    let sh = column::<FixedSizeBinaryArray>(b, "state_hash", path)?;
+    let oh = column::<FixedSizeBinaryArray>(b, "observation.hash", path)?;
+    let im = column::<BinaryArray>(b, "observation.image", path)?;
+    let em = column::<arrow_array::ListArray>(b, "observation.embedding", path)?;
+    let policy = read_policy(b, path)?;
+    for k in 0..b.num_rows() {
+        rows.push(StepRow {
+            episode_index: ep.value(k),
+            frame_index: fr.value(k),
+            index: ix.value(k),
+            timestamp: ts.value(k),
+            action: act.is_valid(k).then(|| act.value(k)),
+            reward: rw.value(k),
+            done: dn.value(k),
+            success: sc.value(k),
+            reached: rc.value(k),
+            pose: [px.value(k), pz.value(k), pd.value(k)],
+            distance: dist.value(k),
+            state_hash: hash32(sh.value(k), path)?,
+            observation_hash: if oh.is_valid(k) { Some(hash32(oh.value(k), path)?) } else { None },
+            image_png: im.is_valid(k).then(|| im.value(k).to_vec()),
+            embedding: if em.is_valid(k) {
+                let v = em.value(k);
+                let f = v
+                    .as_any()
+                    .downcast_ref::<arrow_array::Float32Array>()
+                    .ok_or_else(|| RecordError::corrupt(path, "observation.embedding is not float32"))?;
+                Some(f.values().to_vec())
+            } else {
+                None
+            },
+            policy: policy.as_ref().and_then(|p| p(k)),
+        });
     }
     Ok(rows)
 }
