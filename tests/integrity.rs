@@ -2,7 +2,7 @@
 //! embeddings stored) in 320 reproducible ways — bit flips, zeroed blocks, truncations,
 //! deletions, files swapped between episodes, manifest edits — and every time `vsn verify` and
 //! `vsn replay` exit 1 or 2 without panicking, naming the damaged file. The same holds for 160
-//! damages each of a maze-stream run stored in parts and of a training run (bit flips, zeroed
+//! damages each of a maze-stream run stored in parts (images stored) and of a training run (bit flips, zeroed
 //! blocks, truncations, deletions, swaps within a folder, appended bytes), and for 96 damages
 //! each of four house runs: a test-set run with images, a stream of fresh houses in parts, two
 //! shards merged, and an external agent's run (what the Python package records). Bytes
@@ -241,7 +241,7 @@ fn no_damage_to_a_stream_run_in_parts_passes() {
     let base = tmp("stream");
     let o = Command::new(env!("CARGO_BIN_EXE_vsn"))
         .args(["record", "--mazes", "vsn-s3", "--episodes", "12", "--episodes-per-file", "5", "--max-steps", "40"])
-        .args(["--observe", "24x18", "--out"])
+        .args(["--observe", "24x18", "--images", "--out"])
         .arg(&base)
         .output()
         .unwrap();

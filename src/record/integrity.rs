@@ -5,20 +5,19 @@
 //! pixels its row's observation hash names, every stored embedding of one dimension, and the
 //! task's own checks of each episode.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeSet, VecDeque};
 use std::path::Path;
 
 use rayon::prelude::*;
 use serde::Serialize;
-use sha2::{Digest, Sha256};
 
 use super::layout::{Episode, FileLayout, committed, read_committed};
 use super::manifest::{FileSum, Manifest};
-use super::mcap_log::{camera_message, read_mcap};
+use super::mcap_log::{LogMessage, LogReader, camera_message};
 use super::{RecordError, Run};
 use crate::hash::hex;
 use crate::render::Image;
-use crate::task::{EpisodeRecord, RunSettings, StepRecord, Task, agent_node, content_hash};
+use crate::task::{EpisodeRecord, RunSettings, StepReader, StepRecord, Task, agent_node, content_hash};
 
 /// One thing wrong with a run: the file, and where in it.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -289,9 +288,10 @@ fn extra_files<C: RunSettings>(dir: &Path, manifest: &Manifest<C>) -> Vec<String
     extra
 }
 
-/// Decodes every committed table part by part, checks its rows, and compares them with the
-/// MCAP log (each part's file, or `run.mcap` once all are read); returns the episode hashes in
-/// order. Memory holds one part's rows (and, for the one growing log, every step's log fields).
+/// Decodes every committed table part by part and each part an episode at a time, checks its
+/// rows, and compares them with the MCAP log read alongside (each part's own file, or the one
+/// `run.mcap`); returns the episode hashes in order. Memory holds about one episode's rows and
+/// messages, whatever the part size.
 fn check_tables_and_log<T: Task>(
     dir: &Path,
     manifest: &Manifest<T::Config>,
@@ -300,13 +300,18 @@ fn check_tables_and_log<T: Task>(
     let config = &manifest.config;
     let layout = FileLayout::of(config);
     let committed = committed(manifest);
+    let episode_range = committed.start as i64..committed.end as i64;
     let mut state = TableState { next_index: 0, dim: None, hashes: Vec::new() };
-    let mut growing: Vec<T::Step> = Vec::new();
+    let mut growing = (!layout.rolling() && !committed.is_empty()).then(|| {
+        let complete = manifest.completed_episodes == config.episode_range().len();
+        let limit = manifest.files.get("run.mcap").map(|f| f.size);
+        LogCheck::open(dir, "run.mcap", (limit, complete), report)
+    });
     for p in layout.parts(committed.clone()) {
         let (sname, ename) = (layout.table_name("steps", p), layout.table_name("episodes", p));
         let episodes: Vec<usize> = layout.part_episodes(p).filter(|k| committed.contains(k)).collect();
-        let steps = match T::read_steps(&dir.join(&sname), config) {
-            Ok(s) => s,
+        let mut steps = match StepReader::<T>::open(&dir.join(&sname)) {
+            Ok(steps) => PartSteps { reader: steps, pending: VecDeque::new() },
             Err(e) => {
                 report.problems.push(Problem::file(&sname, format!("does not decode ({e})")));
                 continue;
@@ -325,31 +330,149 @@ fn check_tables_and_log<T: Task>(
                 vec![None; episodes.len()]
             }
         };
-        let mut part_steps = Vec::with_capacity(steps.len());
-        // Each episode's rows are the next run of its index; the part's last takes the rest.
-        let mut steps = steps.into_iter().peekable();
+        let mut own = layout.rolling().then(|| LogCheck::open(dir, &layout.log_name(p), (None, true), report));
+        let mut whole = true;
         for (i, (&k, row)) in episodes.iter().zip(rows).enumerate() {
-            let mine: Vec<T::Step> = if i + 1 == episodes.len() {
-                steps.by_ref().collect()
-            } else {
-                std::iter::from_fn(|| steps.next_if(|s| s.episode_index() == k as i64)).collect()
+            // Each episode's rows are the next run of its index; the part's last takes the rest.
+            let mine = match steps.take(k as i64, i + 1 == episodes.len()) {
+                Ok(mine) => mine,
+                Err(e) => {
+                    report.problems.push(Problem::file(&sname, format!("does not decode ({e})")));
+                    whole = false;
+                    break;
+                }
             };
             check_episode::<T>(config, k, (&sname, &ename), &mine, row, &mut state, report);
-            part_steps.extend(mine);
+            if let Some(log) = own.as_mut().or(growing.as_mut()) {
+                log.episode::<T>(k as i64, &mine, report);
+            }
         }
-        if layout.rolling() {
-            let episodes = layout.part_episodes(p);
-            check_log_file::<T>(dir, &layout.log_name(p), (None, true), episodes, &part_steps, report);
-        } else {
-            growing.extend(part_steps);
+        if let (Some(log), true) = (own, whole) {
+            log.finish(episode_range.clone(), report);
         }
     }
-    if !layout.rolling() && !committed.is_empty() {
-        let complete = manifest.completed_episodes == config.episode_range().len();
-        let limit = manifest.files.get("run.mcap").map(|f| f.size);
-        check_log_file::<T>(dir, "run.mcap", (limit, complete), committed, &growing, report);
+    if let Some(log) = growing {
+        log.finish(episode_range, report);
     }
     state.hashes
+}
+
+/// A part's steps table as verify reads it: a batch of rows at a time.
+struct PartSteps<T: Task> {
+    reader: StepReader<T>,
+    pending: VecDeque<T::Step>,
+}
+
+impl<T: Task> PartSteps<T> {
+    /// The next rows of episode `k` (with `rest`, every row left).
+    fn take(&mut self, k: i64, rest: bool) -> Result<Vec<T::Step>, RecordError> {
+        let mut mine = Vec::new();
+        loop {
+            while let Some(s) = self.pending.pop_front() {
+                if !rest && s.episode_index() != k {
+                    self.pending.push_front(s);
+                    return Ok(mine);
+                }
+                mine.push(s);
+            }
+            match self.reader.next() {
+                Some(batch) => self.pending.extend(batch?),
+                None => return Ok(mine),
+            }
+        }
+    }
+}
+
+/// An MCAP log compared with the tables as both are read, episode by episode. After its first
+/// problem the rest of the file is not compared.
+struct LogCheck {
+    name: String,
+    reader: Option<LogReader>,
+}
+
+impl LogCheck {
+    /// Opens the log `name` (its first `limit` bytes; with its summary when `complete`).
+    fn open(dir: &Path, name: &str, (limit, complete): (Option<u64>, bool), report: &mut IntegrityReport) -> Self {
+        let reader = match LogReader::open(&dir.join(name), limit, complete) {
+            Ok(reader) => Some(reader),
+            Err(e) => {
+                report.problems.push(Problem::file(name, format!("does not decode ({e})")));
+                None
+            }
+        };
+        LogCheck { name: name.to_string(), reader }
+    }
+
+    fn fail(&mut self, report: &mut IntegrityReport, problem: Problem) {
+        report.problems.push(problem);
+        self.reader = None;
+    }
+
+    /// Reads episode `k`'s messages, up to its end marker, and compares them with its rows:
+    /// every step message and camera message byte for byte with the one its row is written as.
+    fn episode<T: Task>(&mut self, k: i64, rows: &[T::Step], report: &mut IntegrityReport) {
+        let Some(reader) = &mut self.reader else { return };
+        let (mut steps, mut images, mut ended) = (Vec::new(), Vec::new(), false);
+        while !ended {
+            match reader.next_message() {
+                Err(e) => return self.fail(report, Problem::file(&self.name, format!("does not decode ({e})"))),
+                Ok(None) => break,
+                Ok(Some(LogMessage::Step(e, data))) => steps.push((e, data)),
+                Ok(Some(LogMessage::Camera(t, data))) => images.push((t, data)),
+                Ok(Some(LogMessage::End(e))) if e == k => ended = true,
+                Ok(Some(LogMessage::End(e))) => {
+                    let message = format!("the end marker of episode {e} where episode {k}'s belongs");
+                    return self.fail(report, Problem::file(&self.name, message));
+                }
+                Ok(Some(LogMessage::Other)) => {}
+            }
+        }
+        let disagree = |step: Option<i64>, field: &str, what: String| {
+            Problem::at(&self.name, k, step, field, format!("the log and the steps table disagree{what}"))
+        };
+        if steps.len() != rows.len() || steps.iter().any(|(e, _)| *e != k) {
+            let what = format!(": {} step messages, {} rows", steps.len(), rows.len());
+            return self.fail(report, disagree(None, "steps", what));
+        }
+        // Only a mismatch is decoded, to name the field.
+        let mismatch = rows.par_iter().zip(&steps).find_first(|(r, (_, l))| T::step_message(r) != *l);
+        if let Some((r, (_, l))) = mismatch {
+            let expected: serde_json::Value = serde_json::from_slice(&T::step_message(r)).unwrap_or_default();
+            let found: serde_json::Value = serde_json::from_slice(l).unwrap_or_default();
+            let field = first_json_difference(&expected, &found).unwrap_or_else(|| "message".to_string());
+            return self.fail(report, disagree(Some(r.frame_index()), &field, String::new()));
+        }
+        let framed: Vec<&T::Step> = rows.iter().filter(|r| r.image_png().is_some()).collect();
+        let same_images = framed.len() == images.len()
+            && framed.par_iter().zip(&images).all(|(r, (t, data))| {
+                *t == r.index().max(0) as u64
+                    && r.image_png().is_some_and(|png| camera_message(r.index(), png) == *data)
+            });
+        if !same_images {
+            let message = format!("episode {k}: its camera images are not the steps table's");
+            return self.fail(report, Problem::file(&self.name, message));
+        }
+        if !ended {
+            return self.fail(report, Problem::file(&self.name, format!("no end marker for episode {k}")));
+        }
+    }
+
+    /// After the last committed episode of the file: no message of a committed episode may
+    /// follow (the growing log of an incomplete run may hold uncommitted ones).
+    fn finish(mut self, committed: std::ops::Range<i64>, report: &mut IntegrityReport) {
+        let Some(reader) = &mut self.reader else { return };
+        loop {
+            match reader.next_message() {
+                Err(e) => return self.fail(report, Problem::file(&self.name, format!("does not decode ({e})"))),
+                Ok(None) => return,
+                Ok(Some(LogMessage::Step(e, _) | LogMessage::End(e))) if committed.contains(&e) => {
+                    let message = format!("messages of episode {e} after its end marker");
+                    return self.fail(report, Problem::file(&self.name, message));
+                }
+                Ok(Some(_)) => {}
+            }
+        }
+    }
 }
 
 /// What checking the tables carries from episode to episode.
@@ -446,70 +569,4 @@ fn first_json_difference(a: &serde_json::Value, b: &serde_json::Value) -> Option
         return (a != b).then(|| "message".to_string());
     };
     a.keys().chain(b.keys()).find(|k| a.get(*k) != b.get(*k)).cloned()
-}
-
-/// Decodes one MCAP file (its first `limit` bytes; with its summary when `complete`) and
-/// compares its messages of `committed` episodes with their step rows `rows`.
-fn check_log_file<T: Task>(
-    dir: &Path,
-    name: &str,
-    (limit, complete): (Option<u64>, bool),
-    committed: std::ops::Range<usize>,
-    rows: &[T::Step],
-    report: &mut IntegrityReport,
-) {
-    let log = match read_mcap(&dir.join(name), limit, complete) {
-        Ok(log) => log,
-        Err(e) => {
-            report.problems.push(Problem::file(name, format!("does not decode ({e})")));
-            return;
-        }
-    };
-    let (first, end) = (committed.start as i64, committed.end as i64);
-    let logged: Vec<&[u8]> =
-        log.steps.iter().filter(|(e, _)| (first..end).contains(e)).map(|(_, m)| m.as_slice()).collect();
-    if logged.len() != rows.len() {
-        report.problems.push(Problem::file(
-            name,
-            format!("{} steps of committed episodes, the tables hold {}", logged.len(), rows.len()),
-        ));
-        return;
-    }
-    // Each message must be, byte for byte, the one its row is written as; only a mismatch is
-    // decoded, to name the field.
-    let mismatch = rows.par_iter().zip(logged).find_first(|(r, l)| T::step_message(r) != *l);
-    if let Some((r, l)) = mismatch {
-        let expected: serde_json::Value = serde_json::from_slice(&T::step_message(r)).unwrap_or_default();
-        let found: serde_json::Value = serde_json::from_slice(l).unwrap_or_default();
-        let field = first_json_difference(&expected, &found).unwrap_or_else(|| "message".to_string());
-        report.problems.push(Problem::at(
-            name,
-            r.episode_index(),
-            Some(r.frame_index()),
-            &field,
-            "the log and the steps table disagree".to_string(),
-        ));
-        return;
-    }
-    let ended: Vec<i64> = log.ended.iter().copied().filter(|e| (first..end).contains(e)).collect();
-    if ended != (first..end).collect::<Vec<_>>() {
-        report
-            .problems
-            .push(Problem::file(name, format!("end markers for episodes {ended:?}, {first}..{end} expected")));
-    }
-    // The camera messages the rows' frames are written as, by their hashes.
-    let stored: Vec<(u64, [u8; 32])> = rows
-        .par_iter()
-        .filter_map(|r| {
-            let png = r.image_png()?;
-            Some((r.index().max(0) as u64, Sha256::digest(camera_message(r.index(), png)).into()))
-        })
-        .collect();
-    // Images past the committed steps' global indices are uncommitted.
-    let last = rows.last().map_or(0, |r| r.index().max(0) as u64);
-    let logged_images: Vec<(u64, [u8; 32])> =
-        log.images.iter().filter(|(t, _)| *t <= last && !rows.is_empty()).copied().collect();
-    if stored != logged_images {
-        report.problems.push(Problem::file(name, "its camera images are not the steps table's"));
-    }
 }

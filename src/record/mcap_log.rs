@@ -8,12 +8,11 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use base64::Engine;
 use mcap::records::{MessageHeader, Metadata};
 use serde_json::{Value, json};
-use sha2::{Digest, Sha256};
 
 use super::RecordError;
 use crate::task::{EpisodeRecord, StepRecord, Task};
@@ -267,15 +266,17 @@ pub fn read_mcap_steps(path: &Path) -> Result<(Vec<Value>, Vec<i64>), RecordErro
     Ok((steps, ended))
 }
 
-/// Everything `vsn verify` compares in an MCAP log.
-#[derive(Clone, Debug, Default)]
-pub struct McapContents {
-    /// `/vsn/step` messages, in order: the episode each names, and its bytes.
-    pub steps: Vec<(i64, Vec<u8>)>,
-    /// Episodes whose end marker was read.
-    pub ended: Vec<i64>,
-    /// `/vsn/camera` messages: (log time in ticks, the SHA-256 of the message's bytes).
-    pub images: Vec<(u64, [u8; 32])>,
+/// A message of a run's log as `vsn verify` compares it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LogMessage {
+    /// A `/vsn/step` message: the episode it names, and its bytes.
+    Step(i64, Vec<u8>),
+    /// The `/vsn/episode` end marker of an episode.
+    End(i64),
+    /// A `/vsn/camera` message: its global step (log time in ticks), and its bytes.
+    Camera(u64, Vec<u8>),
+    /// Any other message of the log's channels (checked to decode).
+    Other,
 }
 
 /// The one field of a step message or episode event that reading a log needs.
@@ -286,64 +287,81 @@ struct Head {
     event: Option<String>,
 }
 
-/// Reads an MCAP log (its first `limit` bytes: what was committed) as a stream, failing on the
-/// first record that does not decode; `complete` also requires its summary and closing magic
-/// (a finished run's log). Memory holds one chunk of the file at a time, and of its messages
-/// only the step messages and each frame's hash.
-pub fn read_mcap(path: &Path, limit: Option<u64>, complete: bool) -> Result<McapContents, RecordError> {
-    use std::io::{Read, Seek, SeekFrom};
-    let io = |e: std::io::Error| RecordError::io(path, e);
-    let mut file = File::open(path).map_err(io)?;
-    let size = file.metadata().map_err(io)?.len();
-    let end = limit.map_or(size, |l| l.min(size));
-    let magic = mcap::MAGIC.len() as u64;
-    let mut read_magic = |at: u64| -> Result<bool, RecordError> {
-        let mut found = vec![0u8; mcap::MAGIC.len()];
-        if end < magic {
-            return Ok(false);
+/// A run's MCAP log read as a stream, message by message ([`LogReader::next_message`]): memory
+/// holds one chunk of the file at a time.
+pub struct LogReader {
+    path: PathBuf,
+    messages: mcap::io::MessageReader<std::io::Take<std::io::BufReader<File>>>,
+    read: usize,
+}
+
+impl LogReader {
+    /// Opens an MCAP log (its first `limit` bytes: what was committed); `complete` also
+    /// requires its summary and closing magic (a finished run's log).
+    pub fn open(path: &Path, limit: Option<u64>, complete: bool) -> Result<LogReader, RecordError> {
+        use std::io::{Read, Seek, SeekFrom};
+        let io = |e: std::io::Error| RecordError::io(path, e);
+        let mut file = File::open(path).map_err(io)?;
+        let size = file.metadata().map_err(io)?.len();
+        let end = limit.map_or(size, |l| l.min(size));
+        let magic = mcap::MAGIC.len() as u64;
+        let mut magic_at = |at: u64| -> Result<bool, RecordError> {
+            let mut found = vec![0u8; mcap::MAGIC.len()];
+            if end < magic {
+                return Ok(false);
+            }
+            file.seek(SeekFrom::Start(at)).map_err(io)?;
+            file.read_exact(&mut found).map_err(io)?;
+            Ok(found == mcap::MAGIC)
+        };
+        if !magic_at(0)? {
+            return Err(RecordError::corrupt(path, "not an MCAP file (no MCAP magic at the start)"));
         }
-        file.seek(SeekFrom::Start(at)).map_err(io)?;
-        file.read_exact(&mut found).map_err(io)?;
-        Ok(found == mcap::MAGIC)
-    };
-    if !read_magic(0)? {
-        return Err(RecordError::corrupt(path, "not an MCAP file (no MCAP magic at the start)"));
+        if complete && !magic_at(end - magic)? {
+            return Err(RecordError::corrupt(path, "the log of a finished run has no closing MCAP magic (cut short?)"));
+        }
+        file.seek(SeekFrom::Start(0)).map_err(io)?;
+        let options =
+            mcap::sans_io::LinearReaderOptions::default().with_validate_chunk_crcs(true).with_skip_end_magic(!complete);
+        let source = std::io::BufReader::with_capacity(1 << 20, file).take(end);
+        let messages = mcap::io::MessageReader::new_with_options(source, options);
+        Ok(LogReader { path: path.to_path_buf(), messages, read: 0 })
     }
-    if complete && !read_magic(end - magic)? {
-        return Err(RecordError::corrupt(path, "the log of a finished run has no closing MCAP magic (cut short?)"));
-    }
-    file.seek(SeekFrom::Start(0)).map_err(io)?;
-    let options =
-        mcap::sans_io::LinearReaderOptions::default().with_validate_chunk_crcs(true).with_skip_end_magic(!complete);
-    let source = std::io::BufReader::with_capacity(1 << 20, file).take(end);
-    let mut out = McapContents::default();
-    for (n, message) in mcap::io::MessageReader::new_with_options(source, options).enumerate() {
+
+    /// The next message (none at the end), failing on the first record that does not decode.
+    pub fn next_message(&mut self) -> Result<Option<LogMessage>, RecordError> {
+        let n = self.read;
+        let Some(message) = self.messages.next() else { return Ok(None) };
+        self.read += 1;
+        let path = &self.path;
         let message =
             message.map_err(|e| RecordError::corrupt(path, format!("record after message {n} is damaged ({e})")))?;
         let bad = |what: &str, e: &dyn std::fmt::Display| {
             RecordError::corrupt(path, format!("message {n} on {what} does not decode ({e})"))
         };
-        let data = &message.data[..];
-        match message.channel.topic.as_str() {
+        let data = message.data.into_owned();
+        Ok(Some(match message.channel.topic.as_str() {
             "/vsn/step" => {
-                let head: Head = serde_json::from_slice(data).map_err(|e| bad("/vsn/step", &e))?;
-                out.steps.push((head.episode_index, data.to_vec()));
+                let head: Head = serde_json::from_slice(&data).map_err(|e| bad("/vsn/step", &e))?;
+                LogMessage::Step(head.episode_index, data)
             }
             "/vsn/episode" => {
-                let head: Head = serde_json::from_slice(data).map_err(|e| bad("/vsn/episode", &e))?;
+                let head: Head = serde_json::from_slice(&data).map_err(|e| bad("/vsn/episode", &e))?;
                 if head.event.as_deref() == Some("end") {
-                    out.ended.push(head.episode_index);
+                    LogMessage::End(head.episode_index)
+                } else {
+                    LogMessage::Other
                 }
             }
             "/vsn/camera" => {
-                serde_json::from_slice::<serde::de::IgnoredAny>(data).map_err(|e| bad("/vsn/camera", &e))?;
-                out.images.push((message.log_time / TICK_NS, Sha256::digest(data).into()));
+                serde_json::from_slice::<serde::de::IgnoredAny>(&data).map_err(|e| bad("/vsn/camera", &e))?;
+                LogMessage::Camera(message.log_time / TICK_NS, data)
             }
             topic @ ("/vsn/pose" | "/tf" | "/vsn/scene" | "/vsn/policy") => {
-                serde_json::from_slice::<serde::de::IgnoredAny>(data).map_err(|e| bad(topic, &e))?;
+                serde_json::from_slice::<serde::de::IgnoredAny>(&data).map_err(|e| bad(topic, &e))?;
+                LogMessage::Other
             }
             other => return Err(RecordError::corrupt(path, format!("message {n} is on an unknown channel '{other}'"))),
-        }
+        }))
     }
-    Ok(out)
 }

@@ -22,7 +22,7 @@ pub use layout::{
 pub use manifest::{FileSum, MANIFEST_SCHEMA, Manifest, ManifestOf, hold_manifest_writes};
 #[cfg(feature = "train")]
 pub(crate) use mcap_log::create_writer as create_mcap_writer;
-pub use mcap_log::{McapContents, read_mcap, read_mcap_steps};
+pub use mcap_log::{LogMessage, LogReader, read_mcap_steps};
 pub use merge::merge;
 pub use open::{AnyGolden, AnyRun, AnySide, Run, Side, is_training_run, open_golden, open_run, open_side};
 pub use run::{encoder_sha256, record, resume};
