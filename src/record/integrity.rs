@@ -453,7 +453,7 @@ impl LogCheck {
             return self.fail(report, Problem::file(&self.name, message));
         }
         if !ended {
-            return self.fail(report, Problem::file(&self.name, format!("no end marker for episode {k}")));
+            self.fail(report, Problem::file(&self.name, format!("no end marker for episode {k}")));
         }
     }
 

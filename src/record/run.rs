@@ -153,11 +153,8 @@ fn play_rest<T: Task>(writer: RunWriter<T>, simulation: &T::Simulation) -> Resul
     let (played, arrivals) = mpsc::channel::<(usize, Result<Episode<T>, RecordError>)>();
     std::thread::scope(|scope| {
         let writing = scope.spawn(move || {
-            let result = write_in_order(writer, first..end, &arrivals, progress);
-            let (lock, wake) = progress;
-            lock.lock().unwrap_or_else(PoisonError::into_inner).1 = true;
-            wake.notify_all();
-            result
+            let _stop = StopOnDrop(progress);
+            write_in_order(writer, first..end, &arrivals, progress)
         });
         rayon::scope(|s| {
             for _ in 0..threads {
@@ -178,7 +175,13 @@ fn play_rest<T: Task>(writer: RunWriter<T>, simulation: &T::Simulation) -> Resul
                             return;
                         }
                         drop(state);
-                        if played.send((k, T::play(simulation, k))).is_err() {
+                        // A panic stops the writer and the other players, then goes on.
+                        let episode = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| T::play(simulation, k)))
+                            .unwrap_or_else(|panic| {
+                                drop(StopOnDrop(progress));
+                                std::panic::resume_unwind(panic)
+                            });
+                        if played.send((k, episode)).is_err() {
                             return;
                         }
                     }
@@ -186,8 +189,20 @@ fn play_rest<T: Task>(writer: RunWriter<T>, simulation: &T::Simulation) -> Resul
             }
         });
         drop(played);
-        writing.join().unwrap_or_else(|_| Err(RecordError::failed("recording", "the writer thread panicked")))
+        writing.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))
     })
+}
+
+/// Tells the players of [`play_rest`] to stop when dropped: when the writer is done or has
+/// failed, or panics (as a progress callback may).
+struct StopOnDrop<'a>(&'a (Mutex<(usize, bool)>, Condvar));
+
+impl Drop for StopOnDrop<'_> {
+    fn drop(&mut self) {
+        let (lock, wake) = self.0;
+        lock.lock().unwrap_or_else(PoisonError::into_inner).1 = true;
+        wake.notify_all();
+    }
 }
 
 /// Episodes a recording plays ahead of its writer, per thread.
