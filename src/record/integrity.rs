@@ -5,18 +5,19 @@
 //! pixels its row's observation hash names, every stored embedding of one dimension, and the
 //! task's own checks of each episode.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeSet, VecDeque};
 use std::path::Path;
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use super::layout::{Episode, FileLayout, committed, read_committed};
 use super::manifest::{FileSum, Manifest};
-use super::mcap_log::read_mcap;
+use super::mcap_log::{LogMessage, LogReader, camera_message};
 use super::{RecordError, Run};
 use crate::hash::hex;
 use crate::render::Image;
-use crate::task::{EpisodeRecord, RunSettings, StepRecord, Task, agent_node, content_hash};
+use crate::task::{EpisodeRecord, RunSettings, StepReader, StepRecord, Task, agent_node, content_hash};
 
 /// One thing wrong with a run: the file, and where in it.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -143,40 +144,47 @@ pub fn check_committed<C: RunSettings>(dir: &Path, manifest: &Manifest<C>, with_
         }
     }
     let complete = manifest.content_hash.is_some();
-    for (name, recorded) in &manifest.files {
-        if !expected.contains(name) {
-            problems.push(Problem::file(name, "listed in the manifest but not part of a committed episode"));
-            continue;
-        }
-        if name == "run.mcap" && !with_log {
-            continue;
-        }
-        let path = dir.join(name);
-        if !path.is_file() {
-            problems.push(Problem::file(name, "missing"));
-            continue;
-        }
-        let limit = (name == "run.mcap" && !complete).then_some(recorded.size);
-        let actual = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
-        match FileSum::of(&path, limit) {
-            Err(e) => problems.push(Problem::file(name, format!("unreadable ({e})"))),
-            Ok(None) => {
-                problems.push(Problem::file(name, format!("truncated: {actual} bytes, {} recorded", recorded.size)))
+    // Every file is hashed on the thread pool; the problems keep the manifest's order.
+    let files: Vec<(&String, &FileSum)> = manifest.files.iter().collect();
+    let found: Vec<Option<Problem>> = files
+        .into_par_iter()
+        .map(|(name, recorded)| {
+            if !expected.contains(name) {
+                return Some(Problem::file(name, "listed in the manifest but not part of a committed episode"));
             }
-            Ok(Some(found)) if found.size < recorded.size => problems
-                .push(Problem::file(name, format!("truncated: {} bytes, {} recorded", found.size, recorded.size))),
-            Ok(Some(found)) if found.size > recorded.size => problems.push(Problem::file(
-                name,
-                format!("{} bytes, {} recorded (written to after it was committed)", found.size, recorded.size),
-            )),
-            Ok(Some(found)) if found.sha256 != recorded.sha256 => problems.push(Problem::file(
-                name,
-                format!("content changed: SHA-256 {}, {} recorded", found.sha256, recorded.sha256),
-            )),
-            Ok(Some(_)) => {}
-        }
-    }
+            if name == "run.mcap" && !with_log {
+                return None;
+            }
+            let limit = (name == "run.mcap" && !complete).then_some(recorded.size);
+            file_problem(&dir.join(name), name, recorded, limit)
+        })
+        .collect();
+    problems.extend(found.into_iter().flatten());
     problems
+}
+
+/// What is wrong with the committed file `name` at `path` (its first `limit` bytes), recorded
+/// as `recorded`.
+fn file_problem(path: &Path, name: &str, recorded: &FileSum, limit: Option<u64>) -> Option<Problem> {
+    if !path.is_file() {
+        return Some(Problem::file(name, "missing"));
+    }
+    let actual = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    let message = match FileSum::of(path, limit) {
+        Err(e) => format!("unreadable ({e})"),
+        Ok(None) => format!("truncated: {actual} bytes, {} recorded", recorded.size),
+        Ok(Some(found)) if found.size < recorded.size => {
+            format!("truncated: {} bytes, {} recorded", found.size, recorded.size)
+        }
+        Ok(Some(found)) if found.size > recorded.size => {
+            format!("{} bytes, {} recorded (written to after it was committed)", found.size, recorded.size)
+        }
+        Ok(Some(found)) if found.sha256 != recorded.sha256 => {
+            format!("content changed: SHA-256 {}, {} recorded", found.sha256, recorded.sha256)
+        }
+        Ok(Some(_)) => return None,
+    };
+    Some(Problem::file(name, message))
 }
 
 /// The committed episodes of the run in `run` after [`verify_run`] finds it complete and
@@ -280,9 +288,10 @@ fn extra_files<C: RunSettings>(dir: &Path, manifest: &Manifest<C>) -> Vec<String
     extra
 }
 
-/// Decodes every committed table part by part, checks its rows, and compares them with the
-/// MCAP log (each part's file, or `run.mcap` once all are read); returns the episode hashes in
-/// order. Memory holds one part's rows (and, for the one growing log, every step's log fields).
+/// Decodes every committed table part by part and each part an episode at a time, checks its
+/// rows, and compares them with the MCAP log read alongside (each part's own file, or the one
+/// `run.mcap`); returns the episode hashes in order. Memory holds about one episode's rows and
+/// messages, whatever the part size.
 fn check_tables_and_log<T: Task>(
     dir: &Path,
     manifest: &Manifest<T::Config>,
@@ -291,13 +300,18 @@ fn check_tables_and_log<T: Task>(
     let config = &manifest.config;
     let layout = FileLayout::of(config);
     let committed = committed(manifest);
+    let episode_range = committed.start as i64..committed.end as i64;
     let mut state = TableState { next_index: 0, dim: None, hashes: Vec::new() };
-    let mut growing: Vec<T::Step> = Vec::new();
+    let mut growing = (!layout.rolling() && !committed.is_empty()).then(|| {
+        let complete = manifest.completed_episodes == config.episode_range().len();
+        let limit = manifest.files.get("run.mcap").map(|f| f.size);
+        LogCheck::open(dir, "run.mcap", (limit, complete), report)
+    });
     for p in layout.parts(committed.clone()) {
         let (sname, ename) = (layout.table_name("steps", p), layout.table_name("episodes", p));
         let episodes: Vec<usize> = layout.part_episodes(p).filter(|k| committed.contains(k)).collect();
-        let steps = match T::read_steps(&dir.join(&sname), config) {
-            Ok(s) => s,
+        let mut steps = match StepReader::<T>::open(&dir.join(&sname)) {
+            Ok(steps) => PartSteps { reader: steps, pending: VecDeque::new() },
             Err(e) => {
                 report.problems.push(Problem::file(&sname, format!("does not decode ({e})")));
                 continue;
@@ -316,31 +330,149 @@ fn check_tables_and_log<T: Task>(
                 vec![None; episodes.len()]
             }
         };
-        let mut part_steps = Vec::with_capacity(steps.len());
-        // Each episode's rows are the next run of its index; the part's last takes the rest.
-        let mut steps = steps.into_iter().peekable();
+        let mut own = layout.rolling().then(|| LogCheck::open(dir, &layout.log_name(p), (None, true), report));
+        let mut whole = true;
         for (i, (&k, row)) in episodes.iter().zip(rows).enumerate() {
-            let mine: Vec<T::Step> = if i + 1 == episodes.len() {
-                steps.by_ref().collect()
-            } else {
-                std::iter::from_fn(|| steps.next_if(|s| s.episode_index() == k as i64)).collect()
+            // Each episode's rows are the next run of its index; the part's last takes the rest.
+            let mine = match steps.take(k as i64, i + 1 == episodes.len()) {
+                Ok(mine) => mine,
+                Err(e) => {
+                    report.problems.push(Problem::file(&sname, format!("does not decode ({e})")));
+                    whole = false;
+                    break;
+                }
             };
             check_episode::<T>(config, k, (&sname, &ename), &mine, row, &mut state, report);
-            part_steps.extend(mine);
+            if let Some(log) = own.as_mut().or(growing.as_mut()) {
+                log.episode::<T>(k as i64, &mine, report);
+            }
         }
-        if layout.rolling() {
-            let episodes = layout.part_episodes(p);
-            check_log_file::<T>(dir, &layout.log_name(p), (None, true), episodes, &part_steps, report);
-        } else {
-            growing.extend(part_steps);
+        if let (Some(log), true) = (own, whole) {
+            log.finish(episode_range.clone(), report);
         }
     }
-    if !layout.rolling() && !committed.is_empty() {
-        let complete = manifest.completed_episodes == config.episode_range().len();
-        let limit = manifest.files.get("run.mcap").map(|f| f.size);
-        check_log_file::<T>(dir, "run.mcap", (limit, complete), committed, &growing, report);
+    if let Some(log) = growing {
+        log.finish(episode_range, report);
     }
     state.hashes
+}
+
+/// A part's steps table as verify reads it: a batch of rows at a time.
+struct PartSteps<T: Task> {
+    reader: StepReader<T>,
+    pending: VecDeque<T::Step>,
+}
+
+impl<T: Task> PartSteps<T> {
+    /// The next rows of episode `k` (with `rest`, every row left).
+    fn take(&mut self, k: i64, rest: bool) -> Result<Vec<T::Step>, RecordError> {
+        let mut mine = Vec::new();
+        loop {
+            while let Some(s) = self.pending.pop_front() {
+                if !rest && s.episode_index() != k {
+                    self.pending.push_front(s);
+                    return Ok(mine);
+                }
+                mine.push(s);
+            }
+            match self.reader.next() {
+                Some(batch) => self.pending.extend(batch?),
+                None => return Ok(mine),
+            }
+        }
+    }
+}
+
+/// An MCAP log compared with the tables as both are read, episode by episode. After its first
+/// problem the rest of the file is not compared.
+struct LogCheck {
+    name: String,
+    reader: Option<LogReader>,
+}
+
+impl LogCheck {
+    /// Opens the log `name` (its first `limit` bytes; with its summary when `complete`).
+    fn open(dir: &Path, name: &str, (limit, complete): (Option<u64>, bool), report: &mut IntegrityReport) -> Self {
+        let reader = match LogReader::open(&dir.join(name), limit, complete) {
+            Ok(reader) => Some(reader),
+            Err(e) => {
+                report.problems.push(Problem::file(name, format!("does not decode ({e})")));
+                None
+            }
+        };
+        LogCheck { name: name.to_string(), reader }
+    }
+
+    fn fail(&mut self, report: &mut IntegrityReport, problem: Problem) {
+        report.problems.push(problem);
+        self.reader = None;
+    }
+
+    /// Reads episode `k`'s messages, up to its end marker, and compares them with its rows:
+    /// every step message and camera message byte for byte with the one its row is written as.
+    fn episode<T: Task>(&mut self, k: i64, rows: &[T::Step], report: &mut IntegrityReport) {
+        let Some(reader) = &mut self.reader else { return };
+        let (mut steps, mut images, mut ended) = (Vec::new(), Vec::new(), false);
+        while !ended {
+            match reader.next_message() {
+                Err(e) => return self.fail(report, Problem::file(&self.name, format!("does not decode ({e})"))),
+                Ok(None) => break,
+                Ok(Some(LogMessage::Step(e, data))) => steps.push((e, data)),
+                Ok(Some(LogMessage::Camera(t, data))) => images.push((t, data)),
+                Ok(Some(LogMessage::End(e))) if e == k => ended = true,
+                Ok(Some(LogMessage::End(e))) => {
+                    let message = format!("the end marker of episode {e} where episode {k}'s belongs");
+                    return self.fail(report, Problem::file(&self.name, message));
+                }
+                Ok(Some(LogMessage::Other)) => {}
+            }
+        }
+        let disagree = |step: Option<i64>, field: &str, what: String| {
+            Problem::at(&self.name, k, step, field, format!("the log and the steps table disagree{what}"))
+        };
+        if steps.len() != rows.len() || steps.iter().any(|(e, _)| *e != k) {
+            let what = format!(": {} step messages, {} rows", steps.len(), rows.len());
+            return self.fail(report, disagree(None, "steps", what));
+        }
+        // Only a mismatch is decoded, to name the field.
+        let mismatch = rows.par_iter().zip(&steps).find_first(|(r, (_, l))| T::step_message(r) != *l);
+        if let Some((r, (_, l))) = mismatch {
+            let expected: serde_json::Value = serde_json::from_slice(&T::step_message(r)).unwrap_or_default();
+            let found: serde_json::Value = serde_json::from_slice(l).unwrap_or_default();
+            let field = first_json_difference(&expected, &found).unwrap_or_else(|| "message".to_string());
+            return self.fail(report, disagree(Some(r.frame_index()), &field, String::new()));
+        }
+        let framed: Vec<&T::Step> = rows.iter().filter(|r| r.image_png().is_some()).collect();
+        let same_images = framed.len() == images.len()
+            && framed.par_iter().zip(&images).all(|(r, (t, data))| {
+                *t == r.index().max(0) as u64
+                    && r.image_png().is_some_and(|png| camera_message(r.index(), png) == *data)
+            });
+        if !same_images {
+            let message = format!("episode {k}: its camera images are not the steps table's");
+            return self.fail(report, Problem::file(&self.name, message));
+        }
+        if !ended {
+            self.fail(report, Problem::file(&self.name, format!("no end marker for episode {k}")));
+        }
+    }
+
+    /// After the last committed episode of the file: no message of a committed episode may
+    /// follow (the growing log of an incomplete run may hold uncommitted ones).
+    fn finish(mut self, committed: std::ops::Range<i64>, report: &mut IntegrityReport) {
+        let Some(reader) = &mut self.reader else { return };
+        loop {
+            match reader.next_message() {
+                Err(e) => return self.fail(report, Problem::file(&self.name, format!("does not decode ({e})"))),
+                Ok(None) => return,
+                Ok(Some(LogMessage::Step(e, _) | LogMessage::End(e))) if committed.contains(&e) => {
+                    let message = format!("messages of episode {e} after its end marker");
+                    return self.fail(report, Problem::file(&self.name, message));
+                }
+                Ok(Some(_)) => {}
+            }
+        }
+    }
 }
 
 /// What checking the tables carries from episode to episode.
@@ -362,7 +494,12 @@ fn check_episode<T: Task>(
 ) {
     let (dim, next_index) = (&mut state.dim, state.next_index);
     let ki = k as i64;
-    for (n, s) in steps.iter().enumerate() {
+    // Decoding the frames is most of the work: it runs on the thread pool.
+    let decoded: Vec<Option<Result<bool, String>>> = steps
+        .par_iter()
+        .map(|s| s.image_png().map(|png| Image::from_png(png).map(|img| Some(img.sha256()) == s.observation_hash())))
+        .collect();
+    for ((n, s), decoded) in steps.iter().enumerate().zip(decoded) {
         let at = |field: &str, message: String| Problem::at(sname, ki, Some(n as i64), field, message);
         if s.episode_index() != ki || s.frame_index() != n as i64 || s.index() != next_index + n as i64 {
             report.problems.push(at(
@@ -373,15 +510,13 @@ fn check_episode<T: Task>(
         if config.observe().is_some() != s.observation_hash().is_some() {
             report.problems.push(at("observation.hash", "present exactly when observations are on".into()));
         }
-        match (s.image_png(), config.images()) {
-            (Some(png), true) => match Image::from_png(png) {
-                Ok(img) if Some(img.sha256()) == s.observation_hash() => report.images += 1,
-                Ok(_) => report.problems.push(at(
-                    "observation.image",
-                    "decodes to pixels whose SHA-256 is not the row's observation.hash".into(),
-                )),
-                Err(e) => report.problems.push(at("observation.image", e)),
-            },
+        match (decoded, config.images()) {
+            (Some(Ok(true)), true) => report.images += 1,
+            (Some(Ok(false)), true) => report.problems.push(at(
+                "observation.image",
+                "decodes to pixels whose SHA-256 is not the row's observation.hash".into(),
+            )),
+            (Some(Err(e)), true) => report.problems.push(at("observation.image", e)),
             (None, false) => {}
             (Some(_), false) => report.problems.push(at("observation.image", "stored, but the run stores none".into())),
             (None, true) => report.problems.push(at("observation.image", "missing".into())),
@@ -434,61 +569,4 @@ fn first_json_difference(a: &serde_json::Value, b: &serde_json::Value) -> Option
         return (a != b).then(|| "message".to_string());
     };
     a.keys().chain(b.keys()).find(|k| a.get(*k) != b.get(*k)).cloned()
-}
-
-/// Decodes one MCAP file (its first `limit` bytes; with its summary when `complete`) and
-/// compares its messages of `committed` episodes with their step rows `rows`.
-fn check_log_file<T: Task>(
-    dir: &Path,
-    name: &str,
-    (limit, complete): (Option<u64>, bool),
-    committed: std::ops::Range<usize>,
-    rows: &[T::Step],
-    report: &mut IntegrityReport,
-) {
-    let log = match read_mcap(&dir.join(name), limit, complete) {
-        Ok(log) => log,
-        Err(e) => {
-            report.problems.push(Problem::file(name, format!("does not decode ({e})")));
-            return;
-        }
-    };
-    let (first, end) = (committed.start as i64, committed.end as i64);
-    let in_range = |m: &serde_json::Value| m["episode_index"].as_i64().is_some_and(|e| (first..end).contains(&e));
-    let logged: Vec<_> = log.steps.iter().filter(|m| in_range(m)).collect();
-    if logged.len() != rows.len() {
-        report.problems.push(Problem::file(
-            name,
-            format!("{} steps of committed episodes, the tables hold {}", logged.len(), rows.len()),
-        ));
-        return;
-    }
-    for (l, r) in logged.iter().zip(rows) {
-        let expected: serde_json::Value = serde_json::from_slice(&T::step_message(r)).unwrap_or_default();
-        if let Some(field) = first_json_difference(&expected, l) {
-            report.problems.push(Problem::at(
-                name,
-                r.episode_index(),
-                Some(r.frame_index()),
-                &field,
-                "the log and the steps table disagree".to_string(),
-            ));
-            return;
-        }
-    }
-    let ended: Vec<i64> = log.ended.iter().copied().filter(|e| (first..end).contains(e)).collect();
-    if ended != (first..end).collect::<Vec<_>>() {
-        report
-            .problems
-            .push(Problem::file(name, format!("end markers for episodes {ended:?}, {first}..{end} expected")));
-    }
-    let stored: Vec<(u64, &[u8])> =
-        rows.iter().filter_map(|r| r.image_png().map(|p| (r.index().max(0) as u64, p))).collect();
-    // Images past the committed steps' global indices are uncommitted.
-    let last = rows.last().map_or(0, |r| r.index().max(0) as u64);
-    let logged_images: Vec<(u64, &[u8])> =
-        log.images.iter().filter(|(t, _)| *t <= last && !rows.is_empty()).map(|(t, p)| (*t, p.as_slice())).collect();
-    if stored != logged_images {
-        report.problems.push(Problem::file(name, "its camera images are not the steps table's"));
-    }
 }

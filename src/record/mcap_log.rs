@@ -8,7 +8,7 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use base64::Engine;
 use mcap::records::{MessageHeader, Metadata};
@@ -159,11 +159,7 @@ impl<T: Task> McapLog<T> {
             });
             self.put(self.pose, s.index(), pose.to_string().as_bytes(), path)?;
             if let Some(png) = s.image_png() {
-                let image = json!({
-                    "timestamp": stamp, "frame_id": "camera", "format": "png",
-                    "data": base64::engine::general_purpose::STANDARD.encode(png),
-                });
-                self.put(self.camera, s.index(), image.to_string().as_bytes(), path)?;
+                self.put(self.camera, s.index(), &camera_message(s.index(), png), path)?;
             }
         }
         let last = steps.last().map_or(first, StepRecord::index);
@@ -202,6 +198,16 @@ impl<T: Task> McapLog<T> {
         self.writer.finish().map_err(|e| RecordError::io(path, e))?;
         Ok(())
     }
+}
+
+/// The `/vsn/camera` message (a `foxglove.CompressedImage`) of the PNG frame `png` at global
+/// step `index`: what the log holds and what `vsn verify` expects there.
+pub(crate) fn camera_message(index: i64, png: &[u8]) -> Vec<u8> {
+    let image = json!({
+        "timestamp": time(index), "frame_id": "camera", "format": "png",
+        "data": base64::engine::general_purpose::STANDARD.encode(png),
+    });
+    image.to_string().into_bytes()
 }
 
 /// A Foxglove time at global step `index`.
@@ -260,63 +266,102 @@ pub fn read_mcap_steps(path: &Path) -> Result<(Vec<Value>, Vec<i64>), RecordErro
     Ok((steps, ended))
 }
 
-/// Everything `vsn verify` compares in an MCAP log.
-#[derive(Clone, Debug, Default)]
-pub struct McapContents {
-    /// `/vsn/step` messages, in order.
-    pub steps: Vec<Value>,
-    /// Episodes whose end marker was read.
-    pub ended: Vec<i64>,
-    /// `/vsn/camera` images: (log time in ticks, PNG bytes).
-    pub images: Vec<(u64, Vec<u8>)>,
+/// A message of a run's log as `vsn verify` compares it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LogMessage {
+    /// A `/vsn/step` message: the episode it names, and its bytes.
+    Step(i64, Vec<u8>),
+    /// The `/vsn/episode` end marker of an episode.
+    End(i64),
+    /// A `/vsn/camera` message: its global step (log time in ticks), and its bytes.
+    Camera(u64, Vec<u8>),
+    /// Any other message of the log's channels (checked to decode).
+    Other,
 }
 
-/// Reads an MCAP log (its first `limit` bytes: what was committed), failing on the first record
-/// that does not decode; `complete` also requires its summary and closing magic (a finished
-/// run's log).
-pub fn read_mcap(path: &Path, limit: Option<u64>, complete: bool) -> Result<McapContents, RecordError> {
-    let mut bytes = std::fs::read(path).map_err(|e| RecordError::io(path, e))?;
-    if let Some(limit) = limit {
-        bytes.truncate(limit.min(bytes.len() as u64) as usize);
+/// The one field of a step message or episode event that reading a log needs.
+#[derive(serde::Deserialize)]
+struct Head {
+    episode_index: i64,
+    #[serde(default)]
+    event: Option<String>,
+}
+
+/// A run's MCAP log read as a stream, message by message ([`LogReader::next_message`]): memory
+/// holds one chunk of the file at a time.
+pub struct LogReader {
+    path: PathBuf,
+    messages: mcap::io::MessageReader<std::io::Take<std::io::BufReader<File>>>,
+    read: usize,
+}
+
+impl LogReader {
+    /// Opens an MCAP log (its first `limit` bytes: what was committed); `complete` also
+    /// requires its summary and closing magic (a finished run's log).
+    pub fn open(path: &Path, limit: Option<u64>, complete: bool) -> Result<LogReader, RecordError> {
+        use std::io::{Read, Seek, SeekFrom};
+        let io = |e: std::io::Error| RecordError::io(path, e);
+        let mut file = File::open(path).map_err(io)?;
+        let size = file.metadata().map_err(io)?.len();
+        let end = limit.map_or(size, |l| l.min(size));
+        let magic = mcap::MAGIC.len() as u64;
+        let mut magic_at = |at: u64| -> Result<bool, RecordError> {
+            let mut found = vec![0u8; mcap::MAGIC.len()];
+            if end < magic {
+                return Ok(false);
+            }
+            file.seek(SeekFrom::Start(at)).map_err(io)?;
+            file.read_exact(&mut found).map_err(io)?;
+            Ok(found == mcap::MAGIC)
+        };
+        if !magic_at(0)? {
+            return Err(RecordError::corrupt(path, "not an MCAP file (no MCAP magic at the start)"));
+        }
+        if complete && !magic_at(end - magic)? {
+            return Err(RecordError::corrupt(path, "the log of a finished run has no closing MCAP magic (cut short?)"));
+        }
+        file.seek(SeekFrom::Start(0)).map_err(io)?;
+        let options =
+            mcap::sans_io::LinearReaderOptions::default().with_validate_chunk_crcs(true).with_skip_end_magic(!complete);
+        let source = std::io::BufReader::with_capacity(1 << 20, file).take(end);
+        let messages = mcap::io::MessageReader::new_with_options(source, options);
+        Ok(LogReader { path: path.to_path_buf(), messages, read: 0 })
     }
-    if !bytes.starts_with(mcap::MAGIC) {
-        return Err(RecordError::corrupt(path, "not an MCAP file (no MCAP magic at the start)"));
-    }
-    if complete && !bytes.ends_with(mcap::MAGIC) {
-        return Err(RecordError::corrupt(path, "the log of a finished run has no closing MCAP magic (cut short?)"));
-    }
-    use mcap::read::Options;
-    let options =
-        if complete { Options::ValidateChunkCrcs.into() } else { Options::IgnoreEndMagic | Options::ValidateChunkCrcs };
-    let stream = mcap::MessageStream::new_with_options(&bytes, options)
-        .map_err(|e| RecordError::corrupt(path, format!("not an MCAP file ({e})")))?;
-    let mut out = McapContents::default();
-    for (n, message) in stream.enumerate() {
+
+    /// The next message (none at the end), failing on the first record that does not decode.
+    pub fn next_message(&mut self) -> Result<Option<LogMessage>, RecordError> {
+        let n = self.read;
+        let Some(message) = self.messages.next() else { return Ok(None) };
+        self.read += 1;
+        let path = &self.path;
         let message =
             message.map_err(|e| RecordError::corrupt(path, format!("record after message {n} is damaged ({e})")))?;
         let bad = |what: &str, e: &dyn std::fmt::Display| {
             RecordError::corrupt(path, format!("message {n} on {what} does not decode ({e})"))
         };
-        match message.channel.topic.as_str() {
-            "/vsn/step" => out.steps.push(serde_json::from_slice(&message.data).map_err(|e| bad("/vsn/step", &e))?),
+        let data = message.data.into_owned();
+        Ok(Some(match message.channel.topic.as_str() {
+            "/vsn/step" => {
+                let head: Head = serde_json::from_slice(&data).map_err(|e| bad("/vsn/step", &e))?;
+                LogMessage::Step(head.episode_index, data)
+            }
             "/vsn/episode" => {
-                let event: Value = serde_json::from_slice(&message.data).map_err(|e| bad("/vsn/episode", &e))?;
-                if event["event"] == "end" {
-                    out.ended.push(event["episode_index"].as_i64().unwrap_or(-1));
+                let head: Head = serde_json::from_slice(&data).map_err(|e| bad("/vsn/episode", &e))?;
+                if head.event.as_deref() == Some("end") {
+                    LogMessage::End(head.episode_index)
+                } else {
+                    LogMessage::Other
                 }
             }
             "/vsn/camera" => {
-                let image: Value = serde_json::from_slice(&message.data).map_err(|e| bad("/vsn/camera", &e))?;
-                let data = base64::engine::general_purpose::STANDARD
-                    .decode(image["data"].as_str().unwrap_or_default())
-                    .map_err(|e| bad("/vsn/camera", &e))?;
-                out.images.push((message.log_time / TICK_NS, data));
+                serde_json::from_slice::<serde::de::IgnoredAny>(&data).map_err(|e| bad("/vsn/camera", &e))?;
+                LogMessage::Camera(message.log_time / TICK_NS, data)
             }
             topic @ ("/vsn/pose" | "/tf" | "/vsn/scene" | "/vsn/policy") => {
-                serde_json::from_slice::<Value>(&message.data).map_err(|e| bad(topic, &e))?;
+                serde_json::from_slice::<serde::de::IgnoredAny>(&data).map_err(|e| bad(topic, &e))?;
+                LogMessage::Other
             }
             other => return Err(RecordError::corrupt(path, format!("message {n} is on an unknown channel '{other}'"))),
-        }
+        }))
     }
-    Ok(out)
 }

@@ -16,11 +16,13 @@ mod tables;
 
 pub use golden::{GOLDEN_SCHEMA, Golden, GoldenEpisode, golden_of};
 pub use integrity::{IntegrityReport, Problem, check_committed, read_intact, verify_run};
-pub use layout::{Episode, FileLayout, MAX_EPISODES_PER_FILE, inside_run, read_committed, read_committed_rows};
+pub use layout::{
+    Episode, FileLayout, MAX_EPISODES_PER_FILE, PartReader, inside_run, read_committed, read_committed_rows,
+};
 pub use manifest::{FileSum, MANIFEST_SCHEMA, Manifest, ManifestOf, hold_manifest_writes};
 #[cfg(feature = "train")]
 pub(crate) use mcap_log::create_writer as create_mcap_writer;
-pub use mcap_log::{McapContents, read_mcap, read_mcap_steps};
+pub use mcap_log::{LogMessage, LogReader, read_mcap_steps};
 pub use merge::merge;
 pub use open::{AnyGolden, AnyRun, AnySide, Run, Side, is_training_run, open_golden, open_run, open_side};
 pub use run::{encoder_sha256, record, resume};
