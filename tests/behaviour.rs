@@ -124,18 +124,22 @@ fn an_interrupted_export_leaves_no_partial_file() {
     let _ = std::fs::remove_file(&out);
 }
 
-/// The training goldens shipped in goldens/: goldens/NAME, and the seeds of goldens/SWEEP/seed-K.
+/// The training goldens shipped in goldens/: goldens/NAME, and the seeds of
+/// goldens/seeds/CELL/seed-K.
 fn training_goldens() -> Vec<PathBuf> {
-    let below = |dir: &Path| -> Vec<PathBuf> {
-        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.is_dir()).collect()
-    };
-    let mut found: Vec<PathBuf> = below(&Path::new(ROOT).join("goldens"))
-        .into_iter()
-        .flat_map(|p| if p.join("train.json").is_file() { vec![p] } else { below(&p) })
-        .filter(|p| p.join("train.json").is_file())
-        .collect();
+    let mut found = Vec::new();
+    let mut todo = vec![Path::new(ROOT).join("goldens")];
+    while let Some(dir) = todo.pop() {
+        for path in std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.is_dir()) {
+            if path.join("train.json").is_file() {
+                found.push(path);
+            } else {
+                todo.push(path);
+            }
+        }
+    }
     found.sort();
-    assert!(found.len() >= 10, "{found:?}");
+    assert!(found.len() >= 15, "{found:?}");
     found
 }
 

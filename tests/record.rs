@@ -275,15 +275,14 @@ fn resuming_a_damaged_complete_run_reports_the_damage() {
     let dir = tmp("resume-damaged");
     record(&dir, &["--episodes", "2", "--no-observe"]);
     let d = dir.to_str().unwrap();
-    assert_input_error(&["record", "--resume", d], &["complete (2 episodes)", "nothing to resume"]);
+    let o = vsn(&["record", "--resume", d]);
+    assert_eq!(o.status.code(), Some(0), "a complete run: nothing to do, no error: {}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("is complete (2 of 2 episodes); nothing to resume"));
     let f = episode_file(&dir, "steps", 1);
     let bytes = std::fs::read(&f).unwrap();
     std::fs::write(&f, &bytes[..bytes.len() / 2]).unwrap();
     let o = vsn(&["record", "--resume", d]);
-    common::assert_one_line_error(
-        &o,
-        &["is damaged, so it is not resumed", "steps/episode-000001.parquet: truncated", "vsn verify"],
-    );
+    common::assert_damaged_run_error(&o, &["is damaged", "steps/episode-000001.parquet", "vsn verify"]);
     assert!(!stderr(&o).contains("nothing to resume"), "{}", stderr(&o));
 }
 

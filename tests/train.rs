@@ -327,9 +327,14 @@ fn every_training_step_is_recorded_checked_and_replayed_from_a_checkpoint() {
         grid.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let rows: Vec<serde_json::Value> =
-        String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let (rows, over_seeds): (Vec<serde_json::Value>, Vec<serde_json::Value>) = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .partition(|r| r.get("run").is_some());
     assert_eq!(rows.len(), 2);
+    // The two runs differ only by their seed: one row over the seeds follows theirs.
+    assert_eq!(over_seeds.len(), 1);
+    assert_eq!(over_seeds[0]["seeds"].as_array().unwrap().len(), 2, "{}", over_seeds[0]);
     for (row, path) in rows.iter().zip([&run, &other]) {
         let o = vsn(&[
             "eval",

@@ -112,11 +112,7 @@ pub fn resume<T: Task>(dir: &Path, on_episode: &(dyn Fn() + Sync)) -> Result<Man
     let complete = manifest.content_hash.is_some();
     // A complete run's log is checked too: damage is reported before "nothing to resume".
     if let Some(problem) = super::integrity::check_committed(dir, &manifest, complete).into_iter().next() {
-        return Err(RecordError::Input(format!(
-            "{} is damaged, so it is not resumed: {problem} (run `vsn verify {}`)",
-            dir.display(),
-            dir.display()
-        )));
+        return Err(RecordError::damaged(dir, format!("not resumed: {problem}")));
     }
     if complete {
         return Err(RecordError::Input(format!(
