@@ -139,7 +139,7 @@ fn training_goldens() -> Vec<PathBuf> {
         }
     }
     found.sort();
-    assert!(found.len() >= 15, "{found:?}");
+    assert!(found.len() >= 14, "{found:?}");
     found
 }
 

@@ -158,7 +158,7 @@ fn an_exported_house_checkpoint_takes_the_goal_and_reproduces_the_golden_evaluat
     std::fs::create_dir_all(&dir).unwrap();
     let model = dir.join("house.onnx");
     let root = env!("CARGO_MANIFEST_DIR");
-    let golden = format!("{root}/goldens/house-chair-cpu");
+    let golden = format!("{root}/goldens/house-chair-stable");
     let said = stdout(&vsn(&["export", "onnx", &golden, "--out", model.to_str().unwrap()]));
     assert!(
         said.contains(

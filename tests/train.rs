@@ -818,14 +818,13 @@ const HOUSE_ONE_FLOOR: f64 = 0.96;
 
 #[test]
 fn the_golden_house_policies_reproduce_their_rows_and_beat_the_random_agent() {
-    // goldens/house-chair-cpu and goldens/house-chair-stable: configs/house-chair-cpu.toml and
-    // configs/house-chair-stable.toml after their last updates, on unseen houses;
+    // goldens/house-chair-stable: configs/house-chair-stable.toml after its last update, on
+    // unseen houses;
     // goldens/house-one-cpu: configs/house-one-cpu.toml after its last update, Table
     // III's protocol (tools/update_training_golden.sh NAME TESTSET RUN UPDATE). One mode each
     // is checked, to keep the suite short, with the success it must reach.
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     for (name, testset, mode, floor) in [
-        ("house-chair-cpu", "house-chair", "sample", 0.2),
         ("house-chair-stable", "house-chair", "egreedy:0.2", 0.25),
         ("house-one-cpu", "house-one", "egreedy:0.2", HOUSE_ONE_FLOOR),
     ] {

@@ -9,7 +9,7 @@
 #          tools/update_training_golden.sh NAME TESTSET --evals-only [EVAL FLAGS...]   (keep the checkpoint)
 #   e.g.   tools/update_training_golden.sh s3-cpu paper-s3 runs/s3-cpu 40
 #          tools/update_training_golden.sh s5-cpu-geodesic paper-s5 runs/s5 120 --reward geodesic
-#          tools/update_training_golden.sh house-chair-cpu house-chair runs/house-chair-cpu 400
+#          tools/update_training_golden.sh house-chair-stable house-chair runs/house-chair-stable 800
 set -euo pipefail
 cd "$(dirname "$0")/.."
 usage="usage: tools/update_training_golden.sh NAME TESTSET (RUN UPDATE | --evals-only) [EVAL FLAGS...]"

@@ -114,7 +114,7 @@ class OrtHouseArgmax(OrtStackedArgmax):
 
 def test_an_exported_house_checkpoint_plays_its_episodes_in_onnxruntime_and_from_python(vsn_bin, tmp_path):
     model = tmp_path / "house.onnx"
-    golden = REPO / "goldens" / "house-chair-cpu"
+    golden = REPO / "goldens" / "house-chair-stable"
     run_cli(vsn_bin, "export", "onnx", golden, "--out", model)
     short = ("--testset", "house-chair", "--mode", "argmax", "--max-steps", "40", "--json", "--per-episode")
     cli = json.loads(run_cli(vsn_bin, "eval", "--checkpoint", golden, *short).stdout)

@@ -527,7 +527,6 @@ mod tests {
         for (name, update, input, actions) in [
             ("s3-cpu", 40, 144, 3),
             ("s5-cpu-geodesic", 120, 144, 3),
-            ("house-chair-cpu", 400, 198, 5),
             ("house-one-cpu", 800, 198, 5),
             ("house-chair-stable", 800, 198, 5),
         ] {
