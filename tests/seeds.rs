@@ -108,6 +108,59 @@ fn a_sweep_in_shards_is_the_sweep_of_one_machine_byte_for_byte() {
     assert_eq!(success["iqm"].as_f64().unwrap(), vsn::stats::iqm(&per_seed));
     assert!(success["low"].as_f64().unwrap() <= success["iqm"].as_f64().unwrap());
     assert!(success["iqm"].as_f64().unwrap() <= success["high"].as_f64().unwrap());
+
+    // Under several evaluation seeds: a row per evaluation seed (the first one's the plain
+    // table's), each training seed's score their mean, and the spread they make alone.
+    let mut several = vec!["table", runs[0].as_str(), runs[1].as_str(), "--mode", "sample", "--json"];
+    let plain = ok(&several);
+    several.extend(["--eval-seeds", "2"]);
+    let lines: Vec<serde_json::Value> =
+        ok(&several).lines().map(|l| serde_json::from_str(l).unwrap()).collect::<Vec<_>>();
+    assert_eq!(lines.len(), 5, "two rows per run, one over seeds");
+    let first: serde_json::Value = serde_json::from_str(plain.lines().next().unwrap()).unwrap();
+    assert_eq!(lines[0], first, "evaluation seed 0 is the plain table's row");
+    assert_eq!((lines[0]["seed"].as_u64(), lines[1]["seed"].as_u64()), (Some(0), Some(1)));
+    let group = &lines[4];
+    assert_eq!((&group["seeds"], &group["eval_seeds"]), (&serde_json::json!([0, 1]), &serde_json::json!([0, 1])));
+    for k in 0..2 {
+        let (a, b) =
+            (lines[2 * k]["success"]["mean"].as_f64().unwrap(), lines[2 * k + 1]["success"]["mean"].as_f64().unwrap());
+        assert_eq!(group["success"]["per_seed"][k].as_f64().unwrap(), (a + b) / 2.0);
+    }
+    assert!(group["eval_spread"]["success"].as_f64().unwrap() >= 0.0, "{group}");
+    common::assert_one_line_error(&vsn(&["table", &runs[0], "--eval-seeds", "0"]), &["--eval-seeds", "1 to 100"]);
+
+    // The report over the sweep and its recorded evaluations: the same row over seeds as the
+    // table's, each seed's score, a performance profile and one learning-curve band, the same
+    // bytes twice.
+    let evaluations = tmp("report-evaluations");
+    let mut table = vec!["table"];
+    table.extend(runs.iter().map(String::as_str));
+    table.extend(["--out", s(&evaluations)]);
+    let tabled = ok(&table);
+    let row = tabled.lines().find(|l| l.starts_with(&format!("| {sweep} |"))).unwrap();
+    let iqm_interval = row.split(" | ").nth(3).unwrap().to_string();
+    let reports = [tmp("report-a"), tmp("report-b")];
+    for out in &reports {
+        let mut report = vec!["report"];
+        report.extend(runs.iter().map(String::as_str));
+        let evals: Vec<String> = (0..3).map(|k| s(&evaluations.join(format!("seed-{k}"))).to_string()).collect();
+        report.extend(evals.iter().map(String::as_str));
+        report.extend(["--out", s(out)]);
+        ok(&report);
+    }
+    assert_eq!(tree(&reports[0]), tree(&reports[1]), "a report is a pure function of its runs");
+    let html = std::fs::read_to_string(reports[0].join("index.html")).unwrap();
+    assert!(html.contains("<h2>Over training seeds</h2>"), "{html}");
+    assert!(html.contains(&format!("<td>3 × 100</td><td>{iqm_interval}</td>")), "the table's interval: {iqm_interval}");
+    for file in ["seeds-success.svg", "profile-success.svg"] {
+        assert!(html.contains(&format!("src=\"{file}\"")) && reports[0].join(file).is_file(), "{file}");
+    }
+    let curve = std::fs::read_to_string(reports[0].join("learning-success.svg")).unwrap();
+    assert!(curve.contains(&format!("{sweep} (IQM of 3 seeds, 95 % band)")), "one band for the sweep");
+    for d in reports.iter().chain([&evaluations]) {
+        let _ = std::fs::remove_dir_all(d);
+    }
     for d in [&one, &shards] {
         let _ = std::fs::remove_dir_all(d);
     }

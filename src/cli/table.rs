@@ -15,9 +15,9 @@ use vsn::agent::{Selection, TrainedPolicy};
 use vsn::eval::{Evaluation, evaluate};
 use vsn::record::{Run, record};
 use vsn::seed::SeedTree;
-use vsn::stats::{DEFAULT_RESAMPLES, Estimate, iqm, mean, stratified_bootstrap};
+use vsn::stats::{DEFAULT_RESAMPLES, OverSeeds};
 use vsn::task::{RunSettings, Summary};
-use vsn::train::{TrainConfig, read_manifest, read_updates};
+use vsn::train::{TrainConfig, read_manifest, read_updates, seed_group_name};
 
 use super::common::{AgentArgs, Storage, TaskArgs, resolve, with_resolved};
 use super::{interrupt, progress};
@@ -44,6 +44,11 @@ pub struct Args {
     /// Root seed of the evaluations.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Evaluate each run and mode under this many evaluation seeds (--seed, --seed + 1, ...):
+    /// a row per evaluation seed, and the rows over training seeds give each training seed's
+    /// mean over them and the spread the evaluation seed alone makes.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    eval_seeds: u64,
     /// Worker threads (0: all cores); results do not depend on it.
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -63,6 +68,8 @@ struct Trained {
     path: PathBuf,
     /// Its folder's name.
     name: String,
+    /// Its seed group's name (see [`seed_group_name`]).
+    group: String,
     config: TrainConfig,
     checkpoint: PathBuf,
     /// Env steps trained up to the checkpoint.
@@ -208,6 +215,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     for m in &args.mode {
         Selection::parse(m).context("--mode")?;
     }
+    if !(1..=100).contains(&args.eval_seeds) {
+        anyhow::bail!("--eval-seeds: {} is out of range (accepted: 1 to 100)", args.eval_seeds);
+    }
+    let eval_seeds: Vec<u64> = (0..args.eval_seeds)
+        .map(|k| args.seed.checked_add(k))
+        .collect::<Option<_>>()
+        .context("--eval-seeds: --seed plus the number of evaluation seeds passes the largest seed")?;
     let pool = super::common::pool(args.threads)?;
     if let Some(out) = &args.out {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -234,23 +248,29 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             Some(rows.get(u.checked_sub(1)?)?.env_steps)
         });
         let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().to_string());
-        runs.push(Trained { path: path.clone(), name, config, checkpoint, env_steps });
+        let group = seed_group_name(&dir);
+        runs.push(Trained { path: path.clone(), name, group, config, checkpoint, env_steps });
     }
     let mut rows = Vec::new();
     let mut random_on: Vec<TaskArgs> = Vec::new();
-    for Trained { path, name, config, checkpoint, env_steps } in &runs {
-        let group = group_name(path, name);
+    for Trained { name, group, config, checkpoint, env_steps, .. } in &runs {
         let task = task_of(config, args.testset.as_deref()).with_context(|| name.clone())?;
-        for mode in &args.mode {
+        for (mode, &seed) in args.mode.iter().flat_map(|m| eval_seeds.iter().map(move |s| (m, s))) {
             let who = AgentArgs {
                 agent: "random".to_string(),
                 checkpoint: Some(checkpoint.clone()),
                 policy: None,
                 mode: Some(mode.clone()),
-                seed: args.seed,
+                seed,
                 threads: args.threads,
             };
-            let folder = if args.mode.len() > 1 { format!("{name}-{}", mode.replace(':', "-")) } else { name.clone() };
+            let mut folder = name.clone();
+            if args.mode.len() > 1 {
+                folder = format!("{folder}-{}", mode.replace(':', "-"));
+            }
+            if eval_seeds.len() > 1 {
+                folder = format!("{folder}-eval-seed-{seed}");
+            }
             let target = args.out.as_ref().map(|o| o.join(&folder));
             let result = evaluate_row(name, (&task, &who), &pool, target.as_deref(), args.json)?;
             rows.push(Row {
@@ -287,7 +307,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         });
     }
     let groups = seed_groups(&rows);
-    let seeds = SeedTree::new(args.seed).child("table");
+    let seeds = OverSeeds::tree(args.seed);
     let over_seeds: Vec<GroupRow> = groups.iter().map(|g| GroupRow::of(g, &rows, &seeds)).collect();
     let mut table = markdown(&rows);
     if !over_seeds.is_empty() {
@@ -327,6 +347,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 /// The table as Markdown, the paper's columns first.
 fn markdown(rows: &[Row]) -> String {
     let mut out = String::new();
+    let eval_seeds = distinct(rows.iter().map(|r| r.result.seed));
     let _ = writeln!(
         out,
         "| run | reward function | exploration | mode | success | SPE | reward | SPL | DTG | trained env steps |"
@@ -340,7 +361,7 @@ fn markdown(rows: &[Row]) -> String {
             r.name,
             r.config.as_ref().map_or("-", reward_function),
             r.config.as_ref().map_or_else(|| "-".to_string(), exploration),
-            r.mode,
+            if eval_seeds.len() > 1 { format!("{}, seed {}", r.mode, r.result.seed) } else { r.mode.clone() },
             stat("success"),
             stat("spe"),
             stat("reward"),
@@ -363,39 +384,33 @@ fn markdown(rows: &[Row]) -> String {
             spls.push(s);
         }
     }
-    let _ = writeln!(
-        out,
-        "\nEvaluated on {}, seed {}. SPL: {}.",
-        testsets.join(", "),
-        rows.first().map_or(0, |r| r.result.seed),
-        spls.join(", ")
-    );
+    let seeds = match eval_seeds.as_slice() {
+        [one] => format!("seed {one}"),
+        many => format!("evaluation seeds {}", many.iter().map(u64::to_string).collect::<Vec<_>>().join(", ")),
+    };
+    let _ = writeln!(out, "\nEvaluated on {}, {seeds}. SPL: {}.", testsets.join(", "), spls.join(", "));
     out
 }
 
-/// The seed group of the run at `path` named `name`: a sweep's folder (`DIR` of `DIR/seed-K`),
-/// else the run's own name.
-fn group_name(path: &Path, name: &str) -> String {
-    let in_sweep = name.strip_prefix("seed-").is_some_and(|k| k.parse::<u64>().is_ok());
-    let parent = path.parent().and_then(Path::file_name).map(|n| n.to_string_lossy().to_string());
-    match (in_sweep, parent) {
-        (true, Some(parent)) if !parent.is_empty() => parent,
-        _ => name.to_string(),
+/// `values` without repeats, in the order they first appear.
+fn distinct<T: PartialEq>(values: impl Iterator<Item = T>) -> Vec<T> {
+    let mut seen = Vec::new();
+    for v in values {
+        if !seen.contains(&v) {
+            seen.push(v);
+        }
     }
+    seen
 }
 
 /// Rows (by index) of runs whose configurations differ only by their seed, evaluated the same
-/// way: two or more to a group, in the order they first appear.
+/// way on the same episodes (under any of the table's evaluation seeds): two or more to a
+/// group, in the order they first appear.
 fn seed_groups(rows: &[Row]) -> Vec<Vec<usize>> {
-    let key = |r: &Row| {
-        let mut config = serde_json::to_value(r.config.as_ref()?).ok()?;
-        config.as_object_mut()?.remove("seed");
-        Some((config, r.mode.clone(), r.result.fingerprint.clone(), r.result.seed))
-    };
+    let key = |r: &Row| Some(json!([r.config.as_ref()?.recipe(), r.mode, r.result.fingerprint]));
     let mut groups: Vec<(serde_json::Value, Vec<usize>)> = Vec::new();
     for (i, r) in rows.iter().enumerate() {
         let Some(k) = key(r) else { continue };
-        let k = json!([k.0, k.1, k.2, k.3]);
         match groups.iter_mut().find(|(g, _)| *g == k) {
             Some((_, members)) => members.push(i),
             None => groups.push((k, vec![i])),
@@ -404,15 +419,13 @@ fn seed_groups(rows: &[Row]) -> Vec<Vec<usize>> {
     groups.into_iter().map(|(_, m)| m).filter(|m| m.len() >= 2).collect()
 }
 
-/// A measure over a seed group: each seed's score, their mean, and their interquartile mean with
-/// its 95 % stratified bootstrap interval.
+/// How much a measure moves with the evaluation seed alone: the mean over training seeds of
+/// each one's sample standard deviation across its evaluation seeds.
 #[derive(serde::Serialize)]
-struct OverSeeds {
-    per_seed: Vec<f64>,
-    mean: f64,
-    iqm: f64,
-    low: f64,
-    high: f64,
+struct EvalSpread {
+    success: f64,
+    spl: f64,
+    spe: f64,
 }
 
 /// One row of the table over training seeds.
@@ -423,7 +436,9 @@ struct GroupRow {
     testset: String,
     /// The runs' training seeds, in the order of the measures' `per_seed`.
     seeds: Vec<u64>,
-    /// Test episodes each seed was evaluated on.
+    /// The evaluation seeds each training seed was evaluated under (its score: their mean).
+    eval_seeds: Vec<u64>,
+    /// Test episodes of each evaluation.
     episodes: usize,
     resamples: usize,
     success: OverSeeds,
@@ -431,55 +446,85 @@ struct GroupRow {
     spl: OverSeeds,
     spl_shown: &'static str,
     spe: OverSeeds,
+    /// The spread of the evaluation seed alone (with two or more of them).
+    eval_spread: Option<EvalSpread>,
 }
 
 impl GroupRow {
     /// The group of `rows` at `members`, its intervals drawn from `seeds`.
     fn of(members: &[usize], rows: &[Row], seeds: &SeedTree) -> GroupRow {
         let first = &rows[members[0]];
-        let measure = |key: &str| {
-            let per_seed: Vec<f64> =
-                members.iter().map(|&i| rows[i].result.summary.get(key).map_or(f64::NAN, |s| s.mean)).collect();
-            let Estimate { value, low, high } =
-                stratified_bootstrap(std::slice::from_ref(&per_seed), iqm, DEFAULT_RESAMPLES, 0.95, &seeds.child(key));
-            OverSeeds { mean: mean(&per_seed), iqm: value, low, high, per_seed }
+        let training_seed = |i: usize| rows[i].config.as_ref().map_or(0, |c| c.seed);
+        let training_seeds = distinct(members.iter().map(|&i| training_seed(i)));
+        let eval_seeds = distinct(members.iter().map(|&i| rows[i].result.seed));
+        // Each training seed's rows, one per evaluation seed.
+        let by_seed: Vec<Vec<usize>> = training_seeds
+            .iter()
+            .map(|&k| members.iter().copied().filter(|&i| training_seed(i) == k).collect())
+            .collect();
+        let values = |rows_of: &[usize], key: &str| -> Vec<f64> {
+            rows_of.iter().map(|&i| rows[i].result.summary.get(key).map_or(f64::NAN, |s| s.mean)).collect()
         };
+        let measure = |key: &str| {
+            let per_seed: Vec<f64> = by_seed.iter().map(|r| vsn::stats::mean(&values(r, key))).collect();
+            OverSeeds::of(per_seed, DEFAULT_RESAMPLES, &seeds.child(key))
+        };
+        let spread =
+            |key: &str| vsn::stats::mean(&by_seed.iter().map(|r| sample_sd(&values(r, key))).collect::<Vec<_>>());
+        let spl = first.result.spl.0;
         GroupRow {
             group: first.group.clone(),
             mode: first.mode.clone(),
             testset: first.result.testset.clone(),
-            seeds: members.iter().map(|&i| rows[i].config.as_ref().map_or(0, |c| c.seed)).collect(),
+            seeds: training_seeds,
+            eval_spread: (eval_seeds.len() > 1).then(|| EvalSpread {
+                success: spread("success"),
+                spl: spread(spl),
+                spe: spread("spe"),
+            }),
+            eval_seeds,
             episodes: first.result.episodes,
             resamples: DEFAULT_RESAMPLES,
             success: measure("success"),
-            spl: measure(first.result.spl.0),
-            spl_shown: first.result.spl.0,
+            spl: measure(spl),
+            spl_shown: spl,
             spe: measure("spe"),
         }
     }
 }
 
+/// The sample standard deviation (ddof 1) of `values`; NaN for fewer than two.
+fn sample_sd(values: &[f64]) -> f64 {
+    let m = vsn::stats::mean(values);
+    (values.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (values.len() as f64 - 1.0)).sqrt()
+}
+
 /// The table over training seeds as Markdown.
 fn seeds_markdown(groups: &[GroupRow]) -> String {
     let mut out = String::from(
-        "\nOver training seeds: the interquartile mean of the seeds' scores [95 % stratified bootstrap interval], their mean, and each seed's score.\n\n| runs | mode | seeds × episodes | success IQM [interval] | mean | per seed | SPL IQM [interval] | SPE IQM [interval] |\n|---|---|---|---|---|---|---|---|\n",
+        "\nOver training seeds: the interquartile mean of the seeds' scores [95 % stratified bootstrap interval], their mean, and each seed's score (its mean over the evaluation seeds, with their success SD when there are several).\n\n| runs | mode | seeds × episodes | success IQM [interval] | mean | per seed | SPL IQM [interval] | SPE IQM [interval] | success SD over evaluation seeds |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for g in groups {
         let interval =
             |m: &OverSeeds, digits: usize| format!("{:.digits$} [{:.digits$}, {:.digits$}]", m.iqm, m.low, m.high);
         let per_seed: Vec<String> = g.success.per_seed.iter().map(|v| format!("{v:.2}")).collect();
+        let size = match g.eval_seeds.len() {
+            1 => format!("{} × {}", g.seeds.len(), g.episodes),
+            n => format!("{} × {} (× {n} evaluation seeds)", g.seeds.len(), g.episodes),
+        };
         let _ = writeln!(
             out,
-            "| {} | {} | {} × {} | {} | {:.2} | {} | {} | {} |",
+            "| {} | {} | {size} | {} | {:.2} | {} | {} | {} | {} |",
             g.group,
             g.mode,
-            g.seeds.len(),
-            g.episodes,
             interval(&g.success, 2),
             g.success.mean,
             per_seed.join(", "),
             interval(&g.spl, 2),
-            interval(&g.spe, 0)
+            interval(&g.spe, 0),
+            g.eval_spread
+                .as_ref()
+                .map_or_else(|| "-".to_string(), |e| format!("{:.3} ({} seeds)", e.success, g.eval_seeds.len()))
         );
     }
     out

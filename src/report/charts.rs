@@ -4,6 +4,8 @@
 use plotters::prelude::*;
 
 use super::ReportError;
+use super::seeds::Curve;
+use crate::stats::{Estimate, OverSeeds};
 
 /// What the per-place charts show of one episode: its place (its maze, its house), whether it
 /// succeeded and its length.
@@ -140,18 +142,13 @@ pub(super) fn spe_per_place(
     Ok(svg)
 }
 
-/// A learning curve: `values` against env steps, one series per training run.
-pub(super) fn learning_curve(
-    title: &str,
-    y_label: &str,
-    series: &[(String, Vec<(f64, f64)>)],
-) -> Result<String, ReportError> {
-    let x_max = series.iter().flat_map(|(_, p)| p.iter().map(|q| q.0)).fold(1.0f64, f64::max);
-    let (lo, hi) = series
-        .iter()
-        .flat_map(|(_, p)| p.iter().map(|q| q.1))
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+/// Learning curves against env steps, one per training run or seed group (a group's band shaded
+/// behind its line).
+pub(super) fn learning_curve(title: &str, y_label: &str, curves: &[Curve]) -> Result<String, ReportError> {
+    let x_max = curves.iter().flat_map(|c| c.line.iter().map(|q| q.0)).fold(1.0f64, f64::max);
+    let values = curves.iter().flat_map(|c| c.line.iter().map(|q| q.1).chain(c.band.iter().flat_map(|b| [b.1, b.2])));
+    let (lo, hi) =
+        values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
     let (lo, hi) = if lo.is_finite() && hi > lo { (lo, hi) } else { (lo.min(0.0), lo.max(0.0) + 1.0) };
     let pad = (hi - lo) * 0.05;
     let mut svg = String::new();
@@ -173,10 +170,121 @@ pub(super) fn learning_curve(
             .x_label_formatter(&|v| format!("{v:.0}"))
             .draw()
             .map_err(chart_error)?;
-        for (i, (name, points)) in series.iter().enumerate() {
+        for (i, curve) in curves.iter().enumerate() {
             let color = PALETTE[i % PALETTE.len()];
+            if !curve.band.is_empty() {
+                chart.draw_series(std::iter::once(band(&curve.band, color))).map_err(chart_error)?;
+            }
             chart
-                .draw_series(LineSeries::new(points.iter().copied().filter(|p| p.1.is_finite()), color.stroke_width(2)))
+                .draw_series(LineSeries::new(
+                    curve.line.iter().copied().filter(|p| p.1.is_finite()),
+                    color.stroke_width(2),
+                ))
+                .map_err(chart_error)?
+                .label(curve.name.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], color.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(chart_error)?;
+        root.present().map_err(chart_error)?;
+    }
+    Ok(svg)
+}
+
+/// A band `(x, low, high)` as a shaded polygon: along its low ends, back along its high ends.
+fn band(points: &[(f64, f64, f64)], color: RGBColor) -> Polygon<(f64, f64)> {
+    let outline: Vec<(f64, f64)> =
+        points.iter().map(|p| (p.0, p.1)).chain(points.iter().rev().map(|p| (p.0, p.2))).collect();
+    Polygon::new(outline, color.mix(0.2).filled())
+}
+
+/// Each seed group's scores (`groups`: name and its measure over seeds) as rliable's interval
+/// estimates: every seed a dot, the interquartile mean a bar across, its 95 % interval a line.
+pub(super) fn scores_over_seeds(
+    title: &str,
+    y_label: &str,
+    groups: &[(String, &OverSeeds)],
+) -> Result<String, ReportError> {
+    let top = groups.iter().flat_map(|(_, m)| m.per_seed.iter().copied().chain([m.high])).fold(1.0f64, f64::max);
+    let n = groups.len().max(1) as f64;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (640, 300)).into_drawing_area();
+        root.fill(&WHITE).map_err(chart_error)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(50)
+            .build_cartesian_2d(-0.5f64..n - 0.5, 0f64..top * 1.05)
+            .map_err(chart_error)?;
+        chart
+            .configure_mesh()
+            .x_desc("seed group (dots: seeds; bar: IQM; line: 95 % interval)")
+            .y_desc(y_label)
+            .disable_x_mesh()
+            .x_labels(groups.len().max(1))
+            .x_label_formatter(&|v| {
+                let k = v.round();
+                if (v - k).abs() < 1e-6 && k >= 0.0 {
+                    groups.get(k as usize).map_or_else(String::new, |g| g.0.clone())
+                } else {
+                    String::new()
+                }
+            })
+            .draw()
+            .map_err(chart_error)?;
+        for (i, (_, m)) in groups.iter().enumerate() {
+            let (x, color) = (i as f64, PALETTE[i % PALETTE.len()]);
+            let spread = m.per_seed.len().max(2) as f64 - 1.0;
+            let dots = m
+                .per_seed
+                .iter()
+                .enumerate()
+                .map(move |(k, &v)| Circle::new((x - 0.15 + 0.3 * k as f64 / spread, v), 4, color.filled()));
+            chart.draw_series(dots).map_err(chart_error)?;
+            chart
+                .draw_series([
+                    PathElement::new(vec![(x + 0.25, m.low), (x + 0.25, m.high)], color.stroke_width(2)),
+                    PathElement::new(vec![(x + 0.18, m.iqm), (x + 0.32, m.iqm)], BLACK.stroke_width(3)),
+                ])
+                .map_err(chart_error)?;
+        }
+        root.present().map_err(chart_error)?;
+    }
+    Ok(svg)
+}
+
+/// Performance profiles: per seed group, the fraction of its runs scoring above each threshold,
+/// with the 95 % band (`profiles`: name and threshold with its estimate).
+pub(super) fn performance_profile(
+    title: &str,
+    x_label: &str,
+    profiles: &[(String, Vec<(f64, Estimate)>)],
+) -> Result<String, ReportError> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (480, 300)).into_drawing_area();
+        root.fill(&WHITE).map_err(chart_error)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0f64..1f64, 0f64..1.05f64)
+            .map_err(chart_error)?;
+        chart.configure_mesh().x_desc(x_label).y_desc("fraction of runs above").draw().map_err(chart_error)?;
+        for (i, (name, points)) in profiles.iter().enumerate() {
+            let color = PALETTE[i % PALETTE.len()];
+            let shaded: Vec<(f64, f64, f64)> = points.iter().map(|(t, e)| (*t, e.low, e.high)).collect();
+            chart.draw_series(std::iter::once(band(&shaded, color))).map_err(chart_error)?;
+            chart
+                .draw_series(LineSeries::new(points.iter().map(|(t, e)| (*t, e.value)), color.stroke_width(2)))
                 .map_err(chart_error)?
                 .label(name.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], color.stroke_width(2)));
@@ -185,7 +293,7 @@ pub(super) fn learning_curve(
             .configure_series_labels()
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
-            .position(SeriesLabelPosition::LowerRight)
+            .position(SeriesLabelPosition::UpperRight)
             .draw()
             .map_err(chart_error)?;
         root.present().map_err(chart_error)?;

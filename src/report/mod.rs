@@ -9,6 +9,7 @@
 //! the same runs are byte-identical.
 
 mod charts;
+mod seeds;
 
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -20,6 +21,7 @@ use crate::on_run;
 use crate::record::{RecordError, Run, open_run, read_intact};
 use crate::task::{EpisodeRecord, RunSettings, Summary, Task};
 use charts::Outcome;
+use seeds::{EvalGroup, EvalScores, RunCurve, SeedOf};
 
 /// Errors of the report stage.
 #[derive(Debug, Error)]
@@ -85,6 +87,8 @@ struct RunView {
     /// Chosen episodes' figures: file name, PNG, caption.
     figures: Vec<(String, Vec<u8>, String)>,
     manifest: String,
+    /// What the section over training seeds reads of it.
+    scores: EvalScores,
 }
 
 /// Reads the complete, intact run `run` as the report's run number `number`, with the figures
@@ -111,6 +115,22 @@ fn view_of<T: Task>(run: &Run<T>, number: usize, options: &ReportOptions) -> Res
     let base = run.dir.file_name().map_or_else(|| format!("run {number}"), |n| n.to_string_lossy().to_string());
     let outcomes =
         rows.iter().map(|r| Outcome { place: T::place(r), success: r.success(), length: r.length() }).collect();
+    let policy = serde_json::to_value(config).unwrap_or_default().get("policy").cloned().unwrap_or_default();
+    let text = |key: &str| policy.get(key).and_then(|v| v.as_str()).map(str::to_string);
+    let spl_key = crate::eval::spl_shown::<T>(config).0;
+    let mean = |key: &str| summary.get(key).map_or(f64::NAN, |s| s.mean);
+    let scores = EvalScores {
+        seed_of: text("checkpoint").as_deref().and_then(seeds::seed_of_checkpoint),
+        mode: text("selection").unwrap_or_else(|| config.agent_label()),
+        testset: config.episodes_name(),
+        fingerprint: run.manifest.testset_fingerprint.clone(),
+        eval_seed: config.seed(),
+        episodes: rows.len(),
+        success: mean("success"),
+        spl: mean(spl_key),
+        spl_key,
+        spe: mean("spe"),
+    };
     Ok(RunView {
         name: format!("{number}. {base}"),
         task: T::NAME,
@@ -123,6 +143,7 @@ fn view_of<T: Task>(run: &Run<T>, number: usize, options: &ReportOptions) -> Res
         outcomes,
         figures,
         manifest: manifest_summary(&format!("{number}. {base}"), run)?,
+        scores,
     })
 }
 
@@ -151,11 +172,7 @@ pub fn write_report(runs: &[&Path], out: &Path, options: &ReportOptions) -> Resu
     )
 }
 
-fn write_files(
-    views: &[RunView],
-    curves: &[(String, Vec<CurvePoint>)],
-    out: &Path,
-) -> Result<ReportSummary, ReportError> {
+fn write_files(views: &[RunView], curves: &[TrainingCurves], out: &Path) -> Result<ReportSummary, ReportError> {
     let mut files = Vec::new();
     let mut html = String::new();
     let _ = write!(
@@ -167,7 +184,9 @@ fn write_files(
     );
     if !curves.is_empty() {
         html.push_str(
-            "<h2>Learning curves</h2>\n<p>Per update, over the episodes it collected (exploration included).</p>\n",
+            "<h2>Learning curves</h2>\n<p>Per update, over the episodes it collected (exploration included); \
+             the runs of one recipe over several seeds as the interquartile mean across seeds with its 95 % \
+             stratified bootstrap band.</p>\n",
         );
         let metrics: [Metric; 3] = [
             ("success", "success rate", |p| p.success),
@@ -175,12 +194,17 @@ fn write_files(
             ("spe", "steps per episode", |p| p.steps_per_episode),
         ];
         for (kind, label, value) in metrics {
-            let series: Vec<(String, Vec<(f64, f64)>)> = curves
+            let series: Vec<RunCurve> = curves
                 .iter()
-                .map(|(name, points)| (name.clone(), points.iter().map(|p| (p.env_steps, value(p))).collect()))
+                .map(|c| RunCurve {
+                    name: &c.name,
+                    seed_of: c.seed_of.as_ref(),
+                    points: c.points.iter().map(|p| (p.env_steps, value(p))).collect(),
+                })
                 .collect();
             let file = format!("learning-{kind}.svg");
-            write_file(&out.join(&file), charts::learning_curve(label, label, &series)?.as_bytes())?;
+            let drawn = seeds::curves(&series, kind);
+            write_file(&out.join(&file), charts::learning_curve(label, label, &drawn)?.as_bytes())?;
             let _ = writeln!(html, "<figure><img src=\"{file}\" alt=\"{label} against env steps\"></figure>");
             files.push(file);
         }
@@ -191,6 +215,26 @@ fn write_files(
         return Ok(ReportSummary { runs: curves.len(), files });
     }
     html.push_str(&results_tables(views));
+    let scores: Vec<EvalScores> = views.iter().map(|v| v.scores.clone()).collect();
+    let groups = seeds::eval_groups(&scores);
+    if !groups.is_empty() {
+        html.push_str(&over_seeds_table(&groups));
+        let success: Vec<(String, &crate::stats::OverSeeds)> =
+            groups.iter().map(|g| (format!("{} ({})", g.name, g.mode), &g.success)).collect();
+        let profiles: Vec<(String, Vec<(f64, crate::stats::Estimate)>)> =
+            groups.iter().map(|g| (format!("{} ({})", g.name, g.mode), g.profile.clone())).collect();
+        for (file, svg) in [
+            (
+                "seeds-success.svg",
+                charts::scores_over_seeds("success rate per training seed", "success rate", &success)?,
+            ),
+            ("profile-success.svg", charts::performance_profile("performance profile", "success rate", &profiles)?),
+        ] {
+            write_file(&out.join(file), svg.as_bytes())?;
+            let _ = writeln!(html, "<figure><img src=\"{file}\" alt=\"{file}\"></figure>");
+            files.push(file.to_string());
+        }
+    }
 
     // Per test maze (or house), over the runs of each test set.
     let mut by_testset: BTreeMap<(&str, &str), Vec<&RunView>> = BTreeMap::new();
@@ -252,8 +296,15 @@ struct CurvePoint {
     steps_per_episode: f64,
 }
 
-/// A training run's name and its updates.
-fn learning_rows(dir: &Path) -> Result<(String, Vec<CurvePoint>), ReportError> {
+/// A training run's name, its place among seeds and its updates.
+struct TrainingCurves {
+    name: String,
+    seed_of: Option<SeedOf>,
+    points: Vec<CurvePoint>,
+}
+
+/// The training run in `dir` as its learning curves show it.
+fn learning_rows(dir: &Path) -> Result<TrainingCurves, ReportError> {
     let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().to_string());
     #[cfg(feature = "train")]
     {
@@ -271,7 +322,7 @@ fn learning_rows(dir: &Path) -> Result<(String, Vec<CurvePoint>), ReportError> {
                 steps_per_episode: r.steps_per_episode,
             })
             .collect();
-        Ok((name, points))
+        Ok(TrainingCurves { name, seed_of: seeds::seed_of_training_run(dir), points })
     }
     #[cfg(not(feature = "train"))]
     Err(ReportError::Options(format!("{name}: a training run, and this vsn was built without training")))
@@ -310,6 +361,42 @@ fn results_tables(views: &[RunView]) -> String {
         t.push_str("</table>\n");
     }
     t.push_str("<p>mean ± sample standard deviation (ddof 1), as the paper's tables.</p>\n");
+    t
+}
+
+/// The table over training seeds: per seed group, each seed's score and the interquartile mean
+/// with its interval, for success, the stop rule's SPL and steps per episode.
+fn over_seeds_table(groups: &[EvalGroup]) -> String {
+    let mut t = String::from(
+        "<h2>Over training seeds</h2>\n<p>Evaluations of one recipe's training seeds on the same test episodes: \
+         the interquartile mean of the seeds' scores [95 % stratified bootstrap interval], their mean and each \
+         seed's score.</p>\n<table><tr><th>runs</th><th>mode</th><th>test set</th><th>seeds × episodes</th>\
+         <th>success IQM [interval]</th><th>mean</th><th>per seed</th><th>SPL IQM [interval]</th>\
+         <th>SPE IQM [interval]</th></tr>\n",
+    );
+    for g in groups {
+        let interval = |m: &crate::stats::OverSeeds, digits: usize| {
+            format!("{:.digits$} [{:.digits$}, {:.digits$}]", m.iqm, m.low, m.high)
+        };
+        let per_seed: Vec<String> =
+            g.seeds.iter().zip(&g.success.per_seed).map(|(k, v)| format!("{k}: {v:.2}")).collect();
+        let _ = writeln!(
+            t,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{} × {}</td><td>{}</td><td>{:.2}</td><td>{}</td><td>{} (<code>{}</code>)</td><td>{}</td></tr>",
+            escape(&g.name),
+            escape(&g.mode),
+            escape(&g.testset),
+            g.seeds.len(),
+            g.episodes,
+            interval(&g.success, 2),
+            g.success.mean,
+            per_seed.join(", "),
+            interval(&g.spl, 2),
+            g.spl_key,
+            interval(&g.spe, 0)
+        );
+    }
+    t.push_str("</table>\n");
     t
 }
 

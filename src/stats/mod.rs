@@ -88,6 +88,44 @@ pub fn stratified_bootstrap(
     Estimate { value: statistic(&all), low, high }
 }
 
+/// A measure over training seeds: each seed's score, their mean, and their interquartile mean
+/// with its 95 % stratified bootstrap interval (one stratum: the seeds).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct OverSeeds {
+    /// Each seed's score, in the order given.
+    pub per_seed: Vec<f64>,
+    /// Their mean.
+    pub mean: f64,
+    /// Their interquartile mean.
+    pub iqm: f64,
+    /// The interval's lower end.
+    pub low: f64,
+    /// The interval's upper end.
+    pub high: f64,
+}
+
+impl OverSeeds {
+    /// Where every table's and report's intervals over seeds draw from, for evaluations under
+    /// evaluation seed `eval_seed` (a measure's interval from its child named by its key), so
+    /// `vsn table` and `vsn report` print the same interval.
+    pub fn tree(eval_seed: u64) -> SeedTree {
+        SeedTree::new(eval_seed).child("table")
+    }
+
+    /// The scores `per_seed` over seeds, the interval from `resamples` resamples drawn from `seeds`.
+    pub fn of(per_seed: Vec<f64>, resamples: usize, seeds: &SeedTree) -> OverSeeds {
+        let Estimate { value, low, high } =
+            stratified_bootstrap(std::slice::from_ref(&per_seed), iqm, resamples, 0.95, seeds);
+        OverSeeds { mean: mean(&per_seed), iqm: value, low, high, per_seed }
+    }
+}
+
+/// The fraction of `scores` above `threshold`: one point of a performance profile (rliable's
+/// run-score distribution); NaN for no scores.
+pub fn fraction_above(scores: &[f64], threshold: f64) -> f64 {
+    mean(&scores.iter().map(|&s| f64::from(u8::from(s > threshold))).collect::<Vec<f64>>())
+}
+
 /// The probability that a run of `x` scores higher than a run of `y` (ties count half): the
 /// Mann-Whitney U statistic over all pairs, divided by their number (rliable's
 /// `probability_of_improvement` on one task).
@@ -410,6 +448,25 @@ mod tests {
         // A large count stays finite: binomtest(400, 1000) is about 2.7e-10.
         let p = mcnemar_exact(400, 600);
         assert!(p > 1e-10 && p < 1e-9, "{p}");
+    }
+
+    #[test]
+    fn a_performance_profile_counts_the_runs_above_each_threshold() {
+        let scores = [0.1, 0.5, 0.5, 0.9];
+        assert_eq!(fraction_above(&scores, 0.0), 1.0);
+        assert_eq!(fraction_above(&scores, 0.5), 0.25, "strictly above");
+        assert_eq!(fraction_above(&scores, 0.4), 0.75);
+        assert_eq!(fraction_above(&scores, 1.0), 0.0);
+        assert!(fraction_above(&[], 0.5).is_nan());
+    }
+
+    #[test]
+    fn a_measure_over_seeds_is_its_seeds_iqm_with_an_interval() {
+        let m = OverSeeds::of(vec![0.07, 0.18, 0.16, 0.17, 0.15], 2_000, &SeedTree::new(0));
+        // The middle three of five: (0.15 + 0.16 + 0.17) / 3.
+        assert!((m.iqm - 0.16).abs() < 1e-12 && (m.mean - 0.146).abs() < 1e-12, "{m:?}");
+        assert!(m.low <= m.iqm && m.iqm <= m.high && m.low >= 0.07 && m.high <= 0.18, "{m:?}");
+        assert_eq!(m, OverSeeds::of(m.per_seed.clone(), 2_000, &SeedTree::new(0)), "the same draws");
     }
 
     #[test]

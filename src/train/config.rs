@@ -209,6 +209,16 @@ fn default_checkpoint_every() -> usize {
 }
 
 impl TrainConfig {
+    /// The configuration without its seed: what runs of one recipe over several seeds share
+    /// (`vsn table` and `vsn report` group runs by it).
+    pub fn recipe(&self) -> serde_json::Value {
+        let mut config = serde_json::to_value(self).unwrap_or_default();
+        if let Some(fields) = config.as_object_mut() {
+            fields.remove("seed");
+        }
+        config
+    }
+
     /// Parses a TOML configuration; an error names the line (quoted) as well as what is wrong.
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, TrainError> {
         let config: TrainConfig = toml::from_str(text).map_err(|e| {

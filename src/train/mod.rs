@@ -469,6 +469,17 @@ fn prepare_folders(dir: &Path, config: &TrainConfig) -> Result<(), TrainError> {
     Ok(())
 }
 
+/// The name of the seed group the training run in `dir` belongs to: a sweep's folder for its
+/// runs `DIR/seed-K` (`vsn train --seeds`), else the run's own folder name.
+pub fn seed_group_name(dir: &Path) -> String {
+    let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().to_string());
+    let in_sweep = name.strip_prefix("seed-").is_some_and(|k| k.parse::<u64>().is_ok());
+    match dir.parent().and_then(Path::file_name) {
+        Some(parent) if in_sweep => parent.to_string_lossy().to_string(),
+        _ => name,
+    }
+}
+
 /// Reads `train.json`.
 pub fn read_manifest(dir: &Path) -> Result<TrainManifest, TrainError> {
     let path = dir.join("train.json");
