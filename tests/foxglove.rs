@@ -1,6 +1,8 @@
 //! Foxglove, properly: every `foxglove.*` channel of a recorded MCAP log declares a well-known
 //! schema, and a sample of its messages validates against Foxglove's official JSON schemas
-//! (npm `@foxglove/schemas`, checked with `ajv`; both installed into target/foxglove-check);
+//! (npm `@foxglove/schemas`, checked with `ajv`), the protobuf camera images decoded first by
+//! `protobufjs` (the decoder Foxglove uses) from the schema the log carries (all three
+//! installed into target/foxglove-check);
 //! the maze lies in a z-up world (`/tf`), with the scene and the trajectory on `/vsn/scene`.
 
 mod common;
@@ -11,7 +13,7 @@ use std::process::Command;
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
-/// `@foxglove/schemas` and `ajv`, installed by npm into target/foxglove-check once per process
+/// `@foxglove/schemas`, `ajv` and `protobufjs`, installed by npm into target/foxglove-check once per process
 /// (the tests of this file share it, so the first to need it installs it while the others wait).
 fn node_modules() -> std::path::PathBuf {
     static MODULES: std::sync::OnceLock<std::path::PathBuf> = std::sync::OnceLock::new();
@@ -19,15 +21,15 @@ fn node_modules() -> std::path::PathBuf {
         .get_or_init(|| {
             let dir = Path::new(ROOT).join("target/foxglove-check");
             let modules = dir.join("node_modules");
-            if !modules.join("@foxglove/schemas").is_dir() || !modules.join("ajv").is_dir() {
+            if ["@foxglove/schemas", "ajv", "protobufjs"].iter().any(|m| !modules.join(m).is_dir()) {
                 std::fs::create_dir_all(&dir).unwrap();
                 let ok = Command::new("npm")
                     .args(["install", "--silent", "--no-audit", "--no-fund", "--no-save", "--prefix"])
                     .arg(&dir)
-                    .args(["@foxglove/schemas@1.13.0", "ajv@8.20.0"])
+                    .args(["@foxglove/schemas@1.13.0", "ajv@8.20.0", "protobufjs@7.4.0"])
                     .status()
                     .is_ok_and(|s| s.success());
-                assert!(ok, "npm install of @foxglove/schemas and ajv into {} failed", dir.display());
+                assert!(ok, "npm install of @foxglove/schemas, ajv and protobufjs into {} failed", dir.display());
             }
             modules
         })
@@ -48,6 +50,9 @@ fn foxglove_channels_validate_against_the_official_schemas() {
     for topic in ["/vsn/pose", "/vsn/camera", "/tf", "/vsn/scene"] {
         assert!(per_topic.contains_key(topic), "{topic} is published");
     }
+    let images = &per_topic["/vsn/camera"];
+    assert_eq!(images.len(), per_topic["/vsn/pose"].len(), "a frame per step");
+    assert!(images.iter().all(|i| i["format"] == "png" && i["frame_id"] == "camera" && i["bytes"].as_u64() > Some(60)));
     // Every pose is in the maze frame, which /tf places in the z-up world: +90° about x.
     assert!(per_topic["/vsn/pose"].iter().all(|p| p["frame_id"] == "maze"));
     let tf = &per_topic["/tf"][0];
@@ -68,19 +73,36 @@ fn foxglove_channels_validate_against_the_official_schemas() {
     let _ = std::fs::remove_dir_all(&run);
 }
 
-/// Every message of an MCAP log by topic, and the first five of each `foxglove.*` channel.
+/// Every message of an MCAP log by topic (a camera image as its fields, its bytes' length for
+/// its data), and the first five of each `foxglove.*` channel: JSON as it is, a protobuf
+/// message as its bytes with its schema's (base64), for the checker to decode.
 fn read_log(path: &Path) -> (BTreeMap<String, Vec<serde_json::Value>>, Vec<serde_json::Value>) {
+    use base64::Engine;
+    let base64 = |b: &[u8]| base64::engine::general_purpose::STANDARD.encode(b);
     let bytes = std::fs::read(path).unwrap();
     let mut per_topic: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
     let mut sample = Vec::new();
     for message in mcap::MessageStream::new(&bytes).unwrap() {
         let message = message.unwrap();
-        let schema = message.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
-        assert_eq!(message.channel.message_encoding, "json");
-        let data: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
-        let seen = per_topic.entry(message.channel.topic.clone()).or_default();
-        if schema.starts_with("foxglove.") && seen.len() < 5 {
-            sample.push(serde_json::json!({"schema": schema, "topic": message.channel.topic, "data": data.clone()}));
+        let schema = message.channel.schema.as_ref().unwrap();
+        let (topic, encoding) = (&message.channel.topic, message.channel.message_encoding.as_str());
+        let data = if topic == "/vsn/camera" {
+            assert_eq!((encoding, schema.encoding.as_str()), ("protobuf", "protobuf"), "the camera's raw images");
+            let image = <vsn::record::CompressedImage as prost::Message>::decode(message.data.as_ref()).unwrap();
+            serde_json::json!({"frame_id": image.frame_id, "format": image.format, "bytes": image.data.len()})
+        } else {
+            assert_eq!(encoding, "json", "{topic}");
+            serde_json::from_slice(&message.data).unwrap()
+        };
+        let seen = per_topic.entry(topic.clone()).or_default();
+        if schema.name.starts_with("foxglove.") && seen.len() < 5 {
+            sample.push(match encoding {
+                "protobuf" => serde_json::json!({
+                    "schema": schema.name, "topic": topic, "encoding": "protobuf",
+                    "descriptor": base64(&schema.data), "message": base64(&message.data),
+                }),
+                _ => serde_json::json!({"schema": schema.name, "topic": topic, "data": data.clone()}),
+            });
         }
         seen.push(data);
     }

@@ -159,8 +159,7 @@ fn the_house_log_holds_every_step_pose_and_image_of_the_tables() {
         let observed = vsn::hash::hex(&row.observation_hash.unwrap());
         assert_eq!(m["observation_hash"].as_str(), Some(observed.as_str()));
         // The image is the observation itself: its pixels hash to the step's observation hash.
-        use base64::Engine;
-        let png = base64::engine::general_purpose::STANDARD.decode(json(image)["data"].as_str().unwrap()).unwrap();
+        let png = <vsn::record::CompressedImage as prost::Message>::decode(image.as_slice()).unwrap().data;
         assert_eq!(vsn::hash::hex(&Image::from_png(&png).unwrap().sha256()), observed);
     }
     let ends: Vec<serde_json::Value> =

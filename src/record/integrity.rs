@@ -418,7 +418,7 @@ impl LogCheck {
                 Err(e) => return self.fail(report, Problem::file(&self.name, format!("does not decode ({e})"))),
                 Ok(None) => break,
                 Ok(Some(LogMessage::Step(e, data))) => steps.push((e, data)),
-                Ok(Some(LogMessage::Camera(t, data))) => images.push((t, data)),
+                Ok(Some(LogMessage::Camera(t, encoding, data))) => images.push((t, encoding, data)),
                 Ok(Some(LogMessage::End(e))) if e == k => ended = true,
                 Ok(Some(LogMessage::End(e))) => {
                     let message = format!("the end marker of episode {e} where episode {k}'s belongs");
@@ -444,9 +444,9 @@ impl LogCheck {
         }
         let framed: Vec<&T::Step> = rows.iter().filter(|r| r.image_png().is_some()).collect();
         let same_images = framed.len() == images.len()
-            && framed.par_iter().zip(&images).all(|(r, (t, data))| {
+            && framed.par_iter().zip(&images).all(|(r, (t, encoding, data))| {
                 *t == r.index().max(0) as u64
-                    && r.image_png().is_some_and(|png| camera_message(r.index(), png) == *data)
+                    && r.image_png().is_some_and(|png| camera_message(encoding, r.index(), png) == *data)
             });
         if !same_images {
             let message = format!("episode {k}: its camera images are not the steps table's");

@@ -1,20 +1,20 @@
 //! A run's MCAP log, for any task: typed channels `/vsn/step` (the task's step messages),
 //! `/vsn/pose`, `/vsn/camera`, `/vsn/episode`, `/vsn/policy` (when a policy acted), and for
 //! Foxglove's 3D panel `/tf` (the z-up world to the task's y-up frame) and `/vsn/scene` (the
-//! episode's world and its path); JSON-encoded with the JSON schemas of `schemas/`, one zstd
-//! chunk closed at every episode's end, so a killed run's file holds every completed episode in
-//! whole chunks.
+//! episode's world and its path); JSON-encoded with the JSON schemas of `schemas/` but for the
+//! camera's images (Foxglove's protobuf `foxglove.CompressedImage`, see [`super::camera`]), one
+//! zstd chunk closed at every episode's end, so a killed run's file holds every completed
+//! episode in whole chunks.
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use base64::Engine;
 use mcap::records::{MessageHeader, Metadata};
 use serde_json::{Value, json};
 
-use super::RecordError;
+use super::{RecordError, camera};
 use crate::task::{EpisodeRecord, StepRecord, Task};
 
 /// Simulation time between steps, nanoseconds (log_time = global index × tick).
@@ -69,12 +69,10 @@ impl<T: Task> McapLog<T> {
             include_str!("../../schemas/foxglove.PoseInFrame.json"),
             "/vsn/pose",
         )?;
-        let camera = channel(
-            &mut writer,
-            "foxglove.CompressedImage",
-            include_str!("../../schemas/foxglove.CompressedImage.json"),
-            "/vsn/camera",
-        )?;
+        let camera = {
+            let id = writer.add_schema(camera::SCHEMA_NAME, camera::ENCODING, &camera::schema()).map_err(io)?;
+            writer.add_channel(id, "/vsn/camera", camera::ENCODING, &none).map_err(io)?
+        };
         let episode = channel(&mut writer, T::EVENT_CHANNEL.schema_name, T::EVENT_CHANNEL.schema, "/vsn/episode")?;
         let transform = channel(
             &mut writer,
@@ -159,7 +157,7 @@ impl<T: Task> McapLog<T> {
             });
             self.put(self.pose, s.index(), pose.to_string().as_bytes(), path)?;
             if let Some(png) = s.image_png() {
-                self.put(self.camera, s.index(), &camera_message(s.index(), png), path)?;
+                self.put(self.camera, s.index(), &camera_message(camera::ENCODING, s.index(), png), path)?;
             }
         }
         let last = steps.last().map_or(first, StepRecord::index);
@@ -200,14 +198,12 @@ impl<T: Task> McapLog<T> {
     }
 }
 
-/// The `/vsn/camera` message (a `foxglove.CompressedImage`) of the PNG frame `png` at global
-/// step `index`: what the log holds and what `vsn verify` expects there.
-pub(crate) fn camera_message(index: i64, png: &[u8]) -> Vec<u8> {
-    let image = json!({
-        "timestamp": time(index), "frame_id": "camera", "format": "png",
-        "data": base64::engine::general_purpose::STANDARD.encode(png),
-    });
-    image.to_string().into_bytes()
+/// The `/vsn/camera` message of the PNG frame `png` at global step `index`, in the channel's
+/// `encoding` (`protobuf`; `json` in logs written before): what the log holds and what
+/// `vsn verify` expects there.
+pub(crate) fn camera_message(encoding: &str, index: i64, png: &[u8]) -> Vec<u8> {
+    let t = index.max(0) as u64 * TICK_NS;
+    if encoding == "json" { camera::json_message(t, png) } else { camera::message(t, png) }
 }
 
 /// A Foxglove time at global step `index`.
@@ -273,8 +269,9 @@ pub enum LogMessage {
     Step(i64, Vec<u8>),
     /// The `/vsn/episode` end marker of an episode.
     End(i64),
-    /// A `/vsn/camera` message: its global step (log time in ticks), and its bytes.
-    Camera(u64, Vec<u8>),
+    /// A `/vsn/camera` message: its global step (log time in ticks), its channel's message
+    /// encoding, and its bytes.
+    Camera(u64, String, Vec<u8>),
     /// Any other message of the log's channels (checked to decode).
     Other,
 }
@@ -354,8 +351,9 @@ impl LogReader {
                 }
             }
             "/vsn/camera" => {
-                serde_json::from_slice::<serde::de::IgnoredAny>(&data).map_err(|e| bad("/vsn/camera", &e))?;
-                LogMessage::Camera(message.log_time / TICK_NS, data)
+                let encoding = message.channel.message_encoding.clone();
+                camera::check(&encoding, &data).map_err(|e| bad("/vsn/camera", &e))?;
+                LogMessage::Camera(message.log_time / TICK_NS, encoding, data)
             }
             topic @ ("/vsn/pose" | "/tf" | "/vsn/scene" | "/vsn/policy") => {
                 serde_json::from_slice::<serde::de::IgnoredAny>(&data).map_err(|e| bad(topic, &e))?;

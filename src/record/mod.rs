@@ -4,6 +4,7 @@
 //! ([`merge`]), summarised as goldens ([`golden_of`]); a folder is opened once by its manifest's
 //! tag ([`open_run`]). Other formats written from runs are the `export` stage's.
 
+mod camera;
 mod golden;
 mod integrity;
 mod layout;
@@ -14,6 +15,7 @@ mod open;
 mod run;
 mod tables;
 
+pub use camera::CompressedImage;
 pub use golden::{GOLDEN_SCHEMA, Golden, GoldenEpisode, golden_of};
 pub use integrity::{IntegrityReport, Problem, check_committed, read_intact, verify_run};
 pub use layout::{
