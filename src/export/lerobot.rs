@@ -23,11 +23,11 @@ use serde_json::{Value, json};
 
 use crate::objectnav::StopRule;
 use crate::on_run;
-use crate::record::{Episode, RecordError, Run, inside_run, open_run, read_intact};
-use crate::render::Image;
+use crate::record::{Episode, RecordError, Run, inside_run, open_run, read_committed_rows, read_intact};
+use crate::render::{Image, ImageCompression};
 use crate::task::house::{HouseEpisodeRow, HouseRunConfig, HouseStepRow};
 use crate::task::maze::{EpisodeRow, RunConfig, StepRow};
-use crate::task::{EpisodeRecord, Maze, ObjectNav, RunSettings, StepRecord, Task, write_batch};
+use crate::task::{EpisodeRecord, Maze, ObjectNav, ParquetFile, RunSettings, StepRecord, Task, write_batch};
 
 /// The LeRobot format version written.
 pub const LEROBOT_VERSION: &str = "v3.0";
@@ -74,13 +74,15 @@ struct Description {
     place_column: &'static str,
     tasks: Vec<String>,
     image_size: Option<[usize; 2]>,
+    /// The stored images' PNG level (data files holding frames close row groups as they fill).
+    image_level: Option<ImageCompression>,
     embedding_dim: Option<usize>,
     vsn: Value,
 }
 
 /// Where one episode's frames are: its data file and its global frame range.
-struct Span<'a> {
-    meta: &'a EpisodeMeta,
+struct Span {
+    meta: EpisodeMeta,
     file: usize,
     from: i64,
     to: i64,
@@ -140,9 +142,9 @@ pub fn export_lerobot(dir: &Path, out: &Path) -> Result<(usize, usize), RecordEr
     ))))
 }
 
-/// The dataset of `run`.
+/// The dataset of `run`, written as its episodes are read: one episode's steps and frames in
+/// memory at a time (and the data file's row group being filled), whatever the run's size.
 fn export_run<T: LeRobotTask>(run: &Run<T>, out: &Path) -> Result<(usize, usize), RecordError> {
-    let episodes: Vec<Episode<T>> = read_intact(run)?.collect::<Result<_, _>>()?;
     if out.exists() {
         return Err(RecordError::output(out, "already exists (accepted: a new folder)"));
     }
@@ -150,53 +152,22 @@ fn export_run<T: LeRobotTask>(run: &Run<T>, out: &Path) -> Result<(usize, usize)
         return Err(RecordError::output(out, "is inside the run (accepted: a folder outside it)"));
     }
     let config = &run.manifest.config;
-    // One task per distinct text, in name order.
-    let mut tasks: Vec<String> = episodes.iter().map(|(_, row)| T::task_text(row)).collect();
+    // One task per distinct text, in name order, from the episodes tables alone.
+    let mut tasks: Vec<String> = read_committed_rows(&run.dir, &run.manifest)?.iter().map(T::task_text).collect();
     tasks.sort();
     tasks.dedup();
-    let task_of = |row: &T::Episode| tasks.iter().position(|t| *t == T::task_text(row)).unwrap_or(0) as i64;
-    let dim = episodes.iter().flat_map(|(s, _)| s.iter()).find_map(|s| s.embedding().map(<[f32]>::len));
-    let frames: Vec<(EpisodeMeta, Vec<Frame>)> = episodes
-        .iter()
-        .map(|(steps, row)| {
-            let task = task_of(row);
-            let measures = row.measures();
-            let meta = EpisodeMeta {
-                index: row.episode_index(),
-                task,
-                place: T::place(row),
-                success: row.success(),
-                spl: measures.get("spl").map_or(f64::NAN, |m| m.as_f64()),
-                hash: row.episode_hash().to_string(),
-            };
-            let frames = steps
-                .windows(2)
-                .map(|pair| {
-                    let (now, next) = (&pair[0], &pair[1]);
-                    Frame {
-                        episode: now.episode_index(),
-                        frame: now.frame_index(),
-                        index: 0,
-                        state: T::state(now),
-                        action: next.action().unwrap_or(-1),
-                        reward: next.reward(),
-                        done: next.done(),
-                        success: next.success(),
-                        task,
-                        image: now.image_png(),
-                        embedding: now.embedding(),
-                    }
-                })
-                .collect();
-            (meta, frames)
-        })
-        .collect();
+    let mut episodes = read_intact(run)?.peekable();
+    let dim = match episodes.peek() {
+        Some(Ok((steps, _))) => steps.iter().find_map(|s| s.embedding().map(<[f32]>::len)),
+        _ => None,
+    };
     let description = Description {
         robot_type: T::ROBOT,
         state_names: T::STATE,
         action_names: T::action_names(config),
         place_column: if T::PLACE == "house" { "vsn/house" } else { "vsn/maze_index" },
         image_size: config.images().then(|| config.observe()).flatten(),
+        image_level: config.images().then(|| config.png_compression()),
         embedding_dim: dim,
         vsn: json!({
             "task": T::NAME, "testset": config.testset(), "stream": config.stream(), "seed": config.seed(),
@@ -204,48 +175,83 @@ fn export_run<T: LeRobotTask>(run: &Run<T>, out: &Path) -> Result<(usize, usize)
         }),
         tasks,
     };
-    crate::output::write_whole(out, |partial| write_dataset(&description, frames, partial), RecordError::io)
+    crate::output::write_whole(out, |partial| write_dataset::<T>(&description, episodes, partial), RecordError::io)
 }
 
-fn write_dataset(
+/// The frames of one episode (`L` steps: `L − 1` frames), numbered from global index `first`.
+fn frames_of<'a, T: LeRobotTask>(steps: &'a [T::Step], task: i64, first: i64) -> Vec<Frame<'a>> {
+    steps
+        .windows(2)
+        .zip(first..)
+        .map(|(pair, index)| {
+            let (now, next) = (&pair[0], &pair[1]);
+            Frame {
+                episode: now.episode_index(),
+                frame: now.frame_index(),
+                index,
+                state: T::state(now),
+                action: next.action().unwrap_or(-1),
+                reward: next.reward(),
+                done: next.done(),
+                success: next.success(),
+                task,
+                image: now.image_png(),
+                embedding: now.embedding(),
+            }
+        })
+        .collect()
+}
+
+fn write_dataset<T: LeRobotTask>(
     description: &Description,
-    mut episodes: Vec<(EpisodeMeta, Vec<Frame>)>,
+    episodes: impl Iterator<Item = Result<Episode<T>, RecordError>>,
     out: &Path,
 ) -> Result<(usize, usize), RecordError> {
     let mkdir = |p: &Path| std::fs::create_dir_all(p).map_err(|e| RecordError::io(p, e));
     mkdir(&out.join("data/chunk-000"))?;
     mkdir(&out.join("meta/episodes/chunk-000"))?;
-    let (images, dim) = (description.image_size.is_some(), description.embedding_dim);
-    // Global frame indices, and data files of at most ~100 MB.
+    let data_path = |file: usize| out.join(format!("data/chunk-000/file-{file:03}.parquet"));
+    let mut stats = Stats::new(description);
+    let mut spans: Vec<Span> = Vec::new();
+    // The data file being written, its number and the bytes it holds; a new one past ~100 MB.
+    let (mut data, mut file, mut bytes) = (None::<ParquetFile>, 0usize, 0usize);
     let mut index = 0i64;
-    let mut file_of = Vec::with_capacity(episodes.len());
-    let (mut file, mut bytes) = (0usize, 0usize);
-    for (_, frames) in &mut episodes {
+    for episode in episodes {
+        let (steps, row) = episode?;
+        let task = description.tasks.iter().position(|t| *t == T::task_text(&row)).unwrap_or(0) as i64;
+        let frames = frames_of::<T>(&steps, task, index);
         let size: usize = frames.iter().map(|f| f.image.map_or(64, |p| p.len() + 64)).sum();
         if bytes > 0 && bytes + size > DATA_FILE_MB << 20 {
-            file += 1;
-            bytes = 0;
+            data.take().map(ParquetFile::finish).transpose()?;
+            (file, bytes) = (file + 1, 0);
         }
         bytes += size;
-        file_of.push(file);
-        for f in frames.iter_mut() {
-            f.index = index;
-            index += 1;
+        let path = data_path(file);
+        let batch = frames_batch(&frames, description, &path)?;
+        if data.is_none() {
+            data = Some(ParquetFile::create(&path, batch.schema(), "lerobot/v3.0/data", description.image_level)?);
         }
+        data.as_mut().map(|d| d.write(&batch)).transpose()?;
+        stats.add(&frames)?;
+        let measures = row.measures();
+        let meta = EpisodeMeta {
+            index: row.episode_index(),
+            task,
+            place: T::place(&row),
+            success: row.success(),
+            spl: measures.get("spl").map_or(f64::NAN, |m| m.as_f64()),
+            hash: row.episode_hash().to_string(),
+        };
+        spans.push(Span { meta, file, from: index, to: index + frames.len() as i64 });
+        index += frames.len() as i64;
     }
-    let spans: Vec<Span> = episodes
-        .iter()
-        .zip(&file_of)
-        .map(|((meta, frames), &file)| {
-            let from = frames.first().map_or(0, |f| f.index);
-            Span { meta, file, from, to: from + frames.len() as i64 }
-        })
-        .collect();
-    for i in 0..=file {
-        let frames: Vec<&Frame> =
-            episodes.iter().zip(&file_of).filter(|(_, f)| **f == i).flat_map(|((_, frames), _)| frames).collect();
-        let path = out.join(format!("data/chunk-000/file-{i:03}.parquet"));
-        write_batch(&path, &frames_batch(&frames, description, &path)?, "lerobot/v3.0/data")?;
+    match data {
+        Some(d) => drop(d.finish()?),
+        // No frames at all: an empty data file, as LeRobot's layout has one.
+        None => {
+            let path = data_path(0);
+            write_batch(&path, &frames_batch(&[], description, &path)?, "lerobot/v3.0/data")?;
+        }
     }
     let path = out.join("meta/episodes/chunk-000/file-000.parquet");
     write_batch(&path, &episodes_batch(&spans, description, &path)?, "lerobot/v3.0/episodes")?;
@@ -259,11 +265,10 @@ fn write_dataset(
     ])
     .map_err(|e| RecordError::io(&path, e))?;
     write_batch(&path, &tasks, "lerobot/v3.0/tasks")?;
-    let frames: Vec<&Frame> = episodes.iter().flat_map(|(_, f)| f).collect();
-    let info = info_json(description, episodes.len(), frames.len());
+    let info = info_json(description, spans.len(), index as usize);
     write_json(&out.join("meta/info.json"), &info)?;
-    write_json(&out.join("meta/stats.json"), &stats_json(&frames, description.state_names.len(), images, dim)?)?;
-    Ok((episodes.len(), frames.len()))
+    write_json(&out.join("meta/stats.json"), &stats.to_json())?;
+    Ok((spans.len(), index as usize))
 }
 
 fn write_json(path: &Path, value: &Value) -> Result<(), RecordError> {
@@ -271,7 +276,7 @@ fn write_json(path: &Path, value: &Value) -> Result<(), RecordError> {
     std::fs::write(path, text + "\n").map_err(|e| RecordError::io(path, e))
 }
 
-fn frames_batch(frames: &[&Frame], description: &Description, path: &Path) -> Result<RecordBatch, RecordError> {
+fn frames_batch(frames: &[Frame], description: &Description, path: &Path) -> Result<RecordBatch, RecordError> {
     let (images, dim) = (description.image_size.is_some(), description.embedding_dim);
     let err = |e: arrow_schema::ArrowError| RecordError::io(path, e);
     let f32_list = |values: Vec<f32>, n: usize| -> Result<ArrayRef, RecordError> {
@@ -414,62 +419,148 @@ fn info_json(description: &Description, episodes: usize, frames: usize) -> Value
     })
 }
 
-/// min, max, mean, std and count of values (population std, as LeRobot computes it).
-fn summary(values: &[f64]) -> (f64, f64, f64, f64) {
-    let n = values.len().max(1) as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    let var = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n;
-    let min = values.iter().copied().fold(f64::INFINITY, f64::min);
-    let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    (min, max, mean, var.sqrt())
+/// Running min, max, mean and spread of one channel's values (Welford's update, in the order
+/// the values come, so the same run gives the same bits on any thread count).
+#[derive(Clone, Copy, Debug)]
+struct Moments {
+    count: f64,
+    mean: f64,
+    m2: f64,
+    min: f64,
+    max: f64,
 }
 
-fn stats_json(frames: &[&Frame], state: usize, images: bool, dim: Option<usize>) -> Result<Value, RecordError> {
-    let count = frames.len();
-    let per_channel = |columns: Vec<Vec<f64>>, nest: bool| {
-        let s: Vec<_> = columns.iter().map(|c| summary(c)).collect();
-        let wrap = |v: f64| if nest { json!([[v]]) } else { json!(v) };
-        json!({
-            "min": s.iter().map(|x| wrap(x.0)).collect::<Vec<_>>(),
-            "max": s.iter().map(|x| wrap(x.1)).collect::<Vec<_>>(),
-            "mean": s.iter().map(|x| wrap(x.2)).collect::<Vec<_>>(),
-            "std": s.iter().map(|x| wrap(x.3)).collect::<Vec<_>>(),
-            "count": [count],
-        })
-    };
-    let column = |f: &dyn Fn(&Frame) -> f64| vec![frames.iter().map(|x| f(x)).collect::<Vec<f64>>()];
-    let mut stats = serde_json::Map::new();
-    stats.insert(
-        "observation.state".into(),
-        per_channel((0..state).map(|i| frames.iter().map(|f| f.state[i]).collect()).collect(), false),
-    );
-    stats.insert("action".into(), per_channel(column(&|f| f.action as f64), false));
-    stats.insert("next.reward".into(), per_channel(column(&|f| f.reward), false));
-    stats.insert("timestamp".into(), per_channel(column(&|f| f.frame as f64 / f64::from(FPS)), false));
-    stats.insert("frame_index".into(), per_channel(column(&|f| f.frame as f64), false));
-    stats.insert("episode_index".into(), per_channel(column(&|f| f.episode as f64), false));
-    stats.insert("index".into(), per_channel(column(&|f| f.index as f64), false));
-    if let Some(d) = dim {
-        let value = |f: &Frame, i: usize| f.embedding.map_or(f64::NAN, |e| f64::from(e[i]));
-        stats.insert(
-            "observation.embedding".into(),
-            per_channel((0..d).map(|i| frames.iter().map(|f| value(f, i)).collect()).collect(), false),
-        );
+impl Moments {
+    const EMPTY: Moments = Moments { count: 0.0, mean: 0.0, m2: 0.0, min: f64::INFINITY, max: f64::NEG_INFINITY };
+
+    fn add(&mut self, value: f64) {
+        self.count += 1.0;
+        let delta = value - self.mean;
+        self.mean += delta / self.count;
+        self.m2 += delta * (value - self.mean);
+        self.min = self.min.min(value);
+        self.max = self.max.max(value);
     }
-    if images {
-        // Per channel over every pixel of every frame, in 0..1, shaped [3, 1, 1] as LeRobot's.
-        let mut channels = vec![Vec::new(), Vec::new(), Vec::new()];
+
+    /// Both sets of values as one (Chan et al.'s pairwise combination).
+    fn merge(&mut self, other: &Moments) {
+        if other.count == 0.0 {
+            return;
+        }
+        let count = self.count + other.count;
+        let delta = other.mean - self.mean;
+        self.mean += delta * other.count / count;
+        self.m2 += other.m2 + delta * delta * self.count * other.count / count;
+        self.count = count;
+        self.min = self.min.min(other.min);
+        self.max = self.max.max(other.max);
+    }
+
+    /// Population standard deviation, as LeRobot computes it (0 for no values).
+    fn std(&self) -> f64 {
+        if self.count == 0.0 { 0.0 } else { (self.m2 / self.count).sqrt() }
+    }
+}
+
+/// `stats.json` as it accumulates, frame by frame: per feature, per channel.
+struct Stats {
+    frames: usize,
+    state: Vec<Moments>,
+    scalars: [Moments; 6],
+    embedding: Option<Vec<Moments>>,
+    /// Per colour channel over every pixel, in 0..1; none when the run has no images.
+    image: Option<[Moments; 3]>,
+}
+
+/// The scalar features `stats.json` lists, in [`Stats::scalars`]' order.
+const SCALARS: [&str; 6] = ["action", "next.reward", "timestamp", "frame_index", "episode_index", "index"];
+
+impl Stats {
+    fn new(description: &Description) -> Stats {
+        Stats {
+            frames: 0,
+            state: vec![Moments::EMPTY; description.state_names.len()],
+            scalars: [Moments::EMPTY; 6],
+            embedding: description.embedding_dim.map(|d| vec![Moments::EMPTY; d]),
+            image: description.image_size.map(|_| [Moments::EMPTY; 3]),
+        }
+    }
+
+    /// Adds one episode's frames (its images decoded in parallel, merged in frame order).
+    fn add(&mut self, frames: &[Frame]) -> Result<(), RecordError> {
+        use rayon::prelude::*;
         for f in frames {
-            let Some(png) = f.image else { continue };
-            let img = Image::from_png(png)
-                .map_err(|e| RecordError::failed("LeRobot export", format!("a stored image does not decode ({e})")))?;
-            for px in img.rgb.chunks_exact(3) {
-                for c in 0..3 {
-                    channels[c].push(f64::from(px[c]) / 255.0);
+            self.frames += 1;
+            for (m, v) in self.state.iter_mut().zip(&f.state) {
+                m.add(*v);
+            }
+            let values = [
+                f.action as f64,
+                f.reward,
+                f.frame as f64 / f64::from(FPS),
+                f.frame as f64,
+                f.episode as f64,
+                f.index as f64,
+            ];
+            for (m, v) in self.scalars.iter_mut().zip(values) {
+                m.add(v);
+            }
+            if let Some(channels) = &mut self.embedding {
+                for (i, m) in channels.iter_mut().enumerate() {
+                    m.add(f.embedding.map_or(f64::NAN, |e| f64::from(e[i])));
                 }
             }
         }
-        stats.insert("observation.images.ego".into(), per_channel(channels, true));
+        if let Some(total) = &mut self.image {
+            let per_frame: Vec<[Moments; 3]> = frames
+                .par_iter()
+                .filter_map(|f| f.image)
+                .map(|png| {
+                    let img = Image::from_png(png).map_err(|e| {
+                        RecordError::failed("LeRobot export", format!("a stored image does not decode ({e})"))
+                    })?;
+                    let mut channels = [Moments::EMPTY; 3];
+                    for px in img.rgb.chunks_exact(3) {
+                        for (m, v) in channels.iter_mut().zip(px) {
+                            m.add(f64::from(*v) / 255.0);
+                        }
+                    }
+                    Ok(channels)
+                })
+                .collect::<Result<_, RecordError>>()?;
+            for frame in &per_frame {
+                for (m, f) in total.iter_mut().zip(frame) {
+                    m.merge(f);
+                }
+            }
+        }
+        Ok(())
     }
-    Ok(Value::Object(stats))
+
+    fn to_json(&self) -> Value {
+        let count = self.frames;
+        let per_channel = |channels: &[Moments], nest: bool| {
+            let wrap = |v: f64| if nest { json!([[v]]) } else { json!(v) };
+            json!({
+                "min": channels.iter().map(|m| wrap(m.min)).collect::<Vec<_>>(),
+                "max": channels.iter().map(|m| wrap(m.max)).collect::<Vec<_>>(),
+                "mean": channels.iter().map(|m| wrap(m.mean)).collect::<Vec<_>>(),
+                "std": channels.iter().map(|m| wrap(m.std())).collect::<Vec<_>>(),
+                "count": [count],
+            })
+        };
+        let mut stats = serde_json::Map::new();
+        stats.insert("observation.state".into(), per_channel(&self.state, false));
+        for (name, m) in SCALARS.iter().zip(&self.scalars) {
+            stats.insert((*name).into(), per_channel(std::slice::from_ref(m), false));
+        }
+        if let Some(channels) = &self.embedding {
+            stats.insert("observation.embedding".into(), per_channel(channels, false));
+        }
+        if let Some(channels) = &self.image {
+            // Shaped [3, 1, 1] as LeRobot's.
+            stats.insert("observation.images.ego".into(), per_channel(channels, true));
+        }
+        Value::Object(stats)
+    }
 }

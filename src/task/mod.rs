@@ -25,10 +25,11 @@ pub use maze::Maze;
 pub use measures::{Measure, Measures, Summary};
 pub(crate) use policy::load_policy;
 pub use policy::{PolicyFor, load_policy_fresh};
-pub use table::{PolicyStep, episode_file, read_all_steps};
 pub(crate) use table::{
-    StepReader, StepsTable, column, hash32, policy_columns, policy_fields, read_batches, read_policy, write_batch,
+    ParquetFile, StepReader, StepsTable, column, hash32, policy_columns, policy_fields, read_batches, read_policy,
+    write_batch,
 };
+pub use table::{PolicyStep, episode_file, read_all_steps};
 
 use arrow_array::RecordBatch;
 use serde::{Deserialize, Serialize};
