@@ -57,7 +57,7 @@ pub struct MazeEnv {
     stream: MazeStream,
     episode: Option<Episode>,
     fields: FieldCache,
-    frames: FrameCache,
+    frames: FrameCache<[u64; 3], Image>,
 }
 
 /// Geodesic fields of recently seen mazes (a field depends only on the maze; S3 test sets
@@ -242,8 +242,10 @@ impl MazeEnv {
 impl Episode {
     /// Renders the current view (or takes it from `frames`), if observations are on; returns
     /// its hash.
-    fn observe(&mut self, frames: &mut FrameCache) -> Option<[u8; 32]> {
-        let (image, hash) = frames.frame(self.renderer.as_ref()?, &self.pose);
+    fn observe(&mut self, frames: &mut FrameCache<[u64; 3], Image>) -> Option<[u8; 32]> {
+        let (renderer, pose) = (self.renderer.as_ref()?, &self.pose);
+        let key = [pose.x.to_bits(), pose.z.to_bits(), pose.dir.to_bits()];
+        let (image, hash) = frames.frame(key, || renderer.render(pose), Image::sha256);
         self.observation = Some(image);
         Some(hash)
     }

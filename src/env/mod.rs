@@ -14,6 +14,7 @@ mod vector;
 pub use action::{Action, parse_actions};
 pub use chain::StepChain;
 pub use config::{MazeConfig, default_max_steps};
+pub(crate) use frames::FrameCache;
 pub use frames::RECENT_FRAMES;
 pub use gym::{Autoreset, GymEnv, GymEnvironment, GymOutcome, GymStep, GymVecEnv, InfoValue, VecEnvStep};
 pub use maze_env::{EpisodeResult, MazeEnv, StepOutcome};

@@ -7,6 +7,7 @@ use std::sync::Arc;
 use super::metrics::{EpisodeTrace, HouseEpisodeResult};
 use super::world::{Collider, IndoorWorld};
 use super::{IndoorAction, ObjectNavConfig, ObjectNavError, StopRule};
+use crate::env::FrameCache;
 use crate::hash::{CanonicalHasher, hex};
 use crate::house::{Episode, GoalSet};
 use crate::render::{Frame, IndoorRenderer};
@@ -72,6 +73,8 @@ pub struct HouseEnv {
     config: ObjectNavConfig,
     collision: Box<dyn Collider>,
     renderer: Option<IndoorRenderer>,
+    /// The episode's recent frames by pose (position and yaw bits, pitch step).
+    frames: FrameCache<([u64; 2], u64, i32), Frame>,
     state: State,
     start: Option<IndoorStep>,
 }
@@ -92,7 +95,8 @@ struct State {
     /// Path length when the distance first fell to the success distance (the oracle's stop).
     oracle_path: Option<f64>,
     chain: [u8; 32],
-    frame: Option<Frame>,
+    /// The observation and its SHA-256.
+    frame: Option<(Arc<Frame>, [u8; 32])>,
 }
 
 impl HouseEnv {
@@ -104,7 +108,9 @@ impl HouseEnv {
         }
         let collision = world.collider();
         let renderer = config.observation.map(|_| world.renderer());
-        let mut env = HouseEnv { world, episode, config, collision, renderer, state: State::default(), start: None };
+        let frames = FrameCache::default();
+        let mut env =
+            HouseEnv { world, episode, config, collision, renderer, frames, state: State::default(), start: None };
         env.reset();
         Ok(env)
     }
@@ -173,12 +179,15 @@ impl HouseEnv {
         Ok(self.record(Some(action), reward, collided))
     }
 
-    /// Renders the observation of the current pose, when observations are on.
+    /// Renders the observation of the current pose (or takes it from the recent frames), when
+    /// observations are on.
     fn observe(&mut self) {
         if let (Some(renderer), Some(size)) = (&self.renderer, self.config.observation) {
-            let s = &self.state;
+            let (s, pitch) = (&self.state, self.pitch());
+            let key = ([s.position[0].to_bits(), s.position[1].to_bits()], s.yaw.to_bits(), s.pitch_steps);
             let eye = [s.position[0], self.world.eye_height(s.position), s.position[1]];
-            self.state.frame = Some(renderer.render_from(eye, s.yaw, self.pitch(), size));
+            let render = || renderer.render_from(eye, s.yaw, pitch, size);
+            self.state.frame = Some(self.frames.frame(key, render, |f| f.image.sha256()));
         }
     }
 
@@ -189,7 +198,7 @@ impl HouseEnv {
 
     /// Chains the step into the episode hash and returns it.
     fn record(&mut self, action: Option<IndoorAction>, reward: f64, collided: bool) -> IndoorStep {
-        let observation_hash = self.state.frame.as_ref().map(|f| f.image.sha256());
+        let observation_hash = self.state.frame.as_ref().map(|(_, hash)| *hash);
         let s = &self.state;
         let out = IndoorStep {
             step: s.steps,
@@ -227,7 +236,7 @@ impl HouseEnv {
 
     /// The last observation, when observations are on.
     pub fn frame(&self) -> Option<&Frame> {
-        self.state.frame.as_ref()
+        self.state.frame.as_ref().map(|(frame, _)| frame.as_ref())
     }
 
     /// Whether the episode ended.
