@@ -21,6 +21,7 @@ pub enum Kept {
     /// The run being recorded in `dir`, of `episodes` episodes: every committed one.
     Episodes { dir: PathBuf, episodes: usize },
     /// The training run in `dir`, of `updates` updates: every checkpointed one.
+    #[cfg(feature = "train")]
     Updates { dir: PathBuf, updates: usize },
     /// An output written whole or not at all: nothing, once its partial file is removed.
     Output(PathBuf),
@@ -69,6 +70,7 @@ fn said(kept: &Kept) -> String {
             dir.display(),
             dir.display()
         ),
+        #[cfg(feature = "train")]
         Kept::Updates { dir, updates } => match checkpointed_updates(dir) {
             Some(0) | None => format!(
                 "interrupted: no update of {} is checkpointed yet; continue with vsn train --resume {} (it starts from update 0)",
@@ -97,14 +99,7 @@ fn committed_episodes(dir: &Path) -> usize {
 }
 
 /// The updates of the training run in `dir`'s latest checkpoint (none when it has none).
+#[cfg(feature = "train")]
 fn checkpointed_updates(dir: &Path) -> Option<usize> {
-    #[cfg(feature = "train")]
-    {
-        vsn::train::checkpoints(dir).ok()?.last().copied()
-    }
-    #[cfg(not(feature = "train"))]
-    {
-        let _ = dir;
-        None
-    }
+    vsn::train::checkpoints(dir).ok()?.last().copied()
 }
