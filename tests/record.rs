@@ -156,6 +156,25 @@ fn a_flipped_action_is_named_by_diff_and_replay() {
 }
 
 #[test]
+fn a_replay_compares_every_stored_image_with_the_frame_it_renders() {
+    // vsn replay's integrity pass leaves the images encoded: its own comparison of each
+    // re-encoded frame with the stored bytes is what finds an image that is not its step's.
+    let copy = tmp("swapped-image");
+    record(&copy, &["--episodes", "3", "--observe", "24x18", "--images"]);
+    let mut steps = read_steps(&episode_file(&copy, "steps", 1)).unwrap();
+    let row = read_episodes(&episode_file(&copy, "episodes", 1)).unwrap().remove(0);
+    // Step 5's image replaced by the next view that differs from it.
+    let other = (6..steps.len()).find(|&j| steps[j].observation_hash != steps[5].observation_hash).unwrap();
+    steps[5].image_png = steps[other].image_png.clone();
+    Maze::write_steps(&episode_file(&copy, "steps", 1), &steps).unwrap();
+    Maze::write_episodes(&episode_file(&copy, "episodes", 1), &[row]).unwrap();
+    let o = vsn(&["replay", copy.to_str().unwrap(), "--no-verify"]);
+    assert_eq!(o.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("episode 1 step 5: observation.image"), "{text}");
+}
+
+#[test]
 fn fresh_recordings_match_the_goldens() {
     let root = env!("CARGO_MANIFEST_DIR");
     for (name, extra) in [

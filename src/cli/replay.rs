@@ -5,7 +5,7 @@ use std::fmt::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use vsn::record::{Run, Side, open_run, open_side, verify_run};
+use vsn::record::{Run, Side, open_run, open_side, verify_run_with};
 use vsn::replay::{DiffReport, diff, replay};
 use vsn::task::{RunSettings, Task};
 
@@ -43,11 +43,11 @@ pub struct Args {
 }
 
 /// Runs `vsn verify`'s checks on a run; `Some(exit)` when the replay must stop there.
-fn integrity_first<T: Task>(args: &Args, run: &Run<T>) -> anyhow::Result<Option<ExitCode>> {
+fn integrity_first<T: Task>(args: &Args, run: &Run<T>, decode_images: bool) -> anyhow::Result<Option<ExitCode>> {
     if args.no_verify {
         return Ok(None);
     }
-    let report = verify_run(run);
+    let report = verify_run_with(run, decode_images);
     if report.ok() {
         return Ok(None);
     }
@@ -68,7 +68,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             let right = Side::open(other)?;
             for side in [&left, &right] {
                 if let Side::Run(run) = side
-                    && let Some(code) = integrity_first(&args, run)?
+                    && let Some(code) = integrity_first(&args, run, true)?
                 {
                     return Ok(code);
                 }
@@ -83,7 +83,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 args.run.display()
             );
         }
-        match integrity_first(&args, &run)? {
+        // The replay re-encodes every frame it renders and compares the bytes with the stored
+        // ones, which checks what decoding them would: the integrity pass leaves them encoded.
+        match integrity_first(&args, &run, false)? {
             Some(code) => Ok(code),
             None => replay_run(&args, &run),
         }

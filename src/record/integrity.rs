@@ -211,6 +211,13 @@ pub fn read_intact<T: Task>(
 /// Verifies `run` without re-executing it (see the module documentation): everything wrong is
 /// a [`Problem`] in the report.
 pub fn verify_run<T: Task>(run: &Run<T>) -> IntegrityReport {
+    verify_run_with(run, true)
+}
+
+/// [`verify_run`], decoding the stored images to their observation hashes only with
+/// `decode_images` (every byte is still hashed and compared with the log). A replay passes
+/// false: it re-encodes every frame it renders and compares the bytes, which checks the same.
+pub fn verify_run_with<T: Task>(run: &Run<T>, decode_images: bool) -> IntegrityReport {
     let (dir, manifest) = (&run.dir, &run.manifest);
     let config = &manifest.config;
     let mut report = IntegrityReport {
@@ -246,7 +253,7 @@ pub fn verify_run<T: Task>(run: &Run<T>) -> IntegrityReport {
     if config.encoder().is_some() != manifest.encoder_sha256.is_some() {
         report.problems.push(Problem::file(m, "encoder and encoder_sha256 disagree"));
     }
-    let hashes = check_tables_and_log::<T>(dir, manifest, &mut report);
+    let hashes = check_tables_and_log::<T>(dir, manifest, decode_images, &mut report);
     let complete = manifest.completed_episodes == config.episode_range().len();
     match (&manifest.content_hash, complete) {
         (Some(h), true) if *h != content_hash(&hashes) => report.problems.push(Problem::file(
@@ -295,13 +302,14 @@ fn extra_files<C: RunSettings>(dir: &Path, manifest: &Manifest<C>) -> Vec<String
 fn check_tables_and_log<T: Task>(
     dir: &Path,
     manifest: &Manifest<T::Config>,
+    decode_images: bool,
     report: &mut IntegrityReport,
 ) -> Vec<String> {
     let config = &manifest.config;
     let layout = FileLayout::of(config);
     let committed = committed(manifest);
     let episode_range = committed.start as i64..committed.end as i64;
-    let mut state = TableState { next_index: 0, dim: None, hashes: Vec::new() };
+    let mut state = TableState { next_index: 0, dim: None, hashes: Vec::new(), decode_images };
     let mut growing = (!layout.rolling() && !committed.is_empty()).then(|| {
         let complete = manifest.completed_episodes == config.episode_range().len();
         let limit = manifest.files.get("run.mcap").map(|f| f.size);
@@ -480,6 +488,8 @@ struct TableState {
     hashes: Vec<String>,
     dim: Option<usize>,
     next_index: i64,
+    /// Whether stored images are decoded to their observation hashes.
+    decode_images: bool,
 }
 
 /// Checks episode `k`'s step rows and episode row (from the files `names`).
@@ -494,10 +504,19 @@ fn check_episode<T: Task>(
 ) {
     let (dim, next_index) = (&mut state.dim, state.next_index);
     let ki = k as i64;
-    // Decoding the frames is most of the work: it runs on the thread pool.
+    // Decoding the frames is most of the work: it runs on the thread pool (a replay leaves it
+    // to its own comparison of the re-encoded bytes).
+    let decode = state.decode_images;
     let decoded: Vec<Option<Result<bool, String>>> = steps
         .par_iter()
-        .map(|s| s.image_png().map(|png| Image::from_png(png).map(|img| Some(img.sha256()) == s.observation_hash())))
+        .map(|s| {
+            s.image_png().map(|png| {
+                if !decode {
+                    return Ok(true);
+                }
+                Image::from_png(png).map(|img| Some(img.sha256()) == s.observation_hash())
+            })
+        })
         .collect();
     for ((n, s), decoded) in steps.iter().enumerate().zip(decoded) {
         let at = |field: &str, message: String| Problem::at(sname, ki, Some(n as i64), field, message);
