@@ -1,4 +1,5 @@
-//! Criterion benchmarks of the environment's hot paths (no rendering).
+//! Criterion benchmarks of the environment's hot paths, the maze renderer and the house
+//! rasteriser (on each SIMD path the CPU has: the pixels are the same on all of them).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use vsn::agent::{Agent, RandomAgent, View};
@@ -46,5 +47,29 @@ fn render(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, env_steps, geodesic, render);
+/// The house rasteriser at 224x224 from the first 16 test starts of `house-chair`, on each path
+/// this CPU can take (`house_render_224x224_PATH`).
+fn house_render(c: &mut Criterion) {
+    use vsn::house::{HouseSet, HouseSetName};
+    use vsn::render::{IndoorRenderer, force_no_avx512, force_portable, simd_paths};
+    let set = HouseSet::generate(HouseSetName::Chair);
+    let starts: Vec<_> = set.episodes.iter().take(16).map(|e| (e.house, e.start, e.yaw)).collect();
+    let renderers: Vec<IndoorRenderer> = set.houses.iter().map(|w| IndoorRenderer::new(&w.house)).collect();
+    for (no_avx512, portable) in [(false, false), (true, false), (true, true)] {
+        force_no_avx512(no_avx512);
+        force_portable(portable);
+        let path = simd_paths();
+        c.bench_function(&format!("house_render_224x224_{path}"), |b| {
+            b.iter(|| {
+                for &(house, start, yaw) in &starts {
+                    std::hint::black_box(renderers[house].render(start, yaw, 0.0, [224, 224]));
+                }
+            })
+        });
+    }
+    force_no_avx512(false);
+    force_portable(false);
+}
+
+criterion_group!(benches, env_steps, geodesic, render, house_render);
 criterion_main!(benches);

@@ -586,3 +586,40 @@ fn recorded_house_evaluations_verify_replay_and_name_their_damage() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_house_rasteriser_gives_the_same_frames_on_every_simd_path() {
+    // AVX-512, AVX2 and the baseline compile one rasteriser; each path this CPU has must give
+    // the same pixels and instance ids (where a path is missing, the next one down runs twice).
+    use vsn::render::{force_no_avx512, force_portable, simd_paths};
+    let set = HouseSet::generate(HouseSetName::Chair);
+    let renderers: Vec<IndoorRenderer> = set.houses.iter().map(|w| IndoorRenderer::new(&w.house)).collect();
+    let mut ran = Vec::new();
+    let frames: Vec<Vec<vsn::render::Frame>> = [(false, false), (true, false), (true, true)]
+        .into_iter()
+        .map(|(no_avx512, portable)| {
+            force_no_avx512(no_avx512);
+            force_portable(portable);
+            ran.push(simd_paths());
+            let frames = set
+                .episodes
+                .iter()
+                .take(12)
+                .flat_map(|e| {
+                    let r = &renderers[e.house];
+                    [(0.0, [224, 224]), (0.5, [64, 64]), (-0.5, [80, 60])]
+                        .map(|(pitch, size)| r.render(e.start, e.yaw + pitch, pitch, size))
+                })
+                .collect();
+            force_no_avx512(false);
+            force_portable(false);
+            frames
+        })
+        .collect();
+    eprintln!("paths compared: {ran:?}");
+    assert_eq!(frames[0], frames[1], "{} and {} differ", ran[0], ran[1]);
+    assert_eq!(frames[1], frames[2], "{} and {} differ", ran[1], ran[2]);
+    let seen = frames[0].iter().filter(|f| f.instances.iter().any(|&i| i != 0)).count();
+    assert!(seen * 2 > frames[0].len(), "most views see an object: {seen} of {}", frames[0].len());
+    assert!(frames[0].iter().all(|f| f.image.rgb.chunks(3).any(|p| p != &f.image.rgb[..3])), "no blank view");
+}

@@ -96,7 +96,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let dataset = dataset_recording(args.dataset_episodes)?;
     #[cfg(feature = "train")]
     let training = training::measure(threads)?;
-    let [house_steps, house_frames] = super::throughput::house(args.render_steps)?;
+    let house = super::throughput::house(args.render_steps)?;
+    let (house_steps, house_frames) = (house.steps_per_s, house.frames_per_s);
     let house_vector = house_vector_env(args.render_steps)?;
     let preprocess = preprocess_throughput();
     let pipeline = if args.no_encoder { None } else { Some(pipeline_throughput(testset, args.render_steps)?) };
@@ -159,6 +160,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         doc["house_224x224_steps_per_s"] = json!(house_steps);
         doc["house_224x224_frames_per_s"] = json!(house_frames);
+        doc["house_224x224_avx512_speedup"] = json!(house.avx512_speedup);
+        doc["house_224x224_simd_speedup"] = json!(house.simd_speedup);
         doc["house_vector_env_224x224_steps_per_s_1_thread"] = json!(house_vector);
         doc["render_simd"] = json!(simd);
         doc["render_80x60_simd_speedup"] = json!(speedup80);
@@ -210,6 +213,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             out,
             "houses (house-chair, 224x224, 1 thread): {house_steps:.0} env steps/s with a frame each, {house_frames:.0} frames/s for the triangle renderer alone; the Python package's vector env of {HOUSE_VECTOR_ENVS} (streams of seeds 0 to {}) {house_vector:.0} steps/s",
             HOUSE_VECTOR_ENVS - 1
+        )?;
+        let ratio = |r: Option<f64>| r.map_or_else(|| "-".to_string(), |r| format!("{r:.2}x"));
+        writeln!(
+            out,
+            "house rasteriser paths ({simd}): AVX-512 {} as fast as AVX2, the widest {} as fast as the baseline (the same pixels; each frame drawn on every path in turn)",
+            ratio(house.avx512_speedup),
+            ratio(house.simd_speedup)
         )?;
         writeln!(out, "recording ({} episodes, all threads), steps per second", args.record_episodes)?;
         for (label, v) in [

@@ -4,10 +4,24 @@ use vsn::house::{HouseSet, HouseSetName};
 use vsn::objectnav::{HouseEnv, IndoorAction, ObjectNavConfig};
 use vsn::render::IndoorRenderer;
 
+/// What [`house`] measures.
+pub struct HouseThroughput {
+    /// Env steps with a 224x224 frame each, per second.
+    pub steps_per_s: f64,
+    /// Frames per second of the renderer alone.
+    pub frames_per_s: f64,
+    /// How many times as fast the rasteriser is on AVX-512 as on AVX2 (`None`: no AVX-512).
+    pub avx512_speedup: Option<f64>,
+    /// How many times as fast it is on its widest path as on the baseline (`None`: no wider path).
+    pub simd_speedup: Option<f64>,
+}
+
 /// One thread, wall clock: env steps with a 224x224 frame each (random actions over
 /// house-chair's episodes in turn, each env made when its episode starts), then the renderer
-/// alone over the poses of that walk.
-pub fn house(steps: usize) -> anyhow::Result<[f64; 2]> {
+/// alone over the poses of that walk, then each of those frames on every SIMD path in turn (so
+/// all paths see the same moment of a shared machine).
+pub fn house(steps: usize) -> anyhow::Result<HouseThroughput> {
+    use vsn::render::{force_no_avx512, force_portable, simd_paths};
     use vsn::seed::Draws;
     let set = HouseSet::generate(HouseSetName::Chair);
     let config = ObjectNavConfig { observation: Some([224, 224]), ..ObjectNavConfig::default() };
@@ -32,5 +46,25 @@ pub fn house(steps: usize) -> anyhow::Result<[f64; 2]> {
     for &(house, position, yaw, pitch) in &poses {
         std::hint::black_box(renderers[house].render(position, yaw, pitch, [224, 224]));
     }
-    Ok([steps_per_s, poses.len() as f64 / clock.elapsed().as_secs_f64()])
+    let frames_per_s = poses.len() as f64 / clock.elapsed().as_secs_f64();
+    let has = [simd_paths() == "avx512+avx2", simd_paths() != "four-lane"];
+    let mut seconds = [0.0; 3];
+    for &(house, position, yaw, pitch) in &poses {
+        for ((no_avx512, portable), time) in [(false, false), (true, false), (true, true)].into_iter().zip(&mut seconds)
+        {
+            force_no_avx512(no_avx512);
+            force_portable(portable);
+            let clock = std::time::Instant::now();
+            std::hint::black_box(renderers[house].render(position, yaw, pitch, [224, 224]));
+            *time += clock.elapsed().as_secs_f64();
+        }
+    }
+    force_no_avx512(false);
+    force_portable(false);
+    Ok(HouseThroughput {
+        steps_per_s,
+        frames_per_s,
+        avx512_speedup: has[0].then(|| seconds[1] / seconds[0]),
+        simd_speedup: has[1].then(|| seconds[2] / seconds[0]),
+    })
 }

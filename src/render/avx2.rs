@@ -1,5 +1,6 @@
 //! AVX2 versions of the renderer's hottest loops, chosen at run time on x86-64 CPUs that have
-//! AVX2 (the four-lane code in `columns` and `texture` runs everywhere else). Each lane does the
+//! AVX2 (the four-lane code in `columns` and `texture` runs everywhere else), and the switches
+//! and checks of the wider paths (AVX-512 for the house rasteriser). Each lane does the
 //! same IEEE operations in the same order as the four-lane code (no fused multiply-add, no
 //! approximations), so the pixels are the same with and without AVX2: the unit test below
 //! renders frames both ways, and the render goldens hold on either path.
@@ -27,6 +28,25 @@ pub(super) fn force_portable(on: bool) {
 #[inline]
 pub(super) fn available() -> bool {
     !PORTABLE.load(Ordering::Relaxed) && std::arch::is_x86_feature_detected!("avx2")
+}
+
+/// Set by [`super::force_no_avx512`]: take the AVX2 paths even where AVX-512 is available.
+static NO_AVX512: AtomicBool = AtomicBool::new(false);
+
+/// See [`super::force_no_avx512`].
+pub(super) fn force_no_avx512(on: bool) {
+    NO_AVX512.store(on, Ordering::Relaxed);
+}
+
+/// Whether this process takes the AVX-512 paths: the CPU has AVX-512 F, DQ and VL, and neither
+/// [`super::force_portable`] nor [`super::force_no_avx512`] is on.
+#[inline]
+pub(super) fn avx512_available() -> bool {
+    available()
+        && !NO_AVX512.load(Ordering::Relaxed)
+        && std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx512dq")
+        && std::arch::is_x86_feature_detected!("avx512vl")
 }
 
 /// A wall strip's rows eight at a time, lit evenly by `light`: the arithmetic of

@@ -116,15 +116,31 @@ pub fn default_textures() -> Arc<MazeTextures> {
     TEXTURES.get_or_init(|| Arc::new(MazeTextures::generate(&SeedTree::new(0).child("textures")))).clone()
 }
 
-/// The SIMD paths this process's renderers take: `"avx2"` on x86-64 CPUs with AVX2 (unless
-/// [`force_portable`] is on), otherwise `"four-lane"` (SSE2 on x86-64, NEON on ARM). Every path
-/// gives the same pixels.
+/// The SIMD paths this process's renderers take: `"avx512+avx2"` on x86-64 CPUs with AVX-512
+/// F, DQ and VL (the house rasteriser on AVX-512, the maze renderer on AVX2; unless
+/// [`force_no_avx512`] is on), `"avx2"` on CPUs with AVX2 (unless [`force_portable`] is on),
+/// otherwise `"four-lane"` (SSE2 on x86-64, NEON on ARM). Every path gives the same pixels.
 pub fn simd_paths() -> &'static str {
     #[cfg(target_arch = "x86_64")]
-    if avx2::available() {
-        return "avx2";
+    {
+        if avx2::avx512_available() {
+            return "avx512+avx2";
+        }
+        if avx2::available() {
+            return "avx2";
+        }
     }
     "four-lane"
+}
+
+/// Makes this process's renderers leave AVX-512 alone (the AVX2 paths instead), or lets them
+/// take it again: the pixels are the same either way, for measuring the AVX-512 paths and
+/// checking that they agree.
+pub fn force_no_avx512(on: bool) {
+    #[cfg(target_arch = "x86_64")]
+    avx2::force_no_avx512(on);
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = on;
 }
 
 /// Makes this process's renderers take the four-lane paths even where AVX2 is available (or

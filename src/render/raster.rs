@@ -5,7 +5,10 @@
 //! Determinism: every value is plain IEEE-754 f64 arithmetic in a fixed order (no fused
 //! multiply-add, no threads inside a frame, triangles drawn in mesh order, ties in depth kept
 //! by the earlier triangle), so a frame is bit-identical on any thread count and in debug
-//! and release builds.
+//! and release builds. A row's pixels are tested [`LANES`] at a time, each lane doing the
+//! scalar arithmetic; the same code is compiled for AVX-512, for AVX2 and for the baseline and
+//! chosen at run time ([`super::simd_paths`]), and the three give the same bits (the compiler
+//! widens the lanes, it does not reorder or fuse their operations).
 
 use super::Image;
 
@@ -73,8 +76,43 @@ fn basis(camera: &Camera) -> [[f64; 3]; 3] {
     [right, up, forward]
 }
 
-/// Draws `mesh` from `camera` over a `background` colour.
+/// Pixels of a row tested together.
+const LANES: usize = 8;
+
+/// Draws `mesh` from `camera` over a `background` colour, on the widest vector unit this
+/// process may use (the same bits on each).
 pub fn rasterize(mesh: &Mesh, camera: &Camera, background: [u8; 3]) -> Frame {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if super::avx2::avx512_available() {
+            // SAFETY: the CPU has AVX-512 F, DQ and VL (checked at run time).
+            return unsafe { rasterize_avx512(mesh, camera, background) };
+        }
+        if super::avx2::available() {
+            // SAFETY: the CPU has AVX2 (checked at run time).
+            return unsafe { rasterize_avx2(mesh, camera, background) };
+        }
+    }
+    rasterize_lanes(mesh, camera, background)
+}
+
+/// [`rasterize_lanes`] compiled for AVX-512.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+fn rasterize_avx512(mesh: &Mesh, camera: &Camera, background: [u8; 3]) -> Frame {
+    rasterize_lanes(mesh, camera, background)
+}
+
+/// [`rasterize_lanes`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn rasterize_avx2(mesh: &Mesh, camera: &Camera, background: [u8; 3]) -> Frame {
+    rasterize_lanes(mesh, camera, background)
+}
+
+/// The rasteriser itself, inlined into each of its compilations.
+#[inline(always)]
+fn rasterize_lanes(mesh: &Mesh, camera: &Camera, background: [u8; 3]) -> Frame {
     let (w, h) = (camera.width, camera.height);
     let mut image = Image::filled(w, h, background);
     let mut instances = vec![0u32; w * h];
@@ -100,29 +138,32 @@ pub fn rasterize(mesh: &Mesh, camera: &Camera, background: [u8; 3]) -> Frame {
         if cam.iter().all(|v| v[2] < NEAR) {
             continue;
         }
-        let poly = clip_near(&cam);
-        for k in 1..poly.len().saturating_sub(1) {
+        let (poly, n) = clip_near(&cam);
+        for k in 1..n.saturating_sub(1) {
             target.fill([poly[0], poly[k], poly[k + 1]], t, &mut buffers);
         }
     }
     Frame { image, instances }
 }
 
-/// The part of a triangle in front of the near plane (0, 3 or 4 vertices).
-fn clip_near(tri: &[CamVertex; 3]) -> Vec<CamVertex> {
-    let mut out = Vec::with_capacity(4);
+/// The part of a triangle in front of the near plane: its vertices and how many (0, 3 or 4).
+#[inline(always)]
+fn clip_near(tri: &[CamVertex; 3]) -> ([CamVertex; 4], usize) {
+    let (mut out, mut n) = ([[0.0; 3]; 4], 0);
     for i in 0..3 {
         let (a, b) = (tri[i], tri[(i + 1) % 3]);
         let (ina, inb) = (a[2] >= NEAR, b[2] >= NEAR);
         if ina {
-            out.push(a);
+            out[n] = a;
+            n += 1;
         }
         if ina != inb {
             let t = (NEAR - a[2]) / (b[2] - a[2]);
-            out.push([a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, NEAR]);
+            out[n] = [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, NEAR];
+            n += 1;
         }
     }
-    out
+    (out, n)
 }
 
 /// The image being drawn.
@@ -141,6 +182,7 @@ struct Buffers<'a> {
 impl Target {
     /// Fills one clipped triangle: pixel centres inside it (edge functions with the top-left
     /// rule on exact ties), nearer than what is drawn (larger 1/z).
+    #[inline(always)]
     fn fill(&self, tri: [CamVertex; 3], t: &Triangle, buf: &mut Buffers) {
         let (hw, hh) = (self.width as f64 / 2.0, self.height as f64 / 2.0);
         let s = tri.map(|v| {
@@ -189,49 +231,112 @@ impl Target {
                 continue;
             }
             let (sx0, sx1) = ((lo - 0.5).floor().max(x0 as f64) as usize, ((hi - 0.5).ceil().min(x1 as f64)) as usize);
-            for x in sx0..=sx1 {
-                let px = x as f64 + 0.5;
-                let mut e = [0.0; 3];
-                let mut inside = true;
+            // Each edge function at this row: `c − dy·(px − ox)`, negated for a reversed edge
+            // (`c` is the same product for every pixel of the row).
+            let rows = edges.map(|(a, b)| EdgeRow::new(a, b, py));
+            let mut x = sx0;
+            while x <= sx1 {
+                let mut px = [0.0; LANES];
+                for (l, p) in px.iter_mut().enumerate() {
+                    *p = (x + l) as f64 + 0.5;
+                }
+                let mut inside = [true; LANES];
+                let mut e = [[0.0; LANES]; 3];
                 for k in 0..3 {
-                    let (a, b) = edges[k];
-                    let v = edge_function(a, b, px, py);
-                    if v < 0.0 || (v == 0.0 && !top_left[k]) {
-                        inside = false;
-                        break;
+                    let v = rows[k].at(&px);
+                    for l in 0..LANES {
+                        inside[l] &= !(v[l] < 0.0 || (v[l] == 0.0 && !top_left[k]));
                     }
                     e[k] = v;
                 }
-                if !inside {
-                    continue;
+                let mut inv_z = [0.0; LANES];
+                for l in 0..LANES {
+                    inv_z[l] = (e[0][l] * s[0][2] + e[1][l] * s[1][2] + e[2][l] * s[2][2]) / area;
                 }
-                let inv_z = (e[0] * s[0][2] + e[1] * s[1][2] + e[2] * s[2][2]) / area;
-                let i = y * self.width + x;
-                if inv_z > buf.depth[i] {
-                    buf.depth[i] = inv_z;
-                    buf.instances[i] = t.instance;
-                    buf.image[i * 3..i * 3 + 3].copy_from_slice(&t.rgb);
+                for l in 0..LANES.min(sx1 + 1 - x) {
+                    let i = y * self.width + x + l;
+                    if inside[l] && inv_z[l] > buf.depth[i] {
+                        buf.depth[i] = inv_z[l];
+                        buf.instances[i] = t.instance;
+                        buf.image[i * 3..i * 3 + 3].copy_from_slice(&t.rgb);
+                    }
                 }
+                x += LANES;
             }
         }
     }
 }
 
-/// The edge function of `a → b` at (px, py): positive on its left in screen space. It is
-/// always evaluated from the lexicographically smaller endpoint (and negated for the other
-/// direction), so the two triangles sharing an edge get exactly opposite values and a pixel on
-/// it is never dropped by both (rounding) nor drawn by both (the top-left rule on exact zeros).
-fn edge_function(a: [f64; 3], b: [f64; 3], px: f64, py: f64) -> f64 {
-    if (a[0], a[1]) <= (b[0], b[1]) {
-        (b[0] - a[0]) * (py - a[1]) - (b[1] - a[1]) * (px - a[0])
-    } else {
-        -((a[0] - b[0]) * (py - b[1]) - (a[1] - b[1]) * (px - b[0]))
+/// One edge function along one row of pixel centres, with its row's term and its endpoint order
+/// worked out once. The edge function of `a → b` at (px, py) is positive on its left in screen
+/// space; it is always evaluated from the lexicographically smaller endpoint (and negated for
+/// the other direction), so the two triangles sharing an edge get exactly opposite values and a
+/// pixel on it is never dropped by both (rounding) nor drawn by both (the top-left rule on
+/// exact zeros).
+struct EdgeRow {
+    /// `(b.x − a.x) · (py − a.y)` from the edge's first endpoint in lexicographic order.
+    c: f64,
+    /// That endpoint's x and `b.y − a.y` from it.
+    ox: f64,
+    dy: f64,
+    /// Whether the edge runs from the larger endpoint (its function is negated).
+    reversed: bool,
+}
+
+impl EdgeRow {
+    #[inline(always)]
+    fn new(a: [f64; 3], b: [f64; 3], py: f64) -> EdgeRow {
+        let ((o, p), reversed) = if (a[0], a[1]) <= (b[0], b[1]) { ((a, b), false) } else { ((b, a), true) };
+        EdgeRow { c: (p[0] - o[0]) * (py - o[1]), ox: o[0], dy: p[1] - o[1], reversed }
+    }
+
+    /// The function at the pixel centres `px` of the row.
+    #[inline(always)]
+    fn at(&self, px: &[f64; LANES]) -> [f64; LANES] {
+        let mut v = [0.0; LANES];
+        for (v, &x) in v.iter_mut().zip(px) {
+            *v = self.c - self.dy * (x - self.ox);
+        }
+        if self.reversed {
+            for v in &mut v {
+                *v = -*v;
+            }
+        }
+        v
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The edge function pixel by pixel, as the rasteriser computed it before it took a row's
+    /// pixels [`LANES`] at a time: the reference [`EdgeRow`] must match bit for bit.
+    fn edge_function(a: [f64; 3], b: [f64; 3], px: f64, py: f64) -> f64 {
+        if (a[0], a[1]) <= (b[0], b[1]) {
+            (b[0] - a[0]) * (py - a[1]) - (b[1] - a[1]) * (px - a[0])
+        } else {
+            -((a[0] - b[0]) * (py - b[1]) - (a[1] - b[1]) * (px - b[0]))
+        }
+    }
+
+    #[test]
+    fn a_row_of_edge_functions_is_the_pixel_by_pixel_one_bit_for_bit() {
+        use crate::seed::{Draws, SeedTree};
+        let mut rng = SeedTree::new(0).child("edge-rows").stream();
+        let mut coordinate = || (rng.randint(1 << 20) as f64 / 1024.0 - 300.0) * 1.37;
+        for _ in 0..2_000 {
+            let (a, b) = ([coordinate(), coordinate(), 0.0], [coordinate(), coordinate(), 0.0]);
+            let py = coordinate().floor() + 0.5;
+            let px: [f64; LANES] = std::array::from_fn(|l| coordinate().floor() + 0.5 + l as f64);
+            for (first, second) in [(a, b), (b, a)] {
+                let row = EdgeRow::new(first, second, py).at(&px);
+                for l in 0..LANES {
+                    assert_eq!(row[l].to_bits(), edge_function(first, second, px[l], py).to_bits());
+                }
+            }
+        }
+    }
 
     fn quad(x: f64, half: f64, rgb: [u8; 3], instance: u32) -> Vec<Triangle> {
         let (a, b, c, d) = ([x, -half, -half], [x, -half, half], [x, half, half], [x, half, -half]);
