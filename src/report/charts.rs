@@ -293,7 +293,7 @@ pub(super) fn performance_profile(
             .configure_series_labels()
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
+            .position(SeriesLabelPosition::LowerLeft)
             .draw()
             .map_err(chart_error)?;
         root.present().map_err(chart_error)?;

@@ -382,8 +382,14 @@ impl Comparison {
         let mut line = if da + db == 0 {
             "A and B succeed on exactly the same episodes: the test set cannot tell them apart".to_string()
         } else if significant {
+            let pairs = self.runs[0].min(self.runs[1]);
+            let plays = if pairs > 1 {
+                format!(" ({pairs} pairs of runs: {} paired plays)", pairs * self.episodes)
+            } else {
+                String::new()
+            };
             format!(
-                "{better} succeeds more often on these {} episodes (McNemar p = {:.2e}, success difference {:+.3} [{:+.3}, {:+.3}])",
+                "{better} succeeds more often on these {} episodes{plays} (McNemar p = {:.2e}, success difference {:+.3} [{:+.3}, {:+.3}])",
                 self.episodes, self.mcnemar_p, d.value, d.low, d.high
             )
         } else {
