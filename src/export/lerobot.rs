@@ -152,11 +152,12 @@ fn export_run<T: LeRobotTask>(run: &Run<T>, out: &Path) -> Result<(usize, usize)
         return Err(RecordError::output(out, "is inside the run (accepted: a folder outside it)"));
     }
     let config = &run.manifest.config;
-    // One task per distinct text, in name order, from the episodes tables alone.
+    // The run's files checked first (a damaged run is refused as damaged), then one task per
+    // distinct text, in name order, from the episodes tables alone.
+    let mut episodes = read_intact(run)?.peekable();
     let mut tasks: Vec<String> = read_committed_rows(&run.dir, &run.manifest)?.iter().map(T::task_text).collect();
     tasks.sort();
     tasks.dedup();
-    let mut episodes = read_intact(run)?.peekable();
     let dim = match episodes.peek() {
         Some(Ok((steps, _))) => steps.iter().find_map(|s| s.embedding().map(<[f32]>::len)),
         _ => None,
