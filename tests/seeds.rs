@@ -231,15 +231,16 @@ fn groups_of_seeds_compare_across_seeds() {
     }
 }
 
-/// The cells kept over five training seeds in goldens/seeds: name, test set, the reward its
-/// evaluations are under.
-const SEED_CELLS: [(&str, &str, &str); 6] = [
-    ("table1-s3", "paper-s3", "distance"),
-    ("table2-distance-egreedy", "paper-s5", "distance"),
-    ("table2-navigation-egreedy", "paper-s5", "navigation"),
-    ("table2-geodesic-egreedy", "paper-s5", "geodesic"),
-    ("table2-distance-none", "paper-s5", "distance"),
-    ("table2-navigation-none", "paper-s5", "navigation"),
+/// The cells kept over five training seeds in goldens/seeds: name, test set, the eval flags
+/// its evaluations are under (a maze cell's reward).
+const SEED_CELLS: [(&str, &str, &[&str]); 7] = [
+    ("table1-s3", "paper-s3", &["--reward", "distance"]),
+    ("table2-distance-egreedy", "paper-s5", &["--reward", "distance"]),
+    ("table2-navigation-egreedy", "paper-s5", &["--reward", "navigation"]),
+    ("table2-geodesic-egreedy", "paper-s5", &["--reward", "geodesic"]),
+    ("table2-distance-none", "paper-s5", &["--reward", "distance"]),
+    ("table2-navigation-none", "paper-s5", &["--reward", "navigation"]),
+    ("table3-house-one", "house-one", &[]),
 ];
 
 /// A golden evaluation file's row for `mode`.
@@ -256,34 +257,25 @@ fn every_seed_cell_reproduces_a_seed_and_its_row_over_seeds() {
     // each cell must evaluate to its golden again.
     let text = std::fs::read_to_string(Path::new(ROOT).join("goldens/seeds/over-seeds.json")).unwrap();
     let rows: serde_json::Value = serde_json::from_str(&text).unwrap();
-    for (cell, testset, reward) in SEED_CELLS {
+    for (cell, testset, flags) in SEED_CELLS {
         let row = &rows[cell];
         assert_eq!(row["seeds"], serde_json::json!([0, 1, 2, 3, 4]), "{cell}");
         let tree = vsn::stats::OverSeeds::tree(0);
-        for (key, measure) in [("success", "success"), ("spl", "spl"), ("spe", "spe")] {
+        // The SPL the stop rule reports: `spl` in a maze, the oracle stop's `spl_oracle` in a house.
+        let spl = golden_row(cell, 0, testset, "egreedy:0.2")["spl_shown"].as_str().unwrap().to_string();
+        for (key, measure) in [("success", "success"), ("spl", spl.as_str()), ("spe", "spe")] {
             let per_seed: Vec<f64> = (0..5)
                 .map(|k| golden_row(cell, k, testset, "egreedy:0.2")[measure]["mean"].as_f64().unwrap())
                 .collect();
-            let over = vsn::stats::OverSeeds::of(per_seed, vsn::stats::DEFAULT_RESAMPLES, &tree.child(key));
+            let over = vsn::stats::OverSeeds::of(per_seed, vsn::stats::DEFAULT_RESAMPLES, &tree.child(measure));
             assert_eq!(serde_json::to_value(&over).unwrap(), row[key], "{cell} {key}");
         }
         let run = Path::new(ROOT).join(format!("goldens/seeds/{cell}/seed-1"));
-        let got: serde_json::Value = serde_json::from_str(&ok(&[
-            "eval",
-            "--checkpoint",
-            s(&run),
-            "--testset",
-            testset,
-            "--mode",
-            "egreedy:0.2",
-            "--reward",
-            reward,
-            "--json",
-            "--per-episode",
-        ]))
-        .unwrap();
+        let eval = ["eval", "--checkpoint", s(&run), "--testset", testset, "--mode", "egreedy:0.2"];
+        let got: serde_json::Value =
+            serde_json::from_str(&ok(&[&eval[..], flags, &["--json", "--per-episode"]].concat())).unwrap();
         let golden = golden_row(cell, 1, testset, "egreedy:0.2");
-        for key in ["success", "spe", "spl", "per_episode", "fingerprint"] {
+        for key in ["success", "spe", spl.as_str(), "per_episode", "fingerprint"] {
             assert_eq!(got[key], golden[key], "{cell} seed 1: {key}");
         }
     }
