@@ -454,14 +454,11 @@ impl GroupRow {
     /// The group of `rows` at `members`, its intervals drawn from `seeds`.
     fn of(members: &[usize], rows: &[Row], seeds: &SeedTree) -> GroupRow {
         let first = &rows[members[0]];
-        let training_seed = |i: usize| rows[i].config.as_ref().map_or(0, |c| c.seed);
-        let training_seeds = distinct(members.iter().map(|&i| training_seed(i)));
         let eval_seeds = distinct(members.iter().map(|&i| rows[i].result.seed));
         // Each training seed's rows, one per evaluation seed.
-        let by_seed: Vec<Vec<usize>> = training_seeds
-            .iter()
-            .map(|&k| members.iter().copied().filter(|&i| training_seed(i) == k).collect())
-            .collect();
+        let grouped = vsn::stats::by_seed(members.iter().copied(), |&i| rows[i].config.as_ref().map_or(0, |c| c.seed));
+        let training_seeds: Vec<u64> = grouped.iter().map(|(k, _)| *k).collect();
+        let by_seed: Vec<Vec<usize>> = grouped.into_iter().map(|(_, rows_of)| rows_of).collect();
         let values = |rows_of: &[usize], key: &str| -> Vec<f64> {
             rows_of.iter().map(|&i| rows[i].result.summary.get(key).map_or(f64::NAN, |s| s.mean)).collect()
         };

@@ -223,16 +223,21 @@ fn write_dataset<T: LeRobotTask>(
         let frames = frames_of::<T>(&steps, task, index);
         let size: usize = frames.iter().map(|f| f.image.map_or(64, |p| p.len() + 64)).sum();
         if bytes > 0 && bytes + size > DATA_FILE_MB << 20 {
-            data.take().map(ParquetFile::finish).transpose()?;
+            if let Some(full) = data.take() {
+                full.finish()?;
+            }
             (file, bytes) = (file + 1, 0);
         }
         bytes += size;
         let path = data_path(file);
         let batch = frames_batch(&frames, description, &path)?;
-        if data.is_none() {
-            data = Some(ParquetFile::create(&path, batch.schema(), "lerobot/v3.0/data", description.image_level)?);
-        }
-        data.as_mut().map(|d| d.write(&batch)).transpose()?;
+        let writer = match &mut data {
+            Some(writer) => writer,
+            None => {
+                data.insert(ParquetFile::create(&path, batch.schema(), "lerobot/v3.0/data", description.image_level)?)
+            }
+        };
+        writer.write(&batch)?;
         stats.add(&frames)?;
         let measures = row.measures();
         let meta = EpisodeMeta {

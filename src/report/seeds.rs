@@ -113,20 +113,12 @@ pub(super) fn eval_groups(runs: &[EvalScores]) -> Vec<EvalGroup> {
             let name = first.seed_of.as_ref().map_or_else(String::new, |s| s.group.clone());
             let tree = OverSeeds::tree(first.eval_seed);
             // Each training seed's score: its mean over the evaluation seeds it was played under.
-            let mut seeds: Vec<u64> = Vec::new();
-            for r in &members {
-                let k = r.seed_of.as_ref().map_or(0, |s| s.seed);
-                if !seeds.contains(&k) {
-                    seeds.push(k);
-                }
-            }
+            let per_seed = crate::stats::by_seed(members.iter().copied(), |r| r.seed_of.as_ref().map_or(0, |s| s.seed));
+            let seeds: Vec<u64> = per_seed.iter().map(|(k, _)| *k).collect();
             let measure = |key: &str, value: fn(&EvalScores) -> f64| {
-                let per_seed = seeds
+                let per_seed = per_seed
                     .iter()
-                    .map(|&k| {
-                        let of_k = members.iter().filter(|r| r.seed_of.as_ref().is_some_and(|s| s.seed == k));
-                        crate::stats::mean(&of_k.map(|r| value(r)).collect::<Vec<f64>>())
-                    })
+                    .map(|(_, runs)| crate::stats::mean(&runs.iter().map(|r| value(r)).collect::<Vec<f64>>()))
                     .collect();
                 OverSeeds::of(per_seed, RESAMPLES, &tree.child(key))
             };

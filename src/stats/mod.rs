@@ -120,6 +120,21 @@ impl OverSeeds {
     }
 }
 
+/// `items` grouped by their training seed (`seed_of`), the groups in the order their seeds first
+/// appear: what a table or a report over seeds averages within (one seed's evaluations under
+/// several evaluation seeds).
+pub fn by_seed<T>(items: impl IntoIterator<Item = T>, seed_of: impl Fn(&T) -> u64) -> Vec<(u64, Vec<T>)> {
+    let mut groups: Vec<(u64, Vec<T>)> = Vec::new();
+    for item in items {
+        let k = seed_of(&item);
+        match groups.iter_mut().find(|(seed, _)| *seed == k) {
+            Some((_, members)) => members.push(item),
+            None => groups.push((k, vec![item])),
+        }
+    }
+    groups
+}
+
 /// The fraction of `scores` above `threshold`: one point of a performance profile (rliable's
 /// run-score distribution); NaN for no scores.
 pub fn fraction_above(scores: &[f64], threshold: f64) -> f64 {
