@@ -5,7 +5,7 @@
 //! pixels its row's observation hash names, every stored embedding of one dimension, and the
 //! task's own checks of each episode.
 
-use std::collections::{BTreeSet, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::path::Path;
 
 use rayon::prelude::*;
@@ -492,6 +492,37 @@ struct TableState {
     decode_images: bool,
 }
 
+/// Whether each step's stored image decodes to the pixels its observation hash names (`None`
+/// where the step stores none; `Ok(true)` for every image when `decode` is off). PNG decoding
+/// is a function of the bytes, so an episode's images with the same bytes (a view seen again:
+/// a blocked move, a turn undone) are decoded once, each distinct one on the thread pool, and
+/// every step compares that image's hash with its own.
+fn image_checks<S: StepRecord>(steps: &[S], decode: bool) -> Vec<Option<Result<bool, String>>> {
+    if !decode {
+        return steps.iter().map(|s| s.image_png().map(|_| Ok(true))).collect();
+    }
+    let mut slot_of: BTreeMap<&[u8], usize> = BTreeMap::new();
+    let mut distinct: Vec<&[u8]> = Vec::new();
+    let slots: Vec<Option<usize>> = steps
+        .iter()
+        .map(|s| {
+            s.image_png().map(|png| {
+                *slot_of.entry(png).or_insert_with(|| {
+                    distinct.push(png);
+                    distinct.len() - 1
+                })
+            })
+        })
+        .collect();
+    let hashes: Vec<Result<[u8; 32], String>> =
+        distinct.par_iter().map(|png| Image::from_png(png).map(|img| img.sha256())).collect();
+    slots
+        .iter()
+        .zip(steps)
+        .map(|(slot, s)| slot.map(|k| hashes[k].clone().map(|hash| Some(hash) == s.observation_hash())))
+        .collect()
+}
+
 /// Checks episode `k`'s step rows and episode row (from the files `names`).
 fn check_episode<T: Task>(
     config: &T::Config,
@@ -506,18 +537,7 @@ fn check_episode<T: Task>(
     let ki = k as i64;
     // Decoding the frames is most of the work: it runs on the thread pool (a replay leaves it
     // to its own comparison of the re-encoded bytes).
-    let decode = state.decode_images;
-    let decoded: Vec<Option<Result<bool, String>>> = steps
-        .par_iter()
-        .map(|s| {
-            s.image_png().map(|png| {
-                if !decode {
-                    return Ok(true);
-                }
-                Image::from_png(png).map(|img| Some(img.sha256()) == s.observation_hash())
-            })
-        })
-        .collect();
+    let decoded = image_checks(steps, state.decode_images);
     for ((n, s), decoded) in steps.iter().enumerate().zip(decoded) {
         let at = |field: &str, message: String| Problem::at(sname, ki, Some(n as i64), field, message);
         if s.episode_index() != ki || s.frame_index() != n as i64 || s.index() != next_index + n as i64 {
@@ -588,4 +608,56 @@ fn first_json_difference(a: &serde_json::Value, b: &serde_json::Value) -> Option
         return (a != b).then(|| "message".to_string());
     };
     a.keys().chain(b.keys()).find(|k| a.get(*k) != b.get(*k)).cloned()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::maze::StepRow;
+
+    fn step(frame: i64, image: &Image, png: Vec<u8>) -> StepRow {
+        StepRow {
+            episode_index: 0,
+            frame_index: frame,
+            index: frame,
+            timestamp: 0.1 * frame as f64,
+            action: None,
+            reward: 0.0,
+            done: false,
+            success: false,
+            reached: false,
+            pose: [0.0; 3],
+            distance: 0.0,
+            state_hash: [0; 32],
+            observation_hash: Some(image.sha256()),
+            image_png: Some(png),
+            embedding: None,
+            policy: None,
+        }
+    }
+
+    #[test]
+    fn repeated_images_are_decoded_once_and_checked_against_every_rows_hash() {
+        let (grey, red) = (Image::filled(6, 4, [90, 90, 90]), Image::filled(6, 4, [200, 0, 0]));
+        let (grey_png, red_png) = (grey.to_png().unwrap(), red.to_png().unwrap());
+        let mut steps = vec![
+            step(0, &grey, grey_png.clone()),
+            step(1, &red, red_png.clone()),
+            step(2, &grey, grey_png.clone()),
+            // The grey view's bytes again, under the red view's hash: not its row's image.
+            step(3, &red, grey_png.clone()),
+            step(4, &grey, b"not a png".to_vec()),
+            step(5, &grey, b"not a png".to_vec()),
+        ];
+        steps.push(StepRow { image_png: None, ..step(6, &grey, Vec::new()) });
+        let checks = image_checks(&steps, true);
+        let verdicts: Vec<Option<bool>> =
+            checks.iter().map(|c| c.as_ref().map(|r| r.as_ref().is_ok_and(|&ok| ok))).collect();
+        assert_eq!(verdicts, [Some(true), Some(true), Some(true), Some(false), Some(false), Some(false), None]);
+        assert!(checks[4].as_ref().unwrap().is_err() && checks[5].as_ref().unwrap().is_err());
+        assert_eq!(checks[3].as_ref().unwrap(), &Ok(false));
+        // Without decoding, every stored image passes this check.
+        let unchecked = image_checks(&steps, false);
+        assert!(unchecked[..6].iter().all(|c| c == &Some(Ok(true))) && unchecked[6].is_none());
+    }
 }
