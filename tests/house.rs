@@ -623,3 +623,42 @@ fn the_house_rasteriser_gives_the_same_frames_on_every_simd_path() {
     assert!(seen * 2 > frames[0].len(), "most views see an object: {seen} of {}", frames[0].len());
     assert!(frames[0].iter().all(|f| f.image.rgb.chunks(3).any(|p| p != &f.image.rgb[..3])), "no blank view");
 }
+
+#[test]
+fn drawing_only_the_rooms_in_sight_leaves_every_frame_as_it_is() {
+    // The room test leaves out the floors, ceilings, walls and furniture of rooms no line of
+    // sight in the camera's view reaches; every frame must be the same bits as with every
+    // triangle drawn, on random walks through the houses of two sets (through doors, close to
+    // walls, looking up and down), at three image shapes.
+    use vsn::render::force_no_room_culling;
+    use vsn::seed::Draws;
+    let config = ObjectNavConfig { observation: None, ..ObjectNavConfig::default() };
+    let mut draws = vsn::seed::SeedTree::new(3).child("room-culling").stream();
+    let (mut frames, mut culled, mut houses) = (0, 0, 0);
+    for name in [HouseSetName::Chair, HouseSetName::Multi] {
+        let set = HouseSet::generate(name);
+        let renderers: Vec<IndoorRenderer> = set.houses.iter().map(|w| IndoorRenderer::new(&w.house)).collect();
+        let mut seen_houses = std::collections::BTreeSet::new();
+        for e in set.episodes.iter().take(30) {
+            let r = &renderers[e.house];
+            seen_houses.insert(e.house);
+            let mut env = HouseEnv::new(set.houses[e.house].clone(), e.clone(), config).unwrap();
+            let mut n = 0;
+            while !env.is_done() && n < 150 {
+                let s = env.step(IndoorAction::from_id(draws.randint(5) as usize, config.stop).unwrap()).unwrap();
+                n += 1;
+                let size = [[96, 72], [224, 224], [60, 90]][n % 3];
+                let seen = r.render(s.position, s.yaw, s.pitch, size);
+                force_no_room_culling(true);
+                let all = r.render(s.position, s.yaw, s.pitch, size);
+                force_no_room_culling(false);
+                assert_eq!(seen, all, "house {} at {:?} yaw {} pitch {} {size:?}", e.house, s.position, s.yaw, s.pitch);
+                frames += 1;
+                culled += usize::from(r.drawn_triangles(s.position) < r.mesh().triangles.len());
+            }
+        }
+        houses += seen_houses.len();
+    }
+    eprintln!("{frames} frames in {houses} houses, {culled} of them from where some rooms cannot be seen");
+    assert!(frames > 3000 && culled * 2 > frames, "{culled} of {frames} frames left rooms out");
+}

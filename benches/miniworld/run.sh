@@ -15,4 +15,4 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 venv=$(bash benches/miniworld/setup.sh)
 cargo build --release --quiet
-exec "$venv/bin/python" benches/miniworld/side_by_side.py --vsn target/release/vsn "$@"
+exec "$venv/bin/python" benches/miniworld/side_by_side.py --vsn "${CARGO_TARGET_DIR:-target}/release/vsn" "$@"

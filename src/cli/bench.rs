@@ -160,12 +160,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         doc["house_224x224_steps_per_s"] = json!(house_steps);
         doc["house_224x224_frames_per_s"] = json!(house_frames);
-        doc["house_224x224_avx512_speedup"] = json!(house.avx512_speedup);
-        doc["house_224x224_simd_speedup"] = json!(house.simd_speedup);
+        doc["house_224x224_avx512_speedup"] = json!(house.paths.avx512);
+        doc["house_224x224_simd_speedup"] = json!(house.paths.widest);
+        doc["house_224x224_room_culling_speedup"] = json!(house.room_culling_speedup);
         doc["house_vector_env_224x224_steps_per_s_1_thread"] = json!(house_vector);
         doc["render_simd"] = json!(simd);
-        doc["render_80x60_simd_speedup"] = json!(speedup80);
-        doc["render_224x224_simd_speedup"] = json!(speedup224);
+        doc["render_80x60_simd_speedup"] = json!(speedup80.widest);
+        doc["render_224x224_simd_speedup"] = json!(speedup224.widest);
         #[cfg(feature = "train")]
         training.add_to(&mut doc);
         super::emit(&format!("{doc}\n"))?;
@@ -202,24 +203,25 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "(env steps reuse the frame of a pose seen in the last {} steps; the renderer alone, every frame drawn: {frames80:.0} frames/s at 80x60, {frames224:.0} at 224x224, 1 thread)",
             vsn::env::RECENT_FRAMES
         )?;
-        match (speedup80, speedup224) {
+        let ratio = |r: Option<f64>| r.map_or_else(|| "-".to_string(), |r| format!("{r:.2}x"));
+        match (speedup80.widest, speedup224.widest) {
             (Some(a), Some(b)) => writeln!(
                 out,
-                "renderer SIMD paths: {simd}, {b:.2}x as fast as the four-lane paths at 224x224 and {a:.2}x at 80x60 (the same pixels; each frame drawn both ways in turn)"
+                "maze renderer SIMD paths: {simd}, {b:.2}x as fast as the four-lane paths at 224x224 and {a:.2}x at 80x60 (the same pixels; each frame drawn both ways in turn)"
             )?,
-            _ => writeln!(out, "renderer SIMD paths: {simd}")?,
+            _ => writeln!(out, "maze renderer SIMD paths: {simd}")?,
         }
         writeln!(
             out,
             "houses (house-chair, 224x224, 1 thread): {house_steps:.0} env steps/s with a frame each, {house_frames:.0} frames/s for the triangle renderer alone; the Python package's vector env of {HOUSE_VECTOR_ENVS} (streams of seeds 0 to {}) {house_vector:.0} steps/s",
             HOUSE_VECTOR_ENVS - 1
         )?;
-        let ratio = |r: Option<f64>| r.map_or_else(|| "-".to_string(), |r| format!("{r:.2}x"));
         writeln!(
             out,
-            "house rasteriser paths ({simd}): AVX-512 {} as fast as AVX2, the widest {} as fast as the baseline (the same pixels; each frame drawn on every path in turn)",
-            ratio(house.avx512_speedup),
-            ratio(house.simd_speedup)
+            "house rasteriser paths ({simd}): AVX-512 {} as fast as AVX2, the widest {} as fast as the baseline; drawing only the rooms in sight {:.2}x as fast as every triangle (the same pixels; each frame drawn each way in turn)",
+            ratio(house.paths.avx512),
+            ratio(house.paths.widest),
+            house.room_culling_speedup
         )?;
         writeln!(out, "recording ({} episodes, all threads), steps per second", args.record_episodes)?;
         for (label, v) in [
@@ -339,27 +341,21 @@ fn renderer_throughput(walk: &Walk, (w, h): (usize, usize)) -> f64 {
     frames as f64 / start.elapsed().as_secs_f64()
 }
 
-/// How many times as fast the renderer's AVX2 paths draw the walk's frames as its four-lane
-/// paths, or `None` where the CPU has no AVX2. Each pose is drawn both ways in turn, so both
-/// see the same moment of a shared machine (separate runs drift by more than the difference).
-fn simd_speedup(walk: &Walk, (w, h): (usize, usize)) -> Option<f64> {
-    if vsn::render::simd_paths() == "four-lane" {
-        return None;
-    }
-    let mut seconds = [0.0; 2];
-    for (scene, poses) in walk {
-        let renderer = vsn::render::Renderer::new(scene, vsn::render::default_textures(), RenderSettings::sized(w, h));
-        for pose in poses {
-            for (portable, time) in [true, false].into_iter().zip(&mut seconds) {
-                vsn::render::force_portable(portable);
-                let start = Instant::now();
-                std::hint::black_box(renderer.render(pose));
-                *time += start.elapsed().as_secs_f64();
-            }
-        }
-    }
-    vsn::render::force_portable(false);
-    Some(seconds[0] / seconds[1])
+/// The maze renderer's SIMD paths against each other over the walk's poses at `w`x`h` (it
+/// has AVX2 and four-lane paths: AVX-512 measured no faster on the 2-core AMD EPYC VMs, whose
+/// cores split 512-bit operations in two; docs/speed.md).
+fn simd_speedup(walk: &Walk, (w, h): (usize, usize)) -> super::throughput::PathSpeedups {
+    let renderers: Vec<vsn::render::Renderer> = walk
+        .iter()
+        .map(|(scene, _)| {
+            vsn::render::Renderer::new(scene, vsn::render::default_textures(), RenderSettings::sized(w, h))
+        })
+        .collect();
+    let poses: Vec<(usize, vsn::sim::AgentPose)> =
+        walk.iter().enumerate().flat_map(|(i, (_, poses))| poses.iter().map(move |&p| (i, p))).collect();
+    super::throughput::PathSpeedups::measure(&poses, |(i, pose)| {
+        std::hint::black_box(renderers[*i].render(pose));
+    })
 }
 
 /// Envs a thread in the lockstep measurements.

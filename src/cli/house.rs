@@ -431,16 +431,18 @@ fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
     if args.json {
         let doc = serde_json::json!({
             "steps": args.steps, "house_224x224_steps_per_s": steps_per_s, "house_224x224_frames_per_s": frames_per_s,
-            "render_simd": paths, "house_224x224_avx512_speedup": measured.avx512_speedup,
-            "house_224x224_simd_speedup": measured.simd_speedup,
+            "render_simd": paths, "house_224x224_avx512_speedup": measured.paths.avx512,
+            "house_224x224_simd_speedup": measured.paths.widest,
+            "house_224x224_room_culling_speedup": measured.room_culling_speedup,
         });
         super::emit(&format!("{doc}\n"))?;
     } else {
         let ratio = |r: Option<f64>| r.map_or_else(|| "-".to_string(), |r| format!("{r:.2}x"));
         super::emit(&format!(
-            "house-chair, 224x224, 1 thread: {steps_per_s:.0} env steps/s with a frame each (random actions, resets included), {frames_per_s:.0} frames/s for the renderer alone; rasteriser paths {paths}: AVX-512 {} as fast as AVX2, the widest {} as fast as the baseline (the same pixels)\n",
-            ratio(measured.avx512_speedup),
-            ratio(measured.simd_speedup)
+            "house-chair, 224x224, 1 thread: {steps_per_s:.0} env steps/s with a frame each (random actions, resets included), {frames_per_s:.0} frames/s for the renderer alone; rasteriser paths {paths}: AVX-512 {} as fast as AVX2, the widest {} as fast as the baseline; drawing only the rooms in sight {:.2}x as fast as every triangle (the same pixels)\n",
+            ratio(measured.paths.avx512),
+            ratio(measured.paths.widest),
+            measured.room_culling_speedup
         ))?;
     }
     Ok(ExitCode::SUCCESS)

@@ -10,18 +10,67 @@ pub struct HouseThroughput {
     pub steps_per_s: f64,
     /// Frames per second of the renderer alone.
     pub frames_per_s: f64,
-    /// How many times as fast the rasteriser is on AVX-512 as on AVX2 (`None`: no AVX-512).
-    pub avx512_speedup: Option<f64>,
-    /// How many times as fast it is on its widest path as on the baseline (`None`: no wider path).
-    pub simd_speedup: Option<f64>,
+    /// The rasteriser's SIMD paths against each other.
+    pub paths: PathSpeedups,
+    /// How many times as fast frames are drawn with the room test as with every triangle.
+    pub room_culling_speedup: f64,
+}
+
+/// How many times as fast a renderer draws the same frames on its wider SIMD paths.
+#[derive(Clone, Copy, Debug)]
+pub struct PathSpeedups {
+    /// AVX-512 against AVX2 (`None`: no AVX-512 here).
+    pub avx512: Option<f64>,
+    /// The widest path against the baseline (`None`: no wider path here).
+    pub widest: Option<f64>,
+}
+
+impl PathSpeedups {
+    /// Draws each of `items` on every SIMD path this CPU has in turn (AVX-512, AVX2, the
+    /// baseline), so that all paths see the same moment of a shared machine, and compares the
+    /// paths' total times.
+    pub fn measure<T>(items: &[T], draw: impl FnMut(&T)) -> PathSpeedups {
+        use vsn::render::{force_no_avx512, force_portable, simd_paths};
+        let has = [simd_paths() == "avx512+avx2", simd_paths() != "four-lane"];
+        let seconds = alternate(items, [(false, false), (true, false), (true, true)], draw, |(no_avx512, portable)| {
+            force_no_avx512(no_avx512);
+            force_portable(portable);
+        });
+        PathSpeedups {
+            avx512: has[0].then(|| seconds[1] / seconds[0]),
+            widest: has[1].then(|| seconds[2] / seconds[0]),
+        }
+    }
+}
+
+/// Seconds spent drawing `items` under each of `settings` (applied by `set`), each item drawn
+/// under every setting in turn, so that all see the same moment of a shared machine; `set`
+/// is given the first setting again at the end.
+fn alternate<T, S: Copy, const N: usize>(
+    items: &[T],
+    settings: [S; N],
+    mut draw: impl FnMut(&T),
+    mut set: impl FnMut(S),
+) -> [f64; N] {
+    let mut seconds = [0.0; N];
+    for item in items {
+        for (&setting, time) in settings.iter().zip(&mut seconds) {
+            set(setting);
+            let clock = std::time::Instant::now();
+            draw(item);
+            *time += clock.elapsed().as_secs_f64();
+        }
+    }
+    set(settings[0]);
+    seconds
 }
 
 /// One thread, wall clock: env steps with a 224x224 frame each (random actions over
 /// house-chair's episodes in turn, each env made when its episode starts), then the renderer
 /// alone over the poses of that walk, then each of those frames on every SIMD path in turn (so
-/// all paths see the same moment of a shared machine).
+/// all paths see the same moment of a shared machine: [`PathSpeedups::measure`]), then with
+/// and without the room test.
 pub fn house(steps: usize) -> anyhow::Result<HouseThroughput> {
-    use vsn::render::{force_no_avx512, force_portable, simd_paths};
     use vsn::seed::Draws;
     let set = HouseSet::generate(HouseSetName::Chair);
     let config = ObjectNavConfig { observation: Some([224, 224]), ..ObjectNavConfig::default() };
@@ -47,24 +96,16 @@ pub fn house(steps: usize) -> anyhow::Result<HouseThroughput> {
         std::hint::black_box(renderers[house].render(position, yaw, pitch, [224, 224]));
     }
     let frames_per_s = poses.len() as f64 / clock.elapsed().as_secs_f64();
-    let has = [simd_paths() == "avx512+avx2", simd_paths() != "four-lane"];
-    let mut seconds = [0.0; 3];
-    for &(house, position, yaw, pitch) in &poses {
-        for ((no_avx512, portable), time) in [(false, false), (true, false), (true, true)].into_iter().zip(&mut seconds)
-        {
-            force_no_avx512(no_avx512);
-            force_portable(portable);
-            let clock = std::time::Instant::now();
+    let paths = PathSpeedups::measure(&poses, |&(house, position, yaw, pitch)| {
+        std::hint::black_box(renderers[house].render(position, yaw, pitch, [224, 224]));
+    });
+    let [culled, whole] = alternate(
+        &poses,
+        [false, true],
+        |&(house, position, yaw, pitch)| {
             std::hint::black_box(renderers[house].render(position, yaw, pitch, [224, 224]));
-            *time += clock.elapsed().as_secs_f64();
-        }
-    }
-    force_no_avx512(false);
-    force_portable(false);
-    Ok(HouseThroughput {
-        steps_per_s,
-        frames_per_s,
-        avx512_speedup: has[0].then(|| seconds[1] / seconds[0]),
-        simd_speedup: has[1].then(|| seconds[2] / seconds[0]),
-    })
+        },
+        vsn::render::force_no_room_culling,
+    );
+    Ok(HouseThroughput { steps_per_s, frames_per_s, paths, room_culling_speedup: whole / culled })
 }

@@ -1,10 +1,11 @@
 //! Houses as triangles: floors, ceilings and walls, and furniture built from boxes in code
 //! (chairs with legs, seat and backrest; tables, desks, sofas, armchairs, beds, plants, TVs,
-//! toilets), flat-shaded by one fixed light; the agent's view through [`rasterize`] and a
+//! toilets), flat-shaded by one fixed light; the agent's view through [`rasterize`](super::rasterize) and a
 //! top-down map of the house, its free space, the goal's view points and a path.
 
 use super::Image;
-use super::raster::{Camera, Frame, Mesh, Triangle, rasterize};
+use super::raster::{Camera, Frame, Mesh, Triangle, rasterize_some};
+use super::rooms::{RoomCulling, camera_window};
 use crate::house::{CAMERA_HEIGHT, Category, House, NavGrid, Obb, Object, RoomType, ViewPoint};
 
 /// The horizontal field of view of the paper's Habitat camera, in degrees.
@@ -22,22 +23,49 @@ const CEILING: [u8; 3] = [240, 240, 235];
 #[derive(Clone, Debug)]
 pub struct IndoorRenderer {
     mesh: Mesh,
+    /// A house's rooms, to draw only those the eye can see (`None`: any other mesh).
+    rooms: Option<RoomCulling>,
+    /// The height below which an eye sees out of a room only through its doors.
+    wall_height: f64,
 }
 
 impl IndoorRenderer {
     /// Builds a house's mesh.
     pub fn new(house: &House) -> Self {
-        IndoorRenderer { mesh: house_mesh(house) }
+        let (mesh, rooms_of) = house_mesh_by_room(house);
+        IndoorRenderer { mesh, rooms: Some(RoomCulling::new(house, rooms_of)), wall_height: house.wall_height }
     }
 
     /// A renderer of any mesh.
     pub fn from_mesh(mesh: Mesh) -> Self {
-        IndoorRenderer { mesh }
+        IndoorRenderer { mesh, rooms: None, wall_height: 0.0 }
     }
 
     /// The triangles.
     pub fn mesh(&self) -> &Mesh {
         &self.mesh
+    }
+
+    /// How many of the triangles a frame from `(x, z)` at the camera's height draws at most,
+    /// whichever way it looks: those of the rooms that can be seen from there (every triangle
+    /// where the mesh is not a house's, or the room test is off).
+    pub fn drawn_triangles(&self, position: [f64; 2]) -> usize {
+        match self.drawn([position[0], CAMERA_HEIGHT, position[1]], None) {
+            Some(drawn) => drawn.iter().filter(|&&d| d).count(),
+            None => self.mesh.triangles.len(),
+        }
+    }
+
+    /// Which triangles a frame from `eye` draws (`None`: all of them), looking only where
+    /// `camera` looks (`None`: all round).
+    fn drawn(&self, eye: [f64; 3], camera: Option<&Camera>) -> Option<Vec<bool>> {
+        // Lines of sight between floor and ceiling leave a room only through its doors.
+        let between = 0.0 < eye[1] && eye[1] < self.wall_height;
+        let view = camera.and_then(|c| {
+            let tan_h = core_math::tan(c.hfov_deg.to_radians() / 2.0);
+            camera_window(c.yaw, c.pitch, tan_h, tan_h * c.height as f64 / c.width as f64)
+        });
+        self.rooms.as_ref().filter(|_| between).and_then(|r| r.drawn([eye[0], eye[2]], view))
     }
 
     /// The agent's view from `(x, z)` at `yaw` and `pitch` (radians), the camera at 0.88 m.
@@ -48,7 +76,7 @@ impl IndoorRenderer {
     /// The view from the eye point `eye` (x, y, z) at the Habitat camera's field of view.
     pub fn render_from(&self, eye: [f64; 3], yaw: f64, pitch: f64, size: [usize; 2]) -> Frame {
         let camera = Camera { eye, yaw, pitch, hfov_deg: HOUSE_HFOV_DEG, width: size[0], height: size[1] };
-        rasterize(&self.mesh, &camera, BACKGROUND)
+        rasterize_some(&self.mesh, self.drawn(eye, Some(&camera)).as_deref(), &camera, BACKGROUND)
     }
 }
 
@@ -111,10 +139,22 @@ fn floor_colour(kind: RoomType) -> [u8; 3] {
 
 /// Every triangle of a house: floors and ceilings per room, walls, then furniture.
 pub fn house_mesh(house: &House) -> Mesh {
+    house_mesh_by_room(house).0
+}
+
+/// [`house_mesh`], with the rooms each triangle can be seen from (a bit each): a room's floor
+/// and ceiling and the furniture standing wholly inside it, that room; a wall piece, every
+/// room whose rectangle its footprint touches (each point of a wall's surface lies in one of
+/// them). A house of more than [`super::rooms::MAX_ROOMS`] rooms is drawn whole.
+fn house_mesh_by_room(house: &House) -> (Mesh, Vec<u64>) {
     let mut mesh = Mesh::default();
-    for room in &house.rooms {
+    let mut rooms_of = Vec::new();
+    let mut tag = |mesh: &Mesh, rooms: u64| rooms_of.resize(mesh.triangles.len(), rooms);
+    let bit = |i: usize| 1u64.checked_shl(i as u32).unwrap_or(0);
+    for (i, room) in house.rooms.iter().enumerate() {
         push_flat(&mut mesh, room.min, room.max, 0.0, floor_colour(room.kind), true);
         push_flat(&mut mesh, room.min, room.max, house.wall_height, CEILING, false);
+        tag(&mesh, bit(i));
     }
     for wall in &house.walls {
         let fp = wall.footprint();
@@ -127,11 +167,19 @@ pub fn house_mesh(house: &House) -> Mesh {
             WALL,
             0,
         );
+        let touches =
+            |r: &&crate::house::Room| (0..2).all(|k| r.min[k] <= wall.max[k] + 1e-9 && wall.min[k] - 1e-9 <= r.max[k]);
+        let rooms = house.rooms.iter().enumerate().filter(|(_, r)| touches(r)).fold(0, |m, (i, _)| m | bit(i));
+        tag(&mesh, rooms);
     }
     for object in &house.objects {
         push_object(&mut mesh, object);
+        let within =
+            house.rooms.get(object.room).is_some_and(|r| object.footprint.corners().iter().all(|&c| r.contains(c)));
+        // Furniture reaching out of its room is seen from wherever its walls are.
+        tag(&mesh, if within { bit(object.room) } else { u64::MAX });
     }
-    mesh
+    (mesh, rooms_of)
 }
 
 /// One of four colours by the object's variant.

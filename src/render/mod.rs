@@ -7,6 +7,7 @@ mod columns;
 mod image;
 mod indoor;
 mod raster;
+mod rooms;
 mod texture;
 mod topdown;
 mod view;
@@ -141,6 +142,13 @@ pub fn force_no_avx512(on: bool) {
     avx2::force_no_avx512(on);
     #[cfg(not(target_arch = "x86_64"))]
     let _ = on;
+}
+
+/// Makes this process's house renderers draw every triangle (or, off again, only those of the
+/// rooms the eye can see): the pixels are the same either way, for measuring the room test and
+/// checking that it leaves every frame as it is.
+pub fn force_no_room_culling(on: bool) {
+    rooms::force_off(on);
 }
 
 /// Makes this process's renderers take the four-lane paths even where AVX2 is available (or

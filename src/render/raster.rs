@@ -82,37 +82,42 @@ const LANES: usize = 8;
 /// Draws `mesh` from `camera` over a `background` colour, on the widest vector unit this
 /// process may use (the same bits on each).
 pub fn rasterize(mesh: &Mesh, camera: &Camera, background: [u8; 3]) -> Frame {
+    rasterize_some(mesh, None, camera, background)
+}
+
+/// [`rasterize`] drawing only the triangles `drawn` marks (all of them with `None`).
+pub(super) fn rasterize_some(mesh: &Mesh, drawn: Option<&[bool]>, camera: &Camera, background: [u8; 3]) -> Frame {
     #[cfg(target_arch = "x86_64")]
     {
         if super::avx2::avx512_available() {
             // SAFETY: the CPU has AVX-512 F, DQ and VL (checked at run time).
-            return unsafe { rasterize_avx512(mesh, camera, background) };
+            return unsafe { rasterize_avx512(mesh, drawn, camera, background) };
         }
         if super::avx2::available() {
             // SAFETY: the CPU has AVX2 (checked at run time).
-            return unsafe { rasterize_avx2(mesh, camera, background) };
+            return unsafe { rasterize_avx2(mesh, drawn, camera, background) };
         }
     }
-    rasterize_lanes(mesh, camera, background)
+    rasterize_lanes(mesh, drawn, camera, background)
 }
 
 /// [`rasterize_lanes`] compiled for AVX-512.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
-fn rasterize_avx512(mesh: &Mesh, camera: &Camera, background: [u8; 3]) -> Frame {
-    rasterize_lanes(mesh, camera, background)
+fn rasterize_avx512(mesh: &Mesh, drawn: Option<&[bool]>, camera: &Camera, background: [u8; 3]) -> Frame {
+    rasterize_lanes(mesh, drawn, camera, background)
 }
 
 /// [`rasterize_lanes`] compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn rasterize_avx2(mesh: &Mesh, camera: &Camera, background: [u8; 3]) -> Frame {
-    rasterize_lanes(mesh, camera, background)
+fn rasterize_avx2(mesh: &Mesh, drawn: Option<&[bool]>, camera: &Camera, background: [u8; 3]) -> Frame {
+    rasterize_lanes(mesh, drawn, camera, background)
 }
 
 /// The rasteriser itself, inlined into each of its compilations.
 #[inline(always)]
-fn rasterize_lanes(mesh: &Mesh, camera: &Camera, background: [u8; 3]) -> Frame {
+fn rasterize_lanes(mesh: &Mesh, drawn: Option<&[bool]>, camera: &Camera, background: [u8; 3]) -> Frame {
     let (w, h) = (camera.width, camera.height);
     let mut image = Image::filled(w, h, background);
     let mut instances = vec![0u32; w * h];
@@ -126,7 +131,10 @@ fn rasterize_lanes(mesh: &Mesh, camera: &Camera, background: [u8; 3]) -> Frame {
     };
     let target = Target { width: w, height: h, focal };
     let mut buffers = Buffers { image: &mut image.rgb, instances: &mut instances, depth: &mut depth };
-    for t in &mesh.triangles {
+    for (i, t) in mesh.triangles.iter().enumerate() {
+        if drawn.is_some_and(|drawn| !drawn[i]) {
+            continue;
+        }
         let n = t.normal;
         let facing = (camera.eye[0] - t.v[0][0]) * n[0]
             + (camera.eye[1] - t.v[0][1]) * n[1]
