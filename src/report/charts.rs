@@ -35,6 +35,37 @@ const PALETTE: [RGBColor; 6] = [
 /// A chart of f64 on f64, as every chart here is.
 type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
+/// An SVG chart of `size` pixels captioned `title` (at `font` pixels) over the axes `x` and
+/// `y`, its value labels `y_area` pixels wide, drawn by `draw`, with the series' legend at
+/// `legend_at` where there is one.
+fn svg_chart(
+    size: (u32, u32),
+    (title, font): (&str, u32),
+    y_area: u32,
+    (x, y): (std::ops::Range<f64>, std::ops::Range<f64>),
+    legend_at: Option<SeriesLabelPosition>,
+    draw: impl FnOnce(&mut Chart<'_, '_>) -> Result<(), ReportError>,
+) -> Result<String, ReportError> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(chart_error)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", font))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(y_area)
+            .build_cartesian_2d(x, y)
+            .map_err(chart_error)?;
+        draw(&mut chart)?;
+        if let Some(position) = legend_at {
+            legend(&mut chart, position)?;
+        }
+        root.present().map_err(chart_error)?;
+    }
+    Ok(svg)
+}
+
 /// The series' legend at `position`, on a light box.
 fn legend<'b>(chart: &mut Chart<'b, 'b>, position: SeriesLabelPosition) -> Result<(), ReportError> {
     chart
@@ -71,18 +102,8 @@ pub(super) fn success_per_place(
             slot.1 += 1;
         }
     }
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(chart_error)?;
-        let caption = format!("{testset}: success rate per {place} ({} run(s))", series.len());
-        let mut chart = ChartBuilder::on(&root)
-            .caption(caption, ("sans-serif", 18))
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(45)
-            .build_cartesian_2d(-0.5f64..f64::from(n) - 0.5, 0f64..1.05f64)
-            .map_err(chart_error)?;
+    let caption = format!("{testset}: success rate per {place} ({} run(s))", series.len());
+    svg_chart(SIZE, (&caption, 18), 45, (-0.5f64..f64::from(n) - 0.5, 0f64..1.05f64), None, |chart| {
         chart
             .configure_mesh()
             .x_desc(place)
@@ -99,9 +120,8 @@ pub(super) fn success_per_place(
             Rectangle::new([(x - 0.4, 0.0), (x + 0.4, rate)], PALETTE[2].filled())
         });
         chart.draw_series(bars).map_err(chart_error)?;
-        root.present().map_err(chart_error)?;
-    }
-    Ok(svg)
+        Ok(())
+    })
 }
 
 /// Steps per episode per place, one colour per run; successes filled, failures hollow.
@@ -112,43 +132,38 @@ pub(super) fn spe_per_place(
 ) -> Result<String, ReportError> {
     let n = place_count(series);
     let top = series.iter().flat_map(|(_, rows)| rows.iter().map(|r| r.length)).max().unwrap_or(1).max(1) as f64;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(chart_error)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(format!("{testset}: steps per episode per {place} (filled: success)"), ("sans-serif", 18))
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(45)
-            .build_cartesian_2d(-0.5f64..f64::from(n) - 0.5, 0f64..top * 1.05)
-            .map_err(chart_error)?;
-        chart
-            .configure_mesh()
-            .x_desc(place)
-            .y_desc("steps")
-            .disable_x_mesh()
-            .x_labels(11)
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .y_label_formatter(&|v| format!("{v:.0}"))
-            .draw()
-            .map_err(chart_error)?;
-        for (i, (name, rows)) in series.iter().enumerate() {
-            let color = PALETTE[i % PALETTE.len()];
-            let points = rows.iter().map(|r| {
-                let style = if r.success { color.filled() } else { color.stroke_width(1) };
-                Circle::new((r.place as f64, r.length as f64), 3, style)
-            });
+    svg_chart(
+        SIZE,
+        (&format!("{testset}: steps per episode per {place} (filled: success)"), 18),
+        45,
+        (-0.5f64..f64::from(n) - 0.5, 0f64..top * 1.05),
+        Some(SeriesLabelPosition::UpperRight),
+        |chart| {
             chart
-                .draw_series(points)
-                .map_err(chart_error)?
-                .label(name.clone())
-                .legend(move |(x, y)| Circle::new((x, y), 4, color.filled()));
-        }
-        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
-        root.present().map_err(chart_error)?;
-    }
-    Ok(svg)
+                .configure_mesh()
+                .x_desc(place)
+                .y_desc("steps")
+                .disable_x_mesh()
+                .x_labels(11)
+                .x_label_formatter(&|v| format!("{v:.0}"))
+                .y_label_formatter(&|v| format!("{v:.0}"))
+                .draw()
+                .map_err(chart_error)?;
+            for (i, (name, rows)) in series.iter().enumerate() {
+                let color = PALETTE[i % PALETTE.len()];
+                let points = rows.iter().map(|r| {
+                    let style = if r.success { color.filled() } else { color.stroke_width(1) };
+                    Circle::new((r.place as f64, r.length as f64), 3, style)
+                });
+                chart
+                    .draw_series(points)
+                    .map_err(chart_error)?
+                    .label(name.clone())
+                    .legend(move |(x, y)| Circle::new((x, y), 4, color.filled()));
+            }
+            Ok(())
+        },
+    )
 }
 
 /// Learning curves against env steps, one per training run or seed group (a group's band shaded
@@ -160,43 +175,38 @@ pub(super) fn learning_curve(title: &str, y_label: &str, curves: &[Curve]) -> Re
         values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
     let (lo, hi) = if lo.is_finite() && hi > lo { (lo, hi) } else { (lo.min(0.0), lo.max(0.0) + 1.0) };
     let pad = (hi - lo) * 0.05;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (480, 280)).into_drawing_area();
-        root.fill(&WHITE).map_err(chart_error)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 16))
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(50)
-            .build_cartesian_2d(0f64..x_max, (lo - pad)..(hi + pad))
-            .map_err(chart_error)?;
-        chart
-            .configure_mesh()
-            .x_desc("env steps")
-            .y_desc(y_label)
-            .x_labels(5)
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .draw()
-            .map_err(chart_error)?;
-        for (i, curve) in curves.iter().enumerate() {
-            let color = PALETTE[i % PALETTE.len()];
-            if !curve.band.is_empty() {
-                chart.draw_series(std::iter::once(band(&curve.band, color))).map_err(chart_error)?;
-            }
+    svg_chart(
+        (480, 280),
+        (title, 16),
+        50,
+        (0f64..x_max, (lo - pad)..(hi + pad)),
+        Some(SeriesLabelPosition::LowerRight),
+        |chart| {
             chart
-                .draw_series(LineSeries::new(
-                    curve.line.iter().copied().filter(|p| p.1.is_finite()),
-                    color.stroke_width(2),
-                ))
-                .map_err(chart_error)?
-                .label(curve.name.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], color.stroke_width(2)));
-        }
-        legend(&mut chart, SeriesLabelPosition::LowerRight)?;
-        root.present().map_err(chart_error)?;
-    }
-    Ok(svg)
+                .configure_mesh()
+                .x_desc("env steps")
+                .y_desc(y_label)
+                .x_labels(5)
+                .x_label_formatter(&|v| format!("{v:.0}"))
+                .draw()
+                .map_err(chart_error)?;
+            for (i, curve) in curves.iter().enumerate() {
+                let color = PALETTE[i % PALETTE.len()];
+                if !curve.band.is_empty() {
+                    chart.draw_series(std::iter::once(band(&curve.band, color))).map_err(chart_error)?;
+                }
+                chart
+                    .draw_series(LineSeries::new(
+                        curve.line.iter().copied().filter(|p| p.1.is_finite()),
+                        color.stroke_width(2),
+                    ))
+                    .map_err(chart_error)?
+                    .label(curve.name.clone())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], color.stroke_width(2)));
+            }
+            Ok(())
+        },
+    )
 }
 
 /// A band `(x, low, high)` as a shaded polygon: along its low ends, back along its high ends.
@@ -215,17 +225,7 @@ pub(super) fn scores_over_seeds(
 ) -> Result<String, ReportError> {
     let top = groups.iter().flat_map(|(_, m)| m.per_seed.iter().copied().chain([m.high])).fold(1.0f64, f64::max);
     let n = groups.len().max(1) as f64;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (640, 300)).into_drawing_area();
-        root.fill(&WHITE).map_err(chart_error)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 16))
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(50)
-            .build_cartesian_2d(-0.5f64..n - 0.5, 0f64..top * 1.05)
-            .map_err(chart_error)?;
+    svg_chart((640, 300), (title, 16), 50, (-0.5f64..n - 0.5, 0f64..top * 1.05), None, |chart| {
         chart
             .configure_mesh()
             .x_desc("seed group (dots: seeds; bar: IQM; line: 95 % interval)")
@@ -258,9 +258,8 @@ pub(super) fn scores_over_seeds(
                 ])
                 .map_err(chart_error)?;
         }
-        root.present().map_err(chart_error)?;
-    }
-    Ok(svg)
+        Ok(())
+    })
 }
 
 /// Performance profiles: per seed group, the fraction of its runs scoring above each threshold,
@@ -270,17 +269,7 @@ pub(super) fn performance_profile(
     x_label: &str,
     profiles: &[(String, Vec<(f64, Estimate)>)],
 ) -> Result<String, ReportError> {
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (480, 300)).into_drawing_area();
-        root.fill(&WHITE).map_err(chart_error)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 16))
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(50)
-            .build_cartesian_2d(0f64..1f64, 0f64..1.05f64)
-            .map_err(chart_error)?;
+    svg_chart((480, 300), (title, 16), 50, (0f64..1f64, 0f64..1.05f64), Some(SeriesLabelPosition::LowerLeft), |chart| {
         chart.configure_mesh().x_desc(x_label).y_desc("fraction of runs above").draw().map_err(chart_error)?;
         for (i, (name, points)) in profiles.iter().enumerate() {
             let color = PALETTE[i % PALETTE.len()];
@@ -292,8 +281,6 @@ pub(super) fn performance_profile(
                 .label(name.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], color.stroke_width(2)));
         }
-        legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
-        root.present().map_err(chart_error)?;
-    }
-    Ok(svg)
+        Ok(())
+    })
 }
