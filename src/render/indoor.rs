@@ -25,20 +25,18 @@ pub struct IndoorRenderer {
     mesh: Mesh,
     /// A house's rooms, to draw only those the eye can see (`None`: any other mesh).
     rooms: Option<RoomCulling>,
-    /// The height below which an eye sees out of a room only through its doors.
-    wall_height: f64,
 }
 
 impl IndoorRenderer {
     /// Builds a house's mesh.
     pub fn new(house: &House) -> Self {
         let (mesh, rooms_of) = house_mesh_by_room(house);
-        IndoorRenderer { mesh, rooms: Some(RoomCulling::new(house, rooms_of)), wall_height: house.wall_height }
+        IndoorRenderer { mesh, rooms: Some(RoomCulling::new(house, rooms_of)) }
     }
 
     /// A renderer of any mesh.
     pub fn from_mesh(mesh: Mesh) -> Self {
-        IndoorRenderer { mesh, rooms: None, wall_height: 0.0 }
+        IndoorRenderer { mesh, rooms: None }
     }
 
     /// The triangles.
@@ -59,13 +57,11 @@ impl IndoorRenderer {
     /// Which triangles a frame from `eye` draws (`None`: all of them), looking only where
     /// `camera` looks (`None`: all round).
     fn drawn(&self, eye: [f64; 3], camera: Option<&Camera>) -> Option<Vec<bool>> {
-        // Lines of sight between floor and ceiling leave a room only through its doors.
-        let between = 0.0 < eye[1] && eye[1] < self.wall_height;
         let view = camera.and_then(|c| {
             let tan_h = core_math::tan(c.hfov_deg.to_radians() / 2.0);
             camera_window(c.yaw, c.pitch, tan_h, tan_h * c.height as f64 / c.width as f64)
         });
-        self.rooms.as_ref().filter(|_| between).and_then(|r| r.drawn([eye[0], eye[2]], view))
+        self.rooms.as_ref().and_then(|r| r.drawn(eye, view))
     }
 
     /// The agent's view from `(x, z)` at `yaw` and `pitch` (radians), the camera at 0.88 m.

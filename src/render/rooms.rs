@@ -36,6 +36,9 @@ pub(super) struct RoomCulling {
     /// ceiling or furniture: its room; a wall: every room its footprint touches; all bits:
     /// drawn always).
     rooms_of: Vec<u64>,
+    /// The walls' height: between it and the floor, lines of sight leave a room only through
+    /// its doors.
+    wall_height: f64,
 }
 
 /// The most rooms a house may have for the test (one bit each); a larger one is drawn whole.
@@ -54,16 +57,23 @@ impl RoomCulling {
                 (ends, d.rooms)
             })
             .collect();
-        RoomCulling { rooms: house.rooms.iter().map(|r| [r.min, r.max]).collect(), doors, rooms_of }
+        RoomCulling {
+            rooms: house.rooms.iter().map(|r| [r.min, r.max]).collect(),
+            doors,
+            rooms_of,
+            wall_height: house.wall_height,
+        }
     }
 
-    /// Which triangles a frame from `eye` (x, z) must draw when the camera sees the directions
-    /// `view` (plan angles; `None`: all), or `None` for all of them (the eye in no room, a
-    /// house of more than [`MAX_ROOMS`] rooms, or the test switched off).
-    pub(super) fn drawn(&self, eye: [f64; 2], view: Option<[f64; 2]>) -> Option<Vec<bool>> {
-        if OFF.load(Ordering::Relaxed) {
+    /// Which triangles a frame from `eye` (x, y, z) must draw when the camera sees the
+    /// directions `view` (plan angles; `None`: all), or `None` for all of them (the eye in no
+    /// room or not between floor and ceiling, a house of more than [`MAX_ROOMS`] rooms, or the
+    /// test switched off).
+    pub(super) fn drawn(&self, eye: [f64; 3], view: Option<[f64; 2]>) -> Option<Vec<bool>> {
+        if OFF.load(Ordering::Relaxed) || !(0.0 < eye[1] && eye[1] < self.wall_height) {
             return None;
         }
+        let eye = [eye[0], eye[2]];
         let inside = |r: &[[f64; 2]; 2]| (0..2).all(|k| r[0][k] < eye[k] && eye[k] < r[1][k]);
         let start = self.rooms.iter().position(inside).filter(|_| self.rooms.len() <= MAX_ROOMS)?;
         let mut visible = 0;
