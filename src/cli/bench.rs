@@ -353,7 +353,7 @@ fn simd_speedup(walk: &Walk, (w, h): (usize, usize)) -> super::throughput::PathS
         .collect();
     let poses: Vec<(usize, vsn::sim::AgentPose)> =
         walk.iter().enumerate().flat_map(|(i, (_, poses))| poses.iter().map(move |&p| (i, p))).collect();
-    super::throughput::PathSpeedups::measure(&poses, |(i, pose)| {
+    super::throughput::PathSpeedups::measure(&poses, false, |(i, pose)| {
         std::hint::black_box(renderers[*i].render(pose));
     })
 }

@@ -19,26 +19,30 @@ pub struct HouseThroughput {
 /// How many times as fast a renderer draws the same frames on its wider SIMD paths.
 #[derive(Clone, Copy, Debug)]
 pub struct PathSpeedups {
-    /// AVX-512 against AVX2 (`None`: no AVX-512 here).
+    /// AVX-512 against AVX2 (`None`: no AVX-512 here, or no AVX-512 path in the renderer).
     pub avx512: Option<f64>,
     /// The widest path against the baseline (`None`: no wider path here).
     pub widest: Option<f64>,
 }
 
 impl PathSpeedups {
-    /// Draws each of `items` on every SIMD path this CPU has in turn (AVX-512, AVX2, the
-    /// baseline), so that all paths see the same moment of a shared machine, and compares the
-    /// paths' total times.
-    pub fn measure<T>(items: &[T], draw: impl FnMut(&T)) -> PathSpeedups {
+    /// Draws each of `items` on every SIMD path this CPU has in turn (AVX-512 where the
+    /// renderer has such a path, `with_avx512`; AVX2; the baseline), so that all paths see the
+    /// same moment of a shared machine, and compares the paths' total times.
+    pub fn measure<T>(items: &[T], with_avx512: bool, draw: impl FnMut(&T)) -> PathSpeedups {
         use vsn::render::{force_no_avx512, force_portable, simd_paths};
-        let has = [simd_paths() == "avx512+avx2", simd_paths() != "four-lane"];
-        let seconds = alternate(items, [(false, false), (true, false), (true, true)], draw, |(no_avx512, portable)| {
+        let set = |(no_avx512, portable)| {
             force_no_avx512(no_avx512);
             force_portable(portable);
-        });
-        PathSpeedups {
-            avx512: has[0].then(|| seconds[1] / seconds[0]),
-            widest: has[1].then(|| seconds[2] / seconds[0]),
+        };
+        let has_avx2 = simd_paths() != "four-lane";
+        if with_avx512 {
+            let [widest, avx2, baseline] = alternate(items, [(false, false), (true, false), (true, true)], draw, set);
+            let has_avx512 = simd_paths() == "avx512+avx2";
+            PathSpeedups { avx512: has_avx512.then(|| avx2 / widest), widest: has_avx2.then(|| baseline / widest) }
+        } else {
+            let [widest, baseline] = alternate(items, [(false, false), (true, true)], draw, set);
+            PathSpeedups { avx512: None, widest: has_avx2.then(|| baseline / widest) }
         }
     }
 }
@@ -96,7 +100,7 @@ pub fn house(steps: usize) -> anyhow::Result<HouseThroughput> {
         std::hint::black_box(renderers[house].render(position, yaw, pitch, [224, 224]));
     }
     let frames_per_s = poses.len() as f64 / clock.elapsed().as_secs_f64();
-    let paths = PathSpeedups::measure(&poses, |&(house, position, yaw, pitch)| {
+    let paths = PathSpeedups::measure(&poses, true, |&(house, position, yaw, pitch)| {
         std::hint::black_box(renderers[house].render(position, yaw, pitch, [224, 224]));
     });
     let [culled, whole] = alternate(
