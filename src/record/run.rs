@@ -137,11 +137,22 @@ pub fn resume<T: Task>(dir: &Path, on_episode: &(dyn Fn() + Sync)) -> Result<Man
 /// one writer thread takes them in episode order, so the files are the same on any number of
 /// threads. The writer never waits on a frame's encoding, only on the next episode; a player
 /// waits only when it is [`EPISODES_IN_FLIGHT_PER_THREAD`] × threads episodes ahead of the
-/// writer, which bounds memory.
-fn play_rest<T: Task>(writer: RunWriter<T>, simulation: &T::Simulation) -> Result<Manifest<T::Config>, RecordError> {
+/// writer, which bounds memory. On one thread, the one thread plays and writes in turn (no
+/// second busy thread where one core was given).
+fn play_rest<T: Task>(
+    mut writer: RunWriter<T>,
+    simulation: &T::Simulation,
+) -> Result<Manifest<T::Config>, RecordError> {
     let end = writer.manifest.config.episode_range().end;
     let first = writer.next_episode();
     let threads = rayon::current_num_threads().max(1);
+    if threads == 1 {
+        for k in first..end {
+            let (steps, row) = T::play(simulation, k)?;
+            writer.push(steps, row)?;
+        }
+        return writer.finish();
+    }
     let window = EPISODES_IN_FLIGHT_PER_THREAD * threads;
     let claimed = AtomicUsize::new(first);
     // The next episode the writer needs, and whether it has stopped (done or failed).
