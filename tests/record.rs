@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
 use vsn::record::{Manifest, episode_file, read_episodes, read_mcap_steps, read_steps};
+use vsn::render::{Image, ImageCompression};
 use vsn::task::{Maze, Task};
 
 fn vsn(args: &[&str]) -> Output {
@@ -111,6 +112,28 @@ fn image_compression_levels_are_recorded_and_replayed() {
     assert_eq!(vsn::task::RunSettings::png_compression(&old), vsn::render::ImageCompression::Balanced);
     let o = vsn(&["record", "--episodes", "1", "--images", "--image-compression", "huge", "--out", "/tmp/x"]);
     common::assert_one_line_error(&o, &["--image-compression", "'huge'", "fast, balanced, small"]);
+}
+
+/// A frame seen again in an episode is stored with the bytes of its first showing, which are
+/// exactly its pixels' PNG at the run's level: every stored PNG decodes to its row's
+/// observation hash and encodes back to itself (the episodes repeat views, so repeats are met).
+#[test]
+fn each_stored_frame_is_its_own_pixels_png_at_the_runs_level() {
+    for level in [ImageCompression::Fast, ImageCompression::Balanced] {
+        let dir = tmp(&format!("png-of-pixels-{}", level.name()));
+        record(&dir, &["--episodes", "2", "--observe", "64x48", "--images", "--image-compression", level.name()]);
+        for k in 0..2 {
+            let steps = read_steps(&episode_file(&dir, "steps", k)).unwrap();
+            let distinct: std::collections::BTreeSet<_> = steps.iter().map(|s| s.observation_hash).collect();
+            assert!(distinct.len() < steps.len(), "episode {k} sees a view again");
+            for s in &steps {
+                let png = s.image_png.as_ref().unwrap();
+                let image = Image::from_png(png).unwrap();
+                assert_eq!(Some(image.sha256()), s.observation_hash, "step {}", s.index);
+                assert_eq!(&image.to_png_with(level).unwrap(), png, "step {} at {}", s.index, level.name());
+            }
+        }
+    }
 }
 
 #[test]

@@ -1,5 +1,6 @@
 //! RGB8 images: what the renderer produces, hashes and writes as PNG.
 
+use std::collections::BTreeMap;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
@@ -64,6 +65,41 @@ impl ImageCompression {
             ImageCompression::Balanced => (png::DeflateCompression::Level(6), png::Filter::Adaptive),
             ImageCompression::Small => (png::DeflateCompression::Level(9), png::Filter::Adaptive),
         }
+    }
+}
+
+/// PNG-encodes an episode's frames, each distinct frame once. A frame is known by its SHA-256
+/// (the observation hash) and its PNG is a function of its pixels, so a view seen again in the
+/// episode takes the bytes of the step that first showed it instead of being encoded again: the
+/// same bytes, for about half the work on a random walk (46 % of a `vsn-s3` random episode's
+/// frames are distinct). It keeps step numbers, not bytes: the rows already hold the PNGs.
+#[derive(Debug)]
+pub struct EpisodePngs {
+    compression: ImageCompression,
+    first_step: BTreeMap<[u8; 32], usize>,
+}
+
+impl EpisodePngs {
+    /// An empty cache for frames encoded at `compression`.
+    pub fn new(compression: ImageCompression) -> Self {
+        EpisodePngs { compression, first_step: BTreeMap::new() }
+    }
+
+    /// The PNG of `image` (SHA-256 `hash`), shown at `step`: a copy of the PNG that `stored`
+    /// gives for the step that first showed the same frame, else newly encoded.
+    pub fn png<'a>(
+        &mut self,
+        step: usize,
+        hash: &[u8; 32],
+        image: &Image,
+        stored: impl FnOnce(usize) -> Option<&'a [u8]>,
+    ) -> Result<Vec<u8>, RenderError> {
+        if let Some(bytes) = self.first_step.get(hash).and_then(|&first| stored(first)) {
+            return Ok(bytes.to_vec());
+        }
+        let png = image.to_png_with(self.compression)?;
+        self.first_step.insert(*hash, step);
+        Ok(png)
     }
 }
 
@@ -159,5 +195,30 @@ impl Image {
         let mut file = BufWriter::new(std::fs::File::create(path).map_err(io)?);
         file.write_all(&bytes).map_err(io)?;
         file.flush().map_err(io)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_frame_seen_again_takes_the_bytes_stored_for_it_and_a_new_one_is_encoded() {
+        let (a, b) = (Image::filled(8, 6, [10, 20, 30]), Image::filled(8, 6, [200, 0, 0]));
+        let mut pngs = EpisodePngs::new(ImageCompression::Fast);
+        let first = pngs.png(0, &a.sha256(), &a, |_| panic!("nothing is stored yet")).unwrap();
+        assert_eq!(first, a.to_png_with(ImageCompression::Fast).unwrap());
+        let stored = vec![1, 2, 3];
+        let again = pngs
+            .png(1, &a.sha256(), &a, |step| {
+                assert_eq!(step, 0, "the step that first showed the frame");
+                Some(&stored[..])
+            })
+            .unwrap();
+        assert_eq!(again, stored, "a repeated frame is not encoded again");
+        let other = pngs.png(2, &b.sha256(), &b, |_| panic!("b was not seen before")).unwrap();
+        assert_eq!(other, b.to_png_with(ImageCompression::Fast).unwrap());
+        let small = EpisodePngs::new(ImageCompression::Small).png(0, &b.sha256(), &b, |_| None).unwrap();
+        assert_eq!(small, b.to_png_with(ImageCompression::Small).unwrap(), "at the cache's level");
     }
 }

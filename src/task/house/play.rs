@@ -11,6 +11,7 @@ use crate::agent::{AgentError, AgentKind, Choice, View};
 use crate::hash::hex;
 use crate::house::{Episode, HouseSet};
 use crate::objectnav::{HouseEnv, IndoorAction, IndoorStep, IndoorWorld, ObjectNavConfig, follower_action};
+use crate::render::EpisodePngs;
 use crate::task::{EXTERNAL_AGENT, PolicyFor, RecordError, RunSettings, agent_node, load_policy, policy_step};
 
 /// Who acts in a house.
@@ -170,16 +171,18 @@ impl HouseSimulation {
         let mut steps = Vec::new();
         let mut failure = None;
         let played = episode.clone();
-        let compression = config.png_compression();
+        let mut pngs = EpisodePngs::new(config.png_compression());
         let env = play_house_episode(world, played, &config.task, agent, (config.seed, k), &mut |s, choice, env| {
             let image_png = if config.images {
-                match env.frame().map(|f| f.image.to_png_with(compression)) {
-                    Some(Ok(png)) => Some(png),
-                    Some(Err(e)) => {
+                let stored = |i: usize| steps.get(i).and_then(|r: &HouseStepRow| r.image_png.as_deref());
+                let frame = env.frame().zip(s.observation_hash.as_ref());
+                match frame.map(|(f, hash)| pngs.png(steps.len(), hash, &f.image, stored)).transpose() {
+                    Ok(Some(png)) => Some(png),
+                    Err(e) => {
                         failure = Some(e.to_string());
                         None
                     }
-                    None => {
+                    Ok(None) => {
                         failure = Some("the env rendered no observation".to_string());
                         None
                     }

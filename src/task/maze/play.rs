@@ -10,6 +10,7 @@ use super::rows::{EpisodeRow, StepRow};
 use crate::agent::{AgentError, AgentKind, BUILTIN_NAME, Choice, EmbeddingCache, Encoder, EncoderOptions, View};
 use crate::env::{Action, EpisodeResult, MazeConfig, MazeEnv, StepChain, StepOutcome};
 use crate::hash::hex;
+use crate::render::EpisodePngs;
 use crate::seed::SeedTree;
 use crate::sim::reference_distance;
 use crate::task::{EXTERNAL_AGENT, RecordError, RunSettings, agent_node, policy_step};
@@ -159,21 +160,24 @@ impl Simulation {
         let mut cache = EmbeddingCache::default();
         let mut steps = Vec::new();
         let mut failure = None;
-        let compression = config.png_compression();
+        let mut pngs = EpisodePngs::new(config.png_compression());
         let played = play_episode(env, agent, &seeds, index, &mut |outcome, choice, env, chain| {
             let scene = env.scene();
             let distance =
                 scene.map_or(f64::NAN, |s| reference_distance(s.goal.x - outcome.pose.x, s.goal.z - outcome.pose.z));
-            let image_png = if config.images {
-                env.observation().and_then(|img| match img.to_png_with(compression) {
-                    Ok(png) => Some(png),
-                    Err(e) => {
-                        failure = Some(e.to_string());
-                        None
+            let image_png = match (config.images, env.observation(), &outcome.observation_hash) {
+                (true, Some(img), Some(hash)) => {
+                    match pngs
+                        .png(steps.len(), hash, img, |i| steps.get(i).and_then(|s: &StepRow| s.image_png.as_deref()))
+                    {
+                        Ok(png) => Some(png),
+                        Err(e) => {
+                            failure = Some(e.to_string());
+                            None
+                        }
                     }
-                })
-            } else {
-                None
+                }
+                _ => None,
             };
             let embedding = match (&mut encoder, env.observation(), &outcome.observation_hash) {
                 (Some(enc), Some(img), Some(hash)) => match cache.embed(enc, &[(hash, img)]) {
