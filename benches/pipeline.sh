@@ -2,7 +2,7 @@
 # The recording pipeline beside the engine, in one run on this machine: `vsn bench`'s env step
 # with an 80x60 and a 224x224 frame on all threads, then `vsn record --mazes vsn-s3` without
 # stored images and with them at 80x60 and 224x224, `vsn verify` beside OpenSSL's SHA-256 of the
-# same files (one thread, reading them as verify does), and `vsn replay`, each on 1 thread and on
+# same files (one thread, reading them as verify does; `vsn verify --no-decode` too), and `vsn replay`, each on 1 thread and on
 # all (`--threads`; RAYON_NUM_THREADS for verify and replay). Prints a Markdown table: wall time, steps/s, the ratio to the engine's rate at the same
 # frame size (verify: MB/s and its ratio to SHA-256's), and peak RSS (GNU time).
 #   Usage: benches/pipeline.sh [EPISODES [EPISODES_224]]   (default 200 and 200; release build)
@@ -57,6 +57,9 @@ for spec in "80x60 none $episodes" "80x60 images $episodes" "224x224 images $epi
       timed env RAYON_NUM_THREADS="$threads" "$vsn" verify "$run"
       mb=$(per_s "$((bytes / 1000000))" "$wall")
       row "verify $size ($((bytes / 1000000)) MB; OpenSSL SHA-256: $sha_mb MB/s)" "$threads" "$wall" "$mb MB/s" "$(ratio "$mb" "$sha_mb")" "$rss"
+      timed env RAYON_NUM_THREADS="$threads" "$vsn" verify --no-decode "$run"
+      mb=$(per_s "$((bytes / 1000000))" "$wall")
+      row "verify --no-decode $size" "$threads" "$wall" "$mb MB/s" "$(ratio "$mb" "$sha_mb")" "$rss"
       timed env RAYON_NUM_THREADS="$threads" "$vsn" replay "$run"
       rate=$(per_s "$steps" "$wall")
       row "replay $size (verify included)" "$threads" "$wall" "$rate steps/s" "$(ratio "$rate" "$engine")" "$rss"

@@ -136,6 +136,37 @@ fn each_stored_frame_is_its_own_pixels_png_at_the_runs_level() {
     }
 }
 
+/// `vsn verify --no-decode` leaves the images encoded but still hashes every byte: an intact run
+/// passes, saying its images were not decoded, and a damaged steps table is found as without the option.
+#[test]
+fn verify_without_decoding_still_checks_every_byte() {
+    let dir = tmp("no-decode");
+    record(&dir, &["--episodes", "2", "--observe", "64x48", "--images"]);
+    let images = |extra: &[&str]| {
+        let mut args = vec!["verify", dir.to_str().unwrap(), "--json"];
+        args.extend_from_slice(extra);
+        let o = vsn(&args);
+        let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        (o.status.code(), doc["report"]["images"].as_u64(), doc["report"]["images_decoded"].as_bool())
+    };
+    let steps: usize = (0..2).map(|k| read_steps(&episode_file(&dir, "steps", k)).unwrap().len()).sum();
+    assert_eq!(images(&[]), (Some(0), Some(steps as u64), Some(true)));
+    assert_eq!(images(&["--no-decode"]), (Some(0), Some(steps as u64), Some(false)));
+    let table = episode_file(&dir, "steps", 1);
+    let mut bytes = std::fs::read(&table).unwrap();
+    let middle = bytes.len() / 2;
+    bytes[middle] ^= 0x40;
+    std::fs::write(&table, bytes).unwrap();
+    for extra in [&[][..], &["--no-decode"]] {
+        let mut args = vec!["verify", dir.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let o = vsn(&args);
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(o.status.code(), Some(1), "{extra:?}: {text}");
+        assert!(text.contains("steps/episode-000001.parquet"), "{extra:?}: {text}");
+    }
+}
+
 #[test]
 fn a_flipped_action_is_named_by_diff_and_replay() {
     let (orig, copy) = (tmp("orig"), tmp("copy"));

@@ -468,13 +468,14 @@ pub fn integrity_summary(run: &Path, report: &IntegrityReport) -> String {
         Some(line) => writeln!(out, "{line}"),
         None => writeln!(
             out,
-            "verified {}: {} files ({} bytes), {} episodes, {} steps, {} images, {} embeddings",
+            "verified {}: {} files ({} bytes), {} episodes, {} steps, {} images{}, {} embeddings",
             run.display(),
             report.files,
             report.bytes,
             report.completed,
             report.steps,
             report.images,
+            if report.images_decoded || report.images == 0 { "" } else { " (left encoded)" },
             report.embeddings
         ),
     };

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use vsn::record::{open_run, verify_run};
+use vsn::record::{open_run, verify_run_with};
 
 #[cfg(feature = "train")]
 use super::common::training_summary;
@@ -16,6 +16,11 @@ use super::common::{exit_code, integrity_summary};
 pub struct Args {
     /// The run directory.
     run: PathBuf,
+    /// Leave the stored images encoded: their bytes are still hashed against the manifest and
+    /// compared with the log, but their pixels are not matched to the observation hashes (the
+    /// quick check of a copy, at the hashing speed; `vsn replay` re-encodes them instead).
+    #[arg(long)]
+    no_decode: bool,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -23,7 +28,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     vsn::on_run!(open_run(&args.run)?, run => {
-        let report = verify_run(&run);
+        let report = verify_run_with(&run, !args.no_decode);
         if args.json {
             let doc = serde_json::json!({"ok": report.ok(), "complete": report.complete(), "report": report});
             super::emit(&format!("{doc}\n"))?;

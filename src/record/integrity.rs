@@ -79,8 +79,12 @@ pub struct IntegrityReport {
     pub bytes: u64,
     /// Steps checked in both the tables and the log.
     pub steps: usize,
-    /// Stored images decoded and matched to their hashes.
+    /// Stored images checked: present where the run stores them and, when
+    /// [`IntegrityReport::images_decoded`], decoded and matched to their hashes.
     pub images: usize,
+    /// Whether the stored images were decoded to their observation hashes (`vsn verify
+    /// --no-decode` and a replay's own check leave them encoded; their bytes are hashed still).
+    pub images_decoded: bool,
     /// Stored embeddings checked.
     pub embeddings: usize,
     /// Files in the run directory that the manifest does not list.
@@ -223,6 +227,7 @@ pub fn verify_run_with<T: Task>(run: &Run<T>, decode_images: bool) -> IntegrityR
     let mut report = IntegrityReport {
         episodes: config.episode_range().len(),
         completed: manifest.completed_episodes,
+        images_decoded: decode_images,
         ..Default::default()
     };
     report.extra = extra_files(dir, manifest);
