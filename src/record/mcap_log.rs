@@ -36,11 +36,14 @@ pub(crate) struct McapLog<T> {
     task: std::marker::PhantomData<T>,
 }
 
-/// How vsn writes MCAP files: zstd chunks, compressed on the calling thread, the library named
-/// `vsn VERSION`.
+/// How vsn writes MCAP files: zstd chunks at level 1, compressed on the calling thread, the
+/// library named `vsn VERSION`. Level 1 compresses a chunk of camera frames 1.7x faster than
+/// zstd's default 3 for 2.7 % more bytes (`zstd -b1 -e3` on a part of 80x60 frames): the chunks
+/// are mostly PNG, whose only redundancy is a view shown again, which level 1 finds too.
 pub(crate) fn write_options() -> mcap::WriteOptions {
     mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
+        .compression_level(1)
         .compression_threads(0)
         .profile("")
         .library(format!("vsn {}", env!("CARGO_PKG_VERSION")))
