@@ -51,9 +51,9 @@ impl ImageCompression {
         })
     }
 
-    /// Whether a steps table compresses its column of these PNGs again (zstd): not at `fast`,
-    /// whose column is written as it is (the fastest), at the others (zstd finds the views an
-    /// episode repeats: about half the bytes, as docs/recording.md measures).
+    /// Whether a steps table compresses its column of these PNGs again (zstd): not at `fast`
+    /// (the fastest to write), at the others (a few per cent on top of the column's dictionary,
+    /// which already stores a repeated view once, as docs/recording.md measures).
     pub fn column_zstd(self) -> bool {
         self != ImageCompression::Fast
     }

@@ -104,8 +104,9 @@ pub(crate) fn read_policy<'a>(b: &'a RecordBatch, path: &Path) -> Result<Option<
     })))
 }
 
-/// The column that holds PNG frames: no dictionary or statistics over image bytes, and zstd only
-/// where the PNG level asks for it ([`ImageCompression::column_zstd`]).
+/// The column that holds PNG frames: dictionary-encoded (a row group stores each distinct PNG
+/// once, and a view an episode shows again is an index), no statistics over image bytes, and
+/// zstd only where the PNG level asks for it ([`ImageCompression::column_zstd`]).
 const IMAGE_COLUMN: &str = "observation.image";
 
 /// A table that holds frames closes a row group once it holds this many bytes, so a writer
@@ -123,8 +124,9 @@ pub(crate) struct ParquetFile {
 
 impl ParquetFile {
     /// Starts `path` with `schema`, tagged `schema_name`; with `images` (PNGs of that level),
-    /// its row groups are closed as they fill and its frames column is stored without a
-    /// dictionary or statistics, and uncompressed unless the level says otherwise.
+    /// its row groups are closed as they fill and its frames column is stored with a dictionary
+    /// as large as a row group, without statistics, and uncompressed unless the level says
+    /// otherwise.
     pub(crate) fn create(
         path: &Path,
         schema: arrow_schema::SchemaRef,
@@ -143,7 +145,8 @@ impl ParquetFile {
                 props = props.set_column_compression(column.clone(), Compression::UNCOMPRESSED);
             }
             props = props
-                .set_column_dictionary_enabled(column.clone(), false)
+                .set_column_dictionary_enabled(column.clone(), true)
+                .set_column_dictionary_page_size_limit(column.clone(), IMAGE_ROW_GROUP_BYTES)
                 .set_column_statistics_enabled(column, EnabledStatistics::None)
                 .set_max_row_group_bytes(Some(IMAGE_ROW_GROUP_BYTES));
         }
