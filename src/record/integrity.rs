@@ -345,20 +345,29 @@ fn check_tables_and_log<T: Task>(
         };
         let mut own = layout.rolling().then(|| LogCheck::open(dir, &layout.log_name(p), (None, true), report));
         let mut whole = true;
+        // Each episode's rows are the next run of its index; the part's last takes the rest.
+        // The next episode's rows are read while this one's are checked against the log.
+        let mut take = |at: usize| episodes.get(at).map(|&k| steps.take(k as i64, at + 1 == episodes.len()));
+        let mut next = take(0);
         for (i, (&k, row)) in episodes.iter().zip(rows).enumerate() {
-            // Each episode's rows are the next run of its index; the part's last takes the rest.
-            let mine = match steps.take(k as i64, i + 1 == episodes.len()) {
-                Ok(mine) => mine,
-                Err(e) => {
+            let mine = match next.take() {
+                Some(Ok(mine)) => mine,
+                Some(Err(e)) => {
                     report.problems.push(Problem::file(&sname, format!("does not decode ({e})")));
                     whole = false;
                     break;
                 }
+                None => break,
             };
-            check_episode::<T>(config, k, (&sname, &ename), &mine, row, &mut state, report);
-            if let Some(log) = own.as_mut().or(growing.as_mut()) {
-                log.episode::<T>(k as i64, &mine, report);
-            }
+            let log = own.as_mut().or(growing.as_mut());
+            let state = &mut state;
+            let check = || {
+                check_episode::<T>(config, k, (&sname, &ename), &mine, row, state, report);
+                if let Some(log) = log {
+                    log.episode::<T>(k as i64, &mine, report);
+                }
+            };
+            next = rayon::join(|| take(i + 1), check).0;
         }
         if let (Some(log), true) = (own, whole) {
             log.finish(episode_range.clone(), report);
