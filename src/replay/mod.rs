@@ -145,15 +145,12 @@ pub fn replay<T: Task>(
     let external = manifest.config.external().cloned();
     let mut simulation = T::simulation(&manifest.config, &T::source(&manifest.config)?, None)?;
     let (mut steps_checked, mut hashes, mut divergence) = (0, Vec::new(), None);
-    // Episodes are read a window (one per thread) at a time and replayed on the thread pool,
-    // the next window read while this one plays, so memory holds two windows; what is found is
+    // Episodes are read a window at a time and replayed on the thread pool; what is found is
     // taken in episode order, so the report does not depend on the thread count.
-    let window = rayon::current_num_threads().max(1);
+    let window = 2 * rayon::current_num_threads().max(1);
     let mut episodes = read_committed(&run.dir, &manifest);
-    let mut read_window = || episodes.by_ref().take(window).collect::<Result<Vec<_>, _>>();
-    let mut next = read_window();
     loop {
-        let recorded = std::mem::replace(&mut next, Ok(Vec::new()))?;
+        let recorded: Vec<_> = episodes.by_ref().take(window).collect::<Result<_, _>>()?;
         if recorded.is_empty() {
             break;
         }
@@ -163,25 +160,20 @@ pub fn replay<T: Task>(
             T::set_agent(&mut simulation, T::external_agent(external_choices(external, &played)));
         }
         let simulation = &simulation;
-        let play = || {
-            recorded
-                .par_iter()
-                .map(|(recorded, row)| {
-                    let k = row.episode_index() as usize;
-                    let (mut replayed, again) = T::play(simulation, k)?;
-                    let first = recorded.first().map_or(0, StepRecord::index);
-                    for (n, s) in replayed.iter_mut().enumerate() {
-                        s.set_index(first + n as i64);
-                    }
-                    on_episode();
-                    let found = first_step_divergence::<T>(k as i64, recorded, &replayed, tolerance);
-                    Ok((recorded.len().min(replayed.len()), again.episode_hash().to_string(), found))
-                })
-                .collect::<Result<Vec<_>, RecordError>>()
-        };
-        let (read, checked) = rayon::join(&mut read_window, play);
-        next = read;
-        let checked = checked?;
+        let checked = recorded
+            .par_iter()
+            .map(|(recorded, row)| {
+                let k = row.episode_index() as usize;
+                let (mut replayed, again) = T::play(simulation, k)?;
+                let first = recorded.first().map_or(0, StepRecord::index);
+                for (n, s) in replayed.iter_mut().enumerate() {
+                    s.set_index(first + n as i64);
+                }
+                on_episode();
+                let found = first_step_divergence::<T>(k as i64, recorded, &replayed, tolerance);
+                Ok((recorded.len().min(replayed.len()), again.episode_hash().to_string(), found))
+            })
+            .collect::<Result<Vec<_>, RecordError>>()?;
         for (steps, hash, found) in checked {
             steps_checked += steps;
             hashes.push(hash);
