@@ -110,8 +110,9 @@ pub(crate) fn read_policy<'a>(b: &'a RecordBatch, path: &Path) -> Result<Option<
 const IMAGE_COLUMN: &str = "observation.image";
 
 /// A table that holds frames closes a row group once it holds this many bytes, so a writer
-/// holds at most one row group's frames however large the part.
-const IMAGE_ROW_GROUP_BYTES: usize = 32 << 20;
+/// holds at most one row group's frames however large the part, and a reader one row group's
+/// dictionary of distinct frames.
+const IMAGE_ROW_GROUP_BYTES: usize = 8 << 20;
 
 /// A Parquet file as vsn writes it: zstd, the schema's name in the metadata (`vsn.schema`),
 /// written under a temporary name and renamed when complete (so a glob over `*.parquet` never
@@ -284,8 +285,8 @@ pub(crate) fn read_batches(path: &Path, schema_name: &str) -> Result<Vec<RecordB
     reader.collect::<Result<Vec<_>, _>>().map_err(|e| RecordError::corrupt(path, format!("unreadable rows ({e})")))
 }
 
-/// Rows a steps table is read in at a time.
-const READ_ROWS: usize = 256;
+/// Rows a steps table is read in at a time (64 frames of 224x224 are about 4 MB).
+const READ_ROWS: usize = 64;
 
 /// A task's steps table read [`READ_ROWS`] rows at a time, so a reader holds a few frames at a
 /// time, not the file's.
