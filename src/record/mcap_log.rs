@@ -287,6 +287,18 @@ struct Head {
     event: Option<String>,
 }
 
+/// The episode index of a step message as vsn writes it (its `"episode_index":N` member), found
+/// without parsing the rest: verify compares every step message's bytes with the message its
+/// row is written as, which a message that is not valid JSON cannot match. `None` for a message
+/// without the member as vsn writes it, which is then parsed.
+fn written_episode_index(data: &[u8]) -> Option<i64> {
+    const KEY: &[u8] = b"\"episode_index\":";
+    let at = data.windows(KEY.len()).position(|w| w == KEY)? + KEY.len();
+    let rest = &data[at..];
+    let digits = &rest[..rest.iter().position(|&b| b == b',' || b == b'}')?];
+    std::str::from_utf8(digits).ok()?.parse().ok()
+}
+
 /// A run's MCAP log read as a stream, message by message ([`LogReader::next_message`]): memory
 /// holds one chunk of the file at a time.
 pub struct LogReader {
@@ -341,10 +353,13 @@ impl LogReader {
         };
         let data = message.data.into_owned();
         Ok(Some(match message.channel.topic.as_str() {
-            "/vsn/step" => {
-                let head: Head = serde_json::from_slice(&data).map_err(|e| bad("/vsn/step", &e))?;
-                LogMessage::Step(head.episode_index, data)
-            }
+            "/vsn/step" => match written_episode_index(&data) {
+                Some(episode) => LogMessage::Step(episode, data),
+                None => {
+                    let head: Head = serde_json::from_slice(&data).map_err(|e| bad("/vsn/step", &e))?;
+                    LogMessage::Step(head.episode_index, data)
+                }
+            },
             "/vsn/episode" => {
                 let head: Head = serde_json::from_slice(&data).map_err(|e| bad("/vsn/episode", &e))?;
                 if head.event.as_deref() == Some("end") {
@@ -364,5 +379,42 @@ impl LogReader {
             }
             other => return Err(RecordError::corrupt(path, format!("message {n} is on an unknown channel '{other}'"))),
         }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_step_message_gives_its_episode_index_unparsed_and_anything_else_is_parsed() {
+        assert_eq!(written_episode_index(br#"{"episode_index":12,"frame_index":0}"#), Some(12));
+        assert_eq!(written_episode_index(br#"{"action":1,"episode_index":-1,"x":0}"#), Some(-1));
+        assert_eq!(written_episode_index(br#"{"x":0,"episode_index":7}"#), Some(7));
+        for other in [&br#"{"frame_index":0}"#[..], br#"{"episode_index":x,}"#, br#"{"episode_index":3"#, b""] {
+            assert_eq!(written_episode_index(other), None, "{}", String::from_utf8_lossy(other));
+        }
+        // What the maze task writes is read as parsing it would.
+        let row = crate::record::StepRow {
+            episode_index: 42,
+            frame_index: 3,
+            index: 9,
+            timestamp: 0.3,
+            action: Some(1),
+            reward: -0.5,
+            done: false,
+            success: false,
+            reached: false,
+            pose: [1.0, 2.0, 0.5],
+            distance: 3.0,
+            state_hash: [7; 32],
+            observation_hash: Some([1; 32]),
+            image_png: None,
+            embedding: None,
+            policy: None,
+        };
+        let message = <crate::task::Maze as crate::task::Task>::step_message(&row);
+        let head: Head = serde_json::from_slice(&message).unwrap();
+        assert_eq!((written_episode_index(&message), head.episode_index), (Some(42), 42));
     }
 }
