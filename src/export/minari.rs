@@ -44,7 +44,7 @@ use crate::record::{Episode, RecordError, Run, inside_run, open_run, read_intact
 use crate::render::Image;
 use crate::task::house::{HouseEpisodeRow, HouseRunConfig, HouseStepRow};
 use crate::task::maze::{EpisodeRow, RunConfig, StepRow};
-use crate::task::{EpisodeRecord, Maze, ObjectNav, RunSettings, StepRecord, Task, write_batch};
+use crate::task::{EpisodeRecord, Maze, ObjectNav, RunSettings, StepRecord, Task, write_batch_by};
 
 /// The Minari version the dataset declares (`minari_version`): the first that reads it. Minari
 /// 0.5.3 reads the Parquet format too, but takes every image observation of 32x32 or more as
@@ -52,9 +52,13 @@ use crate::task::{EpisodeRecord, Maze, ObjectNav, RunSettings, StepRecord, Task,
 pub const MINARI_VERSION: &str = "0.5.4";
 /// Minari's name of the data format written.
 pub const MINARI_DATA_FORMAT: &str = "parquet";
-/// Episodes converted at a time (in parallel, each into its own files): bounds the memory
-/// an export holds, not what it writes.
-const CHUNK: usize = 16;
+/// Episodes converted at a time per thread (in parallel, each into its own files): bounds the
+/// memory an export holds, not what it writes. An episode of 224x224 frames is about 45 MB of
+/// raw observations, so sixteen at a time held 2 GB.
+const EPISODES_PER_THREAD: usize = 1;
+/// Rows handed to the Parquet writer at a time: its buffers for a whole episode of raw frames
+/// took about 850 MB at 224x224.
+const FRAMES_PER_WRITE: usize = 16;
 
 /// What `vsn export minari` wrote.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -293,11 +297,12 @@ fn write_dataset<T: MinariTask>(
     let data = out.join("data");
     std::fs::create_dir_all(&data).map_err(|e| RecordError::io(&data, e))?;
     let (mut written, mut steps, mut bytes) = (0usize, 0usize, 0u64);
-    let mut chunk = Vec::with_capacity(CHUNK);
+    let chunk_len = EPISODES_PER_THREAD * rayon::current_num_threads().max(1);
+    let mut chunk = Vec::with_capacity(chunk_len);
     let mut episodes = episodes.peekable();
     while episodes.peek().is_some() {
         chunk.clear();
-        for episode in episodes.by_ref().take(CHUNK) {
+        for episode in episodes.by_ref().take(chunk_len) {
             chunk.push((written + chunk.len(), episode?));
         }
         let done: Vec<(usize, u64)> = chunk
@@ -365,7 +370,8 @@ fn write_episode<T: MinariTask>(
     std::fs::create_dir_all(dir).map_err(|e| RecordError::io(dir, e))?;
     let config = &plan.run.manifest.config;
     let table = dir.join("part-0.parquet");
-    write_batch(&table, &episode_batch(plan, rows, row, &table)?, "vsn.minari.episode/1")?;
+    // A row holds a frame of raw pixels: the writer is handed a few at a time.
+    write_batch_by(&table, &episode_batch(plan, rows, row, &table)?, "vsn.minari.episode/1", FRAMES_PER_WRITE)?;
     let steps = rows.len().saturating_sub(1);
     let mut described = T::episode_json(row);
     described["episode_index"] = json!(row.episode_index());

@@ -194,8 +194,21 @@ impl std::io::Write for HashingFile {
 
 /// Writes one batch to `path` as vsn writes tables ([`ParquetFile`]).
 pub(crate) fn write_batch(path: &Path, batch: &RecordBatch, schema_name: &str) -> Result<(), RecordError> {
+    write_batch_by(path, batch, schema_name, batch.num_rows().max(1))
+}
+
+/// [`write_batch`], handing the writer `rows` rows at a time: its level and page buffers then
+/// hold a few rows, which matters where a row is wide (a frame of raw pixels).
+pub(crate) fn write_batch_by(
+    path: &Path,
+    batch: &RecordBatch,
+    schema_name: &str,
+    rows: usize,
+) -> Result<(), RecordError> {
     let mut file = ParquetFile::create(path, batch.schema(), schema_name, None)?;
-    file.write(batch)?;
+    for start in (0..batch.num_rows()).step_by(rows.max(1)) {
+        file.write(&batch.slice(start, rows.min(batch.num_rows() - start)))?;
+    }
     file.finish().map(drop)
 }
 
