@@ -52,10 +52,6 @@ use crate::task::{EpisodeRecord, Maze, ObjectNav, RunSettings, StepRecord, Task,
 pub const MINARI_VERSION: &str = "0.5.4";
 /// Minari's name of the data format written.
 pub const MINARI_DATA_FORMAT: &str = "parquet";
-/// Episodes converted at a time per thread (in parallel, each into its own files): bounds the
-/// memory an export holds, not what it writes. An episode of 224x224 frames is about 45 MB of
-/// raw observations, so sixteen at a time held 2 GB.
-const EPISODES_PER_THREAD: usize = 1;
 /// Rows handed to the Parquet writer at a time: its buffers for a whole episode of raw frames
 /// took about 850 MB at 224x224.
 const FRAMES_PER_WRITE: usize = 16;
@@ -297,7 +293,10 @@ fn write_dataset<T: MinariTask>(
     let data = out.join("data");
     std::fs::create_dir_all(&data).map_err(|e| RecordError::io(&data, e))?;
     let (mut written, mut steps, mut bytes) = (0usize, 0usize, 0u64);
-    let chunk_len = EPISODES_PER_THREAD * rayon::current_num_threads().max(1);
+    // One episode per thread at a time (in parallel, each into its own files) bounds the memory
+    // an export holds, not what it writes: an episode of 224x224 frames is about 45 MB of raw
+    // observations, and sixteen at a time held 2 GB.
+    let chunk_len = rayon::current_num_threads().max(1);
     let mut chunk = Vec::with_capacity(chunk_len);
     let mut episodes = episodes.peekable();
     while episodes.peek().is_some() {

@@ -194,7 +194,7 @@ impl std::io::Write for HashingFile {
 
 /// Writes one batch to `path` as vsn writes tables ([`ParquetFile`]).
 pub(crate) fn write_batch(path: &Path, batch: &RecordBatch, schema_name: &str) -> Result<(), RecordError> {
-    write_batch_by(path, batch, schema_name, batch.num_rows().max(1))
+    write_batch_by(path, batch, schema_name, batch.num_rows())
 }
 
 /// [`write_batch`], handing the writer `rows` rows at a time: its level and page buffers then
@@ -206,8 +206,10 @@ pub(crate) fn write_batch_by(
     rows: usize,
 ) -> Result<(), RecordError> {
     let mut file = ParquetFile::create(path, batch.schema(), schema_name, None)?;
-    for start in (0..batch.num_rows()).step_by(rows.max(1)) {
-        file.write(&batch.slice(start, rows.min(batch.num_rows() - start)))?;
+    // An empty batch is written as one empty slice, as it was whole.
+    let n = batch.num_rows();
+    for start in (0..n.max(1)).step_by(rows.max(1)) {
+        file.write(&batch.slice(start, rows.min(n - start)))?;
     }
     file.finish().map(drop)
 }
