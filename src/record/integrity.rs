@@ -344,30 +344,51 @@ fn check_tables_and_log<T: Task>(
             }
         };
         let mut own = layout.rolling().then(|| LogCheck::open(dir, &layout.log_name(p), (None, true), report));
+        let mut log = own.as_mut().or(growing.as_mut());
+        let log_name = log.as_ref().map(|l| l.name.clone()).unwrap_or_default();
         let mut whole = true;
         // Each episode's rows are the next run of its index; the part's last takes the rest.
-        // The next episode's rows are read while this one's are checked against the log.
-        let mut take = |at: usize| episodes.get(at).map(|&k| steps.take(k as i64, at + 1 == episodes.len()));
-        let mut next = take(0);
+        // The next episode's rows and log messages are read, each on its own thread, while this
+        // one's are checked and compared.
+        let mut take = |at: usize, log: &mut Option<&mut LogCheck>| {
+            episodes.get(at).map(|&k| {
+                rayon::join(
+                    || steps.take(k as i64, at + 1 == episodes.len()),
+                    || log.as_mut().and_then(|l| l.read(k as i64)),
+                )
+            })
+        };
+        let mut next = take(0, &mut log);
         for (i, (&k, row)) in episodes.iter().zip(rows).enumerate() {
-            let mine = match next.take() {
-                Some(Ok(mine)) => mine,
-                Some(Err(e)) => {
+            let (mine, messages) = match next.take() {
+                Some((Ok(mine), messages)) => (mine, messages),
+                Some((Err(e), _)) => {
                     report.problems.push(Problem::file(&sname, format!("does not decode ({e})")));
                     whole = false;
                     break;
                 }
                 None => break,
             };
-            let log = own.as_mut().or(growing.as_mut());
-            let state = &mut state;
+            let (state, found) = (&mut state, &mut *report);
             let check = || {
-                check_episode::<T>(config, k, (&sname, &ename), &mine, row, state, report);
-                if let Some(log) = log {
-                    log.episode::<T>(k as i64, &mine, report);
+                check_episode::<T>(config, k, (&sname, &ename), &mine, row, state, found);
+                match messages? {
+                    Ok(messages) => compare_log::<T>(&log_name, k as i64, &mine, &messages),
+                    Err(problem) => Some(problem),
                 }
             };
-            next = rayon::join(|| take(i + 1), check).0;
+            let (ahead, log_problem) = rayon::join(|| take(i + 1, &mut log), check);
+            next = ahead;
+            // After the log's first problem the rest of it is not compared.
+            if let Some(problem) = log_problem {
+                report.problems.push(problem);
+                if let Some(l) = log.as_mut() {
+                    l.reader = None;
+                }
+                if let Some((_, messages)) = next.as_mut() {
+                    *messages = None;
+                }
+            }
         }
         if let (Some(log), true) = (own, whole) {
             log.finish(episode_range.clone(), report);
@@ -430,53 +451,29 @@ impl LogCheck {
         self.reader = None;
     }
 
-    /// Reads episode `k`'s messages, up to its end marker, and compares them with its rows:
-    /// every step message and camera message byte for byte with the one its row is written as.
-    fn episode<T: Task>(&mut self, k: i64, rows: &[T::Step], report: &mut IntegrityReport) {
-        let Some(reader) = &mut self.reader else { return };
-        let (mut steps, mut images, mut ended) = (Vec::new(), Vec::new(), false);
-        while !ended {
+    /// Reads episode `k`'s messages, up to its end marker (`None` after the log's first
+    /// problem; a problem stops the reading).
+    fn read(&mut self, k: i64) -> Option<Result<EpisodeMessages, Problem>> {
+        let reader = self.reader.as_mut()?;
+        let mut read = EpisodeMessages { steps: Vec::new(), images: Vec::new(), ended: false };
+        let problem = loop {
             match reader.next_message() {
-                Err(e) => return self.fail(report, Problem::file(&self.name, format!("does not decode ({e})"))),
-                Ok(None) => break,
-                Ok(Some(LogMessage::Step(e, data))) => steps.push((e, data)),
-                Ok(Some(LogMessage::Camera(t, encoding, data))) => images.push((t, encoding, data)),
-                Ok(Some(LogMessage::End(e))) if e == k => ended = true,
+                Err(e) => break format!("does not decode ({e})"),
+                Ok(None) => return Some(Ok(read)),
+                Ok(Some(LogMessage::Step(e, data))) => read.steps.push((e, data)),
+                Ok(Some(LogMessage::Camera(t, encoding, data))) => read.images.push((t, encoding, data)),
+                Ok(Some(LogMessage::End(e))) if e == k => {
+                    read.ended = true;
+                    return Some(Ok(read));
+                }
                 Ok(Some(LogMessage::End(e))) => {
-                    let message = format!("the end marker of episode {e} where episode {k}'s belongs");
-                    return self.fail(report, Problem::file(&self.name, message));
+                    break format!("the end marker of episode {e} where episode {k}'s belongs");
                 }
                 Ok(Some(LogMessage::Other)) => {}
             }
-        }
-        let disagree = |step: Option<i64>, field: &str, what: String| {
-            Problem::at(&self.name, k, step, field, format!("the log and the steps table disagree{what}"))
         };
-        if steps.len() != rows.len() || steps.iter().any(|(e, _)| *e != k) {
-            let what = format!(": {} step messages, {} rows", steps.len(), rows.len());
-            return self.fail(report, disagree(None, "steps", what));
-        }
-        // Only a mismatch is decoded, to name the field.
-        let mismatch = rows.par_iter().zip(&steps).find_first(|(r, (_, l))| T::step_message(r) != *l);
-        if let Some((r, (_, l))) = mismatch {
-            let expected: serde_json::Value = serde_json::from_slice(&T::step_message(r)).unwrap_or_default();
-            let found: serde_json::Value = serde_json::from_slice(l).unwrap_or_default();
-            let field = first_json_difference(&expected, &found).unwrap_or_else(|| "message".to_string());
-            return self.fail(report, disagree(Some(r.frame_index()), &field, String::new()));
-        }
-        let framed: Vec<&T::Step> = rows.iter().filter(|r| r.image_png().is_some()).collect();
-        let same_images = framed.len() == images.len()
-            && framed.par_iter().zip(&images).all(|(r, (t, encoding, data))| {
-                *t == r.index().max(0) as u64
-                    && r.image_png().is_some_and(|png| camera_message(encoding, r.index(), png) == *data)
-            });
-        if !same_images {
-            let message = format!("episode {k}: its camera images are not the steps table's");
-            return self.fail(report, Problem::file(&self.name, message));
-        }
-        if !ended {
-            self.fail(report, Problem::file(&self.name, format!("no end marker for episode {k}")));
-        }
+        self.reader = None;
+        Some(Err(Problem::file(&self.name, problem)))
     }
 
     /// After the last committed episode of the file: no message of a committed episode may
@@ -495,6 +492,44 @@ impl LogCheck {
             }
         }
     }
+}
+
+/// One episode's messages in an MCAP log: its step messages (episode index, bytes), its camera
+/// messages (tick, encoding, bytes), and whether its end marker was found.
+struct EpisodeMessages {
+    steps: Vec<(i64, Vec<u8>)>,
+    images: Vec<(u64, String, Vec<u8>)>,
+    ended: bool,
+}
+
+/// The first disagreement between episode `k`'s rows and its messages in the log `name`: every
+/// step message and camera message byte for byte with the one its row is written as.
+fn compare_log<T: Task>(name: &str, k: i64, rows: &[T::Step], read: &EpisodeMessages) -> Option<Problem> {
+    let disagree = |step: Option<i64>, field: &str, what: String| {
+        Problem::at(name, k, step, field, format!("the log and the steps table disagree{what}"))
+    };
+    let steps = &read.steps;
+    if steps.len() != rows.len() || steps.iter().any(|(e, _)| *e != k) {
+        return Some(disagree(None, "steps", format!(": {} step messages, {} rows", steps.len(), rows.len())));
+    }
+    // Only a mismatch is decoded, to name the field.
+    let mismatch = rows.par_iter().zip(steps).find_first(|(r, (_, l))| T::step_message(r) != *l);
+    if let Some((r, (_, l))) = mismatch {
+        let expected: serde_json::Value = serde_json::from_slice(&T::step_message(r)).unwrap_or_default();
+        let found: serde_json::Value = serde_json::from_slice(l).unwrap_or_default();
+        let field = first_json_difference(&expected, &found).unwrap_or_else(|| "message".to_string());
+        return Some(disagree(Some(r.frame_index()), &field, String::new()));
+    }
+    let framed: Vec<&T::Step> = rows.iter().filter(|r| r.image_png().is_some()).collect();
+    let same_images = framed.len() == read.images.len()
+        && framed.par_iter().zip(&read.images).all(|(r, (t, encoding, data))| {
+            *t == r.index().max(0) as u64
+                && r.image_png().is_some_and(|png| camera_message(encoding, r.index(), png) == *data)
+        });
+    if !same_images {
+        return Some(Problem::file(name, format!("episode {k}: its camera images are not the steps table's")));
+    }
+    (!read.ended).then(|| Problem::file(name, format!("no end marker for episode {k}")))
 }
 
 /// What checking the tables carries from episode to episode.

@@ -174,12 +174,12 @@ impl Image {
         let mut buf = vec![0; size];
         let info = reader.next_frame(&mut buf).map_err(|e| format!("not a readable PNG ({e})"))?;
         let (w, h) = (info.width as usize, info.height as usize);
-        let px = &buf[..info.buffer_size()];
+        buf.truncate(info.buffer_size());
         let rgb: Vec<u8> = match info.color_type {
-            png::ColorType::Rgb => px.to_vec(),
-            png::ColorType::Rgba => px.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect(),
-            png::ColorType::Grayscale => px.iter().flat_map(|&g| [g, g, g]).collect(),
-            png::ColorType::GrayscaleAlpha => px.chunks_exact(2).flat_map(|p| [p[0], p[0], p[0]]).collect(),
+            png::ColorType::Rgb => buf,
+            png::ColorType::Rgba => buf.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect(),
+            png::ColorType::Grayscale => buf.iter().flat_map(|&g| [g, g, g]).collect(),
+            png::ColorType::GrayscaleAlpha => buf.chunks_exact(2).flat_map(|p| [p[0], p[0], p[0]]).collect(),
             png::ColorType::Indexed => return Err("indexed PNG was not expanded".to_string()),
         };
         if rgb.len() != w * h * 3 {
