@@ -1,6 +1,6 @@
 //! The PNG encoder options on this project's own maze frames: microseconds and bytes per frame
 //! for each DEFLATE level and row filter the `png` crate offers, every frame decoded back to its
-//! pixels. `cargo bench --bench png_encoders` prints the table docs/recording.md shows; with
+//! pixels (and the time that takes). `cargo bench --bench png_encoders` prints the table docs/recording.md shows; with
 //! `-- --dump DIR` it also writes the raw frames (`DIR/WxH.rgb`) and vsn's levels' PNG frames
 //! end to end (`DIR/WxH-LEVEL.png-frames`), for measuring other compressors on them.
 
@@ -68,8 +68,8 @@ fn main() {
         }
         o
     };
-    println!("| encoder | frame | µs/frame | bytes/frame | raw bytes/frame |");
-    println!("|---|---|---:|---:|---:|");
+    println!("| encoder | frame | encode µs/frame | decode µs/frame | bytes/frame | raw bytes/frame |");
+    println!("|---|---|---:|---:|---:|---:|");
     for (w, h, n) in [(80, 60, 2000), (224, 224, 400)] {
         let frames = frames(w, h, n);
         if let Some(dir) = &dump {
@@ -86,15 +86,17 @@ fn main() {
             let start = Instant::now();
             let encoded: Vec<Vec<u8>> = frames.iter().map(|f| encode(f, deflate, filter)).collect();
             let micros = start.elapsed().as_secs_f64() * 1e6 / n as f64;
-            for (f, png) in frames.iter().zip(&encoded) {
-                assert_eq!(Image::from_png(png).as_ref(), Ok(f), "{name}: lossless");
-            }
+            let start = Instant::now();
+            let decoded: Vec<Image> =
+                encoded.iter().map(|png| Image::from_png(png).expect("the frame decodes")).collect();
+            let decode_micros = start.elapsed().as_secs_f64() * 1e6 / n as f64;
+            assert!(decoded == frames, "{name}: lossless");
             if let (Some(dir), Some(level)) = (&dump, name.strip_prefix("vsn --image-compression ")) {
                 std::fs::write(dir.join(format!("{w}x{h}-{level}.png-frames")), encoded.concat())
                     .expect("the PNG frames are written");
             }
             let bytes = encoded.iter().map(Vec::len).sum::<usize>() / n;
-            println!("| {name} | {w}x{h} | {micros:.1} | {bytes} | {} |", w * h * 3);
+            println!("| {name} | {w}x{h} | {micros:.1} | {decode_micros:.1} | {bytes} | {} |", w * h * 3);
         }
     }
 }
