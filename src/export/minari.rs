@@ -44,7 +44,7 @@ use crate::record::{Episode, RecordError, Run, inside_run, open_run, read_intact
 use crate::render::Image;
 use crate::task::house::{HouseEpisodeRow, HouseRunConfig, HouseStepRow};
 use crate::task::maze::{EpisodeRow, RunConfig, StepRow};
-use crate::task::{EpisodeRecord, Maze, ObjectNav, RunSettings, StepRecord, Task, write_batch_by};
+use crate::task::{EpisodeRecord, Maze, ObjectNav, ParquetFile, RunSettings, StepRecord, Task};
 
 /// The Minari version the dataset declares (`minari_version`): the first that reads it. Minari
 /// 0.5.3 reads the Parquet format too, but takes every image observation of 32x32 or more as
@@ -52,9 +52,12 @@ use crate::task::{EpisodeRecord, Maze, ObjectNav, RunSettings, StepRecord, Task,
 pub const MINARI_VERSION: &str = "0.5.4";
 /// Minari's name of the data format written.
 pub const MINARI_DATA_FORMAT: &str = "parquet";
-/// Rows handed to the Parquet writer at a time: its buffers for a whole episode of raw frames
-/// took about 850 MB at 224x224.
+/// Frames decoded and handed to the Parquet writer at a time: a row holds a frame of raw
+/// pixels, and the writer's buffers for a whole episode of them took about 850 MB at 224x224.
 const FRAMES_PER_WRITE: usize = 16;
+/// Rows per row group of an episode's table: the writer holds a row group's encoded pages until
+/// it closes (a 224x224 episode's whole table took about 20 MB a thread).
+const ROWS_PER_GROUP: usize = 64;
 
 /// What `vsn export minari` wrote.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -293,26 +296,15 @@ fn write_dataset<T: MinariTask>(
     let data = out.join("data");
     std::fs::create_dir_all(&data).map_err(|e| RecordError::io(&data, e))?;
     let (mut written, mut steps, mut bytes) = (0usize, 0usize, 0u64);
-    // One episode per thread at a time (in parallel, each into its own files) bounds the memory
-    // an export holds, not what it writes: an episode of 224x224 frames is about 45 MB of raw
-    // observations, and sixteen at a time held 2 GB.
-    let chunk_len = rayon::current_num_threads().max(1);
-    let mut chunk = Vec::with_capacity(chunk_len);
-    let mut episodes = episodes.peekable();
-    while episodes.peek().is_some() {
-        chunk.clear();
-        for episode in episodes.by_ref().take(chunk_len) {
-            chunk.push((written + chunk.len(), episode?));
-        }
-        let done: Vec<(usize, u64)> = chunk
-            .par_iter()
-            .map(|(id, (rows, row))| write_episode(plan, &data.join(id.to_string()), *id, rows, row))
-            .collect::<Result<_, _>>()?;
-        written += chunk.len();
-        for (n, b) in done {
-            steps += n;
-            bytes += b;
-        }
+    // One episode at a time, its frames decoded on the thread pool while its writer writes:
+    // an episode of 224x224 frames is about 45 MB of raw observations, and sixteen episodes at
+    // a time held 2 GB.
+    for (id, episode) in episodes.enumerate() {
+        let (rows, row) = episode?;
+        let (n, b) = write_episode(plan, &data.join(id.to_string()), id, &rows, &row)?;
+        written += 1;
+        steps += n;
+        bytes += b;
     }
     let config = &plan.run.manifest.config;
     let manifest = &plan.run.manifest;
@@ -369,8 +361,43 @@ fn write_episode<T: MinariTask>(
     std::fs::create_dir_all(dir).map_err(|e| RecordError::io(dir, e))?;
     let config = &plan.run.manifest.config;
     let table = dir.join("part-0.parquet");
-    // A row holds a frame of raw pixels: the writer is handed a few at a time.
-    write_batch_by(&table, &episode_batch(plan, rows, row, &table)?, "vsn.minari.episode/1", FRAMES_PER_WRITE)?;
+    let rest = episode_columns(plan, rows, row, &table)?;
+    let goal = match T::GOALS {
+        None => None,
+        Some(_) => Some(T::goal(row).ok_or_else(|| {
+            RecordError::Input(format!(
+                "{}: episode {}: its goal is not one of the env's categories",
+                plan.run.dir.display(),
+                row.episode_index()
+            ))
+        })?),
+    };
+    // The frames are decoded a few at a time, the next slice on the thread pool while this one
+    // is written (an empty episode is one empty slice).
+    let slices: Vec<&[T::Step]> = if rows.is_empty() { vec![rows] } else { rows.chunks(FRAMES_PER_WRITE).collect() };
+    let decode = |i: usize| slices.get(i).map(|slice| observations(plan, slice, goal, &table));
+    let (mut file, mut next, mut start) = (None::<ParquetFile>, decode(0), 0);
+    for (i, slice) in slices.iter().enumerate() {
+        let Some(decoded) = next.take() else { break };
+        let mut columns = vec![("observations", decoded?)];
+        columns.extend(rest.iter().map(|(name, column)| (*name, column.slice(start, slice.len()))));
+        start += slice.len();
+        let write = |file: &mut Option<ParquetFile>| -> Result<(), RecordError> {
+            let batch = record_batch(columns, &table)?;
+            let file = match file {
+                Some(file) => file,
+                None => file.insert(ParquetFile::create(&table, batch.schema(), "vsn.minari.episode/1", None)?),
+            };
+            file.write(&batch)?;
+            if start % ROWS_PER_GROUP == 0 { file.close_row_group() } else { Ok(()) }
+        };
+        let (written, ahead) = rayon::join(|| write(&mut file), || decode(i + 1));
+        written?;
+        next = ahead;
+    }
+    if let Some(file) = file {
+        file.finish()?;
+    }
     let steps = rows.len().saturating_sub(1);
     let mut described = T::episode_json(row);
     described["episode_index"] = json!(row.episode_index());
@@ -388,20 +415,18 @@ fn write_episode<T: MinariTask>(
     Ok((steps, size + text.len() as u64))
 }
 
-/// One episode's rows: observation `t`, the action taken there and what it led to, the info
-/// at `t`.
-fn episode_batch<T: MinariTask>(
+/// The observations of `rows` (a slice of an episode whose goal is `goal`, for a task with
+/// goals): each stored image decoded, checked against its step's observation hash, as raw RGB.
+fn observations<T: MinariTask>(
     plan: &Plan<T>,
     rows: &[T::Step],
-    row: &T::Episode,
+    goal: Option<i64>,
     path: &Path,
-) -> Result<RecordBatch, RecordError> {
-    let config = &plan.run.manifest.config;
+) -> Result<ArrayRef, RecordError> {
     let err = |e: arrow_schema::ArrowError| RecordError::io(path, e);
     let [w, h] = plan.size;
     let frame = w * h * 3;
-    let mut pixels = Vec::with_capacity(rows.len() * frame);
-    for s in rows {
+    let decode = |s: &T::Step| -> Result<Image, RecordError> {
         let bad = |what: String| {
             RecordError::Input(format!(
                 "{}: episode {} step {}: {what}",
@@ -421,22 +446,20 @@ fn episode_batch<T: MinariTask>(
         if Some(image.sha256()) != s.observation_hash() {
             return Err(bad("the stored image is not the observation the step hashed".into()));
         }
+        Ok(image)
+    };
+    let images: Vec<Image> = rows.par_iter().map(decode).collect::<Result<_, _>>()?;
+    let mut pixels = Vec::with_capacity(rows.len() * frame);
+    for image in &images {
         pixels.extend_from_slice(&image.rgb);
     }
     let item = Arc::new(Field::new("item", DataType::UInt8, false));
     let rgb: ArrayRef = Arc::new(
         FixedSizeListArray::try_new(item, frame as i32, Arc::new(UInt8Array::from(pixels)), None).map_err(err)?,
     );
-    let observations: ArrayRef = match T::GOALS {
+    Ok(match goal {
         None => rgb,
-        Some(_) => {
-            let goal = T::goal(row).ok_or_else(|| {
-                RecordError::Input(format!(
-                    "{}: episode {}: its goal is not one of the env's categories",
-                    plan.run.dir.display(),
-                    row.episode_index()
-                ))
-            })?;
+        Some(goal) => {
             let goals: ArrayRef = Arc::new(arrow_array::Int64Array::from(vec![goal; rows.len()]));
             let fields = Fields::from(vec![
                 Field::new("rgb", rgb.data_type().clone(), false),
@@ -444,7 +467,18 @@ fn episode_batch<T: MinariTask>(
             ]);
             Arc::new(StructArray::try_new(fields, vec![rgb, goals], None).map_err(err)?)
         }
-    };
+    })
+}
+
+/// An episode's columns after its observations: the action taken at observation `t` and what
+/// it led to, and the info at `t`.
+fn episode_columns<T: MinariTask>(
+    plan: &Plan<T>,
+    rows: &[T::Step],
+    row: &T::Episode,
+    path: &Path,
+) -> Result<Vec<(&'static str, ArrayRef)>, RecordError> {
+    let config = &plan.run.manifest.config;
     // Row t holds what step t + 1 did; the last row is padding.
     let next = |t: usize| rows.get(t + 1);
     let (mut actions, mut rewards) = (Int64Builder::new(), Float64Builder::new());
@@ -458,17 +492,21 @@ fn episode_batch<T: MinariTask>(
     }
     let index = if config.stream() { -1 } else { T::test_index(row) };
     let infos = infos_array(&rows.iter().map(|s| T::info(row, s, index)).collect::<Vec<_>>(), path)?;
-    let columns: Vec<(&str, ArrayRef)> = vec![
-        ("observations", observations),
+    Ok(vec![
         ("actions", Arc::new(actions.finish())),
         ("rewards", Arc::new(rewards.finish())),
         ("terminations", Arc::new(terminations.finish())),
         ("truncations", Arc::new(truncations.finish())),
         ("infos", infos),
-    ];
+    ])
+}
+
+/// Named columns as one batch.
+fn record_batch(columns: Vec<(&str, ArrayRef)>, path: &Path) -> Result<RecordBatch, RecordError> {
     let schema =
         Schema::new(columns.iter().map(|(n, a)| Field::new(*n, a.data_type().clone(), false)).collect::<Vec<_>>());
-    RecordBatch::try_new(Arc::new(schema), columns.into_iter().map(|(_, a)| a).collect()).map_err(err)
+    RecordBatch::try_new(Arc::new(schema), columns.into_iter().map(|(_, a)| a).collect())
+        .map_err(|e| RecordError::io(path, e))
 }
 
 /// The infos of an episode's rows as Minari stores them: a struct of one column per key, each

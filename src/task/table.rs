@@ -162,6 +162,11 @@ impl ParquetFile {
         self.writer.write(batch).map_err(|e| RecordError::io(&self.tmp, e))
     }
 
+    /// Writes out the rows appended since the last row group as a row group of their own.
+    pub(crate) fn close_row_group(&mut self) -> Result<(), RecordError> {
+        self.writer.flush().map_err(|e| RecordError::io(&self.tmp, e))
+    }
+
     /// Closes the file, syncs it, gives it its name, and returns its size and SHA-256.
     pub(crate) fn finish(self) -> Result<FileSum, RecordError> {
         let pq = |e: parquet::errors::ParquetError| RecordError::io(&self.tmp, e);
@@ -194,23 +199,8 @@ impl std::io::Write for HashingFile {
 
 /// Writes one batch to `path` as vsn writes tables ([`ParquetFile`]).
 pub(crate) fn write_batch(path: &Path, batch: &RecordBatch, schema_name: &str) -> Result<(), RecordError> {
-    write_batch_by(path, batch, schema_name, batch.num_rows())
-}
-
-/// [`write_batch`], handing the writer `rows` rows at a time: its level and page buffers then
-/// hold a few rows, which matters where a row is wide (a frame of raw pixels).
-pub(crate) fn write_batch_by(
-    path: &Path,
-    batch: &RecordBatch,
-    schema_name: &str,
-    rows: usize,
-) -> Result<(), RecordError> {
     let mut file = ParquetFile::create(path, batch.schema(), schema_name, None)?;
-    // An empty batch is written as one empty slice, as it was whole.
-    let n = batch.num_rows();
-    for start in (0..n.max(1)).step_by(rows.max(1)) {
-        file.write(&batch.slice(start, rows.min(n - start)))?;
-    }
+    file.write(batch)?;
     file.finish().map(drop)
 }
 
