@@ -168,7 +168,8 @@ fn maze_and_house_runs_export_with_their_rows_the_same_bytes_on_any_thread_count
     let tmp = common::scratch().join("minari");
     let _ = std::fs::remove_dir_all(&tmp);
     let cases: [Case; 2] = [
-        ("maze", &["--testset", "paper-s3", "--max-steps", "20", "--observe", "16x12"], "vsn/Maze-v0", 3, [12, 16, 3]),
+        // Episodes of up to 151 rows, handed to the writer 16 at a time: still one row group.
+        ("maze", &["--testset", "paper-s3", "--max-steps", "150", "--observe", "16x12"], "vsn/Maze-v0", 3, [12, 16, 3]),
         (
             "house",
             &[
@@ -204,6 +205,8 @@ fn maze_and_house_runs_export_with_their_rows_the_same_bytes_on_any_thread_count
         ok(vsn(&["export", "minari", s(&run), s(&two)], "2"));
         common::assert_same_tree(&one, &two);
     }
+    let rows = |k: usize| episode_table(&tmp.join(format!("one/maze-v0/data/{k}/part-0.parquet"))).num_rows();
+    assert!((0..3).any(|k| rows(k) > 16), "an episode handed to the writer in several slices is one row group");
     // The follower calls STOP: its episodes terminate, before the step limit.
     let house = json_file(&tmp.join("one/house-v0/data/0/metadata.json"));
     assert_eq!(house["options"], serde_json::json!({"episode": 0}));

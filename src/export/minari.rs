@@ -54,10 +54,8 @@ pub const MINARI_VERSION: &str = "0.5.4";
 pub const MINARI_DATA_FORMAT: &str = "parquet";
 /// Frames decoded and handed to the Parquet writer at a time: a row holds a frame of raw
 /// pixels, and the writer's buffers for a whole episode of them took about 850 MB at 224x224.
+/// An episode's table stays one row group, since Minari reads each episode's file as one batch.
 const FRAMES_PER_WRITE: usize = 16;
-/// Rows per row group of an episode's table: the writer holds a row group's encoded pages until
-/// it closes (a 224x224 episode's whole table took about 20 MB a thread).
-const ROWS_PER_GROUP: usize = 64;
 
 /// What `vsn export minari` wrote.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -388,8 +386,7 @@ fn write_episode<T: MinariTask>(
                 Some(file) => file,
                 None => file.insert(ParquetFile::create(&table, batch.schema(), "vsn.minari.episode/1", None)?),
             };
-            file.write(&batch)?;
-            if start % ROWS_PER_GROUP == 0 { file.close_row_group() } else { Ok(()) }
+            file.write(&batch)
         };
         let (written, ahead) = rayon::join(|| write(&mut file), || decode(i + 1));
         written?;

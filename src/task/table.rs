@@ -162,11 +162,6 @@ impl ParquetFile {
         self.writer.write(batch).map_err(|e| RecordError::io(&self.tmp, e))
     }
 
-    /// Writes out the rows appended since the last row group as a row group of their own.
-    pub(crate) fn close_row_group(&mut self) -> Result<(), RecordError> {
-        self.writer.flush().map_err(|e| RecordError::io(&self.tmp, e))
-    }
-
     /// Closes the file, syncs it, gives it its name, and returns its size and SHA-256.
     pub(crate) fn finish(self) -> Result<FileSum, RecordError> {
         let pq = |e: parquet::errors::ParquetError| RecordError::io(&self.tmp, e);
