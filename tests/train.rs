@@ -241,6 +241,10 @@ fn every_training_step_is_recorded_checked_and_replayed_from_a_checkpoint() {
     }
     let ok = vsn(&["verify", run.to_str().unwrap()]);
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stdout));
+    common::assert_one_line_error(
+        &vsn(&["verify", run.to_str().unwrap(), "--no-decode"]),
+        &["--no-decode applies to recorded runs", "is a training run"],
+    );
     // Replayed from the checkpoint after 2 updates; a start without a checkpoint is refused.
     let o = vsn(&["replay", run.to_str().unwrap(), "--from-update", "2", "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));

@@ -36,7 +36,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             super::emit(&integrity_summary(&args.run, &report))?;
         }
         Ok(exit_code(report.ok(), report.complete()))
-    }, dir => verify_training_run(&dir, args.json))
+    }, dir => {
+        if args.no_decode {
+            anyhow::bail!(
+                "--no-decode applies to recorded runs, whose stored images it leaves encoded; {} is a training run, which stores none",
+                dir.display()
+            );
+        }
+        verify_training_run(&dir, args.json)
+    })
 }
 
 /// `vsn verify` of a training run (a directory with `train.json`).
