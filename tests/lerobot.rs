@@ -51,15 +51,20 @@ fn lerobot_export_has_the_v3_layout_and_the_run_s_steps() {
     for feature in ["observation.images.ego", "observation.state", "observation.embedding", "action", "next.reward"] {
         assert!(summary["features"].as_array().unwrap().iter().any(|f| f == feature), "{feature}");
     }
-    // The same bytes on one thread (the images' statistics are computed in parallel).
+    // The same bytes on one thread (the images' statistics are computed in parallel), the
+    // folder named by --out as other commands name theirs; given both ways, it is refused.
     let single = tmp.join("dataset-1-thread");
     let o = Command::new(env!("CARGO_BIN_EXE_vsn"))
-        .args(["export", "lerobot", run.to_str().unwrap(), single.to_str().unwrap()])
+        .args(["export", "lerobot", run.to_str().unwrap(), "--out", single.to_str().unwrap()])
         .env("RAYON_NUM_THREADS", "1")
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(common::tree(&single), common::tree(&out), "the same dataset on 1 thread");
+    let both = tmp.join("both");
+    let o = vsn(&["export", "lerobot", run.to_str().unwrap(), both.to_str().unwrap(), "--out", both.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!both.exists());
     // A second export into the same folder is refused, and so is a damaged run.
     let o = vsn(&["export", "lerobot", run.to_str().unwrap(), out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));

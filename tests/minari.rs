@@ -200,9 +200,10 @@ fn maze_and_house_runs_export_with_their_rows_the_same_bytes_on_any_thread_count
             "maze" => check_dataset::<Maze>(&run, &one, (env_id, actions, shape), |_| None, maze_reached),
             _ => check_dataset::<ObjectNav>(&run, &one, (env_id, actions, shape), house_goal, |_| None),
         }
-        // Two threads, another parent folder: the same files, byte for byte.
+        // Two threads, another parent folder, the folder named by --out: the same files, byte
+        // for byte.
         let two = tmp.join("two").join(format!("{name}-v0"));
-        ok(vsn(&["export", "minari", s(&run), s(&two)], "2"));
+        ok(vsn(&["export", "minari", s(&run), "--out", s(&two)], "2"));
         common::assert_same_tree(&one, &two);
     }
     let rows = |k: usize| episode_table(&tmp.join(format!("one/maze-v0/data/{k}/part-0.parquet"))).num_rows();

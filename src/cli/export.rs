@@ -1,5 +1,6 @@
-//! `vsn export lerobot RUN OUT`, `vsn export minari RUN OUT`, `vsn export rerun RUN --out FILE`: a
-//! run in another tool's format;
+//! `vsn export lerobot RUN --out DIR`, `vsn export minari RUN --out DIR` (the folder may also
+//! follow the run, as these exports first took it), `vsn export rerun RUN --out FILE`: a run in
+//! another tool's format;
 //! `vsn export onnx CHECKPOINT --out FILE`: a trained policy as an ONNX model.
 
 use std::path::PathBuf;
@@ -17,21 +18,24 @@ pub struct Args {
 #[derive(Debug, clap::Subcommand)]
 enum Format {
     /// A LeRobot v3.0 dataset (meta/, data/; images as PNG bytes in observation.images.ego).
+    #[command(override_usage = "vsn export lerobot <RUN> --out <OUT>   (or: vsn export lerobot <RUN> <OUT>)")]
     Lerobot {
         /// The run directory (complete and intact).
         run: PathBuf,
-        /// The dataset folder to write (must not exist).
-        out: PathBuf,
+        #[command(flatten)]
+        out: DatasetOut,
     },
     /// A Minari dataset (data/metadata.json, data/K/part-0.parquet: observations from the
     /// stored images, actions, rewards, terminations, truncations, infos; the env spec that
-    /// recover_environment() makes). The run must store images (vsn record --images).
+    /// recover_environment() makes). The run must store images (vsn record --images). The
+    /// folder is named by the dataset's id NAME-vN (e.g. paper-s3-v0): load it with
+    /// MINARI_DATASETS_PATH set to its parent.
+    #[command(override_usage = "vsn export minari <RUN> --out <OUT>   (or: vsn export minari <RUN> <OUT>)")]
     Minari {
         /// The run directory (complete and intact, recorded with --images).
         run: PathBuf,
-        /// The dataset folder to write (must not exist), named by the dataset's id NAME-vN
-        /// (e.g. paper-s3-v0): load it with MINARI_DATASETS_PATH set to its parent.
-        out: PathBuf,
+        #[command(flatten)]
+        out: DatasetOut,
     },
     /// A Rerun recording (.rrd): 3-D maze, agent and path, egocentric and top-down images,
     /// reward/return/distance/action series, on `step`, `frame` and `episode` timelines.
@@ -57,14 +61,34 @@ enum Format {
     },
 }
 
+/// A dataset export's folder: `--out DIR`, as every command names what it writes, or given
+/// after the run, as these exports first took it (one of the two).
+#[derive(Debug, clap::Args)]
+#[group(required = true, multiple = false)]
+struct DatasetOut {
+    /// The dataset folder to write (must not exist).
+    #[arg(long = "out", value_name = "OUT")]
+    out: Option<PathBuf>,
+    /// The same folder, after the run (`vsn export FORMAT RUN OUT`).
+    #[arg(value_name = "OUT")]
+    after_run: Option<PathBuf>,
+}
+
+impl DatasetOut {
+    /// The folder (clap requires one of the two).
+    fn path(&self) -> PathBuf {
+        self.out.clone().or_else(|| self.after_run.clone()).unwrap_or_default()
+    }
+}
+
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let out = match &args.format {
-        Format::Lerobot { out, .. } | Format::Minari { out, .. } => out,
-        Format::Rerun { out, .. } | Format::Onnx { out, .. } => out,
+        Format::Lerobot { out, .. } | Format::Minari { out, .. } => out.path(),
+        Format::Rerun { out, .. } | Format::Onnx { out, .. } => out.clone(),
     };
     interrupt::on_interrupt(interrupt::Kept::Output(out.clone()), None);
     match args.format {
-        Format::Lerobot { run, out } => {
+        Format::Lerobot { run, .. } => {
             let (episodes, frames) = vsn::export::export_lerobot(&run, &out)?;
             super::emit(&format!(
                 "wrote LeRobot {} dataset {}: {episodes} episodes, {frames} frames\n",
@@ -72,7 +96,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 out.display()
             ))?;
         }
-        Format::Minari { run, out } => {
+        Format::Minari { run, .. } => {
             let done = vsn::export::export_minari(&run, &out)?;
             super::emit(&format!(
                 "wrote Minari dataset {} (id {}, {} data, minari_version {}): {} episodes, {} steps, {} bytes\n",
