@@ -165,8 +165,10 @@ fn log2_approx8(x: __m256) -> __m256 {
 #[target_feature(enable = "avx2")]
 pub(super) fn write_block(columns: [&[f32x4]; 4], rgb: &mut [u8], stride: usize, offset: usize) {
     let (half, max) = (_mm256_set1_ps(0.5), _mm256_set1_ps(255.0));
-    let int = |px: [f32x4; 2]| {
-        let v = _mm256_add_ps(cast(px), half);
+    let int = |[a, b]: [f32x4; 2]| {
+        // Built from the two registers, not through memory (two 16-byte stores read back as
+        // one 32-byte load stall store-to-load forwarding).
+        let v = _mm256_add_ps(_mm256_set_m128(cast(b), cast(a)), half);
         // Lanes not above 0 (NaN among them) become 0; then no NaN is left for the minimum.
         let v = _mm256_and_ps(v, _mm256_cmp_ps::<_CMP_GT_OQ>(v, _mm256_setzero_ps()));
         _mm256_cvttps_epi32(_mm256_min_ps(v, max))
