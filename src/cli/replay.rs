@@ -5,7 +5,7 @@ use std::fmt::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use vsn::record::{Run, Side, open_run, open_side, verify_run_with};
+use vsn::record::{IntegrityReport, Run, Side, open_run, open_side, verify_run_beside, verify_run_with};
 use vsn::replay::{DiffReport, diff, replay};
 use vsn::task::{RunSettings, Task};
 
@@ -51,12 +51,17 @@ fn integrity_first<T: Task>(args: &Args, run: &Run<T>, decode_images: bool) -> a
     if report.ok() {
         return Ok(None);
     }
+    integrity_failed(args, run, &report).map(Some)
+}
+
+/// Prints what the integrity check found (JSON with `--json`); exit 1.
+fn integrity_failed<T: Task>(args: &Args, run: &Run<T>, report: &IntegrityReport) -> anyhow::Result<ExitCode> {
     if args.json {
         super::emit(&format!("{}\n", serde_json::json!({"ok": false, "integrity": report})))?;
     } else {
-        super::emit(&integrity_summary(&run.dir, &report))?;
+        super::emit(&integrity_summary(&run.dir, report))?;
     }
-    Ok(Some(ExitCode::from(1)))
+    Ok(ExitCode::from(1))
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -83,21 +88,30 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 args.run.display()
             );
         }
-        // The replay re-encodes every frame it renders and compares the bytes with the stored
-        // ones, which checks what decoding them would: the integrity pass leaves them encoded.
-        match integrity_first(&args, &run, false)? {
-            Some(code) => Ok(code),
-            None => replay_run(&args, &run),
-        }
+        replay_run(&args, &run)
     }, dir => run_training(&args, &dir))
 }
 
-/// Re-executes `run` and prints the verdict.
+/// Re-executes `run` and prints the verdict. Unless `--no-verify`, `vsn verify`'s checks run
+/// beside it once the files' hashes hold, and their verdict comes first. They leave the stored
+/// images encoded: the replay re-encodes every frame it renders and compares the bytes with the
+/// stored ones, which checks what decoding them would.
 fn replay_run<T: Task>(args: &Args, run: &Run<T>) -> anyhow::Result<ExitCode> {
     let manifest = &run.manifest;
     let bar = progress::bar(manifest.completed_episodes as u64, "replay", args.json);
     interrupt::on_interrupt(interrupt::Kept::Nothing, Some(&bar));
-    let report = replay(run, args.encoder.as_deref(), args.tolerance, &|| bar.inc(1))?;
+    let replayed = || replay(run, args.encoder.as_deref(), args.tolerance, &|| bar.inc(1));
+    let report = if args.no_verify {
+        replayed()?
+    } else {
+        match verify_run_beside(run, false, replayed) {
+            (integrity, Some(replayed)) if integrity.ok() => replayed?,
+            (integrity, _) => {
+                bar.finish_and_clear();
+                return integrity_failed(args, run, &integrity);
+            }
+        }
+    };
     bar.finish_and_clear();
     let hash_ok = report.recorded_content_hash.as_ref().is_none_or(|h| *h == report.replayed_content_hash);
     let ok = report.divergence.is_none() && hash_ok;

@@ -222,6 +222,18 @@ pub fn verify_run<T: Task>(run: &Run<T>) -> IntegrityReport {
 /// `decode_images` (every byte is still hashed and compared with the log). A replay passes
 /// false: it re-encodes every frame it renders and compares the bytes, which checks the same.
 pub fn verify_run_with<T: Task>(run: &Run<T>, decode_images: bool) -> IntegrityReport {
+    verify_run_beside(run, decode_images, || ()).0
+}
+
+/// [`verify_run_with`], running `beside` (a replay) on the thread pool while the tables and the
+/// log are decoded and compared, once every file has the size and SHA-256 the manifest names
+/// and the manifest itself holds: a damaged file never reaches `beside`. `None`: those first
+/// checks failed, and `beside` did not run.
+pub fn verify_run_beside<T: Task, R: Send>(
+    run: &Run<T>,
+    decode_images: bool,
+    beside: impl FnOnce() -> R + Send,
+) -> (IntegrityReport, Option<R>) {
     let (dir, manifest) = (&run.dir, &run.manifest);
     let config = &manifest.config;
     let mut report = IntegrityReport {
@@ -235,14 +247,14 @@ pub fn verify_run_with<T: Task>(run: &Run<T>, decode_images: bool) -> IntegrityR
     report.files = manifest.files.len();
     report.bytes = manifest.files.values().map(|f| f.size).sum();
     if !report.problems.is_empty() {
-        return report;
+        return (report, None);
     }
     let m = "manifest.json";
     let source = match T::source(config) {
         Ok(source) => source,
         Err(e) => {
             report.problems.push(Problem::file(m, format!("its configuration does not run ({e})")));
-            return report;
+            return (report, None);
         }
     };
     if manifest.derived_seeds != T::derived_seeds(config) {
@@ -258,7 +270,13 @@ pub fn verify_run_with<T: Task>(run: &Run<T>, decode_images: bool) -> IntegrityR
     if config.encoder().is_some() != manifest.encoder_sha256.is_some() {
         report.problems.push(Problem::file(m, "encoder and encoder_sha256 disagree"));
     }
-    let hashes = check_tables_and_log::<T>(dir, manifest, decode_images, &mut report);
+    let (hashes, beside) = if report.problems.is_empty() {
+        let (hashes, result) =
+            rayon::join(|| check_tables_and_log::<T>(dir, manifest, decode_images, &mut report), beside);
+        (hashes, Some(result))
+    } else {
+        (check_tables_and_log::<T>(dir, manifest, decode_images, &mut report), None)
+    };
     let complete = manifest.completed_episodes == config.episode_range().len();
     match (&manifest.content_hash, complete) {
         (Some(h), true) if *h != content_hash(&hashes) => report.problems.push(Problem::file(
@@ -269,7 +287,7 @@ pub fn verify_run_with<T: Task>(run: &Run<T>, decode_images: bool) -> IntegrityR
         (Some(_), false) => report.problems.push(Problem::file(m, "an incomplete run with a content_hash")),
         _ => {}
     }
-    report
+    (report, beside)
 }
 
 /// Files under the run directory (two levels) that the manifest does not list.

@@ -17,7 +17,9 @@ mod tables;
 
 pub use camera::CompressedImage;
 pub use golden::{GOLDEN_SCHEMA, Golden, GoldenEpisode, golden_of};
-pub use integrity::{IntegrityReport, Problem, check_committed, read_intact, verify_run, verify_run_with};
+pub use integrity::{
+    IntegrityReport, Problem, check_committed, read_intact, verify_run, verify_run_beside, verify_run_with,
+};
 pub use layout::{
     Episode, FileLayout, MAX_EPISODES_PER_FILE, PartReader, inside_run, read_committed, read_committed_rows,
 };

@@ -145,9 +145,10 @@ pub fn replay<T: Task>(
     let external = manifest.config.external().cloned();
     let mut simulation = T::simulation(&manifest.config, &T::source(&manifest.config)?, None)?;
     let (mut steps_checked, mut hashes, mut divergence) = (0, Vec::new(), None);
-    // Episodes are read a window at a time and replayed on the thread pool; what is found is
-    // taken in episode order, so the report does not depend on the thread count.
-    let window = 2 * rayon::current_num_threads().max(1);
+    // Episodes are read a window at a time, one a thread, and replayed on the thread pool; what
+    // is found is taken in episode order, so the report does not depend on the thread count. A
+    // wider window was no faster and held more frames (`vsn replay` verifies the run beside it).
+    let window = rayon::current_num_threads().max(1);
     let mut episodes = read_committed(&run.dir, &manifest);
     loop {
         let recorded: Vec<_> = episodes.by_ref().take(window).collect::<Result<_, _>>()?;
