@@ -27,7 +27,7 @@ pub struct Args {
     /// values (0: bit for bit).
     #[arg(long, default_value_t = 0.0)]
     tolerance: f32,
-    /// Skip the integrity check (`vsn verify`) that runs first.
+    /// Skip the integrity check (`vsn verify`) that runs first (for a run of episodes, beside the replay).
     #[arg(long)]
     no_verify: bool,
     /// For a training run: re-execute from this update (0, or one with a checkpoint).
