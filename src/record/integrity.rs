@@ -6,6 +6,7 @@
 //! task's own checks of each episode.
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
+use std::ops::Range;
 use std::path::Path;
 
 use rayon::prelude::*;
@@ -321,7 +322,9 @@ fn extra_files<C: RunSettings>(dir: &Path, manifest: &Manifest<C>) -> Vec<String
 /// Decodes every committed table part by part and each part an episode at a time, checks its
 /// rows, and compares them with the MCAP log read alongside (each part's own file, or the one
 /// `run.mcap`); returns the episode hashes in order. Memory holds about one episode's rows and
-/// messages, whatever the part size.
+/// messages a part, whatever the part size. The parts of a run in parts are checked side by
+/// side on the thread pool (see [`check_parts_side_by_side`]); the report is the one checking
+/// them in order gives.
 fn check_tables_and_log<T: Task>(
     dir: &Path,
     manifest: &Manifest<T::Config>,
@@ -333,89 +336,156 @@ fn check_tables_and_log<T: Task>(
     let committed = committed(manifest);
     let episode_range = committed.start as i64..committed.end as i64;
     let mut state = TableState { next_index: 0, dim: None, hashes: Vec::new(), decode_images };
+    let mut parts = layout.parts(committed.clone());
+    if layout.rolling() {
+        parts = check_parts_side_by_side::<T>(dir, manifest, parts, &mut state, report);
+    }
     let mut growing = (!layout.rolling() && !committed.is_empty()).then(|| {
         let complete = manifest.completed_episodes == config.episode_range().len();
         let limit = manifest.files.get("run.mcap").map(|f| f.size);
         LogCheck::open(dir, "run.mcap", (limit, complete), report)
     });
-    for p in layout.parts(committed.clone()) {
-        let (sname, ename) = (layout.table_name("steps", p), layout.table_name("episodes", p));
-        let episodes: Vec<usize> = layout.part_episodes(p).filter(|k| committed.contains(k)).collect();
-        let mut steps = match StepReader::<T>::open(&dir.join(&sname)) {
-            Ok(steps) => PartSteps { reader: steps, pending: VecDeque::new() },
-            Err(e) => {
-                report.problems.push(Problem::file(&sname, format!("does not decode ({e})")));
-                continue;
-            }
-        };
-        let rows: Vec<Option<T::Episode>> = match T::read_episodes(&dir.join(&ename)) {
-            Ok(rows) if rows.len() == episodes.len() => rows.into_iter().map(Some).collect(),
-            Ok(rows) => {
-                report
-                    .problems
-                    .push(Problem::file(&ename, format!("{} rows, {} expected", rows.len(), episodes.len())));
-                vec![None; episodes.len()]
-            }
-            Err(e) => {
-                report.problems.push(Problem::file(&ename, format!("does not decode ({e})")));
-                vec![None; episodes.len()]
-            }
-        };
-        let mut own = layout.rolling().then(|| LogCheck::open(dir, &layout.log_name(p), (None, true), report));
-        let mut log = own.as_mut().or(growing.as_mut());
-        let log_name = log.as_ref().map(|l| l.name.clone()).unwrap_or_default();
-        let mut whole = true;
-        // Each episode's rows are the next run of its index; the part's last takes the rest.
-        // The next episode's rows and log messages are read, each on its own thread, while this
-        // one's are checked and compared.
-        let mut take = |at: usize, log: &mut Option<&mut LogCheck>| {
-            episodes.get(at).map(|&k| {
-                rayon::join(
-                    || steps.take(k as i64, at + 1 == episodes.len()),
-                    || log.as_mut().and_then(|l| l.read(k as i64)),
-                )
-            })
-        };
-        let mut next = take(0, &mut log);
-        for (i, (&k, row)) in episodes.iter().zip(rows).enumerate() {
-            let (mine, messages) = match next.take() {
-                Some((Ok(mine), messages)) => (mine, messages),
-                Some((Err(e), _)) => {
-                    report.problems.push(Problem::file(&sname, format!("does not decode ({e})")));
-                    whole = false;
-                    break;
-                }
-                None => break,
-            };
-            let (state, found) = (&mut state, &mut *report);
-            let check = || {
-                check_episode::<T>(config, k, (&sname, &ename), &mine, row, state, found);
-                match messages? {
-                    Ok(messages) => compare_log::<T>(&log_name, k as i64, &mine, &messages),
-                    Err(problem) => Some(problem),
-                }
-            };
-            let (ahead, log_problem) = rayon::join(|| take(i + 1, &mut log), check);
-            next = ahead;
-            // After the log's first problem the rest of it is not compared.
-            if let Some(problem) = log_problem {
-                report.problems.push(problem);
-                if let Some(l) = log.as_mut() {
-                    l.reader = None;
-                }
-                if let Some((_, messages)) = next.as_mut() {
-                    *messages = None;
-                }
-            }
-        }
-        if let (Some(log), true) = (own, whole) {
-            log.finish(episode_range.clone(), report);
-        }
+    for p in parts {
+        check_part::<T>(dir, manifest, p, growing.as_mut(), &mut state, report);
     }
     if let Some(log) = growing {
         log.finish(episode_range, report);
     }
     state.hashes
+}
+
+/// Checks the parts `parts` of a run in parts on the thread pool, each from the step index its
+/// earlier parts' episode rows give, and takes what each found in part order into `state` and
+/// `report`. Returns the parts left to check in order: from the first whose start was not the
+/// steps stored before it (only a run with problems: its later findings would differ), or all
+/// of them where a part's episodes do not read, where the run stores embeddings (whose
+/// dimension is the run's first one's) or images (a part in flight holds a row group of frames:
+/// one part a thread would make memory grow with the thread count).
+fn check_parts_side_by_side<T: Task>(
+    dir: &Path,
+    manifest: &Manifest<T::Config>,
+    parts: Range<usize>,
+    state: &mut TableState,
+    report: &mut IntegrityReport,
+) -> Range<usize> {
+    let layout = FileLayout::of(&manifest.config);
+    if parts.len() < 2 || manifest.config.encoder().is_some() || manifest.config.images() {
+        return parts;
+    }
+    let mut starts = vec![state.next_index];
+    for p in parts.clone().take(parts.len() - 1) {
+        let Ok(rows) = T::read_episodes(&dir.join(layout.table_name("episodes", p))) else { return parts };
+        let stored: i64 = rows.iter().map(|r| r.length() + 1).sum();
+        starts.push(starts[starts.len() - 1] + stored);
+    }
+    let checked: Vec<(IntegrityReport, TableState)> = parts
+        .clone()
+        .into_par_iter()
+        .zip(starts)
+        .map(|(p, next_index)| {
+            let mut found = IntegrityReport::default();
+            let mut mine = TableState { next_index, dim: None, hashes: Vec::new(), decode_images: state.decode_images };
+            check_part::<T>(dir, manifest, p, None, &mut mine, &mut found);
+            (found, mine)
+        })
+        .collect();
+    for (p, (found, mine)) in parts.clone().zip(checked) {
+        let assumed = mine.next_index - found.steps as i64;
+        if assumed != state.next_index {
+            return p..parts.end;
+        }
+        report.problems.extend(found.problems);
+        report.steps += found.steps;
+        report.images += found.images;
+        report.embeddings += found.embeddings;
+        state.hashes.extend(mine.hashes);
+        state.next_index = mine.next_index;
+    }
+    parts.end..parts.end
+}
+
+/// Checks part `p`'s tables and log (its own, or `growing`, the run's one log, read on).
+fn check_part<T: Task>(
+    dir: &Path,
+    manifest: &Manifest<T::Config>,
+    p: usize,
+    growing: Option<&mut LogCheck>,
+    state: &mut TableState,
+    report: &mut IntegrityReport,
+) {
+    let config = &manifest.config;
+    let layout = FileLayout::of(config);
+    let committed = committed(manifest);
+    let (sname, ename) = (layout.table_name("steps", p), layout.table_name("episodes", p));
+    let episodes: Vec<usize> = layout.part_episodes(p).filter(|k| committed.contains(k)).collect();
+    let mut steps = match StepReader::<T>::open(&dir.join(&sname)) {
+        Ok(steps) => PartSteps { reader: steps, pending: VecDeque::new() },
+        Err(e) => {
+            report.problems.push(Problem::file(&sname, format!("does not decode ({e})")));
+            return;
+        }
+    };
+    let rows: Vec<Option<T::Episode>> = match T::read_episodes(&dir.join(&ename)) {
+        Ok(rows) if rows.len() == episodes.len() => rows.into_iter().map(Some).collect(),
+        Ok(rows) => {
+            report.problems.push(Problem::file(&ename, format!("{} rows, {} expected", rows.len(), episodes.len())));
+            vec![None; episodes.len()]
+        }
+        Err(e) => {
+            report.problems.push(Problem::file(&ename, format!("does not decode ({e})")));
+            vec![None; episodes.len()]
+        }
+    };
+    let mut own = layout.rolling().then(|| LogCheck::open(dir, &layout.log_name(p), (None, true), report));
+    let mut log = own.as_mut().or(growing);
+    let log_name = log.as_ref().map(|l| l.name.clone()).unwrap_or_default();
+    let mut whole = true;
+    // Each episode's rows are the next run of its index; the part's last takes the rest.
+    // The next episode's rows and log messages are read, each on its own thread, while this
+    // one's are checked and compared.
+    let mut take = |at: usize, log: &mut Option<&mut LogCheck>| {
+        episodes.get(at).map(|&k| {
+            rayon::join(
+                || steps.take(k as i64, at + 1 == episodes.len()),
+                || log.as_mut().and_then(|l| l.read(k as i64)),
+            )
+        })
+    };
+    let mut next = take(0, &mut log);
+    for (i, (&k, row)) in episodes.iter().zip(rows).enumerate() {
+        let (mine, messages) = match next.take() {
+            Some((Ok(mine), messages)) => (mine, messages),
+            Some((Err(e), _)) => {
+                report.problems.push(Problem::file(&sname, format!("does not decode ({e})")));
+                whole = false;
+                break;
+            }
+            None => break,
+        };
+        let (state, found) = (&mut *state, &mut *report);
+        let check = || {
+            check_episode::<T>(config, k, (&sname, &ename), &mine, row, state, found);
+            match messages? {
+                Ok(messages) => compare_log::<T>(&log_name, k as i64, &mine, &messages),
+                Err(problem) => Some(problem),
+            }
+        };
+        let (ahead, log_problem) = rayon::join(|| take(i + 1, &mut log), check);
+        next = ahead;
+        // After the log's first problem the rest of it is not compared.
+        if let Some(problem) = log_problem {
+            report.problems.push(problem);
+            if let Some(l) = log.as_mut() {
+                l.reader = None;
+            }
+            if let Some((_, messages)) = next.as_mut() {
+                *messages = None;
+            }
+        }
+    }
+    if let (Some(log), true) = (own, whole) {
+        log.finish(committed.start as i64..committed.end as i64, report);
+    }
 }
 
 /// A part's steps table as verify reads it: a batch of rows at a time.
@@ -726,5 +796,80 @@ mod tests {
         // Without decoding, every stored image passes this check.
         let unchecked = image_checks(&steps, false);
         assert!(unchecked[..6].iter().all(|c| c == &Some(Ok(true))) && unchecked[6].is_none());
+    }
+
+    /// A maze stream in parts without images has its parts checked side by side; what that
+    /// finds is what checking them in order finds, on one thread and on several: intact, with
+    /// two parts' logs or steps tables swapped (each part starts where the episodes tables say),
+    /// and with a part's steps table taken from a run of shorter episodes (the next part then
+    /// starts elsewhere than they say: it and the rest are checked in order).
+    #[test]
+    fn parts_checked_side_by_side_find_what_checking_them_in_order_finds() {
+        use crate::record::{RunConfig, record};
+        use crate::task::Maze;
+        let dir = std::env::temp_dir().join(format!("vsn-integrity-parts-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let config = RunConfig {
+            testset: "vsn-s3".to_string(),
+            agent: "random".to_string(),
+            seed: 3,
+            reward: "distance".to_string(),
+            forward_step: 0.7,
+            turn_step: 45.0,
+            max_steps: 40,
+            observe: None,
+            images: false,
+            image_compression: None,
+            episodes: 7,
+            encoder: None,
+            shard: None,
+            maze_stream: true,
+            episodes_per_file: 2,
+            policy: None,
+            external: None,
+        };
+        let shorter = dir.with_extension("shorter");
+        let _ = std::fs::remove_dir_all(&shorter);
+        record::<Maze>(&shorter, RunConfig { max_steps: 20, ..config.clone() }, None, &|| {}).unwrap();
+        let manifest = record::<Maze>(&dir, config, None, &|| {}).unwrap();
+        let in_order = || {
+            let (mut report, mut state) = (
+                IntegrityReport::default(),
+                TableState { next_index: 0, dim: None, hashes: Vec::new(), decode_images: true },
+            );
+            for p in FileLayout::of(&manifest.config).parts(committed(&manifest)) {
+                check_part::<Maze>(&dir, &manifest, p, None, &mut state, &mut report);
+            }
+            (report.problems, report.steps, state.hashes)
+        };
+        let side_by_side = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut report = IntegrityReport::default();
+            let hashes = pool.install(|| check_tables_and_log::<Maze>(&dir, &manifest, true, &mut report));
+            (report.problems, report.steps, hashes)
+        };
+        let swap = |(a, b): (&Path, &Path)| {
+            let (x, y) = (std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+            std::fs::write(a, y).unwrap();
+            std::fs::write(b, x).unwrap();
+        };
+        let intact = side_by_side(2);
+        assert!(intact.0.is_empty() && intact.1 > 0 && intact.2.len() == 7, "{:?}", intact.0);
+        assert_eq!(intact, in_order());
+        assert_eq!(side_by_side(1), intact);
+        let steps1 = "steps/part-000001.parquet";
+        for (a, b) in [
+            (dir.join("log/part-000001.mcap"), dir.join("log/part-000002.mcap")),
+            (dir.join(steps1), dir.join("steps/part-000002.parquet")),
+            (dir.join(steps1), shorter.join(steps1)),
+        ] {
+            swap((&a, &b));
+            let found = side_by_side(2);
+            assert!(!found.0.is_empty(), "{a:?} and {b:?} swapped");
+            assert_eq!(found, in_order(), "{a:?} and {b:?} swapped");
+            assert_eq!(side_by_side(1), found, "{a:?} and {b:?} swapped");
+            swap((&a, &b));
+        }
+        let _ = (std::fs::remove_dir_all(&dir), std::fs::remove_dir_all(&shorter));
     }
 }
