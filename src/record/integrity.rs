@@ -381,7 +381,7 @@ fn check_parts_side_by_side<T: Task>(
     let checked: Vec<(IntegrityReport, TableState)> = parts
         .clone()
         .into_par_iter()
-        .zip(starts)
+        .zip(starts.clone())
         .map(|(p, next_index)| {
             let mut found = IntegrityReport::default();
             let mut mine = TableState { next_index, dim: None, hashes: Vec::new(), decode_images: state.decode_images };
@@ -389,9 +389,8 @@ fn check_parts_side_by_side<T: Task>(
             (found, mine)
         })
         .collect();
-    for (p, (found, mine)) in parts.clone().zip(checked) {
-        let assumed = mine.next_index - found.steps as i64;
-        if assumed != state.next_index {
+    for ((p, start), (found, mine)) in parts.clone().zip(starts).zip(checked) {
+        if start != state.next_index {
             return p..parts.end;
         }
         report.problems.extend(found.problems);
