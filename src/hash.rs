@@ -5,13 +5,30 @@ use sha2::{Digest, Sha256};
 /// Lowercase hex of a byte string (two digits a byte from a table: verify writes a few hashes
 /// a step, where formatting each byte took 7 % of its time).
 pub fn hex(bytes: &[u8]) -> String {
+    let mut digits = vec![0; bytes.len() * 2];
+    hex_into(bytes, &mut digits);
+    String::from_utf8(digits).unwrap_or_default()
+}
+
+/// Writes the lowercase hex digits of `bytes` into `out` (two a byte).
+fn hex_into(bytes: &[u8], out: &mut [u8]) {
     const DIGITS: &[u8; 16] = b"0123456789abcdef";
-    let mut s = String::with_capacity(bytes.len() * 2);
-    for &b in bytes {
-        s.push(char::from(DIGITS[usize::from(b >> 4)]));
-        s.push(char::from(DIGITS[usize::from(b & 15)]));
+    for (&b, pair) in bytes.iter().zip(out.chunks_exact_mut(2)) {
+        pair[0] = DIGITS[usize::from(b >> 4)];
+        pair[1] = DIGITS[usize::from(b & 15)];
     }
-    s
+}
+
+/// A SHA-256 digest that serialises as its lowercase hex string ([`hex`]) without allocating
+/// one: a step message holds two.
+pub struct HexDigest<'a>(pub &'a [u8; 32]);
+
+impl serde::Serialize for HexDigest<'_> {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let mut digits = [0; 64];
+        hex_into(self.0, &mut digits);
+        serializer.serialize_str(std::str::from_utf8(&digits).unwrap_or_default())
+    }
 }
 
 /// A SHA-256 over a canonical little-endian encoding of values, as the determinism contract

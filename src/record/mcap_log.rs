@@ -12,6 +12,7 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use mcap::records::{MessageHeader, Metadata};
+use serde::Serialize;
 use serde_json::{Value, json};
 
 use super::{RecordError, camera};
@@ -140,8 +141,6 @@ impl<T: Task> McapLog<T> {
             self.put(self.scene, first, update.to_string().as_bytes(), path)?;
         }
         for s in steps {
-            let t = s.index().max(0) as u64 * TICK_NS;
-            let stamp = json!({"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000});
             self.put(self.step, s.index(), &T::step_message(s), path)?;
             if let Some(p) = &s.policy() {
                 let channel = self.policy_channel(path)?;
@@ -151,14 +150,7 @@ impl<T: Task> McapLog<T> {
                 });
                 self.put(channel, s.index(), msg.to_string().as_bytes(), path)?;
             }
-            let [x, z, _] = s.pose();
-            let [qx, qy, qz, qw] = T::orientation(s);
-            let pose = json!({
-                "timestamp": stamp, "frame_id": T::FRAME,
-                "pose": {"position": {"x": x, "y": 0.0, "z": z},
-                         "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}
-            });
-            self.put(self.pose, s.index(), pose.to_string().as_bytes(), path)?;
+            self.put(self.pose, s.index(), &pose_message::<T>(s), path)?;
             if let Some(png) = s.image_png() {
                 self.put(self.camera, s.index(), &camera_message(camera::ENCODING, s.index(), png), path)?;
             }
@@ -199,6 +191,63 @@ impl<T: Task> McapLog<T> {
         self.writer.finish().map_err(|e| RecordError::io(path, e))?;
         Ok(())
     }
+}
+
+/// A `foxglove.PoseInFrame`, its members in sorted order: the bytes vsn wrote through a
+/// `serde_json::Value` before, written without building one (a recording writes one a step).
+#[derive(Serialize)]
+struct PoseInFrame {
+    frame_id: &'static str,
+    pose: Pose,
+    timestamp: Stamp,
+}
+
+/// A `foxglove.Pose`.
+#[derive(Serialize)]
+struct Pose {
+    orientation: Quaternion,
+    position: Vector3,
+}
+
+/// A `foxglove.Quaternion`.
+#[derive(Serialize)]
+struct Quaternion {
+    w: f64,
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+/// A `foxglove.Vector3`.
+#[derive(Serialize)]
+struct Vector3 {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+/// A Foxglove time.
+#[derive(Serialize)]
+struct Stamp {
+    nsec: u64,
+    sec: u64,
+}
+
+/// The `/vsn/pose` message of step `s`: its position on the floor and [`Task::orientation`],
+/// at its global step's time.
+fn pose_message<T: Task>(s: &T::Step) -> Vec<u8> {
+    let t = s.index().max(0) as u64 * TICK_NS;
+    let [x, z, _] = s.pose();
+    let [qx, qy, qz, qw] = T::orientation(s);
+    let message = PoseInFrame {
+        frame_id: T::FRAME,
+        pose: Pose { orientation: Quaternion { w: qw, x: qx, y: qy, z: qz }, position: Vector3 { x, y: 0.0, z } },
+        timestamp: Stamp { nsec: t % 1_000_000_000, sec: t / 1_000_000_000 },
+    };
+    let mut bytes = Vec::with_capacity(192);
+    // Numbers and a fixed string serialise into memory without failing.
+    let _ = serde_json::to_writer(&mut bytes, &message);
+    bytes
 }
 
 /// The `/vsn/camera` message of the PNG frame `png` at global step `index`, in the channel's
@@ -416,5 +465,65 @@ mod tests {
         let message = <crate::task::Maze as crate::task::Task>::step_message(&row);
         let head: Head = serde_json::from_slice(&message).unwrap();
         assert_eq!((written_episode_index(&message), head.episode_index), (Some(42), 42));
+    }
+
+    /// The pose message as vsn wrote it before, through a `serde_json::Value`.
+    fn pose_as_written_before<T: Task>(s: &T::Step) -> String {
+        let t = s.index().max(0) as u64 * TICK_NS;
+        let stamp = json!({"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000});
+        let [x, z, _] = s.pose();
+        let [qx, qy, qz, qw] = T::orientation(s);
+        json!({
+            "timestamp": stamp, "frame_id": T::FRAME,
+            "pose": {"position": {"x": x, "y": 0.0, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}
+        })
+        .to_string()
+    }
+
+    #[test]
+    fn pose_messages_are_the_bytes_written_through_a_json_value() {
+        use crate::task::house::HouseStepRow;
+        use crate::task::{Maze, ObjectNav};
+        let maze = |index: i64, pose: [f64; 3]| crate::record::StepRow {
+            episode_index: 0,
+            frame_index: 0,
+            index,
+            timestamp: 0.0,
+            action: None,
+            reward: 0.0,
+            done: false,
+            success: false,
+            reached: false,
+            pose,
+            distance: 0.0,
+            state_hash: [0; 32],
+            observation_hash: None,
+            image_png: None,
+            embedding: None,
+            policy: None,
+        };
+        for (index, pose) in [(0, [0.0; 3]), (-4, [-0.0, 1e-300, 7.25]), (12_345_678_901, [3.1, -2.2, -1e9])] {
+            let s = maze(index, pose);
+            assert_eq!(String::from_utf8(pose_message::<Maze>(&s)).unwrap(), pose_as_written_before::<Maze>(&s));
+        }
+        let house = HouseStepRow {
+            episode_index: 0,
+            frame_index: 0,
+            index: 31,
+            action: None,
+            reward: 0.0,
+            done: false,
+            success: false,
+            collided: false,
+            pose: [2.5, -1.25, 40.0],
+            pitch: -0.52,
+            dtg: 0.0,
+            state_hash: [0; 32],
+            observation_hash: None,
+            image_png: None,
+            policy: None,
+        };
+        let written = pose_message::<ObjectNav>(&house);
+        assert_eq!(String::from_utf8(written).unwrap(), pose_as_written_before::<ObjectNav>(&house));
     }
 }

@@ -18,11 +18,12 @@ pub use source::{HouseSource, MAX_STREAM_EPISODES};
 use std::path::Path;
 use std::sync::Arc;
 
+use serde::Serialize;
 use serde_json::{Value, json};
 
 use super::{DerivedSeed, Difference, RecordError, StepChannel, SummaryLine, Task, agent_node};
 use crate::agent::{AgentKind, ExternalChoices};
-use crate::hash::hex;
+use crate::hash::{HexDigest, hex};
 use crate::house::{self, HouseSetName};
 use crate::objectnav::{IndoorAction, IndoorStep, StopRule, chain_step};
 use crate::render::{Image, render_house_top_down};
@@ -37,6 +38,28 @@ impl HouseRunConfig {
     pub fn set_name(&self) -> Result<HouseSetName, RecordError> {
         HouseSetName::parse(&self.testset).map_err(|e| RecordError::Config(e.to_string()))
     }
+}
+
+/// A `/vsn/step` message of a house run, its members in sorted order: the bytes vsn wrote
+/// through a `serde_json::Value` before, written without building one (verify writes one a
+/// step to compare with the log).
+#[derive(Serialize)]
+struct StepMessage<'a> {
+    action: Option<i64>,
+    collided: bool,
+    done: bool,
+    dtg: f64,
+    episode_index: i64,
+    frame_index: i64,
+    index: i64,
+    observation_hash: Option<HexDigest<'a>>,
+    pitch: f64,
+    reward: f64,
+    state_hash: HexDigest<'a>,
+    success: bool,
+    x: f64,
+    yaw: f64,
+    z: f64,
 }
 
 impl Task for ObjectNav {
@@ -216,13 +239,27 @@ impl Task for ObjectNav {
     }
 
     fn step_message(s: &HouseStepRow) -> Vec<u8> {
-        let message = json!({
-            "episode_index": s.episode_index, "frame_index": s.frame_index, "index": s.index,
-            "action": s.action, "reward": s.reward, "done": s.done, "success": s.success, "collided": s.collided,
-            "x": s.pose[0], "z": s.pose[1], "yaw": s.pose[2], "pitch": s.pitch, "dtg": s.dtg,
-            "state_hash": hex(&s.state_hash), "observation_hash": s.observation_hash.map(|h| hex(&h)),
-        });
-        message.to_string().into_bytes()
+        let message = StepMessage {
+            action: s.action,
+            collided: s.collided,
+            done: s.done,
+            dtg: s.dtg,
+            episode_index: s.episode_index,
+            frame_index: s.frame_index,
+            index: s.index,
+            observation_hash: s.observation_hash.as_ref().map(HexDigest),
+            pitch: s.pitch,
+            reward: s.reward,
+            state_hash: HexDigest(&s.state_hash),
+            success: s.success,
+            x: s.pose[0],
+            yaw: s.pose[2],
+            z: s.pose[1],
+        };
+        let mut bytes = Vec::with_capacity(320);
+        // Numbers, booleans and hex digits serialise into memory without failing.
+        let _ = serde_json::to_writer(&mut bytes, &message);
+        bytes
     }
 
     /// Yaw about y, then pitch about the agent's z (its left).
@@ -320,4 +357,50 @@ fn house_boxes(house: &house::House) -> Vec<Value> {
         cube(centre, [2.0 * f.half[0], o.height, 2.0 * f.half[1]], f.yaw, crate::render::map_colour(o.category))
     });
     walls.chain(objects).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::Task;
+
+    /// A house step row with the values given and awkward ones elsewhere.
+    fn row(observation_hash: Option<[u8; 32]>, pose: [f64; 3], pitch: f64, dtg: f64) -> HouseStepRow {
+        HouseStepRow {
+            episode_index: 123_456,
+            frame_index: 0,
+            index: i64::MAX,
+            action: None,
+            reward: -0.0,
+            done: true,
+            success: false,
+            collided: true,
+            pose,
+            pitch,
+            dtg,
+            state_hash: [0xab; 32],
+            observation_hash,
+            image_png: None,
+            policy: None,
+        }
+    }
+
+    #[test]
+    fn step_messages_are_the_bytes_written_through_a_json_value() {
+        let rows = [
+            row(None, [0.1, -2.5e-8, 1e300], 0.0, f64::NAN),
+            row(Some([3; 32]), [-0.0, 17.0, -std::f64::consts::PI], -0.52, f64::INFINITY),
+            HouseStepRow { action: Some(2), frame_index: 9, index: -1, reward: 2.5, ..row(None, [1.0; 3], 0.3, 4.0) },
+        ];
+        for s in &rows {
+            let as_written_before = json!({
+                "episode_index": s.episode_index, "frame_index": s.frame_index, "index": s.index,
+                "action": s.action, "reward": s.reward, "done": s.done, "success": s.success, "collided": s.collided,
+                "x": s.pose[0], "z": s.pose[1], "yaw": s.pose[2], "pitch": s.pitch, "dtg": s.dtg,
+                "state_hash": hex(&s.state_hash), "observation_hash": s.observation_hash.map(|h| hex(&h)),
+            });
+            let message = ObjectNav::step_message(s);
+            assert_eq!(String::from_utf8(message).unwrap(), as_written_before.to_string());
+        }
+    }
 }

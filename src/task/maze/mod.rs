@@ -17,7 +17,7 @@ use serde_json::{Value, json};
 
 use super::{DerivedSeed, Difference, RecordError, StepChannel, StepRecord, SummaryLine, Task, agent_node};
 use crate::agent::{AgentKind, ExternalChoices};
-use crate::hash::hex;
+use crate::hash::HexDigest;
 use crate::render::{Image, render_top_down};
 use crate::sim::AgentPose;
 use crate::world::{MazeSource, Scene, Solid};
@@ -40,8 +40,8 @@ struct StepMessage<'a> {
     x: f64,
     z: f64,
     dir: f64,
-    state_hash: &'a str,
-    observation_hash: Option<String>,
+    state_hash: HexDigest<'a>,
+    observation_hash: Option<HexDigest<'a>>,
 }
 
 impl Task for Maze {
@@ -233,10 +233,13 @@ impl Task for Maze {
             x: s.pose[0],
             z: s.pose[1],
             dir: s.pose[2],
-            state_hash: &hex(&s.state_hash),
-            observation_hash: s.observation_hash.map(|h| hex(&h)),
+            state_hash: HexDigest(&s.state_hash),
+            observation_hash: s.observation_hash.as_ref().map(HexDigest),
         };
-        serde_json::to_vec(&message).unwrap_or_default()
+        let mut bytes = Vec::with_capacity(320);
+        // Numbers, booleans and hex digits serialise into memory without failing.
+        let _ = serde_json::to_writer(&mut bytes, &message);
+        bytes
     }
 
     fn orientation(s: &StepRow) -> [f64; 4] {
