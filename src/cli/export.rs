@@ -89,7 +89,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     interrupt::on_interrupt(interrupt::Kept::Output(out.clone()), None);
     match args.format {
         Format::Lerobot { run, .. } => {
-            let (episodes, frames) = vsn::export::export_lerobot(&run, &out)?;
+            let bar = export_bar(&run, "export lerobot", &out);
+            let (episodes, frames) = vsn::export::export_lerobot(&run, &out, &|| bar.inc(1))?;
+            bar.finish_and_clear();
             super::emit(&format!(
                 "wrote LeRobot {} dataset {}: {episodes} episodes, {frames} frames\n",
                 vsn::export::LEROBOT_VERSION,
@@ -97,7 +99,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             ))?;
         }
         Format::Minari { run, .. } => {
-            let done = vsn::export::export_minari(&run, &out)?;
+            let bar = export_bar(&run, "export minari", &out);
+            let done = vsn::export::export_minari(&run, &out, &|| bar.inc(1))?;
+            bar.finish_and_clear();
             super::emit(&format!(
                 "wrote Minari dataset {} (id {}, {} data, minari_version {}): {} episodes, {} steps, {} bytes\n",
                 out.display(),
@@ -115,9 +119,23 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The progress bar of an export of `run` into `out`: each committed episode verified, then
+/// each read to be written (none where `run` is not a readable recorded run, which the export
+/// then names).
+fn export_bar(run: &std::path::Path, label: &str, out: &std::path::Path) -> indicatif::ProgressBar {
+    let episodes = vsn::record::open_run(run)
+        .map(|any| vsn::on_run!(any, run => run.manifest.completed_episodes, _dir => 0))
+        .unwrap_or(0);
+    let bar = super::progress::bar(2 * episodes as u64, label, episodes == 0);
+    interrupt::on_interrupt(interrupt::Kept::Output(out.to_path_buf()), Some(&bar));
+    bar
+}
+
 #[cfg(feature = "rerun")]
 fn rerun(run: &std::path::Path, episodes: &[usize], out: &std::path::Path) -> anyhow::Result<ExitCode> {
-    let done = vsn::export::export_rerun(run, episodes, out)?;
+    let bar = export_bar(run, "export rerun", out);
+    let done = vsn::export::export_rerun(run, episodes, out, &|| bar.inc(1))?;
+    bar.finish_and_clear();
     super::emit(&format!(
         "wrote Rerun {} recording {}: {} episodes, {} steps, recording id {}\n",
         vsn::export::RERUN_VERSION,

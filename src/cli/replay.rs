@@ -47,7 +47,10 @@ fn integrity_first<T: Task>(args: &Args, run: &Run<T>, decode_images: bool) -> a
     if args.no_verify {
         return Ok(None);
     }
-    let report = verify_run_with(run, decode_images);
+    let bar = progress::bar(run.manifest.completed_episodes as u64, "verify", args.json);
+    interrupt::on_interrupt(interrupt::Kept::Nothing, Some(&bar));
+    let report = verify_run_with(run, decode_images, &|| bar.inc(1));
+    bar.finish_and_clear();
     if report.ok() {
         return Ok(None);
     }
@@ -104,7 +107,7 @@ fn replay_run<T: Task>(args: &Args, run: &Run<T>) -> anyhow::Result<ExitCode> {
     let report = if args.no_verify {
         replayed()?
     } else {
-        match verify_run_beside(run, false, replayed) {
+        match verify_run_beside(run, false, &|| (), replayed) {
             (integrity, Some(replayed)) if integrity.ok() => replayed?,
             (integrity, _) => {
                 bar.finish_and_clear();

@@ -10,6 +10,7 @@ use vsn::record::{open_run, verify_run_with};
 #[cfg(feature = "train")]
 use super::common::training_summary;
 use super::common::{exit_code, integrity_summary};
+use super::{interrupt, progress};
 
 /// Arguments of `vsn verify`.
 #[derive(Debug, clap::Args)]
@@ -28,7 +29,10 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     vsn::on_run!(open_run(&args.run)?, run => {
-        let report = verify_run_with(&run, !args.no_decode);
+        let bar = progress::bar(run.manifest.completed_episodes as u64, "verify", args.json);
+        interrupt::on_interrupt(interrupt::Kept::Nothing, Some(&bar));
+        let report = verify_run_with(&run, !args.no_decode, &|| bar.inc(1));
+        bar.finish_and_clear();
         if args.json {
             let doc = serde_json::json!({"ok": report.ok(), "complete": report.complete(), "report": report});
             super::emit(&format!("{doc}\n"))?;

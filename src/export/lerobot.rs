@@ -135,8 +135,8 @@ impl LeRobotTask for ObjectNav {
 
 /// Writes the LeRobot v3.0 dataset of the complete, intact run in `dir` (of any task) into
 /// `out` (which must not exist yet). Returns the number of episodes and frames.
-pub fn export_lerobot(dir: &Path, out: &Path) -> Result<(usize, usize), RecordError> {
-    on_run!(open_run(dir)?, run => export_run(&run, out), dir => Err(RecordError::Input(format!(
+pub fn export_lerobot(dir: &Path, out: &Path, on_episode: &(dyn Fn() + Sync)) -> Result<(usize, usize), RecordError> {
+    on_run!(open_run(dir)?, run => export_run(&run, out, on_episode), dir => Err(RecordError::Input(format!(
         "{} is a training run (accepted: a recorded run; record a policy's episodes with vsn record --checkpoint RUN)",
         dir.display()
     ))))
@@ -144,7 +144,11 @@ pub fn export_lerobot(dir: &Path, out: &Path) -> Result<(usize, usize), RecordEr
 
 /// The dataset of `run`, written as its episodes are read: one episode's steps and frames in
 /// memory at a time (and the data file's row group being filled), whatever the run's size.
-fn export_run<T: LeRobotTask>(run: &Run<T>, out: &Path) -> Result<(usize, usize), RecordError> {
+fn export_run<T: LeRobotTask>(
+    run: &Run<T>,
+    out: &Path,
+    on_episode: &(dyn Fn() + Sync),
+) -> Result<(usize, usize), RecordError> {
     if out.exists() {
         return Err(RecordError::output(out, "already exists (accepted: a new folder)"));
     }
@@ -154,7 +158,7 @@ fn export_run<T: LeRobotTask>(run: &Run<T>, out: &Path) -> Result<(usize, usize)
     let config = &run.manifest.config;
     // The run's files checked first (a damaged run is refused as damaged), then one task per
     // distinct text, in name order, from the episodes tables alone.
-    let mut episodes = read_intact(run)?.peekable();
+    let mut episodes = read_intact(run, on_episode)?.inspect(|_| on_episode()).peekable();
     let mut tasks: Vec<String> = read_committed_rows(&run.dir, &run.manifest)?.iter().map(T::task_text).collect();
     tasks.sort();
     tasks.dedup();

@@ -193,8 +193,8 @@ impl MinariTask for ObjectNav {
 /// Writes the Minari dataset of the complete, intact run in `dir` (of any task) into `out`,
 /// a folder that must not exist yet, named by the dataset's id `NAME-vN`. Nothing is written
 /// when the run or `out` is refused.
-pub fn export_minari(dir: &Path, out: &Path) -> Result<MinariExport, RecordError> {
-    on_run!(open_run(dir)?, run => export_run(&run, out), dir => Err(RecordError::Input(format!(
+pub fn export_minari(dir: &Path, out: &Path, on_episode: &(dyn Fn() + Sync)) -> Result<MinariExport, RecordError> {
+    on_run!(open_run(dir)?, run => export_run(&run, out, on_episode), dir => Err(RecordError::Input(format!(
         "{} is a training run (accepted: a recorded run; record a policy's episodes with vsn record --checkpoint RUN --images)",
         dir.display()
     ))))
@@ -208,8 +208,11 @@ struct Plan<'a, T: MinariTask> {
     env_spec: Value,
 }
 
-fn export_run<T: MinariTask>(run: &Run<T>, out: &Path) -> Result<MinariExport, RecordError> {
-    let episodes = read_intact(run)?;
+fn export_run<T: MinariTask>(
+    run: &Run<T>,
+    out: &Path,
+    on_episode: &(dyn Fn() + Sync),
+) -> Result<MinariExport, RecordError> {
     let (config, shown) = (&run.manifest.config, run.dir.display());
     let size = config.observe().ok_or_else(|| {
         RecordError::Input(format!(
@@ -237,6 +240,8 @@ fn export_run<T: MinariTask>(run: &Run<T>, out: &Path) -> Result<MinariExport, R
             )
         },
     )?;
+    // The run's files checked last of all, so that what the manifest alone refuses is said at once.
+    let episodes = read_intact(run, on_episode)?.inspect(|_| on_episode());
     let plan = Plan { run, size, dataset_id, env_spec: env_spec::<T>(config, size, kwargs) };
     crate::output::write_whole(out, |partial| write_dataset(&plan, episodes, partial), RecordError::io)
 }

@@ -78,16 +78,26 @@ pub struct RrdSummary {
 }
 
 /// Exports the complete, intact run in `dir` (the episodes `only`, or all) to the new file `out`.
-pub fn export_rerun(dir: &Path, only: &[usize], out: &Path) -> Result<RerunExport, RecordError> {
-    on_run!(open_run(dir)?, run => export_run(&run, only, out), dir => Err(RecordError::Input(format!(
+pub fn export_rerun(
+    dir: &Path,
+    only: &[usize],
+    out: &Path,
+    on_episode: &(dyn Fn() + Sync),
+) -> Result<RerunExport, RecordError> {
+    on_run!(open_run(dir)?, run => export_run(&run, only, out, on_episode), dir => Err(RecordError::Input(format!(
         "{} is a training run (accepted: a recorded run)",
         dir.display()
     ))))
 }
 
 /// Exports `run`: its episodes `only` (all when empty).
-fn export_run<T: RerunTask>(run: &Run<T>, only: &[usize], out: &Path) -> Result<RerunExport, RecordError> {
-    let episodes = read_intact(run)?;
+fn export_run<T: RerunTask>(
+    run: &Run<T>,
+    only: &[usize],
+    out: &Path,
+    on_episode: &(dyn Fn() + Sync),
+) -> Result<RerunExport, RecordError> {
+    let episodes = read_intact(run, on_episode)?.inspect(|_| on_episode());
     let range = run.manifest.config.episode_range();
     if let Some(k) = only.iter().find(|&&k| !range.contains(&k)) {
         return Err(RecordError::Input(format!(

@@ -194,10 +194,12 @@ fn file_problem(path: &Path, name: &str, recorded: &FileSum, limit: Option<u64>)
 
 /// The committed episodes of the run in `run` after [`verify_run`] finds it complete and
 /// undamaged (read one part at a time); otherwise an error that says what is wrong.
+/// `on_episode` is called as each episode is verified (see [`verify_run_with`]).
 pub fn read_intact<T: Task>(
     run: &Run<T>,
+    on_episode: &(dyn Fn() + Sync),
 ) -> Result<impl Iterator<Item = Result<Episode<T>, RecordError>> + use<T>, RecordError> {
-    let report = verify_run(run);
+    let report = verify_run_with(run, true, on_episode);
     if let Some(p) = report.problems.first() {
         return Err(RecordError::damaged(&run.dir, p));
     }
@@ -216,14 +218,16 @@ pub fn read_intact<T: Task>(
 /// Verifies `run` without re-executing it (see the module documentation): everything wrong is
 /// a [`Problem`] in the report.
 pub fn verify_run<T: Task>(run: &Run<T>) -> IntegrityReport {
-    verify_run_with(run, true)
+    verify_run_with(run, true, &|| ())
 }
 
 /// [`verify_run`], decoding the stored images to their observation hashes only with
 /// `decode_images` (every byte is still hashed and compared with the log). A replay passes
 /// false: it re-encodes every frame it renders and compares the bytes, which checks the same.
-pub fn verify_run_with<T: Task>(run: &Run<T>, decode_images: bool) -> IntegrityReport {
-    verify_run_beside(run, decode_images, || ()).0
+/// `on_episode` is called (from any thread) as each committed episode's rows and messages have
+/// been checked, once an episode.
+pub fn verify_run_with<T: Task>(run: &Run<T>, decode_images: bool, on_episode: &(dyn Fn() + Sync)) -> IntegrityReport {
+    verify_run_beside(run, decode_images, on_episode, || ()).0
 }
 
 /// [`verify_run_with`], running `beside` (a replay) on the thread pool while the tables and the
@@ -233,6 +237,7 @@ pub fn verify_run_with<T: Task>(run: &Run<T>, decode_images: bool) -> IntegrityR
 pub fn verify_run_beside<T: Task, R: Send>(
     run: &Run<T>,
     decode_images: bool,
+    on_episode: &(dyn Fn() + Sync),
     beside: impl FnOnce() -> R + Send,
 ) -> (IntegrityReport, Option<R>) {
     let (dir, manifest) = (&run.dir, &run.manifest);
@@ -273,10 +278,10 @@ pub fn verify_run_beside<T: Task, R: Send>(
     }
     let (hashes, beside) = if report.problems.is_empty() {
         let (hashes, result) =
-            rayon::join(|| check_tables_and_log::<T>(dir, manifest, decode_images, &mut report), beside);
+            rayon::join(|| check_tables_and_log::<T>(dir, manifest, decode_images, on_episode, &mut report), beside);
         (hashes, Some(result))
     } else {
-        (check_tables_and_log::<T>(dir, manifest, decode_images, &mut report), None)
+        (check_tables_and_log::<T>(dir, manifest, decode_images, on_episode, &mut report), None)
     };
     let complete = manifest.completed_episodes == config.episode_range().len();
     match (&manifest.content_hash, complete) {
@@ -324,11 +329,12 @@ fn extra_files<C: RunSettings>(dir: &Path, manifest: &Manifest<C>) -> Vec<String
 /// `run.mcap`); returns the episode hashes in order. Memory holds about one episode's rows and
 /// messages a part, whatever the part size. The parts of a run in parts are checked side by
 /// side on the thread pool (see [`check_parts_side_by_side`]); the report is the one checking
-/// them in order gives.
+/// them in order gives. `on_episode` is called once for each committed episode checked.
 fn check_tables_and_log<T: Task>(
     dir: &Path,
     manifest: &Manifest<T::Config>,
     decode_images: bool,
+    on_episode: &(dyn Fn() + Sync),
     report: &mut IntegrityReport,
 ) -> Vec<String> {
     let config = &manifest.config;
@@ -337,8 +343,14 @@ fn check_tables_and_log<T: Task>(
     let episode_range = committed.start as i64..committed.end as i64;
     let mut state = TableState { next_index: 0, dim: None, hashes: Vec::new(), decode_images };
     let mut parts = layout.parts(committed.clone());
+    // Parts checked side by side again in order (a run with problems) were counted once.
+    let mut counted: &(dyn Fn() + Sync) = on_episode;
     if layout.rolling() {
-        parts = check_parts_side_by_side::<T>(dir, manifest, parts, &mut state, report);
+        let all = parts.clone();
+        parts = check_parts_side_by_side::<T>(dir, manifest, parts, on_episode, &mut state, report);
+        if parts != all {
+            counted = &|| ();
+        }
     }
     let mut growing = (!layout.rolling() && !committed.is_empty()).then(|| {
         let complete = manifest.completed_episodes == config.episode_range().len();
@@ -346,7 +358,7 @@ fn check_tables_and_log<T: Task>(
         LogCheck::open(dir, "run.mcap", (limit, complete), report)
     });
     for p in parts {
-        check_part::<T>(dir, manifest, p, growing.as_mut(), &mut state, report);
+        check_part::<T>(dir, manifest, p, growing.as_mut(), counted, &mut state, report);
     }
     if let Some(log) = growing {
         log.finish(episode_range, report);
@@ -365,6 +377,7 @@ fn check_parts_side_by_side<T: Task>(
     dir: &Path,
     manifest: &Manifest<T::Config>,
     parts: Range<usize>,
+    on_episode: &(dyn Fn() + Sync),
     state: &mut TableState,
     report: &mut IntegrityReport,
 ) -> Range<usize> {
@@ -385,7 +398,7 @@ fn check_parts_side_by_side<T: Task>(
         .map(|(p, next_index)| {
             let mut found = IntegrityReport::default();
             let mut mine = TableState { next_index, dim: None, hashes: Vec::new(), decode_images: state.decode_images };
-            check_part::<T>(dir, manifest, p, None, &mut mine, &mut found);
+            check_part::<T>(dir, manifest, p, None, on_episode, &mut mine, &mut found);
             (found, mine)
         })
         .collect();
@@ -403,12 +416,14 @@ fn check_parts_side_by_side<T: Task>(
     parts.end..parts.end
 }
 
-/// Checks part `p`'s tables and log (its own, or `growing`, the run's one log, read on).
+/// Checks part `p`'s tables and log (its own, or `growing`, the run's one log, read on),
+/// calling `on_episode` after each of its episodes.
 fn check_part<T: Task>(
     dir: &Path,
     manifest: &Manifest<T::Config>,
     p: usize,
     growing: Option<&mut LogCheck>,
+    on_episode: &(dyn Fn() + Sync),
     state: &mut TableState,
     report: &mut IntegrityReport,
 ) {
@@ -471,6 +486,7 @@ fn check_part<T: Task>(
         };
         let (ahead, log_problem) = rayon::join(|| take(i + 1, &mut log), check);
         next = ahead;
+        on_episode();
         // After the log's first problem the rest of it is not compared.
         if let Some(problem) = log_problem {
             report.problems.push(problem);
@@ -837,14 +853,20 @@ mod tests {
                 TableState { next_index: 0, dim: None, hashes: Vec::new(), decode_images: true },
             );
             for p in FileLayout::of(&manifest.config).parts(committed(&manifest)) {
-                check_part::<Maze>(&dir, &manifest, p, None, &mut state, &mut report);
+                check_part::<Maze>(&dir, &manifest, p, None, &|| (), &mut state, &mut report);
             }
             (report.problems, report.steps, state.hashes)
         };
         let side_by_side = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             let mut report = IntegrityReport::default();
-            let hashes = pool.install(|| check_tables_and_log::<Maze>(&dir, &manifest, true, &mut report));
+            let checked = std::sync::atomic::AtomicUsize::new(0);
+            let count = || {
+                checked.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            };
+            let hashes = pool.install(|| check_tables_and_log::<Maze>(&dir, &manifest, true, &count, &mut report));
+            // Each episode is counted once, parts checked again in order among them.
+            assert_eq!(checked.into_inner(), 7, "episodes counted as checked");
             (report.problems, report.steps, hashes)
         };
         let swap = |(a, b): (&Path, &Path)| {

@@ -99,7 +99,7 @@ fn view_of<T: Task>(run: &Run<T>, number: usize, options: &ReportOptions) -> Res
     let (n, mut rows, mut figures) = (options.trajectories, Vec::new(), Vec::new());
     let (mut successes, mut failures) = (0, 0);
     // One part in memory at a time; a chosen episode's steps are kept only for its figure.
-    for episode in read_intact(run)? {
+    for episode in read_intact(run, &|| ())? {
         let (steps, row) = episode?;
         let chosen = if row.success() { &mut successes } else { &mut failures };
         if *chosen < n {
