@@ -517,11 +517,12 @@ fn an_interrupted_recording_says_what_it_committed_and_resumes() {
     assert_eq!(resumed["content_hash"].as_str().unwrap(), record(&whole, &["--images"]));
 }
 
-/// `vsn verify` and the exports show their progress on a terminal (episodes checked, then
-/// written), as record and replay do, and print their verdict alone in a pipe or with `--json`.
+/// `vsn verify`, the exports and `vsn report` show their progress on a terminal (episodes
+/// checked, then written), as record and replay do, and print their verdict alone in a pipe or
+/// with `--json`.
 /// The terminal is a pseudo-terminal from util-linux's `script`.
 #[test]
-fn verify_and_exports_show_progress_on_a_terminal_only() {
+fn verify_exports_and_reports_show_progress_on_a_terminal_only() {
     let dir = tmp("progress");
     record(&dir, &["--episodes", "4", "--observe", "32x24", "--images"]);
     let on_terminal = |args: &str| {
@@ -536,11 +537,15 @@ fn verify_and_exports_show_progress_on_a_terminal_only() {
     let exported = dir.with_extension("lerobot");
     let shown = on_terminal(&format!("export lerobot {} --out {}", dir.display(), exported.display()));
     assert!(shown.contains("export lerobot [") && shown.contains("/8") && shown.contains("4 episodes"), "{shown}");
+    let report = dir.with_extension("report");
+    let shown = on_terminal(&format!("report {} --out {}", dir.display(), report.display()));
+    assert!(shown.contains("report [") && shown.contains("/8") && shown.contains("1 run(s)"), "{shown}");
     let piped = exported.with_extension("piped");
     for args in [
         &["verify", dir.to_str().unwrap()][..],
         &["verify", "--json", dir.to_str().unwrap()],
         &["export", "lerobot", dir.to_str().unwrap(), "--out", piped.to_str().unwrap()],
+        &["report", dir.to_str().unwrap(), "--out", dir.with_extension("piped-report").to_str().unwrap()],
     ] {
         let o = Command::new(env!("CARGO_BIN_EXE_vsn")).args(args).env_remove("CI").output().unwrap();
         assert!(o.status.success() && o.stderr.is_empty(), "{}", stderr(&o));

@@ -66,7 +66,7 @@ fn said(kept: &Kept) -> String {
         Kept::Nothing => "interrupted: nothing was written".to_string(),
         Kept::Episodes { dir, episodes } => format!(
             "interrupted: {} of {episodes} episodes committed to {}; continue with vsn record --resume {}",
-            committed_episodes(dir),
+            super::progress::committed_episodes(dir),
             dir.display(),
             dir.display()
         ),
@@ -87,14 +87,6 @@ fn said(kept: &Kept) -> String {
             vsn::output::remove_partial(out);
             format!("interrupted: nothing was written to {}", out.display())
         }
-    }
-}
-
-/// How many episodes the run in `dir` has committed (0 when it has no readable manifest yet).
-fn committed_episodes(dir: &Path) -> usize {
-    match vsn::record::open_run(dir) {
-        Ok(run) => vsn::on_run!(run, r => r.manifest.completed_episodes, _d => 0),
-        Err(_) => 0,
     }
 }
 

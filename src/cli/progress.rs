@@ -4,6 +4,15 @@ use std::io::IsTerminal;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+/// How many episodes the recorded run in `dir` has committed (0 where it has no readable
+/// manifest yet, or is a training run).
+pub fn committed_episodes(dir: &std::path::Path) -> usize {
+    match vsn::record::open_run(dir) {
+        Ok(run) => vsn::on_run!(run, r => r.manifest.completed_episodes, _d => 0),
+        Err(_) => 0,
+    }
+}
+
 /// A progress bar over `len` items, hidden unless stderr is a terminal outside CI.
 pub fn bar(len: u64, label: &str, quiet: bool) -> ProgressBar {
     let visible = !quiet && std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();

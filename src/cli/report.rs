@@ -5,6 +5,8 @@ use std::process::ExitCode;
 
 use vsn::report::{ReportOptions, write_report};
 
+use super::{interrupt, progress};
+
 /// Arguments of `vsn report`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -24,7 +26,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         anyhow::bail!("--trajectories: {} is out of range (accepted: 0 to 50)", args.trajectories);
     }
     let runs: Vec<&std::path::Path> = args.runs.iter().map(PathBuf::as_path).collect();
-    let summary = write_report(&runs, &args.out, &ReportOptions { trajectories: args.trajectories })?;
+    let episodes = runs.iter().map(|run| progress::committed_episodes(run) as u64).sum::<u64>();
+    let bar = progress::bar(2 * episodes, "report", episodes == 0);
+    interrupt::on_interrupt(interrupt::Kept::Output(args.out.clone()), Some(&bar));
+    let options = ReportOptions { trajectories: args.trajectories };
+    let summary = write_report(&runs, &args.out, &options, &|| bar.inc(1))?;
+    bar.finish_and_clear();
     super::emit(&format!(
         "wrote {}: {} run(s), {} images\n",
         args.out.join("index.html").display(),

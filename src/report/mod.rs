@@ -93,13 +93,18 @@ struct RunView {
 
 /// Reads the complete, intact run `run` as the report's run number `number`, with the figures
 /// of its first successes and failures.
-fn view_of<T: Task>(run: &Run<T>, number: usize, options: &ReportOptions) -> Result<RunView, ReportError> {
+fn view_of<T: Task>(
+    run: &Run<T>,
+    number: usize,
+    options: &ReportOptions,
+    on_episode: &(dyn Fn() + Sync),
+) -> Result<RunView, ReportError> {
     let config = &run.manifest.config;
     let source = T::source(config)?;
     let (n, mut rows, mut figures) = (options.trajectories, Vec::new(), Vec::new());
     let (mut successes, mut failures) = (0, 0);
     // One part in memory at a time; a chosen episode's steps are kept only for its figure.
-    for episode in read_intact(run, &|| ())? {
+    for episode in read_intact(run, on_episode)?.inspect(|_| on_episode()) {
         let (steps, row) = episode?;
         let chosen = if row.success() { &mut successes } else { &mut failures };
         if *chosen < n {
@@ -147,8 +152,14 @@ fn view_of<T: Task>(run: &Run<T>, number: usize, options: &ReportOptions) -> Res
     })
 }
 
-/// Writes the report of `runs` (complete, intact run directories) into the new folder `out`.
-pub fn write_report(runs: &[&Path], out: &Path, options: &ReportOptions) -> Result<ReportSummary, ReportError> {
+/// Writes the report of `runs` (complete, intact run directories) into the new folder `out`;
+/// `on_episode` is called as each recorded episode is verified and again as it is read.
+pub fn write_report(
+    runs: &[&Path],
+    out: &Path,
+    options: &ReportOptions,
+    on_episode: &(dyn Fn() + Sync),
+) -> Result<ReportSummary, ReportError> {
     if runs.is_empty() {
         return Err(ReportError::Options(
             "no runs to report (accepted: one or more run directories, recorded or training)".to_string(),
@@ -160,7 +171,7 @@ pub fn write_report(runs: &[&Path], out: &Path, options: &ReportOptions) -> Resu
     let (mut views, mut curves) = (Vec::new(), Vec::new());
     for dir in runs {
         let number = views.len() + 1;
-        on_run!(open_run(dir)?, run => views.push(view_of(&run, number, options)?), dir => curves.push(learning_rows(&dir)?));
+        on_run!(open_run(dir)?, run => views.push(view_of(&run, number, options, on_episode)?), dir => curves.push(learning_rows(&dir)?));
     }
     crate::output::write_whole(
         out,
