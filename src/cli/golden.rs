@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use vsn::record::{golden_of, open_run, verify_run};
+use vsn::record::{golden_of, open_run, verify_run_with};
 
 use super::common::integrity_summary;
 
@@ -53,11 +53,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let (text, episodes) = vsn::on_run!(open_run(&args.run)?, run => {
         // A golden is what later runs are judged by: it is only made from a run that verifies.
-        let report = verify_run(&run);
-        if !args.no_verify && !report.ok() {
-            super::emit(&integrity_summary(&args.run, &report))?;
-            eprintln!("vsn: no golden written: {} does not verify (or give --no-verify)", args.run.display());
-            return Ok(ExitCode::from(1));
+        if !args.no_verify {
+            let bar = super::progress::bar(run.manifest.completed_episodes as u64, "verify", false);
+            let report = verify_run_with(&run, true, &|| bar.inc(1));
+            bar.finish_and_clear();
+            if !report.ok() {
+                super::emit(&integrity_summary(&args.run, &report))?;
+                eprintln!("vsn: no golden written: {} does not verify (or give --no-verify)", args.run.display());
+                return Ok(ExitCode::from(1));
+            }
         }
         let golden = golden_of(&run)?;
         (serde_json::to_string_pretty(&golden)?, golden.episodes.len())
