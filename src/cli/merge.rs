@@ -32,7 +32,8 @@ fn merge_runs<T: Task>(args: &Args, first: Run<T>) -> anyhow::Result<ExitCode> {
         shards.push(Run::<T>::open(dir)?);
     }
     let total = shards[0].manifest.config.episodes() as u64;
-    let bar = progress::bar(total, "merge", args.json);
+    // Each episode verified in its shard, then written.
+    let bar = progress::bar(2 * total, "merge", args.json);
     // An interrupted merge keeps its committed parts; recording the rest gives the merged run.
     interrupt::on_interrupt(interrupt::Kept::Episodes { dir: args.out.clone(), episodes: total as usize }, Some(&bar));
     let manifest = merge::<T>(&shards, &args.out, &|| bar.inc(1))?;

@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use super::integrity::verify_run;
+use super::integrity::verify_run_with;
 use super::layout::{FileLayout, read_committed};
 use super::manifest::Manifest;
 use super::run::{RunWriter, utc_now};
@@ -14,7 +14,8 @@ use crate::task::{RunSettings, Task};
 
 /// Merges complete, intact shard runs covering shards 0..N exactly once into a new run in
 /// `out`; refuses shards of different configurations, duplicates and gaps. `on_episode` is
-/// called as each episode is written. Returns the merged manifest.
+/// called as each shard's episode is verified, and again as each episode is written. Returns
+/// the merged manifest.
 pub fn merge<T: Task>(
     shards: &[Run<T>],
     out: &Path,
@@ -29,7 +30,7 @@ pub fn merge<T: Task>(
     }
     let mut parts: Vec<(usize, &Run<T>)> = Vec::new();
     for run in shards {
-        let report = verify_run(run);
+        let report = verify_run_with(run, true, on_episode);
         let dir = run.dir.display();
         if let Some(problem) = report.problems.first() {
             return Err(RecordError::damaged(&run.dir, problem));
