@@ -123,8 +123,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 /// each read to be written (none where `run` is not a readable recorded run, which the export
 /// then names).
 fn export_bar(run: &std::path::Path, label: &str, out: &std::path::Path) -> indicatif::ProgressBar {
-    let episodes = super::progress::committed_episodes(run) as u64;
-    let bar = super::progress::bar(2 * episodes, label, episodes == 0);
+    let bar = super::progress::verified_then_read(&[run], label);
     interrupt::on_interrupt(interrupt::Kept::Output(out.to_path_buf()), Some(&bar));
     bar
 }

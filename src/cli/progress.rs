@@ -13,6 +13,14 @@ pub fn committed_episodes(dir: &std::path::Path) -> usize {
     }
 }
 
+/// A bar over the committed episodes of the recorded runs `runs`, each counted as it is
+/// verified and again as it is read (hidden where none is a readable recorded run: the command
+/// then names what it is).
+pub fn verified_then_read(runs: &[&std::path::Path], label: &str) -> ProgressBar {
+    let episodes: u64 = runs.iter().map(|run| committed_episodes(run) as u64).sum();
+    bar(2 * episodes, label, episodes == 0)
+}
+
 /// A progress bar over `len` items, hidden unless stderr is a terminal outside CI.
 pub fn bar(len: u64, label: &str, quiet: bool) -> ProgressBar {
     let visible = !quiet && std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();

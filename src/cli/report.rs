@@ -26,8 +26,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         anyhow::bail!("--trajectories: {} is out of range (accepted: 0 to 50)", args.trajectories);
     }
     let runs: Vec<&std::path::Path> = args.runs.iter().map(PathBuf::as_path).collect();
-    let episodes = runs.iter().map(|run| progress::committed_episodes(run) as u64).sum::<u64>();
-    let bar = progress::bar(2 * episodes, "report", episodes == 0);
+    let bar = progress::verified_then_read(&runs, "report");
     interrupt::on_interrupt(interrupt::Kept::Output(args.out.clone()), Some(&bar));
     let options = ReportOptions { trajectories: args.trajectories };
     let summary = write_report(&runs, &args.out, &options, &|| bar.inc(1))?;

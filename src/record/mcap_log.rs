@@ -233,16 +233,23 @@ struct Stamp {
     sec: u64,
 }
 
+impl Stamp {
+    /// The time of global step `index` (log time = index × tick).
+    fn at(index: i64) -> Stamp {
+        let t = index.max(0) as u64 * TICK_NS;
+        Stamp { nsec: t % 1_000_000_000, sec: t / 1_000_000_000 }
+    }
+}
+
 /// The `/vsn/pose` message of step `s`: its position on the floor and [`Task::orientation`],
 /// at its global step's time.
 fn pose_message<T: Task>(s: &T::Step) -> Vec<u8> {
-    let t = s.index().max(0) as u64 * TICK_NS;
     let [x, z, _] = s.pose();
     let [qx, qy, qz, qw] = T::orientation(s);
     let message = PoseInFrame {
         frame_id: T::FRAME,
         pose: Pose { orientation: Quaternion { w: qw, x: qx, y: qy, z: qz }, position: Vector3 { x, y: 0.0, z } },
-        timestamp: Stamp { nsec: t % 1_000_000_000, sec: t / 1_000_000_000 },
+        timestamp: Stamp::at(s.index()),
     };
     let mut bytes = Vec::with_capacity(192);
     // Numbers and a fixed string serialise into memory without failing.
@@ -258,10 +265,9 @@ pub(crate) fn camera_message(encoding: &str, index: i64, png: &[u8]) -> Vec<u8> 
     if encoding == "json" { camera::json_message(t, png) } else { camera::message(t, png) }
 }
 
-/// A Foxglove time at global step `index`.
+/// A Foxglove time at global step `index`, as a JSON value (for the messages built as one).
 fn time(index: i64) -> Value {
-    let t = index.max(0) as u64 * TICK_NS;
-    json!({"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000})
+    json!(Stamp::at(index))
 }
 
 static IDENTITY_POSE: std::sync::LazyLock<Value> = std::sync::LazyLock::new(
