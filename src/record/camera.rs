@@ -22,9 +22,9 @@ pub struct CompressedImage {
     /// Frame of reference of the image.
     #[prost(string, tag = "4")]
     pub frame_id: String,
-    /// The compressed image's bytes.
-    #[prost(bytes = "vec", tag = "2")]
-    pub data: Vec<u8>,
+    /// The compressed image's bytes (decoding from `Bytes` shares them instead of copying).
+    #[prost(bytes = "bytes", tag = "2")]
+    pub data: prost::bytes::Bytes,
     /// The image format (`png`).
     #[prost(string, tag = "3")]
     pub format: String,
@@ -82,14 +82,37 @@ pub(crate) fn schema() -> Vec<u8> {
 /// The `/vsn/camera` message of the PNG frame `png` at `nanoseconds` of log time: what the log
 /// holds and what `vsn verify` expects there.
 pub(crate) fn message(nanoseconds: u64, png: &[u8]) -> Vec<u8> {
+    CompressedImage { data: prost::bytes::Bytes::copy_from_slice(png), ..header(nanoseconds) }.encode_to_vec()
+}
+
+/// The message's fields but its PNG.
+fn header(nanoseconds: u64) -> CompressedImage {
     let (seconds, nanos) = ((nanoseconds / 1_000_000_000) as i64, (nanoseconds % 1_000_000_000) as i32);
     CompressedImage {
         timestamp: Some(Timestamp { seconds, nanos }),
         frame_id: "camera".to_string(),
-        data: png.to_vec(),
+        data: prost::bytes::Bytes::new(),
         format: "png".to_string(),
     }
-    .encode_to_vec()
+}
+
+/// Whether `data` is byte for byte [`message`]`(nanoseconds, png)`, compared around the PNG in
+/// place instead of building that message (a copy of every frame). prost writes a message's
+/// fields in the order of their tags: the timestamp (1), the PNG (2: its key, its length, its
+/// bytes), the format (3) and the frame (4).
+pub(crate) fn is_message(nanoseconds: u64, png: &[u8], data: &[u8]) -> bool {
+    if png.is_empty() {
+        return message(nanoseconds, png) == data;
+    }
+    let fields = header(nanoseconds);
+    let mut head = CompressedImage { timestamp: fields.timestamp, ..Default::default() }.encode_to_vec();
+    head.push(0x12);
+    prost::encoding::encode_varint(png.len() as u64, &mut head);
+    let tail = CompressedImage { timestamp: None, ..fields }.encode_to_vec();
+    data.len() == head.len() + png.len() + tail.len()
+        && data[..head.len()] == head[..]
+        && data[head.len()..][..png.len()] == *png
+        && data[head.len() + png.len()..] == tail[..]
 }
 
 /// The same message as logs written before held it: JSON with the PNG in base64.
@@ -104,9 +127,9 @@ pub(crate) fn json_message(nanoseconds: u64, png: &[u8]) -> Vec<u8> {
 
 /// Whether `data` decodes as the channel's message in `encoding` (`protobuf`, or the older
 /// `json`), or what is wrong with it.
-pub(crate) fn check(encoding: &str, data: &[u8]) -> Result<(), String> {
+pub(crate) fn check(encoding: &str, data: &prost::bytes::Bytes) -> Result<(), String> {
     match encoding {
-        ENCODING => CompressedImage::decode(data).map(|_| ()).map_err(|e| e.to_string()),
+        ENCODING => CompressedImage::decode(data.clone()).map(|_| ()).map_err(|e| e.to_string()),
         "json" => serde_json::from_slice::<serde::de::IgnoredAny>(data).map(|_| ()).map_err(|e| e.to_string()),
         other => Err(format!("message encoding '{other}' (accepted: protobuf, json)")),
     }
@@ -122,13 +145,35 @@ mod tests {
         let bytes = message(12_300_000_000, &png);
         let image = CompressedImage::decode(bytes.as_slice()).unwrap();
         assert_eq!(image.timestamp, Some(Timestamp { seconds: 12, nanos: 300_000_000 }));
-        assert_eq!(
-            (image.frame_id.as_str(), image.format.as_str(), image.data.as_slice()),
-            ("camera", "png", &png[..])
-        );
+        assert_eq!((image.frame_id.as_str(), image.format.as_str(), image.data.as_ref()), ("camera", "png", &png[..]));
         assert!(bytes.len() < png.len() + 32, "no base64: {} bytes for {}", bytes.len(), png.len());
-        assert!(check(ENCODING, &bytes).is_ok() && check("json", &json_message(0, &png)).is_ok());
-        assert!(check(ENCODING, &[0xff, 0xff]).is_err() && check("cbor", &bytes).is_err());
+        let shared = prost::bytes::Bytes::from;
+        assert!(
+            check(ENCODING, &shared(bytes.clone())).is_ok() && check("json", &shared(json_message(0, &png))).is_ok()
+        );
+        assert!(check(ENCODING, &shared(vec![0xff, 0xff])).is_err() && check("cbor", &shared(bytes)).is_err());
+    }
+
+    /// The message compared in place is the message built, and a message that differs from it
+    /// anywhere (one byte, its length, its time) is not.
+    #[test]
+    fn a_message_compared_in_place_is_the_one_built() {
+        for len in [0, 1, 127, 128, 300, 20_000] {
+            let png: Vec<u8> = (0..len).map(|i| (i * 7 % 251) as u8).collect();
+            for t in [0, 100_000_000, 12_300_000_000, u64::MAX / 3] {
+                let built = message(t, &png);
+                assert!(is_message(t, &png, &built), "{len} bytes at {t}");
+                assert!(!is_message(t + 100_000_000, &png, &built) && !is_message(t, &png, &built[1..]));
+                for at in [0, built.len() / 2, built.len() - 1] {
+                    let mut changed = built.clone();
+                    changed[at] ^= 1;
+                    assert!(!is_message(t, &png, &changed), "{len} bytes at {t}, byte {at} changed");
+                }
+                let mut longer = built.clone();
+                longer.push(0);
+                assert!(!is_message(t, &png, &longer));
+            }
+        }
     }
 
     #[test]

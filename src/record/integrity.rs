@@ -14,7 +14,7 @@ use serde::Serialize;
 
 use super::layout::{Episode, FileLayout, committed, read_committed};
 use super::manifest::{FileSum, Manifest};
-use super::mcap_log::{LogMessage, LogReader, camera_message};
+use super::mcap_log::{LogMessage, LogReader, is_camera_message};
 use super::{RecordError, Run};
 use crate::hash::hex;
 use crate::render::Image;
@@ -601,7 +601,7 @@ impl LogCheck {
 /// messages (tick, encoding, bytes), and whether its end marker was found.
 struct EpisodeMessages {
     steps: Vec<(i64, Vec<u8>)>,
-    images: Vec<(u64, String, Vec<u8>)>,
+    images: Vec<(u64, String, prost::bytes::Bytes)>,
     ended: bool,
 }
 
@@ -627,7 +627,7 @@ fn compare_log<T: Task>(name: &str, k: i64, rows: &[T::Step], read: &EpisodeMess
     let same_images = framed.len() == read.images.len()
         && framed.par_iter().zip(&read.images).all(|(r, (t, encoding, data))| {
             *t == r.index().max(0) as u64
-                && r.image_png().is_some_and(|png| camera_message(encoding, r.index(), png) == *data)
+                && r.image_png().is_some_and(|png| is_camera_message(encoding, r.index(), png, data))
         });
     if !same_images {
         return Some(Problem::file(name, format!("episode {k}: its camera images are not the steps table's")));
@@ -782,7 +782,7 @@ mod tests {
             distance: 0.0,
             state_hash: [0; 32],
             observation_hash: Some(image.sha256()),
-            image_png: Some(png),
+            image_png: Some(png.into()),
             embedding: None,
             policy: None,
         }

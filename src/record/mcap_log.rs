@@ -37,30 +37,49 @@ pub(crate) struct McapLog<T> {
     task: std::marker::PhantomData<T>,
 }
 
-/// How vsn writes MCAP files: zstd chunks at level 1, compressed on the calling thread, the
-/// library named `vsn VERSION`. Level 1 compresses a chunk of camera frames 1.7x faster than
-/// zstd's default 3 for 2.7 % more bytes (`zstd -b1 -e3` on a part of 80x60 frames): the chunks
-/// are mostly PNG, whose only redundancy is a view shown again, which level 1 finds too.
-pub(crate) fn write_options() -> mcap::WriteOptions {
-    mcap::WriteOptions::new()
+/// The zstd level of the log of a run that stores images. mcap 0.26 passes its `u32` level to
+/// zstd as an `i32`, so this is written as `-1i32 as u32`. A negative level stores the
+/// literals raw: the PNG bytes a camera chunk is made of gain little from Huffman coding, and
+/// the repeats a random walk shows (turning back, bumping into a wall) are still found as
+/// matches. Rewriting the 606 MB of messages of a 30-episode 224x224 log (`docs/recording.md`):
+/// 317 MB against 331 MB at level 1 with 1 MiB chunks, written 1.8x and read 4.6x as fast.
+const IMAGE_LOG_LEVEL: i32 = -1;
+
+/// The chunk size of the log of a run that stores images: a chunk spans several frames, so
+/// fewer repeats are cut off by a chunk boundary than at mcap's default 1 MiB. A reader holds
+/// one chunk at a time.
+const IMAGE_LOG_CHUNK_BYTES: u64 = 4 << 20;
+
+/// How vsn writes MCAP files: zstd chunks, compressed on the calling thread, the library named
+/// `vsn VERSION`. A log without images is at level 1: its JSON messages need zstd's Huffman
+/// coding (level -1 would write 36 % more bytes for no faster reading), and level 1
+/// compresses 1.7x faster than zstd's default 3 for 2.7 % more bytes. A log with images is at
+/// [`IMAGE_LOG_LEVEL`] in chunks of [`IMAGE_LOG_CHUNK_BYTES`].
+pub(crate) fn write_options(images: bool) -> mcap::WriteOptions {
+    let options = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
-        .compression_level(1)
         .compression_threads(0)
         .profile("")
-        .library(format!("vsn {}", env!("CARGO_PKG_VERSION")))
+        .library(format!("vsn {}", env!("CARGO_PKG_VERSION")));
+    if images {
+        options.compression_level(IMAGE_LOG_LEVEL as u32).chunk_size(Some(IMAGE_LOG_CHUNK_BYTES))
+    } else {
+        options.compression_level(1)
+    }
 }
 
-/// A new MCAP file at `path` as vsn writes them ([`write_options`]).
-pub(crate) fn create_writer(path: &Path) -> Result<mcap::Writer<BufWriter<File>>, RecordError> {
+/// A new MCAP file at `path` as vsn writes them ([`write_options`]; `images`: a log of stored images).
+pub(crate) fn create_writer(path: &Path, images: bool) -> Result<mcap::Writer<BufWriter<File>>, RecordError> {
     let file = File::create(path).map_err(|e| RecordError::io(path, e))?;
-    write_options().create(BufWriter::new(file)).map_err(|e| RecordError::io(path, e))
+    write_options(images).create(BufWriter::new(file)).map_err(|e| RecordError::io(path, e))
 }
 
 impl<T: Task> McapLog<T> {
-    /// Creates the file with its schemas and channels, and the run's manifest as metadata.
-    pub(crate) fn create(path: &Path, manifest_json: &str) -> Result<Self, RecordError> {
+    /// Creates the file with its schemas and channels, and the run's manifest as metadata;
+    /// `images`: the run stores images ([`write_options`]).
+    pub(crate) fn create(path: &Path, manifest_json: &str, images: bool) -> Result<Self, RecordError> {
         let io = |e: mcap::McapError| RecordError::io(path, e);
-        let mut writer = create_writer(path)?;
+        let mut writer = create_writer(path, images)?;
         let none = BTreeMap::new();
         let channel = |w: &mut mcap::Writer<_>, name: &str, schema: &str, topic: &str| -> Result<u16, RecordError> {
             let id = w.add_schema(name, "jsonschema", schema.as_bytes()).map_err(io)?;
@@ -265,6 +284,13 @@ pub(crate) fn camera_message(encoding: &str, index: i64, png: &[u8]) -> Vec<u8> 
     if encoding == "json" { camera::json_message(t, png) } else { camera::message(t, png) }
 }
 
+/// Whether `data` is [`camera_message`]`(encoding, index, png)` (a protobuf one compared in
+/// place, without building it).
+pub(crate) fn is_camera_message(encoding: &str, index: i64, png: &[u8], data: &[u8]) -> bool {
+    let t = index.max(0) as u64 * TICK_NS;
+    if encoding == "json" { camera::json_message(t, png) == data } else { camera::is_message(t, png, data) }
+}
+
 /// A Foxglove time at global step `index`, as a JSON value (for the messages built as one).
 fn time(index: i64) -> Value {
     json!(Stamp::at(index))
@@ -329,7 +355,7 @@ pub enum LogMessage {
     End(i64),
     /// A `/vsn/camera` message: its global step (log time in ticks), its channel's message
     /// encoding, and its bytes.
-    Camera(u64, String, Vec<u8>),
+    Camera(u64, String, prost::bytes::Bytes),
     /// Any other message of the log's channels (checked to decode).
     Other,
 }
@@ -424,7 +450,7 @@ impl LogReader {
                 }
             }
             "/vsn/camera" => {
-                let encoding = message.channel.message_encoding.clone();
+                let (encoding, data) = (message.channel.message_encoding.clone(), data.into());
                 camera::check(&encoding, &data).map_err(|e| bad("/vsn/camera", &e))?;
                 LogMessage::Camera(message.log_time / TICK_NS, encoding, data)
             }
@@ -531,5 +557,94 @@ mod tests {
         };
         let written = pose_message::<ObjectNav>(&house);
         assert_eq!(String::from_utf8(written).unwrap(), pose_as_written_before::<ObjectNav>(&house));
+    }
+
+    /// The type of the literals section (RFC 8878 3.1.1.3.1.1: 0 raw, 1 RLE, 2 Huffman-coded,
+    /// 3 Huffman-coded with the previous block's table) of every compressed block of the zstd
+    /// frames in `data`.
+    fn literals_types(mut data: &[u8]) -> Vec<u8> {
+        let mut types = Vec::new();
+        while !data.is_empty() {
+            assert_eq!(data[..4], [0x28, 0xb5, 0x2f, 0xfd], "a zstd frame");
+            let descriptor = data[4];
+            let (content_size, single_segment) = (descriptor >> 6, (descriptor >> 5) & 1 == 1);
+            let dictionary = [0, 1, 2, 4][usize::from(descriptor & 3)];
+            let content_bytes = match content_size {
+                0 => usize::from(single_segment),
+                1 => 2,
+                2 => 4,
+                _ => 8,
+            };
+            let mut at = 5 + usize::from(!single_segment) + dictionary + content_bytes;
+            loop {
+                let header = u32::from_le_bytes([data[at], data[at + 1], data[at + 2], 0]);
+                let (last, kind, size) = (header & 1 == 1, (header >> 1) & 3, (header >> 3) as usize);
+                at += 3;
+                match kind {
+                    0 => at += size,
+                    1 => at += 1,
+                    2 => {
+                        types.push(data[at] & 3);
+                        at += size;
+                    }
+                    _ => panic!("a reserved zstd block type"),
+                }
+                if last {
+                    break;
+                }
+            }
+            at += 4 * usize::from((descriptor >> 2) & 1);
+            data = &data[at..];
+        }
+        types
+    }
+
+    /// A log of stored images is compressed at zstd level -1, which stores literals raw
+    /// (every compressed block's literals raw or RLE), in chunks larger than mcap's default;
+    /// a log without images at level 1, which Huffman-codes them.
+    #[test]
+    fn image_logs_store_literals_raw_and_other_logs_huffman_code_them() {
+        use crate::record::{RunConfig, record};
+        use crate::task::Maze;
+        let literals_of = |images: bool| {
+            let dir = std::env::temp_dir().join(format!("vsn-log-literals-{images}-{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&dir);
+            let config = RunConfig {
+                testset: "vsn-s3".to_string(),
+                agent: "random".to_string(),
+                seed: 5,
+                reward: "distance".to_string(),
+                forward_step: 0.7,
+                turn_step: 45.0,
+                max_steps: 300,
+                observe: Some([80, 60]),
+                images,
+                image_compression: None,
+                episodes: 2,
+                encoder: None,
+                shard: None,
+                maze_stream: false,
+                episodes_per_file: 1000,
+                policy: None,
+                external: None,
+            };
+            record::<Maze>(&dir, config, None, &|| {}).unwrap();
+            let log = std::fs::read(dir.join("log/part-000000.mcap")).unwrap();
+            let (mut types, mut largest) = (Vec::new(), 0);
+            for record in mcap::read::LinearReader::new(&log).unwrap() {
+                if let mcap::records::Record::Chunk { header, data } = record.unwrap() {
+                    assert_eq!(header.compression, "zstd");
+                    largest = largest.max(header.uncompressed_size);
+                    types.extend(literals_types(&data));
+                }
+            }
+            let _ = std::fs::remove_dir_all(&dir);
+            (types, largest)
+        };
+        let (with_images, largest) = literals_of(true);
+        assert!(!with_images.is_empty() && with_images.iter().all(|&t| t <= 1), "{with_images:?}");
+        assert!(largest > 1 << 20, "a chunk of {largest} bytes");
+        let (without, _) = literals_of(false);
+        assert!(without.iter().any(|&t| t >= 2), "{without:?}");
     }
 }

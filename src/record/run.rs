@@ -295,7 +295,8 @@ impl<'a, T: Task> RunWriter<'a, T> {
             // A resumed run rewrites its MCAP from the stored rows, then continues it; until the
             // new log replaces the old, the manifest keeps the old log's sum.
             let writing = dir.join(if resume { "run.mcap.resume" } else { "run.mcap" });
-            Some((McapLog::create(&writing, &manifest_text)?, GrowingSum::default(), writing))
+            let images = manifest.config.images();
+            Some((McapLog::create(&writing, &manifest_text, images)?, GrowingSum::default(), writing))
         };
         let hashes = Vec::with_capacity(manifest.config.episode_range().len().min(1 << 20));
         Ok(RunWriter {
@@ -337,7 +338,7 @@ impl<'a, T: Task> RunWriter<'a, T> {
         let steps = StepsTable::create(&self.dir.join(self.layout.table_name("steps", part)), images);
         let log = if self.layout.rolling() {
             let tmp = self.dir.join(self.layout.log_name(part)).with_extension("mcap.tmp");
-            Some((McapLog::create(&tmp, &self.manifest_text)?, tmp))
+            Some((McapLog::create(&tmp, &self.manifest_text, config.images())?, tmp))
         } else {
             None
         };

@@ -259,7 +259,7 @@ pub fn first_difference(recorded: &TrainStep, replayed: &TrainStep) -> Option<(&
 pub fn write_log(path: &Path, train_json: &str, steps: &[TrainStep], row: &UpdateRow) -> Result<(), TrainError> {
     let io = |e: mcap::McapError| TrainError::from(RecordError::io(path, e));
     let tmp = path.with_extension("mcap.tmp");
-    let mut writer = crate::record::create_mcap_writer(&tmp)?;
+    let mut writer = crate::record::create_mcap_writer(&tmp, false)?;
     let none = BTreeMap::new();
     let step_schema = writer
         .add_schema("vsn.TrainStep", "jsonschema", include_str!("../../schemas/vsn.TrainStep.json").as_bytes())
