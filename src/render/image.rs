@@ -85,21 +85,21 @@ impl EpisodePngs {
         EpisodePngs { compression, first_step: BTreeMap::new() }
     }
 
-    /// The PNG of `image` (SHA-256 `hash`), shown at `step`: a copy of the PNG that `stored`
-    /// gives for the step that first showed the same frame, else newly encoded.
-    pub fn png<'a>(
+    /// The PNG of `image` (SHA-256 `hash`), shown at `step`: the PNG that `stored` gives for
+    /// the step that first showed the same frame (shared, not copied), else newly encoded.
+    pub fn png(
         &mut self,
         step: usize,
         hash: &[u8; 32],
         image: &Image,
-        stored: impl FnOnce(usize) -> Option<&'a [u8]>,
-    ) -> Result<Vec<u8>, RenderError> {
+        stored: impl FnOnce(usize) -> Option<bytes::Bytes>,
+    ) -> Result<bytes::Bytes, RenderError> {
         if let Some(bytes) = self.first_step.get(hash).and_then(|&first| stored(first)) {
-            return Ok(bytes.to_vec());
+            return Ok(bytes);
         }
         let png = image.to_png_with(self.compression)?;
         self.first_step.insert(*hash, step);
-        Ok(png)
+        Ok(png.into())
     }
 }
 
@@ -208,11 +208,11 @@ mod tests {
         let mut pngs = EpisodePngs::new(ImageCompression::Fast);
         let first = pngs.png(0, &a.sha256(), &a, |_| panic!("nothing is stored yet")).unwrap();
         assert_eq!(first, a.to_png_with(ImageCompression::Fast).unwrap());
-        let stored = vec![1, 2, 3];
+        let stored = bytes::Bytes::from_static(&[1, 2, 3]);
         let again = pngs
             .png(1, &a.sha256(), &a, |step| {
                 assert_eq!(step, 0, "the step that first showed the frame");
-                Some(&stored[..])
+                Some(stored.clone())
             })
             .unwrap();
         assert_eq!(again, stored, "a repeated frame is not encoded again");

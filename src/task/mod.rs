@@ -26,8 +26,8 @@ pub use measures::{Measure, Measures, Summary};
 pub(crate) use policy::load_policy;
 pub use policy::{PolicyFor, load_policy_fresh};
 pub(crate) use table::{
-    ParquetFile, StepReader, StepsTable, column, hash32, policy_columns, policy_fields, read_batches, read_policy,
-    write_batch,
+    ImageCells, ParquetFile, StepReader, StepsTable, column, hash32, policy_columns, policy_fields, read_batches,
+    read_policy, write_batch,
 };
 pub use table::{PolicyStep, episode_file, read_all_steps};
 

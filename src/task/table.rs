@@ -9,10 +9,15 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use arrow_array::builder::{BooleanBuilder, FixedSizeListBuilder, Float32Builder, Float64Builder};
-use arrow_array::{Array, ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, Float64Array, RecordBatch};
-use arrow_schema::{DataType, Field};
+use arrow_array::types::Int32Type;
+use arrow_array::{
+    Array, ArrayRef, BinaryArray, BooleanArray, DictionaryArray, FixedSizeListArray, Float32Array, Float64Array,
+    RecordBatch,
+};
+use arrow_schema::{DataType, Field, FieldRef, Schema};
+use bytes::Bytes;
 use parquet::arrow::ArrowWriter;
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::arrow::arrow_reader::{ArrowReaderMetadata, ArrowReaderOptions, ParquetRecordBatchReaderBuilder};
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::{EnabledStatistics, WriterProperties};
@@ -326,7 +331,8 @@ pub fn read_all_steps<T: Task>(path: &Path) -> Result<Vec<T::Step>, RecordError>
     Ok(rows)
 }
 
-/// A reader of `path`'s record batches of `rows` rows, its schema tag checked.
+/// A reader of `path`'s record batches of `rows` rows, its schema tag checked; a steps table's
+/// stored PNGs are read as they are stored, dictionary-encoded ([`ImageCells`]).
 fn batch_reader(
     path: &Path,
     schema_name: &str,
@@ -335,8 +341,8 @@ fn batch_reader(
     let file = File::open(path).map_err(|e| RecordError::io(path, e))?;
     let corrupt =
         |e: parquet::errors::ParquetError| RecordError::corrupt(path, format!("not a readable Parquet file ({e})"));
-    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(corrupt)?;
-    let tag = builder
+    let metadata = ArrowReaderMetadata::load(&file, ArrowReaderOptions::new()).map_err(corrupt)?;
+    let tag = metadata
         .metadata()
         .file_metadata()
         .key_value_metadata()
@@ -347,7 +353,77 @@ fn batch_reader(
             format!("table schema {} is not supported (accepted: {schema_name})", tag.as_deref().unwrap_or("(none)")),
         ));
     }
-    builder.with_batch_size(rows).build().map_err(corrupt)
+    let metadata = images_as_dictionary(metadata).map_err(corrupt)?;
+    ParquetRecordBatchReaderBuilder::new_with_metadata(file, metadata).with_batch_size(rows).build().map_err(corrupt)
+}
+
+/// The type [`IMAGE_COLUMN`] is read as: the PNGs of a row group once, in its dictionary, and
+/// each row an index into it.
+fn image_dictionary_type() -> DataType {
+    DataType::Dictionary(Box::new(DataType::Int32), Box::new(DataType::Binary))
+}
+
+/// `metadata` with a binary [`IMAGE_COLUMN`] read as [`image_dictionary_type`] (as vsn stores
+/// it: a view shown again is an index into the row group's dictionary), so that reading a
+/// frame shown a hundred times copies it once, not a hundred times (and not once more per row).
+fn images_as_dictionary(metadata: ArrowReaderMetadata) -> Result<ArrowReaderMetadata, parquet::errors::ParquetError> {
+    let schema = metadata.schema();
+    if !schema.field_with_name(IMAGE_COLUMN).is_ok_and(|f| f.data_type() == &DataType::Binary) {
+        return Ok(metadata);
+    }
+    let fields: Vec<FieldRef> = schema
+        .fields()
+        .iter()
+        .map(|f| match f.name() == IMAGE_COLUMN {
+            true => Arc::new(f.as_ref().clone().with_data_type(image_dictionary_type())),
+            false => f.clone(),
+        })
+        .collect();
+    let hint = Arc::new(Schema::new_with_metadata(fields, schema.metadata().clone()));
+    ArrowReaderMetadata::try_new(metadata.metadata().clone(), ArrowReaderOptions::new().with_schema(hint))
+}
+
+/// An arrow buffer as the owner of [`Bytes`].
+struct SharedBuffer<B>(B);
+
+impl<B: std::ops::Deref<Target = [u8]>> AsRef<[u8]> for SharedBuffer<B> {
+    fn as_ref(&self) -> &[u8] {
+        &self.0
+    }
+}
+
+/// The stored PNGs of a batch of steps rows: each row's cell a [`Bytes`] that shares the
+/// batch's dictionary of distinct PNGs instead of copying it.
+pub(crate) struct ImageCells<'a> {
+    keys: &'a DictionaryArray<Int32Type>,
+    values: &'a BinaryArray,
+    shared: Bytes,
+}
+
+impl<'a> ImageCells<'a> {
+    /// The image column of `batch` (read from `path`), or an error naming it.
+    pub(crate) fn of(batch: &'a RecordBatch, path: &Path) -> Result<Self, RecordError> {
+        let keys = column::<DictionaryArray<Int32Type>>(batch, IMAGE_COLUMN, path)?;
+        let values = keys
+            .values()
+            .as_any()
+            .downcast_ref::<BinaryArray>()
+            .ok_or_else(|| RecordError::corrupt(path, format!("column '{IMAGE_COLUMN}' is not binary")))?;
+        let shared = Bytes::from_owner(SharedBuffer(values.values().clone()));
+        Ok(ImageCells { keys, values, shared })
+    }
+
+    /// Row `k`'s PNG (`None` where the row stores none), or an error for an index outside the
+    /// dictionary.
+    pub(crate) fn get(&self, k: usize, path: &Path) -> Result<Option<Bytes>, RecordError> {
+        if !self.keys.is_valid(k) {
+            return Ok(None);
+        }
+        let at = usize::try_from(self.keys.keys().value(k)).ok().filter(|&at| at < self.values.len());
+        let at = at.ok_or_else(|| RecordError::corrupt(path, format!("row {k}'s image is not in its dictionary")))?;
+        let offsets = self.values.value_offsets();
+        Ok(Some(self.shared.slice(offsets[at] as usize..offsets[at + 1] as usize)))
+    }
 }
 
 /// Column `name` of `batch` as array type `T`, or an error naming it.

@@ -174,7 +174,7 @@ impl HouseSimulation {
         let mut pngs = EpisodePngs::new(config.png_compression());
         let env = play_house_episode(world, played, &config.task, agent, (config.seed, k), &mut |s, choice, env| {
             let image_png = if config.images {
-                let stored = |i: usize| steps.get(i).and_then(|r: &HouseStepRow| r.image_png.as_deref());
+                let stored = |i: usize| steps.get(i).and_then(|r: &HouseStepRow| r.image_png.clone());
                 let frame = env.frame().zip(s.observation_hash.as_ref());
                 match frame.map(|(f, hash)| pngs.png(steps.len(), hash, &f.image, stored)).transpose() {
                     Ok(Some(png)) => Some(png),

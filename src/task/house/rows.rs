@@ -8,15 +8,14 @@ use std::sync::Arc;
 
 use arrow_array::builder::{BinaryBuilder, FixedSizeBinaryBuilder, Int64Builder};
 use arrow_array::{
-    Array, ArrayRef, BinaryArray, BooleanArray, FixedSizeBinaryArray, Float64Array, Int64Array, RecordBatch,
-    StringArray,
+    Array, ArrayRef, BooleanArray, FixedSizeBinaryArray, Float64Array, Int64Array, RecordBatch, StringArray,
 };
 use arrow_schema::{DataType, Field, Schema};
 
 use crate::hash::hex;
 use crate::task::{
-    Difference, EpisodeRecord, Measure, Measures, PolicyStep, RecordError, StepRecord, column, hash32, policy_columns,
-    policy_fields, read_batches, read_policy, write_batch,
+    Difference, EpisodeRecord, ImageCells, Measure, Measures, PolicyStep, RecordError, StepRecord, column, hash32,
+    policy_columns, policy_fields, read_batches, read_policy, write_batch,
 };
 
 /// Schema name and version of a house run's steps table.
@@ -54,7 +53,7 @@ pub struct HouseStepRow {
     /// The observation's SHA-256, when observations are on.
     pub observation_hash: Option<[u8; 32]>,
     /// The observation as PNG, when images are stored.
-    pub image_png: Option<Vec<u8>>,
+    pub image_png: Option<bytes::Bytes>,
     /// What a policy chose the step's action from.
     pub policy: Option<PolicyStep>,
 }
@@ -340,7 +339,7 @@ pub(super) fn steps_of_batch(b: &RecordBatch, path: &Path) -> Result<Vec<HouseSt
     let (done, success, collided) = (t("next.done")?, t("next.success")?, t("next.collided")?);
     let sh = column::<FixedSizeBinaryArray>(b, "state_hash", path)?;
     let oh = column::<FixedSizeBinaryArray>(b, "observation.hash", path)?;
-    let im = column::<BinaryArray>(b, "observation.image", path)?;
+    let im = ImageCells::of(b, path)?;
     let policy = read_policy(b, path)?;
     for r in 0..b.num_rows() {
         rows.push(HouseStepRow {
@@ -357,7 +356,7 @@ pub(super) fn steps_of_batch(b: &RecordBatch, path: &Path) -> Result<Vec<HouseSt
             dtg: dtg.value(r),
             state_hash: hash32(sh.value(r), path)?,
             observation_hash: if oh.is_valid(r) { Some(hash32(oh.value(r), path)?) } else { None },
-            image_png: im.is_valid(r).then(|| im.value(r).to_vec()),
+            image_png: im.get(r, path)?,
             policy: policy.as_ref().and_then(|p| p(r)),
         });
     }

@@ -167,8 +167,7 @@ impl Simulation {
                 scene.map_or(f64::NAN, |s| reference_distance(s.goal.x - outcome.pose.x, s.goal.z - outcome.pose.z));
             let image_png = match (config.images, env.observation(), &outcome.observation_hash) {
                 (true, Some(img), Some(hash)) => {
-                    match pngs
-                        .png(steps.len(), hash, img, |i| steps.get(i).and_then(|s: &StepRow| s.image_png.as_deref()))
+                    match pngs.png(steps.len(), hash, img, |i| steps.get(i).and_then(|s: &StepRow| s.image_png.clone()))
                     {
                         Ok(png) => Some(png),
                         Err(e) => {

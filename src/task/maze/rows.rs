@@ -9,15 +9,14 @@ use arrow_array::builder::{
     StringBuilder,
 };
 use arrow_array::{
-    Array, ArrayRef, BinaryArray, BooleanArray, FixedSizeBinaryArray, Float64Array, Int64Array, RecordBatch,
-    StringArray,
+    Array, ArrayRef, BooleanArray, FixedSizeBinaryArray, Float64Array, Int64Array, RecordBatch, StringArray,
 };
 use arrow_schema::{DataType, Field, Schema};
 
 use crate::hash::hex;
 use crate::task::{
-    Difference, EpisodeRecord, Measure, Measures, PolicyStep, RecordError, StepRecord, column, hash32, policy_columns,
-    policy_fields, read_batches, read_policy, write_batch,
+    Difference, EpisodeRecord, ImageCells, Measure, Measures, PolicyStep, RecordError, StepRecord, column, hash32,
+    policy_columns, policy_fields, read_batches, read_policy, write_batch,
 };
 
 /// Schema name and version of the steps table, stored in each file's metadata (`vsn.schema`).
@@ -55,7 +54,7 @@ pub struct StepRow {
     /// Observation hash.
     pub observation_hash: Option<[u8; 32]>,
     /// Observation as PNG, when images are stored.
-    pub image_png: Option<Vec<u8>>,
+    pub image_png: Option<bytes::Bytes>,
     /// The observation's embedding, when a run stores embeddings.
     pub embedding: Option<Vec<f32>>,
     /// What a trained policy chose the step's action from (policy runs only).
@@ -368,7 +367,7 @@ pub(super) fn steps_of_batch(b: &RecordBatch, path: &Path) -> Result<Vec<StepRow
     let (dn, sc, rc) = (t("next.done")?, t("next.success")?, t("next.reached")?);
     let sh = column::<FixedSizeBinaryArray>(b, "state_hash", path)?;
     let oh = column::<FixedSizeBinaryArray>(b, "observation.hash", path)?;
-    let im = column::<BinaryArray>(b, "observation.image", path)?;
+    let im = ImageCells::of(b, path)?;
     let em = column::<arrow_array::ListArray>(b, "observation.embedding", path)?;
     let policy = read_policy(b, path)?;
     for k in 0..b.num_rows() {
@@ -386,7 +385,7 @@ pub(super) fn steps_of_batch(b: &RecordBatch, path: &Path) -> Result<Vec<StepRow
             distance: dist.value(k),
             state_hash: hash32(sh.value(k), path)?,
             observation_hash: if oh.is_valid(k) { Some(hash32(oh.value(k), path)?) } else { None },
-            image_png: im.is_valid(k).then(|| im.value(k).to_vec()),
+            image_png: im.get(k, path)?,
             embedding: if em.is_valid(k) {
                 let v = em.value(k);
                 let f = v
