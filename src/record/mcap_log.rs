@@ -2,9 +2,9 @@
 //! `/vsn/pose`, `/vsn/camera`, `/vsn/episode`, `/vsn/policy` (when a policy acted), and for
 //! Foxglove's 3D panel `/tf` (the z-up world to the task's y-up frame) and `/vsn/scene` (the
 //! episode's world and its path); JSON-encoded with the JSON schemas of `schemas/` but for the
-//! camera's images (Foxglove's protobuf `foxglove.CompressedImage`, see [`super::camera`]), one
-//! zstd chunk closed at every episode's end, so a killed run's file holds every completed
-//! episode in whole chunks.
+//! camera's images (Foxglove's protobuf `foxglove.CompressedImage`, see [`super::camera`]); zstd
+//! chunks ([`write_options`]), the last of each episode closed at its end, so a killed run's
+//! file holds every completed episode in whole chunks.
 
 use std::collections::BTreeMap;
 use std::fs::File;
