@@ -299,15 +299,21 @@ fn write_dataset<T: MinariTask>(
     let data = out.join("data");
     std::fs::create_dir_all(&data).map_err(|e| RecordError::io(&data, e))?;
     let (mut written, mut steps, mut bytes) = (0usize, 0usize, 0u64);
-    // One episode at a time, its frames decoded on the thread pool while its writer writes:
-    // an episode of 224x224 frames is about 45 MB of raw observations, and sixteen episodes at
-    // a time held 2 GB.
-    for (id, episode) in episodes.enumerate() {
-        let (rows, row) = episode?;
-        let (n, b) = write_episode(plan, &data.join(id.to_string()), id, &rows, &row)?;
-        written += 1;
-        steps += n;
-        bytes += b;
+    // Two episodes at a time, each written to its own folder on a thread of the pool, its
+    // frames decoded a slice ahead: the Parquet writer of an episode's pixel column is most of
+    // the work and one thread's. An episode of 224x224 frames is about 45 MB of raw
+    // observations, decoded a slice at a time; sixteen episodes at a time held 2 GB.
+    let write = |id: usize, (rows, row): Episode<T>| write_episode(plan, &data.join(id.to_string()), id, &rows, &row);
+    let mut episodes = episodes.enumerate();
+    while let Some((id, first)) = episodes.next() {
+        let first = first?;
+        let second = episodes.next();
+        let (a, b) = rayon::join(|| write(id, first), || second.map(|(id, e)| e.and_then(|e| write(id, e))));
+        for (n, b) in std::iter::once(a).chain(b).collect::<Result<Vec<_>, _>>()? {
+            written += 1;
+            steps += n;
+            bytes += b;
+        }
     }
     let config = &plan.run.manifest.config;
     let manifest = &plan.run.manifest;
