@@ -472,6 +472,39 @@ impl Moments {
     }
 }
 
+/// Per colour channel, the moments of an RGB8 frame's values in 0..1, from the channel's
+/// histogram: the mean and spread from exact integer sums (one rounding each), whatever the
+/// order of the pixels.
+fn pixel_moments(rgb: &[u8]) -> [Moments; 3] {
+    let mut counts = [[0u64; 256]; 3];
+    for px in rgb.chunks_exact(3) {
+        for (channel, &v) in counts.iter_mut().zip(px) {
+            channel[usize::from(v)] += 1;
+        }
+    }
+    counts.map(|counts| {
+        let (mut n, mut sum, mut squares) = (0u128, 0u128, 0u128);
+        for (v, &c) in counts.iter().enumerate() {
+            let (v, c) = (v as u128, u128::from(c));
+            n += c;
+            sum += c * v;
+            squares += c * v * v;
+        }
+        if n == 0 {
+            return Moments::EMPTY;
+        }
+        let value = |v: usize| v as f64 / 255.0;
+        Moments {
+            count: n as f64,
+            mean: sum as f64 / (n * 255) as f64,
+            // Σ (v/255 - mean)² = (n Σv² - (Σv)²) / (n · 255²), the numerator exact.
+            m2: (n * squares - sum * sum) as f64 / (n * 255 * 255) as f64,
+            min: counts.iter().position(|&c| c > 0).map_or(f64::INFINITY, value),
+            max: counts.iter().rposition(|&c| c > 0).map_or(f64::NEG_INFINITY, value),
+        }
+    })
+}
+
 /// `stats.json` as it accumulates, frame by frame: per feature, per channel.
 struct Stats {
     frames: usize,
@@ -522,24 +555,32 @@ impl Stats {
             }
         }
         if let Some(total) = &mut self.image {
-            let per_frame: Vec<[Moments; 3]> = frames
-                .par_iter()
+            // A view shown again has the same PNG and so the same pixels: each distinct PNG of
+            // the episode is decoded once, on the thread pool, and every frame merges its moments.
+            let mut slot_of: std::collections::BTreeMap<&[u8], usize> = std::collections::BTreeMap::new();
+            let slots: Vec<usize> = frames
+                .iter()
                 .filter_map(|f| f.image)
+                .map(|png| {
+                    let next = slot_of.len();
+                    *slot_of.entry(png).or_insert(next)
+                })
+                .collect();
+            let mut distinct: Vec<&[u8]> = vec![&[]; slot_of.len()];
+            for (png, &slot) in &slot_of {
+                distinct[slot] = png;
+            }
+            let moments: Vec<[Moments; 3]> = distinct
+                .par_iter()
                 .map(|png| {
                     let img = Image::from_png(png).map_err(|e| {
                         RecordError::failed("LeRobot export", format!("a stored image does not decode ({e})"))
                     })?;
-                    let mut channels = [Moments::EMPTY; 3];
-                    for px in img.rgb.chunks_exact(3) {
-                        for (m, v) in channels.iter_mut().zip(px) {
-                            m.add(f64::from(*v) / 255.0);
-                        }
-                    }
-                    Ok(channels)
+                    Ok(pixel_moments(&img.rgb))
                 })
                 .collect::<Result<_, RecordError>>()?;
-            for frame in &per_frame {
-                for (m, f) in total.iter_mut().zip(frame) {
+            for &slot in &slots {
+                for (m, f) in total.iter_mut().zip(&moments[slot]) {
                     m.merge(f);
                 }
             }
@@ -572,5 +613,35 @@ impl Stats {
             stats.insert("observation.images.ego".into(), per_channel(channels, true));
         }
         Value::Object(stats)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A frame's moments from its histogram are the two-pass moments of its values in 0..1, and
+    /// do not depend on the order of its pixels.
+    #[test]
+    fn a_frames_moments_from_its_histogram_are_its_values_moments() {
+        let rgb: Vec<u8> = (0..97 * 3).map(|i: u32| (i * i * 37 % 251) as u8).collect();
+        let moments = pixel_moments(&rgb);
+        for (c, m) in moments.iter().enumerate() {
+            let values: Vec<f64> = rgb.iter().skip(c).step_by(3).map(|&v| f64::from(v) / 255.0).collect();
+            let n = values.len() as f64;
+            let mean = values.iter().sum::<f64>() / n;
+            let m2: f64 = values.iter().map(|v| (v - mean) * (v - mean)).sum();
+            assert_eq!(m.count, n);
+            assert!((m.mean - mean).abs() < 1e-14 && (m.m2 - m2).abs() < 1e-12 * m2.max(1.0), "{m:?} {mean} {m2}");
+            assert_eq!(
+                (m.min, m.max),
+                values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)))
+            );
+        }
+        let mut reversed: Vec<u8> = rgb.chunks_exact(3).rev().flatten().copied().collect();
+        let again = pixel_moments(&reversed);
+        assert!(moments.iter().zip(&again).all(|(a, b)| a.mean == b.mean && a.m2 == b.m2));
+        reversed.clear();
+        assert_eq!(pixel_moments(&reversed)[0].count, 0.0);
     }
 }
