@@ -48,6 +48,25 @@ fn golden_pixel_hashes_match() {
     }
 }
 
+/// The top-down map of a long walk (paper-s5 maze 3, 300 steps) is the one drawn when every
+/// pixel was tested against every segment of the trajectory and every wall (its hash taken from
+/// that implementation; 180 maps of three test sets, two scales and five path lengths agreed
+/// pixel for pixel with it when the segments began to test only the pixels near them).
+#[test]
+fn a_long_walks_top_down_map_keeps_its_pixels() {
+    let actions: Vec<String> = (0..300u64).map(|i| ((i * i * 7 + i / 3) % 3).to_string()).collect();
+    let testset = TestSetName::parse("paper-s5").unwrap();
+    let mut env = MazeEnv::new(MazeConfig::paper(testset.size), testset.stream(3)).unwrap();
+    let mut poses = vec![env.reset().pose];
+    for a in parse_actions(&actions.join(" ")).unwrap() {
+        let Some(outcome) = env.step(a) else { break };
+        poses.push(outcome.pose);
+    }
+    assert_eq!(poses.len(), 301);
+    let map = render_top_down(env.scene().unwrap(), &poses, 40.0);
+    assert_eq!(hex(&map.sha256()), "e677aad8589ecc23cefdd4d5c59ee68f6fd828c8b064e62dc844801aaeb9b90b");
+}
+
 #[test]
 fn frames_look_like_the_maze() {
     let testset = TestSetName::parse("paper-s3").unwrap();

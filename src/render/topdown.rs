@@ -24,11 +24,39 @@ pub fn render_top_down(scene: &Scene, trajectory: &[AgentPose], pixels_per_metre
         ((px as f64 + 0.5) / pixels_per_metre - margin, (py as f64 + 0.5) / pixels_per_metre - margin)
     };
     let pixel = 1.0 / pixels_per_metre;
+    // The pixels whose centre is within `reach` of a segment: each segment tests the pixels of
+    // its bounding box widened by the reach and a pixel more (no pixel outside can be that
+    // near), with the test every pixel of the map once made against every segment.
+    let near = |segments: &mut dyn Iterator<Item = ([f64; 2], [f64; 2])>, reach: f64| -> Vec<bool> {
+        let mut mask = vec![false; width * height];
+        let span = |lo: f64, hi: f64, n: usize| {
+            let first = ((lo - reach + margin) * pixels_per_metre - 0.5).floor() - 1.0;
+            let last = ((hi + reach + margin) * pixels_per_metre - 0.5).ceil() + 1.0;
+            (first.max(0.0) as usize)..(last.max(-1.0) + 1.0).min(n as f64) as usize
+        };
+        for (a, b) in segments {
+            for py in span(a[1].min(b[1]), a[1].max(b[1]), height) {
+                for px in span(a[0].min(b[0]), a[0].max(b[0]), width) {
+                    let (x, z) = to_world(px, py);
+                    let i = py * width + px;
+                    mask[i] = mask[i] || segment_distance(x, z, a, b) <= reach;
+                }
+            }
+        }
+        mask
+    };
+    let trail = near(&mut trajectory.windows(2).map(|p| ([p[0].x, p[0].z], [p[1].x, p[1].z])), 1.5 * pixel);
+    let walls = near(&mut scene.walls.iter().map(|w| (w.a, w.b)), 1.5 * pixel);
     let goal = scene.goal;
     let (gc, gs) = (core_math::cos(goal.yaw), core_math::sin(goal.yaw));
+    let last = trajectory.last().map(|p| {
+        let (c, s) = (core_math::cos(p.dir), core_math::sin(p.dir));
+        (p, [p.x + c * AGENT_RADIUS * 1.6, p.z - s * AGENT_RADIUS * 1.6])
+    });
     for py in 0..height {
         for px in 0..width {
             let (x, z) = to_world(px, py);
+            let i = py * width + px;
             let mut color = None;
             if scene.floors.iter().any(|r| x >= r.min_x && x <= r.max_x && z >= r.min_z && z <= r.max_z) {
                 color = Some(FLOOR);
@@ -39,25 +67,20 @@ pub fn render_top_down(scene: &Scene, trajectory: &[AgentPose], pixels_per_metre
             if bx.abs() <= 0.4 && bz.abs() <= 0.4 {
                 color = Some(BOX);
             }
-            for pair in trajectory.windows(2) {
-                if segment_distance(x, z, [pair[0].x, pair[0].z], [pair[1].x, pair[1].z]) <= 1.5 * pixel {
-                    color = Some(TRAIL);
-                }
+            if trail[i] {
+                color = Some(TRAIL);
             }
-            if let Some(p) = trajectory.last() {
-                let (c, s) = (core_math::cos(p.dir), core_math::sin(p.dir));
-                let tip = [p.x + c * AGENT_RADIUS * 1.6, p.z - s * AGENT_RADIUS * 1.6];
+            if let Some((p, tip)) = last {
                 let r2 = (x - p.x) * (x - p.x) + (z - p.z) * (z - p.z);
                 if r2 <= AGENT_RADIUS * AGENT_RADIUS || segment_distance(x, z, [p.x, p.z], tip) <= 2.0 * pixel {
                     color = Some(AGENT);
                 }
             }
-            if scene.walls.iter().any(|w| segment_distance(x, z, w.a, w.b) <= 1.5 * pixel) {
+            if walls[i] {
                 color = Some(WALL);
             }
             if let Some(c) = color {
-                let i = (py * width + px) * 3;
-                img.rgb[i..i + 3].copy_from_slice(&c);
+                img.rgb[i * 3..i * 3 + 3].copy_from_slice(&c);
             }
         }
     }
