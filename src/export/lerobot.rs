@@ -24,7 +24,7 @@ use serde_json::{Value, json};
 use crate::objectnav::StopRule;
 use crate::on_run;
 use crate::record::{Episode, RecordError, Run, inside_run, open_run, read_committed_rows, read_intact};
-use crate::render::{Image, ImageCompression};
+use crate::render::{Image, ImageCompression, distinct_pngs};
 use crate::task::house::{HouseEpisodeRow, HouseRunConfig, HouseStepRow};
 use crate::task::maze::{EpisodeRow, RunConfig, StepRow};
 use crate::task::{EpisodeRecord, Maze, ObjectNav, ParquetFile, RunSettings, StepRecord, Task, write_batch};
@@ -557,19 +557,7 @@ impl Stats {
         if let Some(total) = &mut self.image {
             // A view shown again has the same PNG and so the same pixels: each distinct PNG of
             // the episode is decoded once, on the thread pool, and every frame merges its moments.
-            let mut slot_of: std::collections::BTreeMap<&[u8], usize> = std::collections::BTreeMap::new();
-            let slots: Vec<usize> = frames
-                .iter()
-                .filter_map(|f| f.image)
-                .map(|png| {
-                    let next = slot_of.len();
-                    *slot_of.entry(png).or_insert(next)
-                })
-                .collect();
-            let mut distinct: Vec<&[u8]> = vec![&[]; slot_of.len()];
-            for (png, &slot) in &slot_of {
-                distinct[slot] = png;
-            }
+            let (distinct, slots) = distinct_pngs(frames.iter().filter_map(|f| f.image));
             let moments: Vec<[Moments; 3]> = distinct
                 .par_iter()
                 .map(|png| {

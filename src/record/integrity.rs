@@ -5,7 +5,7 @@
 //! pixels its row's observation hash names, every stored embedding of one dimension, and the
 //! task's own checks of each episode.
 
-use std::collections::{BTreeMap, BTreeSet, VecDeque};
+use std::collections::{BTreeSet, VecDeque};
 use std::ops::Range;
 use std::path::Path;
 
@@ -17,7 +17,7 @@ use super::manifest::{FileSum, Manifest};
 use super::mcap_log::{LogMessage, LogReader, is_camera_message};
 use super::{RecordError, Run};
 use crate::hash::hex;
-use crate::render::Image;
+use crate::render::{Image, distinct_pngs};
 use crate::task::{EpisodeRecord, RunSettings, StepReader, StepRecord, Task, agent_node, content_hash};
 
 /// One thing wrong with a run: the file, and where in it.
@@ -653,25 +653,16 @@ fn image_checks<S: StepRecord>(steps: &[S], decode: bool) -> Vec<Option<Result<b
     if !decode {
         return steps.iter().map(|s| s.image_png().map(|_| Ok(true))).collect();
     }
-    let mut slot_of: BTreeMap<&[u8], usize> = BTreeMap::new();
-    let mut distinct: Vec<&[u8]> = Vec::new();
-    let slots: Vec<Option<usize>> = steps
-        .iter()
-        .map(|s| {
-            s.image_png().map(|png| {
-                *slot_of.entry(png).or_insert_with(|| {
-                    distinct.push(png);
-                    distinct.len() - 1
-                })
-            })
-        })
-        .collect();
+    let (distinct, slots) = distinct_pngs(steps.iter().filter_map(|s| s.image_png()));
     let hashes: Vec<Result<[u8; 32], String>> =
         distinct.par_iter().map(|png| Image::from_png(png).map(|img| img.sha256())).collect();
-    slots
+    let mut slots = slots.into_iter();
+    steps
         .iter()
-        .zip(steps)
-        .map(|(slot, s)| slot.map(|k| hashes[k].clone().map(|hash| Some(hash) == s.observation_hash())))
+        .map(|s| {
+            let slot = s.image_png().and_then(|_| slots.next());
+            slot.map(|k| hashes[k].clone().map(|hash| Some(hash) == s.observation_hash()))
+        })
         .collect()
 }
 

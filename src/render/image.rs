@@ -103,6 +103,24 @@ impl EpisodePngs {
     }
 }
 
+/// The distinct byte strings among `pngs`, in the order each first appears, and for each of
+/// `pngs` the index of its bytes among them. PNG decoding is a function of the bytes, so a view
+/// shown again (a blocked move, a turn undone) need be decoded only once.
+pub fn distinct_pngs<'a>(pngs: impl IntoIterator<Item = &'a [u8]>) -> (Vec<&'a [u8]>, Vec<usize>) {
+    let mut slot_of: BTreeMap<&[u8], usize> = BTreeMap::new();
+    let mut distinct = Vec::new();
+    let slots = pngs
+        .into_iter()
+        .map(|png| {
+            *slot_of.entry(png).or_insert_with(|| {
+                distinct.push(png);
+                distinct.len() - 1
+            })
+        })
+        .collect();
+    (distinct, slots)
+}
+
 /// A row-major RGB8 image, row 0 at the top.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Image {

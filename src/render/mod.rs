@@ -14,7 +14,7 @@ mod view;
 
 use std::sync::{Arc, OnceLock};
 
-pub use image::{EpisodePngs, Image, ImageCompression};
+pub use image::{EpisodePngs, Image, ImageCompression, distinct_pngs};
 pub use indoor::{
     HOUSE_HFOV_DEG, IndoorRenderer, house_mesh, instance_colour, map_colour, render_grid_top_down,
     render_house_top_down, shade,

@@ -374,9 +374,12 @@ fn images_as_dictionary(metadata: ArrowReaderMetadata) -> Result<ArrowReaderMeta
     let fields: Vec<FieldRef> = schema
         .fields()
         .iter()
-        .map(|f| match f.name() == IMAGE_COLUMN {
-            true => Arc::new(f.as_ref().clone().with_data_type(image_dictionary_type())),
-            false => f.clone(),
+        .map(|f| {
+            if f.name() == IMAGE_COLUMN {
+                Arc::new(f.as_ref().clone().with_data_type(image_dictionary_type()))
+            } else {
+                f.clone()
+            }
         })
         .collect();
     let hint = Arc::new(Schema::new_with_metadata(fields, schema.metadata().clone()));
@@ -414,7 +417,8 @@ impl<'a> ImageCells<'a> {
     }
 
     /// Row `k`'s PNG (`None` where the row stores none), or an error for an index outside the
-    /// dictionary.
+    /// dictionary (parquet checks the indices too; a column stored without a dictionary, as
+    /// older runs hold it, is packed into one as it is read).
     pub(crate) fn get(&self, k: usize, path: &Path) -> Result<Option<Bytes>, RecordError> {
         if !self.keys.is_valid(k) {
             return Ok(None);
