@@ -490,6 +490,45 @@ mod tests {
             .collect()
     }
 
+    /// Stored images read back as written whatever their encoding: a table written without
+    /// vsn's image settings (parquet's default 1 MiB dictionary, so its column chunk falls back
+    /// to plain pages part way, as a column stored without a dictionary is read).
+    #[test]
+    fn stored_images_read_back_from_dictionary_and_plain_pages() {
+        let dir = std::env::temp_dir().join(format!("vsn-table-images-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut all = rows(3000);
+        for (i, r) in all.iter_mut().enumerate() {
+            // 600 distinct 4 kB views (2.4 MB), each shown five times, and no image at every
+            // seventh step; parquet checks the dictionary's size after each 1,024 rows.
+            let view = (i * 7 % 600) as u64;
+            let bytes: Vec<u8> = (0..4_000u64).map(|k| ((k * 31 + view * 17) ^ (k >> 5) ^ (view >> 3)) as u8).collect();
+            r.image_png = (i % 7 != 3).then(|| bytes.into());
+            r.policy = None;
+        }
+        let path = dir.join("steps.parquet");
+        write_batch(&path, &Maze::steps_batch(&all, None).unwrap(), STEPS_SCHEMA).unwrap();
+        // Its data pages: dictionary indices first, plain values once the dictionary is full.
+        use parquet::basic::Encoding;
+        use parquet::file::reader::{FileReader, SerializedFileReader};
+        let reader = SerializedFileReader::new(File::open(&path).unwrap()).unwrap();
+        let mut encodings = Vec::new();
+        for g in 0..reader.num_row_groups() {
+            let group = reader.get_row_group(g).unwrap();
+            let column = group.metadata().columns().iter().position(|c| c.column_path().string() == IMAGE_COLUMN);
+            for page in group.get_column_page_reader(column.unwrap()).unwrap() {
+                let page = page.unwrap();
+                if page.page_type() != parquet::basic::PageType::DICTIONARY_PAGE {
+                    encodings.push(page.encoding());
+                }
+            }
+        }
+        assert!(encodings.contains(&Encoding::PLAIN), "plain data pages: {encodings:?}");
+        assert!(encodings.contains(&Encoding::RLE_DICTIONARY), "dictionary data pages: {encodings:?}");
+        assert_eq!(crate::task::read_all_steps::<Maze>(&path).unwrap(), all);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     #[test]
     fn a_streamed_steps_table_holds_the_rows_and_flat_bytes_of_one_written_at_once() {
         let dir = std::env::temp_dir().join(format!("vsn-table-{}", std::process::id()));
