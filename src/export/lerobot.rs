@@ -158,7 +158,7 @@ fn export_run<T: LeRobotTask>(
     let config = &run.manifest.config;
     // The run's files checked first (a damaged run is refused as damaged), then one task per
     // distinct text, in name order, from the episodes tables alone.
-    let mut episodes = read_intact(run, on_episode)?.inspect(|_| on_episode()).peekable();
+    let mut episodes = read_intact(run, on_episode)?.peekable();
     let mut tasks: Vec<String> = read_committed_rows(&run.dir, &run.manifest)?.iter().map(T::task_text).collect();
     tasks.sort();
     tasks.dedup();

@@ -241,7 +241,7 @@ fn export_run<T: MinariTask>(
         },
     )?;
     // The run's files checked last of all, so that what the manifest alone refuses is said at once.
-    let episodes = read_intact(run, on_episode)?.inspect(|_| on_episode());
+    let episodes = read_intact(run, on_episode)?;
     let plan = Plan { run, size, dataset_id, env_spec: env_spec::<T>(config, size, kwargs) };
     crate::output::write_whole(out, |partial| write_dataset(&plan, episodes, partial), RecordError::io)
 }

@@ -97,7 +97,7 @@ fn export_run<T: RerunTask>(
     out: &Path,
     on_episode: &(dyn Fn() + Sync),
 ) -> Result<RerunExport, RecordError> {
-    let episodes = read_intact(run, on_episode)?.inspect(|_| on_episode());
+    let episodes = read_intact(run, on_episode)?;
     let range = run.manifest.config.episode_range();
     if let Some(k) = only.iter().find(|&&k| !range.contains(&k)) {
         return Err(RecordError::Input(format!(

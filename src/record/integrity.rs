@@ -194,11 +194,12 @@ fn file_problem(path: &Path, name: &str, recorded: &FileSum, limit: Option<u64>)
 
 /// The committed episodes of the run in `run` after [`verify_run`] finds it complete and
 /// undamaged (read one part at a time); otherwise an error that says what is wrong.
-/// `on_episode` is called as each episode is verified (see [`verify_run_with`]).
-pub fn read_intact<T: Task>(
+/// `on_episode` is called as each episode is verified (see [`verify_run_with`]), and again as
+/// each is read.
+pub fn read_intact<'a, T: Task>(
     run: &Run<T>,
-    on_episode: &(dyn Fn() + Sync),
-) -> Result<impl Iterator<Item = Result<Episode<T>, RecordError>> + use<T>, RecordError> {
+    on_episode: &'a (dyn Fn() + Sync),
+) -> Result<impl Iterator<Item = Result<Episode<T>, RecordError>> + use<'a, T>, RecordError> {
     let report = verify_run_with(run, true, on_episode);
     if let Some(p) = report.problems.first() {
         return Err(RecordError::damaged(&run.dir, p));
@@ -212,7 +213,7 @@ pub fn read_intact<T: Task>(
             run.dir.display()
         )));
     }
-    Ok(read_committed(&run.dir, &run.manifest))
+    Ok(read_committed(&run.dir, &run.manifest).inspect(|_| on_episode()))
 }
 
 /// Verifies `run` without re-executing it (see the module documentation): everything wrong is

@@ -21,6 +21,11 @@ use crate::task::{EpisodeRecord, StepRecord, Task};
 /// Simulation time between steps, nanoseconds (log_time = global index × tick).
 const TICK_NS: u64 = 100_000_000;
 
+/// The log time of global step `index`, nanoseconds (a negative index is time 0).
+fn log_time(index: i64) -> u64 {
+    index.max(0) as u64 * TICK_NS
+}
+
 /// The MCAP writer of a run of task `T`.
 pub(crate) struct McapLog<T> {
     writer: mcap::Writer<BufWriter<File>>,
@@ -129,7 +134,7 @@ impl<T: Task> McapLog<T> {
     }
 
     fn put(&mut self, channel: u16, index: i64, data: &[u8], path: &Path) -> Result<(), RecordError> {
-        let t = index.max(0) as u64 * TICK_NS;
+        let t = log_time(index);
         let header = MessageHeader { channel_id: channel, sequence: self.sequence, log_time: t, publish_time: t };
         self.sequence = self.sequence.wrapping_add(1);
         self.writer.write_to_known_channel(&header, data).map_err(|e| RecordError::io(path, e))
@@ -255,7 +260,7 @@ struct Stamp {
 impl Stamp {
     /// The time of global step `index` (log time = index × tick).
     fn at(index: i64) -> Stamp {
-        let t = index.max(0) as u64 * TICK_NS;
+        let t = log_time(index);
         Stamp { nsec: t % 1_000_000_000, sec: t / 1_000_000_000 }
     }
 }
@@ -280,14 +285,14 @@ fn pose_message<T: Task>(s: &T::Step) -> Vec<u8> {
 /// `encoding` (`protobuf`; `json` in logs written before): what the log holds and what
 /// `vsn verify` expects there.
 pub(crate) fn camera_message(encoding: &str, index: i64, png: &[u8]) -> Vec<u8> {
-    let t = index.max(0) as u64 * TICK_NS;
+    let t = log_time(index);
     if encoding == "json" { camera::json_message(t, png) } else { camera::message(t, png) }
 }
 
 /// Whether `data` is [`camera_message`]`(encoding, index, png)` (a protobuf one compared in
 /// place, without building it).
 pub(crate) fn is_camera_message(encoding: &str, index: i64, png: &[u8], data: &[u8]) -> bool {
-    let t = index.max(0) as u64 * TICK_NS;
+    let t = log_time(index);
     if encoding == "json" { camera::json_message(t, png) == data } else { camera::is_message(t, png, data) }
 }
 
@@ -609,24 +614,15 @@ mod tests {
         let literals_of = |images: bool| {
             let dir = std::env::temp_dir().join(format!("vsn-log-literals-{images}-{}", std::process::id()));
             let _ = std::fs::remove_dir_all(&dir);
+            let testset = crate::world::TestSetName::parse("vsn-s3").unwrap();
+            let maze = crate::env::MazeConfig::paper(testset.size);
             let config = RunConfig {
-                testset: "vsn-s3".to_string(),
-                agent: "random".to_string(),
-                seed: 5,
-                reward: "distance".to_string(),
-                forward_step: 0.7,
-                turn_step: 45.0,
                 max_steps: 300,
                 observe: Some([80, 60]),
                 images,
-                image_compression: None,
                 episodes: 2,
-                encoder: None,
-                shard: None,
-                maze_stream: false,
                 episodes_per_file: 1000,
-                policy: None,
-                external: None,
+                ..RunConfig::of(&crate::agent::AgentKind::Random, 5, testset, &maze).unwrap()
             };
             record::<Maze>(&dir, config, None, &|| {}).unwrap();
             let log = std::fs::read(dir.join("log/part-000000.mcap")).unwrap();

@@ -104,7 +104,7 @@ fn view_of<T: Task>(
     let (n, mut rows, mut figures) = (options.trajectories, Vec::new(), Vec::new());
     let (mut successes, mut failures) = (0, 0);
     // One part in memory at a time; a chosen episode's steps are kept only for its figure.
-    for episode in read_intact(run, on_episode)?.inspect(|_| on_episode()) {
+    for episode in read_intact(run, on_episode)? {
         let (steps, row) = episode?;
         let chosen = if row.success() { &mut successes } else { &mut failures };
         if *chosen < n {
