@@ -385,13 +385,41 @@ fn written_episode_index(data: &[u8]) -> Option<i64> {
     std::str::from_utf8(digits).ok()?.parse().ok()
 }
 
-/// A run's MCAP log read as a stream, message by message ([`LogReader::next_message`]): memory
-/// holds one chunk of the file at a time.
+/// A run's MCAP log read as a stream, message by message ([`LogReader::next_message`]).
+///
+/// The file is read in order, its chunks still compressed, one per thread of the pool at a time;
+/// those chunks are decompressed, checked (a chunk's messages are handed out only once its CRC
+/// holds) and their messages decoded on the pool, and the messages handed out in file order.
+/// Memory holds that many chunks. What is read, and the first problem reported, is the same on
+/// any thread count.
 pub struct LogReader {
     path: PathBuf,
-    messages: mcap::io::MessageReader<std::io::Take<std::io::BufReader<File>>>,
+    source: std::io::Take<File>,
+    records: mcap::sans_io::LinearReader,
+    channels: mcap::read::ChannelAccumulator<'static>,
+    /// Whether reading ends at the data end record (a growing log, or one cut at a commit).
+    stop_at_data_end: bool,
+    /// Past the data end record: the summary repeats schemas and channels, read but not used.
+    past_data_end: bool,
+    /// No record is left to read (or one failed).
+    exhausted: bool,
+    /// Messages decoded ahead of the caller, in file order; a problem is the last entry.
+    ready: std::collections::VecDeque<Result<LogMessage, RecordError>>,
+    /// Messages taken from the file so far (the number in a problem's message).
     read: usize,
 }
+
+/// Chunks read ahead and decompressed at once, per thread of the pool.
+const CHUNKS_AHEAD_PER_THREAD: usize = 1;
+
+/// A record of the file as read ahead: a chunk still compressed, or any other record.
+enum Ahead {
+    Chunk(mcap::records::ChunkHeader, Vec<u8>),
+    Record(mcap::records::Record<'static>),
+}
+
+/// A message, its channel found: (its number in the file, channel, log time, bytes).
+type Linked = (usize, std::sync::Arc<mcap::Channel<'static>>, u64, Vec<u8>);
 
 impl LogReader {
     /// Opens an MCAP log (its first `limit` bytes: what was committed); `complete` also
@@ -419,53 +447,183 @@ impl LogReader {
             return Err(RecordError::corrupt(path, "the log of a finished run has no closing MCAP magic (cut short?)"));
         }
         file.seek(SeekFrom::Start(0)).map_err(io)?;
+        // Chunks come out whole and compressed; `ChunkReader` checks each one's CRC.
         let options =
-            mcap::sans_io::LinearReaderOptions::default().with_validate_chunk_crcs(true).with_skip_end_magic(!complete);
-        let source = std::io::BufReader::with_capacity(1 << 20, file).take(end);
-        let messages = mcap::io::MessageReader::new_with_options(source, options);
-        Ok(LogReader { path: path.to_path_buf(), messages, read: 0 })
+            mcap::sans_io::LinearReaderOptions::default().with_emit_chunks(true).with_skip_end_magic(!complete);
+        Ok(LogReader {
+            path: path.to_path_buf(),
+            source: file.take(end),
+            records: mcap::sans_io::LinearReader::new_with_options(options),
+            channels: mcap::read::ChannelAccumulator::default(),
+            stop_at_data_end: !complete,
+            past_data_end: false,
+            exhausted: false,
+            ready: std::collections::VecDeque::new(),
+            read: 0,
+        })
     }
 
-    /// The next message (none at the end), failing on the first record that does not decode.
+    /// The next message (none at the end), failing on the first record that does not decode;
+    /// after a failure there are no more messages.
     pub fn next_message(&mut self) -> Result<Option<LogMessage>, RecordError> {
-        let n = self.read;
-        let Some(message) = self.messages.next() else { return Ok(None) };
-        self.read += 1;
-        let path = &self.path;
-        let message =
-            message.map_err(|e| RecordError::corrupt(path, format!("record after message {n} is damaged ({e})")))?;
-        let bad = |what: &str, e: &dyn std::fmt::Display| {
-            RecordError::corrupt(path, format!("message {n} on {what} does not decode ({e})"))
-        };
-        let data = message.data.into_owned();
-        Ok(Some(match message.channel.topic.as_str() {
-            "/vsn/step" => match written_episode_index(&data) {
-                Some(episode) => LogMessage::Step(episode, data),
-                None => {
-                    let head: Head = serde_json::from_slice(&data).map_err(|e| bad("/vsn/step", &e))?;
-                    LogMessage::Step(head.episode_index, data)
-                }
-            },
-            "/vsn/episode" => {
-                let head: Head = serde_json::from_slice(&data).map_err(|e| bad("/vsn/episode", &e))?;
-                if head.event.as_deref() == Some("end") {
-                    LogMessage::End(head.episode_index)
-                } else {
-                    LogMessage::Other
-                }
+        // Records between chunks (message indexes) can fill a read ahead without a message.
+        while self.ready.is_empty() && !self.exhausted {
+            self.read_ahead();
+        }
+        match self.ready.pop_front() {
+            None => Ok(None),
+            Some(Ok(message)) => Ok(Some(message)),
+            Some(Err(e)) => {
+                self.ready.clear();
+                self.exhausted = true;
+                Err(e)
             }
-            "/vsn/camera" => {
-                let (encoding, data) = (message.channel.message_encoding.clone(), data.into());
-                camera::check(&encoding, &data).map_err(|e| bad("/vsn/camera", &e))?;
-                LogMessage::Camera(message.log_time / TICK_NS, encoding, data)
-            }
-            topic @ ("/vsn/pose" | "/tf" | "/vsn/scene" | "/vsn/policy") => {
-                serde_json::from_slice::<serde::de::IgnoredAny>(&data).map_err(|e| bad(topic, &e))?;
-                LogMessage::Other
-            }
-            other => return Err(RecordError::corrupt(path, format!("message {n} is on an unknown channel '{other}'"))),
-        }))
+        }
     }
+
+    /// The problem of a record that does not read, after the messages read so far.
+    fn damaged(&self, e: &dyn std::fmt::Display) -> RecordError {
+        RecordError::corrupt(&self.path, format!("record after message {} is damaged ({e})", self.read))
+    }
+
+    /// The file's next record before its data end (chunks compressed), `None` at its end.
+    fn next_record(&mut self) -> Result<Option<mcap::records::Record<'static>>, mcap::McapError> {
+        use mcap::sans_io::LinearReadEvent;
+        use std::io::Read;
+        loop {
+            let Some(event) = self.records.next_event() else { return Ok(None) };
+            match event? {
+                LinearReadEvent::ReadRequest(need) => {
+                    let got = self.source.read(self.records.insert(need))?;
+                    self.records.notify_read(got);
+                }
+                LinearReadEvent::Record { opcode: mcap::records::op::DATA_END, .. } => {
+                    if self.stop_at_data_end {
+                        return Ok(None);
+                    }
+                    self.past_data_end = true;
+                }
+                // Read to the closing magic, not checked again.
+                LinearReadEvent::Record { .. } if self.past_data_end => {}
+                LinearReadEvent::Record { opcode, data } => {
+                    return Ok(Some(mcap::parse_record(opcode, data)?.into_owned()));
+                }
+            }
+        }
+    }
+
+    /// Reads the next chunks of the file and decodes their messages into `ready`.
+    fn read_ahead(&mut self) {
+        use mcap::records::Record;
+        use rayon::prelude::*;
+        let want = CHUNKS_AHEAD_PER_THREAD * rayon::current_num_threads();
+        let (mut ahead, mut chunks, mut failure) = (Vec::new(), 0, None);
+        // A bound on records outside chunks too (a log written without them).
+        while chunks < want && ahead.len() < 64 * want {
+            match self.next_record() {
+                Ok(None) => {
+                    self.exhausted = true;
+                    break;
+                }
+                Ok(Some(Record::Chunk { header, data })) => {
+                    ahead.push(Ahead::Chunk(header, data.into_owned()));
+                    chunks += 1;
+                }
+                Ok(Some(record)) => ahead.push(Ahead::Record(record)),
+                Err(e) => {
+                    failure = Some(e);
+                    self.exhausted = true;
+                    break;
+                }
+            }
+        }
+        // Each chunk decompressed and split into records, up to its first problem.
+        let opened: Vec<Vec<mcap::McapResult<Record<'static>>>> = ahead
+            .into_par_iter()
+            .map(|ahead| match ahead {
+                Ahead::Record(record) => vec![Ok(record)],
+                // A chunk reads whole or not at all: its CRC is checked after its last record.
+                Ahead::Chunk(header, data) => match mcap::read::ChunkReader::new(header, &data)
+                    .and_then(|records| records.map(|r| r.map(Record::into_owned)).collect::<Result<Vec<_>, _>>())
+                {
+                    Ok(records) => records.into_iter().map(Ok).collect(),
+                    Err(e) => vec![Err(e)],
+                },
+            })
+            .collect();
+        // Schemas and channels in file order, each message linked to its channel.
+        let mut linked: Vec<Linked> = Vec::new();
+        let mut problem = None;
+        'records: for record in opened.into_iter().flatten() {
+            let added = match record {
+                Err(e) => Err(e),
+                Ok(Record::Schema { header, data }) => self.channels.add_schema(header, data),
+                Ok(Record::Channel(channel)) => self.channels.add_channel(channel),
+                Ok(Record::Message { header, data }) => match self.channels.get(header.channel_id) {
+                    None => Err(mcap::McapError::UnknownChannel(header.sequence, header.channel_id)),
+                    Some(channel) => {
+                        linked.push((self.read, channel, header.log_time, data.into_owned()));
+                        self.read += 1;
+                        Ok(())
+                    }
+                },
+                Ok(_) => Ok(()),
+            };
+            if let Err(e) = added {
+                problem = Some(self.damaged(&e));
+                break 'records;
+            }
+        }
+        if problem.is_none() {
+            problem = failure.map(|e| self.damaged(&e));
+        }
+        if problem.is_some() {
+            self.exhausted = true;
+        }
+        let path = &self.path;
+        let decoded: Vec<Result<LogMessage, RecordError>> = linked
+            .into_par_iter()
+            .map(|(n, channel, time, data)| decode_message(path, n, &channel, time, data))
+            .collect();
+        self.ready.extend(decoded);
+        self.ready.extend(problem.map(Err));
+    }
+}
+
+/// Message `n` of the log at `path`, on `channel` at log time `time`, as verify compares it.
+fn decode_message(
+    path: &Path,
+    n: usize,
+    channel: &mcap::Channel,
+    time: u64,
+    data: Vec<u8>,
+) -> Result<LogMessage, RecordError> {
+    let bad = |what: &str, e: &dyn std::fmt::Display| {
+        RecordError::corrupt(path, format!("message {n} on {what} does not decode ({e})"))
+    };
+    Ok(match channel.topic.as_str() {
+        "/vsn/step" => match written_episode_index(&data) {
+            Some(episode) => LogMessage::Step(episode, data),
+            None => {
+                let head: Head = serde_json::from_slice(&data).map_err(|e| bad("/vsn/step", &e))?;
+                LogMessage::Step(head.episode_index, data)
+            }
+        },
+        "/vsn/episode" => {
+            let head: Head = serde_json::from_slice(&data).map_err(|e| bad("/vsn/episode", &e))?;
+            if head.event.as_deref() == Some("end") { LogMessage::End(head.episode_index) } else { LogMessage::Other }
+        }
+        "/vsn/camera" => {
+            let (encoding, data) = (channel.message_encoding.clone(), data.into());
+            camera::check(&encoding, &data).map_err(|e| bad("/vsn/camera", &e))?;
+            LogMessage::Camera(time / TICK_NS, encoding, data)
+        }
+        topic @ ("/vsn/pose" | "/tf" | "/vsn/scene" | "/vsn/policy") => {
+            serde_json::from_slice::<serde::de::IgnoredAny>(&data).map_err(|e| bad(topic, &e))?;
+            LogMessage::Other
+        }
+        other => return Err(RecordError::corrupt(path, format!("message {n} is on an unknown channel '{other}'"))),
+    })
 }
 
 #[cfg(test)]
@@ -642,5 +800,85 @@ mod tests {
         assert!(largest > 1 << 20, "a chunk of {largest} bytes");
         let (without, _) = literals_of(false);
         assert!(without.iter().any(|&t| t >= 2), "{without:?}");
+    }
+
+    #[test]
+    fn a_log_reads_to_the_same_messages_and_the_same_first_problem_on_any_thread_count() {
+        use crate::record::{RunConfig, record};
+        use crate::task::Maze;
+        let dir = std::env::temp_dir().join(format!("vsn-log-threads-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let testset = crate::world::TestSetName::parse("vsn-s3").unwrap();
+        let maze = crate::env::MazeConfig::paper(testset.size);
+        let config = RunConfig {
+            max_steps: 300,
+            observe: Some([224, 224]),
+            images: true,
+            episodes: 3,
+            episodes_per_file: 1000,
+            ..RunConfig::of(&crate::agent::AgentKind::Random, 9, testset, &maze).unwrap()
+        };
+        record::<Maze>(&dir, config, None, &|| {}).unwrap();
+        let path = dir.join("log/part-000000.mcap");
+        let read_all = |path: &Path, threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut reader = LogReader::open(path, None, true).unwrap();
+                let mut messages = Vec::new();
+                loop {
+                    match reader.next_message() {
+                        Ok(Some(message)) => messages.push(message),
+                        Ok(None) => return (messages, None),
+                        Err(e) => {
+                            assert_eq!(reader.next_message().unwrap(), None, "nothing after a problem");
+                            return (messages, Some(e.to_string()));
+                        }
+                    }
+                }
+            })
+        };
+        let (whole, problem) = read_all(&path, 1);
+        assert_eq!(problem, None);
+        let ends = whole.iter().filter(|m| matches!(m, LogMessage::End(_))).count();
+        assert_eq!(ends, 3, "every episode's end marker");
+        let log = std::fs::read(&path).unwrap();
+        assert_eq!(whole.len(), mcap::MessageStream::new(&log).unwrap().count(), "every message of the log");
+        // A byte of the sixth chunk's compressed data changed: the messages of the chunks before
+        // it, none of its own (its CRC is checked after its last record), then the problem.
+        let summary = mcap::Summary::read(&log).unwrap().unwrap();
+        assert!(summary.chunk_indexes.len() > 8, "{} chunks", summary.chunk_indexes.len());
+        let mut chunks = summary.chunk_indexes.clone();
+        chunks.sort_by_key(|c| c.chunk_start_offset);
+        let chunk = &chunks[5];
+        let messages_of_first_five: usize = mcap::read::LinearReader::new(&log)
+            .unwrap()
+            .filter_map(|record| match record.unwrap() {
+                mcap::records::Record::Chunk { header, data } => Some((header, data)),
+                _ => None,
+            })
+            .take(5)
+            .map(|(header, data)| {
+                let records = mcap::read::ChunkReader::new(header, &data).unwrap();
+                records.filter(|r| matches!(r, Ok(mcap::records::Record::Message { .. }))).count()
+            })
+            .sum();
+        let mut damaged = log.clone();
+        damaged[(chunk.chunk_start_offset + chunk.chunk_length / 2) as usize] ^= 0x5a;
+        let damaged_path = dir.join("damaged.mcap");
+        std::fs::write(&damaged_path, &damaged).unwrap();
+        let (before, problem) = read_all(&damaged_path, 1);
+        let problem = problem.expect("the damaged chunk is found");
+        assert!(problem.contains(&format!("record after message {messages_of_first_five} is damaged")), "{problem}");
+        assert!(
+            !before.is_empty() && whole.starts_with(&before) && before.len() < whole.len(),
+            "{} of {}: {problem}",
+            before.len(),
+            whole.len()
+        );
+        for threads in [2, 3] {
+            assert!(read_all(&path, threads) == (whole.clone(), None), "{threads} threads");
+            assert!(read_all(&damaged_path, threads) == (before.clone(), Some(problem.clone())), "{threads} threads");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
