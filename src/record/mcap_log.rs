@@ -389,9 +389,9 @@ fn written_episode_index(data: &[u8]) -> Option<i64> {
 ///
 /// The file is read in order, its chunks still compressed, one per thread of the pool at a time;
 /// those chunks are decompressed, checked (a chunk's messages are handed out only once its CRC
-/// holds) and their messages decoded on the pool, and the messages handed out in file order.
-/// Memory holds that many chunks. What is read, and the first problem reported, is the same on
-/// any thread count.
+/// holds) and their messages decoded, on the pool when the chunks are large, and the messages
+/// handed out in file order. Memory holds that many chunks. What is read, and the first problem
+/// reported, is the same on any thread count.
 pub struct LogReader {
     path: PathBuf,
     source: std::io::Take<File>,
@@ -409,8 +409,9 @@ pub struct LogReader {
     read: usize,
 }
 
-/// Chunks read ahead and decompressed at once, per thread of the pool.
-const CHUNKS_AHEAD_PER_THREAD: usize = 1;
+/// The mean uncompressed size from which the chunks read ahead are opened on the pool (an image
+/// run's log closes its chunks at 4 MiB).
+const LARGE_CHUNK: u64 = 1 << 20;
 
 /// A record of the file as read ahead: a chunk still compressed, or any other record.
 enum Ahead {
@@ -516,16 +517,17 @@ impl LogReader {
     fn read_ahead(&mut self) {
         use mcap::records::Record;
         use rayon::prelude::*;
-        let want = CHUNKS_AHEAD_PER_THREAD * rayon::current_num_threads();
-        let (mut ahead, mut chunks, mut failure) = (Vec::new(), 0, None);
+        let threads = rayon::current_num_threads();
+        let (mut ahead, mut chunks, mut bytes, mut failure) = (Vec::new(), 0, 0u64, None);
         // A bound on records outside chunks too (a log written without them).
-        while chunks < want && ahead.len() < 64 * want {
+        while chunks < threads && ahead.len() < 4096 * threads {
             match self.next_record() {
                 Ok(None) => {
                     self.exhausted = true;
                     break;
                 }
                 Ok(Some(Record::Chunk { header, data })) => {
+                    bytes = bytes.saturating_add(header.uncompressed_size);
                     ahead.push(Ahead::Chunk(header, data.into_owned()));
                     chunks += 1;
                 }
@@ -537,9 +539,15 @@ impl LogReader {
                 }
             }
         }
+        // Large chunks (an image run's) on the pool; the small ones of a run without images (one
+        // an episode, whose parts verify checks side by side) on this thread, where handing them
+        // to the pool costs more than it gains.
+        let parallel = chunks > 0 && bytes / chunks as u64 >= LARGE_CHUNK;
+        let min_len = |on_pool: usize| if parallel { on_pool } else { usize::MAX };
         // Each chunk decompressed and split into records, up to its first problem.
         let opened: Vec<Vec<mcap::McapResult<Record<'static>>>> = ahead
             .into_par_iter()
+            .with_min_len(min_len(1))
             .map(|ahead| match ahead {
                 Ahead::Record(record) => vec![Ok(record)],
                 // A chunk reads whole or not at all: its CRC is checked after its last record.
@@ -583,6 +591,7 @@ impl LogReader {
         let path = &self.path;
         let decoded: Vec<Result<LogMessage, RecordError>> = linked
             .into_par_iter()
+            .with_min_len(min_len(64))
             .map(|(n, channel, time, data)| decode_message(path, n, &channel, time, data))
             .collect();
         self.ready.extend(decoded);
