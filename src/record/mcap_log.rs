@@ -544,7 +544,7 @@ impl LogReader {
         // to the pool costs more than it gains.
         let parallel = chunks > 0 && bytes / chunks as u64 >= LARGE_CHUNK;
         let min_len = |on_pool: usize| if parallel { on_pool } else { usize::MAX };
-        // Each chunk decompressed and split into records, up to its first problem.
+        // Each chunk decompressed and split into records, or its problem.
         let opened: Vec<Vec<mcap::McapResult<Record<'static>>>> = ahead
             .into_par_iter()
             .with_min_len(min_len(1))
@@ -771,27 +771,33 @@ mod tests {
         types
     }
 
+    /// A random agent's `vsn-s3` run of `episodes` episodes of at most 300 steps observed at
+    /// `observe`, recorded into a fresh temporary folder named by `name` (one part).
+    fn recorded(name: &str, observe: [usize; 2], images: bool, episodes: usize, seed: u64) -> PathBuf {
+        use crate::record::{RunConfig, record};
+        let dir = std::env::temp_dir().join(format!("vsn-log-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let testset = crate::world::TestSetName::parse("vsn-s3").unwrap();
+        let maze = crate::env::MazeConfig::paper(testset.size);
+        let config = RunConfig {
+            max_steps: 300,
+            observe: Some(observe),
+            images,
+            episodes,
+            episodes_per_file: 1000,
+            ..RunConfig::of(&crate::agent::AgentKind::Random, seed, testset, &maze).unwrap()
+        };
+        record::<crate::task::Maze>(&dir, config, None, &|| {}).unwrap();
+        dir
+    }
+
     /// A log of stored images is compressed at zstd level -1, which stores literals raw
     /// (every compressed block's literals raw or RLE), in chunks larger than mcap's default;
     /// a log without images at level 1, which Huffman-codes them.
     #[test]
     fn image_logs_store_literals_raw_and_other_logs_huffman_code_them() {
-        use crate::record::{RunConfig, record};
-        use crate::task::Maze;
         let literals_of = |images: bool| {
-            let dir = std::env::temp_dir().join(format!("vsn-log-literals-{images}-{}", std::process::id()));
-            let _ = std::fs::remove_dir_all(&dir);
-            let testset = crate::world::TestSetName::parse("vsn-s3").unwrap();
-            let maze = crate::env::MazeConfig::paper(testset.size);
-            let config = RunConfig {
-                max_steps: 300,
-                observe: Some([80, 60]),
-                images,
-                episodes: 2,
-                episodes_per_file: 1000,
-                ..RunConfig::of(&crate::agent::AgentKind::Random, 5, testset, &maze).unwrap()
-            };
-            record::<Maze>(&dir, config, None, &|| {}).unwrap();
+            let dir = recorded(&format!("literals-{images}"), [80, 60], images, 2, 5);
             let log = std::fs::read(dir.join("log/part-000000.mcap")).unwrap();
             let (mut types, mut largest) = (Vec::new(), 0);
             for record in mcap::read::LinearReader::new(&log).unwrap() {
@@ -813,21 +819,7 @@ mod tests {
 
     #[test]
     fn a_log_reads_to_the_same_messages_and_the_same_first_problem_on_any_thread_count() {
-        use crate::record::{RunConfig, record};
-        use crate::task::Maze;
-        let dir = std::env::temp_dir().join(format!("vsn-log-threads-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let testset = crate::world::TestSetName::parse("vsn-s3").unwrap();
-        let maze = crate::env::MazeConfig::paper(testset.size);
-        let config = RunConfig {
-            max_steps: 300,
-            observe: Some([224, 224]),
-            images: true,
-            episodes: 3,
-            episodes_per_file: 1000,
-            ..RunConfig::of(&crate::agent::AgentKind::Random, 9, testset, &maze).unwrap()
-        };
-        record::<Maze>(&dir, config, None, &|| {}).unwrap();
+        let dir = recorded("threads", [224, 224], true, 3, 9);
         let path = dir.join("log/part-000000.mcap");
         let read_all = |path: &Path, threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
