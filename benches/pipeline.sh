@@ -3,7 +3,8 @@
 # with an 80x60 and a 224x224 frame on all threads, then `vsn record --mazes vsn-s3` without
 # stored images and with them at 80x60 and 224x224, `vsn verify` beside OpenSSL's SHA-256 of the
 # same files (one thread, reading them as verify does; `vsn verify --no-decode` too), and `vsn replay`, each on 1 thread and on
-# all (`--threads`; RAYON_NUM_THREADS for verify and replay). Prints a Markdown table: wall time, steps/s, the ratio to the engine's rate at the same
+# all (`--threads`; RAYON_NUM_THREADS for verify and replay), and on 1 thread pinned to one core (`taskset -c 0`, where
+# taskset exists: a command's own helper threads, such as record's writer, then share that core). Prints a Markdown table: wall time, steps/s, the ratio to the engine's rate at the same
 # frame size (verify: MB/s and its ratio to SHA-256's), and peak RSS (GNU time).
 #   Usage: benches/pipeline.sh [EPISODES [EPISODES_224]]   (default 200 and 200; release build)
 set -euo pipefail
@@ -42,9 +43,16 @@ for spec in "80x60 none $episodes" "80x60 images $episodes" "224x224 images $epi
   [ "$size" = 224x224 ] && engine=$engine_224
   flags=(--observe "$size")
   [ "$what" = images ] && flags+=(--images)
-  for threads in 1 "$all"; do
-    run="$tmp/run-$size-$what-$threads"
-    timed "$vsn" record --mazes vsn-s3 --episodes "$n" "${flags[@]}" --threads "$threads" --out "$run"
+  for pool in core 1 "$all"; do
+    # "core": one thread on one core; otherwise `pool` threads on every core.
+    pin=() threads=$pool
+    if [ "$pool" = core ]; then
+      command -v taskset >/dev/null || continue
+      pin=(taskset -c 0) threads="1, one core"
+    fi
+    count=${threads%%,*}
+    run="$tmp/run-$size-$what-$pool"
+    timed "${pin[@]}" "$vsn" record --mazes vsn-s3 --episodes "$n" "${flags[@]}" --threads "$count" --out "$run"
     "$vsn" verify "$run" --json >"$tmp/verify.json"
     steps=$(report "$tmp/verify.json" steps)
     rate=$(per_s "$steps" "$wall")
@@ -54,13 +62,13 @@ for spec in "80x60 none $episodes" "80x60 images $episodes" "224x224 images $epi
       mapfile -t files < <(find "$run" -name '*.parquet' -o -name '*.mcap')
       /usr/bin/time -f "%e" -o "$tmp/sha" sh -c 'cat "$@" | openssl dgst -sha256 >/dev/null' sh "${files[@]}"
       sha_mb=$(per_s "$((bytes / 1000000))" "$(cat "$tmp/sha")")
-      timed env RAYON_NUM_THREADS="$threads" "$vsn" verify "$run"
+      timed "${pin[@]}" env RAYON_NUM_THREADS="$count" "$vsn" verify "$run"
       mb=$(per_s "$((bytes / 1000000))" "$wall")
       row "verify $size ($((bytes / 1000000)) MB; OpenSSL SHA-256: $sha_mb MB/s)" "$threads" "$wall" "$mb MB/s" "$(ratio "$mb" "$sha_mb")" "$rss"
-      timed env RAYON_NUM_THREADS="$threads" "$vsn" verify --no-decode "$run"
+      timed "${pin[@]}" env RAYON_NUM_THREADS="$count" "$vsn" verify --no-decode "$run"
       mb=$(per_s "$((bytes / 1000000))" "$wall")
       row "verify --no-decode $size" "$threads" "$wall" "$mb MB/s" "$(ratio "$mb" "$sha_mb")" "$rss"
-      timed env RAYON_NUM_THREADS="$threads" "$vsn" replay "$run"
+      timed "${pin[@]}" env RAYON_NUM_THREADS="$count" "$vsn" replay "$run"
       rate=$(per_s "$steps" "$wall")
       row "replay $size (verify included)" "$threads" "$wall" "$rate steps/s" "$(ratio "$rate" "$engine")" "$rss"
     fi

@@ -14,7 +14,7 @@ use serde::Serialize;
 
 use super::layout::{Episode, FileLayout, committed, read_committed};
 use super::manifest::{FileSum, Manifest};
-use super::mcap_log::{LogMessage, LogReader, is_camera_message};
+use super::mcap_log::{LogMessage, LogReader, is_camera_message, pose_message};
 use super::{RecordError, Run};
 use crate::hash::hex;
 use crate::render::{Image, distinct_pngs};
@@ -559,13 +559,14 @@ impl LogCheck {
     /// problem; a problem stops the reading).
     fn read(&mut self, k: i64) -> Option<Result<EpisodeMessages, Problem>> {
         let reader = self.reader.as_mut()?;
-        let mut read = EpisodeMessages { steps: Vec::new(), images: Vec::new(), ended: false };
+        let mut read = EpisodeMessages { steps: Vec::new(), poses: Vec::new(), images: Vec::new(), ended: false };
         let problem = loop {
             match reader.next_message() {
                 Err(e) => break format!("does not decode ({e})"),
                 Ok(None) => return Some(Ok(read)),
                 Ok(Some(LogMessage::Step(e, data))) => read.steps.push((e, data)),
                 Ok(Some(LogMessage::Camera(t, encoding, data))) => read.images.push((t, encoding, data)),
+                Ok(Some(LogMessage::Pose(t, data))) => read.poses.push((t, data)),
                 Ok(Some(LogMessage::End(e))) if e == k => {
                     read.ended = true;
                     return Some(Ok(read));
@@ -598,16 +599,18 @@ impl LogCheck {
     }
 }
 
-/// One episode's messages in an MCAP log: its step messages (episode index, bytes), its camera
-/// messages (tick, encoding, bytes), and whether its end marker was found.
+/// One episode's messages in an MCAP log: its step messages (episode index, bytes), its pose
+/// messages (tick, bytes), its camera messages (tick, encoding, bytes), and whether its end
+/// marker was found.
 struct EpisodeMessages {
     steps: Vec<(i64, Vec<u8>)>,
+    poses: Vec<(u64, Vec<u8>)>,
     images: Vec<(u64, String, prost::bytes::Bytes)>,
     ended: bool,
 }
 
 /// The first disagreement between episode `k`'s rows and its messages in the log `name`: every
-/// step message and camera message byte for byte with the one its row is written as.
+/// step, pose and camera message byte for byte with the one its row is written as.
 fn compare_log<T: Task>(name: &str, k: i64, rows: &[T::Step], read: &EpisodeMessages) -> Option<Problem> {
     let disagree = |step: Option<i64>, field: &str, what: String| {
         Problem::at(name, k, step, field, format!("the log and the steps table disagree{what}"))
@@ -623,6 +626,14 @@ fn compare_log<T: Task>(name: &str, k: i64, rows: &[T::Step], read: &EpisodeMess
         let found: serde_json::Value = serde_json::from_slice(l).unwrap_or_default();
         let field = first_json_difference(&expected, &found).unwrap_or_else(|| "message".to_string());
         return Some(disagree(Some(r.frame_index()), &field, String::new()));
+    }
+    if read.poses.len() != rows.len() {
+        return Some(disagree(None, "pose", format!(": {} pose messages, {} rows", read.poses.len(), rows.len())));
+    }
+    let pose_at =
+        |r: &T::Step, (t, data): &(u64, Vec<u8>)| *t == r.index().max(0) as u64 && pose_message::<T>(r) == *data;
+    if let Some((r, _)) = rows.par_iter().zip(&read.poses).find_first(|(r, pose)| !pose_at(r, pose)) {
+        return Some(disagree(Some(r.frame_index()), "pose", String::new()));
     }
     let framed: Vec<&T::Step> = rows.iter().filter(|r| r.image_png().is_some()).collect();
     let same_images = framed.len() == read.images.len()
@@ -803,6 +814,41 @@ mod tests {
         // Without decoding, every stored image passes this check.
         let unchecked = image_checks(&steps, false);
         assert!(unchecked[..6].iter().all(|c| c == &Some(Ok(true))) && unchecked[6].is_none());
+    }
+
+    /// An episode's log messages are compared with its rows: its step and pose messages byte
+    /// for byte with the ones the rows are written as, each at its row's step.
+    #[test]
+    fn a_pose_message_that_is_not_its_rows_is_named() {
+        use crate::task::{Maze, Task};
+        let grey = Image::filled(6, 4, [90, 90, 90]);
+        let rows: Vec<StepRow> = (0..4)
+            .map(|n| StepRow { image_png: None, pose: [n as f64 * 0.5, 1.0, 0.25], ..step(n, &grey, Vec::new()) })
+            .collect();
+        let read = |poses: Vec<(u64, Vec<u8>)>| EpisodeMessages {
+            steps: rows.iter().map(|r| (0, Maze::step_message(r))).collect(),
+            poses,
+            images: Vec::new(),
+            ended: true,
+        };
+        let written: Vec<(u64, Vec<u8>)> = rows.iter().map(|r| (r.index as u64, pose_message::<Maze>(r))).collect();
+        assert_eq!(compare_log::<Maze>("run.mcap", 0, &rows, &read(written.clone())), None);
+        let named = |poses: Vec<(u64, Vec<u8>)>| {
+            let problem = compare_log::<Maze>("run.mcap", 0, &rows, &read(poses)).expect("a problem");
+            (problem.step, problem.field, problem.message)
+        };
+        let disagree = "the log and the steps table disagree".to_string();
+        // Another step's pose, valid JSON as it is.
+        let mut swapped = written.clone();
+        swapped[2].1 = written[1].1.clone();
+        assert_eq!(named(swapped), (Some(2), Some("pose".into()), disagree.clone()));
+        // The right pose at another step's time.
+        let mut late = written.clone();
+        late[1].0 = 2;
+        assert_eq!(named(late), (Some(1), Some("pose".into()), disagree.clone()));
+        // One pose message missing.
+        let fewer = (None, Some("pose".into()), format!("{disagree}: 3 pose messages, 4 rows"));
+        assert_eq!(named(written[..3].to_vec()), fewer);
     }
 
     /// A maze stream in parts without images has its parts checked side by side; what that

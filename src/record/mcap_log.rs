@@ -12,7 +12,6 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use mcap::records::{MessageHeader, Metadata};
-use serde::Serialize;
 use serde_json::{Value, json};
 
 use super::{RecordError, camera};
@@ -217,68 +216,28 @@ impl<T: Task> McapLog<T> {
     }
 }
 
-/// A `foxglove.PoseInFrame`, its members in sorted order: the bytes vsn wrote through a
-/// `serde_json::Value` before, written without building one (a recording writes one a step).
-#[derive(Serialize)]
-struct PoseInFrame {
-    frame_id: &'static str,
-    pose: Pose,
-    timestamp: Stamp,
-}
-
-/// A `foxglove.Pose`.
-#[derive(Serialize)]
-struct Pose {
-    orientation: Quaternion,
-    position: Vector3,
-}
-
-/// A `foxglove.Quaternion`.
-#[derive(Serialize)]
-struct Quaternion {
-    w: f64,
-    x: f64,
-    y: f64,
-    z: f64,
-}
-
-/// A `foxglove.Vector3`.
-#[derive(Serialize)]
-struct Vector3 {
-    x: f64,
-    y: f64,
-    z: f64,
-}
-
-/// A Foxglove time.
-#[derive(Serialize)]
-struct Stamp {
-    nsec: u64,
-    sec: u64,
-}
-
-impl Stamp {
-    /// The time of global step `index` (log time = index × tick).
-    fn at(index: i64) -> Stamp {
-        let t = log_time(index);
-        Stamp { nsec: t % 1_000_000_000, sec: t / 1_000_000_000 }
-    }
-}
-
 /// The `/vsn/pose` message of step `s`: its position on the floor and [`Task::orientation`],
-/// at its global step's time.
-fn pose_message<T: Task>(s: &T::Step) -> Vec<u8> {
+/// at its global step's time, as a `foxglove.PoseInFrame` with its members in sorted order (the
+/// bytes vsn wrote through a `serde_json::Value` before). Written member by member, each number
+/// by serde_json: the members' names need no escaping, and verify writes one a step to compare.
+pub(crate) fn pose_message<T: Task>(s: &T::Step) -> Vec<u8> {
+    use crate::task::json_member;
     let [x, z, _] = s.pose();
     let [qx, qy, qz, qw] = T::orientation(s);
-    let message = PoseInFrame {
-        frame_id: T::FRAME,
-        pose: Pose { orientation: Quaternion { w: qw, x: qx, y: qy, z: qz }, position: Vector3 { x, y: 0.0, z } },
-        timestamp: Stamp::at(s.index()),
-    };
-    let mut bytes = Vec::with_capacity(192);
-    // Numbers and a fixed string serialise into memory without failing.
-    let _ = serde_json::to_writer(&mut bytes, &message);
-    bytes
+    let t = log_time(s.index());
+    let mut b = Vec::with_capacity(192);
+    json_member(&mut b, "{\"frame_id\":", T::FRAME);
+    json_member(&mut b, ",\"pose\":{\"orientation\":{\"w\":", qw);
+    json_member(&mut b, ",\"x\":", qx);
+    json_member(&mut b, ",\"y\":", qy);
+    json_member(&mut b, ",\"z\":", qz);
+    json_member(&mut b, "},\"position\":{\"x\":", x);
+    json_member(&mut b, ",\"y\":", 0.0);
+    json_member(&mut b, ",\"z\":", z);
+    json_member(&mut b, "}},\"timestamp\":{\"nsec\":", t % 1_000_000_000);
+    json_member(&mut b, ",\"sec\":", t / 1_000_000_000);
+    b.extend_from_slice(b"}}");
+    b
 }
 
 /// The `/vsn/camera` message of the PNG frame `png` at global step `index`, in the channel's
@@ -298,7 +257,8 @@ pub(crate) fn is_camera_message(encoding: &str, index: i64, png: &[u8], data: &[
 
 /// A Foxglove time at global step `index`, as a JSON value (for the messages built as one).
 fn time(index: i64) -> Value {
-    json!(Stamp::at(index))
+    let t = log_time(index);
+    json!({"nsec": t % 1_000_000_000, "sec": t / 1_000_000_000})
 }
 
 static IDENTITY_POSE: std::sync::LazyLock<Value> = std::sync::LazyLock::new(
@@ -361,6 +321,9 @@ pub enum LogMessage {
     /// A `/vsn/camera` message: its global step (log time in ticks), its channel's message
     /// encoding, and its bytes.
     Camera(u64, String, prost::bytes::Bytes),
+    /// A `/vsn/pose` message: its global step (log time in ticks) and its bytes (compared with
+    /// the message its row is written as, so not parsed).
+    Pose(u64, Vec<u8>),
     /// Any other message of the log's channels (checked to decode).
     Other,
 }
@@ -627,7 +590,8 @@ fn decode_message(
             camera::check(&encoding, &data).map_err(|e| bad("/vsn/camera", &e))?;
             LogMessage::Camera(time / TICK_NS, encoding, data)
         }
-        topic @ ("/vsn/pose" | "/tf" | "/vsn/scene" | "/vsn/policy") => {
+        "/vsn/pose" => LogMessage::Pose(time / TICK_NS, data),
+        topic @ ("/tf" | "/vsn/scene" | "/vsn/policy") => {
             serde_json::from_slice::<serde::de::IgnoredAny>(&data).map_err(|e| bad(topic, &e))?;
             LogMessage::Other
         }

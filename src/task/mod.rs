@@ -449,6 +449,16 @@ pub fn policy_step(choice: Option<&Choice>) -> Option<PolicyStep> {
 }
 
 /// A stored image as a difference shows it: `none`, or `PNG with SHA-256 …`.
+/// Appends `text` (a message's punctuation and member names, which need no escaping), then
+/// `value` as serde_json writes it: log messages written member by member are the bytes
+/// serde_json writes for a struct of those members, without escaping each name again (verify
+/// writes a few messages a step to compare them with the log's).
+pub(crate) fn json_member(bytes: &mut Vec<u8>, text: &str, value: impl Serialize) {
+    bytes.extend_from_slice(text.as_bytes());
+    // Numbers, booleans, hex digits and fixed names serialise into memory without failing.
+    let _ = serde_json::to_writer(&mut *bytes, &value);
+}
+
 pub(crate) fn image_text(png: Option<&[u8]>) -> String {
     png.map_or("none".to_string(), |p| {
         format!("PNG with SHA-256 {}", crate::hash::hex(&<sha2::Sha256 as sha2::Digest>::digest(p)))

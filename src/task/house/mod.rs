@@ -18,10 +18,9 @@ pub use source::{HouseSource, MAX_STREAM_EPISODES};
 use std::path::Path;
 use std::sync::Arc;
 
-use serde::Serialize;
 use serde_json::{Value, json};
 
-use super::{DerivedSeed, Difference, RecordError, StepChannel, SummaryLine, Task, agent_node};
+use super::{DerivedSeed, Difference, RecordError, StepChannel, SummaryLine, Task, agent_node, json_member};
 use crate::agent::{AgentKind, ExternalChoices};
 use crate::hash::{HexDigest, hex};
 use crate::house::{self, HouseSetName};
@@ -38,28 +37,6 @@ impl HouseRunConfig {
     pub fn set_name(&self) -> Result<HouseSetName, RecordError> {
         HouseSetName::parse(&self.testset).map_err(|e| RecordError::Config(e.to_string()))
     }
-}
-
-/// A `/vsn/step` message of a house run, its members in sorted order: the bytes vsn wrote
-/// through a `serde_json::Value` before, written without building one (verify writes one a
-/// step to compare with the log).
-#[derive(Serialize)]
-struct StepMessage<'a> {
-    action: Option<i64>,
-    collided: bool,
-    done: bool,
-    dtg: f64,
-    episode_index: i64,
-    frame_index: i64,
-    index: i64,
-    observation_hash: Option<HexDigest<'a>>,
-    pitch: f64,
-    reward: f64,
-    state_hash: HexDigest<'a>,
-    success: bool,
-    x: f64,
-    yaw: f64,
-    z: f64,
 }
 
 impl Task for ObjectNav {
@@ -238,28 +215,26 @@ impl Task for ObjectNav {
         })
     }
 
+    /// Its members in sorted order: the bytes vsn wrote through a `serde_json::Value` before.
     fn step_message(s: &HouseStepRow) -> Vec<u8> {
-        let message = StepMessage {
-            action: s.action,
-            collided: s.collided,
-            done: s.done,
-            dtg: s.dtg,
-            episode_index: s.episode_index,
-            frame_index: s.frame_index,
-            index: s.index,
-            observation_hash: s.observation_hash.as_ref().map(HexDigest),
-            pitch: s.pitch,
-            reward: s.reward,
-            state_hash: HexDigest(&s.state_hash),
-            success: s.success,
-            x: s.pose[0],
-            yaw: s.pose[2],
-            z: s.pose[1],
-        };
-        let mut bytes = Vec::with_capacity(320);
-        // Numbers, booleans and hex digits serialise into memory without failing.
-        let _ = serde_json::to_writer(&mut bytes, &message);
-        bytes
+        let mut b = Vec::with_capacity(320);
+        json_member(&mut b, "{\"action\":", s.action);
+        json_member(&mut b, ",\"collided\":", s.collided);
+        json_member(&mut b, ",\"done\":", s.done);
+        json_member(&mut b, ",\"dtg\":", s.dtg);
+        json_member(&mut b, ",\"episode_index\":", s.episode_index);
+        json_member(&mut b, ",\"frame_index\":", s.frame_index);
+        json_member(&mut b, ",\"index\":", s.index);
+        json_member(&mut b, ",\"observation_hash\":", s.observation_hash.as_ref().map(HexDigest));
+        json_member(&mut b, ",\"pitch\":", s.pitch);
+        json_member(&mut b, ",\"reward\":", s.reward);
+        json_member(&mut b, ",\"state_hash\":", HexDigest(&s.state_hash));
+        json_member(&mut b, ",\"success\":", s.success);
+        json_member(&mut b, ",\"x\":", s.pose[0]);
+        json_member(&mut b, ",\"yaw\":", s.pose[2]);
+        json_member(&mut b, ",\"z\":", s.pose[1]);
+        b.push(b'}');
+        b
     }
 
     /// Yaw about y, then pitch about the agent's z (its left).

@@ -12,10 +12,11 @@ pub use rows::{EPISODES_SCHEMA, EpisodeRow, STEPS_SCHEMA, StepRow, read_episodes
 
 use std::path::Path;
 
-use serde::Serialize;
 use serde_json::{Value, json};
 
-use super::{DerivedSeed, Difference, RecordError, StepChannel, StepRecord, SummaryLine, Task, agent_node};
+use super::{
+    DerivedSeed, Difference, RecordError, StepChannel, StepRecord, SummaryLine, Task, agent_node, json_member,
+};
 use crate::agent::{AgentKind, ExternalChoices};
 use crate::hash::HexDigest;
 use crate::render::{Image, render_top_down};
@@ -25,24 +26,6 @@ use crate::world::{MazeSource, Scene, Solid};
 /// The maze task.
 #[derive(Clone, Copy, Debug)]
 pub struct Maze;
-
-/// A `/vsn/step` message of a maze run.
-#[derive(Serialize)]
-struct StepMessage<'a> {
-    episode_index: i64,
-    frame_index: i64,
-    index: i64,
-    action: Option<i64>,
-    reward: f64,
-    done: bool,
-    success: bool,
-    reached: bool,
-    x: f64,
-    z: f64,
-    dir: f64,
-    state_hash: HexDigest<'a>,
-    observation_hash: Option<HexDigest<'a>>,
-}
 
 impl Task for Maze {
     const TAG: Option<&'static str> = None;
@@ -220,26 +203,24 @@ impl Task for Maze {
         })
     }
 
+    /// Its members in the order vsn has always written them.
     fn step_message(s: &StepRow) -> Vec<u8> {
-        let message = StepMessage {
-            episode_index: s.episode_index,
-            frame_index: s.frame_index,
-            index: s.index,
-            action: s.action,
-            reward: s.reward,
-            done: s.done,
-            success: s.success,
-            reached: s.reached,
-            x: s.pose[0],
-            z: s.pose[1],
-            dir: s.pose[2],
-            state_hash: HexDigest(&s.state_hash),
-            observation_hash: s.observation_hash.as_ref().map(HexDigest),
-        };
-        let mut bytes = Vec::with_capacity(320);
-        // Numbers, booleans and hex digits serialise into memory without failing.
-        let _ = serde_json::to_writer(&mut bytes, &message);
-        bytes
+        let mut b = Vec::with_capacity(320);
+        json_member(&mut b, "{\"episode_index\":", s.episode_index);
+        json_member(&mut b, ",\"frame_index\":", s.frame_index);
+        json_member(&mut b, ",\"index\":", s.index);
+        json_member(&mut b, ",\"action\":", s.action);
+        json_member(&mut b, ",\"reward\":", s.reward);
+        json_member(&mut b, ",\"done\":", s.done);
+        json_member(&mut b, ",\"success\":", s.success);
+        json_member(&mut b, ",\"reached\":", s.reached);
+        json_member(&mut b, ",\"x\":", s.pose[0]);
+        json_member(&mut b, ",\"z\":", s.pose[1]);
+        json_member(&mut b, ",\"dir\":", s.pose[2]);
+        json_member(&mut b, ",\"state_hash\":", HexDigest(&s.state_hash));
+        json_member(&mut b, ",\"observation_hash\":", s.observation_hash.as_ref().map(HexDigest));
+        b.push(b'}');
+        b
     }
 
     fn orientation(s: &StepRow) -> [f64; 4] {
@@ -303,4 +284,45 @@ fn maze_cubes(scene: &Scene) -> Vec<Value> {
         })
     };
     scene.solids().iter().map(cube).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn step_messages_are_the_bytes_vsn_has_always_written() {
+        let row = StepRow {
+            episode_index: 4,
+            frame_index: 2,
+            index: 17,
+            timestamp: 0.2,
+            action: Some(1),
+            reward: -0.5,
+            done: true,
+            success: false,
+            reached: true,
+            pose: [1.25, -0.0, f64::NAN],
+            distance: 3.0,
+            state_hash: [0xab; 32],
+            observation_hash: Some([1; 32]),
+            image_png: None,
+            embedding: None,
+            policy: None,
+        };
+        let (ab, one) = ("ab".repeat(32), "01".repeat(32));
+        assert_eq!(
+            String::from_utf8(Maze::step_message(&row)).unwrap(),
+            format!(
+                r#"{{"episode_index":4,"frame_index":2,"index":17,"action":1,"reward":-0.5,"done":true,"success":false,"reached":true,"x":1.25,"z":-0.0,"dir":null,"state_hash":"{ab}","observation_hash":"{one}"}}"#
+            )
+        );
+        let first = StepRow { action: None, observation_hash: None, pose: [1e300, 2.5e-8, 3.0], ..row };
+        assert_eq!(
+            String::from_utf8(Maze::step_message(&first)).unwrap(),
+            format!(
+                r#"{{"episode_index":4,"frame_index":2,"index":17,"action":null,"reward":-0.5,"done":true,"success":false,"reached":true,"x":1e+300,"z":2.5e-8,"dir":3.0,"state_hash":"{ab}","observation_hash":null}}"#
+            )
+        );
+    }
 }
