@@ -9,6 +9,7 @@ use std::collections::{BTreeSet, VecDeque};
 use std::ops::Range;
 use std::path::Path;
 
+use bytes::Bytes;
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -603,9 +604,9 @@ impl LogCheck {
 /// messages (tick, bytes), its camera messages (tick, encoding, bytes), and whether its end
 /// marker was found.
 struct EpisodeMessages {
-    steps: Vec<(i64, Vec<u8>)>,
-    poses: Vec<(u64, Vec<u8>)>,
-    images: Vec<(u64, String, prost::bytes::Bytes)>,
+    steps: Vec<(i64, Bytes)>,
+    poses: Vec<(u64, Bytes)>,
+    images: Vec<(u64, String, Bytes)>,
     ended: bool,
 }
 
@@ -620,7 +621,7 @@ fn compare_log<T: Task>(name: &str, k: i64, rows: &[T::Step], read: &EpisodeMess
         return Some(disagree(None, "steps", format!(": {} step messages, {} rows", steps.len(), rows.len())));
     }
     // Only a mismatch is decoded, to name the field.
-    let mismatch = rows.par_iter().zip(steps).find_first(|(r, (_, l))| T::step_message(r) != *l);
+    let mismatch = rows.par_iter().zip(steps).find_first(|(r, (_, l))| T::step_message(r)[..] != l[..]);
     if let Some((r, (_, l))) = mismatch {
         let expected: serde_json::Value = serde_json::from_slice(&T::step_message(r)).unwrap_or_default();
         let found: serde_json::Value = serde_json::from_slice(l).unwrap_or_default();
@@ -631,7 +632,7 @@ fn compare_log<T: Task>(name: &str, k: i64, rows: &[T::Step], read: &EpisodeMess
         return Some(disagree(None, "pose", format!(": {} pose messages, {} rows", read.poses.len(), rows.len())));
     }
     let pose_at =
-        |r: &T::Step, (t, data): &(u64, Vec<u8>)| *t == r.index().max(0) as u64 && pose_message::<T>(r) == *data;
+        |r: &T::Step, (t, data): &(u64, Bytes)| *t == r.index().max(0) as u64 && pose_message::<T>(r)[..] == data[..];
     if let Some((r, _)) = rows.par_iter().zip(&read.poses).find_first(|(r, pose)| !pose_at(r, pose)) {
         return Some(disagree(Some(r.frame_index()), "pose", String::new()));
     }
@@ -825,15 +826,16 @@ mod tests {
         let rows: Vec<StepRow> = (0..4)
             .map(|n| StepRow { image_png: None, pose: [n as f64 * 0.5, 1.0, 0.25], ..step(n, &grey, Vec::new()) })
             .collect();
-        let read = |poses: Vec<(u64, Vec<u8>)>| EpisodeMessages {
-            steps: rows.iter().map(|r| (0, Maze::step_message(r))).collect(),
+        let read = |poses: Vec<(u64, Bytes)>| EpisodeMessages {
+            steps: rows.iter().map(|r| (0, Maze::step_message(r).into())).collect(),
             poses,
             images: Vec::new(),
             ended: true,
         };
-        let written: Vec<(u64, Vec<u8>)> = rows.iter().map(|r| (r.index as u64, pose_message::<Maze>(r))).collect();
+        let written: Vec<(u64, Bytes)> =
+            rows.iter().map(|r| (r.index as u64, pose_message::<Maze>(r).into())).collect();
         assert_eq!(compare_log::<Maze>("run.mcap", 0, &rows, &read(written.clone())), None);
-        let named = |poses: Vec<(u64, Vec<u8>)>| {
+        let named = |poses: Vec<(u64, Bytes)>| {
             let problem = compare_log::<Maze>("run.mcap", 0, &rows, &read(poses)).expect("a problem");
             (problem.step, problem.field, problem.message)
         };

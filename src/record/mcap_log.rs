@@ -11,6 +11,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+use bytes::Bytes;
 use mcap::records::{MessageHeader, Metadata};
 use serde_json::{Value, json};
 
@@ -315,15 +316,15 @@ pub fn read_mcap_steps(path: &Path) -> Result<(Vec<Value>, Vec<i64>), RecordErro
 #[derive(Clone, Debug, PartialEq)]
 pub enum LogMessage {
     /// A `/vsn/step` message: the episode it names, and its bytes.
-    Step(i64, Vec<u8>),
+    Step(i64, Bytes),
     /// The `/vsn/episode` end marker of an episode.
     End(i64),
     /// A `/vsn/camera` message: its global step (log time in ticks), its channel's message
     /// encoding, and its bytes.
-    Camera(u64, String, prost::bytes::Bytes),
+    Camera(u64, String, Bytes),
     /// A `/vsn/pose` message: its global step (log time in ticks) and its bytes (compared with
     /// the message its row is written as, so not parsed).
-    Pose(u64, Vec<u8>),
+    Pose(u64, Bytes),
     /// Any other message of the log's channels (checked to decode).
     Other,
 }
@@ -376,14 +377,79 @@ pub struct LogReader {
 /// run's log closes its chunks at 4 MiB).
 const LARGE_CHUNK: u64 = 1 << 20;
 
+/// The most bytes a chunk may hold uncompressed (vsn closes its chunks at 4 MiB): a damaged
+/// header claiming more is a damaged chunk, not an allocation.
+const MAX_CHUNK: u64 = 1 << 30;
+
 /// A record of the file as read ahead: a chunk still compressed, or any other record.
 enum Ahead {
     Chunk(mcap::records::ChunkHeader, Vec<u8>),
     Record(mcap::records::Record<'static>),
 }
 
+/// A record as opened: a message (its header, and its bytes, which share the decompressed
+/// chunk's memory), or any other record.
+enum Opened {
+    Message(MessageHeader, Bytes),
+    Record(mcap::records::Record<'static>),
+}
+
+impl From<mcap::records::Record<'_>> for Opened {
+    fn from(record: mcap::records::Record<'_>) -> Opened {
+        match record {
+            mcap::records::Record::Message { header, data } => Opened::Message(header, Bytes::from(data.into_owned())),
+            other => Opened::Record(other.into_owned()),
+        }
+    }
+}
+
+/// The records of a chunk, read whole or not at all. A small chunk compressed with zstd or not
+/// at all (what vsn writes for a run without images: one an episode) is decompressed at once,
+/// its CRC checked as `mcap::read::ChunkReader` checks it, and split by `mcap::parse_record`,
+/// each message's bytes a slice of it: copying each message cost more than decoding it (a
+/// part's log holds a few a step). `large` chunks (an image run's, whose messages are frames)
+/// and other compressions go through `ChunkReader`, which copies each message: decompressing
+/// each 4 MiB chunk into fresh memory cost more in page faults than the copies it saved.
+fn open_chunk(header: mcap::records::ChunkHeader, data: &[u8], large: bool) -> mcap::McapResult<Vec<Opened>> {
+    use mcap::McapError;
+    let size = header.uncompressed_size;
+    let whole = match header.compression.as_str() {
+        "zstd" if !large => {
+            let capacity =
+                usize::try_from(size).ok().filter(|_| size <= MAX_CHUNK).ok_or(McapError::ChunkTooLarge(size))?;
+            Bytes::from(
+                zstd::bulk::decompress(data, capacity).map_err(|e| McapError::DecompressionError(e.to_string()))?,
+            )
+        }
+        "" if !large => Bytes::copy_from_slice(data),
+        _ => return mcap::read::ChunkReader::new(header, data)?.map(|r| r.map(Opened::from)).collect(),
+    };
+    if whole.len() as u64 != size {
+        return Err(McapError::DecompressionError(format!("{} bytes, not the {size} of its header", whole.len())));
+    }
+    let calculated = crc32fast::hash(&whole);
+    if header.uncompressed_crc != 0 && calculated != header.uncompressed_crc {
+        return Err(McapError::BadChunkCrc { saved: header.uncompressed_crc, calculated });
+    }
+    // Records: an opcode byte, a little-endian u64 length, then that many bytes.
+    let (mut records, mut rest) = (Vec::new(), &whole[..]);
+    while let Some((&opcode, after)) = rest.split_first() {
+        let (len, after) = after.split_first_chunk::<8>().ok_or(McapError::UnexpectedEoc)?;
+        let len = usize::try_from(u64::from_le_bytes(*len)).ok().filter(|&l| l <= after.len());
+        let (body, after) = after.split_at(len.ok_or(McapError::UnexpectedEoc)?);
+        rest = after;
+        records.push(match mcap::parse_record(opcode, body)? {
+            mcap::records::Record::Message { header, data: std::borrow::Cow::Borrowed(data) } => {
+                Opened::Message(header, whole.slice_ref(data))
+            }
+            other => Opened::from(other),
+        });
+    }
+    Ok(records)
+}
+
 /// A message, its channel found: (its number in the file, channel, log time, bytes).
-type Linked = (usize, std::sync::Arc<mcap::Channel<'static>>, u64, Vec<u8>);
+type Linked = (usize, std::sync::Arc<mcap::Channel<'static>>, u64, Bytes);
 
 impl LogReader {
     /// Opens an MCAP log (its first `limit` bytes: what was committed); `complete` also
@@ -508,15 +574,12 @@ impl LogReader {
         let parallel = chunks > 0 && bytes / chunks as u64 >= LARGE_CHUNK;
         let min_len = |on_pool: usize| if parallel { on_pool } else { usize::MAX };
         // Each chunk decompressed and split into records, or its problem.
-        let opened: Vec<Vec<mcap::McapResult<Record<'static>>>> = ahead
+        let opened: Vec<Vec<mcap::McapResult<Opened>>> = ahead
             .into_par_iter()
             .with_min_len(min_len(1))
             .map(|ahead| match ahead {
-                Ahead::Record(record) => vec![Ok(record)],
-                // A chunk reads whole or not at all: its CRC is checked after its last record.
-                Ahead::Chunk(header, data) => match mcap::read::ChunkReader::new(header, &data)
-                    .and_then(|records| records.map(|r| r.map(Record::into_owned)).collect::<Result<Vec<_>, _>>())
-                {
+                Ahead::Record(record) => vec![Ok(Opened::from(record))],
+                Ahead::Chunk(header, data) => match open_chunk(header, &data, parallel) {
                     Ok(records) => records.into_iter().map(Ok).collect(),
                     Err(e) => vec![Err(e)],
                 },
@@ -528,17 +591,17 @@ impl LogReader {
         'records: for record in opened.into_iter().flatten() {
             let added = match record {
                 Err(e) => Err(e),
-                Ok(Record::Schema { header, data }) => self.channels.add_schema(header, data),
-                Ok(Record::Channel(channel)) => self.channels.add_channel(channel),
-                Ok(Record::Message { header, data }) => match self.channels.get(header.channel_id) {
+                Ok(Opened::Record(Record::Schema { header, data })) => self.channels.add_schema(header, data),
+                Ok(Opened::Record(Record::Channel(channel))) => self.channels.add_channel(channel),
+                Ok(Opened::Message(header, data)) => match self.channels.get(header.channel_id) {
                     None => Err(mcap::McapError::UnknownChannel(header.sequence, header.channel_id)),
                     Some(channel) => {
-                        linked.push((self.read, channel, header.log_time, data.into_owned()));
+                        linked.push((self.read, channel, header.log_time, data));
                         self.read += 1;
                         Ok(())
                     }
                 },
-                Ok(_) => Ok(()),
+                Ok(Opened::Record(_)) => Ok(()),
             };
             if let Err(e) = added {
                 problem = Some(self.damaged(&e));
@@ -568,7 +631,7 @@ fn decode_message(
     n: usize,
     channel: &mcap::Channel,
     time: u64,
-    data: Vec<u8>,
+    data: Bytes,
 ) -> Result<LogMessage, RecordError> {
     let bad = |what: &str, e: &dyn std::fmt::Display| {
         RecordError::corrupt(path, format!("message {n} on {what} does not decode ({e})"))
@@ -586,7 +649,7 @@ fn decode_message(
             if head.event.as_deref() == Some("end") { LogMessage::End(head.episode_index) } else { LogMessage::Other }
         }
         "/vsn/camera" => {
-            let (encoding, data) = (channel.message_encoding.clone(), data.into());
+            let encoding = channel.message_encoding.clone();
             camera::check(&encoding, &data).map_err(|e| bad("/vsn/camera", &e))?;
             LogMessage::Camera(time / TICK_NS, encoding, data)
         }
@@ -781,69 +844,88 @@ mod tests {
         assert!(without.iter().any(|&t| t >= 2), "{without:?}");
     }
 
-    #[test]
-    fn a_log_reads_to_the_same_messages_and_the_same_first_problem_on_any_thread_count() {
-        let dir = recorded("threads", [224, 224], true, 3, 9);
-        let path = dir.join("log/part-000000.mcap");
-        let read_all = |path: &Path, threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            pool.install(|| {
-                let mut reader = LogReader::open(path, None, true).unwrap();
-                let mut messages = Vec::new();
-                loop {
-                    match reader.next_message() {
-                        Ok(Some(message)) => messages.push(message),
-                        Ok(None) => return (messages, None),
-                        Err(e) => {
-                            assert_eq!(reader.next_message().unwrap(), None, "nothing after a problem");
-                            return (messages, Some(e.to_string()));
-                        }
+    /// Reads the log at `path` on `threads` threads: its messages, then its first problem.
+    fn read_all(path: &Path, threads: usize) -> (Vec<LogMessage>, Option<String>) {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut reader = LogReader::open(path, None, true).unwrap();
+            let mut messages = Vec::new();
+            loop {
+                match reader.next_message() {
+                    Ok(Some(message)) => messages.push(message),
+                    Ok(None) => return (messages, None),
+                    Err(e) => {
+                        assert_eq!(reader.next_message().unwrap(), None, "nothing after a problem");
+                        return (messages, Some(e.to_string()));
                     }
                 }
-            })
-        };
-        let (whole, problem) = read_all(&path, 1);
-        assert_eq!(problem, None);
-        let ends = whole.iter().filter(|m| matches!(m, LogMessage::End(_))).count();
-        assert_eq!(ends, 3, "every episode's end marker");
-        let log = std::fs::read(&path).unwrap();
-        assert_eq!(whole.len(), mcap::MessageStream::new(&log).unwrap().count(), "every message of the log");
-        // A byte of the sixth chunk's compressed data changed: the messages of the chunks before
-        // it, none of its own (its CRC is checked after its last record), then the problem.
-        let summary = mcap::Summary::read(&log).unwrap().unwrap();
-        assert!(summary.chunk_indexes.len() > 8, "{} chunks", summary.chunk_indexes.len());
-        let mut chunks = summary.chunk_indexes.clone();
-        chunks.sort_by_key(|c| c.chunk_start_offset);
-        let chunk = &chunks[5];
-        let messages_of_first_five: usize = mcap::read::LinearReader::new(&log)
-            .unwrap()
-            .filter_map(|record| match record.unwrap() {
-                mcap::records::Record::Chunk { header, data } => Some((header, data)),
-                _ => None,
-            })
-            .take(5)
-            .map(|(header, data)| {
-                let records = mcap::read::ChunkReader::new(header, &data).unwrap();
-                records.filter(|r| matches!(r, Ok(mcap::records::Record::Message { .. }))).count()
-            })
-            .sum();
-        let mut damaged = log.clone();
-        damaged[(chunk.chunk_start_offset + chunk.chunk_length / 2) as usize] ^= 0x5a;
-        let damaged_path = dir.join("damaged.mcap");
-        std::fs::write(&damaged_path, &damaged).unwrap();
-        let (before, problem) = read_all(&damaged_path, 1);
-        let problem = problem.expect("the damaged chunk is found");
-        assert!(problem.contains(&format!("record after message {messages_of_first_five} is damaged")), "{problem}");
-        assert!(
-            !before.is_empty() && whole.starts_with(&before) && before.len() < whole.len(),
-            "{} of {}: {problem}",
-            before.len(),
-            whole.len()
-        );
-        for threads in [2, 3] {
-            assert!(read_all(&path, threads) == (whole.clone(), None), "{threads} threads");
-            assert!(read_all(&damaged_path, threads) == (before.clone(), Some(problem.clone())), "{threads} threads");
+            }
+        })
+    }
+
+    /// Both ways a chunk is opened: a 224x224 image log's large chunks (mcap's `ChunkReader`)
+    /// and a log's small chunks without images (decompressed whole, messages sliced from it).
+    #[test]
+    fn a_log_reads_to_the_same_messages_and_the_same_first_problem_on_any_thread_count() {
+        for (name, observe, images, episodes) in [("large", [224, 224], true, 3), ("small", [80, 60], false, 12)] {
+            let dir = recorded(&format!("threads-{name}"), observe, images, episodes, 9);
+            let path = dir.join("log/part-000000.mcap");
+            let log = std::fs::read(&path).unwrap();
+            let (whole, problem) = read_all(&path, 1);
+            assert_eq!(problem, None);
+            let ends = whole.iter().filter(|m| matches!(m, LogMessage::End(_))).count();
+            assert_eq!(ends, episodes, "every episode's end marker");
+            // Every message of the log, the step, pose and camera ones with mcap's bytes.
+            let stream: Vec<_> = mcap::MessageStream::new(&log).unwrap().map(Result::unwrap).collect();
+            assert_eq!(whole.len(), stream.len(), "{name}: every message of the log");
+            for (ours, theirs) in whole.iter().zip(&stream) {
+                let (time, bytes) = match ours {
+                    LogMessage::Step(_, b) => (theirs.log_time, b),
+                    LogMessage::Pose(t, b) | LogMessage::Camera(t, _, b) => (t * TICK_NS, b),
+                    LogMessage::End(_) | LogMessage::Other => continue,
+                };
+                assert_eq!((time, &bytes[..]), (theirs.log_time, &theirs.data[..]), "{name}: {}", theirs.channel.topic);
+            }
+            // A byte of the sixth chunk's compressed data changed: the messages of the chunks
+            // before it, none of its own (its CRC is checked after its last record), then the
+            // problem.
+            let summary = mcap::Summary::read(&log).unwrap().unwrap();
+            assert!(summary.chunk_indexes.len() > 8, "{name}: {} chunks", summary.chunk_indexes.len());
+            let mut chunks = summary.chunk_indexes.clone();
+            chunks.sort_by_key(|c| c.chunk_start_offset);
+            let chunk = &chunks[5];
+            let messages_of_first_five: usize = mcap::read::LinearReader::new(&log)
+                .unwrap()
+                .filter_map(|record| match record.unwrap() {
+                    mcap::records::Record::Chunk { header, data } => Some((header, data)),
+                    _ => None,
+                })
+                .take(5)
+                .map(|(header, data)| {
+                    let records = mcap::read::ChunkReader::new(header, &data).unwrap();
+                    records.filter(|r| matches!(r, Ok(mcap::records::Record::Message { .. }))).count()
+                })
+                .sum();
+            let mut damaged = log.clone();
+            damaged[(chunk.chunk_start_offset + chunk.chunk_length / 2) as usize] ^= 0x5a;
+            let damaged_path = dir.join("damaged.mcap");
+            std::fs::write(&damaged_path, &damaged).unwrap();
+            let (before, problem) = read_all(&damaged_path, 1);
+            let problem = problem.expect("the damaged chunk is found");
+            let after = format!("record after message {messages_of_first_five} is damaged");
+            assert!(problem.contains(&after), "{name}: {problem}");
+            assert!(
+                !before.is_empty() && whole.starts_with(&before) && before.len() < whole.len(),
+                "{name}: {} of {}: {problem}",
+                before.len(),
+                whole.len()
+            );
+            for threads in [2, 3] {
+                assert!(read_all(&path, threads) == (whole.clone(), None), "{name}: {threads} threads");
+                let found = read_all(&damaged_path, threads);
+                assert!(found == (before.clone(), Some(problem.clone())), "{name}: {threads} threads");
+            }
+            let _ = std::fs::remove_dir_all(&dir);
         }
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }
