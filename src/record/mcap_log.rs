@@ -226,7 +226,8 @@ pub(crate) fn pose_message<T: Task>(s: &T::Step) -> Vec<u8> {
     let [x, z, _] = s.pose();
     let [qx, qy, qz, qw] = T::orientation(s);
     let t = log_time(s.index());
-    let mut b = Vec::with_capacity(192);
+    // Room for the longest: seven 17-digit numbers.
+    let mut b = Vec::with_capacity(288);
     json_member(&mut b, "{\"frame_id\":", T::FRAME);
     json_member(&mut b, ",\"pose\":{\"orientation\":{\"w\":", qw);
     json_member(&mut b, ",\"x\":", qx);

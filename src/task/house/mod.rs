@@ -217,7 +217,8 @@ impl Task for ObjectNav {
 
     /// Its members in sorted order: the bytes vsn wrote through a `serde_json::Value` before.
     fn step_message(s: &HouseStepRow) -> Vec<u8> {
-        let mut b = Vec::with_capacity(320);
+        // Room for the longest: 17-digit numbers and both hashes.
+        let mut b = Vec::with_capacity(448);
         json_member(&mut b, "{\"action\":", s.action);
         json_member(&mut b, ",\"collided\":", s.collided);
         json_member(&mut b, ",\"done\":", s.done);

@@ -205,7 +205,8 @@ impl Task for Maze {
 
     /// Its members in the order vsn has always written them.
     fn step_message(s: &StepRow) -> Vec<u8> {
-        let mut b = Vec::with_capacity(320);
+        // Room for the longest: 17-digit numbers and both hashes.
+        let mut b = Vec::with_capacity(448);
         json_member(&mut b, "{\"episode_index\":", s.episode_index);
         json_member(&mut b, ",\"frame_index\":", s.frame_index);
         json_member(&mut b, ",\"index\":", s.index);
