@@ -26,6 +26,12 @@ fn log_time(index: i64) -> u64 {
     index.max(0) as u64 * TICK_NS
 }
 
+/// A Foxglove time's (sec, nsec) at global step `index`.
+fn stamp(index: i64) -> (u64, u64) {
+    let t = log_time(index);
+    (t / 1_000_000_000, t % 1_000_000_000)
+}
+
 /// The MCAP writer of a run of task `T`.
 pub(crate) struct McapLog<T> {
     writer: mcap::Writer<BufWriter<File>>,
@@ -225,7 +231,7 @@ pub(crate) fn pose_message<T: Task>(s: &T::Step) -> Vec<u8> {
     use crate::task::json_member;
     let [x, z, _] = s.pose();
     let [qx, qy, qz, qw] = T::orientation(s);
-    let t = log_time(s.index());
+    let (sec, nsec) = stamp(s.index());
     // Room for the longest: seven 17-digit numbers.
     let mut b = Vec::with_capacity(288);
     json_member(&mut b, "{\"frame_id\":", T::FRAME);
@@ -236,8 +242,8 @@ pub(crate) fn pose_message<T: Task>(s: &T::Step) -> Vec<u8> {
     json_member(&mut b, "},\"position\":{\"x\":", x);
     json_member(&mut b, ",\"y\":", 0.0);
     json_member(&mut b, ",\"z\":", z);
-    json_member(&mut b, "}},\"timestamp\":{\"nsec\":", t % 1_000_000_000);
-    json_member(&mut b, ",\"sec\":", t / 1_000_000_000);
+    json_member(&mut b, "}},\"timestamp\":{\"nsec\":", nsec);
+    json_member(&mut b, ",\"sec\":", sec);
     b.extend_from_slice(b"}}");
     b
 }
@@ -259,8 +265,8 @@ pub(crate) fn is_camera_message(encoding: &str, index: i64, png: &[u8], data: &[
 
 /// A Foxglove time at global step `index`, as a JSON value (for the messages built as one).
 fn time(index: i64) -> Value {
-    let t = log_time(index);
-    json!({"nsec": t % 1_000_000_000, "sec": t / 1_000_000_000})
+    let (sec, nsec) = stamp(index);
+    json!({"nsec": nsec, "sec": sec})
 }
 
 static IDENTITY_POSE: std::sync::LazyLock<Value> = std::sync::LazyLock::new(
@@ -411,7 +417,7 @@ impl From<mcap::records::Record<'_>> for Opened {
 /// part's log holds a few a step). `large` chunks (an image run's, whose messages are frames)
 /// and other compressions go through `ChunkReader`, which copies each message: decompressing
 /// each 4 MiB chunk into fresh memory cost more in page faults than the copies it saved.
-fn open_chunk(header: mcap::records::ChunkHeader, data: &[u8], large: bool) -> mcap::McapResult<Vec<Opened>> {
+fn open_chunk(header: mcap::records::ChunkHeader, data: Vec<u8>, large: bool) -> mcap::McapResult<Vec<Opened>> {
     use mcap::McapError;
     let size = header.uncompressed_size;
     let whole = match header.compression.as_str() {
@@ -419,18 +425,22 @@ fn open_chunk(header: mcap::records::ChunkHeader, data: &[u8], large: bool) -> m
             let capacity =
                 usize::try_from(size).ok().filter(|_| size <= MAX_CHUNK).ok_or(McapError::ChunkTooLarge(size))?;
             Bytes::from(
-                zstd::bulk::decompress(data, capacity).map_err(|e| McapError::DecompressionError(e.to_string()))?,
+                zstd::bulk::decompress(&data, capacity).map_err(|e| McapError::DecompressionError(e.to_string()))?,
             )
         }
-        "" if !large => Bytes::copy_from_slice(data),
-        _ => return mcap::read::ChunkReader::new(header, data)?.map(|r| r.map(Opened::from)).collect(),
+        "" if !large => Bytes::from(data),
+        _ => return mcap::read::ChunkReader::new(header, &data)?.map(|r| r.map(Opened::from)).collect(),
     };
     if whole.len() as u64 != size {
         return Err(McapError::DecompressionError(format!("{} bytes, not the {size} of its header", whole.len())));
     }
-    let calculated = crc32fast::hash(&whole);
-    if header.uncompressed_crc != 0 && calculated != header.uncompressed_crc {
-        return Err(McapError::BadChunkCrc { saved: header.uncompressed_crc, calculated });
+    // A CRC of 0 is none written.
+    let saved = header.uncompressed_crc;
+    if saved != 0 {
+        let calculated = crc32fast::hash(&whole);
+        if calculated != saved {
+            return Err(McapError::BadChunkCrc { saved, calculated });
+        }
     }
     // Records: an opcode byte, a little-endian u64 length, then that many bytes.
     let (mut records, mut rest) = (Vec::new(), &whole[..]);
@@ -580,7 +590,7 @@ impl LogReader {
             .with_min_len(min_len(1))
             .map(|ahead| match ahead {
                 Ahead::Record(record) => vec![Ok(Opened::from(record))],
-                Ahead::Chunk(header, data) => match open_chunk(header, &data, parallel) {
+                Ahead::Chunk(header, data) => match open_chunk(header, data, parallel) {
                     Ok(records) => records.into_iter().map(Ok).collect(),
                     Err(e) => vec![Err(e)],
                 },
